@@ -1,0 +1,335 @@
+"""A fixed-step co-simulation master for FMI 2.0 co-simulation FMUs, on fmpy.
+
+Usage::
+
+    master = Master({"plant": "Plant.fmu", ...}, connections, order)
+    result = master.run(stop_time, parameters={"plant": {"m_l": 0.3}})
+
+The master knows nothing of the components but what their modelDescription
+says: before anything is instantiated it checks every connection (the port
+exists, is an output or input as it should be, and the two ends agree on type
+and unit) and every parameter it is asked to set.  Results are kept in a
+preallocated array, one column per output of every FMU, so a run that fails
+still returns every communication point it completed.
+"""
+import ctypes
+import difflib
+import shutil
+import tempfile
+import time
+from typing import List, NamedTuple, Optional
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+class CosimError(Exception):
+    """A run that cannot go on; the message says why, in the user's terms."""
+
+
+class ConfigurationError(CosimError):
+    """The system does not fit together: unknown names, mismatched ports."""
+
+
+class Result(NamedTuple):
+    columns: List[str]
+    data: np.ndarray  # one row per completed communication point
+    error: Optional[str]
+    wall_time: float
+    messages: List[str]
+
+    def column(self, name):
+        return self.data[:, self.columns.index(name)]
+
+
+def _split(port):
+    instance, _, variable = port.partition(".")
+    return instance, variable
+
+
+class _Component:
+    """One loaded FMU: its model description, variables and slave."""
+
+    def __init__(self, name, path):
+        self.name, self.path = name, str(path)
+        try:
+            self.md = read_model_description(self.path)
+        except Exception as error:  # fmpy raises bare Exceptions for bad files
+            raise ConfigurationError(f"{name}: cannot read {self.path}: {error}") from None
+        if self.md.coSimulation is None:
+            raise ConfigurationError(f"{name}: {self.path} is not a co-simulation FMU")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        self.slave = None
+        self.unzipdir = None
+
+    def load(self, log):
+        self.unzipdir = extract(self.path, unzipdir=tempfile.mkdtemp(prefix=f"cosim_{self.name}_"))
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=self.name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy  # formats the printf-style message
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:
+            pass
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+
+    def set(self, names_values):
+        """Set variables by name; values are grouped by FMI type."""
+        groups = {}
+        for name, value in names_values:
+            v = self.variables[name]
+            groups.setdefault(v.type, ([], []))
+            groups[v.type][0].append(v.valueReference)
+            groups[v.type][1].append(value)
+        for kind, (vrs, values) in groups.items():
+            if kind == "Real":
+                self.slave.setReal(vrs, [float(x) for x in values])
+            elif kind in ("Integer", "Enumeration"):
+                self.slave.setInteger(vrs, [int(x) for x in values])
+            elif kind == "Boolean":
+                self.slave.setBoolean(vrs, [bool(x) for x in values])
+            else:
+                raise ConfigurationError(f"{self.name}.{name}: cannot set a {kind} variable")
+
+    def close(self):
+        if self.slave is not None:
+            try:
+                self.slave.freeInstance()
+            except Exception:
+                pass
+            self.slave = None
+        if self.unzipdir is not None:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            self.unzipdir = None
+
+
+class Master:
+    """Fixed-step master over named FMU instances."""
+
+    def __init__(self, fmus, connections, order=None, step_size=0.01, algorithm="gauss-seidel"):
+        if algorithm not in ALGORITHMS:
+            raise ConfigurationError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
+        if not step_size > 0:
+            raise ConfigurationError(f"step size must be > 0, got {step_size!r}")
+        self.step_size = float(step_size)
+        self.algorithm = algorithm
+        self.order = list(order or fmus)
+        if sorted(self.order) != sorted(fmus):
+            raise ConfigurationError(f"the order {self.order} must name each instance of {sorted(fmus)} once")
+        self.components = {name: _Component(name, path) for name, path in fmus.items()}
+        self.connections = [tuple(c) for c in connections]
+        self.check_connections()
+        self.messages = []
+
+    # -- checks done before anything runs ------------------------------------------
+    def check_connections(self):
+        problems = []
+        targets = {}
+        for source, target in self.connections:
+            ends = []
+            for port, causality in ((source, "output"), (target, "input")):
+                instance, variable = _split(port)
+                component = self.components.get(instance)
+                if component is None:
+                    problems.append(f"{port}: no instance named {instance!r} (instances: {', '.join(self.components)})")
+                    ends.append(None)
+                    continue
+                v = component.variables.get(variable)
+                if v is None:
+                    problems.append(f"{port}: {component.path} has no variable {variable!r}")
+                elif v.causality != causality:
+                    problems.append(f"{port}: must be an {causality}, but is a {v.causality}")
+                ends.append(v)
+            if targets.setdefault(target, source) != source:
+                problems.append(f"{target}: connected twice (from {targets[target]} and {source})")
+            a, b = ends
+            if a is not None and b is not None:
+                if a.type != b.type:
+                    problems.append(f"{source} -> {target}: type {a.type} does not match {b.type}")
+                if a.unit and b.unit and a.unit != b.unit:
+                    problems.append(f"{source} -> {target}: unit {a.unit} does not match {b.unit}")
+        if problems:
+            raise ConfigurationError("the FMUs do not fit the system's connections:\n  " + "\n  ".join(problems))
+
+    def check_parameters(self, parameters):
+        problems = []
+        for instance, values in parameters.items():
+            component = self.components.get(instance)
+            if component is None:
+                problems.append(f"no instance named {instance!r} (instances: {', '.join(self.components)})")
+                continue
+            for name in values:
+                v = component.variables.get(name)
+                if v is None:
+                    close = difflib.get_close_matches(name, list(component.variables), n=3)
+                    hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                    problems.append(f"{instance}.{name}: {component.path} has no such variable{hint}")
+                elif v.causality not in ("parameter", "input") or v.variability == "constant":
+                    problems.append(f"{instance}.{name}: is an {v.causality}, not a parameter")
+        if problems:
+            raise ConfigurationError("cannot set:\n  " + "\n  ".join(problems))
+
+    # -- the run --------------------------------------------------------------------
+    def _log(self, _env, instance, status, _category, message):
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        who = instance.decode("utf-8", "replace") if isinstance(instance, bytes) else str(instance)
+        self.messages.append((who, int(status), text))
+
+    def run(self, stop_time, parameters=None, start_time=0.0, record=None):
+        """Run from ``start_time`` to ``stop_time``; always returns a Result.
+
+        ``record`` optionally limits the recorded outputs to a list of
+        ``instance.variable`` names (default: every output of every FMU).
+        """
+        parameters = parameters or {}
+        self.check_parameters(parameters)
+        n_steps = int(round((stop_time - start_time) / self.step_size))
+        if n_steps < 1 or abs(start_time + n_steps * self.step_size - stop_time) > 1e-9 * max(1.0, stop_time):
+            raise ConfigurationError(
+                f"stop time {stop_time!r} is not a whole number of {self.step_size} s steps after {start_time!r}")
+        self.messages = []
+        wall_start = time.perf_counter()
+
+        # Layout of the current values: every output of every instance.
+        slots, columns = {}, ["time"]
+        for name in self.order:
+            for v in self.components[name].outputs:
+                slots[f"{name}.{v.name}"] = len(columns) - 1
+                columns.append(f"{name}.{v.name}")
+        current = np.zeros(len(columns) - 1)
+        keep = np.arange(len(columns) - 1)
+        if record is not None:
+            missing = [r for r in record if r not in slots]
+            if missing:
+                raise ConfigurationError(f"cannot record {', '.join(missing)}: not an output of any instance")
+            keep = np.array([slots[r] for r in record], dtype=int)
+            columns = ["time"] + list(record)
+        data = np.full((n_steps + 1, len(columns)), np.nan)
+
+        plan = {}
+        for name in self.order:
+            comp = self.components[name]
+            getters = {}
+            for v in comp.outputs:
+                getters.setdefault(v.type, ([], []))
+                getters[v.type][0].append(v.valueReference)
+                getters[v.type][1].append(slots[f"{name}.{v.name}"])
+            setters = {}
+            for source, target in self.connections:
+                t_inst, t_var = _split(target)
+                if t_inst != name:
+                    continue
+                v = comp.variables[t_var]
+                setters.setdefault(v.type, ([], []))
+                setters[v.type][0].append(v.valueReference)
+                setters[v.type][1].append(slots[source])
+            plan[name] = ({k: (vr, np.array(ix)) for k, (vr, ix) in getters.items()},
+                          {k: (vr, np.array(ix)) for k, (vr, ix) in setters.items()})
+
+        def read(name):
+            comp = self.components[name]
+            for kind, (vrs, ix) in plan[name][0].items():
+                if kind == "Real":
+                    current[ix] = comp.slave.getReal(vrs)
+                elif kind == "Boolean":
+                    current[ix] = comp.slave.getBoolean(vrs)
+                else:
+                    current[ix] = comp.slave.getInteger(vrs)
+
+        def write(name, values):
+            comp = self.components[name]
+            for kind, (vrs, ix) in plan[name][1].items():
+                vals = values[ix]
+                if kind == "Real":
+                    comp.slave.setReal(vrs, vals.tolist())
+                elif kind == "Boolean":
+                    comp.slave.setBoolean(vrs, [bool(x) for x in vals])
+                else:
+                    comp.slave.setInteger(vrs, [int(x) for x in vals])
+
+        rows = 0
+        error = None
+        phase, who, t = "loading", None, start_time
+        try:
+            for name in self.order:
+                who = name
+                self.components[name].load(self._log)
+            phase = "initialization"
+            initialized = set()
+            for name in self.order:
+                who = name
+                comp = self.components[name]
+                comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+                comp.slave.enterInitializationMode()
+                comp.set(parameters.get(name, {}).items())
+                # Inputs from instances initialized before this one (Gauss-Seidel
+                # initialization, in the same order as the steps).
+                ready = [(target, source) for source, target in self.connections
+                         if _split(target)[0] == name and _split(source)[0] in initialized]
+                if ready:
+                    comp.set((_split(target)[1], current[slots[source]]) for target, source in ready)
+                comp.slave.exitInitializationMode()
+                read(name)
+                initialized.add(name)
+            data[0, 0] = start_time
+            data[0, 1:] = current[keep]
+            rows = 1
+            phase = "step"
+            h = self.step_size
+            jacobi = self.algorithm == "jacobi"
+            order = [(name, self.components[name].slave) for name in self.order]
+            for k in range(n_steps):
+                t = start_time + k * h
+                if jacobi:
+                    snapshot = current.copy()
+                    for name, slave in order:
+                        who = name
+                        write(name, snapshot)
+                    for name, slave in order:
+                        who = name
+                        slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                    for name, _ in order:
+                        read(name)
+                else:
+                    for name, slave in order:
+                        who = name
+                        write(name, current)
+                        slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                        read(name)
+                row = data[rows]
+                row[0] = start_time + (k + 1) * h
+                row[1:] = current[keep]
+                rows += 1
+            phase, who = "termination", None
+            for name, slave in order:
+                who = name
+                slave.terminate()
+        except FMICallException as exc:
+            error = self._describe_failure(who, phase, t, exc)
+        finally:
+            self.close()
+        return Result(columns, data[:rows], error, time.perf_counter() - wall_start,
+                      [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
+
+    def _describe_failure(self, who, phase, t, exc):
+        own = [m for w, s, m in self.messages if w == who and s >= 2]
+        when = f"at t = {t:.6g} s" if phase == "step" else f"during {phase}"
+        detail = "; ".join(own) if own else str(exc)
+        return f"{who} failed {when}: {detail}"
+
+    def close(self):
+        for comp in self.components.values():
+            comp.close()

@@ -1,0 +1,48 @@
+"""The paper's figures for one case, from result CSVs (angles in degrees)."""
+import math
+
+
+def plot_case(path, title, runs):
+    """Write one figure with the paper's five panels.
+
+    ``runs`` maps a label ('CDKF in the loop', 'true swing rate') to
+    ``(columns, data)``; the first run is drawn solid, the others dashed.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = 180.0 / math.pi
+    fig, axes = plt.subplots(5, 1, figsize=(9, 13), sharex=True)
+    styles = ["-", "--", ":"]
+    for i, (label, (columns, data)) in enumerate(runs.items()):
+        c = {name: data[:, j] for j, name in enumerate(columns)}
+        t, ls = c["time"], styles[i % len(styles)]
+        tag = f" ({label})" if len(runs) > 1 else ""
+        if i == 0:
+            axes[0].plot(t, c["controller.x_d"], color="0.6", lw=1, label="commanded x_d")
+            axes[1].plot(t, c["controller.z_d"], color="0.6", lw=1, label="commanded z_d")
+            axes[2].plot(t, c["plant.phi_l_meas"] * deg, color="0.8", lw=0.5, label="measured (noisy)")
+        axes[0].plot(t, c["plant.x_Q"], ls, color="C0", label="x_Q" + tag)
+        axes[1].plot(t, c["plant.z_Q"], ls, color="C0", label="z_Q" + tag)
+        axes[2].plot(t, c["plant.phi_l"] * deg, ls, color="C0", label="phi_l" + tag)
+        axes[3].plot(t, c["plant.theta"] * deg, ls, color="C0", label="theta" + tag)
+        axes[3].plot(t, c["controller.theta_d"] * deg, ls, color="C3", lw=0.8, alpha=0.7, label="theta_d" + tag)
+        axes[4].plot(t, c["plant.phi_l_dot"] * deg, ls, color="C0", label="actual" + tag)
+        axes[4].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color="C1", lw=0.8, alpha=0.8,
+                     label="CDKF estimate" + tag)
+    labels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)"]
+    names = ["longitudinal position", "altitude", "payload cable angle", "pitch angle",
+             "actual and estimated swing rate"]
+    for ax, ylabel, name in zip(axes, labels, names):
+        ax.set_ylabel(ylabel)
+        ax.set_title(name, fontsize=9, loc="left")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,123 @@
+"""Run one of the paper's cases through the FMUs: ``python cosim/run.py case2``.
+
+Writes ``<out>/<case>.csv`` (``<case>_truth.csv`` with ``--estimator truth``),
+one column per output of every FMU, and ``<out>/<case>.png`` with the paper's
+plots (both runs overlaid when both CSVs exist), and prints the case's metrics
+beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
+(the CSV then holds every step up to the failure), 2 for a configuration error.
+"""
+import argparse
+import ast
+import sys
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from cosim.cases import CASES, get_case  # noqa: E402
+from cosim.master import ALGORITHMS, ConfigurationError, Master  # noqa: E402
+from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
+from cosim.system import FMU_DIR, FMUS, ORDER, ROOT, STEP_SIZE, connections_for  # noqa: E402
+
+RUN_LABELS = {"cdkf": "CDKF in the loop", "truth": "true swing angle and rate"}
+
+
+def parse_set(items):
+    """``["plant.m_l=0.3", ...]`` -> ``{"plant": {"m_l": 0.3}}``."""
+    out = {}
+    for item in items:
+        target, eq, text = item.partition("=")
+        instance, dot, name = target.partition(".")
+        if not eq or not dot or not instance or not name:
+            raise ConfigurationError(f"--set {item!r}: expected instance.name=value, e.g. plant.m_l=0.3")
+        try:
+            value = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError):
+            raise ConfigurationError(f"--set {item!r}: {text!r} is not a number") from None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if not isinstance(value, bool):
+                raise ConfigurationError(f"--set {item!r}: {text!r} is not a number")
+        out.setdefault(instance, {})[name] = value
+    return out
+
+
+def merge(base, override):
+    merged = {k: dict(v) for k, v in base.items()}
+    for instance, values in override.items():
+        merged.setdefault(instance, {}).update(values)
+    return merged
+
+
+def ensure_fmus(fmu_dir):
+    missing = [name for name in FMUS.values() if not (fmu_dir / name).exists()]
+    if missing and fmu_dir == FMU_DIR:
+        print(f"building the FMUs ({', '.join(missing)} missing): python build_fmus.py", file=sys.stderr)
+        sys.path.insert(0, str(ROOT))
+        import build_fmus
+
+        build_fmus.build_all(fmu_dir, quiet=True)
+    elif missing:
+        raise ConfigurationError(f"{fmu_dir} lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir}")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
+    parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
+    parser.add_argument("--out", default="results", help="output folder (default: results)")
+    parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.NAME=VALUE",
+                        help="override a parameter, e.g. --set plant.m_l=0.3 (repeatable)")
+    parser.add_argument("--estimator", choices=["cdkf", "truth"], default="cdkf",
+                        help="feed the controller the CDKF's estimates (default) or the true swing")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel")
+    parser.add_argument("--fmus", default=str(FMU_DIR), help="folder of the FMUs (default: build/fmus)")
+    parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
+    parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    args = parser.parse_args(argv)
+
+    try:
+        case = get_case(args.case)
+        overrides = parse_set(args.set)
+        fmu_dir = Path(args.fmus).resolve()
+        ensure_fmus(fmu_dir)
+        master = Master({name: fmu_dir / path for name, path in FMUS.items()},
+                        connections_for(args.estimator), ORDER, STEP_SIZE, args.algorithm)
+        stop_time = case.stop_time if args.stop_time is None else args.stop_time
+        result = master.run(stop_time, merge(case.parameters, overrides))
+    except (ConfigurationError, KeyError) as error:
+        print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
+        return 2
+
+    out = Path(args.out)
+    suffix = "" if args.estimator == "cdkf" else f"_{args.estimator}"
+    csv_path = out / f"{args.case}{suffix}.csv"
+    write_csv(csv_path, result.columns, result.data)
+    for message in result.messages:
+        print(message, file=sys.stderr)
+    if result.error:
+        print(f"error: {result.error}", file=sys.stderr)
+        print(f"wrote {csv_path} up to t = {result.data[-1, 0] if len(result.data) else float('nan'):g} s",
+              file=sys.stderr)
+        return 1
+
+    simulated = result.data[-1, 0] - result.data[0, 0]
+    extra = [("wall time", result.wall_time, "s", "", None),
+             ("real-time factor", simulated / result.wall_time, "", "", None)]
+    print(f"{case.title} [{RUN_LABELS[args.estimator]}, {args.algorithm}]")
+    bounds = metrics(args.case if args.stop_time is None else "", result.columns, result.data)
+    print(format_metrics(bounds, extra))
+    print(f"wrote {csv_path}")
+    if not args.no_plot:
+        from cosim.plots import plot_case
+
+        runs = {}
+        for mode in ("cdkf", "truth"):
+            path = out / f"{args.case}{'' if mode == 'cdkf' else '_' + mode}.csv"
+            if path.exists():
+                runs[RUN_LABELS[mode]] = read_csv(path)
+        figure = plot_case(out / f"{args.case}.png", case.title, runs)
+        print(f"wrote {figure}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
