@@ -43,7 +43,12 @@ class Result(NamedTuple):
     data: np.ndarray  # one row per completed communication point
     error: Optional[str]
     wall_time: float
-    messages: List[str]
+    messages: List[str]  # everything the FMUs logged, as "instance: status: text"
+
+    @property
+    def warnings(self):
+        """The logged warnings (the errors are summed up in ``error``)."""
+        return [m for m in self.messages if m.split(": ", 2)[1] == "warning"]
 
     def column(self, name):
         return self.data[:, self.columns.index(name)]
@@ -151,7 +156,7 @@ class Master:
                 if v is None:
                     problems.append(f"{port}: {component.path} has no variable {variable!r}")
                 elif v.causality != causality:
-                    problems.append(f"{port}: must be an {causality}, but is a {v.causality}")
+                    problems.append(f"{port}: causality is {v.causality}, expected {causality}")
                 ends.append(v)
             if targets.setdefault(target, source) != source:
                 problems.append(f"{target}: connected twice (from {targets[target]} and {source})")
@@ -325,7 +330,9 @@ class Master:
                       [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
 
     def _describe_failure(self, who, phase, t, exc):
-        own = [m for w, s, m in self.messages if w == who and s >= 2]
+        # pythonfmu adds a generic 'Fatal py exception' line after the model's
+        # own error message; the model's message is the one that explains.
+        own = [m for w, s, m in self.messages if w == who and s >= 2 and not m.startswith("Fatal py exception")]
         when = f"at t = {t:.6g} s" if phase == "step" else f"during {phase}"
         detail = "; ".join(own) if own else str(exc)
         return f"{who} failed {when}: {detail}"

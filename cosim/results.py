@@ -19,6 +19,9 @@ def read_csv(path):
     """Return ``(columns, data)`` of a CSV written by :func:`write_csv`."""
     with open(path) as f:
         columns = f.readline().strip().split(",")
+        rest = f.read()
+    if not rest.strip():  # a run that failed before its first step
+        return columns, np.empty((0, len(columns)))
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return columns, data
 

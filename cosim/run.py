@@ -7,7 +7,6 @@ beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
 (the CSV then holds every step up to the failure), 2 for a configuration error.
 """
 import argparse
-import ast
 import sys
 from pathlib import Path
 
@@ -22,6 +21,19 @@ from cosim.system import FMU_DIR, FMUS, ORDER, ROOT, STEP_SIZE, connections_for 
 RUN_LABELS = {"cdkf": "CDKF in the loop", "truth": "true swing angle and rate"}
 
 
+def parse_value(text):
+    """A --set value: an integer, a real (nan and inf included) or true/false."""
+    text = text.strip()
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    raise ValueError(text)
+
+
 def parse_set(items):
     """``["plant.m_l=0.3", ...]`` -> ``{"plant": {"m_l": 0.3}}``."""
     out = {}
@@ -31,12 +43,9 @@ def parse_set(items):
         if not eq or not dot or not instance or not name:
             raise ConfigurationError(f"--set {item!r}: expected instance.name=value, e.g. plant.m_l=0.3")
         try:
-            value = ast.literal_eval(text.strip())
-        except (ValueError, SyntaxError):
-            raise ConfigurationError(f"--set {item!r}: {text!r} is not a number") from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            if not isinstance(value, bool):
-                raise ConfigurationError(f"--set {item!r}: {text!r} is not a number")
+            value = parse_value(text)
+        except ValueError:
+            raise ConfigurationError(f"--set {item!r}: {text!r} is not a number or true/false") from None
         out.setdefault(instance, {})[name] = value
     return out
 
@@ -91,12 +100,12 @@ def main(argv=None):
     suffix = "" if args.estimator == "cdkf" else f"_{args.estimator}"
     csv_path = out / f"{args.case}{suffix}.csv"
     write_csv(csv_path, result.columns, result.data)
-    for message in result.messages:
+    for message in result.warnings:
         print(message, file=sys.stderr)
     if result.error:
         print(f"error: {result.error}", file=sys.stderr)
-        print(f"wrote {csv_path} up to t = {result.data[-1, 0] if len(result.data) else float('nan'):g} s",
-              file=sys.stderr)
+        reached = f"up to t = {result.data[-1, 0]:g} s" if len(result.data) else "with no step completed"
+        print(f"wrote {csv_path} {reached}", file=sys.stderr)
         return 1
 
     simulated = result.data[-1, 0] - result.data[0, 0]

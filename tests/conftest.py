@@ -1,0 +1,25 @@
+"""Shared fixtures: FMUs built once per test session, from this checkout."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """The three FMUs, built by ``build_fmus.py`` into a fresh folder."""
+    out = tmp_path_factory.mktemp("fmus")
+    subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "--out", str(out), "--no-readme"],
+                   check=True, capture_output=True, text=True)
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmu_paths(fmu_dir):
+    from cosim.system import FMUS
+
+    return {name: fmu_dir / file for name, file in FMUS.items()}

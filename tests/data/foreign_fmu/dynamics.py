@@ -1,0 +1,1 @@
+RATE = 7.0  # the foreign dynamics.py

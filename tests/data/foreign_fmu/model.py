@@ -1,0 +1,1 @@
+MARK = 42.0  # the foreign model.py

@@ -1,0 +1,1 @@
+START = -1.0  # the foreign utils.py

@@ -1,0 +1,253 @@
+"""The built FMUs through the real master: the paper's cases, reproducibility,
+the FMU/in-process equivalence, and what happens with bad input."""
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cases import get_case
+from cosim.inprocess import COLUMNS, run_inprocess
+from cosim.master import ConfigurationError, Master
+from cosim.results import read_csv
+from cosim.system import ORDER, connections_for
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).resolve().parent / "data"
+RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([*RUN, *args], capture_output=True, text=True, cwd=cwd)
+
+
+def build_test_fmu(script, out, *project_files):
+    """Build a test-only pythonfmu FMU in a separate process."""
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(out),
+                    *map(str, project_files)], check=True, capture_output=True, text=True)
+    return out / f"{Path(script).stem}.fmu"
+
+
+def columns_of(result):
+    return {name: result.data[:, i] for i, name in enumerate(result.columns)}
+
+
+@pytest.fixture(scope="module")
+def case_runs(fmu_dir, tmp_path_factory):
+    """Both cases run once by the command line, as a user would."""
+    out = tmp_path_factory.mktemp("results")
+    runs = {}
+    for case in ("case1", "case2"):
+        done = run_cli(case, "--out", str(out), "--fmus", str(fmu_dir), "--no-plot")
+        assert done.returncode == 0, done.stderr
+        columns, data = read_csv(out / f"{case}.csv")
+        runs[case] = {name: data[:, i] for i, name in enumerate(columns)}
+    return runs
+
+
+def rms(values):
+    return math.sqrt(float(np.mean(np.square(values))))
+
+
+def test_case1_meets_the_papers_goal(case_runs):
+    """Swing decays and the quad returns home, with the CDKF in the loop."""
+    c = case_runs["case1"]
+    t, deg = c["time"], math.degrees
+    assert t[-1] == pytest.approx(30.0) and np.allclose(np.diff(t), 0.01)
+    assert deg(rms(c["plant.phi_l"][t >= 20.0])) <= 2.0
+    assert np.max(np.abs(c["plant.x_Q"])) <= 1.0
+    assert abs(c["plant.x_Q"][-1]) <= 0.1
+    assert np.max(np.abs(c["plant.z_Q"])) <= 0.2
+    assert deg(np.max(np.abs(c["plant.theta"]))) <= 30.0
+    assert rms(c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]) <= 0.25
+    assert not np.any(c["plant.cable_slack"])
+
+
+def test_case2_cruises_and_comes_to_rest_at_150_m(case_runs):
+    c = case_runs["case2"]
+    t, deg = c["time"], math.degrees
+    cruise = (t >= 30.0) & (t <= 50.0)
+    assert t[-1] == pytest.approx(100.0)
+    assert abs(np.mean(c["plant.vx_Q"][cruise]) - 3.0) <= 0.1
+    assert deg(rms(c["plant.phi_l"][cruise])) <= 2.0
+    assert deg(rms(c["plant.phi_l"][t >= 90.0])) <= 2.0
+    assert abs(c["plant.x_Q"][-1] - 150.0) <= 0.2
+    assert np.max(np.abs(c["plant.z_Q"])) <= 0.3
+    assert deg(np.max(np.abs(c["plant.theta"]))) <= 35.0
+    assert rms(c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]) <= 0.25
+    # the shaped command never passes the hover point
+    assert np.max(c["controller.x_d"]) <= 150.0 + 1e-9
+
+
+def test_csv_has_every_output_of_every_fmu(case_runs, fmu_paths):
+    from fmpy import read_model_description
+
+    expected = {"time"}
+    for name, path in fmu_paths.items():
+        md = read_model_description(str(path))
+        expected |= {f"{name}.{v.name}" for v in md.modelVariables if v.causality == "output"}
+    assert set(case_runs["case1"]) == expected
+
+
+@pytest.mark.parametrize("estimator", ["cdkf", "truth"])
+def test_fmus_give_the_same_numbers_as_the_pure_models(fmu_paths, estimator):
+    """The FMI layer adds nothing: same numbers as a plain loop over the model classes."""
+    case = get_case("case1")
+    master = Master(fmu_paths, connections_for(estimator), ORDER)
+    result = master.run(10.0, case.parameters)
+    assert result.error is None
+    reference = run_inprocess(10.0, case.parameters, estimator=estimator)
+    got = columns_of(result)
+    for i, name in enumerate(COLUMNS):
+        np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_same_seed_same_bytes_other_seed_other_numbers(fmu_dir, tmp_path):
+    outs = []
+    for folder, seed in (("a", 3), ("b", 3), ("c", 4)):
+        done = run_cli("case1", "--out", str(tmp_path / folder), "--fmus", str(fmu_dir), "--no-plot",
+                       "--stop-time", "3", "--set", f"plant.noise_seed={seed}")
+        assert done.returncode == 0, done.stderr
+        outs.append((tmp_path / folder / "case1.csv").read_bytes())
+    assert outs[0] == outs[1]
+    assert outs[0] != outs[2]
+
+
+def test_set_overrides_a_parameter(fmu_dir, tmp_path):
+    done = run_cli("case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot",
+                   "--stop-time", "2", "--set", "plant.phi_l_0=0.1", "--set", "plant.phi_l_noise_std=0")
+    assert done.returncode == 0, done.stderr
+    columns, data = read_csv(tmp_path / "case1.csv")
+    c = {name: data[:, i] for i, name in enumerate(columns)}
+    assert c["plant.phi_l"][0] == 0.1
+    np.testing.assert_array_equal(c["plant.phi_l_meas"], c["plant.phi_l"])
+
+
+def test_truth_run_writes_its_own_csv_and_the_figure_overlays_both(fmu_dir, tmp_path):
+    for extra in ([], ["--estimator", "truth"]):
+        done = run_cli("case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--stop-time", "2", *extra)
+        assert done.returncode == 0, done.stderr
+    assert (tmp_path / "case1.csv").exists() and (tmp_path / "case1_truth.csv").exists()
+    assert (tmp_path / "case1.png").stat().st_size > 10_000
+    columns, data = read_csv(tmp_path / "case1_truth.csv")
+    assert "estimator.phi_l_dot_hat" in columns  # the estimator still runs beside the truth
+
+
+@pytest.mark.parametrize("args, words", [
+    (["case9"], ["unknown case", "case1", "case2"]),
+    (["case1", "--set", "plantx.m_l=1"], ["plantx"]),
+    (["case1", "--set", "plant.mass=1"], ["plant.mass", "no such variable"]),
+    (["case1", "--set", "plant.x_Q=1"], ["plant.x_Q", "output"]),
+    (["case1", "--set", "plant.m_l=heavy"], ["plant.m_l=heavy", "not a number"]),
+])
+def test_configuration_errors_name_what_is_wrong(fmu_dir, tmp_path, args, words):
+    done = run_cli(*args, "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot")
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    for word in words:
+        assert word in done.stderr
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("plant.m_Q=-1", ["m_Q", "-1"]),
+    ("plant.m_l=-0.5", ["m_l", "-0.5"]),
+    ("plant.l=0", ["l must be > 0", "0"]),
+    ("plant.g=nan", ["g", "nan"]),
+    ("plant.I_yy=0", ["I_yy"]),
+    ("plant.phi_l_0=inf", ["phi_l_0", "inf"]),
+    ("plant.phi_l_noise_std=-0.1", ["phi_l_noise_std", "-0.1"]),
+    ("estimator.r_v=0", ["r_v", "0"]),
+    ("estimator.q_w=-1", ["q_w"]),
+    ("controller.kp_x=-1", ["kp_x"]),
+    ("controller.theta_max=2", ["theta_max"]),
+])
+def test_bad_parameters_stop_the_run_with_the_fmus_message(fmu_dir, tmp_path, setting, words):
+    done = run_cli("case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot", "--set", setting)
+    assert done.returncode == 1, done.stdout
+    assert "Traceback" not in done.stderr
+    assert "initialization" in done.stderr
+    for word in words:
+        assert word in done.stderr
+    columns, data = read_csv(tmp_path / "case1.csv")  # written, with no step completed
+    assert columns[0] == "time" and data.shape == (0, len(columns))
+
+
+def test_a_nan_input_stops_the_run_and_keeps_every_good_step(fmu_paths, tmp_path):
+    """A component that emits NaN at t = 1 s: the plant refuses the input, the
+    master stops and still returns every communication point before it."""
+    broken = build_test_fmu(DATA / "nan_controller" / "NaNController.py", tmp_path)
+    fmus = dict(fmu_paths, controller=broken)
+    result = Master(fmus, connections_for("cdkf"), ORDER).run(5.0, get_case("case1").parameters)
+    assert result.error is not None
+    assert "plant" in result.error and "u1" in result.error and "nan" in result.error
+    assert result.data[-1, 0] == pytest.approx(1.0)
+    assert np.all(np.isfinite(result.data[:, result.columns.index("plant.x_Q")]))
+
+
+def test_cli_writes_the_csv_up_to_the_failure(fmu_dir, tmp_path):
+    """Same through run.py: exit 1, the message, no traceback, the partial CSV."""
+    fmus = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, fmus)
+    broken = build_test_fmu(DATA / "nan_controller" / "NaNController.py", tmp_path)
+    shutil.copy(broken, fmus / "PayloadController.fmu")
+    done = run_cli("case1", "--out", str(tmp_path / "out"), "--fmus", str(fmus), "--no-plot")
+    assert done.returncode == 1
+    assert "Traceback" not in done.stderr and "u1" in done.stderr
+    _, data = read_csv(tmp_path / "out" / "case1.csv")
+    assert data[-1, 0] == pytest.approx(1.0) and len(data) == 101
+
+
+def test_each_fmu_runs_its_own_code_beside_a_foreign_python_fmu(fmu_paths, tmp_path):
+    """A foreign pythonfmu FMU with modules named model, dynamics and utils,
+    loaded first in the same process, changes nothing in ours, nor ours in it."""
+    project = DATA / "foreign_fmu"
+    foreign = build_test_fmu(project / "Foreign.py", tmp_path, *(project / f"{m}.py" for m in ("model", "dynamics", "utils")))
+    fmus = {"foreign": foreign, **fmu_paths}
+    master = Master(fmus, connections_for("cdkf"), ["foreign", *ORDER])
+    case = get_case("case1")
+    result = master.run(5.0, case.parameters)
+    assert result.error is None
+    got = columns_of(result)
+    reference = run_inprocess(5.0, case.parameters)
+    for i, name in enumerate(COLUMNS):
+        np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)
+    assert np.all(got["foreign.mark"] == 42.0) and np.all(got["foreign.rate"] == 7.0)
+    assert got["foreign.y"][-1] == pytest.approx(-1.0 + 7.0 * 5.0)
+
+
+def test_a_copy_of_the_fmu_alone_runs_in_a_fresh_process_outside_the_repo(fmu_paths, tmp_path):
+    """Everything the FMU needs is in the .fmu: run it from a bare folder, in
+    an isolated interpreter (-I: no PYTHONPATH, no current folder on sys.path)."""
+    for path in fmu_paths.values():
+        shutil.copy(path, tmp_path)
+    script = tmp_path / "check.py"
+    script.write_text(
+        "import importlib.util, math\n"
+        "assert importlib.util.find_spec('fmus') is None, 'the repository leaked in'\n"
+        "from fmpy import simulate_fmu\n"
+        "r = simulate_fmu('QuadPayloadPlant.fmu', stop_time=1.0, output_interval=0.01,\n"
+        "                 start_values={'phi_l_0': 0.2, 'phi_l_noise_std': 0.0})\n"
+        "print(len(r), r['phi_l'][0], r['phi_l'][-1], r['cable_tension'][-1])\n"
+        "for f in ('CableAngleCDKF.fmu', 'PayloadController.fmu'):\n"
+        "    r2 = simulate_fmu(f, stop_time=0.1, output_interval=0.01)\n"
+        "    print(f, len(r2))\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, "-I", str(script)], cwd=tmp_path, capture_output=True,
+                          text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    first = done.stdout.split("\n")[0].split()
+    assert int(first[0]) == 101 and float(first[1]) == 0.2
+    assert abs(float(first[2])) < 0.2 and float(first[3]) > 0  # a swinging, taut pendulum
+
+
+def test_master_refuses_a_wrong_connection_before_running(fmu_paths):
+    wrong = connections_for("cdkf") + [("plant.u1", "controller.x_Q"), ("plant.nothing", "estimator.phi_l_meas")]
+    with pytest.raises(ConfigurationError) as info:
+        Master(fmu_paths, wrong, ORDER)
+    text = str(info.value)
+    assert "plant.u1: causality is input, expected output" in text
+    assert "plant.nothing" in text and "connected twice" in text
