@@ -11,8 +11,10 @@ imports the slave class from it.
 """
 import argparse
 import shutil
+import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -61,21 +63,56 @@ def stage(component, identifier, package, where):
     return script
 
 
-def build_one(component, out_dir):
+def compile_status_shim(where):
+    """Compile ``fmus/native/status_shim.c`` (see its header for why) for linux64."""
+    import fmpy
+
+    if not sys.platform.startswith("linux"):
+        return None
+    target = Path(where) / "status_shim.so"
+    command = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-I", str(Path(fmpy.__file__).parent / "c-code"),
+               str(FMUS / "native" / "status_shim.c"), "-o", str(target), "-ldl"]
+    try:
+        subprocess.run(command, check=True, capture_output=True, text=True)
+    except FileNotFoundError:
+        print("warning: gcc not found: the FMUs keep pythonfmu's status mapping "
+              "(fmi2Fatal / fmi2Discard instead of fmi2Error)", file=sys.stderr)
+        return None
+    except subprocess.CalledProcessError as error:
+        raise SystemExit(f"compiling the status shim failed:\n{error.stderr}")
+    return target
+
+
+def install_status_shim(fmu, identifier, shim):
+    """Put the shim in pythonfmu's place as binaries/linux64/<id>.so."""
+    original = f"binaries/linux64/{identifier}.so"
+    renamed = f"binaries/linux64/{identifier}_pythonfmu.so"
+    rebuilt = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(fmu) as old, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as new:
+        for item in old.infolist():
+            name = renamed if item.filename == original else item.filename
+            new.writestr(name, old.read(item.filename))
+        new.write(shim, original)
+    rebuilt.replace(fmu)
+
+
+def build_one(component, out_dir, shim=None):
     from pythonfmu.builder import FmuBuilder
 
     identifier, package = COMPONENTS[component]
     with tempfile.TemporaryDirectory(prefix=f"stage_{component}_") as tmp:
         where = Path(tmp)
         script = stage(component, identifier, package, where)
-        fmu = FmuBuilder.build_FMU(script, dest=out_dir,
-                                   project_files=[where / package, where / "requirements.txt"])
+        fmu = Path(FmuBuilder.build_FMU(script, dest=out_dir,
+                                        project_files=[where / package, where / "requirements.txt"]))
+        if shim is not None:
+            install_status_shim(fmu, identifier, shim)
         # pythonfmu imports the script to read the class; forget it so that a
         # later build in this process does not see this one's package.
         for name in [m for m in sys.modules if m == package or m.startswith(package + ".")
                      or m == identifier]:
             del sys.modules[name]
-    return Path(fmu)
+    return fmu
 
 
 def variables_table(fmu_path):
@@ -109,11 +146,13 @@ def build_all(out_dir=ROOT / "build" / "fmus", components=tuple(COMPONENTS), qui
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     built = {}
-    for component in components:
-        fmu = build_one(component, out_dir)
+    with tempfile.TemporaryDirectory(prefix="shim_") as tmp:
+        shim = compile_status_shim(tmp)
+        for component in components:
+            built[component] = build_one(component, out_dir, shim)
+    for component, fmu in built.items():
         if readmes:
             update_readme(component, fmu)
-        built[component] = fmu
         if not quiet:
             print(f"built {fmu.relative_to(ROOT) if fmu.is_relative_to(ROOT) else fmu}")
     return built

@@ -10,7 +10,7 @@ from filterpy.common import van_loan_discretization
 from filterpy.kalman import KalmanFilter
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_discrete_are
-from scipy.stats import chi2
+from scipy.stats import binom, chi2
 
 from fmus.checks import ModelInputError
 from fmus.estimator.model import CableAngleCDKF, discretize
@@ -200,9 +200,11 @@ def nees(f, x_true):
 
 
 def test_nees_and_nis_consistent_on_own_model():
-    """200 runs sampled from the model: the mean NEES at several times lies in
-    the 99% chi2(2N)/N interval, the mean NIS per time in chi2(N)/N, and the
-    NIS pooled over all steps and runs in chi2(N K)/(N K)."""
+    """200 runs sampled from the model.  NEES: the mean over runs at six times
+    lies in the chi2(2N)/N interval (99% family-wise, Bonferroni).  NIS: pooled
+    over all steps and runs it lies in the 99% chi2(NK)/(NK) interval, and the
+    per-time means leave their 95% chi2(N)/N interval about 5% of the time
+    (innovations of a consistent filter are white, hence independent)."""
     g, l, q_w, r_v, dt = 9.81, 0.75, 0.25, 0.01, 0.01
     n_runs, n_steps = 200, 300
     x_mean, P0 = np.array([0.2, -0.5]), np.diag([0.05, 0.3])
@@ -225,17 +227,19 @@ def test_nees_and_nis_consistent_on_own_model():
             if k in nees_sum:
                 nees_sum[k] += nees(f, x[k, j])
 
-    lo, hi = chi2.ppf([0.005, 0.995], 2 * n_runs) / n_runs
+    alpha = 0.01 / len(check_at)
+    lo, hi = chi2.ppf([alpha / 2, 1 - alpha / 2], 2 * n_runs) / n_runs
     for k, s in nees_sum.items():
         assert lo <= s / n_runs <= hi, (k, s / n_runs, lo, hi)
 
-    lo, hi = chi2.ppf([0.005, 0.995], n_runs) / n_runs
-    for k in check_at[1:]:
-        assert lo <= nis[k - 1].mean() <= hi, (k, nis[k - 1].mean(), lo, hi)
-
-    dof = nis.size  # innovations of a consistent filter are white: independent
+    dof = nis.size
     lo, hi = chi2.ppf([0.005, 0.995], dof) / dof
     assert lo <= nis.mean() <= hi, (nis.mean(), lo, hi)
+
+    lo, hi = chi2.ppf([0.025, 0.975], n_runs) / n_runs
+    per_time = nis.mean(axis=1)
+    outside = int(np.sum((per_time < lo) | (per_time > hi)))
+    assert outside <= binom.ppf(0.995, n_steps, 0.05), outside
 
 
 def test_nees_consistent_with_advance_schedule():

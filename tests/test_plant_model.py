@@ -398,12 +398,6 @@ def test_step_reports_slack_and_taut_cable(I_l):
     _, t_min = plant.step((0.0, 10.0, 0.0, math.pi, 0.0, 0.0, 0.0, 0.0), plant.hover_thrust(), 0.0, DT)
     assert t_min < -0.1 * weight
 
-    # A mid-step slack is still reported: taut at both ends of an interval is
-    # not enough if it went slack at a substep boundary in between.
-    state0 = (0.0, 10.0, 0.0, math.pi, 0.0, 0.0, 0.0, 0.0)
-    _, t_min = plant.step(state0, plant.hover_thrust(), 0.0, DT)
-    assert t_min <= plant.cable_tension(state0, plant.hover_thrust(), 0.0) + 1e-12
-
     # Hover: taut with the payload weight.
     _, t_min = plant.step((0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), plant.hover_thrust(), 0.0, DT)
     assert t_min == pytest.approx(weight, rel=1e-12)
@@ -415,6 +409,26 @@ def test_step_reports_slack_and_taut_cable(I_l):
     if I_l == 0.0:
         expected = p["m_l"] * p["m_Q"] * p["l"] * 2.0 ** 2 / (p["m_Q"] + p["m_l"])
         assert plant.cable_tension(state, 0.0, 0.0) == pytest.approx(expected, rel=1e-12)
+
+
+def test_step_reports_slack_inside_the_step():
+    """A slack episode between the ends of a step is reported: the quad spins
+    so that the thrust points away from the cable (cos(phi - theta) < 0) at
+    the inner substep boundary only.  The step's minimum equals the smallest
+    tension over the substep states obtained by single-substep steps."""
+    plant = PlanarPlant(**DEFAULT_PARAMS)
+    u1, dt, substeps = plant.hover_thrust(), 0.2, 2
+    omega = (math.pi - 1.2) / (dt / substeps)  # phi - theta: -1.2, about -pi, about -5.1
+    state0 = (0.0, 10.0, 0.0, 1.2, 0.0, 0.0, 0.0, omega)
+    state_end, t_min = plant.step(state0, u1, 0.0, dt, substeps=substeps)
+
+    boundary, tensions = state0, [plant.cable_tension(state0, u1, 0.0)]
+    for _ in range(substeps):
+        boundary, _ = plant.step(boundary, u1, 0.0, dt / substeps, substeps=1)
+        tensions.append(plant.cable_tension(boundary, u1, 0.0))
+    np.testing.assert_allclose(boundary, state_end, rtol=0, atol=1e-12)
+    assert tensions[0] > 0 and tensions[-1] > 0 and min(tensions[1:-1]) < 0  # slack only inside
+    assert t_min == pytest.approx(min(tensions), rel=1e-12)
 
 
 # -- 9. parameter validation ----------------------------------------------------

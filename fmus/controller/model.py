@@ -151,6 +151,12 @@ class PayloadController:
 
     def control(self, t, meas):
         """Advance the command filter to ``t`` and compute the control there."""
+        if self.t is None:
+            raise ModelInputError("control() called before start()")
+        if t < self.t:
+            raise ModelInputError(f"time went backwards: {t!r} s after {self.t!r} s")
+        for name, value in zip(INPUT_NAMES, meas):
+            require_finite(name, value)
         self._advance_filter(t - self.t)
         self.t = t
         return self._compute(t, meas)

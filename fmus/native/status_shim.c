@@ -1,0 +1,154 @@
+/*
+ * FMI 2.0 status shim around pythonfmu's native library.
+ *
+ * Why: pythonfmu (0.7.0) maps every Python exception to fmi2Fatal and a
+ * do_step() that returns False to fmi2Discard; a Python model has no way to
+ * return fmi2Error, which is what FMI 2.0 prescribes for "this instance cannot
+ * go on" (a bad parameter at initialization, a NaN input in a step), while
+ * fmi2Fatal tells the importer that every FMU in the process is corrupted.
+ *
+ * How: build_fmus.py renames pythonfmu's library to <id>_pythonfmu.so and
+ * installs this shim as <id>.so.  The shim forwards every call unchanged,
+ * but gives the inner library its own logger callback, which passes each
+ * message on to the importer and notes whether one was logged with status
+ * fmi2Error.  The model logs its error message with that status before it
+ * raises or returns False, so a call that ends in fmi2Fatal or fmi2Discard
+ * after such a message returns fmi2Error instead.  A fatal status with no
+ * error message before it (a real crash of the Python code) stays fatal.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+typedef struct {
+    void *lib;
+    fmi2Component inner;
+    fmi2CallbackFunctions host;  /* the importer's callbacks */
+    fmi2CallbackFunctions mine;  /* what the inner library gets */
+    int error_logged;
+#define F(name) fmi2##name##TYPE *name;
+    F(FreeInstance) F(SetDebugLogging) F(SetupExperiment) F(EnterInitializationMode)
+    F(ExitInitializationMode) F(Terminate) F(Reset) F(GetReal) F(GetInteger) F(GetBoolean)
+    F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) F(SetString) F(GetFMUstate)
+    F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize) F(SerializeFMUstate)
+    F(DeSerializeFMUstate) F(GetDirectionalDerivative) F(SetRealInputDerivatives)
+    F(GetRealOutputDerivatives) F(DoStep) F(CancelStep) F(GetStatus) F(GetRealStatus)
+    F(GetIntegerStatus) F(GetBooleanStatus) F(GetStringStatus)
+#undef F
+} Shim;
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    if (status == fmi2Error) s->error_logged = 1;
+    /* pythonfmu hands over the finished text; pass it as data, not as a format. */
+    if (s->host.logger)
+        s->host.logger(s->host.componentEnvironment, instanceName, status, category, "%s", message);
+}
+
+static fmi2Status judged(Shim *s, fmi2Status status) {
+    if (s->error_logged && (status == fmi2Fatal || status == fmi2Discard)) status = fmi2Error;
+    s->error_logged = 0;
+    return status;
+}
+
+static int inner_library_path(char *out, size_t size) {
+    Dl_info info;
+    if (!dladdr((void *)&inner_library_path, &info) || !info.dli_fname) return 0;
+    const char *dot = strrchr(info.dli_fname, '.');
+    size_t stem = dot ? (size_t)(dot - info.dli_fname) : strlen(info.dli_fname);
+    const char *suffix = "_pythonfmu.so";
+    if (stem + strlen(suffix) + 1 > size) return 0;
+    memcpy(out, info.dli_fname, stem);
+    strcpy(out + stem, suffix);
+    return 1;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    char path[4096];
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (!s) return NULL;
+    if (functions) s->host = *functions;
+    s->mine = s->host;
+    s->mine.logger = shim_logger;
+    s->mine.componentEnvironment = s;
+    if (!inner_library_path(path, sizeof path) || !(s->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL))) {
+        if (s->host.logger)
+            s->host.logger(s->host.componentEnvironment, instanceName, fmi2Fatal, "logStatusFatal",
+                           "cannot load the pythonfmu library %s: %s", path, dlerror());
+        free(s);
+        return NULL;
+    }
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(s->lib, "fmi2Instantiate");
+#define F(name) s->name = (fmi2##name##TYPE *)dlsym(s->lib, "fmi2" #name);
+    F(FreeInstance) F(SetDebugLogging) F(SetupExperiment) F(EnterInitializationMode)
+    F(ExitInitializationMode) F(Terminate) F(Reset) F(GetReal) F(GetInteger) F(GetBoolean)
+    F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) F(SetString) F(GetFMUstate)
+    F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize) F(SerializeFMUstate)
+    F(DeSerializeFMUstate) F(GetDirectionalDerivative) F(SetRealInputDerivatives)
+    F(GetRealOutputDerivatives) F(DoStep) F(CancelStep) F(GetStatus) F(GetRealStatus)
+    F(GetIntegerStatus) F(GetBooleanStatus) F(GetStringStatus)
+#undef F
+    if (instantiate)
+        s->inner = instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, loggingOn);
+    if (!s->inner) {
+        dlclose(s->lib);
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (!s) return;
+    if (s->FreeInstance) s->FreeInstance(s->inner);
+    dlclose(s->lib);
+    free(s);
+}
+
+/* Forward a call; map the status as described at the top of this file. */
+#define CALL(name, ...)                                                   \
+    Shim *s = (Shim *)c;                                                  \
+    if (!s || !s->name) return fmi2Error;                                 \
+    s->error_logged = 0;                                                  \
+    return judged(s, s->name(s->inner, ##__VA_ARGS__));
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { CALL(SetDebugLogging, on, n, cat) }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start, fmi2Boolean stopDef, fmi2Real stop) { CALL(SetupExperiment, tolDef, tol, start, stopDef, stop) }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { CALL(EnterInitializationMode) }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { CALL(ExitInitializationMode) }
+fmi2Status fmi2Terminate(fmi2Component c) { CALL(Terminate) }
+fmi2Status fmi2Reset(fmi2Component c) { CALL(Reset) }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) { CALL(GetReal, vr, n, v) }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { CALL(GetInteger, vr, n, v) }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { CALL(GetBoolean, vr, n, v) }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { CALL(GetString, vr, n, v) }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) { CALL(SetReal, vr, n, v) }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { CALL(SetInteger, vr, n, v) }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) { CALL(SetBoolean, vr, n, v) }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { CALL(SetString, vr, n, v) }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) { CALL(GetFMUstate, st) }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { CALL(SetFMUstate, st) }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) { CALL(FreeFMUstate, st) }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *size) { CALL(SerializedFMUstateSize, st, size) }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t size) { CALL(SerializeFMUstate, st, b, size) }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *st) { CALL(DeSerializeFMUstate, b, size, st) }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) { CALL(GetDirectionalDerivative, u, nu, z, nz, dv, dz) }
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]) { CALL(SetRealInputDerivatives, vr, n, order, v) }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]) { CALL(GetRealOutputDerivatives, vr, n, order, v) }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) { CALL(DoStep, t, h, noSetPrior) }
+fmi2Status fmi2CancelStep(fmi2Component c) { CALL(CancelStep) }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { CALL(GetStatus, k, v) }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) { CALL(GetRealStatus, k, v) }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) { CALL(GetIntegerStatus, k, v) }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) { CALL(GetBooleanStatus, k, v) }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) { CALL(GetStringStatus, k, v) }

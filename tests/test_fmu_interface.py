@@ -1,0 +1,143 @@
+"""Each built FMU on its own, through fmpy: its modelDescription, its status
+codes, and its behaviour at the edges of the model."""
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+from fmpy.validation import validate_fmu
+
+ROOT = Path(__file__).resolve().parent.parent
+FMI2_ERROR, FMI2_WARNING = 3, 1
+
+
+class Instance:
+    """A bare fmpy slave with a logger that keeps the messages."""
+
+    def __init__(self, path, tmp_path):
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.messages = []
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode())))
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = callbacks
+        unzipped = extract(str(path), unzipdir=str(tmp_path / f"unzip_{len(list(tmp_path.iterdir()))}"))
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="under_test")
+        self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+
+    def set(self, **values):
+        for name, value in values.items():
+            if isinstance(value, bool):
+                self.slave.setBoolean([self.vr[name]], [value])
+            elif isinstance(value, int):
+                self.slave.setInteger([self.vr[name]], [value])
+            else:
+                self.slave.setReal([self.vr[name]], [float(value)])
+
+    def get(self, *names):
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def close(self):
+        self.slave.freeInstance()
+
+
+@pytest.fixture
+def plant(fmu_paths, tmp_path):
+    instance = Instance(fmu_paths["plant"], tmp_path)
+    yield instance
+    instance.close()
+
+
+@pytest.mark.parametrize("name", ["plant", "estimator", "controller"])
+def test_fmu_passes_fmpy_validation(fmu_paths, name):
+    assert validate_fmu(str(fmu_paths[name])) == []
+
+
+@pytest.mark.parametrize("name", ["plant", "estimator", "controller"])
+def test_model_description_carries_units_descriptions_and_default_experiment(fmu_paths, name):
+    md = read_model_description(str(fmu_paths[name]))
+    assert md.defaultExperiment.stepSize == "0.01" or float(md.defaultExperiment.stepSize) == 0.01
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit, v.name
+    assert {u.name for u in md.unitDefinitions} >= {v.unit for v in md.modelVariables if v.unit}
+
+
+@pytest.mark.parametrize("component", ["plant", "estimator", "controller"])
+def test_component_readme_lists_exactly_the_fmus_variables(fmu_paths, component):
+    sys.path.insert(0, str(ROOT))
+    import build_fmus
+
+    text = (ROOT / "fmus" / component / "README.md").read_text()
+    table = text.split(build_fmus.VARIABLES_BEGIN)[1].split(build_fmus.VARIABLES_END)[0].strip()
+    assert table == build_fmus.variables_table(fmu_paths[component])
+
+
+@pytest.mark.parametrize("name, value", [("m_Q", -1.0), ("l", 0.0), ("I_yy", 0.0), ("g", math.nan),
+                                         ("m_l", -0.5), ("phi_l_0", math.inf), ("phi_l_noise_std", -1.0)])
+def test_bad_plant_parameter_gives_fmi2Error_at_initialization(plant, name, value):
+    plant.set(**{name: value})
+    with pytest.raises(FMICallException) as info:
+        plant.slave.exitInitializationMode()
+    assert info.value.status == FMI2_ERROR
+    errors = [m for s, m in plant.messages if s == FMI2_ERROR]
+    assert any(name in m and repr(value).lstrip("-") in m for m in errors), plant.messages
+
+
+def test_nan_input_gives_fmi2Error_from_doStep(plant):
+    plant.slave.exitInitializationMode()
+    plant.set(tau_y=math.nan)
+    with pytest.raises(FMICallException) as info:
+        plant.slave.doStep(0.0, 0.01)
+    assert info.value.status == FMI2_ERROR
+    assert any("tau_y" in m and "nan" in m for s, m in plant.messages if s == FMI2_ERROR)
+
+
+def test_bad_estimator_parameter_gives_fmi2Error(fmu_paths, tmp_path):
+    estimator = Instance(fmu_paths["estimator"], tmp_path)
+    estimator.set(r_v=0.0)
+    with pytest.raises(FMICallException) as info:
+        estimator.slave.exitInitializationMode()
+    estimator.close()
+    assert info.value.status == FMI2_ERROR
+    assert any("r_v" in m for _, m in estimator.messages)
+
+
+def test_slack_cable_is_flagged_and_logged_once_per_episode(plant):
+    """Pushing down (u1 < 0) makes the tension negative: the plant says so."""
+    plant.set(phi_l_noise_std=0.0)
+    plant.slave.exitInitializationMode()
+    slack_vr = plant.vr["cable_slack"]
+    flags, t = [], 0.0
+    for u1 in [14.715] * 5 + [-5.0] * 10 + [14.715] * 10 + [-5.0] * 5:
+        plant.set(u1=u1)
+        plant.slave.doStep(t, 0.01)
+        t += 0.01
+        flags.append(plant.slave.getBoolean([slack_vr])[0])
+    assert flags == [False] * 5 + [True] * 10 + [False] * 10 + [True] * 5
+    warnings = [m for s, m in plant.messages if s == FMI2_WARNING]
+    assert len(warnings) == 2 and all("slack" in m for m in warnings)
+    assert "t = 0.06 s" in warnings[0] and "t = 0.26 s" in warnings[1]
+
+
+def test_hover_thrust_holds_the_system_still(plant):
+    plant.set(phi_l_noise_std=0.0)
+    plant.slave.exitInitializationMode()
+    for k in range(500):
+        plant.slave.doStep(k * 0.01, 0.01)
+    names = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
+    assert np.max(np.abs(plant.get(*names))) < 1e-12
+    assert plant.get("cable_tension")[0] == pytest.approx(0.5 * 9.81, rel=1e-12)
