@@ -25,6 +25,7 @@ COMPONENTS = {
     "plant": ("QuadPayloadPlant", "quadpayload_plant"),
     "estimator": ("CableAngleCDKF", "quadpayload_cdkf"),
     "controller": ("PayloadController", "quadpayload_controller"),
+    "eso": ("CableAngleESO", "quadpayload_eso"),
 }
 SHARED = ("checks.py", "fmi_slave.py")
 #: What the FMUs import at run time (see README, 'Tools that do not run Python').

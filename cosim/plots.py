@@ -46,3 +46,34 @@ def plot_case(path, title, runs):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_estimators(path, title, runs):
+    """Swing rate and its estimation error for each estimator in the loop."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = 180.0 / math.pi
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for i, (label, (columns, data)) in enumerate(runs.items()):
+        c = {name: data[:, j] for j, name in enumerate(columns)}
+        t = c["time"]
+        error = c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]
+        rms = math.sqrt(float((error ** 2).mean()))
+        axes[0].plot(t, c["plant.phi_l"] * deg, color=f"C{i}", label=f"swing angle, {label} in the loop")
+        axes[1].plot(t, c["plant.phi_l_dot"] * deg, color=f"C{i}", lw=1.2, label=f"actual ({label} run)")
+        axes[1].plot(t, c["estimator.phi_l_dot_hat"] * deg, color=f"C{i}", lw=0.6, alpha=0.6,
+                     label=f"{label} estimate")
+        axes[2].plot(t, error * deg, color=f"C{i}", lw=0.6, label=f"{label}: RMS {rms:.3f} rad/s")
+    for ax, ylabel in zip(axes, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"]):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"{title}: CDKF and ESO", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

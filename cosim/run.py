@@ -16,7 +16,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master  # noqa: E402
 from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
-from cosim.system import FMU_DIR, FMUS, ORDER, ROOT, STEP_SIZE, connections_for  # noqa: E402
+from cosim.system import ESO_FMU, FMU_DIR, FMUS, ORDER, ROOT, STEP_SIZE, connections_for  # noqa: E402
 
 RUN_LABELS = {"cdkf": "CDKF in the loop", "truth": "true swing angle and rate"}
 
@@ -69,36 +69,29 @@ def ensure_fmus(fmu_dir):
         raise ConfigurationError(f"{fmu_dir} lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir}")
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
-    parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
-    parser.add_argument("--out", default="results", help="output folder (default: results)")
-    parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.NAME=VALUE",
-                        help="override a parameter, e.g. --set plant.m_l=0.3 (repeatable)")
-    parser.add_argument("--estimator", choices=["cdkf", "truth"], default="cdkf",
-                        help="feed the controller the CDKF's estimates (default) or the true swing")
-    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel")
-    parser.add_argument("--fmus", default=str(FMU_DIR), help="folder of the FMUs (default: build/fmus)")
-    parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
-    parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
-    args = parser.parse_args(argv)
+def parse_swap(items, instances):
+    """``["estimator=Other.fmu"]`` -> ``{"estimator": Path("Other.fmu")}``."""
+    out = {}
+    for item in items:
+        instance, eq, path = item.partition("=")
+        if not eq or not instance or not path:
+            raise ConfigurationError(f"--swap {item!r}: expected instance=path/to/Other.fmu")
+        if instance not in instances:
+            raise ConfigurationError(f"--swap {item!r}: no instance {instance!r} (instances: {', '.join(instances)})")
+        if not Path(path).is_file():
+            raise ConfigurationError(f"--swap {item!r}: no file {path}")
+        out[instance] = Path(path).resolve()
+    return out
 
-    try:
-        case = get_case(args.case)
-        overrides = parse_set(args.set)
-        fmu_dir = Path(args.fmus).resolve()
-        ensure_fmus(fmu_dir)
-        master = Master({name: fmu_dir / path for name, path in FMUS.items()},
-                        connections_for(args.estimator), ORDER, STEP_SIZE, args.algorithm)
-        stop_time = case.stop_time if args.stop_time is None else args.stop_time
-        result = master.run(stop_time, merge(case.parameters, overrides))
-    except (ConfigurationError, KeyError) as error:
-        print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
-        return 2
 
-    out = Path(args.out)
-    suffix = "" if args.estimator == "cdkf" else f"_{args.estimator}"
-    csv_path = out / f"{args.case}{suffix}.csv"
+def simulate(args, case, fmus, estimator):
+    master = Master(fmus, connections_for(estimator), ORDER, STEP_SIZE, args.algorithm)
+    stop_time = case.stop_time if args.stop_time is None else args.stop_time
+    return master.run(stop_time, merge(case.parameters, parse_set(args.set)))
+
+
+def report(result, csv_path):
+    """Write the CSV and the FMUs' warnings; return False if the run failed."""
     write_csv(csv_path, result.columns, result.data)
     for message in result.warnings:
         print(message, file=sys.stderr)
@@ -106,14 +99,56 @@ def main(argv=None):
         print(f"error: {result.error}", file=sys.stderr)
         reached = f"up to t = {result.data[-1, 0]:g} s" if len(result.data) else "with no step completed"
         print(f"wrote {csv_path} {reached}", file=sys.stderr)
-        return 1
+        return False
+    return True
 
+
+def timing(result):
     simulated = result.data[-1, 0] - result.data[0, 0]
-    extra = [("wall time", result.wall_time, "s", "", None),
-             ("real-time factor", simulated / result.wall_time, "", "", None)]
+    return [("wall time", result.wall_time, "s", "", None),
+            ("real-time factor", simulated / result.wall_time, "", "", None)]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
+    parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
+    parser.add_argument("--out", default="results", help="output folder (default: results)")
+    parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.NAME=VALUE",
+                        help="override a parameter, e.g. --set plant.m_l=0.3 (repeatable)")
+    parser.add_argument("--swap", action="append", default=[], metavar="INSTANCE=FMU",
+                        help="replace an instance's FMU, e.g. --swap estimator=Other.fmu (repeatable)")
+    parser.add_argument("--estimator", choices=["cdkf", "truth"], default="cdkf",
+                        help="feed the controller the estimator's outputs (default) or the true swing")
+    parser.add_argument("--compare-estimators", action="store_true",
+                        help="run the case with the CDKF and with the ESO; compare them")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel")
+    parser.add_argument("--fmus", default=str(FMU_DIR), help="folder of the FMUs (default: build/fmus)")
+    parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
+    parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    args = parser.parse_args(argv)
+
+    out = Path(args.out)
+    try:
+        case = get_case(args.case)
+        parse_set(args.set)  # report a malformed --set before any work
+        fmu_dir = Path(args.fmus).resolve()
+        ensure_fmus(fmu_dir)
+        fmus = {name: fmu_dir / path for name, path in FMUS.items()}
+        fmus.update(parse_swap(args.swap, list(FMUS)))
+        if args.compare_estimators:
+            return compare_estimators(args, case, fmus, fmu_dir, out)
+        result = simulate(args, case, fmus, args.estimator)
+    except (ConfigurationError, KeyError) as error:
+        print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
+        return 2
+
+    suffix = "" if args.estimator == "cdkf" else f"_{args.estimator}"
+    csv_path = out / f"{args.case}{suffix}.csv"
+    if not report(result, csv_path):
+        return 1
     print(f"{case.title} [{RUN_LABELS[args.estimator]}, {args.algorithm}]")
     bounds = metrics(args.case if args.stop_time is None else "", result.columns, result.data)
-    print(format_metrics(bounds, extra))
+    print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")
     if not args.no_plot:
         from cosim.plots import plot_case
@@ -124,6 +159,34 @@ def main(argv=None):
             if path.exists():
                 runs[RUN_LABELS[mode]] = read_csv(path)
         figure = plot_case(out / f"{args.case}.png", case.title, runs)
+        print(f"wrote {figure}")
+    return 0
+
+
+def compare_estimators(args, case, fmus, fmu_dir, out):
+    """The case with the CDKF, then with the ESO in the estimator's place."""
+    eso = fmu_dir / ESO_FMU
+    if not eso.exists():
+        raise ConfigurationError(f"{eso} is missing: run python build_fmus.py")
+    runs = {}
+    for label, estimator_fmu, suffix in (("CDKF", fmus["estimator"], ""), ("ESO", eso, "_eso")):
+        result = simulate(args, case, dict(fmus, estimator=estimator_fmu), "cdkf")
+        csv_path = out / f"{args.case}{suffix}.csv"
+        if not report(result, csv_path):
+            return 1
+        print(f"wrote {csv_path}")
+        runs[label] = result
+    rows = {label: metrics(args.case if args.stop_time is None else "", r.columns, r.data) + timing(r)
+            for label, r in runs.items()}
+    print(f"{case.title}: estimators compared")
+    print(f"{'metric':<34} {'CDKF':>12} {'ESO':>12}  unit   bound")
+    for cdkf_row, eso_row in zip(rows["CDKF"], rows["ESO"]):
+        print(f"{cdkf_row[0]:<34} {cdkf_row[1]:>12.4g} {eso_row[1]:>12.4g}  {cdkf_row[2]:<6} {cdkf_row[3]}")
+    if not args.no_plot:
+        from cosim.plots import plot_estimators
+
+        figure = plot_estimators(out / f"{args.case}_estimators.png", case.title,
+                                 {label: (r.columns, r.data) for label, r in runs.items()})
         print(f"wrote {figure}")
     return 0
 

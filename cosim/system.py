@@ -17,6 +17,9 @@ FMUS = {
     "controller": "PayloadController.fmu",
 }
 
+#: The second estimator, of another design with the CDKF's ports (--compare-estimators).
+ESO_FMU = "CableAngleESO.fmu"
+
 #: The order of a digital controller: the plant steps to t_k and is measured,
 #: the estimator takes the measurement at t_k, then the controller computes
 #: the command at t_k from both; the plant holds it over [t_k, t_k+1].

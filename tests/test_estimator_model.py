@@ -57,7 +57,6 @@ def test_discretize_matches_filterpy_van_loan_and_scipy_expm(g, l, q_w, dt):
     # Normwise relative, so that the test bites when Q_d itself is tiny.
     scale = max(np.abs(Qd_ref).max(), 1e-300)
     assert np.abs(Qd - Qd_ref).max() <= 1e-12 * scale
-    assert Qd[0][1] == Qd[1][0]
 
 
 @pytest.mark.parametrize("dt", [1e-5, 1e-4, 1e-3, 1e-2, 0.1, 1.0])

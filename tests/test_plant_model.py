@@ -63,11 +63,12 @@ def reference_trajectory(plant, state, u1, tau_y, n=N_STEPS, dt=DT):
 
 
 def energy_scale(plant, state):
-    """A size for energies in this motion: pendulum potential plus the
-    magnitudes of the kinetic and potential terms at the start."""
-    p = plant
-    kin = abs(plant.energy(state) - p.m_Q * p.g * state[1] - p.m_l * p.g * (state[1] - p.l * math.cos(state[2])))
-    return p.M * p.g * (p.l + abs(state[1])) + kin + 1.0
+    """A size for the energies in a motion from ``state``: weight times
+    (cable length + altitude) plus a bound on the kinetic energy, plus 1 J."""
+    vx, vz, pd, om = state[4:]
+    kinetic = 0.5 * (plant.M * (abs(vx) + abs(vz) + plant.l * abs(pd)) ** 2
+                     + plant.I_l * pd * pd + plant.I_yy * om * om)
+    return plant.M * plant.g * (plant.l + abs(state[1])) + kinetic + 1.0
 
 
 # -- independent symbolic derivation --------------------------------------------
@@ -466,13 +467,11 @@ def test_massless_payload_rules():
 def test_sensor_is_reproducible_by_seed():
     """Same seed, same measurements; another seed, another sequence."""
     angles = np.linspace(-0.5, 0.5, 50)
-    a = [CableAngleSensor(0.1, 7).measure(x) for x in angles[:1]]
     s1, s2, s3 = CableAngleSensor(0.1, 7), CableAngleSensor(0.1, 7), CableAngleSensor(0.1, 8)
     m1 = np.array([s1.measure(x) for x in angles])
     m2 = np.array([s2.measure(x) for x in angles])
     m3 = np.array([s3.measure(x) for x in angles])
     np.testing.assert_array_equal(m1, m2)
-    assert m1[0] == a[0]
     assert np.abs(m1 - m3).min() > 0.0
     assert np.abs(m1 - angles).max() > 0.0  # noise is actually added
 

@@ -20,7 +20,7 @@ in plain floats costs a few microseconds a step.
 """
 import math
 
-from ..checks import require_finite, require_nonnegative, require_positive
+from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
 
 
 def discretize(g, l, q_w, dt):
@@ -80,6 +80,7 @@ class CableAngleCDKF:
 
     def update(self, phi_l_meas):
         """Measurement update with ``phi_l_meas`` (rad), Joseph form."""
+        require_finite("phi_l_meas", phi_l_meas)
         P00, P01, P11, r = self.P00, self.P01, self.P11, self.r_v
         s = P00 + r
         k0, k1 = P00 / s, P01 / s
@@ -100,10 +101,20 @@ class CableAngleCDKF:
         self._t_last_update = t
 
     def advance(self, t, dt, phi_l_meas):
-        """Propagate from ``t`` to ``t + dt``; update there if one is due."""
+        """Propagate from ``t`` to ``t + dt``; update there if one is due.
+
+        An update is due once ``update_period`` has elapsed since the last
+        one; with a period that is not a whole number of steps, the updates
+        fall on the first communication point after each period.
+        """
+        if self._t_last_update is None:
+            raise ModelInputError("advance() called before start()")
+        require_finite("dt", dt)
         self.predict(dt)
         t_end = t + dt
-        if t_end - self._t_last_update >= self.update_period * (1.0 - 1e-9):
+        # The tolerance covers the rounding of t itself, which grows with |t|.
+        slack = 1e-6 * self.update_period + 8.0 * abs(t_end) * 2.2e-16
+        if t_end - self._t_last_update >= self.update_period - slack:
             self.update(phi_l_meas)
             self._t_last_update = t_end
 

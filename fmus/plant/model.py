@@ -35,10 +35,12 @@ STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "ome
 #: no inertia, so I_yy is our choice and the payload is a point mass.
 DEFAULTS = dict(m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0)
 
-#: Classical RK4 substeps per communication step.  Two substeps of 5 ms keep
-#: the open-loop error against a 1e-12 DOP853 reference near 1e-8 over 2 s
-#: (tests/test_plant_model.py measures it), well inside the 1e-6 budget.
-SUBSTEPS = 2
+#: Classical RK4 substeps per communication step.  With two substeps the
+#: open-loop error against a 1e-12 DOP853 reference over 2 s of 0.01 s steps
+#: was 2.2e-7 for the paper's parameters but 3.2e-6 for a 0.31 m cable at
+#: 1.26 x hover thrust (the error grows with the swing frequency); three keep
+#: both inside the 1e-6 budget (tests/test_plant_model.py measures it).
+SUBSTEPS = 3
 
 
 class PlanarPlant:
@@ -174,7 +176,8 @@ class CableAngleSensor:
 
     def __init__(self, noise_std=0.1, noise_seed=0):
         require_nonnegative("phi_l_noise_std", noise_std)
-        if int(noise_seed) != noise_seed or noise_seed < 0:
+        if not (isinstance(noise_seed, int) or (isinstance(noise_seed, float) and noise_seed.is_integer())) \
+                or noise_seed < 0:
             raise ModelInputError(f"noise_seed must be a non-negative integer, got {noise_seed!r}")
         import numpy  # the only third-party import at FMU run time
 

@@ -1,0 +1,175 @@
+"""The built FMUs against their checked-in reference results, and the reference
+results against their generator, ``tests/make_references.py``.
+
+The references are computed independently of the project's model code (see
+``make_references.py``); here the *built* FMUs are run through fmpy and
+compared with them, as with the Modelica Reference-FMUs.
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import make_references as refs  # noqa: E402
+
+#: Tolerances: the FMU against its reference (the READMEs), and a regenerated
+#: reference against the checked-in CSV.
+FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9}
+REGENERATION_TOLERANCE = 1e-12
+
+
+def _max_deviation(actual, expected):
+    return float(np.max(np.abs(np.asarray(actual, float) - np.asarray(expected, float))))
+
+
+class Slave:
+    """A built FMU instantiated with fmpy, in initialization mode after construction."""
+
+    def __init__(self, unzipped, md, name="reference"):
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.slave.instantiate()
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+
+    def set(self, **values):
+        self.slave.setReal([self.vr[n] for n in values], [float(v) for v in values.values()])
+
+    def get(self, names):
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def close(self):
+        self.slave.terminate()
+        self.slave.freeInstance()
+
+
+@pytest.fixture(scope="module")
+def unzipped(fmu_paths, tmp_path_factory):
+    """component -> (extracted folder, model description) of the built FMUs."""
+    out = {}
+    for component, path in fmu_paths.items():
+        folder = tmp_path_factory.mktemp(f"ref_{component}")
+        out[component] = (extract(str(path), unzipdir=str(folder)), read_model_description(str(path)))
+    return out
+
+
+def _start_values(md):
+    return {v.name: v.start for v in md.modelVariables}
+
+
+# ------------------------------------------------------------- CSV vs generator
+
+@pytest.mark.parametrize("component", sorted(refs.GENERATORS))
+def test_checked_in_reference_equals_its_generator(component):
+    columns, rows = refs.GENERATORS[component]()
+    csv_columns, csv_rows = refs.read_csv(refs.reference_path(component))
+    assert tuple(csv_columns) == tuple(columns)
+    assert csv_rows.shape == rows.shape
+    assert _max_deviation(csv_rows, rows) <= REGENERATION_TOLERANCE
+
+
+@pytest.mark.parametrize("component", sorted(refs.GENERATORS))
+def test_reference_csv_format(component):
+    """A header of column names, then comma-separated values written ``%.17g``."""
+    lines = refs.reference_path(component).read_text().splitlines()
+    columns, rows = refs.read_csv(refs.reference_path(component))
+    assert lines[0] == ",".join(columns)
+    assert len(lines) == rows.shape[0] + 1
+    for line in lines[1:]:
+        assert all(text == "%.17g" % float(text) for text in line.split(",")), line
+
+
+def test_fmu_defaults_are_the_reference_parameters(unzipped):
+    """The references assume the FMUs' default parameters; a changed default shows up here."""
+    for component, parameters in (("plant", refs.PLANT_PARAMETERS),
+                                  ("estimator", refs.ESTIMATOR_PARAMETERS),
+                                  ("controller", refs.CONTROLLER_PARAMETERS)):
+        start = _start_values(unzipped[component][1])
+        for name, value in parameters.items():
+            assert float(start[name]) == pytest.approx(value, rel=1e-15, abs=0), (component, name)
+    start = _start_values(unzipped["controller"][1])
+    assert all(float(start[n]) == 0.0 for n in ("x_ref", "z_ref", "vx_cruise"))
+    start = _start_values(unzipped["estimator"][1])
+    assert float(start["update_period"]) == refs.ESTIMATOR_RUN["step"]
+    assert [float(start[n]) for n in ("phi_l_hat_0", "phi_l_dot_hat_0", "P_phi_l_0", "P_phi_l_dot_0")] == \
+        [0.0, 0.0, *refs.ESTIMATOR_RUN["P0"]]
+
+
+# ----------------------------------------------------------- built FMU vs CSV
+
+def test_plant_fmu_matches_reference(unzipped):
+    columns, expected = refs.read_csv(refs.reference_path("plant"))
+    run = refs.PLANT_RUN
+    slave = Slave(*unzipped["plant"])
+    try:
+        slave.set(**refs.PLANT_PARAMETERS, phi_l_0=run["phi_l_0"], theta_0=run["theta_0"], phi_l_noise_std=0.0)
+        slave.set(u1=run["u1"], tau_y=run["tau_y"])
+        slave.slave.exitInitializationMode()
+        states = list(columns[1:])
+        rows = [[0.0, *slave.get(states)]]
+        slack = [slave.slave.getBoolean([slave.vr["cable_slack"]])[0]]
+        for k in range(run["n_steps"]):
+            slave.set(u1=run["u1"], tau_y=run["tau_y"])
+            slave.slave.doStep(currentCommunicationPoint=k * run["step"], communicationStepSize=run["step"])
+            rows.append([(k + 1) * run["step"], *slave.get(states)])
+            slack.append(slave.slave.getBoolean([slave.vr["cable_slack"]])[0])
+    finally:
+        slave.close()
+    rows = np.array(rows)
+    assert not any(slack), "the reference run must keep the cable taut"
+    assert rows.shape == expected.shape
+    deviation = {name: _max_deviation(rows[:, i], expected[:, i]) for i, name in enumerate(columns)}
+    print("plant max |FMU - reference|:", deviation)
+    assert max(deviation.values()) <= FMU_TOLERANCE["plant"], deviation
+
+
+def test_estimator_fmu_matches_reference(unzipped):
+    columns, expected = refs.read_csv(refs.reference_path("estimator"))
+    times, measurements = expected[:, 0], expected[:, 1]
+    outputs = list(columns[2:])
+    slave = Slave(*unzipped["estimator"])
+    try:
+        slave.set(phi_l_meas=measurements[0])  # the first update takes the t = 0 measurement
+        slave.slave.exitInitializationMode()
+        rows = [slave.get(outputs)]
+        step = refs.ESTIMATOR_RUN["step"]
+        for k in range(1, times.size):
+            # the FMU updates at the end of each step with its current input:
+            # give it the measurement of the step's end time
+            slave.set(phi_l_meas=measurements[k])
+            slave.slave.doStep(currentCommunicationPoint=(k - 1) * step, communicationStepSize=step)
+            rows.append(slave.get(outputs))
+    finally:
+        slave.close()
+    rows = np.array(rows)
+    assert rows.shape == expected[:, 2:].shape
+    deviation = {name: _max_deviation(rows[:, i], expected[:, 2 + i]) for i, name in enumerate(outputs)}
+    print("estimator max |FMU - reference|:", deviation)
+    assert max(deviation.values()) <= FMU_TOLERANCE["estimator"], deviation
+
+
+def test_controller_fmu_matches_reference(unzipped):
+    columns, expected = refs.read_csv(refs.reference_path("controller"))
+    n_in = len(refs.CONTROLLER_INPUTS)
+    assert tuple(columns) == refs.CONTROLLER_COLUMNS
+    rows = []
+    for i, row in enumerate(expected):
+        slave = Slave(*unzipped["controller"], name=f"row{i}")  # a fresh controller at t = 0 per row
+        try:
+            slave.set(**dict(zip(refs.CONTROLLER_INPUTS, row[:n_in])))
+            slave.slave.exitInitializationMode()
+            rows.append(slave.get(refs.CONTROLLER_OUTPUTS))
+        finally:
+            slave.close()
+    rows = np.array(rows)
+    clipped = np.abs(expected[:, -1]) >= refs.CONTROLLER_PARAMETERS["theta_max"]
+    assert 0 < clipped.sum() < len(expected) / 2
+    deviation = {name: _max_deviation(rows[:, i], expected[:, n_in + i])
+                 for i, name in enumerate(refs.CONTROLLER_OUTPUTS)}
+    print("controller max |FMU - reference|:", deviation)
+    assert max(deviation.values()) <= FMU_TOLERANCE["controller"], deviation
