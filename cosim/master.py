@@ -12,8 +12,10 @@ and unit) and every parameter it is asked to set.  Results are kept in a
 preallocated array, one column per output of every FMU, so a run that fails
 still returns every communication point it completed.
 """
+import atexit
 import ctypes
 import difflib
+import os
 import shutil
 import tempfile
 import time
@@ -59,6 +61,28 @@ def _split(port):
     return instance, variable
 
 
+_EXTRACTED = {}
+
+
+def _extracted(path):
+    """The folder an FMU file is unpacked to, once per file and process.
+
+    The master never unloads an FMU's library (``close`` frees the instance
+    only): pythonfmu's library, unloaded while the Python interpreter lives
+    on, corrupts the heap, which shows as an abort at process exit (seen in
+    about 40 % of runs).  Unpacking each file once means that every later run
+    of the same FMU loads the library already in memory, so many runs in one
+    process (tuning, Monte Carlo) do not pile up copies of it.
+    """
+    stat = os.stat(path)
+    key = (os.path.realpath(path), stat.st_mtime_ns, stat.st_size)
+    if key not in _EXTRACTED:
+        if not _EXTRACTED:
+            atexit.register(lambda: [shutil.rmtree(d, ignore_errors=True) for d in _EXTRACTED.values()])
+        _EXTRACTED[key] = extract(path, unzipdir=tempfile.mkdtemp(prefix="cosim_fmu_"))
+    return _EXTRACTED[key]
+
+
 class _Component:
     """One loaded FMU: its model description, variables and slave."""
 
@@ -76,7 +100,7 @@ class _Component:
         self.unzipdir = None
 
     def load(self, log):
-        self.unzipdir = extract(self.path, unzipdir=tempfile.mkdtemp(prefix=f"cosim_{self.name}_"))
+        self.unzipdir = _extracted(self.path)
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=self.name)
@@ -112,13 +136,13 @@ class _Component:
     def close(self):
         if self.slave is not None:
             try:
-                self.slave.freeInstance()
+                # fmi2FreeInstance only: fmpy's freeInstance() would also
+                # unload the library (see _extracted).
+                self.slave.fmi2FreeInstance(self.slave.component)
             except Exception:
                 pass
             self.slave = None
-        if self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
-            self.unzipdir = None
+        self.unzipdir = None
 
 
 class Master:
@@ -267,28 +291,17 @@ class Master:
 
         rows = 0
         error = None
-        phase, who, t = "loading", None, start_time
+        phase, t = "loading", start_time
+        self._who = None
         try:
             for name in self.order:
-                who = name
+                self._who = name
                 self.components[name].load(self._log)
             phase = "initialization"
-            initialized = set()
-            for name in self.order:
-                who = name
-                comp = self.components[name]
-                comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
-                comp.slave.enterInitializationMode()
-                comp.set(parameters.get(name, {}).items())
-                # Inputs from instances initialized before this one (Gauss-Seidel
-                # initialization, in the same order as the steps).
-                ready = [(target, source) for source, target in self.connections
-                         if _split(target)[0] == name and _split(source)[0] in initialized]
-                if ready:
-                    comp.set((_split(target)[1], current[slots[source]]) for target, source in ready)
-                comp.slave.exitInitializationMode()
-                read(name)
-                initialized.add(name)
+            if self.algorithm == "jacobi":
+                self._initialize_jacobi(parameters, start_time, read, write, current)
+            else:
+                self._initialize_gauss_seidel(parameters, start_time, stop_time, read, slots, current)
             data[0, 0] = start_time
             data[0, 1:] = current[keep]
             rows = 1
@@ -298,19 +311,18 @@ class Master:
             order = [(name, self.components[name].slave) for name in self.order]
             for k in range(n_steps):
                 t = start_time + k * h
-                if jacobi:
-                    snapshot = current.copy()
+                if jacobi:  # every input from the previous communication point
                     for name, slave in order:
-                        who = name
-                        write(name, snapshot)
+                        self._who = name
+                        write(name, current)
                     for name, slave in order:
-                        who = name
+                        self._who = name
                         slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
                     for name, _ in order:
                         read(name)
                 else:
                     for name, slave in order:
-                        who = name
+                        self._who = name
                         write(name, current)
                         slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
                         read(name)
@@ -318,16 +330,59 @@ class Master:
                 row[0] = start_time + (k + 1) * h
                 row[1:] = current[keep]
                 rows += 1
-            phase, who = "termination", None
+            phase = "termination"
             for name, slave in order:
-                who = name
+                self._who = name
                 slave.terminate()
         except FMICallException as exc:
-            error = self._describe_failure(who, phase, t, exc)
+            error = self._describe_failure(self._who, phase, t, exc)
         finally:
             self.close()
         return Result(columns, data[:rows], error, time.perf_counter() - wall_start,
                       [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
+
+    def _initialize_gauss_seidel(self, parameters, start_time, stop_time, read, slots, current):
+        """Each FMU leaves initialization in turn, with the inputs from the
+        ones before it (the same order as the steps)."""
+        initialized = set()
+        for name in self.order:
+            self._who = name
+            comp = self.components[name]
+            comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+            comp.slave.enterInitializationMode()
+            comp.set(parameters.get(name, {}).items())
+            ready = [(target, source) for source, target in self.connections
+                     if _split(target)[0] == name and _split(source)[0] in initialized]
+            if ready:
+                comp.set((_split(target)[1], current[slots[source]]) for target, source in ready)
+            comp.slave.exitInitializationMode()
+            read(name)
+            initialized.add(name)
+
+    def _initialize_jacobi(self, parameters, start_time, read, write, current):
+        """As libcosim and ecos do: all FMUs enter initialization mode, the
+        connected values are exchanged once while all are in it, then all
+        leave it.  An FMU that computes its outputs on leaving initialization
+        (ours do) thus passes its start values at t = 0."""
+        for name in self.order:
+            self._who = name
+            comp = self.components[name]
+            comp.slave.setupExperiment(startTime=start_time)
+            comp.slave.enterInitializationMode()
+            comp.set(parameters.get(name, {}).items())
+        for name in self.order:
+            self._who = name
+            read(name)
+        snapshot = current.copy()
+        for name in self.order:
+            self._who = name
+            write(name, snapshot)
+        for name in self.order:
+            self._who = name
+            self.components[name].slave.exitInitializationMode()
+        for name in self.order:
+            self._who = name
+            read(name)
 
     def _describe_failure(self, who, phase, t, exc):
         # pythonfmu adds a generic 'Fatal py exception' line after the model's

@@ -6,14 +6,17 @@ module registers the variables, writes the parts of the modelDescription that
 pythonfmu leaves out (units, ``min``, ``InitialUnknowns``), and turns a
 :class:`~fmus.checks.ModelInputError` into a logged FMI error.
 
-How errors reach the importer: pythonfmu's native layer maps a Python exception
-to fmi2Fatal and ``do_step`` returning False to fmi2Discard; it has no way to
-return fmi2Error.  So a bad parameter logs its message with status error and
-raises (the call returns fmi2Fatal), and a bad input logs its message and makes
-``do_step`` return False (fmi2Discard).  Either way the message names the
+How errors reach the importer: pythonfmu maps a Python exception to
+fmi2Fatal (and then frees the Python instance twice, see below) and a
+``do_step`` that returns False to fmi2Discard; it has no way to return
+fmi2Error.  So the slave never raises: it logs the error with status error,
+returns normally (``do_step``: False) and refuses further steps, and the
+status shim the build puts in front of pythonfmu's library returns fmi2Error
+for any call during which the model logged an error.  The message names the
 variable and its value, and the master stops with it.
 """
 import math
+import traceback
 from typing import NamedTuple, Optional, Tuple
 from xml.etree.ElementTree import Element, SubElement
 
@@ -76,6 +79,7 @@ class ComponentSlave(Fmi2Slave):
                 port.name, causality=_CAUSALITY[port.causality],
                 variability=variability, description=port.description))
         self._inputs = tuple(p.name for p in self.PORTS if p.causality == "input" and p.type == "Real")
+        self._error = None
 
     # -- what an adapter implements -------------------------------------------
     def start(self):
@@ -85,37 +89,59 @@ class ComponentSlave(Fmi2Slave):
         raise NotImplementedError
 
     # -- FMI calls ----------------------------------------------------------------
+    # No exception may leave these methods: pythonfmu turns one into fmi2Fatal
+    # and releases the Python instance twice (once when it handles the
+    # exception, again in fmi2FreeInstance), which corrupts the interpreter's
+    # heap and crashes a later garbage collection.  Errors are logged instead.
+
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = start_time
 
     def exit_initialization_mode(self):
+        self._error = None
         for port in self.PORTS:
             if port.causality == "parameter" and port.type == "Real":
                 value = getattr(self, port.name)
                 if not math.isfinite(value):
-                    self._fail(f"parameter {port.name} must be finite, got {value!r}")
+                    return self._fail(f"invalid parameter: {port.name} must be finite, got {value!r}")
         try:
             self.start()
         except ModelInputError as error:
             self._fail(f"invalid parameter or initial value: {error}")
+        except Exception as error:  # a bug: say so rather than crash the host
+            self._fail(f"internal error during initialization: {error!r}\n{traceback.format_exc()}")
 
     def do_step(self, current_time, step_size):
+        if self._error is not None:
+            self.log(f"cannot step: {self._error}", Fmi2Status.error)
+            return False
         for name in self._inputs:
             value = getattr(self, name)
             if not math.isfinite(value):
-                self.log(f"t = {current_time:.6g} s: input {name} must be finite, got {value!r}",
+                self.log(f"input {name} must be finite, got {value!r} (step from t = {current_time:.6g} s)",
                          Fmi2Status.error)
                 return False
         try:
             self.step(current_time, step_size)
         except ModelInputError as error:
-            self.log(f"t = {current_time:.6g} s: {error}", Fmi2Status.error)
+            self._fail(f"{error} (step from t = {current_time:.6g} s)")
+            return False
+        except Exception as error:
+            self._fail(f"internal error in the step from t = {current_time:.6g} s: {error!r}\n"
+                       f"{traceback.format_exc()}")
             return False
         return True
 
     def _fail(self, message):
+        """Log an error and refuse to step from now on.  With the status shim
+        (see fmus/native/status_shim.c) the FMI call returns fmi2Error.  The
+        Real outputs become NaN, so that a host that ignores status codes
+        (ecos 0.7.2 does) still sees that the results are not valid."""
+        self._error = message
         self.log(message, Fmi2Status.error)
-        raise ModelInputError(message)
+        for port in self.PORTS:
+            if port.causality == "output" and port.type == "Real":
+                setattr(self, port.name, math.nan)
 
     # -- modelDescription ---------------------------------------------------------
     def to_xml(self, model_options=dict()):

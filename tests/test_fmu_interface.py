@@ -50,7 +50,8 @@ class Instance:
         return self.slave.getReal([self.vr[n] for n in names])
 
     def close(self):
-        self.slave.freeInstance()
+        # free the instance, keep the library loaded (see cosim.master._extracted)
+        self.slave.fmi2FreeInstance(self.slave.component)
 
 
 @pytest.fixture

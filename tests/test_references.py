@@ -45,7 +45,8 @@ class Slave:
 
     def close(self):
         self.slave.terminate()
-        self.slave.freeInstance()
+        # free the instance, keep the library loaded (see cosim.master._extracted)
+        self.slave.fmi2FreeInstance(self.slave.component)
 
 
 @pytest.fixture(scope="module")

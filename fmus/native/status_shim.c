@@ -11,10 +11,9 @@
  * installs this shim as <id>.so.  The shim forwards every call unchanged,
  * but gives the inner library its own logger callback, which passes each
  * message on to the importer and notes whether one was logged with status
- * fmi2Error.  The model logs its error message with that status before it
- * raises or returns False, so a call that ends in fmi2Fatal or fmi2Discard
- * after such a message returns fmi2Error instead.  A fatal status with no
- * error message before it (a real crash of the Python code) stays fatal.
+ * fmi2Error.  The model logs its errors with that status and returns
+ * normally (it never raises: see fmus/fmi_slave.py), so any call during which
+ * an error was logged returns fmi2Error.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -44,13 +43,23 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName, f
                         fmi2String category, fmi2String message, ...) {
     Shim *s = (Shim *)env;
     if (status == fmi2Error) s->error_logged = 1;
-    /* pythonfmu hands over the finished text; pass it as data, not as a format. */
-    if (s->host.logger)
-        s->host.logger(s->host.componentEnvironment, instanceName, status, category, "%s", message);
+    if (!s->host.logger || !message) return;
+    /* pythonfmu hands over the finished text as the format string.  Escape its
+       '%' so that it stays text for any importer, formatting logger or not. */
+    size_t n = strlen(message), k = 0;
+    char *text = (char *)malloc(2 * n + 1);
+    if (!text) return;
+    for (size_t i = 0; i < n; i++) {
+        if (message[i] == '%') text[k++] = '%';
+        text[k++] = message[i];
+    }
+    text[k] = '\0';
+    s->host.logger(s->host.componentEnvironment, instanceName, status, category, text);
+    free(text);
 }
 
 static fmi2Status judged(Shim *s, fmi2Status status) {
-    if (s->error_logged && (status == fmi2Fatal || status == fmi2Discard)) status = fmi2Error;
+    if (s->error_logged) status = fmi2Error;
     s->error_logged = 0;
     return status;
 }
@@ -111,7 +120,10 @@ void fmi2FreeInstance(fmi2Component c) {
     Shim *s = (Shim *)c;
     if (!s) return;
     if (s->FreeInstance) s->FreeInstance(s->inner);
-    dlclose(s->lib);
+    /* pythonfmu's library is not dlclose'd: unloading it while the Python
+       interpreter lives on corrupts the heap, which shows at process exit
+       (seen in about 40 % of runs under fmpy).  The next fmi2Instantiate
+       dlopens the same file and gets the same handle back. */
     free(s);
 }
 

@@ -3,6 +3,7 @@ import math
 
 from pythonfmu.enums import Fmi2Status
 
+from ..checks import ModelInputError
 from ..fmi_slave import ComponentSlave, Port
 from .model import DEFAULTS, STATE_NAMES, CableAngleSensor, PlanarPlant, check_state
 
@@ -60,7 +61,7 @@ class QuadPayloadPlant(ComponentSlave):
         (self.x_Q, self.z_Q, self.phi_l, self.theta,
          self.vx_Q, self.vz_Q, self.phi_l_dot, self.omega_y) = state
         if not all(map(math.isfinite, state)):
-            self._fail(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(STATE_NAMES, state))}")
+            raise ModelInputError(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(STATE_NAMES, state))}")
         self.phi_l_meas = self.sensor.measure(self.phi_l)
         self.cable_tension = self.model.cable_tension(state, self.u1, self.tau_y)
         self.x_l, self.z_l = self.model.payload_position(state)
