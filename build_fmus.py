@@ -155,8 +155,32 @@ def build_all(out_dir=ROOT / "build" / "fmus", components=tuple(COMPONENTS), qui
         if readmes:
             update_readme(component, fmu)
         if not quiet:
-            print(f"built {fmu.relative_to(ROOT) if fmu.is_relative_to(ROOT) else fmu}")
+            print(f"built {_shown(fmu)}")
+    if all(c in built for c in ("plant", "estimator", "controller")):
+        for ssp in write_system_ssps(out_dir, out_dir.parent):
+            if not quiet:
+                print(f"wrote {_shown(ssp)}")
     return built
+
+
+def _shown(path):
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+
+
+def write_system_ssps(fmu_dir, where):
+    """``QuadPayload.ssp`` with every case as a named parameter set, and one
+    archive per case, because libcosim applies the first set it finds and
+    cannot choose one by name."""
+    sys.path.insert(0, str(ROOT))
+    from cosim.cases import CASES
+    from cosim.ssp import write_ssp
+    from cosim.system import CONNECTIONS, FMUS
+
+    fmus = {name: Path(fmu_dir) / file for name, file in FMUS.items()}
+    written = [write_ssp(Path(where) / "QuadPayload.ssp", fmus, CONNECTIONS, CASES)]
+    for case in CASES:
+        written.append(write_ssp(Path(where) / f"{case}.ssp", fmus, CONNECTIONS, CASES, case_names=[case]))
+    return [Path(p) for p in written]
 
 
 def main(argv=None):

@@ -68,11 +68,12 @@ def _extracted(path):
     """The folder an FMU file is unpacked to, once per file and process.
 
     The master never unloads an FMU's library (``close`` frees the instance
-    only): pythonfmu's library, unloaded while the Python interpreter lives
-    on, corrupts the heap, which shows as an abort at process exit (seen in
-    about 40 % of runs).  Unpacking each file once means that every later run
-    of the same FMU loads the library already in memory, so many runs in one
-    process (tuning, Monte Carlo) do not pile up copies of it.
+    only): pythonfmu 0.7.0's library frees its global state twice when it is
+    finalized (see fmus/native/status_shim.c), and when that happens while
+    the interpreter lives on, a later garbage collection or the process exit
+    crashes.  Unpacking each file once means that every later run of the same
+    FMU reuses the library already loaded, so many runs in one process
+    (tuning, Monte Carlo) do not pile up copies of it.
     """
     stat = os.stat(path)
     key = (os.path.realpath(path), stat.st_mtime_ns, stat.st_size)

@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -17,6 +19,8 @@ from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master  # noqa: E402
 from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
 from cosim.system import ESO_FMU, FMU_DIR, FMUS, ORDER, ROOT, STEP_SIZE, connections_for  # noqa: E402
+
+MASTERS = ("fmpy", "libcosim", "ecos")
 
 RUN_LABELS = {"cdkf": "CDKF in the loop", "truth": "true swing angle and rate"}
 
@@ -58,7 +62,9 @@ def merge(base, override):
 
 
 def ensure_fmus(fmu_dir):
-    missing = [name for name in FMUS.values() if not (fmu_dir / name).exists()]
+    """Build the FMUs (and the SSP) if they are missing from the default folder."""
+    needed = [fmu_dir / name for name in FMUS.values()] + [fmu_dir / ESO_FMU, system_ssp(fmu_dir)]
+    missing = [path.name for path in needed if not path.exists()]
     if missing and fmu_dir == FMU_DIR:
         print(f"building the FMUs ({', '.join(missing)} missing): python build_fmus.py", file=sys.stderr)
         sys.path.insert(0, str(ROOT))
@@ -67,6 +73,19 @@ def ensure_fmus(fmu_dir):
         build_fmus.build_all(fmu_dir, quiet=True)
     elif missing:
         raise ConfigurationError(f"{fmu_dir} lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir}")
+
+
+def system_ssp(fmu_dir):
+    """build_fmus.py writes the system's SSP beside the FMU folder."""
+    return fmu_dir.parent / "QuadPayload.ssp"
+
+
+def system_connections(fmu_dir, estimator):
+    """The wiring, read from the SSD (the one source of the connections)."""
+    from cosim.ssp import read_connections
+
+    connections, _ = read_connections(system_ssp(fmu_dir))
+    return connections_for(estimator, connections)
 
 
 def parse_swap(items, instances):
@@ -84,10 +103,42 @@ def parse_swap(items, instances):
     return out
 
 
-def simulate(args, case, fmus, estimator):
-    master = Master(fmus, connections_for(estimator), ORDER, STEP_SIZE, args.algorithm)
+def simulate(args, case, fmus, connections):
+    """Run the case with the chosen master; return a Result."""
     stop_time = case.stop_time if args.stop_time is None else args.stop_time
-    return master.run(stop_time, merge(case.parameters, parse_set(args.set)))
+    parameters = merge(case.parameters, parse_set(args.set))
+    if args.master == "fmpy":
+        return Master(fmus, connections, ORDER, STEP_SIZE, args.algorithm).run(stop_time, parameters)
+    return run_engine(args, case, fmus, connections, parameters, stop_time)
+
+
+def run_engine(args, case, fmus, connections, parameters, stop_time):
+    """Run the case in libcosim or ecos, from an SSP of exactly this system."""
+    import tempfile
+    import time
+
+    from cosim.cases import Case
+    from cosim.engines import EngineError, run_ecos, run_libcosim
+    from cosim.master import Result
+    from cosim.ssp import write_ssp
+
+    with tempfile.TemporaryDirectory(prefix="cosim_ssp_") as tmp:
+        # The SSP the build wrote holds the default FMUs and wiring; with a
+        # swap, --set or the truth wiring the engine needs its own.
+        ssp = write_ssp(Path(tmp) / f"{args.case}.ssp", fmus, connections,
+                        {args.case: Case(case.title, stop_time, parameters)})
+        start = time.perf_counter()
+        try:
+            if args.master == "libcosim":
+                columns, data = run_libcosim(ssp, stop_time, STEP_SIZE)
+            else:
+                columns, data = run_ecos(ssp, stop_time, args.case, STEP_SIZE)
+            error = None
+        except EngineError as failure:
+            columns = failure.columns or ["time"]
+            data = failure.data if failure.data is not None else np.empty((0, len(columns)))
+            error = str(failure)
+    return Result(columns, data, error, time.perf_counter() - start, [])
 
 
 def report(result, csv_path):
@@ -121,7 +172,10 @@ def main(argv=None):
                         help="feed the controller the estimator's outputs (default) or the true swing")
     parser.add_argument("--compare-estimators", action="store_true",
                         help="run the case with the CDKF and with the ESO; compare them")
-    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
+                        help="the fmpy master's order (libcosim and ecos always step Jacobi)")
+    parser.add_argument("--master", choices=MASTERS, default="fmpy",
+                        help="the co-simulation engine (default: the project's fmpy master)")
     parser.add_argument("--fmus", default=str(FMU_DIR), help="folder of the FMUs (default: build/fmus)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
@@ -135,9 +189,11 @@ def main(argv=None):
         ensure_fmus(fmu_dir)
         fmus = {name: fmu_dir / path for name, path in FMUS.items()}
         fmus.update(parse_swap(args.swap, list(FMUS)))
+        if args.master != "fmpy" and args.algorithm != "gauss-seidel":
+            raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
         if args.compare_estimators:
             return compare_estimators(args, case, fmus, fmu_dir, out)
-        result = simulate(args, case, fmus, args.estimator)
+        result = simulate(args, case, fmus, system_connections(fmu_dir, args.estimator))
     except (ConfigurationError, KeyError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
@@ -146,7 +202,8 @@ def main(argv=None):
     csv_path = out / f"{args.case}{suffix}.csv"
     if not report(result, csv_path):
         return 1
-    print(f"{case.title} [{RUN_LABELS[args.estimator]}, {args.algorithm}]")
+    how = args.algorithm if args.master == "fmpy" else f"{args.master}, jacobi"
+    print(f"{case.title} [{RUN_LABELS[args.estimator]}, {how}]")
     bounds = metrics(args.case if args.stop_time is None else "", result.columns, result.data)
     print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")
@@ -170,7 +227,7 @@ def compare_estimators(args, case, fmus, fmu_dir, out):
         raise ConfigurationError(f"{eso} is missing: run python build_fmus.py")
     runs = {}
     for label, estimator_fmu, suffix in (("CDKF", fmus["estimator"], ""), ("ESO", eso, "_eso")):
-        result = simulate(args, case, dict(fmus, estimator=estimator_fmu), "cdkf")
+        result = simulate(args, case, dict(fmus, estimator=estimator_fmu), system_connections(fmu_dir, "cdkf"))
         csv_path = out / f"{args.case}{suffix}.csv"
         if not report(result, csv_path):
             return 1

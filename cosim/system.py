@@ -8,6 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"
+SSP = ROOT / "build" / "QuadPayload.ssp"
 STEP_SIZE = 0.01
 
 #: instance name -> FMU file (in the build folder)
@@ -25,42 +26,32 @@ ESO_FMU = "CableAngleESO.fmu"
 #: the command at t_k from both; the plant holds it over [t_k, t_k+1].
 ORDER = ("plant", "estimator", "controller")
 
-_PLANT_TO_CONTROLLER = [
+#: (source output, target input), each as "instance.variable".  build_fmus.py
+#: writes them into build/QuadPayload.ssp, and run.py reads them back from there.
+CONNECTIONS = [
+    ("plant.phi_l_meas", "estimator.phi_l_meas"),
     ("plant.x_Q", "controller.x_Q"),
     ("plant.z_Q", "controller.z_Q"),
     ("plant.vx_Q", "controller.vx_Q"),
     ("plant.vz_Q", "controller.vz_Q"),
     ("plant.theta", "controller.theta"),
     ("plant.omega_y", "controller.omega_y"),
-]
-_COMMANDS = [
+    ("estimator.phi_l_hat", "controller.phi_l"),
+    ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),
     ("controller.u1", "plant.u1"),
     ("controller.tau_y", "plant.tau_y"),
 ]
 
-#: (source output, target input), each as "instance.variable"
-CONNECTIONS = [
-    ("plant.phi_l_meas", "estimator.phi_l_meas"),
-    *_PLANT_TO_CONTROLLER,
-    ("estimator.phi_l_hat", "controller.phi_l"),
-    ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),
-    *_COMMANDS,
-]
-
 #: The paper's comparison: the controller sees the true swing angle and rate
 #: (the estimator still runs, so its estimates are recorded beside the truth).
-CONNECTIONS_TRUTH = [
-    ("plant.phi_l_meas", "estimator.phi_l_meas"),
-    *_PLANT_TO_CONTROLLER,
-    ("plant.phi_l", "controller.phi_l"),
-    ("plant.phi_l_dot", "controller.phi_l_dot"),
-    *_COMMANDS,
-]
+TRUTH_SOURCES = {"controller.phi_l": "plant.phi_l", "controller.phi_l_dot": "plant.phi_l_dot"}
 
 
-def connections_for(estimator="cdkf"):
+def connections_for(estimator="cdkf", connections=CONNECTIONS):
+    """The connections of a mode: 'cdkf' as given, 'truth' with the
+    controller's swing inputs taken from the plant instead."""
     if estimator == "cdkf":
-        return list(CONNECTIONS)
+        return list(connections)
     if estimator == "truth":
-        return list(CONNECTIONS_TRUTH)
+        return [(TRUTH_SOURCES.get(target, source), target) for source, target in connections]
     raise ValueError(f"unknown estimator mode {estimator!r}: use 'cdkf' or 'truth'")

@@ -192,6 +192,7 @@ def test_cli_writes_the_csv_up_to_the_failure(fmu_dir, tmp_path):
     """Same through run.py: exit 1, the message, no traceback, the partial CSV."""
     fmus = tmp_path / "fmus"
     shutil.copytree(fmu_dir, fmus)
+    shutil.copy(fmu_dir.parent / "QuadPayload.ssp", tmp_path)  # the wiring
     broken = build_test_fmu(DATA / "nan_controller" / "NaNController.py", tmp_path)
     shutil.copy(broken, fmus / "PayloadController.fmu")
     done = run_cli("case1", "--out", str(tmp_path / "out"), "--fmus", str(fmus), "--no-plot")

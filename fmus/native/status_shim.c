@@ -64,6 +64,38 @@ static fmi2Status judged(Shim *s, fmi2Status status) {
     return status;
 }
 
+/*
+ * pythonfmu 0.7.0 releases its global PyState twice when its library is
+ * finalized (at dlclose or at process exit): once in the C++ destructor of the
+ * static std::shared_ptr and again in its __attribute__((destructor))
+ * finalizePythonInterpreter(), which assigns nullptr to the already destroyed
+ * shared_ptr.  The double free corrupts the heap; glibc then aborts at exit
+ * ("corrupted double-linked list" in libgfortran's fini, seen in every run of
+ * case 2 here; valgrind shows finalizePythonInterpreter reading freed memory).
+ * Calling finalizePythonInterpreter() *before* the static destructors makes
+ * both later steps no-ops.  So the shim (1) never unloads pythonfmu's library,
+ * (2) pins itself in memory (RTLD_NODELETE), so that (3) an atexit handler it
+ * registers after loading that library runs at exit before the library's
+ * static destructors (atexit handlers run last registered, first).
+ */
+typedef void finalize_fn(void);
+static finalize_fn *inner_finalize = NULL;
+
+static void finalize_inner_first(void) {
+    if (inner_finalize) inner_finalize();
+}
+
+static void arrange_orderly_exit(void *lib) {
+    static int arranged = 0;
+    Dl_info info;
+    if (arranged) return;
+    arranged = 1;
+    inner_finalize = (finalize_fn *)dlsym(lib, "finalizePythonInterpreter");
+    if (dladdr((void *)&arrange_orderly_exit, &info) && info.dli_fname)
+        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    atexit(finalize_inner_first);
+}
+
 static int inner_library_path(char *out, size_t size) {
     Dl_info info;
     if (!dladdr((void *)&inner_library_path, &info) || !info.dli_fname) return 0;
@@ -96,6 +128,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(s);
         return NULL;
     }
+    arrange_orderly_exit(s->lib);
     fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(s->lib, "fmi2Instantiate");
 #define F(name) s->name = (fmi2##name##TYPE *)dlsym(s->lib, "fmi2" #name);
     F(FreeInstance) F(SetDebugLogging) F(SetupExperiment) F(EnterInitializationMode)
@@ -109,7 +142,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (instantiate)
         s->inner = instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, loggingOn);
     if (!s->inner) {
-        dlclose(s->lib);
         free(s);
         return NULL;
     }
@@ -120,10 +152,8 @@ void fmi2FreeInstance(fmi2Component c) {
     Shim *s = (Shim *)c;
     if (!s) return;
     if (s->FreeInstance) s->FreeInstance(s->inner);
-    /* pythonfmu's library is not dlclose'd: unloading it while the Python
-       interpreter lives on corrupts the heap, which shows at process exit
-       (seen in about 40 % of runs under fmpy).  The next fmi2Instantiate
-       dlopens the same file and gets the same handle back. */
+    /* pythonfmu's library is not dlclose'd (see arrange_orderly_exit); the
+       next fmi2Instantiate dlopens the same file and gets the same handle. */
     free(s);
 }
 

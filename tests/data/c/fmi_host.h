@@ -1,0 +1,142 @@
+/*
+ * What the two test hosts (host.c, cosim_host.c) share: preloading libpython,
+ * loading an FMU's binary, a printing logger, and a status check.
+ *
+ * Header-only on purpose: each host is one gcc command,
+ *     gcc -O2 -Wall -I <fmpy>/c-code host.c -o host -ldl
+ */
+#ifndef FMI_HOST_H
+#define FMI_HOST_H
+
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+/* The FMI functions a co-simulation host needs. */
+typedef struct {
+    void *lib;
+    fmi2InstantiateTYPE *Instantiate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2TerminateTYPE *Terminate;
+    fmi2GetRealTYPE *GetReal;
+    fmi2SetRealTYPE *SetReal;
+    fmi2GetIntegerTYPE *GetInteger;
+    fmi2SetIntegerTYPE *SetInteger;
+    fmi2DoStepTYPE *DoStep;
+} FmuLib;
+
+static void die(const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "host: ");
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+    exit(3);
+}
+
+/* A Python FMU's native library calls the Python C API but does not link
+ * libpython: its symbols must be global in the process before the FMU is
+ * loaded.  The path comes from --libpython or the environment variable
+ * FMU_HOST_LIBPYTHON; with neither, nothing is preloaded (fine for C FMUs,
+ * or when libpython was put in with LD_PRELOAD). */
+static void preload_libpython(const char *path) {
+    if (!path || !*path) path = getenv("FMU_HOST_LIBPYTHON");
+    if (!path || !*path) return;
+    if (!dlopen(path, RTLD_NOW | RTLD_GLOBAL)) die("cannot load libpython %s: %s", path, dlerror());
+}
+
+static void *symbol(void *lib, const char *name) {
+    void *f = dlsym(lib, name);
+    if (!f) die("%s: %s", name, dlerror());
+    return f;
+}
+
+/* Load binaries/linux64/<id>.so.  It is never dlclose'd: pythonfmu's library
+ * must not be unloaded while the interpreter lives. */
+static void load_fmu(FmuLib *f, const char *binary) {
+    memset(f, 0, sizeof *f);
+    f->lib = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+    if (!f->lib) die("cannot load %s: %s", binary, dlerror());
+#define S(name) f->name = (fmi2##name##TYPE *)symbol(f->lib, "fmi2" #name);
+    S(Instantiate) S(FreeInstance) S(SetupExperiment) S(EnterInitializationMode)
+    S(ExitInitializationMode) S(Terminate) S(GetReal) S(SetReal) S(GetInteger) S(SetInteger) S(DoStep)
+#undef S
+}
+
+static const char *status_name(fmi2Status s) {
+    static const char *names[] = {"OK", "Warning", "Discard", "Error", "Fatal", "Pending"};
+    return (unsigned)s < 6 ? names[s] : "?";
+}
+
+/* Prints every message; a warning or worse is also what makes the call fail
+ * the check below, so the message is there to explain it. */
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    (void)env;
+    va_list ap;
+    va_start(ap, message);
+    fprintf(stderr, "log [%s] %s %s: ", instance ? instance : "?", status_name(status), category ? category : "");
+    vfprintf(stderr, message ? message : "", ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+}
+
+static const fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
+
+/* Anything but fmi2OK ends the process with status 4. */
+static void check(fmi2Status status, const char *who, const char *call) {
+    if (status != fmi2OK) {
+        fprintf(stderr, "host: %s: %s returned fmi2%s\n", who, call, status_name(status));
+        exit(4);
+    }
+}
+
+/* Whitespace-separated tokens of a plan file. */
+static char *next_token(FILE *in) {
+    static char buf[8192];
+    if (fscanf(in, "%8191s", buf) != 1) return NULL;
+    return buf;
+}
+
+static char *token(FILE *in, const char *what) {
+    char *t = next_token(in);
+    if (!t) die("plan: expected %s, got end of file", what);
+    return t;
+}
+
+static double real_token(FILE *in, const char *what) {
+    char *t = token(in, what), *end;
+    double v = strtod(t, &end);  /* strtod reads %.17g text back exactly */
+    if (*end) die("plan: %s: %s is not a number", what, t);
+    return v;
+}
+
+static long int_token(FILE *in, const char *what) {
+    char *t = token(in, what), *end;
+    long v = strtol(t, &end, 10);
+    if (*end) die("plan: %s: %s is not an integer", what, t);
+    return v;
+}
+
+static char *copy(const char *s) {
+    char *c = strdup(s);
+    if (!c) die("out of memory");
+    return c;
+}
+
+static void *allocate(size_t n, size_t size) {
+    void *p = calloc(n ? n : 1, size);
+    if (!p) die("out of memory");
+    return p;
+}
+
+#endif
