@@ -3,10 +3,11 @@ import math
 
 
 def plot_case(path, title, runs):
-    """Write one figure with the paper's five panels.
+    """Write one figure with the paper's five panels, plus the tracking error.
 
-    ``runs`` maps a label ('CDKF in the loop', 'true swing rate') to
-    ``(columns, data)``; the first run is drawn solid, the others dashed.
+    ``runs`` maps a label ('CDKF in the loop', 'true swing angle and rate') to
+    ``(columns, data)``; the first run is drawn solid, the others dashed and
+    in other colours.
     """
     import matplotlib
 
@@ -14,27 +15,32 @@ def plot_case(path, title, runs):
     import matplotlib.pyplot as plt
 
     deg = 180.0 / math.pi
-    fig, axes = plt.subplots(5, 1, figsize=(9, 13), sharex=True)
-    styles = ["-", "--", ":"]
+    fig, axes = plt.subplots(6, 1, figsize=(9, 15), sharex=True)
+    # (state colour, companion colour) per run
+    palette = [("C0", "C1"), ("C2", "C4"), ("C5", "C6")]
     for i, (label, (columns, data)) in enumerate(runs.items()):
         c = {name: data[:, j] for j, name in enumerate(columns)}
-        t, ls = c["time"], styles[i % len(styles)]
+        t, ls = c["time"], "-" if i == 0 else "--"
+        main, other = palette[i % len(palette)]
         tag = f" ({label})" if len(runs) > 1 else ""
         if i == 0:
             axes[0].plot(t, c["controller.x_d"], color="0.6", lw=1, label="commanded x_d")
             axes[1].plot(t, c["controller.z_d"], color="0.6", lw=1, label="commanded z_d")
             axes[2].plot(t, c["plant.phi_l_meas"] * deg, color="0.8", lw=0.5, label="measured (noisy)")
-        axes[0].plot(t, c["plant.x_Q"], ls, color="C0", label="x_Q" + tag)
-        axes[1].plot(t, c["plant.z_Q"], ls, color="C0", label="z_Q" + tag)
-        axes[2].plot(t, c["plant.phi_l"] * deg, ls, color="C0", label="phi_l" + tag)
-        axes[3].plot(t, c["plant.theta"] * deg, ls, color="C0", label="theta" + tag)
-        axes[3].plot(t, c["controller.theta_d"] * deg, ls, color="C3", lw=0.8, alpha=0.7, label="theta_d" + tag)
-        axes[4].plot(t, c["plant.phi_l_dot"] * deg, ls, color="C0", label="actual" + tag)
-        axes[4].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color="C1", lw=0.8, alpha=0.8,
+        axes[0].plot(t, c["plant.x_Q"], ls, color=main, label="x_Q" + tag)
+        axes[1].plot(t, c["plant.z_Q"], ls, color=main, label="z_Q" + tag)
+        axes[2].plot(t, c["plant.phi_l"] * deg, ls, color=main, label="phi_l" + tag)
+        axes[3].plot(t, c["plant.theta"] * deg, ls, color=main, label="theta" + tag)
+        axes[3].plot(t, c["controller.theta_d"] * deg, ls, color=other, lw=0.8, alpha=0.7, label="theta_d" + tag)
+        axes[4].plot(t, c["plant.phi_l_dot"] * deg, ls, color=main, label="actual" + tag)
+        axes[4].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color=other, lw=0.8, alpha=0.8,
                      label="CDKF estimate" + tag)
-    labels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)"]
-    names = ["longitudinal position", "altitude", "payload cable angle", "pitch angle",
-             "actual and estimated swing rate"]
+        axes[5].plot(t, c["plant.x_Q"] - c["controller.x_d"], ls, color=main, label="x_Q - x_d" + tag)
+    labels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)",
+              "x_Q - x_d (m)"]
+    names = ["longitudinal position (paper Fig. 2 / 7)", "altitude (Fig. 3 / 8)",
+             "payload cable angle (Fig. 4 / 9)", "pitch angle (Fig. 5 / 10)",
+             "actual and estimated swing rate (Fig. 6 / 11)", "tracking error of the shaped command"]
     for ax, ylabel, name in zip(axes, labels, names):
         ax.set_ylabel(ylabel)
         ax.set_title(name, fontsize=9, loc="left")

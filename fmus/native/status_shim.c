@@ -22,21 +22,25 @@
 
 #include "fmi2Functions.h"
 
+/* Every function forwarded to pythonfmu's library, except fmi2Instantiate. */
+#define INNER_FUNCTIONS(F)                                                                         \
+    F(FreeInstance) F(SetDebugLogging) F(SetupExperiment) F(EnterInitializationMode)               \
+    F(ExitInitializationMode) F(Terminate) F(Reset) F(GetReal) F(GetInteger) F(GetBoolean)         \
+    F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) F(SetString) F(GetFMUstate)                \
+    F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize) F(SerializeFMUstate)                  \
+    F(DeSerializeFMUstate) F(GetDirectionalDerivative) F(SetRealInputDerivatives)                  \
+    F(GetRealOutputDerivatives) F(DoStep) F(CancelStep) F(GetStatus) F(GetRealStatus)              \
+    F(GetIntegerStatus) F(GetBooleanStatus) F(GetStringStatus)
+
 typedef struct {
     void *lib;
     fmi2Component inner;
     fmi2CallbackFunctions host;  /* the importer's callbacks */
     fmi2CallbackFunctions mine;  /* what the inner library gets */
     int error_logged;
-#define F(name) fmi2##name##TYPE *name;
-    F(FreeInstance) F(SetDebugLogging) F(SetupExperiment) F(EnterInitializationMode)
-    F(ExitInitializationMode) F(Terminate) F(Reset) F(GetReal) F(GetInteger) F(GetBoolean)
-    F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) F(SetString) F(GetFMUstate)
-    F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize) F(SerializeFMUstate)
-    F(DeSerializeFMUstate) F(GetDirectionalDerivative) F(SetRealInputDerivatives)
-    F(GetRealOutputDerivatives) F(DoStep) F(CancelStep) F(GetStatus) F(GetRealStatus)
-    F(GetIntegerStatus) F(GetBooleanStatus) F(GetStringStatus)
-#undef F
+#define DECLARE(name) fmi2##name##TYPE *name;
+    INNER_FUNCTIONS(DECLARE)
+#undef DECLARE
 } Shim;
 
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status,
@@ -130,15 +134,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     arrange_orderly_exit(s->lib);
     fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(s->lib, "fmi2Instantiate");
-#define F(name) s->name = (fmi2##name##TYPE *)dlsym(s->lib, "fmi2" #name);
-    F(FreeInstance) F(SetDebugLogging) F(SetupExperiment) F(EnterInitializationMode)
-    F(ExitInitializationMode) F(Terminate) F(Reset) F(GetReal) F(GetInteger) F(GetBoolean)
-    F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) F(SetString) F(GetFMUstate)
-    F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize) F(SerializeFMUstate)
-    F(DeSerializeFMUstate) F(GetDirectionalDerivative) F(SetRealInputDerivatives)
-    F(GetRealOutputDerivatives) F(DoStep) F(CancelStep) F(GetStatus) F(GetRealStatus)
-    F(GetIntegerStatus) F(GetBooleanStatus) F(GetStringStatus)
-#undef F
+#define LOAD(name) s->name = (fmi2##name##TYPE *)dlsym(s->lib, "fmi2" #name);
+    INNER_FUNCTIONS(LOAD)
+#undef LOAD
     if (instantiate)
         s->inner = instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, loggingOn);
     if (!s->inner) {

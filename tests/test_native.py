@@ -1,0 +1,413 @@
+"""The FMUs with tools that do not run Python: a C FMU in the estimator's
+place, and C hosts that load our Python FMUs.
+
+The C sources are in tests/data/c/ and are compiled with gcc at test time:
+
+- ``AlphaBetaObserver.c``: a fixed-gain alpha-beta observer with the
+  estimator's ports, an FMU with no Python in it, swapped in for the CDKF;
+- ``host.c``: one FMU, instantiated, initialized, stepped 1,000 times and
+  freed, twice in one process, then ``exit(0)``;
+- ``cosim_host.c``: plant, estimator and controller in one process, stepped
+  as cosim/master.py steps them (Gauss-Seidel), twice, then ``exit(0)``.
+
+A C host must make libpython's symbols global before it loads one of our
+FMUs (pythonfmu's library calls the Python C API without linking libpython)
+and the embedded interpreter must find numpy: the hosts take ``--libpython``,
+the tests set PYTHONPATH to the site-packages that holds numpy (see the
+README, "Tools that do not run Python").
+"""
+import ctypes.util
+import math
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from cosim.cases import CASES
+from cosim.master import Master, _extracted
+from cosim.results import read_csv
+from cosim.system import CONNECTIONS, ESO_FMU, FMUS, ORDER, STEP_SIZE
+
+ROOT = Path(__file__).resolve().parent.parent
+C_SOURCES = Path(__file__).resolve().parent / "data" / "c"
+FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+GCC = shutil.which("gcc")
+RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
+
+pytestmark = pytest.mark.skipif(GCC is None, reason="gcc is not installed: these tests compile C hosts and a C FMU")
+
+
+# -- building -----------------------------------------------------------------------------
+
+def compile_c(source, target, shared=False):
+    command = [GCC, *(["-shared", "-fPIC"] if shared else []), "-O2", "-ffp-contract=off",
+               "-Wall", "-Wextra", "-Werror", "-I", str(FMI_HEADERS), "-I", str(C_SOURCES),
+               str(source), "-o", str(target), "-ldl", "-lm"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, f"{' '.join(command)}\n{done.stderr}"
+    return target
+
+
+def find_libpython():
+    """The shared libpython of the running interpreter (in a venv: of the
+    installation the venv was made from)."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    names = [sysconfig.get_config_var(n) for n in ("INSTSONAME", "LDLIBRARY")]
+    candidates = [Path(libdir, n) for n in names if n and n.endswith(tuple(f".so{s}" for s in ("", ".1", ".1.0")))]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    found = ctypes.util.find_library(f"python{sys.version_info[0]}.{sys.version_info[1]}")
+    assert found, (f"no shared libpython found ({', '.join(map(str, candidates))} missing): this Python was "
+                   "built without --enable-shared, and a C host cannot run a pythonfmu FMU with it")
+    return Path(found)
+
+
+def numpy_site_packages():
+    """The site-packages folder that holds numpy: what the embedded
+    interpreter needs on its path (in a venv it does not know the venv)."""
+    return Path(np.__file__).resolve().parent.parent
+
+
+def host_env():
+    return dict(os.environ, PYTHONPATH=str(numpy_site_packages()))
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    where = tmp_path_factory.mktemp("native")
+    return {
+        "host": compile_c(C_SOURCES / "host.c", where / "host"),
+        "cosim_host": compile_c(C_SOURCES / "cosim_host.c", where / "cosim_host"),
+        "observer_so": compile_c(C_SOURCES / "AlphaBetaObserver.c", where / "AlphaBetaObserver.so", shared=True),
+        "libpython": find_libpython(),
+        "where": where,
+    }
+
+
+# -- the alpha-beta observer FMU ------------------------------------------------------------
+
+ALPHA_BETA_GUID = "{4d1f6c1e-8a51-4e44-9b0c-a1fa7be7a0b5}"  # as in AlphaBetaObserver.c
+ALPHA, BETA = 0.3, 0.05
+UNIT_DEFINITIONS = {"rad": 'rad="1"', "rad/s": 'rad="1" s="-1"', "deg": 'rad="1" factor="0.017453292519943295"'}
+#: name, value reference, causality, unit, start, description
+ALPHA_BETA_VARIABLES = [
+    ("alpha", 0, "parameter", None, ALPHA, "gain of the angle residual on the angle estimate"),
+    ("beta", 1, "parameter", None, BETA, "gain of the angle residual on the rate estimate (times 1/h)"),
+    ("phi_l_meas", 2, "input", "rad", 0.0, "measured swing angle"),
+    ("phi_l_hat", 3, "output", "rad", None, "estimated swing angle"),
+    ("phi_l_dot_hat", 4, "output", "rad/s", None, "estimated swing rate"),
+]
+
+
+def alpha_beta_model_description(variables=ALPHA_BETA_VARIABLES):
+    """modelDescription.xml of the observer for a list of variables."""
+    rows, index = [], {}
+    for i, (name, vr, causality, unit, start, description) in enumerate(variables, start=1):
+        index[name] = i
+        variability = "fixed" if causality == "parameter" else "continuous"
+        attributes = "".join([f' unit="{unit}"' if unit else "", f' start="{start!r}"' if start is not None else ""])
+        rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" description={quoteattr(description)} '
+                    f'causality="{causality}" variability="{variability}">\n      <Real{attributes}/>\n'
+                    f'    </ScalarVariable>')
+    inputs = " ".join(str(index[n]) for n, _, c, *_ in variables if c == "input")
+    outputs = [(n, index[n]) for n, _, c, *_ in variables if c == "output"]
+    units = sorted({v[3] for v in variables if v[3]})
+    unit_xml = "\n".join(f'    <Unit name="{u}"><BaseUnit {UNIT_DEFINITIONS[u]}/></Unit>' for u in units)
+    structure_outputs = "\n".join(f'      <Unknown index="{i}" dependencies="{inputs}"/>' for _, i in outputs)
+    initial = "\n".join(f'      <Unknown index="{i}" dependencies="{inputs if n == "phi_l_hat" else ""}"/>'
+                        for n, i in outputs)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="AlphaBetaObserver" guid="{ALPHA_BETA_GUID}"
+    description="Fixed-gain alpha-beta observer of the payload swing angle and rate (C, no Python)"
+    generationTool="tests/test_native.py" variableNamingConvention="structured" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="AlphaBetaObserver" needsExecutionTool="false"
+      canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false"
+      canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true"
+      canGetAndSetFMUstate="false" canSerializeFMUstate="false"/>
+  <UnitDefinitions>
+{unit_xml}
+  </UnitDefinitions>
+  <DefaultExperiment startTime="0.0" stepSize="{STEP_SIZE!r}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{structure_outputs}
+    </Outputs>
+    <InitialUnknowns>
+{initial}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def write_alpha_beta_fmu(path, binary, model_description):
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as fmu:
+        fmu.writestr("modelDescription.xml", model_description)
+        fmu.write(binary, "binaries/linux64/AlphaBetaObserver.so")
+    return path
+
+
+@pytest.fixture(scope="module")
+def alpha_beta_fmu(native):
+    return write_alpha_beta_fmu(native["where"] / "AlphaBetaObserver.fmu", native["observer_so"],
+                                alpha_beta_model_description())
+
+
+def alpha_beta(measurements, alpha, beta, h):
+    """The observer in Python: the first measurement starts it, each later one
+    is that of the end of the step."""
+    x, v = float(measurements[0]), 0.0
+    xs, vs = [x], [v]
+    for y in measurements[1:]:
+        x = x + v * h
+        r = float(y) - x
+        x = x + alpha * r
+        v = v + (beta / h) * r
+        xs.append(x)
+        vs.append(v)
+    return np.array(xs), np.array(vs)
+
+
+def run_cli(*args):
+    return subprocess.run([*RUN, *map(str, args)], capture_output=True, text=True)
+
+
+def test_alpha_beta_fmu_passes_fmpy_validation(alpha_beta_fmu):
+    assert validate_fmu(str(alpha_beta_fmu)) == []
+
+
+def test_a_c_fmu_takes_the_estimators_place(fmu_paths, alpha_beta_fmu):
+    """The master runs case 1 with the C observer as the estimator, and the
+    observer's outputs are the filter run on the plant's recorded measurement."""
+    fmus = dict(fmu_paths, estimator=alpha_beta_fmu)
+    result = Master(fmus, CONNECTIONS, ORDER).run(10.0, CASES["case1"].parameters)
+    assert result.error is None, result.error
+    assert len(result.data) == 1001
+    phi_hat, phi_dot_hat = alpha_beta(result.column("plant.phi_l_meas"), ALPHA, BETA, STEP_SIZE)
+    assert np.max(np.abs(result.column("estimator.phi_l_hat") - phi_hat)) <= 1e-12
+    assert np.max(np.abs(result.column("estimator.phi_l_dot_hat") - phi_dot_hat)) <= 1e-12
+    # the observer actually tracks the swing, and the loop stays closed
+    swing_error = result.column("estimator.phi_l_hat") - result.column("plant.phi_l")
+    assert math.sqrt(np.mean(swing_error[100:] ** 2)) < 0.1
+    assert np.max(np.abs(result.column("plant.x_Q"))) < 1.0
+
+
+def test_the_c_fmu_swapped_in_by_the_command_line(fmu_dir, alpha_beta_fmu, tmp_path):
+    done = run_cli("case1", "--swap", f"estimator={alpha_beta_fmu}", "--fmus", fmu_dir, "--out", tmp_path,
+                   "--no-plot", "--stop-time", 5)
+    assert done.returncode == 0, done.stderr
+    columns, data = read_csv(tmp_path / "case1.csv")
+    assert len(data) == 501 and "estimator.phi_l_dot_hat" in columns and "estimator.P_phi_l" not in columns
+
+
+def test_a_c_fmu_with_the_wrong_ports_is_refused_before_any_step(fmu_dir, native, tmp_path):
+    """phi_l_dot_hat missing, phi_l_meas an output, phi_l_hat in degrees: the
+    command line says all three at once, exits 2 and writes nothing."""
+    wrong = []
+    for name, vr, causality, unit, start, description in ALPHA_BETA_VARIABLES:
+        if name == "phi_l_dot_hat":
+            continue
+        if name == "phi_l_meas":
+            causality, start = "output", None
+        if name == "phi_l_hat":
+            unit = "deg"
+        wrong.append((name, vr, causality, unit, start, description))
+    fmu = write_alpha_beta_fmu(tmp_path / "WrongObserver.fmu", native["observer_so"],
+                               alpha_beta_model_description(wrong))
+    out = tmp_path / "out"
+    done = run_cli("case1", "--swap", f"estimator={fmu}", "--fmus", fmu_dir, "--out", out, "--no-plot")
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "Traceback" not in done.stderr
+    assert done.stderr.count("error:") == 1, done.stderr
+    assert "estimator.phi_l_meas: causality is output, expected input" in done.stderr
+    assert "estimator.phi_l_dot_hat" in done.stderr and "no variable 'phi_l_dot_hat'" in done.stderr
+    assert "estimator.phi_l_hat -> controller.phi_l: unit deg does not match rad" in done.stderr
+    assert done.stdout == ""
+    assert not out.exists()  # no CSV, no figure: nothing ran
+
+
+# -- our FMUs in C hosts ------------------------------------------------------------------------
+
+def real_outputs(md):
+    return [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+
+def swing_measurements(n, h=STEP_SIZE):
+    """A fixed, noisy-looking swing-angle sequence (rad)."""
+    t = np.arange(n) * h
+    return 0.4 * np.cos(3.6 * t) + 0.03 * np.sin(47.0 * t + 0.3) + 0.02 * np.cos(131.0 * t)
+
+
+#: instance -> (FMU file, parameters, input names, rows of input values: row 0
+#: at initialization, row j before step j, the last row holds)
+SCENARIOS = {
+    "plant": (FMUS["plant"], {"phi_l_0": 0.5, "phi_l_noise_std": 0.1, "noise_seed": 3},
+              ["u1", "tau_y"], [[15.0, 0.001]]),
+    "estimator": (FMUS["estimator"], {"r_v": 0.02}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
+    "controller": (FMUS["controller"], {"vx_cruise": 1.0},
+                   ["x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot"],
+                   [[0.1, -0.05, 0.02, 0.0, 0.01, 0.0, 0.2, -0.1]]),
+    "eso": (ESO_FMU, {"omega_o": 5.0}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
+}
+STEPS = 1000
+
+
+def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=STEPS):
+    variables = {v.name: v for v in md.modelVariables}
+    reals = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Real"]
+    ints = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Integer"]
+    outputs = real_outputs(md)
+    lines = [f"binary {Path(unzipdir, 'binaries', 'linux64', md.coSimulation.modelIdentifier + '.so')}",
+             f"guid {md.guid}", f"resources {Path(unzipdir, 'resources').as_uri()}", f"instance {instance}",
+             f"runs {runs}", f"steps {steps}", f"step_size {STEP_SIZE!r}",
+             f"real {len(reals)} " + " ".join(f"{vr} {float(v)!r}" for vr, v in reals),
+             f"integer {len(ints)} " + " ".join(f"{vr} {int(v)}" for vr, v in ints),
+             f"inputs {len(inputs)} " + " ".join(str(variables[n].valueReference) for n in inputs),
+             f"outputs {len(outputs)} " + " ".join(str(v.valueReference) for v in outputs),
+             f"sequence {len(rows)}"]
+    lines += [" ".join(repr(float(x)) for x in row) for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def parse_runs(stdout):
+    """``run r k t y...`` lines -> {r: array of rows [t, y...]}."""
+    runs = {}
+    for line in stdout.splitlines():
+        if line.startswith("run "):
+            fields = line.split()
+            runs.setdefault(int(fields[1]), []).append([float(x) for x in fields[3:]])
+    return {r: np.array(rows) for r, rows in runs.items()}
+
+
+def run_host(program, plan, native, tmp_path, name):
+    plan_path = tmp_path / f"{name}.plan"
+    plan_path.write_text(plan)
+    return subprocess.run([str(native[program]), "--libpython", str(native["libpython"]), str(plan_path)],
+                          capture_output=True, text=True, env=host_env(), timeout=120)
+
+
+def fmpy_reference(path, instance, parameters, inputs, rows, steps=STEPS):
+    """The same sequence of calls through fmpy, in this process."""
+    md = read_model_description(str(path))
+    variables = {v.name: v for v in md.modelVariables}
+    in_vrs = [variables[n].valueReference for n in inputs]
+    out_vrs = [v.valueReference for v in real_outputs(md)]
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=_extracted(path),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
+    slave.instantiate()
+    try:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        for name, value in parameters.items():
+            if variables[name].type == "Integer":
+                slave.setInteger([variables[name].valueReference], [int(value)])
+            else:
+                slave.setReal([variables[name].valueReference], [float(value)])
+        slave.setReal(in_vrs, rows[0])
+        slave.exitInitializationMode()
+        result = [[0.0, *slave.getReal(out_vrs)]]
+        for k in range(steps):
+            slave.setReal(in_vrs, rows[min(k + 1, len(rows) - 1)])
+            slave.doStep(k * STEP_SIZE, STEP_SIZE)
+            result.append([(k + 1) * STEP_SIZE, *slave.getReal(out_vrs)])
+        slave.terminate()
+    finally:
+        # free the instance only: fmpy's freeInstance() would unload the library
+        slave.fmi2FreeInstance(slave.component)
+    return np.array(result)
+
+
+def test_a_c_host_without_libpython_is_told_what_is_missing(fmu_paths, native, tmp_path):
+    """Without libpython loaded globally, pythonfmu's library cannot be
+    loaded: the shim says so and fmi2Instantiate returns NULL."""
+    path = fmu_paths["plant"]
+    md = read_model_description(str(path))
+    unzipdir = extract(str(path), unzipdir=str(tmp_path / "plant"))
+    plan = tmp_path / "plant.plan"
+    plan.write_text(host_plan("plant", md, unzipdir, {}, ["u1", "tau_y"], [[14.715, 0.0]], runs=1, steps=1))
+    env = {k: v for k, v in host_env().items() if k not in ("LD_PRELOAD", "FMU_HOST_LIBPYTHON")}
+    done = subprocess.run([str(native["host"]), str(plan)], capture_output=True, text=True, env=env, timeout=60)
+    assert done.returncode == 4, done.stderr
+    assert "cannot load the pythonfmu library" in done.stderr and "undefined symbol" in done.stderr
+
+
+@pytest.mark.parametrize("instance", list(SCENARIOS))
+def test_each_fmu_in_a_c_host_twice_in_one_process(fmu_dir, native, tmp_path, instance):
+    """Instantiated, run 1,000 steps and freed twice in one C process, each
+    FMU gives fmpy's numbers, and the process exits with status 0."""
+    file, parameters, inputs, rows = SCENARIOS[instance]
+    path = fmu_dir / file
+    md = read_model_description(str(path))
+    unzipdir = extract(str(path), unzipdir=str(tmp_path / instance))
+    done = run_host("host", host_plan(instance, md, unzipdir, parameters, inputs, rows), native, tmp_path, instance)
+    assert "Fatal" not in done.stderr, done.stderr[-3000:]
+    assert done.returncode == 0, f"exit status {done.returncode}\n{done.stderr[-3000:]}"
+    runs = parse_runs(done.stdout)
+    assert sorted(runs) == [1, 2]
+    reference = fmpy_reference(path, instance, parameters, inputs, rows)
+    assert np.all(np.isfinite(reference))
+    for run in (1, 2):
+        assert runs[run].shape == reference.shape
+        assert np.max(np.abs(runs[run] - reference)) <= 1e-12, (run, np.max(np.abs(runs[run] - reference)))
+
+
+def cosim_plan(fmus, unzipdirs, parameters, stop_time, runs=2):
+    mds = {name: read_model_description(str(path)) for name, path in fmus.items()}
+    outputs = {name: [v.name for v in real_outputs(md)] for name, md in mds.items()}
+    position = {name: i for i, name in enumerate(ORDER)}
+    lines = [f"runs {runs}", f"steps {int(round(stop_time / STEP_SIZE))}", f"step_size {STEP_SIZE!r}",
+             "start_time 0.0", f"stop_time {float(stop_time)!r}", f"components {len(ORDER)}"]
+    for name in ORDER:
+        md, unzipdir = mds[name], unzipdirs[name]
+        variables = {v.name: v for v in md.modelVariables}
+        given = parameters.get(name, {})
+        reals = [(variables[n].valueReference, v) for n, v in given.items() if variables[n].type == "Real"]
+        ints = [(variables[n].valueReference, v) for n, v in given.items() if variables[n].type == "Integer"]
+        lines += [f"component {name}",
+                  f"  binary {Path(unzipdir, 'binaries', 'linux64', md.coSimulation.modelIdentifier + '.so')}",
+                  f"  guid {md.guid}", f"  resources {Path(unzipdir, 'resources').as_uri()}",
+                  f"  real {len(reals)} " + " ".join(f"{vr} {float(v)!r}" for vr, v in reals),
+                  f"  integer {len(ints)} " + " ".join(f"{vr} {int(v)}" for vr, v in ints),
+                  f"  outputs {len(outputs[name])} " + " ".join(str(variables[n].valueReference) for n in outputs[name])]
+    lines.append(f"connections {len(CONNECTIONS)}")
+    for source, target in CONNECTIONS:
+        (s_inst, s_var), (t_inst, t_var) = source.split("."), target.split(".")
+        t_vr = {v.name: v.valueReference for v in mds[t_inst].modelVariables}[t_var]
+        lines.append(f"  {position[s_inst]} {outputs[s_inst].index(s_var)} {position[t_inst]} {t_vr}")
+    columns = [f"{name}.{n}" for name in ORDER for n in outputs[name]]
+    return "\n".join(lines) + "\n", columns
+
+
+def test_the_three_fmus_in_one_c_process_give_the_masters_numbers(fmu_paths, native, tmp_path):
+    """Case 1 for 10 s through a C Gauss-Seidel loop over the three FMUs, twice
+    in one process: the same numbers as cosim/master.py, and exit status 0."""
+    parameters = CASES["case1"].parameters
+    unzipdirs = {name: extract(str(path), unzipdir=str(tmp_path / name)) for name, path in fmu_paths.items()}
+    plan, columns = cosim_plan(fmu_paths, unzipdirs, parameters, 10.0)
+    done = run_host("cosim_host", plan, native, tmp_path, "case1")
+    assert "Fatal" not in done.stderr, done.stderr[-3000:]
+    assert done.returncode == 0, f"exit status {done.returncode}\n{done.stderr[-3000:]}"
+    runs = parse_runs(done.stdout)
+    assert sorted(runs) == [1, 2]
+
+    result = Master(fmu_paths, CONNECTIONS, ORDER).run(10.0, parameters)
+    assert result.error is None, result.error
+    reference = np.column_stack([result.column("time")] + [result.column(c) for c in columns])
+    for run in (1, 2):
+        assert runs[run].shape == reference.shape
+        assert np.max(np.abs(runs[run] - reference)) <= 1e-12, (run, np.max(np.abs(runs[run] - reference)))
