@@ -84,6 +84,26 @@ def _extracted(path):
     return _EXTRACTED[key]
 
 
+_FINALIZERS = set()
+
+
+def _finalize_pythonfmu_early(dll):
+    """Guard the process exit against a pythonfmu FMU without our shim.
+
+    pythonfmu 0.7.0 frees its global state twice when its library is
+    finalized at exit (see fmus/native/status_shim.c), which aborts the
+    process.  Calling its exported finalizePythonInterpreter() first, from an
+    atexit handler (run while the interpreter still lives), makes both later
+    releases no-ops.  Our own FMUs do this in their shim, whose handle does
+    not export the function; a foreign pythonfmu FMU exports it directly.
+    """
+    finalize = getattr(dll, "finalizePythonInterpreter", None)
+    if finalize is not None and dll._handle not in _FINALIZERS:
+        _FINALIZERS.add(dll._handle)
+        finalize.restype = None
+        atexit.register(finalize)
+
+
 class _Component:
     """One loaded FMU: its model description, variables and slave."""
 
@@ -105,6 +125,7 @@ class _Component:
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=self.name)
+        _finalize_pythonfmu_early(self.slave.dll)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
