@@ -267,7 +267,46 @@ def controller_reference():
 
 # -------------------------------------------------------------------------- main
 
-GENERATORS = {"plant": plant_reference, "estimator": estimator_reference, "controller": controller_reference}
+# ----------------------------------------------------------------------- ESO
+
+ESO_COLUMNS = ("time", "phi_l_meas", "phi_l_hat", "phi_l_dot_hat", "d_hat")
+ESO_PARAMETERS = dict(g=9.81, l=0.75, omega_o=4.0)
+
+
+def eso_reference():
+    """``(columns, rows)``: the observer of ``fmus/eso/README.md`` on the
+    estimator's measurements, built another way than the FMU's: ``Phi`` by
+    scipy's ``expm`` and the gain ``L`` by solving for the coefficients of
+    ``det(zI - (I - L C) Phi) = (z - p)^3``, which are affine in ``L``
+    (instead of Ackermann's formula)."""
+    import numpy as np
+    from scipy.linalg import expm
+
+    g, l, omega_o = ESO_PARAMETERS["g"], ESO_PARAMETERS["l"], ESO_PARAMETERS["omega_o"]
+    dt = ESTIMATOR_RUN["step"]
+    A = np.array([[0.0, 1.0, 0.0], [-g / l, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    Phi = expm(A * dt)
+    C = np.array([1.0, 0.0, 0.0])
+    p = np.exp(-omega_o * dt)
+
+    def coefficients(L):
+        return np.poly((np.eye(3) - np.outer(L, C)) @ Phi)[1:]
+
+    base = coefficients(np.zeros(3))
+    J = np.column_stack([coefficients(e) - base for e in np.eye(3)])
+    L = np.linalg.solve(J, np.poly([p, p, p])[1:] - base)
+    times, measurements = estimator_measurements()
+    x = np.array([measurements[0], 0.0, 0.0])  # the first measurement is the angle
+    rows = [(times[0], measurements[0], *x)]
+    for t, y in zip(times[1:], measurements[1:]):
+        prior = Phi @ x
+        x = prior + L * (y - prior[0])
+        rows.append((t, y, *x))
+    return ESO_COLUMNS, np.array(rows)
+
+
+GENERATORS = {"plant": plant_reference, "estimator": estimator_reference, "controller": controller_reference,
+              "eso": eso_reference}
 
 
 def reference_path(component):

@@ -61,9 +61,9 @@ def plant(fmu_paths, tmp_path):
     instance.close()
 
 
-@pytest.mark.parametrize("name", ["plant", "estimator", "controller"])
-def test_fmu_passes_fmpy_validation(fmu_paths, name):
-    assert validate_fmu(str(fmu_paths[name])) == []
+@pytest.mark.parametrize("file", ["QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO"])
+def test_fmu_passes_fmpy_validation(fmu_dir, file):
+    assert validate_fmu(str(fmu_dir / f"{file}.fmu")) == []
 
 
 @pytest.mark.parametrize("name", ["plant", "estimator", "controller"])
@@ -77,14 +77,15 @@ def test_model_description_carries_units_descriptions_and_default_experiment(fmu
     assert {u.name for u in md.unitDefinitions} >= {v.unit for v in md.modelVariables if v.unit}
 
 
-@pytest.mark.parametrize("component", ["plant", "estimator", "controller"])
-def test_component_readme_lists_exactly_the_fmus_variables(fmu_paths, component):
+@pytest.mark.parametrize("component", ["plant", "estimator", "controller", "eso"])
+def test_component_readme_lists_exactly_the_fmus_variables(fmu_dir, component):
     sys.path.insert(0, str(ROOT))
     import build_fmus
 
     text = (ROOT / "fmus" / component / "README.md").read_text()
     table = text.split(build_fmus.VARIABLES_BEGIN)[1].split(build_fmus.VARIABLES_END)[0].strip()
-    assert table == build_fmus.variables_table(fmu_paths[component])
+    identifier = build_fmus.COMPONENTS[component][0]
+    assert table == build_fmus.variables_table(fmu_dir / f"{identifier}.fmu")
 
 
 @pytest.mark.parametrize("name, value", [("m_Q", -1.0), ("l", 0.0), ("I_yy", 0.0), ("g", math.nan),

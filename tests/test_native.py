@@ -64,7 +64,7 @@ def find_libpython():
     installation the venv was made from)."""
     libdir = sysconfig.get_config_var("LIBDIR") or ""
     names = [sysconfig.get_config_var(n) for n in ("INSTSONAME", "LDLIBRARY")]
-    candidates = [Path(libdir, n) for n in names if n and n.endswith(tuple(f".so{s}" for s in ("", ".1", ".1.0")))]
+    candidates = [Path(libdir, n) for n in names if n and ".so" in n]  # LDLIBRARY is a .a in a static build
     for candidate in candidates:
         if candidate.is_file():
             return candidate

@@ -18,7 +18,7 @@ import make_references as refs  # noqa: E402
 
 #: Tolerances: the FMU against its reference (the READMEs), and a regenerated
 #: reference against the checked-in CSV.
-FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9}
+FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9, "eso": 1e-10}
 REGENERATION_TOLERANCE = 1e-12
 
 
@@ -174,3 +174,26 @@ def test_controller_fmu_matches_reference(unzipped):
                  for i, name in enumerate(refs.CONTROLLER_OUTPUTS)}
     print("controller max |FMU - reference|:", deviation)
     assert max(deviation.values()) <= FMU_TOLERANCE["controller"], deviation
+
+
+def test_eso_fmu_matches_reference(fmu_dir, tmp_path):
+    """The ESO's reference uses the CDKF's measurements and schedule."""
+    path = fmu_dir / "CableAngleESO.fmu"
+    md = read_model_description(str(path))
+    columns, expected = refs.read_csv(refs.reference_path("eso"))
+    outputs = list(columns[2:])
+    slave = Slave(extract(str(path), unzipdir=str(tmp_path / "eso")), md)
+    try:
+        slave.set(phi_l_meas=expected[0, 1])
+        slave.slave.exitInitializationMode()
+        rows = [slave.get(outputs)]
+        step = refs.ESTIMATOR_RUN["step"]
+        for k in range(1, expected.shape[0]):
+            slave.set(phi_l_meas=expected[k, 1])
+            slave.slave.doStep(currentCommunicationPoint=(k - 1) * step, communicationStepSize=step)
+            rows.append(slave.get(outputs))
+    finally:
+        slave.close()
+    deviation = _max_deviation(np.array(rows), expected[:, 2:])
+    print("ESO max |FMU - reference|:", deviation)
+    assert deviation <= FMU_TOLERANCE["eso"]

@@ -100,119 +100,45 @@ def rot_z(a):
     return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def _simplify(expr):
-    """Cheap and deterministic simplification, enough for these trig polynomials."""
-    return sp.trigsimp(sp.expand(expr))
+# -- trigonometric polynomials -------------------------------------------------------
+# Every expression of this model is a polynomial in the sines and cosines of the
+# angles (and in the velocities, accelerations, parameters and inputs).  Writing
+# sin(a) = S_a, cos(a) = C_a and replacing S_a^2 by 1 - C_a^2 until each S_a
+# appears at most linearly gives a canonical form: two such expressions are
+# equal iff their canonical forms are identical.  This is exact, deterministic
+# and much faster than trigsimp.
+_ANGLES = None  # filled by Derivation: tuple of the angle symbols
 
 
-def _is_zero(expr):
-    expr = sp.expand(expr)
-    return expr == 0 or sp.simplify(sp.expand_trig(expr)) == 0
+def _trig_symbols(angles):
+    return (tuple(sp.Symbol(f"S_{a}") for a in angles), tuple(sp.Symbol(f"C_{a}") for a in angles))
 
 
-class Derivation:
-    """The symbolic model.  Attributes (plain symbols, no functions of time):
-
-    ``q, qd, qdd, params, inputs`` (tuples of symbols); ``R`` (body to
-    inertial), ``J2`` (Euler-rate map), ``w`` (body rates), ``X_Q, X_l``;
-    ``T, V`` (energies); ``Q`` (generalized forces); ``M`` (8x8), ``C``
-    (8x8, Christoffel), ``G`` (8x1), ``rhs = Q - C qd - G``; ``tension``.
-    """
-
-    def __init__(self):
-        t = sp.Symbol("t", real=True)
-        self.q = sp.symbols(Q_NAMES, real=True)
-        self.qd = sp.symbols(QD_NAMES, real=True)
-        self.qdd = sp.symbols(QDD_NAMES, real=True)
-        self.params = sp.symbols(PARAM_NAMES, positive=True)
-        self.inputs = sp.symbols(INPUT_NAMES, real=True)
-        m_Q, m_l, l, g, I_xx, I_yy, I_zz, I_l = self.params
-        u1, tau_x, tau_y, tau_z = self.inputs
-
-        qf = [sp.Function(n, real=True)(t) for n in Q_NAMES]
-        x, y, z, th_l, ph_l, phi, th, psi = qf
-        qdf = [sp.diff(a, t) for a in qf]
-        # q(t), q'(t), q''(t) -> plain symbols, highest derivative first.
-        subs = [(sp.diff(a, t, 2), s) for a, s in zip(qf, self.qdd)]
-        subs += [(sp.diff(a, t), s) for a, s in zip(qf, self.qd)]
-        subs += list(zip(qf, self.q))
-
-        def plain(expr):
-            return sp.sympify(expr).subs(subs)
-
-        # Attitude and body rates, [w]_x = R^T R'.
-        R = rot_z(psi) * rot_y(th) * rot_x(phi)
-        W = (R.T * R.diff(t)).applyfunc(_simplify)
-        assert (W + W.T).applyfunc(_simplify) == sp.zeros(3, 3), "R^T R' must be skew"
-        w = sp.Matrix([W[2, 1], W[0, 2], W[1, 0]])
-        J2 = w.jacobian(qdf[5:]).applyfunc(_simplify)
-        assert (w - J2 * sp.Matrix(qdf[5:])).applyfunc(sp.expand) == sp.zeros(3, 1)
-        sphi, cphi, sth, cth = sp.sin(phi), sp.cos(phi), sp.sin(th), sp.cos(th)
-        seed_eq5 = sp.Matrix([[1, 0, -sth], [0, cphi, cth * sphi], [0, -sphi, cth * cphi]])
-        assert (J2 - seed_eq5).applyfunc(_simplify) == sp.zeros(3, 3), "Euler-rate map differs from seed eq. 5"
-
-        # Positions (seed eqs. 1-2), energies, generalized forces.
-        X_Q = sp.Matrix([x, y, z])
-        X_l = X_Q + rot_y(ph_l) * rot_x(th_l) * sp.Matrix([0, 0, -l])
-        v_Q, v_l = X_Q.diff(t), X_l.diff(t)
-        J_Q = sp.diag(I_xx, I_yy, I_zz)
-        half = sp.Rational(1, 2)
-        T = (half * m_Q * v_Q.dot(v_Q) + half * (w.T * J_Q * w)[0, 0]
-             + half * m_l * v_l.dot(v_l) + half * I_l * (qdf[3] ** 2 + qdf[4] ** 2))
-        V = m_Q * g * z + m_l * g * X_l[2]
-        L = T - V
-        F = R * sp.Matrix([0, 0, u1])
-        tau = sp.Matrix([tau_x, tau_y, tau_z])
-        Q = [F.dot(X_Q.diff(a)) + tau.dot(w.diff(ad)) for a, ad in zip(qf, qdf)]
-
-        # Euler-Lagrange.
-        el = sp.Matrix([plain(sp.diff(sp.diff(L, ad), t) - sp.diff(L, a)) for a, ad in zip(qf, qdf)])
-        el = el.applyfunc(sp.expand)
-        M = el.jacobian(self.qdd).applyfunc(_simplify)
-        qdd0 = {s: 0 for s in self.qdd}
-        qd0 = {s: 0 for s in self.qd}
-        rest = el.subs(qdd0)  # C qd + G
-        G = sp.Matrix([sp.diff(plain(V), a) for a in self.q]).applyfunc(_simplify)
-        assert all(_is_zero(e) for e in rest.subs(qd0) - G), "G must be the qd-free part"
-        assert all(_is_zero(e) for e in el - M * sp.Matrix(self.qdd) - rest), "the equations must be linear in qdd"
-        assert M == M.T, "mass matrix must be symmetric"
-
-        # Christoffel form of C: C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k.
-        n = len(self.q)
-        dM = [M.diff(a) for a in self.q]
-        C = sp.zeros(n, n)
-        for i in range(n):
-            for j in range(n):
-                C[i, j] = _simplify(sum(half * (dM[k][i, j] + dM[j][i, k] - dM[i][j, k]) * self.qd[k]
-                                        for k in range(n)))
-        h = C * sp.Matrix(self.qd)
-        for i in range(n):
-            assert _is_zero(h[i] - (rest[i] - G[i])), f"C qd differs from the Euler-Lagrange velocity terms in row {i}"
-
-        Qp = sp.Matrix([_simplify(plain(Qi)) for Qi in Q])
-        self.rhs = sp.Matrix([Qp[i] - h[i] - G[i] for i in range(n)])
-
-        # Block structure of M: attitude (phi, theta, psi) decoupled from the rest.
-        assert M[:5, 5:] == sp.zeros(5, 3), "attitude must not couple inertially with translation and swing"
-        self.blocks = ((0, 5), (5, 8))
-
-        # Cable tension: axial component of the payload's equation of motion.
-        X_Qp, X_lp = plain(X_Q), plain(X_l)
-        a_l = plain(X_l.diff(t, 2))
-        n_cable = (X_Qp - X_lp) / l
-        tension = _simplify(m_l * (a_l + sp.Matrix([0, 0, g])).dot(n_cable))
-        for s in self.qdd[3:]:
-            assert _is_zero(tension.diff(s)), "the tension must not depend on the swing accelerations"
-        tension = _simplify(tension.subs({s: 0 for s in self.qdd[3:]}))
-
-        self.R, self.J2 = plain(R), plain(J2)
-        self.w = plain(w).applyfunc(_simplify)
-        self.X_Q, self.X_l = X_Qp, X_lp.applyfunc(_simplify)
-        self.T, self.V = _simplify(plain(T)), _simplify(plain(V))
-        self.F = plain(F)
-        self.Q, self.M, self.C, self.G = Qp, M, C, G
-        self.tension = tension
-        self.power = _simplify(sum(Qp[i] * self.qd[i] for i in range(n)))
+def canonical(expr, angles):
+    """The canonical trigonometric-polynomial form of ``expr`` (see above)."""
+    S, C = _trig_symbols(angles)
+    to_sc = {}
+    for a, s_, c_ in zip(angles, S, C):
+        to_sc[sp.sin(a)] = s_
+        to_sc[sp.cos(a)] = c_
+    e = sp.expand(sp.sympify(expr).xreplace(to_sc))
+    if any(a in e.free_symbols for a in angles):
+        raise ValueError(f"not a polynomial in sin/cos of the angles: {expr}")
+    if e == 0:
+        return sp.Integer(0)
+    n = len(angles)
+    poly = sp.Poly(e, *S, *C)
+    out = []
+    for monom, coeff in poly.terms():
+        term = coeff
+        for k, s_, c_ in zip(monom[:n], S, C):
+            term *= s_ ** (k % 2) * (1 - c_ ** 2) ** (k // 2)
+        for k, c_ in zip(monom[n:], C):
+            term *= c_ ** k
+        out.append(term)
+    back = {s_: sp.sin(a) for a, s_ in zip(angles, S)}
+    back.update({c_: sp.cos(a) for a, c_ in zip(angles, C)})
+    return sp.expand(sp.Add(*out)).xreplace(back)
 
 
 @functools.lru_cache(maxsize=None)
