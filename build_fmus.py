@@ -1,4 +1,7 @@
-"""Build the project's FMUs with pythonfmu: ``python build_fmus.py [--out build/fmus]``.
+"""Build the project's FMUs and the system's SSP: ``python build_fmus.py [--out build]``.
+
+Writes ``<out>/fmus/*.fmu``, ``<out>/QuadPayload.ssp`` and one ``<out>/<case>.ssp``
+per case.
 
 Every pythonfmu FMU that one process loads shares one interpreter and puts its
 ``resources/`` folder on the same ``sys.path``, so two FMUs that carry a module
@@ -143,8 +146,9 @@ def update_readme(component, fmu_path):
         readme.write_text(new)
 
 
-def build_all(out_dir=ROOT / "build" / "fmus", components=tuple(COMPONENTS), quiet=False, readmes=True):
-    out_dir = Path(out_dir)
+def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, readmes=True):
+    """Build into ``<out>/fmus``; with the three system FMUs, write the SSPs into ``<out>``."""
+    out_dir = Path(out) / "fmus"
     out_dir.mkdir(parents=True, exist_ok=True)
     built = {}
     with tempfile.TemporaryDirectory(prefix="shim_") as tmp:
@@ -157,7 +161,7 @@ def build_all(out_dir=ROOT / "build" / "fmus", components=tuple(COMPONENTS), qui
         if not quiet:
             print(f"built {_shown(fmu)}")
     if all(c in built for c in ("plant", "estimator", "controller")):
-        for ssp in write_system_ssps(out_dir, out_dir.parent):
+        for ssp in write_system_ssps(out_dir, Path(out)):
             if not quiet:
                 print(f"wrote {_shown(ssp)}")
     return built
@@ -185,7 +189,8 @@ def write_system_ssps(fmu_dir, where):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(ROOT / "build" / "fmus"), help="output folder")
+    parser.add_argument("--out", default=str(ROOT / "build"),
+                        help="build folder: FMUs go to OUT/fmus, the SSPs to OUT (default: build)")
     parser.add_argument("--no-readme", action="store_true",
                         help="do not refresh the variable tables in fmus/*/README.md")
     parser.add_argument("components", nargs="*", help=f"any of {', '.join(COMPONENTS)} (default: all)")

@@ -321,7 +321,7 @@ class Master:
                 self.components[name].load(self._log)
             phase = "initialization"
             if self.algorithm == "jacobi":
-                self._initialize_jacobi(parameters, start_time, read, write, current)
+                self._initialize_jacobi(parameters, start_time, stop_time, read, write, current)
             else:
                 self._initialize_gauss_seidel(parameters, start_time, stop_time, read, slots, current)
             data[0, 0] = start_time
@@ -381,7 +381,7 @@ class Master:
             read(name)
             initialized.add(name)
 
-    def _initialize_jacobi(self, parameters, start_time, read, write, current):
+    def _initialize_jacobi(self, parameters, start_time, stop_time, read, write, current):
         """As libcosim and ecos do: all FMUs enter initialization mode, the
         connected values are exchanged once while all are in it, then all
         leave it.  An FMU that computes its outputs on leaving initialization
@@ -389,7 +389,7 @@ class Master:
         for name in self.order:
             self._who = name
             comp = self.components[name]
-            comp.slave.setupExperiment(startTime=start_time)
+            comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
             comp.slave.enterInitializationMode()
             comp.set(parameters.get(name, {}).items())
         for name in self.order:

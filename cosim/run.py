@@ -70,13 +70,14 @@ def ensure_fmus(fmu_dir):
         sys.path.insert(0, str(ROOT))
         import build_fmus
 
-        build_fmus.build_all(fmu_dir, quiet=True)
+        build_fmus.build_all(fmu_dir.parent, quiet=True)
     elif missing:
-        raise ConfigurationError(f"{fmu_dir} lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir}")
+        raise ConfigurationError(
+            f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")
 
 
 def system_ssp(fmu_dir):
-    """build_fmus.py writes the system's SSP beside the FMU folder."""
+    """build_fmus.py writes the system's SSP into the build folder, beside fmus/."""
     return fmu_dir.parent / "QuadPayload.ssp"
 
 
@@ -176,7 +177,8 @@ def main(argv=None):
                         help="the fmpy master's order (libcosim and ecos always step Jacobi)")
     parser.add_argument("--master", choices=MASTERS, default="fmpy",
                         help="the co-simulation engine (default: the project's fmpy master)")
-    parser.add_argument("--fmus", default=str(FMU_DIR), help="folder of the FMUs (default: build/fmus)")
+    parser.add_argument("--fmus", default=str(FMU_DIR),
+                        help="folder of the FMUs, with QuadPayload.ssp in its parent (default: build/fmus)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
     args = parser.parse_args(argv)
@@ -203,7 +205,9 @@ def main(argv=None):
     if not report(result, csv_path):
         return 1
     how = args.algorithm if args.master == "fmpy" else f"{args.master}, jacobi"
-    print(f"{case.title} [{RUN_LABELS[args.estimator]}, {how}]")
+    swapped = [f"{name}={path.name}" for name, path in fmus.items() if path != fmu_dir / FMUS[name]]
+    label = RUN_LABELS[args.estimator] if not swapped else ", ".join(swapped)
+    print(f"{case.title} [{label}, {how}]")
     bounds = metrics(args.case if args.stop_time is None else "", result.columns, result.data)
     print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")

@@ -48,7 +48,9 @@ class Port(NamedTuple):
     description: str
     type: str = "Real"  # "Real" | "Integer" | "Boolean"
     min: Optional[float] = None
-    depends_on: Optional[Tuple[str, ...]] = None  # outputs: direct feedthrough inputs
+    #: outputs: the inputs they depend on directly.  Ours change only in a
+    #: step or at initialization, never when an input is set: ``()``.
+    depends_on: Optional[Tuple[str, ...]] = None
 
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}

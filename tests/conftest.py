@@ -11,11 +11,12 @@ sys.path.insert(0, str(ROOT))
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    """The three FMUs, built by ``build_fmus.py`` into a fresh folder."""
-    out = tmp_path_factory.mktemp("fmus")
+    """The FMUs, built by ``build_fmus.py`` into a fresh build folder (the
+    SSPs land in its parent, beside this folder)."""
+    out = tmp_path_factory.mktemp("build")
     subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "--out", str(out), "--no-readme"],
                    check=True, capture_output=True, text=True)
-    return out
+    return out / "fmus"
 
 
 @pytest.fixture(scope="session")

@@ -38,9 +38,9 @@ PORTS = tuple(
 ) + tuple(
     Port(name, "input", 0.0, unit, meaning) for name, unit, meaning in zip(INPUT_NAMES, _INPUT_UNITS, _INPUT_MEANING)
 ) + (
-    Port("u1", "output", (DEFAULTS["m_Q"] + DEFAULTS["m_l"]) * DEFAULTS["g"], "N", "total thrust command", depends_on=INPUT_NAMES),
-    Port("tau_y", "output", 0.0, "N.m", "pitch torque command", depends_on=INPUT_NAMES),
-    Port("theta_d", "output", 0.0, "rad", "desired pitch (bounded by theta_max)", depends_on=INPUT_NAMES),
+    Port("u1", "output", (DEFAULTS["m_Q"] + DEFAULTS["m_l"]) * DEFAULTS["g"], "N", "total thrust command", depends_on=()),
+    Port("tau_y", "output", 0.0, "N.m", "pitch torque command", depends_on=()),
+    Port("theta_d", "output", 0.0, "rad", "desired pitch (bounded by theta_max)", depends_on=()),
     Port("x_d", "output", 0.0, "m", "shaped commanded position along x", depends_on=()),
     Port("z_d", "output", 0.0, "m", "shaped commanded altitude", depends_on=()),
 )

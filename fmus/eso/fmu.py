@@ -9,10 +9,10 @@ PORTS = (
     Port("phi_l_hat_0", "parameter", 0.0, "rad", "initial swing-angle estimate (replaced by the first measurement)"),
     Port("phi_l_dot_hat_0", "parameter", 0.0, "rad/s", "initial swing-rate estimate"),
     Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
-    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=("phi_l_meas",)),
-    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=("phi_l_meas",)),
-    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2", "estimated swing acceleration, -(g/l) phi_l_hat + d_hat", depends_on=("phi_l_meas",)),
-    Port("d_hat", "output", 0.0, "rad/s2", "estimated total disturbance on the swing acceleration", depends_on=("phi_l_meas",)),
+    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=()),
+    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=()),
+    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2", "estimated swing acceleration, -(g/l) phi_l_hat + d_hat", depends_on=()),
+    Port("d_hat", "output", 0.0, "rad/s2", "estimated total disturbance on the swing acceleration", depends_on=()),
 )
 
 

@@ -13,9 +13,9 @@ PORTS = (
     Port("P_phi_l_0", "parameter", 1.0, "rad2", "prior variance of the swing angle", min=0.0),
     Port("P_phi_l_dot_0", "parameter", 1.0, "rad2/s2", "prior variance of the swing rate", min=0.0),
     Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
-    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=("phi_l_meas",)),
-    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=("phi_l_meas",)),
-    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2", "swing acceleration of the filter model, -(g/l) phi_l_hat", depends_on=("phi_l_meas",)),
+    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=()),
+    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=()),
+    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2", "swing acceleration of the filter model, -(g/l) phi_l_hat", depends_on=()),
     Port("P_phi_l", "output", 0.0, "rad2", "posterior variance of the swing angle", depends_on=()),
     Port("P_phi_l_dot", "output", 0.0, "rad2/s2", "posterior variance of the swing rate", depends_on=()),
 )

@@ -33,7 +33,7 @@ PORTS = (
     for name, unit, meaning in zip(STATE_NAMES, _STATE_UNITS, _STATE_MEANING)
 ) + (
     Port("phi_l_meas", "output", 0.0, "rad", "measured swing angle: true angle plus seeded Gaussian noise", depends_on=()),
-    Port("cable_tension", "output", 0.0, "N", "cable tension at the communication point", depends_on=("u1", "tau_y")),
+    Port("cable_tension", "output", 0.0, "N", "cable tension at the communication point", depends_on=()),
     Port("cable_slack", "output", False, None, "true if the tension dropped to zero or below during the last step: the taut-cable model no longer holds", type="Boolean", depends_on=()),
     Port("x_l", "output", 0.0, "m", "payload position along x", depends_on=()),
     Port("z_l", "output", 0.0, "m", "payload altitude", depends_on=()),

@@ -64,9 +64,11 @@ What ``equations.py`` provides (all plain functions of tuples of floats,
 * ``coriolis_matrix(q, qd, p)``, ``gravity(q, p)``, ``generalized_force(q, u, p)``;
 * ``energy(q, qd, p)``, ``power(q, qd, u, p)`` (the power of thrust and torques);
 * ``cable_tension(q, qd, qdd, p)``, ``body_rates(q, qd)``, ``payload_position(q, p)``;
+* ``solve(M, b)``: ``M^-1 b`` by an unrolled Cholesky factorization over the
+  sparsity pattern of ``M`` (raises ``ArithmeticError`` for a pivot <= 0);
 * ``BLOCKS``: index ranges of the diagonal blocks of ``M`` (the quad's
   attitude does not couple inertially with translation and swing), checked
-  symbolically here and used by the model to solve the two blocks apart.
+  symbolically here; ``solve`` exploits it.
 """
 import argparse
 import functools
@@ -107,9 +109,6 @@ def rot_z(a):
 # appears at most linearly gives a canonical form: two such expressions are
 # equal iff their canonical forms are identical.  This is exact, deterministic
 # and much faster than trigsimp.
-_ANGLES = None  # filled by Derivation: tuple of the angle symbols
-
-
 def _trig_symbols(angles):
     return (tuple(sp.Symbol(f"S_{a}") for a in angles), tuple(sp.Symbol(f"C_{a}") for a in angles))
 
@@ -141,6 +140,110 @@ def canonical(expr, angles):
     return sp.expand(sp.Add(*out)).xreplace(back)
 
 
+class Derivation:
+    """The symbolic model, in plain symbols (no functions of time).
+
+    Attributes: ``q, qd, qdd, params, inputs`` (tuples of symbols); ``R``
+    (body to inertial), ``J2`` (Euler-rate map), ``w`` (body rates),
+    ``X_Q, X_l`` (positions); ``T, V`` (energies); ``F`` (thrust), ``Q``
+    (generalized forces, 8x1); ``M`` (8x8), ``C`` (8x8, Christoffel), ``G``
+    (8x1), ``rhs = Q - C qd - G``; ``tension``; ``power``; ``blocks``.
+    Every expression is in the canonical form of :func:`canonical`.
+    """
+
+    def __init__(self):
+        self.q = sp.symbols(Q_NAMES, real=True)
+        self.qd = sp.symbols(QD_NAMES, real=True)
+        self.qdd = sp.symbols(QDD_NAMES, real=True)
+        self.params = sp.symbols(PARAM_NAMES, positive=True)
+        self.inputs = sp.symbols(INPUT_NAMES, real=True)
+        self.angles = self.q[3:]
+        m_Q, m_l, l, g, I_xx, I_yy, I_zz, I_l = self.params
+        u1, tau_x, tau_y, tau_z = self.inputs
+        x, y, z, th_l, ph_l, phi, th, psi = self.q
+        q, qd, qdd = self.q, self.qd, self.qdd
+        n = len(q)
+        half = sp.Rational(1, 2)
+
+        def canon(expr):
+            return canonical(expr, self.angles)
+
+        def ddt(expr):
+            """Total time derivative along q(t): chain rule through q and qd."""
+            return sum(sp.diff(expr, a) * ad for a, ad in zip(q, qd)) + sum(
+                sp.diff(expr, ad) * add for ad, add in zip(qd, qdd))
+
+        def is_zero(expr):
+            return canon(expr) == 0
+
+        # Attitude and body rates: [w]_x = R^T dR/dt.
+        R = rot_z(psi) * rot_y(th) * rot_x(phi)
+        W = (R.T * R.applyfunc(ddt)).applyfunc(canon)
+        assert all(e == 0 for e in (W + W.T)), "R^T R' must be skew-symmetric"
+        w = sp.Matrix([W[2, 1], W[0, 2], W[1, 0]])
+        eul_d = sp.Matrix(qd[5:])
+        J2 = w.jacobian(eul_d).applyfunc(canon)
+        assert all(is_zero(e) for e in w - J2 * eul_d), "w must be linear in the Euler rates"
+        sphi, cphi, sth, cth = sp.sin(phi), sp.cos(phi), sp.sin(th), sp.cos(th)
+        seed_eq5 = sp.Matrix([[1, 0, -sth], [0, cphi, cth * sphi], [0, -sphi, cth * cphi]])
+        seed_eq6 = sp.Matrix([[1, 0, sth], [0, cphi, cth * sphi], [0, -sphi, cth * cphi]])
+        assert all(is_zero(e) for e in J2 - seed_eq5), "the Euler-rate map must be the seed's eq. 5"
+        assert not all(is_zero(e) for e in J2 - seed_eq6)
+        assert is_zero(J2.det() - cth), "det J_2 = cos(theta)"
+
+        # Positions (seed eqs. 1-2), velocities, energies, generalized forces.
+        X_Q = sp.Matrix([x, y, z])
+        X_l = (X_Q + rot_y(ph_l) * rot_x(th_l) * sp.Matrix([0, 0, -l])).applyfunc(canon)
+        v_Q, v_l = X_Q.applyfunc(ddt), X_l.applyfunc(ddt)
+        J_Q = sp.diag(I_xx, I_yy, I_zz)
+        T = canon(half * m_Q * v_Q.dot(v_Q) + half * (w.T * J_Q * w)[0, 0]
+                  + half * m_l * v_l.dot(v_l) + half * I_l * (qd[3] ** 2 + qd[4] ** 2))
+        V = canon(m_Q * g * z + m_l * g * X_l[2])
+        L = T - V
+        F = (R * sp.Matrix([0, 0, u1])).applyfunc(canon)
+        tau = sp.Matrix([tau_x, tau_y, tau_z])
+        # Virtual work: delta W = F . delta X_Q + tau . (w dt), w = J_2 eul_dot.
+        Q = sp.Matrix([canon(F.dot(X_Q.diff(a)) + tau.dot(w.diff(ad))) for a, ad in zip(q, qd)])
+
+        # Euler-Lagrange: d/dt dL/dqd - dL/dq = Q.
+        el = sp.Matrix([canon(ddt(sp.diff(L, ad)) - sp.diff(L, a)) for a, ad in zip(q, qd)])
+        M = el.jacobian(qdd).applyfunc(canon)
+        assert M == M.T, "the mass matrix must be symmetric"
+        assert all(is_zero(e) for e in el.jacobian(qdd) - sp.hessian(T, qd)), "M must be the Hessian of T in qd"
+        rest = el.xreplace({s: 0 for s in qdd})  # C qd + G
+        assert all(is_zero(e) for e in el - M * sp.Matrix(qdd) - rest), "the equations must be linear in qdd"
+        G = sp.Matrix([canon(sp.diff(V, a)) for a in q])
+        assert all(is_zero(e) for e in rest.xreplace({s: 0 for s in qd}) - G), "G must be the qd-free part"
+
+        # Christoffel form: C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k.
+        dM = [M.diff(a) for a in q]
+        C = sp.Matrix(n, n, lambda i, j: canon(sum(
+            half * (dM[k][i, j] + dM[j][i, k] - dM[i][j, k]) * qd[k] for k in range(n))))
+        h = (C * sp.Matrix(qd)).applyfunc(canon)
+        assert all(is_zero(e) for e in h - (rest - G)), "C qd must be the velocity terms of Euler-Lagrange"
+        Mdot = M.applyfunc(ddt)
+        S = Mdot - 2 * C
+        assert all(is_zero(e) for e in S + S.T), "Mdot - 2 C must be skew-symmetric"
+
+        # Block structure of M: the attitude does not couple with translation and swing.
+        assert all(e == 0 for e in M[:5, 5:]), "attitude must not couple inertially with the rest"
+        self.blocks = ((0, 5), (5, 8))
+
+        # Cable tension: axial component of the payload's equation of motion.
+        a_l = v_l.applyfunc(ddt)
+        n_cable = (X_Q - X_l) / l
+        tension = canon(m_l * (a_l + sp.Matrix([0, 0, g])).dot(n_cable))
+        assert all(sp.diff(tension, s) == 0 for s in qdd[3:]), "tension must not depend on the swing accelerations"
+
+        self.R, self.J2, self.w = R, J2, w.applyfunc(canon)
+        self.X_Q, self.X_l = X_Q, X_l
+        self.T, self.V, self.F, self.Q = T, V, F, Q
+        self.M, self.C, self.G = M, C, G
+        self.rhs = (Q - h - G).applyfunc(canon)
+        self.tension = tension
+        self.power = canon(Q.dot(sp.Matrix(qd)))
+
+
 @functools.lru_cache(maxsize=None)
 def derivation():
     """The symbolic model, derived once per process."""
@@ -162,7 +265,9 @@ class _Printer(PythonCodePrinter):
         return super()._print_Pow(expr, rational=rational)
 
     def _print_Rational(self, expr):
-        return f"({float(expr.p)!r}/{float(expr.q)!r})" if expr.q != 1 else repr(float(expr.p))
+        if expr.q & (expr.q - 1) == 0:  # a power of two: the float literal is exact
+            return repr(float(expr))
+        return f"({float(expr.p)!r}/{float(expr.q)!r})"
 
     def _print_Integer(self, expr):
         return repr(float(expr))
@@ -231,6 +336,7 @@ INPUT_NAMES = {INPUT_NAMES!r}
 #: outside them is identically zero.
 BLOCKS = {d.blocks!r}
 
+
 ''']
     flat_M = [d.M[i, j] for i in range(n) for j in range(n)]
     # One CSE over M and rhs together (they share the trigonometric terms).
@@ -260,7 +366,52 @@ BLOCKS = {d.blocks!r}
     parts.append("\n\n")
     parts.append(_function("payload_position", ("q", "p"), (q_, p_), list(d.X_l), "vector",
                            "Payload position (x_l, y_l, z_l) (m)."))
+    parts.append("\n\n")
+    parts.append(_solver_source(d.M))
     return "".join(parts)
+
+
+def _solver_source(M):
+    """An unrolled Cholesky solve of ``M x = b`` for the sparsity pattern of
+    the symbolic ``M``: only the entries of the factor that can be nonzero
+    (with fill-in) are computed.  Straight-line code, several times faster in
+    CPython than a loop over an 8x8 matrix."""
+    n = M.shape[0]
+    nz = {(i, j) for i in range(n) for j in range(i + 1) if M[i, j] != 0}
+    # Symbolic factorization: L_ij can be nonzero if M_ij is or some L_ik L_jk is (k < j).
+    Lnz = set()
+    for i in range(n):
+        for j in range(i + 1):
+            if (i, j) in nz or any((i, k) in Lnz and (j, k) in Lnz for k in range(j)):
+                Lnz.add((i, j))
+    lines = ["def solve(M, b):",
+             '    """x with M x = b, for M as returned by dynamics (symmetric positive definite),',
+             "    by an unrolled Cholesky factorization M = L L^T over the nonzero pattern of M.",
+             '    Raises ArithmeticError if a pivot is not positive."""']
+    for i in range(n):
+        lines.append(f"    M{i} = M[{i}]")
+    for i in range(n):
+        for j in range(i + 1):
+            if (i, j) not in Lnz:
+                continue
+            terms = [f"L{i}_{k}*L{j}_{k}" for k in range(j) if (i, k) in Lnz and (j, k) in Lnz]
+            s = f"M{i}[{j}]" + "".join(" - " + t for t in terms)
+            if i == j:
+                lines.append(f"    s = {s}")
+                lines.append("    if not s > 0.0:")
+                lines.append(f"        raise ArithmeticError('mass matrix not positive definite: pivot %r in row {i}' % s)")
+                lines.append(f"    L{i}_{i} = math.sqrt(s)")
+                lines.append(f"    d{i} = 1.0/L{i}_{i}")
+            else:
+                lines.append(f"    L{i}_{j} = ({s})*d{j}")
+    for i in range(n):
+        terms = [f"L{i}_{k}*y{k}" for k in range(i) if (i, k) in Lnz]
+        lines.append(f"    y{i} = (b[{i}]" + "".join(" - " + t for t in terms) + f")*d{i}")
+    for i in range(n - 1, -1, -1):
+        terms = [f"L{k}_{i}*x{k}" for k in range(i + 1, n) if (k, i) in Lnz]
+        lines.append(f"    x{i} = (y{i}" + "".join(" - " + t for t in terms) + f")*d{i}")
+    lines.append("    return [" + ", ".join(f"x{i}" for i in range(n)) + "]")
+    return "\n".join(lines) + "\n"
 
 
 def _dynamics_source(d, exprs, n):
