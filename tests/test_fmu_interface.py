@@ -143,3 +143,38 @@ def test_hover_thrust_holds_the_system_still(plant):
     names = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
     assert np.max(np.abs(plant.get(*names))) < 1e-12
     assert plant.get("cable_tension")[0] == pytest.approx(0.5 * 9.81, rel=1e-12)
+
+
+def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tmp_path):
+    """What an FMU imports decides whether a native host survives it (see the
+    README, 'Tools that do not run Python'): run every FMU in a fresh process
+    and list the third-party packages loaded beyond what fmpy itself loads."""
+    script = tmp_path / "imports.py"
+    script.write_text(
+        "import sys\n"
+        "from fmpy import read_model_description, extract\n"
+        "from fmpy.fmi2 import FMU2Slave\n"
+        "before = set(m.split('.')[0] for m in sys.modules)\n"
+        "for path in sys.argv[1:]:\n"
+        "    md = read_model_description(path)\n"
+        "    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName='x',\n"
+        "                  modelIdentifier=md.coSimulation.modelIdentifier)\n"
+        "    s.instantiate(); s.setupExperiment(startTime=0.0)\n"
+        "    s.enterInitializationMode(); s.exitInitializationMode()\n"
+        "    for k in range(10):\n"
+        "        s.doStep(k * 0.01, 0.01)\n"
+        "    s.terminate(); s.fmi2FreeInstance(s.component)\n"
+        "new = set(m.split('.')[0] for m in sys.modules) - before - set(sys.stdlib_module_names)\n"
+        "new = {m for m in new if not m.startswith('_')}  # compiled helpers of packages (numpy's _cython_*)\n"
+        "print(' '.join(sorted(new)))\n")
+    fmus = sorted(str(p) for p in fmu_dir.glob("*.fmu"))
+    assert len(fmus) == 4
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-I", str(script), *fmus], capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    loaded = set(done.stdout.split())
+    packages = {"quadpayload_plant", "quadpayload_cdkf", "quadpayload_controller", "quadpayload_eso"}
+    modules = {"QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO"}
+    assert loaded - packages - modules <= {"numpy", "pythonfmu"}, loaded
+    assert "scipy" not in loaded and "filterpy" not in loaded

@@ -68,7 +68,7 @@ SUBSTEPS = 3
 
 #: Largest |theta| and |theta_l| the model accepts (deg), see the module docstring.
 ANGLE_LIMIT_DEG = 85.0
-_COS_LIMIT = math.cos(math.radians(ANGLE_LIMIT_DEG))
+_LIMIT = math.radians(ANGLE_LIMIT_DEG)
 
 _I_THETA_L, _I_THETA = Q_NAMES.index("theta_l"), Q_NAMES.index("theta")
 
@@ -85,10 +85,10 @@ def check_angles(q):
     """Raise :class:`ModelInputError` if pitch or lateral swing is at or
     beyond :data:`ANGLE_LIMIT_DEG` (or not finite)."""
     th = q[_I_THETA]
-    if not abs(math.cos(th)) > _COS_LIMIT:
+    if not -_LIMIT < th < _LIMIT:
         raise _angle_error("theta", th, "the Z-Y-X Euler angles are singular at |theta| = 90 deg (gimbal lock)")
     th_l = q[_I_THETA_L]
-    if not abs(math.cos(th_l)) > _COS_LIMIT:
+    if not -_LIMIT < th_l < _LIMIT:
         raise _angle_error("theta_l", th_l, "the swing angles are singular at |theta_l| = 90 deg "
                                             "(cable along the y axis)")
 
