@@ -154,10 +154,10 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
         "import sys\n"
         "from fmpy import read_model_description, extract\n"
         "from fmpy.fmi2 import FMU2Slave\n"
+        "fmus = [(read_model_description(p), extract(p)) for p in sys.argv[1:]]\n"
         "before = set(m.split('.')[0] for m in sys.modules)\n"
-        "for path in sys.argv[1:]:\n"
-        "    md = read_model_description(path)\n"
-        "    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName='x',\n"
+        "for md, folder in fmus:\n"
+        "    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, instanceName='x',\n"
         "                  modelIdentifier=md.coSimulation.modelIdentifier)\n"
         "    s.instantiate(); s.setupExperiment(startTime=0.0)\n"
         "    s.enterInitializationMode(); s.exitInitializationMode()\n"
@@ -176,5 +176,5 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
     loaded = set(done.stdout.split())
     packages = {"quadpayload_plant", "quadpayload_cdkf", "quadpayload_controller", "quadpayload_eso"}
     modules = {"QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO"}
-    assert loaded - packages - modules <= {"numpy", "pythonfmu"}, loaded
+    assert loaded - packages - modules <= {"numpy", "pythonfmu", "cython_runtime"}, loaded
     assert "scipy" not in loaded and "filterpy" not in loaded

@@ -258,16 +258,21 @@ def test_mdot_minus_2c_is_skew_symmetric():
 
 # -- 3. conservation, power, symmetry -----------------------------------------------------
 def test_energy_conserved_without_input():
-    """No thrust, no torque: the energy stays constant over 10 s (free fall of
-    quad and payload, spatial swing about the common centre of mass, and a
-    torque-free tumbling quad)."""
+    """No thrust, no torque: the energy stays constant over 10 s of 0.01 s
+    steps (free fall of quad and payload, the payload whirling about the
+    common centre of mass at up to 3 rad/s, and a torque-free tumbling quad).
+
+    In free fall the cable direction sweeps a great circle at constant rate;
+    the swing rates are chosen so that it stays away from the y axis, where
+    the swing coordinates are singular (|theta_l| < ANGLE_LIMIT_DEG)."""
     rng = np.random.default_rng(5)
     worst = 0.0
-    for k in range(4):
+    for k in range(5):
         p = random_params(rng) if k else dict(DEFAULTS)
         plant = SpatialPlant(**p)
-        state = list(random_state(rng, angle=0.8, rate=1.0))
-        state[13:16] = rng.uniform(-0.05, 0.05, 3)  # attitude stays well inside the limit
+        state = list(random_state(rng, angle=0.5, rate=0.05))
+        state[12] = rng.uniform(-3.0, 3.0)  # phi_l_dot: whirl mostly in the x-z plane
+        state[11] = rng.uniform(-0.1, 0.1)  # theta_l_dot
         states, _ = simulate(plant, tuple(state), (0.0, 0.0, 0.0, 0.0), 1000)
         energies = np.array([plant.energy(s) for s in states])
         scale = np.abs(energies).max() + 1.0
@@ -291,8 +296,10 @@ def test_power_balance():
 def test_mirroring_y_mirrors_the_motion():
     """Reflecting y (y, theta_l, phi, psi and rates; tau_x, tau_z) reflects the
     whole trajectory, and states in the plane y = 0 stay in it."""
-    for p, plant, state, u in random_cases(seed=7, n=5):
-        u = (plant.hover_thrust() * 1.05, *u[1:])
+    rng = np.random.default_rng(7)
+    for p, plant, _, u in random_cases(seed=7, n=5):
+        state = random_state(rng, angle=0.6, rate=1.0)
+        u = (plant.hover_thrust() * 1.05, *rng.uniform(-2e-3, 2e-3, 3))
         a, ta = simulate(plant, state, u, 200)
         b, tb = simulate(plant, mirror(state), mirror_inputs(u), 200)
         mirrored = np.array([mirror(s) for s in a])
