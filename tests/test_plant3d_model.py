@@ -298,7 +298,10 @@ def test_mirroring_y_mirrors_the_motion():
     whole trajectory, and states in the plane y = 0 stay in it."""
     rng = np.random.default_rng(7)
     for p, plant, _, u in random_cases(seed=7, n=5):
-        state = random_state(rng, angle=0.6, rate=1.0)
+        state = list(random_state(rng, angle=0.6, rate=1.0))
+        state[5:8] = rng.uniform(-0.2, 0.2, 3)  # attitude and its rates small: the thrust stays up
+        state[13:16] = rng.uniform(-0.1, 0.1, 3)
+        state = tuple(state)
         u = (plant.hover_thrust() * 1.05, *rng.uniform(-2e-3, 2e-3, 3))
         a, ta = simulate(plant, state, u, 200)
         b, tb = simulate(plant, mirror(state), mirror_inputs(u), 200)

@@ -49,8 +49,12 @@ Conventions (the seed paper's Sec. II, eqs. 1-8)
 Euler-Lagrange, ``d/dt dL/dqdot - dL/dq = Q``, is put in the form of the seed's
 eq. 7, ``M(q) qdd + C(q, qd) qd + G(q) = f_ext``, with ``M`` the coefficient of
 ``qdd``, ``G = dV/dq`` and ``C`` built from the Christoffel symbols of ``M``
-(so that ``Mdot - 2 C`` is skew-symmetric); the script checks that ``C qd``
-equals the velocity terms of the Euler-Lagrange equations.
+(so that ``Mdot - 2 C`` is skew-symmetric); the script asserts, symbolically,
+that ``C qd`` equals the velocity terms of the Euler-Lagrange equations, that
+``Mdot - 2 C`` is skew, that ``M`` is the Hessian of ``T`` in ``qd``, and that
+its Euler-rate map is the seed's eq. 5 and not its eq. 6.  Simplification
+uses an exact canonical form of trigonometric polynomials (``canonical``),
+not ``trigsimp``: the whole derivation and code generation take about 1.5 s.
 
 The cable tension (positive when the cable pulls) is the axial component of the
 payload's equation of motion, ``T = m_l (a_l + g e_z) . n`` with

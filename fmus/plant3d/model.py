@@ -44,7 +44,13 @@ coordinates are singular at ``|theta_l| = 90 deg`` (the cable along +-y, where
 ``phi_l`` does not move the payload).  Both angles are therefore limited to
 ``|angle| < ANGLE_LIMIT_DEG`` (85 deg): beyond it the model raises
 :class:`ModelInputError` instead of integrating into ill-conditioned
-equations and NaNs.  The planar model has no such limit on its pitch.
+equations and NaNs.  The limit is on the angle itself, not on its cosine: the
+Z-Y-X pitch lives in (-90, 90) deg, and a continuous motion cannot reach, say,
+170 deg without passing the singularity.  The planar model has no such limit
+on its pitch (nor on ``phi_l``; here ``phi_l`` is unlimited too).
+
+``step`` returns ``(new_state, minimum cable tension at the substep
+boundaries)``, as the planar plant's does.
 """
 import math
 
