@@ -226,9 +226,15 @@ def test_a_copy_of_the_fmu_alone_runs_in_a_fresh_process_outside_the_repo(fmu_pa
     for path in fmu_paths.values():
         shutil.copy(path, tmp_path)
     script = tmp_path / "check.py"
+    # The project may be pip-installed (CI installs it editable), so the
+    # repository's packages are blocked outright rather than merely absent.
     script.write_text(
-        "import importlib.util, math\n"
-        "assert importlib.util.find_spec('fmus') is None, 'the repository leaked in'\n"
+        "import importlib.abc, sys\n"
+        "class Block(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in ('fmus', 'cosim', 'build_fmus'):\n"
+        "            raise ImportError(f'{name}: the FMU must not need the repository')\n"
+        "sys.meta_path.insert(0, Block())\n"
         "from fmpy import simulate_fmu\n"
         "r = simulate_fmu('QuadPayloadPlant.fmu', stop_time=1.0, output_interval=0.01,\n"
         "                 start_values={'phi_l_0': 0.2, 'phi_l_noise_std': 0.0})\n"
