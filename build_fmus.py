@@ -29,8 +29,11 @@ COMPONENTS = {
     "estimator": ("CableAngleCDKF", "quadpayload_cdkf"),
     "controller": ("PayloadController", "quadpayload_controller"),
     "eso": ("CableAngleESO", "quadpayload_eso"),
+    "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
 }
-SHARED = ("checks.py", "fmi_slave.py")
+SHARED = ("checks.py", "fmi_slave.py", "sensors.py")
+#: Build-time code that must not go into an FMU (derive.py imports sympy).
+BUILD_ONLY = ("derive.py",)
 #: What the FMUs import at run time (see README, 'Tools that do not run Python').
 RUNTIME_REQUIREMENTS = "numpy\n"
 
@@ -60,7 +63,8 @@ def stage(component, identifier, package, where):
     for name in SHARED:
         shutil.copy2(FMUS / name, top / name)
     for source in (FMUS / component).glob("*.py"):
-        shutil.copy2(source, top / component / source.name)
+        if source.name not in BUILD_ONLY:
+            shutil.copy2(source, top / component / source.name)
     script = where / f"{identifier}.py"
     script.write_text(ENTRY_SCRIPT.format(identifier=identifier, package=package, component=component))
     (where / "requirements.txt").write_text(RUNTIME_REQUIREMENTS)

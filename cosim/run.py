@@ -18,7 +18,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master  # noqa: E402
 from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
-from cosim.system import ESO_FMU, FMU_DIR, FMUS, ORDER, ROOT, STEP_SIZE, connections_for  # noqa: E402
+from cosim.system import ESO_FMU, FMU_DIR, FMUS, ORDER, PLANT3D_FMU, ROOT, STEP_SIZE, connections_for  # noqa: E402
 
 MASTERS = ("fmpy", "libcosim", "ecos")
 
@@ -63,7 +63,7 @@ def merge(base, override):
 
 def ensure_fmus(fmu_dir):
     """Build the FMUs (and the SSP) if they are missing from the default folder."""
-    needed = [fmu_dir / name for name in FMUS.values()] + [fmu_dir / ESO_FMU, system_ssp(fmu_dir)]
+    needed = [fmu_dir / name for name in (*FMUS.values(), ESO_FMU, PLANT3D_FMU)] + [system_ssp(fmu_dir)]
     missing = [path.name for path in needed if not path.exists()]
     if missing and fmu_dir == FMU_DIR:
         print(f"building the FMUs ({', '.join(missing)} missing): python build_fmus.py", file=sys.stderr)
@@ -173,6 +173,9 @@ def main(argv=None):
                         help="feed the controller the estimator's outputs (default) or the true swing")
     parser.add_argument("--compare-estimators", action="store_true",
                         help="run the case with the CDKF and with the ESO; compare them")
+    parser.add_argument("--plant", choices=["planar", "3d"], default="planar",
+                        help="the planar plant (default) or the spatial 8-DOF plant, restricted to the plane by the "
+                             "planar controller")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
                         help="the fmpy master's order (libcosim and ecos always step Jacobi)")
     parser.add_argument("--master", choices=MASTERS, default="fmpy",
@@ -190,6 +193,8 @@ def main(argv=None):
         fmu_dir = Path(args.fmus).resolve()
         ensure_fmus(fmu_dir)
         fmus = {name: fmu_dir / path for name, path in FMUS.items()}
+        if args.plant == "3d":
+            fmus["plant"] = fmu_dir / PLANT3D_FMU
         fmus.update(parse_swap(args.swap, list(FMUS)))
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")

@@ -18,6 +18,9 @@ FMUS = {
     "controller": "PayloadController.fmu",
 }
 
+#: The spatial plant, with the planar plant's ports among its own (--plant 3d).
+PLANT3D_FMU = "QuadPayloadPlant3D.fmu"
+
 #: The second estimator, of another design with the CDKF's ports (--compare-estimators).
 ESO_FMU = "CableAngleESO.fmu"
 

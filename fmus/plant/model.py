@@ -28,6 +28,7 @@ The state vector is ``(x_Q, z_Q, phi_l, theta, vx_Q, vz_Q, phi_l_dot, omega_y)``
 import math
 
 from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..sensors import CableAngleSensor  # noqa: F401  (the plant's sensor, shared with the 3D plant)
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
 
@@ -166,23 +167,3 @@ def check_state(state):
     for name, value in zip(STATE_NAMES, state):
         require_finite(name, value)
 
-
-class CableAngleSensor:
-    """The swing-angle sensor: true angle plus zero-mean Gaussian noise.
-
-    One sample per call, drawn from numpy's PCG64 generator seeded with
-    ``noise_seed``, so the same seed gives the same measurement sequence.
-    """
-
-    def __init__(self, noise_std=0.1, noise_seed=0):
-        require_nonnegative("phi_l_noise_std", noise_std)
-        if not (isinstance(noise_seed, int) or (isinstance(noise_seed, float) and noise_seed.is_integer())) \
-                or noise_seed < 0:
-            raise ModelInputError(f"noise_seed must be a non-negative integer, got {noise_seed!r}")
-        import numpy  # the only third-party import at FMU run time
-
-        self.noise_std = noise_std
-        self._normal = numpy.random.Generator(numpy.random.PCG64(int(noise_seed))).standard_normal
-
-    def measure(self, phi_l):
-        return phi_l + self.noise_std * float(self._normal())

@@ -1,0 +1,139 @@
+"""pythonfmu adapter of the spatial plant.
+
+Its outputs include the planar plant's, under the same names, so that the
+planar controller and estimator connect to it unchanged.
+"""
+import math
+
+from pythonfmu.enums import Fmi2Status
+
+from ..checks import ModelInputError, require_nonnegative, require_positive
+from ..fmi_slave import ComponentSlave, Port
+from ..sensors import CableAngleSensor
+from .model import DEFAULTS, SpatialPlant, check_state
+
+#: (state name, FMU name, unit, meaning); velocities under the planar plant's names
+STATES = (
+    ("x_Q", "x_Q", "m", "quad position along x"),
+    ("y_Q", "y_Q", "m", "quad position along y"),
+    ("z_Q", "z_Q", "m", "quad altitude (z up)"),
+    ("theta_l", "theta_l", "rad", "lateral swing angle of the cable (about x)"),
+    ("phi_l", "phi_l", "rad", "longitudinal swing angle of the cable (about y)"),
+    ("phi", "phi", "rad", "roll (Z-Y-X Euler angles)"),
+    ("theta", "theta", "rad", "pitch"),
+    ("psi", "psi", "rad", "yaw"),
+    ("x_Q_dot", "vx_Q", "m/s", "quad velocity along x"),
+    ("y_Q_dot", "vy_Q", "m/s", "quad velocity along y"),
+    ("z_Q_dot", "vz_Q", "m/s", "quad vertical velocity"),
+    ("theta_l_dot", "theta_l_dot", "rad/s", "lateral swing rate"),
+    ("phi_l_dot", "phi_l_dot", "rad/s", "longitudinal swing rate"),
+    ("phi_dot", "phi_dot", "rad/s", "roll-angle rate"),
+    ("theta_dot", "theta_dot", "rad/s", "pitch-angle rate"),
+    ("psi_dot", "psi_dot", "rad/s", "yaw-angle rate"),
+)
+_NAMES = tuple(fmu_name for _, fmu_name, _, _ in STATES)
+_HOVER = (DEFAULTS["m_Q"] + DEFAULTS["m_l"]) * DEFAULTS["g"]
+FORCES, ROTORS = 0, 1
+
+PORTS = tuple(
+    Port(name, "parameter", DEFAULTS[name], unit, meaning, min=0.0)
+    for name, unit, meaning in (
+        ("m_Q", "kg", "quadcopter mass"), ("m_l", "kg", "payload mass"), ("l", "m", "cable length"),
+        ("g", "m/s2", "gravitational acceleration"), ("I_xx", "kg.m2", "quad roll inertia"),
+        ("I_yy", "kg.m2", "quad pitch inertia"), ("I_zz", "kg.m2", "quad yaw inertia"),
+        ("I_l", "kg.m2", "payload inertia about the suspension point"))
+) + tuple(
+    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}") for name, unit, meaning in
+    ((n, u, m) for _, n, u, m in STATES)
+) + (
+    Port("phi_l_noise_std", "parameter", 0.1, "rad", "standard deviation of the phi_l sensor noise", min=0.0),
+    Port("theta_l_noise_std", "parameter", 0.1, "rad", "standard deviation of the theta_l sensor noise", min=0.0),
+    Port("noise_seed", "parameter", 0, None, "seed of the sensor noise (phi_l draws the planar plant's sequence)",
+         type="Integer", min=0),
+    Port("input_mode", "parameter", FORCES, None, "0: inputs u1, tau_x, tau_y, tau_z; 1: rotor thrusts f_1..f_4",
+         type="Integer", min=0),
+    Port("L", "parameter", 0.2, "m", "arm length of the quadcopter (rotor mode)", min=0.0),
+    Port("k_Q", "parameter", 0.016, "m", "rotor drag moment per unit thrust, Q_i = k_Q f_i (rotor mode)", min=0.0),
+    Port("f_max", "parameter", 8.0, "N", "largest thrust of one rotor (rotor mode)", min=0.0),
+    Port("u1", "input", _HOVER, "N", "total thrust along the body z axis (force mode)"),
+    Port("tau_x", "input", 0.0, "N.m", "roll torque, body frame (force mode)"),
+    Port("tau_y", "input", 0.0, "N.m", "pitch torque, body frame (force mode)"),
+    Port("tau_z", "input", 0.0, "N.m", "yaw torque, body frame (force mode)"),
+) + tuple(
+    Port(f"f_{i}", "input", _HOVER / 4, "N", f"thrust of rotor {i} (rotor mode)") for i in range(1, 5)
+) + tuple(
+    Port(name, "output", 0.0, unit, meaning, depends_on=()) for _, name, unit, meaning in STATES
+) + (
+    Port("omega_x", "output", 0.0, "rad/s", "body roll rate", depends_on=()),
+    Port("omega_y", "output", 0.0, "rad/s", "body pitch rate (the planar plant's omega_y)", depends_on=()),
+    Port("omega_z", "output", 0.0, "rad/s", "body yaw rate", depends_on=()),
+    Port("x_l", "output", 0.0, "m", "payload position along x", depends_on=()),
+    Port("y_l", "output", 0.0, "m", "payload position along y", depends_on=()),
+    Port("z_l", "output", 0.0, "m", "payload altitude", depends_on=()),
+    Port("phi_l_meas", "output", 0.0, "rad", "measured phi_l: true angle plus seeded Gaussian noise", depends_on=()),
+    Port("theta_l_meas", "output", 0.0, "rad", "measured theta_l: true angle plus seeded Gaussian noise",
+         depends_on=()),
+    Port("cable_tension", "output", 0.0, "N", "cable tension at the communication point", depends_on=()),
+    Port("cable_slack", "output", False, None, "true if the tension dropped to zero or below during the last step",
+         type="Boolean", depends_on=()),
+    Port("rotor_saturated", "output", False, None, "true if a rotor command was clipped to [0, f_max] in the last step",
+         type="Boolean", depends_on=()),
+)
+
+
+class QuadPayloadPlant3D(ComponentSlave):
+    description = "Spatial (8-DOF) quadcopter with a cable-suspended payload (Euler-Lagrange model)"
+    PORTS = PORTS
+
+    def start(self):
+        self.model = SpatialPlant(**{name: getattr(self, name) for name in DEFAULTS})
+        if self.input_mode not in (FORCES, ROTORS):
+            raise ModelInputError(f"input_mode must be 0 (forces) or 1 (rotors), got {self.input_mode!r}")
+        require_positive("L", self.L)
+        require_nonnegative("k_Q", self.k_Q)
+        require_positive("f_max", self.f_max)
+        state = tuple(float(getattr(self, f"{name}_0")) for name in _NAMES)
+        check_state(state)
+        self.phi_sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
+        self.theta_sensor = CableAngleSensor(self.theta_l_noise_std, self.noise_seed, channel=1,
+                                             name="theta_l_noise_std")
+        self._slack_episode = self._saturation_episode = False
+        inputs = self._inputs_now(self.start_time)
+        self._publish(state, self.model.cable_tension(state, inputs), inputs, self.start_time)
+
+    def step(self, t, dt):
+        inputs = self._inputs_now(t)
+        state, tension_min = self.model.step(self.state, inputs, dt)
+        check_state(state)
+        self._publish(state, tension_min, inputs, t + dt)
+
+    def _inputs_now(self, t):
+        """``(u1, tau_x, tau_y, tau_z)``, through the seed's mixer in rotor mode
+        (with its typo ``f_1 + f_1`` read as ``f_1 + f_2``)."""
+        if self.input_mode == FORCES:
+            self.rotor_saturated = False
+            return (self.u1, self.tau_x, self.tau_y, self.tau_z)
+        commanded = (self.f_1, self.f_2, self.f_3, self.f_4)
+        f1, f2, f3, f4 = f = tuple(min(max(x, 0.0), self.f_max) for x in commanded)
+        saturated = f != commanded
+        if saturated and not self._saturation_episode:
+            self.log(f"t = {t:.6g} s: rotor thrusts {commanded} clipped to [0, {self.f_max:g}] N", Fmi2Status.warning)
+        self._saturation_episode = self.rotor_saturated = saturated
+        return (f1 + f2 + f3 + f4, self.L * (f4 - f2), self.L * (f3 - f1), self.k_Q * (-f1 + f2 - f3 + f4))
+
+    def _publish(self, state, tension_min, inputs, t):
+        self.state = state
+        for name, value in zip(_NAMES, state):
+            setattr(self, name, value)
+        self.omega_x, self.omega_y, self.omega_z = self.model.body_rates(state)
+        self.x_l, self.y_l, self.z_l = self.model.payload_position(state)
+        self.phi_l_meas = self.phi_sensor.measure(self.phi_l)
+        self.theta_l_meas = self.theta_sensor.measure(self.theta_l)
+        self.cable_tension = self.model.cable_tension(state, inputs)
+        slack = tension_min <= 0.0
+        if slack and not self._slack_episode:
+            self.log(f"t = {t:.6g} s: cable tension {tension_min:.4g} N <= 0: the cable went slack and "
+                     "the taut-cable model no longer holds", Fmi2Status.warning)
+        self._slack_episode = self.cable_slack = slack
+        if not math.isfinite(self.cable_tension):
+            raise ModelInputError(f"t = {t:.6g} s: the cable tension is not finite")

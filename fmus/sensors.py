@@ -1,0 +1,26 @@
+"""Sensors shared by the plants: the cable-angle sensor."""
+from .checks import ModelInputError, require_nonnegative
+
+
+class CableAngleSensor:
+    """The swing-angle sensor: true angle plus zero-mean Gaussian noise.
+
+    One sample per call, drawn from numpy's PCG64 generator seeded with
+    ``noise_seed``, so the same seed gives the same measurement sequence.
+    """
+
+    def __init__(self, noise_std=0.1, noise_seed=0, channel=0, name="phi_l_noise_std"):
+        require_nonnegative(name, noise_std)
+        if not (isinstance(noise_seed, int) or (isinstance(noise_seed, float) and noise_seed.is_integer())) \
+                or noise_seed < 0:
+            raise ModelInputError(f"noise_seed must be a non-negative integer, got {noise_seed!r}")
+        import numpy  # the only third-party import at FMU run time
+
+        self.noise_std = noise_std
+        # Channel 0 is the planar plant's stream; other channels (the 3D
+        # plant's second swing angle) draw from independent streams of the seed.
+        seed = int(noise_seed) if channel == 0 else [int(noise_seed), int(channel)]
+        self._normal = numpy.random.Generator(numpy.random.PCG64(seed)).standard_normal
+
+    def measure(self, phi_l):
+        return phi_l + self.noise_std * float(self._normal())
