@@ -124,8 +124,9 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
     from cosim.ssp import write_ssp
 
     with tempfile.TemporaryDirectory(prefix="cosim_ssp_") as tmp:
-        # The SSP the build wrote holds the default FMUs and wiring; with a
-        # swap, --set or the truth wiring the engine needs its own.
+        # An SSP of exactly this run (FMUs after --swap, the wiring of
+        # --estimator, the parameters after --set); build/QuadPayload.ssp holds
+        # the defaults only.
         ssp = write_ssp(Path(tmp) / f"{args.case}.ssp", fmus, connections,
                         {args.case: Case(case.title, stop_time, parameters)})
         start = time.perf_counter()
