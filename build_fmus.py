@@ -30,6 +30,7 @@ COMPONENTS = {
     "controller": ("PayloadController", "quadpayload_controller"),
     "eso": ("CableAngleESO", "quadpayload_eso"),
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
+    "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
 }
 SHARED = ("checks.py", "fmi_slave.py", "sensors.py")
 #: Build-time code that must not go into an FMU (derive.py imports sympy).
@@ -164,10 +165,9 @@ def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, rea
             update_readme(component, fmu)
         if not quiet:
             print(f"built {_shown(fmu)}")
-    if all(c in built for c in ("plant", "estimator", "controller")):
-        for ssp in write_system_ssps(out_dir, Path(out)):
-            if not quiet:
-                print(f"wrote {_shown(ssp)}")
+    for ssp in write_system_ssps(out_dir, Path(out)):
+        if not quiet:
+            print(f"wrote {_shown(ssp)}")
     return built
 
 
@@ -176,18 +176,24 @@ def _shown(path):
 
 
 def write_system_ssps(fmu_dir, where):
-    """``QuadPayload.ssp`` with every case as a named parameter set, and one
-    archive per case, because libcosim applies the first set it finds and
-    cannot choose one by name."""
+    """For each system whose FMUs are built: its SSP with every one of its
+    cases as a named parameter set, and one archive per case, because
+    libcosim applies the first set it finds and cannot choose one by name."""
     sys.path.insert(0, str(ROOT))
     from cosim.cases import CASES
     from cosim.ssp import write_ssp
-    from cosim.system import CONNECTIONS, FMUS
+    from cosim.system import SYSTEMS
 
-    fmus = {name: Path(fmu_dir) / file for name, file in FMUS.items()}
-    written = [write_ssp(Path(where) / "QuadPayload.ssp", fmus, CONNECTIONS, CASES)]
-    for case in CASES:
-        written.append(write_ssp(Path(where) / f"{case}.ssp", fmus, CONNECTIONS, CASES, case_names=[case]))
+    written = []
+    for system_name, system in SYSTEMS.items():
+        fmus = {name: Path(fmu_dir) / file for name, file in system.fmus.items()}
+        if not all(path.exists() for path in fmus.values()):
+            continue
+        cases = {name: case for name, case in CASES.items() if case.system == system_name}
+        written.append(write_ssp(Path(where) / system.ssp, fmus, system.connections, cases))
+        for case in cases:
+            written.append(write_ssp(Path(where) / f"{case}.ssp", fmus, system.connections, cases,
+                                     case_names=[case]))
     return [Path(p) for p in written]
 
 

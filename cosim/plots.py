@@ -1,5 +1,6 @@
 """The paper's figures for one case, from result CSVs (angles in degrees)."""
 import math
+from pathlib import Path
 
 
 def plot_case(path, title, runs):
@@ -83,3 +84,65 @@ def plot_estimators(path, title, runs):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_case3d(stem, title, runs):
+    """The spatial case: the 3D path of quad and payload, and the time
+    histories of both swing angles, roll and pitch.  Returns the two paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = 180.0 / math.pi
+    stem = Path(stem)
+    path_figure, history_figure = stem.with_name(stem.name + "_path.png"), stem.with_suffix(".png")
+
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    for i, (label, (columns, data)) in enumerate(runs.items()):
+        c = {name: data[:, j] for j, name in enumerate(columns)}
+        tag = f" ({label})" if len(runs) > 1 else ""
+        ls = "-" if i == 0 else "--"
+        ax.plot(c["plant.x_Q"], c["plant.y_Q"], c["plant.z_Q"], ls, color=f"C{2 * i}", label="quad" + tag)
+        ax.plot(c["plant.x_l"], c["plant.y_l"], c["plant.z_l"], ls, color=f"C{2 * i + 1}", lw=0.8,
+                label="payload" + tag)
+        if i == 0:
+            ax.scatter([c["plant.x_l"][0]], [c["plant.y_l"][0]], [c["plant.z_l"][0]], color="k", s=12,
+                       label="payload at release")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path_figure, dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+    for i, (label, (columns, data)) in enumerate(runs.items()):
+        c = {name: data[:, j] for j, name in enumerate(columns)}
+        t, ls = c["time"], "-" if i == 0 else "--"
+        tag = f" ({label})" if len(runs) > 1 else ""
+        axes[0].plot(t, c["plant.phi_l"] * deg, ls, color=f"C{2 * i}", label="phi_l (longitudinal)" + tag)
+        axes[0].plot(t, c["plant.theta_l"] * deg, ls, color=f"C{2 * i + 1}", label="theta_l (lateral)" + tag)
+        axes[1].plot(t, c["plant.phi"] * deg, ls, color=f"C{2 * i}", label="roll phi" + tag)
+        axes[1].plot(t, c["plant.theta"] * deg, ls, color=f"C{2 * i + 1}", label="pitch theta" + tag)
+        axes[2].plot(t, c["plant.x_Q"], ls, color=f"C{2 * i}", label="x_Q" + tag)
+        axes[2].plot(t, c["plant.y_Q"], ls, color=f"C{2 * i + 1}", label="y_Q" + tag)
+        axes[3].plot(t, c["plant.phi_l_dot"] * deg, ls, color=f"C{2 * i}", lw=1.2, label="phi_l_dot" + tag)
+        axes[3].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i}", lw=0.5, alpha=0.5,
+                     label="CDKF estimate" + tag)
+        axes[3].plot(t, c["plant.theta_l_dot"] * deg, ls, color=f"C{2 * i + 1}", lw=1.2, label="theta_l_dot" + tag)
+        axes[3].plot(t, c["estimator_lat.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i + 1}", lw=0.5, alpha=0.5,
+                     label="CDKF estimate" + tag)
+    for ax, ylabel in zip(axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"]):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(history_figure, dpi=110)
+    plt.close(fig)
+    return [path_figure, history_figure]

@@ -61,6 +61,18 @@ def metrics(case_name, columns, data):
         add("peak |z_Q|", float(np.max(np.abs(z))), "m", 0.3)
         add("peak |theta|", deg(float(np.max(np.abs(theta)))), "deg", 35.0)
         add("RMS swing-rate estimation error", _rms(rate_error), "rad/s", 0.25)
+    elif case_name == "case3":
+        last = t >= t[-1] - 10.0
+        add("RMS phi_l, last 10 s", deg(_rms(phi[last])), "deg", 2.0)
+        add("RMS theta_l, last 10 s", deg(_rms(col["plant.theta_l"][last])), "deg", 2.0)
+        add("peak |x_Q|", float(np.max(np.abs(x))), "m", 1.0)
+        add("peak |y_Q|", float(np.max(np.abs(col["plant.y_Q"]))), "m", 1.0)
+        add("peak |z_Q|", float(np.max(np.abs(z))), "m")
+        add("peak |phi| (roll)", deg(float(np.max(np.abs(col["plant.phi"])))), "deg")
+        add("peak |theta| (pitch)", deg(float(np.max(np.abs(theta)))), "deg")
+        add("RMS phi_l_dot estimation error", _rms(rate_error), "rad/s")
+        add("RMS theta_l_dot estimation error",
+            _rms(col["estimator_lat.phi_l_dot_hat"] - col["plant.theta_l_dot"]), "rad/s")
     else:
         add("peak |x_Q - x_d|", float(np.max(np.abs(x - col["controller.x_d"]))), "m")
         add("peak |theta|", deg(float(np.max(np.abs(theta)))), "deg")

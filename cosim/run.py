@@ -18,7 +18,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master  # noqa: E402
 from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
-from cosim.system import ESO_FMU, FMU_DIR, FMUS, ORDER, PLANT3D_FMU, ROOT, STEP_SIZE, connections_for  # noqa: E402
+from cosim.system import ESO_FMU, FMU_DIR, PLANT3D_FMU, ROOT, STEP_SIZE, SYSTEMS, connections_for  # noqa: E402
 
 MASTERS = ("fmpy", "libcosim", "ecos")
 
@@ -61,10 +61,11 @@ def merge(base, override):
     return merged
 
 
-def ensure_fmus(fmu_dir):
-    """Build the FMUs (and the SSP) if they are missing from the default folder."""
-    needed = [fmu_dir / name for name in (*FMUS.values(), ESO_FMU, PLANT3D_FMU)] + [system_ssp(fmu_dir)]
-    missing = [path.name for path in needed if not path.exists()]
+def ensure_fmus(fmu_dir, system):
+    """Build the FMUs (and the SSPs) if they are missing from the default folder."""
+    needed = [fmu_dir / name for name in (*system.fmus.values(), ESO_FMU, PLANT3D_FMU)]
+    needed.append(fmu_dir.parent / system.ssp)
+    missing = sorted({path.name for path in needed if not path.exists()})
     if missing and fmu_dir == FMU_DIR:
         print(f"building the FMUs ({', '.join(missing)} missing): python build_fmus.py", file=sys.stderr)
         sys.path.insert(0, str(ROOT))
@@ -76,17 +77,13 @@ def ensure_fmus(fmu_dir):
             f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")
 
 
-def system_ssp(fmu_dir):
-    """build_fmus.py writes the system's SSP into the build folder, beside fmus/."""
-    return fmu_dir.parent / "QuadPayload.ssp"
-
-
-def system_connections(fmu_dir, estimator):
-    """The wiring, read from the SSD (the one source of the connections)."""
+def system_connections(fmu_dir, system, estimator):
+    """The wiring, read from the system's SSD (the one source of the
+    connections), which build_fmus.py writes into the build folder."""
     from cosim.ssp import read_connections
 
-    connections, _ = read_connections(system_ssp(fmu_dir))
-    return connections_for(estimator, connections)
+    connections, _ = read_connections(fmu_dir.parent / system.ssp)
+    return connections_for(estimator, connections, system.truth_sources)
 
 
 def parse_swap(items, instances):
@@ -109,7 +106,8 @@ def simulate(args, case, fmus, connections):
     stop_time = case.stop_time if args.stop_time is None else args.stop_time
     parameters = merge(case.parameters, parse_set(args.set))
     if args.master == "fmpy":
-        return Master(fmus, connections, ORDER, STEP_SIZE, args.algorithm).run(stop_time, parameters)
+        order = SYSTEMS[case.system].order
+        return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(stop_time, parameters)
     return run_engine(args, case, fmus, connections, parameters, stop_time)
 
 
@@ -190,18 +188,21 @@ def main(argv=None):
     out = Path(args.out)
     try:
         case = get_case(args.case)
+        system = SYSTEMS[case.system]
         parse_set(args.set)  # report a malformed --set before any work
         fmu_dir = Path(args.fmus).resolve()
-        ensure_fmus(fmu_dir)
-        fmus = {name: fmu_dir / path for name, path in FMUS.items()}
+        ensure_fmus(fmu_dir, system)
+        fmus = {name: fmu_dir / path for name, path in system.fmus.items()}
         if args.plant == "3d":
+            if case.system != "planar":
+                raise ConfigurationError(f"{args.case} already runs the 3D plant; --plant 3d is for the planar cases")
             fmus["plant"] = fmu_dir / PLANT3D_FMU
-        fmus.update(parse_swap(args.swap, list(FMUS)))
+        fmus.update(parse_swap(args.swap, list(system.fmus)))
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
         if args.compare_estimators:
             return compare_estimators(args, case, fmus, fmu_dir, out)
-        result = simulate(args, case, fmus, system_connections(fmu_dir, args.estimator))
+        result = simulate(args, case, fmus, system_connections(fmu_dir, system, args.estimator))
     except (ConfigurationError, KeyError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
@@ -211,7 +212,7 @@ def main(argv=None):
     if not report(result, csv_path):
         return 1
     how = args.algorithm if args.master == "fmpy" else f"{args.master}, jacobi"
-    swapped = [f"{name}={path.name}" for name, path in fmus.items() if path != fmu_dir / FMUS[name]]
+    swapped = [f"{name}={path.name}" for name, path in fmus.items() if path != fmu_dir / system.fmus[name]]
     label = RUN_LABELS[args.estimator] if not swapped else ", ".join(swapped)
     print(f"{case.title} [{label}, {how}]")
     bounds = metrics(args.case if args.stop_time is None else "", result.columns, result.data)
@@ -225,8 +226,14 @@ def main(argv=None):
             path = out / f"{args.case}{'' if mode == 'cdkf' else '_' + mode}.csv"
             if path.exists():
                 runs[RUN_LABELS[mode]] = read_csv(path)
-        figure = plot_case(out / f"{args.case}.png", case.title, runs)
-        print(f"wrote {figure}")
+        if case.system == "spatial":
+            from cosim.plots import plot_case3d
+
+            figures = plot_case3d(out / args.case, case.title, runs)
+        else:
+            figures = [plot_case(out / f"{args.case}.png", case.title, runs)]
+        for figure in figures:
+            print(f"wrote {figure}")
     return 0
 
 
@@ -237,7 +244,8 @@ def compare_estimators(args, case, fmus, fmu_dir, out):
         raise ConfigurationError(f"{eso} is missing: run python build_fmus.py")
     runs = {}
     for label, estimator_fmu, suffix in (("CDKF", fmus["estimator"], ""), ("ESO", eso, "_eso")):
-        result = simulate(args, case, dict(fmus, estimator=estimator_fmu), system_connections(fmu_dir, "cdkf"))
+        result = simulate(args, case, dict(fmus, estimator=estimator_fmu),
+                          system_connections(fmu_dir, SYSTEMS[case.system], "cdkf"))
         csv_path = out / f"{args.case}{suffix}.csv"
         if not report(result, csv_path):
             return 1

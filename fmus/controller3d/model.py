@@ -1,0 +1,330 @@
+"""The planar payload controller extended to 3D by the same design.
+
+Conventions are the spatial plant's (:mod:`fmus.plant3d.model`): z up;
+payload at ``X_Q + l q`` with the unit cable vector
+
+    q = (-cos(theta_l) sin(phi_l),  sin(theta_l),  -cos(theta_l) cos(phi_l));
+
+Z-Y-X Euler angles ``eta = (phi, theta, psi)``, ``R = R_z(psi) R_y(theta) R_x(phi)``,
+thrust ``u1 R e_z``, body rates ``w = J_2(phi, theta) eta_dot``, body torques
+``tau``.  Derivations and every choice: ``fmus/controller3d/README.md``.
+
+Outer loop.  Position errors ``e = X_Q - X_d``; the swing-damping coordinates
+come from the pendulum's energy (passive from the quad's acceleration ``u`` to
+``-q_dot``)::
+
+    xi_x = e_x + k_swing cos(theta_l) sin(phi_l)      (the planar e_x + k_swing sin(phi_l) at theta_l = 0)
+    xi_y = e_y - k_swing sin(theta_l)
+    u_x = x_d_ddot - kp_x xi_x - kd_x xi_x_dot,  u_y = y_d_ddot - kp_y xi_y - kd_y xi_y_dot
+    u_z = z_d_ddot - kp_z e_z - kd_z e_z_dot
+
+The thrust vector that gives the quad exactly ``a_Q = u`` (the swing
+equations solved for the swing accelerations at ``a_Q = u``)::
+
+    b = u + g e_z,   h = q_ddot at zero swing accelerations,   r = b + l h
+    e1 = dq/dtheta_l,   e2 = (dq/dphi_l) / cos(theta_l) = (-cos phi_l, 0, sin phi_l)   (orthonormal, tangent)
+    F = M b + m_l l h - m_l (rho1 (r.e1) e1 + rho2 (r.e2) e2)
+    rho1 = m_l l^2 / (m_l l^2 + I_l),   rho2 = m_l l^2 cos^2(theta_l) / (m_l l^2 cos^2(theta_l) + I_l)
+
+which for ``I_l = 0`` (``rho1 = rho2 = 1``) is ``F = m_Q b - T q`` with the
+cable tension ``T = m_l (b.(-q) + l |q_dot|^2)``.  Desired attitude: ``b3_d``
+along ``F`` with the tilt (angle from vertical) bounded by ``theta_max``, yaw
+``psi_ref``; ``u1 = F . b3`` on the current attitude, ``u1 >= 0``.
+
+Inner loop.  Per Euler angle ``a`` the planar command-filtered backstepping
+(command ``a_c`` from a critically damped filter of bandwidth ``omega_cmd``
+on ``a_d``) gives a desired angular acceleration::
+
+    a_ddot_des = -lambda_r (a_dot - a_rate_d) + a_rate_d_dot,
+    a_rate_d = -lambda_a (a - a_c) + a_c_dot,  a_rate_d_dot = -lambda_a (a_dot - a_c_dot) + a_c_ddot
+
+with ``(lambda_a, lambda_r) = (lambda_theta, lambda_omega)`` for roll and
+pitch and ``(lambda_psi, lambda_psi_dot)`` for yaw.  The torque inverts the
+attitude dynamics exactly (the attitude block of the plant is decoupled from
+translation and swing)::
+
+    tau = J_Q (J_2 eta_ddot_des + J_2_dot eta_dot) + w x (J_Q w),   w = J_2 eta_dot
+
+which equals ``J_2^-T (M_att eta_ddot_des + C_att eta_dot)`` with
+``M_att = J_2^T J_Q J_2``, without inverting ``J_2``.
+
+Only the standard library is needed (the FMU imports nothing else from here).
+"""
+import math
+
+from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+
+INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi",
+               "phi_dot", "theta_dot", "psi_dot", "phi_l", "phi_l_dot", "theta_l", "theta_l_dot")
+OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z", "theta_d", "phi_d")
+
+
+# -- the commanded trajectory (the planar controller's, plus y) -------------------------
+def shaped_step(t, w):
+    """Unit step through ``w^3/(s+w)^3``: value, first and second derivative
+    (the planar controller's ``shaped_step``)."""
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    wt = w * t
+    e = math.exp(-wt)
+    return (1.0 - e * (1.0 + wt + 0.5 * wt * wt),
+            0.5 * w * wt * wt * e,
+            w * w * e * (wt - 0.5 * wt * wt))
+
+
+def shaped_ramp(t, w):
+    """Unit ramp through the same filter: value and two derivatives."""
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    wt = w * t
+    e = math.exp(-wt)
+    value = t - 3.0 / w + e * (3.0 / w + 2.0 * t + 0.5 * w * t * t)
+    step, step_dot, _ = shaped_step(t, w)
+    return value, step, step_dot
+
+
+class Reference3D:
+    """Commanded position ``(x_d, y_d, z_d)`` and derivatives, from time alone.
+
+    The planar controller's reference (a shaped step from the start position
+    to ``(x_ref, z_ref)`` plus a shaped cruise at ``vx_cruise`` along x until
+    ``t_hover``) with a shaped step to ``y_ref`` along y.  Returns
+    ``(x, x_dot, x_ddot, y, y_dot, y_ddot, z, z_dot, z_ddot)``.
+    """
+
+    def __init__(self, start, target, vx_cruise, t_hover, omega_ref, t0=0.0):
+        self.start = tuple(start)
+        self.delta = tuple(b - a for a, b in zip(start, target))
+        self.vx, self.t_hover, self.w, self.t0 = vx_cruise, t_hover, omega_ref, t0
+
+    def __call__(self, t):
+        tau = t - self.t0
+        s, sd, sdd = shaped_step(tau, self.w)
+        (x0, y0, z0), (dx, dy, dz) = self.start, self.delta
+        x, xd, xdd = x0 + dx * s, dx * sd, dx * sdd
+        if self.vx != 0.0:
+            r1 = shaped_ramp(tau, self.w)
+            r2 = shaped_ramp(tau - self.t_hover, self.w)
+            x += self.vx * (r1[0] - r2[0])
+            xd += self.vx * (r1[1] - r2[1])
+            xdd += self.vx * (r1[2] - r2[2])
+        return x, xd, xdd, y0 + dy * s, dy * sd, dy * sdd, z0 + dz * s, dz * sd, dz * sdd
+
+
+# -- the two exact inversions, as functions (the tests check them on the plant) ----------
+def thrust_vector(a, swing, swing_dot, m_Q, m_l, l, g, I_l):
+    """The thrust vector ``F`` (inertial frame) that gives the quad the
+    acceleration ``a = (a_x, a_y, a_z)`` when the cable has the angles
+    ``swing = (theta_l, phi_l)`` and rates ``swing_dot``: the swing equations
+    are solved for the swing accelerations at ``a_Q = a`` and the quad's
+    equation ``F = M (a + g e_z) + m_l l q_ddot`` is evaluated with them.
+    Exact for any ``I_l`` (see the module docstring)."""
+    th, ph = swing
+    thd, phd = swing_dot
+    st, ct, sp, cp = math.sin(th), math.cos(th), math.sin(ph), math.cos(ph)
+    M = m_Q + m_l
+    bx, by, bz = a[0], a[1], g + a[2]
+    # h: q_ddot with zero swing accelerations
+    w2 = thd * thd + phd * phd
+    cross = 2.0 * st * thd * phd
+    hx = ct * sp * w2 + cross * cp
+    hy = -st * thd * thd
+    hz = ct * cp * w2 - cross * sp
+    rx, ry, rz = bx + l * hx, by + l * hy, bz + l * hz
+    # orthonormal tangent basis of the cable direction
+    e1x, e1y, e1z = st * sp, ct, st * cp
+    e2x, e2z = -cp, sp
+    ml2 = m_l * l * l
+    if I_l == 0.0:
+        rho1 = rho2 = 1.0
+    else:
+        rho1 = ml2 / (ml2 + I_l)
+        mc = ml2 * ct * ct
+        rho2 = mc / (mc + I_l)
+    k1 = m_l * rho1 * (rx * e1x + ry * e1y + rz * e1z)
+    k2 = m_l * rho2 * (rx * e2x + rz * e2z)
+    ml = m_l * l
+    return (M * bx + ml * hx - k1 * e1x - k2 * e2x,
+            M * by + ml * hy - k1 * e1y,
+            M * bz + ml * hz - k1 * e1z - k2 * e2z)
+
+
+def attitude_torques(eta, eta_dot, eta_ddot, I_xx, I_yy, I_zz):
+    """Body torques that give the Euler angles ``eta = (phi, theta, psi)`` the
+    acceleration ``eta_ddot``: ``tau = J_Q w_dot + w x J_Q w`` with
+    ``w = J_2 eta_dot``, ``w_dot = J_2 eta_ddot + J_2_dot eta_dot``; the
+    attitude block ``J_2^T tau = M_att eta_ddot + C_att eta_dot`` solved for
+    ``tau`` without inverting ``J_2``."""
+    phi, theta, _ = eta
+    pd, td, sd = eta_dot
+    pdd, tdd, sdd = eta_ddot
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    wx = pd - st * sd
+    wy = cf * td + sf * ct * sd
+    wz = -sf * td + cf * ct * sd
+    ax = pdd - st * sdd - ct * td * sd
+    ay = cf * tdd + sf * ct * sdd - sf * pd * td + (cf * ct * pd - sf * st * td) * sd
+    az = -sf * tdd + cf * ct * sdd - cf * pd * td - (sf * ct * pd + cf * st * td) * sd
+    hx, hy, hz = I_xx * wx, I_yy * wy, I_zz * wz
+    return (I_xx * ax + (wy * hz - wz * hy),
+            I_yy * ay + (wz * hx - wx * hz),
+            I_zz * az + (wx * hy - wy * hx))
+
+
+def desired_attitude(F, psi_d, theta_max):
+    """``(phi_d, theta_d)``: body z axis along ``F`` at yaw ``psi_d``, the tilt
+    (angle of the body z axis from vertical) bounded by ``theta_max``, the
+    horizontal direction kept.  With yaw ``psi_d`` the body z axis is
+    ``R_z(psi_d) (sin(theta) cos(phi), -sin(phi), cos(theta) cos(phi))``."""
+    c, s = math.cos(psi_d), math.sin(psi_d)
+    fx, fy, fz = c * F[0] + s * F[1], -s * F[0] + c * F[1], F[2]  # F in the yaw frame
+    horizontal = math.hypot(fx, fy)
+    if math.atan2(horizontal, fz) > theta_max:  # beyond the cone (also: F pointing down)
+        if horizontal == 0.0:  # straight down: no horizontal direction to keep; stay level
+            fx, fy, fz = 0.0, 0.0, 1.0
+        else:
+            k = math.sin(theta_max) / horizontal
+            fx, fy, fz = k * fx, k * fy, math.cos(theta_max)
+    return math.atan2(-fy, math.hypot(fx, fz)), math.atan2(fx, fz)
+
+
+def _advance_filter(c, c_dot, target, w, dt):
+    """The planar controller's critically damped command filter with the
+    target held, solved exactly over ``dt``."""
+    e, ed = c - target, c_dot
+    k = math.exp(-w * dt)
+    e_new = k * (e * (1.0 + w * dt) + ed * dt)
+    ed_new = k * (-w * w * dt * e + ed * (1.0 - w * dt))
+    return target + e_new, ed_new
+
+
+DEFAULTS = dict(
+    # model knowledge (the planar controller's; I_xx, I_zz the spatial plant's)
+    m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_xx=0.01, I_yy=0.02, I_zz=0.03, I_l=0.0,
+    # outer loop (y: the x gains)
+    kp_x=1.0, kd_x=2.0, kp_y=1.0, kd_y=2.0, kp_z=4.0, kd_z=4.0, k_swing=0.5,
+    # inner loop: roll and pitch share lambda_theta, lambda_omega; yaw its own
+    lambda_theta=10.0, lambda_omega=20.0, lambda_psi=5.0, lambda_psi_dot=10.0,
+    omega_cmd=20.0, theta_max=math.radians(30.0),
+    # commanded trajectory
+    x_ref=0.0, y_ref=0.0, z_ref=0.0, psi_ref=0.0, vx_cruise=0.0, t_hover=0.0, omega_ref=1.0,
+)
+
+_POSITIVE = ("m_Q", "l", "g", "I_xx", "I_yy", "I_zz", "kp_x", "kd_x", "kp_y", "kd_y", "kp_z", "kd_z",
+             "lambda_theta", "lambda_omega", "lambda_psi", "lambda_psi_dot", "omega_cmd", "omega_ref")
+_NONNEGATIVE = ("m_l", "I_l", "k_swing", "t_hover")
+_FINITE = ("x_ref", "y_ref", "z_ref", "psi_ref", "vx_cruise")
+
+
+class PayloadController3D:
+    """Discrete-time controller: call :meth:`start` once, then :meth:`control`
+    at every sample with the 16 measurements of that instant
+    (:data:`INPUT_NAMES`); both return :data:`OUTPUT_NAMES`."""
+
+    def __init__(self, **params):
+        unknown = set(params) - set(DEFAULTS)
+        if unknown:
+            raise ModelInputError(f"unknown controller parameter(s): {', '.join(sorted(unknown))}")
+        p = dict(DEFAULTS, **params)
+        for name in _POSITIVE:
+            require_positive(name, p[name])
+        for name in _NONNEGATIVE:
+            require_nonnegative(name, p[name])
+        for name in _FINITE:
+            require_finite(name, p[name])
+        require_positive("theta_max", p["theta_max"])
+        if p["theta_max"] >= 0.5 * math.pi:
+            raise ModelInputError(f"theta_max must be < pi/2 rad, got {p['theta_max']!r}")
+        if p["m_l"] == 0.0 and p["I_l"] == 0.0:
+            raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
+        self.p = p
+        self.__dict__.update(p)
+        # command filters of (phi, theta, psi): value, rate, and the held target
+        self.eta_c = [0.0, 0.0, 0.0]
+        self.eta_c_dot = [0.0, 0.0, 0.0]
+        self.eta_d = [0.0, 0.0, self.psi_ref]
+        self.t = None
+        self.reference = None
+        #: the last commanded quad acceleration (u_x, u_y, u_z), thrust vector F
+        #: and Euler-angle acceleration, for diagnostics and tests
+        self.u = self.F = self.eta_ddot_des = None
+
+    def start(self, t, meas):
+        """Initialize at time ``t`` from the first measurements."""
+        self._check(meas)
+        x, y, z = meas[0], meas[1], meas[2]
+        self.reference = Reference3D((x, y, z), (self.x_ref, self.y_ref, self.z_ref),
+                                     self.vx_cruise, self.t_hover, self.omega_ref, t0=t)
+        self.eta_c = [meas[6], meas[7], meas[8]]
+        self.eta_c_dot = [0.0, 0.0, 0.0]
+        self.t = t
+        return self._compute(t, meas)
+
+    def control(self, t, meas):
+        """Advance the command filters to ``t`` and compute the control there."""
+        if self.t is None:
+            raise ModelInputError("control() called before start()")
+        if t < self.t:
+            raise ModelInputError(f"time went backwards: {t!r} s after {self.t!r} s")
+        self._check(meas)
+        dt = t - self.t
+        if dt > 0.0:
+            for i in range(3):
+                self.eta_c[i], self.eta_c_dot[i] = _advance_filter(
+                    self.eta_c[i], self.eta_c_dot[i], self.eta_d[i], self.omega_cmd, dt)
+        self.t = t
+        return self._compute(t, meas)
+
+    @staticmethod
+    def _check(meas):
+        if len(meas) != len(INPUT_NAMES):
+            raise ModelInputError(f"the measurements are {INPUT_NAMES}, got {len(meas)} values")
+        for name, value in zip(INPUT_NAMES, meas):
+            require_finite(name, value)
+
+    def _compute(self, t, meas):
+        (x, y, z, vx, vy, vz, phi, theta, psi, phi_dot, theta_dot, psi_dot,
+         phi_l, phi_l_dot, theta_l, theta_l_dot) = meas
+        xd, xd_dot, xd_ddot, yd, yd_dot, yd_ddot, zd, zd_dot, zd_ddot = self.reference(t)
+        # -- outer loop: PD on the swing-augmented position errors ------------------
+        sp, cp = math.sin(phi_l), math.cos(phi_l)
+        st, ct = math.sin(theta_l), math.cos(theta_l)
+        ks = self.k_swing
+        xi_x = x - xd + ks * (ct * sp)
+        xi_x_dot = vx - xd_dot + ks * (ct * cp * phi_l_dot - st * sp * theta_l_dot)
+        xi_y = y - yd - ks * st
+        xi_y_dot = vy - yd_dot - ks * ct * theta_l_dot
+        u_x = xd_ddot - self.kp_x * xi_x - self.kd_x * xi_x_dot
+        u_y = yd_ddot - self.kp_y * xi_y - self.kd_y * xi_y_dot
+        u_z = zd_ddot - self.kp_z * (z - zd) - self.kd_z * (vz - zd_dot)
+        self.u = (u_x, u_y, u_z)
+        F = thrust_vector(self.u, (theta_l, phi_l), (theta_l_dot, phi_l_dot),
+                          self.m_Q, self.m_l, self.l, self.g, self.I_l)
+        self.F = F
+        phi_d, theta_d = desired_attitude(F, self.psi_ref, self.theta_max)
+        self.eta_d = [phi_d, theta_d, self.psi_ref]
+        # thrust: F on the current body z axis
+        sf, cf, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+        ss, cs = math.sin(psi), math.cos(psi)
+        b3x = cs * sth * cf + ss * sf
+        b3y = ss * sth * cf - cs * sf
+        b3z = cth * cf
+        u1 = F[0] * b3x + F[1] * b3y + F[2] * b3z
+        if u1 < 0.0:
+            u1 = 0.0
+        # -- inner loop: command-filtered backstepping per Euler angle --------------
+        w = self.omega_cmd
+        eta, eta_dot = (phi, theta, psi), (phi_dot, theta_dot, psi_dot)
+        gains = ((self.lambda_theta, self.lambda_omega), (self.lambda_theta, self.lambda_omega),
+                 (self.lambda_psi, self.lambda_psi_dot))
+        acc = []
+        for i in range(3):
+            c, c_dot = self.eta_c[i], self.eta_c_dot[i]
+            c_ddot = w * w * (self.eta_d[i] - c) - 2.0 * w * c_dot
+            lam, lam_rate = gains[i]
+            rate_d = -lam * (eta[i] - c) + c_dot
+            rate_d_dot = -lam * (eta_dot[i] - c_dot) + c_ddot
+            acc.append(-lam_rate * (eta_dot[i] - rate_d) + rate_d_dot)
+        self.eta_ddot_des = tuple(acc)
+        tau_x, tau_y, tau_z = attitude_torques(eta, eta_dot, self.eta_ddot_des, self.I_xx, self.I_yy, self.I_zz)
+        return u1, tau_x, tau_y, tau_z, theta_d, phi_d
