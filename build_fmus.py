@@ -32,7 +32,7 @@ COMPONENTS = {
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
 }
-SHARED = ("checks.py", "fmi_slave.py", "sensors.py")
+SHARED = ("checks.py", "fmi_slave.py", "sensors.py", "trajectories.py")
 #: Build-time code that must not go into an FMU (derive.py imports sympy).
 BUILD_ONLY = ("derive.py",)
 #: What the FMUs import at run time (see README, 'Tools that do not run Python').

@@ -42,59 +42,17 @@ third-order filter of bandwidth ``omega_ref``, evaluated in closed form.
 import math
 
 from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..trajectories import ShapedReference, shaped_ramp, shaped_step  # noqa: F401 (shaped_*: public here too)
 
 INPUT_NAMES = ("x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot")
 
 
-def shaped_step(t, w):
-    """Unit step through ``w^3/(s+w)^3``: value, first and second derivative."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    wt = w * t
-    e = math.exp(-wt)
-    return (1.0 - e * (1.0 + wt + 0.5 * wt * wt),
-            0.5 * w * wt * wt * e,
-            w * w * e * (wt - 0.5 * wt * wt))
-
-
-def shaped_ramp(t, w):
-    """Unit ramp through the same filter: value and two derivatives."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    wt = w * t
-    e = math.exp(-wt)
-    value = t - 3.0 / w + e * (3.0 / w + 2.0 * t + 0.5 * w * t * t)
-    step, step_dot, _ = shaped_step(t, w)
-    return value, step, step_dot
-
-
-class Reference:
-    """Commanded position ``(x_d, z_d)`` and its derivatives, from time alone.
-
-    A filter with a non-negative impulse response keeps a monotone command
-    monotone, so the shaped cruise-then-hover command approaches the hover
-    point without overshoot, and its peak acceleration is
-    ``2 e^-2 omega_ref vx_cruise`` (0.81 m/s^2 for 3 m/s at 1 rad/s).
-    """
+class Reference(ShapedReference):
+    """Commanded position ``(x_d, z_d)`` and derivatives (see
+    :mod:`fmus.trajectories`): ``(x, x_dot, x_ddot, z, z_dot, z_ddot)``."""
 
     def __init__(self, x_start, z_start, x_ref, z_ref, vx_cruise, t_hover, omega_ref, t0=0.0):
-        self.x_start, self.z_start = x_start, z_start
-        self.dx, self.dz = x_ref - x_start, z_ref - z_start
-        self.vx, self.t_hover, self.w, self.t0 = vx_cruise, t_hover, omega_ref, t0
-
-    def __call__(self, t):
-        tau = t - self.t0
-        s, sd, sdd = shaped_step(tau, self.w)
-        x = self.x_start + self.dx * s
-        xd = self.dx * sd
-        xdd = self.dx * sdd
-        if self.vx != 0.0:
-            r1 = shaped_ramp(tau, self.w)
-            r2 = shaped_ramp(tau - self.t_hover, self.w)
-            x += self.vx * (r1[0] - r2[0])
-            xd += self.vx * (r1[1] - r2[1])
-            xdd += self.vx * (r1[2] - r2[2])
-        return x, xd, xdd, self.z_start + self.dz * s, self.dz * sd, self.dz * sdd
+        super().__init__((x_start, z_start), (x_ref, z_ref), vx_cruise, t_hover, omega_ref, t0)
 
 
 DEFAULTS = dict(

@@ -53,6 +53,7 @@ Only the standard library is needed (the FMU imports nothing else from here).
 import math
 
 from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..trajectories import ShapedReference, shaped_ramp, shaped_step  # noqa: F401
 
 INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi",
                "phi_dot", "theta_dot", "psi_dot", "phi_l", "phi_l_dot", "theta_l", "theta_l_dot")
@@ -60,55 +61,9 @@ OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z", "theta_d", "phi_d")
 
 
 # -- the commanded trajectory (the planar controller's, plus y) -------------------------
-def shaped_step(t, w):
-    """Unit step through ``w^3/(s+w)^3``: value, first and second derivative
-    (the planar controller's ``shaped_step``)."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    wt = w * t
-    e = math.exp(-wt)
-    return (1.0 - e * (1.0 + wt + 0.5 * wt * wt),
-            0.5 * w * wt * wt * e,
-            w * w * e * (wt - 0.5 * wt * wt))
-
-
-def shaped_ramp(t, w):
-    """Unit ramp through the same filter: value and two derivatives."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    wt = w * t
-    e = math.exp(-wt)
-    value = t - 3.0 / w + e * (3.0 / w + 2.0 * t + 0.5 * w * t * t)
-    step, step_dot, _ = shaped_step(t, w)
-    return value, step, step_dot
-
-
-class Reference3D:
-    """Commanded position ``(x_d, y_d, z_d)`` and derivatives, from time alone.
-
-    The planar controller's reference (a shaped step from the start position
-    to ``(x_ref, z_ref)`` plus a shaped cruise at ``vx_cruise`` along x until
-    ``t_hover``) with a shaped step to ``y_ref`` along y.  Returns
-    ``(x, x_dot, x_ddot, y, y_dot, y_ddot, z, z_dot, z_ddot)``.
-    """
-
-    def __init__(self, start, target, vx_cruise, t_hover, omega_ref, t0=0.0):
-        self.start = tuple(start)
-        self.delta = tuple(b - a for a, b in zip(start, target))
-        self.vx, self.t_hover, self.w, self.t0 = vx_cruise, t_hover, omega_ref, t0
-
-    def __call__(self, t):
-        tau = t - self.t0
-        s, sd, sdd = shaped_step(tau, self.w)
-        (x0, y0, z0), (dx, dy, dz) = self.start, self.delta
-        x, xd, xdd = x0 + dx * s, dx * sd, dx * sdd
-        if self.vx != 0.0:
-            r1 = shaped_ramp(tau, self.w)
-            r2 = shaped_ramp(tau - self.t_hover, self.w)
-            x += self.vx * (r1[0] - r2[0])
-            xd += self.vx * (r1[1] - r2[1])
-            xdd += self.vx * (r1[2] - r2[2])
-        return x, xd, xdd, y0 + dy * s, dy * sd, dy * sdd, z0 + dz * s, dz * sd, dz * sdd
+class Reference3D(ShapedReference):
+    """Commanded position ``(x_d, y_d, z_d)`` and derivatives (see
+    :mod:`fmus.trajectories`): ``(x, x_dot, x_ddot, y, y_dot, y_ddot, z, z_dot, z_ddot)``."""
 
 
 # -- the two exact inversions, as functions (the tests check them on the plant) ----------
