@@ -20,12 +20,15 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from cosim.cases import CASES, Case
+from cosim.cases import CASES as ALL_CASES, Case
 from cosim.engines import EcosError, LibcosimError, run_ecos, run_libcosim
 from cosim.master import Master
 from cosim.ssp import (NS, SSD_NAME, SSPError, parameter_set_names, read_connections, validate_ssd,
                        write_ssp)
 from cosim.system import CONNECTIONS, ORDER, STEP_SIZE
+
+#: The planar system's cases (case3 belongs to the spatial system).
+CASES = {name: case for name, case in ALL_CASES.items() if case.system == "planar"}
 
 STOP = 5.0  # s: enough for the comparisons; the full cases were run by hand (see the report)
 N_ROWS = int(round(STOP / STEP_SIZE)) + 1
@@ -160,7 +163,7 @@ def test_write_ssp_refuses_what_does_not_fit(fmu_paths, tmp_path):
     with pytest.raises(SSPError, match="is an output, not a parameter"):
         write_ssp(tmp_path / "b.ssp", fmu_paths, CONNECTIONS, {"c": Case("c", 1.0, {"plant": {"x_Q": 1.0}})})
     with pytest.raises(SSPError, match="unknown case"):
-        write_ssp(tmp_path / "c.ssp", fmu_paths, CONNECTIONS, CASES, case_names=["case3"])
+        write_ssp(tmp_path / "c.ssp", fmu_paths, CONNECTIONS, CASES, case_names=["case9"])
     assert not list(tmp_path.iterdir())  # nothing half written
 
 
