@@ -11,6 +11,13 @@ exists, is an output or input as it should be, and the two ends agree on type
 and unit) and every parameter it is asked to set.  Results are kept in a
 preallocated array, one column per output of every FMU, so a run that fails
 still returns every communication point it completed.
+
+fmpy loads and initializes the FMUs; the communication steps bypass its
+convenience methods (which build new ctypes arrays and lists on every call):
+each run prebuilds, per instance, the value-reference and value arrays of
+every fmi2Set*/fmi2Get* call and calls the FMU's foreign functions with them
+directly (see ``_Exchange``), checking each status as fmpy does.  A step
+thus costs little more than the FMUs' own calls: see benchmarks/README.md.
 """
 import atexit
 import ctypes
@@ -167,6 +174,146 @@ class _Component:
         self.unzipdir = None
 
 
+# -- the prebuilt FMI calls of the hot path ---------------------------------------------
+
+#: FMI 2.0's C types (fmi2TypesPlatform.h)
+_VR, _REAL, _INT = ctypes.c_uint, ctypes.c_double, ctypes.c_int
+_WARNING = 1  # fmi2Warning: a call that returns more has failed (fmpy's rule too)
+
+
+def _kind(fmi_type):
+    """How a value crosses the C interface: Real as double, Boolean as
+    fmi2Boolean (int), anything else as fmi2Integer (as fmpy's getters do)."""
+    return fmi_type if fmi_type in ("Real", "Boolean") else "Integer"
+
+
+def _by_kind(items, key=lambda v: v):
+    """``items`` grouped by the kind of their variable, in the order each
+    kind first appears, the order of ``items`` kept within a group."""
+    groups = {}
+    for item in items:
+        groups.setdefault(_kind(key(item).type), []).append(item)
+    return list(groups.items())
+
+
+def _c_function(dll, name):
+    """A foreign function of its own, without argtypes: it is only ever
+    called with ctypes objects, which cross without any conversion (fmpy's
+    functions convert every argument on every call)."""
+    function = dll[name]  # dll[name], unlike dll.name, makes a new object
+    function.restype = ctypes.c_int
+    return function
+
+
+def _failed(instance, function, status):
+    error = FMICallException(function=function, status=status)
+    error.instance = instance
+    return error
+
+
+class _Exchange:
+    """One instance's part of a communication step, built once per run.
+
+    ``write()`` copies the instance's inputs from the master's array of
+    current values into prebuilt ctypes arrays and calls fmi2Set*, ``step()``
+    calls fmi2DoStep from the shared ``clock`` (t_k) over ``h``, ``read()``
+    calls fmi2Get* (Real outputs land in the current-values array itself,
+    through a ctypes view of it).  Nothing is allocated but the temporaries
+    of a numpy copy and the status integer, nothing is looked up by name,
+    nothing is logged.  A call that returns more than fmi2Warning raises
+    fmpy's FMICallException, as fmpy's own methods do, naming the instance.
+    """
+
+    def __init__(self, name, slave, current, slots, outputs, inputs, clock, h):
+        self.name = name
+        component = ctypes.c_void_p(slave.component)
+        self._reads, self._writes = [], []
+        for kind, variables in outputs:
+            n = len(variables)
+            vrs = (_VR * n)(*(v.valueReference for v in variables))
+            first = slots[f"{name}.{variables[0].name}"]
+            if kind == "Real":
+                values = (_REAL * n).from_buffer(current, first * current.itemsize)
+                post = None
+            else:
+                values = (_INT * n)()
+                post = _int_copier(np.frombuffer(values, dtype=np.intc), current[first:first + n])
+            self._reads.append((_c_function(slave.dll, f"fmi2Get{kind}"), (component, vrs, ctypes.c_size_t(n), values),
+                                f"fmi2Get{kind}", post))
+        for kind, connected in inputs:
+            n = len(connected)
+            vrs = (_VR * n)(*(v.valueReference for v, _ in connected))
+            sources = np.array([slot for _, slot in connected], dtype=np.intp)
+            values = ((_REAL if kind == "Real" else _INT) * n)()
+            fill = _filler(kind, values, sources)
+            self._writes.append((_c_function(slave.dll, f"fmi2Set{kind}"), (component, vrs, ctypes.c_size_t(n), values),
+                                 f"fmi2Set{kind}", fill))
+        self._do_step = (_c_function(slave.dll, "fmi2DoStep"),
+                         (component, clock, ctypes.c_double(h), ctypes.c_int(1)))  # noSetFMUStatePriorToCurrentPoint
+        self.read, self.write, self.step = self._make_read(), self._make_write(current), self._make_step()
+
+    def _make_read(self):
+        name, calls = self.name, tuple(self._reads)
+
+        def read():
+            for function, args, function_name, post in calls:
+                status = function(*args)
+                if status > _WARNING:
+                    raise _failed(name, function_name, status)
+                if post is not None:
+                    post()
+        return read
+
+    def _make_write(self, current):
+        name, calls = self.name, tuple(self._writes)
+
+        def write(source=current):
+            for function, args, function_name, fill in calls:
+                fill(source)
+                status = function(*args)
+                if status > _WARNING:
+                    raise _failed(name, function_name, status)
+        return write
+
+    def _make_step(self):
+        name, (function, args) = self.name, self._do_step
+
+        def step():
+            status = function(*args)
+            if status > _WARNING:
+                raise _failed(name, "fmi2DoStep", status)
+        return step
+
+
+def _int_copier(values, target):
+    """After fmi2GetInteger/fmi2GetBoolean: the ints into the float array."""
+    def post():
+        target[:] = values
+    return post
+
+
+def _filler(kind, values, sources):
+    """Before fmi2Set*: the connected current values into the call's array,
+    converted as fmpy's setters convert them (float, bool, int)."""
+    if kind == "Real":
+        view = np.frombuffer(values)
+
+        def fill(source):
+            view[:] = source[sources]
+    elif kind == "Boolean":
+        view = np.frombuffer(values, dtype=np.intc)
+
+        def fill(source):
+            view[:] = source[sources] != 0.0  # bool(x): NaN is true
+    else:
+        pairs = tuple(enumerate(sources.tolist()))
+
+        def fill(source):
+            for i, j in pairs:
+                values[i] = int(source[j])  # int(): truncates, refuses NaN and inf
+    return fill
+
+
 class Master:
     """Fixed-step master over named FMU instances."""
 
@@ -244,6 +391,8 @@ class Master:
 
         ``record`` optionally limits the recorded outputs to a list of
         ``instance.variable`` names (default: every output of every FMU).
+        Outputs that are neither recorded nor connected are then not read
+        at all.
         """
         parameters = parameters or {}
         self.check_parameters(parameters)
@@ -254,62 +403,40 @@ class Master:
         self.messages = []
         wall_start = time.perf_counter()
 
-        # Layout of the current values: every output of every instance.
-        slots, columns = {}, ["time"]
-        for name in self.order:
-            for v in self.components[name].outputs:
-                slots[f"{name}.{v.name}"] = len(columns) - 1
-                columns.append(f"{name}.{v.name}")
-        current = np.zeros(len(columns) - 1)
-        keep = np.arange(len(columns) - 1)
+        columns = ["time"] + [f"{name}.{v.name}" for name in self.order for v in self.components[name].outputs]
         if record is not None:
-            missing = [r for r in record if r not in slots]
+            known = set(columns[1:])
+            missing = [r for r in record if r not in known]
             if missing:
                 raise ConfigurationError(f"cannot record {', '.join(missing)}: not an output of any instance")
-            keep = np.array([slots[r] for r in record], dtype=int)
             columns = ["time"] + list(record)
+        # The current value of every output that is connected or recorded, in
+        # one array: each instance's outputs of one FMI type side by side, so
+        # that fmi2GetReal writes its values straight into it.
+        needed = set(columns[1:]) | {source for source, _ in self.connections}
+        slots, layout = {}, {}
+        for name in self.order:
+            outputs = [v for v in self.components[name].outputs if f"{name}.{v.name}" in needed]
+            layout[name] = _by_kind(outputs)
+            for _, variables in layout[name]:
+                for v in variables:
+                    slots[f"{name}.{v.name}"] = len(slots)
+        current = np.zeros(len(slots))
+        keep = np.array([slots[c] for c in columns[1:]], dtype=np.intp)
         data = np.full((n_steps + 1, len(columns)), np.nan)
 
-        plan = {}
-        for name in self.order:
-            comp = self.components[name]
-            getters = {}
-            for v in comp.outputs:
-                getters.setdefault(v.type, ([], []))
-                getters[v.type][0].append(v.valueReference)
-                getters[v.type][1].append(slots[f"{name}.{v.name}"])
-            setters = {}
-            for source, target in self.connections:
-                t_inst, t_var = _split(target)
-                if t_inst != name:
-                    continue
-                v = comp.variables[t_var]
-                setters.setdefault(v.type, ([], []))
-                setters[v.type][0].append(v.valueReference)
-                setters[v.type][1].append(slots[source])
-            plan[name] = ({k: (vr, np.array(ix)) for k, (vr, ix) in getters.items()},
-                          {k: (vr, np.array(ix)) for k, (vr, ix) in setters.items()})
+        inputs = {name: [] for name in self.order}
+        for source, target in self.connections:
+            t_inst, t_var = _split(target)
+            inputs[t_inst].append((self.components[t_inst].variables[t_var], slots[source]))
+
+        exchanges = {}
 
         def read(name):
-            comp = self.components[name]
-            for kind, (vrs, ix) in plan[name][0].items():
-                if kind == "Real":
-                    current[ix] = comp.slave.getReal(vrs)
-                elif kind == "Boolean":
-                    current[ix] = comp.slave.getBoolean(vrs)
-                else:
-                    current[ix] = comp.slave.getInteger(vrs)
+            exchanges[name].read()
 
         def write(name, values):
-            comp = self.components[name]
-            for kind, (vrs, ix) in plan[name][1].items():
-                vals = values[ix]
-                if kind == "Real":
-                    comp.slave.setReal(vrs, vals.tolist())
-                elif kind == "Boolean":
-                    comp.slave.setBoolean(vrs, [bool(x) for x in vals])
-                else:
-                    comp.slave.setInteger(vrs, [int(x) for x in vals])
+            exchanges[name].write(values)
 
         rows = 0
         error = None
@@ -319,6 +446,11 @@ class Master:
             for name in self.order:
                 self._who = name
                 self.components[name].load(self._log)
+            h = self.step_size
+            clock = ctypes.c_double(start_time)  # the t_k every fmi2DoStep of a step gets
+            for name in self.order:
+                exchanges[name] = _Exchange(name, self.components[name].slave, current, slots,
+                                            layout[name], _by_kind(inputs[name], key=lambda vs: vs[0]), clock, h)
             phase = "initialization"
             if self.algorithm == "jacobi":
                 self._initialize_jacobi(parameters, start_time, stop_time, read, write, current)
@@ -328,36 +460,41 @@ class Master:
             data[0, 1:] = current[keep]
             rows = 1
             phase = "step"
-            h = self.step_size
-            jacobi = self.algorithm == "jacobi"
-            order = [(name, self.components[name].slave) for name in self.order]
-            for k in range(n_steps):
-                t = start_time + k * h
-                if jacobi:  # every input from the previous communication point
-                    for name, slave in order:
-                        self._who = name
-                        write(name, current)
-                    for name, slave in order:
-                        self._who = name
-                        slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-                    for name, _ in order:
-                        read(name)
-                else:
-                    for name, slave in order:
-                        self._who = name
-                        write(name, current)
-                        slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-                        read(name)
-                row = data[rows]
-                row[0] = start_time + (k + 1) * h
-                row[1:] = current[keep]
-                rows += 1
+            # The hot path: prebuilt calls only (see _Exchange).
+            steps = [(x.write, x.step, x.read) for x in (exchanges[name] for name in self.order)]
+            if self.algorithm == "jacobi":  # every input from the previous communication point
+                for k in range(n_steps):
+                    t = start_time + k * h
+                    clock.value = t
+                    for write_inputs, _, _ in steps:
+                        write_inputs()
+                    for _, do_step, _ in steps:
+                        do_step()
+                    for _, _, read_outputs in steps:
+                        read_outputs()
+                    rows = k + 1
+                    data[rows, 0] = start_time + rows * h
+                    data[rows, 1:] = current[keep]
+                    rows += 1
+            else:
+                for k in range(n_steps):
+                    t = start_time + k * h
+                    clock.value = t
+                    for write_inputs, do_step, read_outputs in steps:
+                        write_inputs()
+                        do_step()
+                        read_outputs()
+                    rows = k + 1
+                    data[rows, 0] = start_time + rows * h
+                    data[rows, 1:] = current[keep]
+                    rows += 1
             phase = "termination"
-            for name, slave in order:
+            for name in self.order:
                 self._who = name
-                slave.terminate()
+                self.components[name].slave.terminate()
         except FMICallException as exc:
-            error = self._describe_failure(self._who, phase, t, exc)
+            who = getattr(exc, "instance", self._who)
+            error = self._describe_failure(who, phase, t, exc)
         finally:
             self.close()
         return Result(columns, data[:rows], error, time.perf_counter() - wall_start,

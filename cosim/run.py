@@ -54,6 +54,16 @@ def parse_set(items):
     return out
 
 
+def parse_record(text):
+    """``"plant.x_Q,plant.phi_l"`` -> ``["plant.x_Q", "plant.phi_l"]``; None: every output."""
+    if text is None:
+        return None
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise ConfigurationError("--record: name at least one output, e.g. --record plant.x_Q,plant.phi_l")
+    return names
+
+
 def merge(base, override):
     merged = {k: dict(v) for k, v in base.items()}
     for instance, values in override.items():
@@ -107,7 +117,8 @@ def simulate(args, case, fmus, connections):
     parameters = merge(case.parameters, parse_set(args.set))
     if args.master == "fmpy":
         order = SYSTEMS[case.system].order
-        return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(stop_time, parameters)
+        return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(
+            stop_time, parameters, record=parse_record(args.record))
     return run_engine(args, case, fmus, connections, parameters, stop_time)
 
 
@@ -183,6 +194,9 @@ def main(argv=None):
                         help="folder of the FMUs, with QuadPayload.ssp in its parent (default: build/fmus)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
+                        help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
+                             "no metrics: they need every output)")
     args = parser.parse_args(argv)
 
     out = Path(args.out)
@@ -198,6 +212,11 @@ def main(argv=None):
                 raise ConfigurationError(f"{args.case} already runs the 3D plant; --plant 3d is for the planar cases")
             fmus["plant"] = fmu_dir / PLANT3D_FMU
         fmus.update(parse_swap(args.swap, list(system.fmus)))
+        if args.record is not None:
+            parse_record(args.record)
+            if not args.no_plot or args.master != "fmpy" or args.compare_estimators:
+                raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
+                                         "the fmpy master and no --compare-estimators")
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
         if args.compare_estimators:
@@ -215,7 +234,7 @@ def main(argv=None):
     swapped = [f"{name}={path.name}" for name, path in fmus.items() if path != fmu_dir / system.fmus[name]]
     label = RUN_LABELS[args.estimator] if not swapped else ", ".join(swapped)
     print(f"{case.title} [{label}, {how}]")
-    bounds = metrics(args.case if args.stop_time is None else "", result.columns, result.data)
+    bounds = [] if args.record else metrics(args.case if args.stop_time is None else "", result.columns, result.data)
     print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")
     if not args.no_plot:

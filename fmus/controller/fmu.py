@@ -63,5 +63,5 @@ class PayloadController(ComponentSlave):
 
     def _publish(self, outputs, t):
         self.u1, self.tau_y, self.theta_d = outputs
-        reference = self.controller.reference(t)
+        reference = self.controller.reference_now  # evaluated at t by the control law
         self.x_d, self.z_d = reference[0], reference[3]

@@ -135,7 +135,8 @@ class PayloadController:
 
     def _compute(self, t, meas):
         x, z, vx, vz, theta, omega_y, phi, phi_dot = meas
-        xd, xd_dot, xd_ddot, zd, zd_dot, zd_ddot = self.reference(t)
+        self.reference_now = reference = self.reference(t)
+        xd, xd_dot, xd_ddot, zd, zd_dot, zd_ddot = reference
         s, c = math.sin(phi), math.cos(phi)
         ks = self.k_swing
         xi = x - xd + ks * s

@@ -54,16 +54,16 @@ class QuadPayloadPlant(ComponentSlave):
 
     def step(self, t, dt):
         state, tension_min = self.model.step(self.state, self.u1, self.tau_y, dt)
-        self._publish(state, tension_min, t + dt)
+        self._publish(state, tension_min, t + dt, self.model.end_tension)
 
-    def _publish(self, state, tension_min, t):
+    def _publish(self, state, tension_min, t, tension=None):
         self.state = state
         (self.x_Q, self.z_Q, self.phi_l, self.theta,
          self.vx_Q, self.vz_Q, self.phi_l_dot, self.omega_y) = state
         if not all(map(math.isfinite, state)):
             raise ModelInputError(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(STATE_NAMES, state))}")
         self.phi_l_meas = self.sensor.measure(self.phi_l)
-        self.cable_tension = self.model.cable_tension(state, self.u1, self.tau_y)
+        self.cable_tension = self.model.cable_tension(state, self.u1, self.tau_y) if tension is None else tension
         self.x_l, self.z_l = self.model.payload_position(state)
         slack = tension_min <= 0.0
         if slack and not self._slack_episode:

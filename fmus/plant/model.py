@@ -136,7 +136,8 @@ class PlanarPlant:
             pd += h6 * (a1p + 2.0 * a2p + 2.0 * a3p + a4p)
             om += h * at
         new_state = (x, z, phi, th, vx, vz, pd, om)
-        end_tension = self.cable_tension(new_state, u1, tau_y)
+        # kept for the FMU, which reports the tension at the communication point
+        end_tension = self.end_tension = self.cable_tension(new_state, u1, tau_y)
         return new_state, min(t_min, end_tension)
 
     # -- diagnostics ----------------------------------------------------------
