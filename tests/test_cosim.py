@@ -258,3 +258,21 @@ def test_master_refuses_a_wrong_connection_before_running(fmu_paths):
     text = str(info.value)
     assert "plant.u1: causality is input, expected output" in text
     assert "plant.nothing" in text and "connected twice" in text
+
+
+def test_record_keeps_a_chosen_subset(fmu_dir, tmp_path):
+    """--record writes only the named outputs, with the full run's values."""
+    full = run_cli("case1", "--out", str(tmp_path / "full"), "--fmus", str(fmu_dir), "--no-plot", "--stop-time", "2")
+    part = run_cli("case1", "--out", str(tmp_path / "part"), "--fmus", str(fmu_dir), "--no-plot", "--stop-time", "2",
+                   "--record", "plant.x_Q,plant.phi_l")
+    assert full.returncode == 0 and part.returncode == 0, part.stderr
+    columns, data = read_csv(tmp_path / "part" / "case1.csv")
+    full_columns, full_data = read_csv(tmp_path / "full" / "case1.csv")
+    assert columns == ["time", "plant.x_Q", "plant.phi_l"]
+    for i, name in enumerate(columns):
+        np.testing.assert_array_equal(data[:, i], full_data[:, full_columns.index(name)])
+    refused = run_cli("case1", "--out", str(tmp_path / "x"), "--fmus", str(fmu_dir), "--record", "plant.x_Q")
+    assert refused.returncode == 2 and "--no-plot" in refused.stderr
+    unknown = run_cli("case1", "--out", str(tmp_path / "y"), "--fmus", str(fmu_dir), "--no-plot",
+                      "--record", "plant.nothing")
+    assert unknown.returncode == 2 and "plant.nothing" in unknown.stderr
