@@ -500,16 +500,20 @@ class Master:
         return Result(columns, data[:rows], error, time.perf_counter() - wall_start,
                       [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
 
+    def _enter_initialization(self, name, parameters, start_time, stop_time):
+        self._who = name
+        comp = self.components[name]
+        comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+        comp.slave.enterInitializationMode()
+        comp.set(parameters.get(name, {}).items())
+        return comp
+
     def _initialize_gauss_seidel(self, parameters, start_time, stop_time, read, slots, current):
         """Each FMU leaves initialization in turn, with the inputs from the
         ones before it (the same order as the steps)."""
         initialized = set()
         for name in self.order:
-            self._who = name
-            comp = self.components[name]
-            comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
-            comp.slave.enterInitializationMode()
-            comp.set(parameters.get(name, {}).items())
+            comp = self._enter_initialization(name, parameters, start_time, stop_time)
             ready = [(target, source) for source, target in self.connections
                      if _split(target)[0] == name and _split(source)[0] in initialized]
             if ready:
@@ -524,11 +528,7 @@ class Master:
         leave it.  An FMU that computes its outputs on leaving initialization
         (ours do) thus passes its start values at t = 0."""
         for name in self.order:
-            self._who = name
-            comp = self.components[name]
-            comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
-            comp.slave.enterInitializationMode()
-            comp.set(parameters.get(name, {}).items())
+            self._enter_initialization(name, parameters, start_time, stop_time)
         for name in self.order:
             self._who = name
             read(name)
