@@ -63,6 +63,17 @@ class Result(NamedTuple):
         return self.data[:, self.columns.index(name)]
 
 
+def number_of_steps(start_time, stop_time, step_size):
+    """How many communication steps run from ``start_time`` to ``stop_time``."""
+    n_steps = int(round((stop_time - start_time) / step_size))
+    if not stop_time > start_time:
+        raise ConfigurationError(f"stop time {stop_time!r} must be after the start time {start_time!r}")
+    if n_steps < 1 or abs(start_time + n_steps * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
+        raise ConfigurationError(
+            f"stop time {stop_time!r} is not a whole number of {step_size} s steps after {start_time!r}")
+    return n_steps
+
+
 def _split(port):
     instance, _, variable = port.partition(".")
     return instance, variable
@@ -375,8 +386,13 @@ class Master:
                     close = difflib.get_close_matches(name, list(component.variables), n=3)
                     hint = f" (did you mean {', '.join(close)}?)" if close else ""
                     problems.append(f"{instance}.{name}: {component.path} has no such variable{hint}")
-                elif v.causality not in ("parameter", "input") or v.variability == "constant":
-                    problems.append(f"{instance}.{name}: is an {v.causality}, not a parameter")
+                elif v.causality not in ("parameter", "input"):
+                    problems.append(f"{instance}.{name}: its causality is {v.causality}; only parameters "
+                                    "and inputs can be set")
+                elif v.variability == "constant":
+                    problems.append(f"{instance}.{name}: is a constant")
+                elif v.type in ("Integer", "Enumeration") and float(values[name]) != int(values[name]):
+                    problems.append(f"{instance}.{name}: is an Integer, got {values[name]!r}")
         if problems:
             raise ConfigurationError("cannot set:\n  " + "\n  ".join(problems))
 
@@ -396,10 +412,7 @@ class Master:
         """
         parameters = parameters or {}
         self.check_parameters(parameters)
-        n_steps = int(round((stop_time - start_time) / self.step_size))
-        if n_steps < 1 or abs(start_time + n_steps * self.step_size - stop_time) > 1e-9 * max(1.0, stop_time):
-            raise ConfigurationError(
-                f"stop time {stop_time!r} is not a whole number of {self.step_size} s steps after {start_time!r}")
+        n_steps = number_of_steps(start_time, stop_time, self.step_size)
         self.messages = []
         wall_start = time.perf_counter()
 
@@ -456,7 +469,7 @@ class Master:
                 self._initialize_jacobi(parameters, start_time, stop_time, read, write, current)
             else:
                 self._initialize_gauss_seidel(parameters, start_time, stop_time, read, slots, current)
-            data[0, 0] = start_time
+            data[:, 0] = start_time + np.arange(n_steps + 1) * h
             data[0, 1:] = current[keep]
             rows = 1
             phase = "step"
@@ -472,10 +485,8 @@ class Master:
                         do_step()
                     for _, _, read_outputs in steps:
                         read_outputs()
-                    rows = k + 1
-                    data[rows, 0] = start_time + rows * h
-                    data[rows, 1:] = current[keep]
-                    rows += 1
+                    rows = k + 2
+                    np.take(current, keep, out=data[k + 1, 1:])
             else:
                 for k in range(n_steps):
                     t = start_time + k * h
@@ -484,10 +495,8 @@ class Master:
                         write_inputs()
                         do_step()
                         read_outputs()
-                    rows = k + 1
-                    data[rows, 0] = start_time + rows * h
-                    data[rows, 1:] = current[keep]
-                    rows += 1
+                    rows = k + 2
+                    np.take(current, keep, out=data[k + 1, 1:])
             phase = "termination"
             for name in self.order:
                 self._who = name

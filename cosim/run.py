@@ -16,7 +16,8 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from cosim.cases import CASES, get_case  # noqa: E402
-from cosim.master import ALGORITHMS, ConfigurationError, Master  # noqa: E402
+from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
+from cosim.ssp import SSPError  # noqa: E402
 from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
 from cosim.system import ESO_FMU, FMU_DIR, PLANT3D_FMU, ROOT, STEP_SIZE, SYSTEMS, connections_for  # noqa: E402
 
@@ -58,7 +59,7 @@ def parse_record(text):
     """``"plant.x_Q,plant.phi_l"`` -> ``["plant.x_Q", "plant.phi_l"]``; None: every output."""
     if text is None:
         return None
-    names = [name.strip() for name in text.split(",") if name.strip()]
+    names = list(dict.fromkeys(name.strip() for name in text.split(",") if name.strip()))
     if not names:
         raise ConfigurationError("--record: name at least one output, e.g. --record plant.x_Q,plant.phi_l")
     return names
@@ -71,9 +72,11 @@ def merge(base, override):
     return merged
 
 
-def ensure_fmus(fmu_dir, system):
+def ensure_fmus(fmu_dir, system, args):
     """Build the FMUs (and the SSPs) if they are missing from the default folder."""
-    needed = [fmu_dir / name for name in (*system.fmus.values(), ESO_FMU, PLANT3D_FMU)]
+    needed = [fmu_dir / name for name in system.fmus.values()]
+    needed += [fmu_dir / name for name, wanted in ((ESO_FMU, args.compare_estimators), (PLANT3D_FMU, args.plant == "3d"))
+               if wanted]
     needed.append(fmu_dir.parent / system.ssp)
     missing = sorted({path.name for path in needed if not path.exists()})
     if missing and fmu_dir == FMU_DIR:
@@ -205,7 +208,7 @@ def main(argv=None):
         system = SYSTEMS[case.system]
         parse_set(args.set)  # report a malformed --set before any work
         fmu_dir = Path(args.fmus).resolve()
-        ensure_fmus(fmu_dir, system)
+        ensure_fmus(fmu_dir, system, args)
         fmus = {name: fmu_dir / path for name, path in system.fmus.items()}
         if args.plant == "3d":
             if case.system != "planar":
@@ -217,12 +220,16 @@ def main(argv=None):
             if not args.no_plot or args.master != "fmpy" or args.compare_estimators:
                 raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
                                          "the fmpy master and no --compare-estimators")
+        if args.compare_estimators and args.estimator != "cdkf":
+            raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator truth")
+        if args.stop_time is not None:
+            number_of_steps(0.0, args.stop_time, STEP_SIZE)
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
         if args.compare_estimators:
             return compare_estimators(args, case, fmus, fmu_dir, out)
         result = simulate(args, case, fmus, system_connections(fmu_dir, system, args.estimator))
-    except (ConfigurationError, KeyError) as error:
+    except (ConfigurationError, SSPError, KeyError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
 

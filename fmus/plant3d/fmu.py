@@ -105,7 +105,7 @@ class QuadPayloadPlant3D(ComponentSlave):
         inputs = self._inputs_now(t)
         state, tension_min = self.model.step(self.state, inputs, dt)
         check_state(state)
-        self._publish(state, tension_min, inputs, t + dt)
+        self._publish(state, tension_min, inputs, t + dt, self.model.end_tension)
 
     def _inputs_now(self, t):
         """``(u1, tau_x, tau_y, tau_z)``, through the seed's mixer in rotor mode
@@ -121,7 +121,7 @@ class QuadPayloadPlant3D(ComponentSlave):
         self._saturation_episode = self.rotor_saturated = saturated
         return (f1 + f2 + f3 + f4, self.L * (f4 - f2), self.L * (f3 - f1), self.k_Q * (-f1 + f2 - f3 + f4))
 
-    def _publish(self, state, tension_min, inputs, t):
+    def _publish(self, state, tension_min, inputs, t, tension=None):
         self.state = state
         for name, value in zip(_NAMES, state):
             setattr(self, name, value)
@@ -129,7 +129,7 @@ class QuadPayloadPlant3D(ComponentSlave):
         self.x_l, self.y_l, self.z_l = self.model.payload_position(state)
         self.phi_l_meas = self.phi_sensor.measure(self.phi_l)
         self.theta_l_meas = self.theta_sensor.measure(self.theta_l)
-        self.cable_tension = self.model.cable_tension(state, inputs)
+        self.cable_tension = self.model.cable_tension(state, inputs) if tension is None else tension
         slack = tension_min <= 0.0
         if slack and not self._slack_episode:
             self.log(f"t = {t:.6g} s: cable tension {tension_min:.4g} N <= 0: the cable went slack and "

@@ -206,7 +206,8 @@ class SpatialPlant:
             a4 = acc(q4, v4, u)
             q = [q[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in r8]
             v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in r8]
-        end = tension(q, v, acc(q, v, u), p)
+        # kept for the FMU, which reports the tension at the communication point
+        end = self.end_tension = tension(q, v, acc(q, v, u), p)
         return tuple(q) + tuple(v), min(t_min, end)
 
     # -- diagnostics ----------------------------------------------------------
