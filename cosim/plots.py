@@ -3,6 +3,29 @@ import math
 from pathlib import Path
 
 
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: no display needed
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(plt, fig, axes, ylabels, title, path):
+    """Label, grid and legend each time-history panel; write the figure."""
+    for ax, ylabel in zip(axes, ylabels):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_case(path, title, runs):
     """Write one figure with the paper's five panels, plus the tracking error.
 
@@ -10,10 +33,7 @@ def plot_case(path, title, runs):
     ``(columns, data)``; the first run is drawn solid, the others dashed and
     in other colours.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     deg = 180.0 / math.pi
     fig, axes = plt.subplots(6, 1, figsize=(9, 15), sharex=True)
@@ -42,25 +62,14 @@ def plot_case(path, title, runs):
     names = ["longitudinal position (paper Fig. 2 / 7)", "altitude (Fig. 3 / 8)",
              "payload cable angle (Fig. 4 / 9)", "pitch angle (Fig. 5 / 10)",
              "actual and estimated swing rate (Fig. 6 / 11)", "tracking error of the shaped command"]
-    for ax, ylabel, name in zip(axes, labels, names):
-        ax.set_ylabel(ylabel)
+    for ax, name in zip(axes, names):
         ax.set_title(name, fontsize=9, loc="left")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, axes, labels, title, path)
 
 
 def plot_estimators(path, title, runs):
     """Swing rate and its estimation error for each estimator in the loop."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     deg = 180.0 / math.pi
     fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
@@ -74,25 +83,14 @@ def plot_estimators(path, title, runs):
         axes[1].plot(t, c["estimator.phi_l_dot_hat"] * deg, color=f"C{i}", lw=0.6, alpha=0.6,
                      label=f"{label} estimate")
         axes[2].plot(t, error * deg, color=f"C{i}", lw=0.6, label=f"{label}: RMS {rms:.3f} rad/s")
-    for ax, ylabel in zip(axes, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"]):
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"{title}: CDKF and ESO", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, axes, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"],
+                   f"{title}: CDKF and ESO", path)
 
 
 def plot_case3d(stem, title, runs):
     """The spatial case: the 3D path of quad and payload, and the time
     histories of both swing angles, roll and pitch.  Returns the two paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     deg = 180.0 / math.pi
     stem = Path(stem)
@@ -136,13 +134,6 @@ def plot_case3d(stem, title, runs):
         axes[3].plot(t, c["plant.theta_l_dot"] * deg, ls, color=f"C{2 * i + 1}", lw=1.2, label="theta_l_dot" + tag)
         axes[3].plot(t, c["estimator_lat.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i + 1}", lw=0.5, alpha=0.5,
                      label="CDKF estimate" + tag)
-    for ax, ylabel in zip(axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"]):
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(history_figure, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"],
+            title, history_figure)
     return [path_figure, history_figure]

@@ -66,27 +66,10 @@ static void read_component(FILE *in, Component *c) {
         if (!strcmp(key, "binary")) c->binary = copy(token(in, key));
         else if (!strcmp(key, "guid")) c->guid = copy(token(in, key));
         else if (!strcmp(key, "resources")) c->resources = copy(token(in, key));
-        else if (!strcmp(key, "real")) {
-            c->n_real = (size_t)int_token(in, key);
-            c->real_vr = allocate(c->n_real, sizeof *c->real_vr);
-            c->real_val = allocate(c->n_real, sizeof *c->real_val);
-            for (size_t i = 0; i < c->n_real; i++) {
-                c->real_vr[i] = (fmi2ValueReference)int_token(in, key);
-                c->real_val[i] = real_token(in, key);
-            }
-        } else if (!strcmp(key, "integer")) {
-            c->n_int = (size_t)int_token(in, key);
-            c->int_vr = allocate(c->n_int, sizeof *c->int_vr);
-            c->int_val = allocate(c->n_int, sizeof *c->int_val);
-            for (size_t i = 0; i < c->n_int; i++) {
-                c->int_vr[i] = (fmi2ValueReference)int_token(in, key);
-                c->int_val[i] = (fmi2Integer)int_token(in, key);
-            }
-        } else if (!strcmp(key, "outputs")) {
-            c->n_out = (size_t)int_token(in, key);
-            c->out_vr = allocate(c->n_out, sizeof *c->out_vr);
-            for (size_t i = 0; i < c->n_out; i++) c->out_vr[i] = (fmi2ValueReference)int_token(in, key);
-        } else die("plan: unknown keyword %s in component %s", key, c->instance);
+        else if (!strcmp(key, "real")) read_reals(in, &c->n_real, &c->real_vr, &c->real_val, key);
+        else if (!strcmp(key, "integer")) read_integers(in, &c->n_int, &c->int_vr, &c->int_val, key);
+        else if (!strcmp(key, "outputs")) read_vrs(in, &c->n_out, &c->out_vr, key);
+        else die("plan: unknown keyword %s in component %s", key, c->instance);
     }
 }
 

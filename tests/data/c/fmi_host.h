@@ -139,4 +139,32 @@ static void *allocate(size_t n, size_t size) {
     return p;
 }
 
+/* The plan files' value lists: "outputs N vr...", "real N (vr value)...",
+   "integer N (vr value)...". */
+static void read_vrs(FILE *in, size_t *n, fmi2ValueReference **vr, const char *what) {
+    *n = (size_t)int_token(in, what);
+    *vr = allocate(*n, sizeof **vr);
+    for (size_t i = 0; i < *n; i++) (*vr)[i] = (fmi2ValueReference)int_token(in, what);
+}
+
+static void read_reals(FILE *in, size_t *n, fmi2ValueReference **vr, fmi2Real **val, const char *what) {
+    *n = (size_t)int_token(in, what);
+    *vr = allocate(*n, sizeof **vr);
+    *val = allocate(*n, sizeof **val);
+    for (size_t i = 0; i < *n; i++) {
+        (*vr)[i] = (fmi2ValueReference)int_token(in, what);
+        (*val)[i] = real_token(in, what);
+    }
+}
+
+static void read_integers(FILE *in, size_t *n, fmi2ValueReference **vr, fmi2Integer **val, const char *what) {
+    *n = (size_t)int_token(in, what);
+    *vr = allocate(*n, sizeof **vr);
+    *val = allocate(*n, sizeof **val);
+    for (size_t i = 0; i < *n; i++) {
+        (*vr)[i] = (fmi2ValueReference)int_token(in, what);
+        (*val)[i] = (fmi2Integer)int_token(in, what);
+    }
+}
+
 #endif

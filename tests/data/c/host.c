@@ -42,12 +42,6 @@ typedef struct {
     fmi2Integer *int_val;
 } Plan;
 
-static void read_vrs(FILE *in, size_t *n, fmi2ValueReference **vr, const char *what) {
-    *n = (size_t)int_token(in, what);
-    *vr = allocate(*n, sizeof **vr);
-    for (size_t i = 0; i < *n; i++) (*vr)[i] = (fmi2ValueReference)int_token(in, what);
-}
-
 static void read_plan(const char *path, Plan *p) {
     FILE *in = fopen(path, "r");
     if (!in) die("cannot open the plan %s", path);
@@ -64,23 +58,9 @@ static void read_plan(const char *path, Plan *p) {
         else if (!strcmp(key, "steps")) p->steps = (int)int_token(in, key);
         else if (!strcmp(key, "step_size")) p->step_size = real_token(in, key);
         else if (!strcmp(key, "start_time")) p->start_time = real_token(in, key);
-        else if (!strcmp(key, "real")) {
-            p->n_real = (size_t)int_token(in, key);
-            p->real_vr = allocate(p->n_real, sizeof *p->real_vr);
-            p->real_val = allocate(p->n_real, sizeof *p->real_val);
-            for (size_t i = 0; i < p->n_real; i++) {
-                p->real_vr[i] = (fmi2ValueReference)int_token(in, key);
-                p->real_val[i] = real_token(in, key);
-            }
-        } else if (!strcmp(key, "integer")) {
-            p->n_int = (size_t)int_token(in, key);
-            p->int_vr = allocate(p->n_int, sizeof *p->int_vr);
-            p->int_val = allocate(p->n_int, sizeof *p->int_val);
-            for (size_t i = 0; i < p->n_int; i++) {
-                p->int_vr[i] = (fmi2ValueReference)int_token(in, key);
-                p->int_val[i] = (fmi2Integer)int_token(in, key);
-            }
-        } else if (!strcmp(key, "inputs")) read_vrs(in, &p->n_in, &p->in_vr, key);
+        else if (!strcmp(key, "real")) read_reals(in, &p->n_real, &p->real_vr, &p->real_val, key);
+        else if (!strcmp(key, "integer")) read_integers(in, &p->n_int, &p->int_vr, &p->int_val, key);
+        else if (!strcmp(key, "inputs")) read_vrs(in, &p->n_in, &p->in_vr, key);
         else if (!strcmp(key, "outputs")) read_vrs(in, &p->n_out, &p->out_vr, key);
         else if (!strcmp(key, "sequence")) {
             p->n_rows = (size_t)int_token(in, key);
