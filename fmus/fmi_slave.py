@@ -53,6 +53,13 @@ class Port(NamedTuple):
     depends_on: Optional[Tuple[str, ...]] = None
 
 
+def parameter_ports(declarations):
+    """The FMI parameters of a component's :class:`~fmus.checks.Parameter`
+    table: the same names, defaults, units, bounds and meanings the model checks."""
+    return tuple(Port(p.name, "parameter", float(p.default) if p.type == "Real" else p.default, p.unit,
+                      p.description, type=p.type, min=p.min) for p in declarations)
+
+
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}

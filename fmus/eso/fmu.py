@@ -1,13 +1,8 @@
 """pythonfmu adapter of the swing-angle ESO (same ports as the CDKF's)."""
-from ..fmi_slave import ComponentSlave, Port
+from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
 
-PORTS = (
-    Port("g", "parameter", 9.81, "m/s2", "gravitational acceleration of the observer model", min=0.0),
-    Port("l", "parameter", 0.75, "m", "cable length of the observer model", min=0.0),
-    Port("omega_o", "parameter", 4.0, "rad/s", "observer bandwidth: the error dynamics have a triple pole at -omega_o", min=0.0),
-    Port("phi_l_hat_0", "parameter", 0.0, "rad", "initial swing-angle estimate (replaced by the first measurement)"),
-    Port("phi_l_dot_hat_0", "parameter", 0.0, "rad/s", "initial swing-rate estimate"),
+PORTS = parameter_ports(model.PARAMETERS) + (
     Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
     Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=()),
     Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=()),
@@ -21,8 +16,7 @@ class CableAngleESO(ComponentSlave):
     PORTS = PORTS
 
     def start(self):
-        self.observer = model.CableAngleESO(g=self.g, l=self.l, omega_o=self.omega_o,
-                                            phi_l_hat_0=self.phi_l_hat_0, phi_l_dot_hat_0=self.phi_l_dot_hat_0)
+        self.observer = model.CableAngleESO(**{p.name: getattr(self, p.name) for p in model.PARAMETERS})
         self.observer.start(self.start_time, self.phi_l_meas)
         self._publish()
 

@@ -17,7 +17,17 @@ one tuning knob, ``omega_o``.
 """
 import math
 
-from ..checks import require_finite, require_positive
+from ..checks import Parameter, check_parameters
+
+#: The observer's parameters, declared once for the model and its FMU.
+PARAMETERS = (
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration of the observer model", "> 0"),
+    Parameter("l", 0.75, "m", "cable length of the observer model", "> 0"),
+    Parameter("omega_o", 4.0, "rad/s", "observer bandwidth: the error dynamics have a triple pole at -omega_o",
+              "> 0"),
+    Parameter("phi_l_hat_0", 0.0, "rad", "initial swing-angle estimate (replaced by the first measurement)"),
+    Parameter("phi_l_dot_hat_0", 0.0, "rad/s", "initial swing-rate estimate"),
+)
 
 
 def transition(g, l, dt):
@@ -44,12 +54,10 @@ def gain(Phi, pole):
 
 
 class CableAngleESO:
-    def __init__(self, g=9.81, l=0.75, omega_o=4.0, phi_l_hat_0=0.0, phi_l_dot_hat_0=0.0):
-        require_positive("g", g)
-        require_positive("l", l)
-        require_positive("omega_o", omega_o)
-        require_finite("phi_l_hat_0", phi_l_hat_0)
-        require_finite("phi_l_dot_hat_0", phi_l_dot_hat_0)
+    def __init__(self, **parameters):
+        p = check_parameters(PARAMETERS, parameters, "observer parameter")
+        g, l, omega_o, phi_l_hat_0, phi_l_dot_hat_0 = (p[name] for name in ("g", "l", "omega_o", "phi_l_hat_0",
+                                                                             "phi_l_dot_hat_0"))
         self.g, self.l, self.omega_o = g, l, omega_o
         self.x = [float(phi_l_hat_0), float(phi_l_dot_hat_0), 0.0]
         self._dt = None

@@ -20,7 +20,21 @@ in plain floats costs a few microseconds a step.
 """
 import math
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..checks import ModelInputError, Parameter, check_parameters, require_finite
+
+#: The filter's parameters, declared once for the model and its FMU.
+PARAMETERS = (
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration of the filter model", "> 0"),
+    Parameter("l", 0.75, "m", "cable length of the filter model", "> 0"),
+    Parameter("q_w", 0.25, "rad2/s3",
+              "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
+    Parameter("r_v", 0.01, "rad2", "variance of the swing-angle measurement noise", "> 0"),
+    Parameter("update_period", 0.01, "s", "time between measurement updates", "> 0"),
+    Parameter("phi_l_hat_0", 0.0, "rad", "prior mean of the swing angle"),
+    Parameter("phi_l_dot_hat_0", 0.0, "rad/s", "prior mean of the swing rate"),
+    Parameter("P_phi_l_0", 1.0, "rad2", "prior variance of the swing angle", ">= 0"),
+    Parameter("P_phi_l_dot_0", 1.0, "rad2/s2", "prior variance of the swing rate", ">= 0"),
+)
 
 
 def discretize(g, l, q_w, dt):
@@ -38,17 +52,11 @@ def discretize(g, l, q_w, dt):
 class CableAngleCDKF:
     """The filter state and its two operations, ``predict`` and ``update``."""
 
-    def __init__(self, g=9.81, l=0.75, q_w=0.25, r_v=0.01, update_period=0.01,
-                 phi_l_hat_0=0.0, phi_l_dot_hat_0=0.0, P_phi_l_0=1.0, P_phi_l_dot_0=1.0):
-        require_positive("g", g)
-        require_positive("l", l)
-        require_nonnegative("q_w", q_w)
-        require_positive("r_v", r_v)
-        require_positive("update_period", update_period)
-        require_finite("phi_l_hat_0", phi_l_hat_0)
-        require_finite("phi_l_dot_hat_0", phi_l_dot_hat_0)
-        require_nonnegative("P_phi_l_0", P_phi_l_0)
-        require_nonnegative("P_phi_l_dot_0", P_phi_l_dot_0)
+    def __init__(self, **parameters):
+        p = check_parameters(PARAMETERS, parameters, "filter parameter")
+        g, l, q_w, r_v = p["g"], p["l"], p["q_w"], p["r_v"]
+        update_period, phi_l_hat_0, phi_l_dot_hat_0 = p["update_period"], p["phi_l_hat_0"], p["phi_l_dot_hat_0"]
+        P_phi_l_0, P_phi_l_dot_0 = p["P_phi_l_0"], p["P_phi_l_dot_0"]
         self.g, self.l, self.q_w, self.r_v = g, l, q_w, r_v
         self.update_period = update_period
         self.m0, self.m1 = float(phi_l_hat_0), float(phi_l_dot_hat_0)
