@@ -190,10 +190,11 @@ def write_system_ssps(fmu_dir, where):
         if not all(path.exists() for path in fmus.values()):
             continue
         cases = {name: case for name, case in CASES.items() if case.system == system_name}
-        written.append(write_ssp(Path(where) / system.ssp, fmus, system.connections, cases))
+        written.append(write_ssp(Path(where) / system.ssp, fmus, system.connections, cases,
+                                 description=system.description))
         for case in cases:
             written.append(write_ssp(Path(where) / f"{case}.ssp", fmus, system.connections, cases,
-                                     case_names=[case]))
+                                     case_names=[case], description=system.description))
     return [Path(p) for p in written]
 
 

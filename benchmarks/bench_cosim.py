@@ -61,7 +61,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cosim.cases import get_case  # noqa: E402
-from cosim.system import CONNECTIONS, FMU_DIR, FMUS, ORDER, SSP, STEP_SIZE  # noqa: E402
+from cosim.system import BUILD_DIR, FMU_DIR, PLANAR, STEP_SIZE  # noqa: E402
 
 CASE = "case2"
 RESULTS = Path(__file__).resolve().parent / "results.json"
@@ -71,14 +71,14 @@ TARGETS = dict(fmi_layer_ratio=1.5, speedup_vs_engines=1.5, rtf=100.0, process_s
 # -- the variants ------------------------------------------------------------------------
 
 def fmu_paths(folder=FMU_DIR, prefix=""):
-    return {name: Path(folder) / (prefix + file) for name, file in FMUS.items()}
+    return {name: Path(folder) / (prefix + file) for name, file in PLANAR.fmus.items()}
 
 
 def run_master(fmus, stop_time, record=None):
     """(a) and (e): load the FMUs (model descriptions, instantiation) and run."""
     from cosim.master import Master
 
-    result = Master(fmus, CONNECTIONS, ORDER, STEP_SIZE).run(stop_time, get_case(CASE).parameters, record=record)
+    result = Master(fmus, PLANAR.connections, PLANAR.order, STEP_SIZE).run(stop_time, get_case(CASE).parameters, record=record)
     if result.error:
         raise RuntimeError(result.error)
     return len(result.data)
@@ -147,7 +147,7 @@ def build_trivial_fmus(where):
 
     where = Path(where)
     shim = build_fmus.compile_status_shim(where)
-    for name, file in FMUS.items():
+    for name, file in PLANAR.fmus.items():
         md = read_model_description(str(FMU_DIR / file))
         identifier = TRIVIAL_PREFIX + md.coSimulation.modelIdentifier
         script = where / f"{identifier}.py"
@@ -165,9 +165,9 @@ def engine_run(engine, stop_time):
     from cosim.engines import run_ecos, run_libcosim
 
     if engine == "libcosim":
-        _, data = run_libcosim(SSP.parent / f"{CASE}.ssp", stop_time, STEP_SIZE, isolated=False)
+        _, data = run_libcosim(BUILD_DIR / f"{CASE}.ssp", stop_time, STEP_SIZE, isolated=False)
     else:
-        _, data = run_ecos(SSP, stop_time, CASE, STEP_SIZE, isolated=False)
+        _, data = run_ecos(BUILD_DIR / PLANAR.ssp, stop_time, CASE, STEP_SIZE, isolated=False)
     return len(data)
 
 
@@ -241,7 +241,7 @@ def memory_probe(stop_time, trace):
     if trace:
         run_master(fmu_paths(), 1.0)  # imports the FMUs' code: not part of the per-run figure
         tracemalloc.start()
-    result = Master(fmu_paths(), CONNECTIONS, ORDER, STEP_SIZE).run(stop_time, get_case(CASE).parameters)
+    result = Master(fmu_paths(), PLANAR.connections, PLANAR.order, STEP_SIZE).run(stop_time, get_case(CASE).parameters)
     figures = dict(stop_time=stop_time, rows=len(result.data), rss_before_run_kib=before,
                    peak_rss_kib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                    result_array_bytes=result.data.nbytes)
@@ -362,11 +362,11 @@ def step_alone(stop_time):
 
     from cosim.master import Master
 
-    reference = Master(fmu_paths(), CONNECTIONS, ORDER, STEP_SIZE).run(stop_time, get_case(CASE).parameters)
+    reference = Master(fmu_paths(), PLANAR.connections, PLANAR.order, STEP_SIZE).run(stop_time, get_case(CASE).parameters)
     column = {name: reference.data[:, i] for i, name in enumerate(reference.columns)}
     figures = {}
-    for name in ORDER:
-        inputs = [(target.split(".", 1)[1], source) for source, target in CONNECTIONS if target.startswith(name + ".")]
+    for name in PLANAR.order:
+        inputs = [(target.split(".", 1)[1], source) for source, target in PLANAR.connections if target.startswith(name + ".")]
         alone = Master({name: fmu_paths()[name]}, [], [name], STEP_SIZE)
         component = alone.components[name]
         component.load(alone._log)
@@ -383,7 +383,7 @@ def step_alone(stop_time):
         t, h, true = ctypes.c_double(0.0), ctypes.c_double(STEP_SIZE), ctypes.c_int(1)
         # Gauss-Seidel: the plant holds the command of t_k, the others get the values of t_k+1.
         rows = list(zip(*(column[source] for _, source in inputs)))
-        first = 0 if name == ORDER[0] else 1
+        first = 0 if name == PLANAR.order[0] else 1
         spent = 0.0
         for k in range(len(rows) - 1):
             values[:] = rows[k + first]
@@ -452,7 +452,7 @@ def main(argv=None):
 
     stop = get_case(CASE).stop_time
     steps = int(round(stop / STEP_SIZE))
-    missing = [p for p in list(fmu_paths().values()) + [SSP, SSP.parent / f"{CASE}.ssp"] if not p.exists()]
+    missing = [p for p in list(fmu_paths().values()) + [BUILD_DIR / PLANAR.ssp, BUILD_DIR / f"{CASE}.ssp"] if not p.exists()]
     if missing:
         print(f"building the FMUs ({', '.join(p.name for p in missing)} missing)", file=sys.stderr)
         import build_fmus
@@ -535,8 +535,8 @@ def main(argv=None):
         from cosim.engines import run_ecos, run_libcosim
 
         children = {}
-        for key, call in (("c", lambda: run_libcosim(SSP.parent / f"{CASE}.ssp", stop)),
-                          ("d", lambda: run_ecos(SSP, stop, CASE))):
+        for key, call in (("c", lambda: run_libcosim(BUILD_DIR / f"{CASE}.ssp", stop)),
+                          ("d", lambda: run_ecos(BUILD_DIR / PLANAR.ssp, stop, CASE))):
             if key not in workers:
                 continue
             walls = []
@@ -583,8 +583,8 @@ def main(argv=None):
 
         from cosim.master import Master
 
-        probe_master = Master(fmu_paths(), CONNECTIONS, ORDER, STEP_SIZE)
-        all_outputs = [f"{name}.{v.name}" for name in ORDER for v in probe_master.components[name].outputs]
+        probe_master = Master(fmu_paths(), PLANAR.connections, PLANAR.order, STEP_SIZE)
+        all_outputs = [f"{name}.{v.name}" for name in PLANAR.order for v in probe_master.components[name].outputs]
         recorded = []
         for count in (1, 4, 8, 16, len(all_outputs)):
             subset = all_outputs[:count]

@@ -1,13 +1,140 @@
-"""The paper's simulation cases, each defined by parameter values alone."""
+"""The simulation cases: each is parameter values, a system, a stop time, and
+the metrics it is judged by, with their bounds.
+
+A :class:`Metric` is a number computed from a run's columns and an optional
+bound; ``run.py`` prints them, the sweeps tabulate them, the tests assert them.
+A case's metrics describe the whole case: a run stopped early is judged by
+:data:`GENERIC_METRICS` instead.
+"""
 import math
-from typing import Dict, NamedTuple
+from typing import Callable, Dict, NamedTuple, Optional, Tuple
+
+import numpy as np
+
+
+class Metric(NamedTuple):
+    label: str
+    unit: str
+    #: ``value(run)`` with ``run`` a :class:`Run`
+    value: Callable
+    bound: Optional[float] = None
+    op: str = "<="  # the bound holds if value <op> bound
+    #: left out of the table of a run that lacks its columns (a swapped FMU
+    #: need not have every output of ours); otherwise such a run fails it
+    optional: bool = False
+
+    def holds(self, value):
+        if self.bound is None:
+            return None
+        return bool(value <= self.bound) if self.op == "<=" else bool(value >= self.bound)
+
+    @property
+    def bound_text(self):
+        return "" if self.bound is None else f"{self.op} {self.bound:g}"
+
+
+class Run:
+    """A run's columns by name, for the metrics: ``run["plant.x_Q"]``, ``run.t``."""
+
+    def __init__(self, columns, data):
+        self._columns = {name: data[:, i] for i, name in enumerate(columns)}
+        self.t = self._columns["time"]
+
+    def __getitem__(self, name):
+        return self._columns[name]
+
+    def __contains__(self, name):
+        return name in self._columns
+
+    def window(self, start=None, stop=None):
+        """Boolean mask of the communication points with start <= t <= stop."""
+        mask = np.ones(len(self.t), dtype=bool)
+        if start is not None:
+            mask &= self.t >= start
+        if stop is not None:
+            mask &= self.t <= stop
+        return mask
+
+    def last(self, seconds):
+        return self.t >= self.t[-1] - seconds
+
+
+def rms(values):
+    return math.sqrt(float(np.mean(np.square(values)))) if len(values) else math.nan
+
+
+def peak(values):
+    return float(np.max(np.abs(values)))
+
+
+def _deg_rms(name, mask):
+    return lambda r: math.degrees(rms(r[name][mask(r)]))
+
+
+def _rate_error(estimator="estimator", angle="phi_l"):
+    return lambda r: rms(r[f"{estimator}.phi_l_dot_hat"] - r[f"plant.{angle}_dot"])
+
+
+def _slack_steps(r):
+    return float(np.sum(r["plant.cable_slack"] > 0.5))
+
+
+#: Every case with a plant that flags a slack cable adds this one.
+SLACK = Metric("steps with a slack cable", "", _slack_steps, 0.0, optional=True)
+
+CASE1_METRICS = (
+    Metric("peak |x_Q|", "m", lambda r: peak(r["plant.x_Q"]), 1.0),
+    Metric("|x_Q| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1])), 0.1),
+    Metric("peak |z_Q|", "m", lambda r: peak(r["plant.z_Q"]), 0.2),
+    Metric("peak |theta|", "deg", lambda r: math.degrees(peak(r["plant.theta"])), 30.0),
+    Metric("RMS swing, last 10 s", "deg", _deg_rms("plant.phi_l", lambda r: r.last(10.0)), 2.0),
+    Metric("RMS swing-rate estimation error", "rad/s", _rate_error(), 0.25),
+    SLACK,
+)
+
+CASE2_METRICS = (
+    Metric("|mean speed 30-50 s - 3 m/s|", "m/s",
+           lambda r: abs(float(np.mean(r["plant.vx_Q"][r.window(30.0, 50.0)])) - 3.0), 0.1),
+    Metric("RMS swing, 30-50 s", "deg", _deg_rms("plant.phi_l", lambda r: r.window(30.0, 50.0)), 2.0),
+    Metric("RMS swing, 90-100 s", "deg", _deg_rms("plant.phi_l", lambda r: r.window(90.0)), 2.0),
+    Metric("|x_Q - 150 m| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1]) - 150.0), 0.2),
+    Metric("peak |z_Q|", "m", lambda r: peak(r["plant.z_Q"]), 0.3),
+    Metric("peak |theta|", "deg", lambda r: math.degrees(peak(r["plant.theta"])), 35.0),
+    Metric("RMS swing-rate estimation error", "rad/s", _rate_error(), 0.25),
+    SLACK,
+)
+
+CASE3_METRICS = (
+    Metric("RMS phi_l, last 10 s", "deg", _deg_rms("plant.phi_l", lambda r: r.last(10.0)), 2.0),
+    Metric("RMS theta_l, last 10 s", "deg", _deg_rms("plant.theta_l", lambda r: r.last(10.0)), 2.0),
+    Metric("peak |x_Q|", "m", lambda r: peak(r["plant.x_Q"]), 1.0),
+    Metric("peak |y_Q|", "m", lambda r: peak(r["plant.y_Q"]), 1.0),
+    Metric("peak |z_Q|", "m", lambda r: peak(r["plant.z_Q"])),
+    Metric("peak |phi| (roll)", "deg", lambda r: math.degrees(peak(r["plant.phi"]))),
+    Metric("peak |theta| (pitch)", "deg", lambda r: math.degrees(peak(r["plant.theta"]))),
+    Metric("RMS phi_l_dot estimation error", "rad/s", _rate_error()),
+    Metric("RMS theta_l_dot estimation error", "rad/s", _rate_error("estimator_lat", "theta_l")),
+    SLACK,
+)
+
+#: What a run that is not a whole case (``--stop-time``) is judged by.
+GENERIC_METRICS = (
+    Metric("peak |x_Q - x_d|", "m", lambda r: peak(r["plant.x_Q"] - r["controller.x_d"])),
+    Metric("peak |theta|", "deg", lambda r: math.degrees(peak(r["plant.theta"]))),
+    Metric("RMS swing-rate estimation error", "rad/s", _rate_error()),
+    SLACK,
+)
 
 
 class Case(NamedTuple):
     title: str
     stop_time: float
+    #: instance -> {parameter: value}; every other parameter keeps the FMU's default
     parameters: Dict[str, Dict[str, float]]
     system: str = "planar"  # a key of cosim.system.SYSTEMS
+    metrics: Tuple[Metric, ...] = GENERIC_METRICS
+    #: a figure function of cosim.plots to use instead of the system's
+    plot: Optional[str] = None
 
 
 CASES = {
@@ -15,17 +142,20 @@ CASES = {
         title="Case 1: hover at the origin, payload released at phi_l = 30 deg",
         stop_time=30.0,
         parameters={"plant": {"phi_l_0": math.radians(30.0)}},
+        metrics=CASE1_METRICS,
     ),
     "case2": Case(
         title="Case 2: cruise at 3 m/s along x from hover, commanded to hover at t = 50 s",
         stop_time=100.0,
         parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0}},
+        metrics=CASE2_METRICS,
     ),
     "case3": Case(
         title="Case 3: hover, payload released at theta_l = 20 deg, phi_l = 30 deg (3D plant and controller)",
         stop_time=30.0,
         parameters={"plant": {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0)}},
         system="spatial",
+        metrics=CASE3_METRICS,
     ),
 }
 
@@ -35,3 +165,26 @@ def get_case(name):
         return CASES[name]
     except KeyError:
         raise KeyError(f"unknown case {name!r}; known cases: {', '.join(CASES)}") from None
+
+
+def evaluate(metrics, columns, data):
+    """``[(metric, value, ok), ...]``.  A metric whose columns the run lacks
+    is NaN and fails its bound, unless it is optional: then it is left out."""
+    run = Run(columns, data)
+    rows = []
+    for metric in metrics:
+        try:
+            value = float(metric.value(run))
+        except KeyError:
+            if metric.optional:
+                continue
+            rows.append((metric, math.nan, None if metric.bound is None else False))
+            continue
+        rows.append((metric, value, metric.holds(value)))
+    return rows
+
+
+def case_metrics(case, columns, data, whole=True):
+    """The metrics a run is judged by: the case's own for a whole case run,
+    the generic ones for a run stopped early (``whole`` false)."""
+    return evaluate(case.metrics if whole else GENERIC_METRICS, columns, data)

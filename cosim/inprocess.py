@@ -1,14 +1,19 @@
-"""The same system as the FMUs, stepped in-process over the pure model classes.
+"""The systems of :mod:`cosim.system`, stepped in-process over the pure model classes.
 
-A plain Python loop with no FMI in between, in exactly the master's
-Gauss-Seidel order.  It is the reference the FMU co-simulation is tested
-against (same numbers to 1e-12) and the floor the FMI layer adds to.
+Plain Python loops with no FMI in between, in exactly the master's
+Gauss-Seidel order: plant to t_k+1, measure, estimators, controller.  They are
+the references the FMU co-simulation is tested against (same numbers to
+1e-12) and the floor the FMI layer adds to.
 """
+import math
+
 import numpy as np
 
 from fmus.controller.model import PayloadController
+from fmus.controller3d.model import PayloadController3D
 from fmus.estimator.model import CableAngleCDKF
 from fmus.plant.model import STATE_NAMES, CableAngleSensor, PlanarPlant
+from fmus.plant3d.model import STATE_NAMES as STATE_NAMES_3D, SpatialPlant
 
 _PLANT_PARAMETERS = ("m_Q", "m_l", "l", "g", "I_yy", "I_l")
 COLUMNS = ("time",) + tuple(f"plant.{n}" for n in STATE_NAMES) + (
@@ -16,8 +21,13 @@ COLUMNS = ("time",) + tuple(f"plant.{n}" for n in STATE_NAMES) + (
     "controller.u1", "controller.tau_y", "controller.theta_d")
 
 
+def run_planar(stop_time, parameters=None, estimator="cdkf"):
+    """The planar system: ``(columns, data)`` with the master's column names (a subset of them)."""
+    return list(COLUMNS), run_inprocess(stop_time, parameters, estimator=estimator)
+
+
 def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
-    """Return an array with the :data:`COLUMNS` at every communication point."""
+    """The planar system: an array with the :data:`COLUMNS` at every communication point."""
     parameters = parameters or {}
     p_plant = dict(parameters.get("plant", {}))
     plant = PlanarPlant(**{k: p_plant[k] for k in _PLANT_PARAMETERS if k in p_plant})
@@ -45,3 +55,87 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
         u1, tau_y, theta_d = controller.control(t + step_size, measurements(state))
         out[k + 1] = ((k + 1) * step_size,) + state + (y, cdkf.m0, cdkf.m1, u1, tau_y, theta_d)
     return out
+
+
+# -- the spatial system --------------------------------------------------------------------
+S = {name: i for i, name in enumerate(STATE_NAMES_3D)}
+_PLANT_KEYS_3D = ("m_Q", "m_l", "l", "g", "I_xx", "I_yy", "I_zz", "I_l")
+
+
+def meas3(state, swing=None):
+    """The controller's 16 inputs from a spatial plant state; ``swing`` =
+    (phi_l, phi_l_dot, theta_l, theta_l_dot) replaces the true swing."""
+    s = state
+    if swing is None:
+        swing = (s[S["phi_l"]], s[S["phi_l_dot"]], s[S["theta_l"]], s[S["theta_l_dot"]])
+    return (s[S["x_Q"]], s[S["y_Q"]], s[S["z_Q"]], s[S["x_Q_dot"]], s[S["y_Q_dot"]], s[S["z_Q_dot"]],
+            s[S["phi"]], s[S["theta"]], s[S["psi"]], s[S["phi_dot"]], s[S["theta_dot"]], s[S["psi_dot"]]) \
+        + tuple(swing)
+
+
+CASE3_PLANT = {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0)}
+
+
+def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=None, noise_seed=0,
+                        noise_std=(0.1, 0.1), step_size=0.01):
+    """Case 3 (or any initial state, via ``plant``: ``<state>_0`` values and
+    plant parameters) with the spatial plant, two CDKF instances (phi_l from
+    the plant's channel-0 sensor, theta_l from its channel-1 sensor, as
+    ``QuadPayloadPlant3D`` measures them) and the 3D controller, stepped as the
+    FMU master does: plant to t_k+1, measure, estimators, controller.
+
+    Returns ``(time, states, commands, estimates, tension_min)``: arrays of
+    shape (n+1,), (n+1, 16), (n+1, 6) (:data:`model3d.OUTPUT_NAMES`),
+    (n+1, 4) (phi_l_hat, phi_l_dot_hat, theta_l_hat, theta_l_dot_hat) and (n,)
+    (smallest cable tension within each step).
+    """
+    p_plant = dict(CASE3_PLANT if plant is None else plant)
+    spatial = SpatialPlant(**{k: p_plant[k] for k in _PLANT_KEYS_3D if k in p_plant})
+    sensor_phi = CableAngleSensor(noise_std[0], noise_seed)
+    sensor_theta = CableAngleSensor(noise_std[1], noise_seed, channel=1, name="theta_l_noise_std")
+    cdkf_phi, cdkf_theta = CableAngleCDKF(), CableAngleCDKF()
+    ctrl = PayloadController3D(**(controller or {}))
+    state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES_3D)
+    truth = estimator == "truth"
+    if estimator not in ("cdkf", "truth"):
+        raise ValueError(estimator)
+
+    def estimates():
+        return (cdkf_phi.m0, cdkf_phi.m1, cdkf_theta.m0, cdkf_theta.m1)
+
+    def measurements(s):
+        return meas3(s, None if truth else estimates())
+
+    n = int(round(stop_time / step_size))
+    states, commands, est = np.empty((n + 1, 16)), np.empty((n + 1, 6)), np.empty((n + 1, 4))
+    tension = np.empty(n)
+    cdkf_phi.start(0.0, sensor_phi.measure(state[S["phi_l"]]))
+    cdkf_theta.start(0.0, sensor_theta.measure(state[S["theta_l"]]))
+    u = ctrl.start(0.0, measurements(state))
+    states[0], commands[0], est[0] = state, u, estimates()
+    for k in range(n):
+        t = k * step_size
+        state, tension[k] = spatial.step(state, u[:4], step_size)
+        cdkf_phi.advance(t, step_size, sensor_phi.measure(state[S["phi_l"]]))
+        cdkf_theta.advance(t, step_size, sensor_theta.measure(state[S["theta_l"]]))
+        u = ctrl.control(t + step_size, measurements(state))
+        states[k + 1], commands[k + 1], est[k + 1] = state, u, estimates()
+    return np.arange(n + 1) * step_size, states, commands, est, tension
+
+
+def run_spatial(stop_time, parameters=None, estimator="cdkf", step_size=0.01):
+    """The spatial system with the master's column names (a subset of them):
+    ``(columns, data)``."""
+    parameters = parameters or {}
+    p_plant = dict(parameters.get("plant", {}))
+    seed = int(p_plant.pop("noise_seed", 0))
+    noise = (p_plant.pop("phi_l_noise_std", 0.1), p_plant.pop("theta_l_noise_std", 0.1))
+    t, states, commands, est, _ = run_spatial_arrays(stop_time, estimator, p_plant, parameters.get("controller"),
+                                                     seed, noise, step_size)
+    fmu_name = {"x_Q_dot": "vx_Q", "y_Q_dot": "vy_Q", "z_Q_dot": "vz_Q"}  # the FMU's output names
+    columns = (["time"] + [f"plant.{fmu_name.get(n, n)}" for n in STATE_NAMES_3D]
+               + ["controller.u1", "controller.tau_x", "controller.tau_y", "controller.tau_z",
+                  "controller.theta_d", "controller.phi_d"]
+               + ["estimator.phi_l_hat", "estimator.phi_l_dot_hat",
+                  "estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat"])
+    return columns, np.column_stack([t, states, commands, est])

@@ -26,8 +26,9 @@ def _finish(plt, fig, axes, ylabels, title, path):
     return path
 
 
-def plot_case(path, title, runs):
-    """Write one figure with the paper's five panels, plus the tracking error.
+def plot_case(stem, title, runs):
+    """Write ``<stem>.png``: the paper's five panels, plus the tracking error;
+    return ``[path]`` (every figure function of a system has this shape).
 
     ``runs`` maps a label ('CDKF in the loop', 'true swing angle and rate') to
     ``(columns, data)``; the first run is drawn solid, the others dashed and
@@ -64,7 +65,7 @@ def plot_case(path, title, runs):
              "actual and estimated swing rate (Fig. 6 / 11)", "tracking error of the shaped command"]
     for ax, name in zip(axes, names):
         ax.set_title(name, fontsize=9, loc="left")
-    return _finish(plt, fig, axes, labels, title, path)
+    return [_finish(plt, fig, axes, labels, title, Path(stem).with_suffix(".png"))]
 
 
 def plot_estimators(path, title, runs):
@@ -84,7 +85,7 @@ def plot_estimators(path, title, runs):
                      label=f"{label} estimate")
         axes[2].plot(t, error * deg, color=f"C{i}", lw=0.6, label=f"{label}: RMS {rms:.3f} rad/s")
     return _finish(plt, fig, axes, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"],
-                   f"{title}: CDKF and ESO", path)
+                   f"{title}: {', '.join(runs)}", path)
 
 
 def plot_case3d(stem, title, runs):

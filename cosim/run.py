@@ -19,11 +19,9 @@ from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
 from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
-from cosim.system import ESO_FMU, FMU_DIR, PLANT3D_FMU, ROOT, STEP_SIZE, SYSTEMS, connections_for  # noqa: E402
+from cosim.system import FMU_DIR, ROOT, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
 
 MASTERS = ("fmpy", "libcosim", "ecos")
-
-RUN_LABELS = {"cdkf": "CDKF in the loop", "truth": "true swing angle and rate"}
 
 
 def parse_value(text):
@@ -72,15 +70,18 @@ def merge(base, override):
     return merged
 
 
-def ensure_fmus(fmu_dir, system, args):
-    """Build the FMUs (and the SSPs) if they are missing from the default folder."""
-    needed = [fmu_dir / name for name in system.fmus.values()]
-    needed += [fmu_dir / name for name, wanted in ((ESO_FMU, args.compare_estimators), (PLANT3D_FMU, args.plant == "3d"))
-               if wanted]
-    needed.append(fmu_dir.parent / system.ssp)
+def ensure_fmus(fmu_dir, system, files):
+    """Build the FMUs and the SSPs if they are missing from the default build
+    folder, or if the system's SSP no longer matches the system description
+    in cosim/system.py; in any other folder, refuse with a message."""
+    from cosim.ssp import stale
+
+    needed = [fmu_dir / name for name in files] + [fmu_dir.parent / system.ssp]
     missing = sorted({path.name for path in needed if not path.exists()})
-    if missing and fmu_dir == FMU_DIR:
-        print(f"building the FMUs ({', '.join(missing)} missing): python build_fmus.py", file=sys.stderr)
+    outdated = None if missing else stale(fmu_dir.parent / system.ssp, system)
+    if (missing or outdated) and fmu_dir == FMU_DIR:
+        why = f"{', '.join(missing)} missing" if missing else outdated
+        print(f"building the FMUs ({why}): python build_fmus.py", file=sys.stderr)
         sys.path.insert(0, str(ROOT))
         import build_fmus
 
@@ -88,15 +89,18 @@ def ensure_fmus(fmu_dir, system, args):
     elif missing:
         raise ConfigurationError(
             f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")
+    elif outdated:
+        raise ConfigurationError(f"{outdated}: run python build_fmus.py --out {fmu_dir.parent}")
 
 
-def system_connections(fmu_dir, system, estimator):
+def system_connections(fmu_dir, system, estimator=None, plant=None):
     """The wiring, read from the system's SSD (the one source of the
-    connections), which build_fmus.py writes into the build folder."""
+    connections), which build_fmus.py writes into the build folder, with the
+    chosen variants applied."""
     from cosim.ssp import read_connections
 
     connections, _ = read_connections(fmu_dir.parent / system.ssp)
-    return connections_for(estimator, connections, system.truth_sources)
+    return system.wiring(connections, estimator, plant)
 
 
 def parse_swap(items, instances):
@@ -119,7 +123,7 @@ def simulate(args, case, fmus, connections):
     stop_time = case.stop_time if args.stop_time is None else args.stop_time
     parameters = merge(case.parameters, parse_set(args.set))
     if args.master == "fmpy":
-        order = SYSTEMS[case.system].order
+        order = get_system(case.system).order
         return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(
             stop_time, parameters, record=parse_record(args.record))
     return run_engine(args, case, fmus, connections, parameters, stop_time)
@@ -130,7 +134,6 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
     import tempfile
     import time
 
-    from cosim.cases import Case
     from cosim.engines import EngineError, run_ecos, run_libcosim
     from cosim.master import Result
     from cosim.ssp import write_ssp
@@ -140,7 +143,7 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
         # --estimator, the parameters after --set); build/QuadPayload.ssp holds
         # the defaults only.
         ssp = write_ssp(Path(tmp) / f"{args.case}.ssp", fmus, connections,
-                        {args.case: Case(case.title, stop_time, parameters)})
+                        {args.case: case._replace(stop_time=stop_time, parameters=parameters)})
         start = time.perf_counter()
         try:
             if args.master == "libcosim":
@@ -174,6 +177,13 @@ def timing(result):
             ("real-time factor", simulated / result.wall_time, "", "", None)]
 
 
+def _variant_names(kind):
+    names = []
+    for system in SYSTEMS.values():
+        names += [n for n in getattr(system, kind) if n not in names]
+    return names
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
     parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
@@ -182,19 +192,21 @@ def main(argv=None):
                         help="override a parameter, e.g. --set plant.m_l=0.3 (repeatable)")
     parser.add_argument("--swap", action="append", default=[], metavar="INSTANCE=FMU",
                         help="replace an instance's FMU, e.g. --swap estimator=Other.fmu (repeatable)")
-    parser.add_argument("--estimator", choices=["cdkf", "truth"], default="cdkf",
-                        help="feed the controller the estimator's outputs (default) or the true swing")
+    parser.add_argument("--estimator", default=None,
+                        help=f"what feeds the controller the swing: {', '.join(_variant_names('estimators'))} "
+                             "(default: the system's first, the CDKF; 'truth': the true swing)")
     parser.add_argument("--compare-estimators", action="store_true",
-                        help="run the case with the CDKF and with the ESO; compare them")
-    parser.add_argument("--plant", choices=["planar", "3d"], default="planar",
-                        help="the planar plant (default) or the spatial 8-DOF plant, restricted to the plane by the "
-                             "planar controller")
+                        help="run the case with each of the system's estimators in the loop; compare them")
+    parser.add_argument("--plant", default=None,
+                        help=f"the plant: {', '.join(_variant_names('plants'))} (default: the system's own; "
+                             "3d on a planar case: the spatial 8-DOF plant, restricted to the plane by the "
+                             "planar controller)")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
                         help="the fmpy master's order (libcosim and ecos always step Jacobi)")
     parser.add_argument("--master", choices=MASTERS, default="fmpy",
                         help="the co-simulation engine (default: the project's fmpy master)")
     parser.add_argument("--fmus", default=str(FMU_DIR),
-                        help="folder of the FMUs, with QuadPayload.ssp in its parent (default: build/fmus)")
+                        help="folder of the FMUs, with the systems' SSPs in its parent (default: build/fmus)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
@@ -205,84 +217,86 @@ def main(argv=None):
     out = Path(args.out)
     try:
         case = get_case(args.case)
-        system = SYSTEMS[case.system]
+        system = get_system(case.system)
+        chosen = system.variant(args.estimator, args.plant)
+        estimator = chosen[0][1]
         parse_set(args.set)  # report a malformed --set before any work
-        fmu_dir = Path(args.fmus).resolve()
-        ensure_fmus(fmu_dir, system, args)
-        fmus = {name: fmu_dir / path for name, path in system.fmus.items()}
-        if args.plant == "3d":
-            if case.system != "planar":
-                raise ConfigurationError(f"{args.case} already runs the 3D plant; --plant 3d is for the planar cases")
-            fmus["plant"] = fmu_dir / PLANT3D_FMU
-        fmus.update(parse_swap(args.swap, list(system.fmus)))
         if args.record is not None:
             parse_record(args.record)
             if not args.no_plot or args.master != "fmpy" or args.compare_estimators:
                 raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
                                          "the fmpy master and no --compare-estimators")
-        if args.compare_estimators and args.estimator != "cdkf":
-            raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator truth")
+        if args.compare_estimators and args.estimator not in (None, next(iter(system.estimators))):
+            raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
         if args.stop_time is not None:
             number_of_steps(0.0, args.stop_time, STEP_SIZE)
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
+        fmu_dir = Path(args.fmus).resolve()
+        compared = [name for name in system.estimators if name != "truth"] if args.compare_estimators else [estimator]
+        files = set()
+        for name in compared:
+            files.update(system.fmu_files(name, args.plant).values())
+        ensure_fmus(fmu_dir, system, sorted(files))
+        swaps = parse_swap(args.swap, list(system.fmus))
         if args.compare_estimators:
-            return compare_estimators(args, case, fmus, fmu_dir, out)
-        result = simulate(args, case, fmus, system_connections(fmu_dir, system, args.estimator))
+            return compare_estimators(args, case, system, compared, swaps, fmu_dir, out)
+        fmus = dict(system.fmu_paths(fmu_dir, estimator, args.plant), **swaps)
+        result = simulate(args, case, fmus, system_connections(fmu_dir, system, estimator, args.plant))
     except (ConfigurationError, SSPError, KeyError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
 
-    suffix = "" if args.estimator == "cdkf" else f"_{args.estimator}"
-    csv_path = out / f"{args.case}{suffix}.csv"
+    default = next(iter(system.estimators))
+    csv_path = out / f"{args.case}{_suffix(estimator, default)}.csv"
     if not report(result, csv_path):
         return 1
     how = args.algorithm if args.master == "fmpy" else f"{args.master}, jacobi"
-    swapped = [f"{name}={path.name}" for name, path in fmus.items() if path != fmu_dir / system.fmus[name]]
-    label = RUN_LABELS[args.estimator] if not swapped else ", ".join(swapped)
+    swapped = [f"{name}={path.name}" for name, path in fmus.items()
+               if path != fmu_dir / system.fmu_files(estimator, args.plant)[name]]
+    label = system.estimators[estimator].description if not swapped else ", ".join(swapped)
     print(f"{case.title} [{label}, {how}]")
-    bounds = [] if args.record else metrics(args.case if args.stop_time is None else "", result.columns, result.data)
+    bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
     print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")
     if not args.no_plot:
-        from cosim.plots import plot_case
+        import cosim.plots
 
+        # The run with the estimator and the run with the true swing, overlaid when both exist.
         runs = {}
-        for mode in ("cdkf", "truth"):
-            path = out / f"{args.case}{'' if mode == 'cdkf' else '_' + mode}.csv"
+        for mode in (default, "truth"):
+            path = out / f"{args.case}{_suffix(mode, default)}.csv"
             if path.exists():
-                runs[RUN_LABELS[mode]] = read_csv(path)
-        if case.system == "spatial":
-            from cosim.plots import plot_case3d
-
-            figures = plot_case3d(out / args.case, case.title, runs)
-        else:
-            figures = [plot_case(out / f"{args.case}.png", case.title, runs)]
+                runs[system.estimators[mode].description] = read_csv(path)
+        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, case.title, runs)
         for figure in figures:
             print(f"wrote {figure}")
     return 0
 
 
-def compare_estimators(args, case, fmus, fmu_dir, out):
-    """The case with the CDKF, then with the ESO in the estimator's place."""
-    eso = fmu_dir / ESO_FMU
-    if not eso.exists():
-        raise ConfigurationError(f"{eso} is missing: run python build_fmus.py")
+def _suffix(estimator, default):
+    return "" if estimator == default else f"_{estimator}"
+
+
+def compare_estimators(args, case, system, estimators, swaps, fmu_dir, out):
+    """The case with each of the system's estimators in the loop in turn."""
     runs = {}
-    for label, estimator_fmu, suffix in (("CDKF", fmus["estimator"], ""), ("ESO", eso, "_eso")):
-        result = simulate(args, case, dict(fmus, estimator=estimator_fmu),
-                          system_connections(fmu_dir, SYSTEMS[case.system], "cdkf"))
-        csv_path = out / f"{args.case}{suffix}.csv"
+    default = next(iter(system.estimators))
+    for name in estimators:
+        fmus = dict(system.fmu_paths(fmu_dir, name, args.plant), **swaps)
+        result = simulate(args, case, fmus, system_connections(fmu_dir, system, name, args.plant))
+        csv_path = out / f"{args.case}{_suffix(name, default)}.csv"
         if not report(result, csv_path):
             return 1
         print(f"wrote {csv_path}")
-        runs[label] = result
-    rows = {label: metrics(args.case if args.stop_time is None else "", r.columns, r.data) + timing(r)
-            for label, r in runs.items()}
+        runs[name.upper()] = result
+    whole = args.stop_time is None
+    rows = {label: metrics(case, r.columns, r.data, whole) + timing(r) for label, r in runs.items()}
     print(f"{case.title}: estimators compared")
-    print(f"{'metric':<34} {'CDKF':>12} {'ESO':>12}  unit   bound")
-    for cdkf_row, eso_row in zip(rows["CDKF"], rows["ESO"]):
-        print(f"{cdkf_row[0]:<34} {cdkf_row[1]:>12.4g} {eso_row[1]:>12.4g}  {cdkf_row[2]:<6} {cdkf_row[3]}")
+    print(f"{'metric':<34} " + " ".join(f"{label:>12}" for label in rows) + "  unit   bound")
+    for table in zip(*rows.values()):
+        print(f"{table[0][0]:<34} " + " ".join(f"{row[1]:>12.4g}" for row in table)
+              + f"  {table[0][2]:<6} {table[0][3]}")
     if not args.no_plot:
         from cosim.plots import plot_estimators
 

@@ -3,9 +3,9 @@
 Usage::
 
     from cosim.cases import CASES
-    from cosim.system import CONNECTIONS
-    write_ssp("quadpayload.ssp", fmu_paths, CONNECTIONS, CASES)                 # every case
-    write_ssp("case2.ssp", fmu_paths, CONNECTIONS, CASES, case_names=["case2"])  # one case
+    from cosim.system import PLANAR
+    write_ssp("quadpayload.ssp", fmu_paths, PLANAR.connections, CASES)                 # every case
+    write_ssp("case2.ssp", fmu_paths, PLANAR.connections, CASES, case_names=["case2"])  # one case
 
 The archive holds ``SystemStructure.ssd`` and the FMUs under ``resources/``.
 The SSD has one System with one Component per instance, every parameter,
@@ -177,11 +177,10 @@ def _units(descriptions):
     return units
 
 
-def _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, system_name):
+def _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, system_name, description):
     root = etree.Element(_q("ssd", "SystemStructureDescription"), nsmap=NS,
                          version="1.0", name=system_name, generationTool="quadpayload-fmi cosim/ssp.py")
-    system = etree.SubElement(root, _q("ssd", "System"), name=system_name,
-                              description="Planar quadcopter with a cable-suspended payload, CDKF and controller")
+    system = etree.SubElement(root, _q("ssd", "System"), name=system_name, description=description)
     elements = etree.SubElement(system, _q("ssd", "Elements"))
     for instance, md in descriptions.items():
         component = etree.SubElement(elements, _q("ssd", "Component"), name=instance, type=FMU_TYPE,
@@ -252,7 +251,7 @@ def _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, 
 
 
 def write_ssp(path, fmu_paths, connections, cases, case_names=None, *, step_size=STEP_SIZE,
-              system_name="QuadPayloadSystem"):
+              system_name="QuadPayloadSystem", description="Quadcopter with a cable-suspended payload"):
     """Write an SSP archive of the system; return its path.
 
     ``fmu_paths``: instance -> .fmu file; ``connections``: (source, target)
@@ -279,7 +278,7 @@ def write_ssp(path, fmu_paths, connections, cases, case_names=None, *, step_size
             raise SSPError(f"two different FMUs are both named {fmu.name}")
         members[member] = fmu.resolve()
         sources[instance] = member
-    tree = _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, system_name)
+    tree = _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, system_name, description)
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -372,6 +371,26 @@ def read_connections(ssp_or_ssd_path, validate=True):
                            "connections to the system's own connectors are not supported")
         connections.append((f"{c.startElement}.{c.startConnector}", f"{c.endElement}.{c.endConnector}"))
     return connections, components
+
+
+def stale(ssp_path, system):
+    """Why the SSP no longer describes ``system`` (a :class:`cosim.system.System`),
+    or None if its components and wiring are the system's: an SSP written by an
+    older build must not run silently in place of the current description."""
+    try:
+        connections, components = read_connections(ssp_path, validate=False)
+    except SSPError as error:
+        return str(error)
+    expected = {name: f"resources/{file}" for name, file in system.fmus.items()}
+    if components != expected:
+        return f"{ssp_path} holds the components {components}, the {system.name} system {expected}"
+    wanted = [tuple(c) for c in system.connections]
+    if connections != wanted:
+        missing = [c for c in wanted if c not in connections]
+        extra = [c for c in connections if c not in wanted]
+        return (f"{ssp_path} is older than the {system.name} system in cosim/system.py: its wiring lacks "
+                f"{missing or 'nothing'} and has {extra or 'nothing'} beyond it")
+    return None
 
 
 def _schema(name):

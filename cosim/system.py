@@ -1,100 +1,192 @@
-"""The system: which FMU plays which role, and how their ports connect.
+"""The systems: which FMU plays which role, how their ports connect, and the
+variants a run may choose (another plant, another estimator, the true swing).
 
-This is data, not code: swapping a component means changing a path in
-``FMUS``, and the master checks every connection below against the
-modelDescription of the FMU it actually loads.
+A :class:`System` is data: its instances and their FMU files, the stepping
+order, the wiring, and its named variants.  The master checks every connection
+against the modelDescription of the FMU it actually loads; ``build_fmus.py``
+writes each system's wiring into its SSP, and ``run.py`` reads it back from
+there (see :func:`cosim.ssp.check_current`).  A new component joins a system
+here, in one place: an instance, its connections, or a variant.
 """
 from pathlib import Path
-from typing import NamedTuple
+from typing import Callable, Dict, NamedTuple, Optional, Tuple
+
+from fmus.fmi_slave import STEP_SIZE  # noqa: F401  (one definition, the FMUs' own)
 
 ROOT = Path(__file__).resolve().parent.parent
-FMU_DIR = ROOT / "build" / "fmus"
-SSP = ROOT / "build" / "QuadPayload.ssp"
-STEP_SIZE = 0.01
+BUILD_DIR = ROOT / "build"
+FMU_DIR = BUILD_DIR / "fmus"
 
-#: instance name -> FMU file (in the build folder)
-FMUS = {
-    "plant": "QuadPayloadPlant.fmu",
-    "estimator": "CableAngleCDKF.fmu",
-    "controller": "PayloadController.fmu",
-}
 
-#: The spatial plant, with the planar plant's ports among its own (--plant 3d).
-PLANT3D_FMU = "QuadPayloadPlant3D.fmu"
-
-#: The second estimator, of another design with the CDKF's ports (--compare-estimators).
-ESO_FMU = "CableAngleESO.fmu"
-
-#: The order of a digital controller: the plant steps to t_k and is measured,
-#: the estimator takes the measurement at t_k, then the controller computes
-#: the command at t_k from both; the plant holds it over [t_k, t_k+1].
-ORDER = ("plant", "estimator", "controller")
-
-#: (source output, target input), each as "instance.variable".  build_fmus.py
-#: writes them into build/QuadPayload.ssp, and run.py reads them back from there.
-CONNECTIONS = [
-    ("plant.phi_l_meas", "estimator.phi_l_meas"),
-    ("plant.x_Q", "controller.x_Q"),
-    ("plant.z_Q", "controller.z_Q"),
-    ("plant.vx_Q", "controller.vx_Q"),
-    ("plant.vz_Q", "controller.vz_Q"),
-    ("plant.theta", "controller.theta"),
-    ("plant.omega_y", "controller.omega_y"),
-    ("estimator.phi_l_hat", "controller.phi_l"),
-    ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),
-    ("controller.u1", "plant.u1"),
-    ("controller.tau_y", "plant.tau_y"),
-]
-
-#: The paper's comparison: the controller sees the true swing angle and rate
-#: (the estimator still runs, so its estimates are recorded beside the truth).
-TRUTH_SOURCES = {"controller.phi_l": "plant.phi_l", "controller.phi_l_dot": "plant.phi_l_dot"}
-
-# -- the spatial system (issue 4): 3D plant, one CDKF per swing angle, 3D controller
-
-FMUS_3D = {
-    "plant": "QuadPayloadPlant3D.fmu",
-    "estimator": "CableAngleCDKF.fmu",       # phi_l, the longitudinal swing
-    "estimator_lat": "CableAngleCDKF.fmu",   # theta_l, the lateral swing: the same filter
-    "controller": "PayloadController3D.fmu",
-}
-ORDER_3D = ("plant", "estimator", "estimator_lat", "controller")
-_STATES_3D = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
-CONNECTIONS_3D = [
-    ("plant.phi_l_meas", "estimator.phi_l_meas"),
-    ("plant.theta_l_meas", "estimator_lat.phi_l_meas"),
-    *((f"plant.{name}", f"controller.{name}") for name in _STATES_3D),
-    ("estimator.phi_l_hat", "controller.phi_l"),
-    ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),
-    ("estimator_lat.phi_l_hat", "controller.theta_l"),
-    ("estimator_lat.phi_l_dot_hat", "controller.theta_l_dot"),
-    *((f"controller.{name}", f"plant.{name}") for name in ("u1", "tau_x", "tau_y", "tau_z")),
-]
-TRUTH_SOURCES_3D = {"controller.phi_l": "plant.phi_l", "controller.phi_l_dot": "plant.phi_l_dot",
-                    "controller.theta_l": "plant.theta_l", "controller.theta_l_dot": "plant.theta_l_dot"}
+class Variant(NamedTuple):
+    """A change of a system for one run: FMUs that replace an instance's, the
+    connections it adds, and inputs it feeds from another source."""
+    description: str
+    fmus: Dict[str, str] = {}
+    connections: Tuple[Tuple[str, str], ...] = ()
+    #: target input -> the source that replaces its usual one
+    sources: Dict[str, str] = {}
 
 
 class System(NamedTuple):
-    """Instances and their FMU files, stepping order, wiring, the sources the
-    truth mode substitutes, and the name of the SSP the build writes."""
-    fmus: dict
-    order: tuple
-    connections: list
-    truth_sources: dict
+    """One co-simulated system and everything a run of it can vary."""
+    name: str
+    description: str
+    #: instance name -> FMU file (in the build folder)
+    fmus: Dict[str, str]
+    #: the stepping order of the Gauss-Seidel master
+    order: Tuple[str, ...]
+    #: (source output, target input), each as "instance.variable"
+    connections: Tuple[Tuple[str, str], ...]
+    #: the name of the SSP the build writes for the system (beside build/fmus)
     ssp: str
+    #: estimator name -> Variant (the first is the default)
+    estimators: Dict[str, Variant]
+    #: plant name -> Variant (the first is the default)
+    plants: Dict[str, Variant]
+    #: the name of the figure function in cosim.plots that draws one of its runs
+    plot: str
+    #: the same system over the pure models, no FMI: ``runner(stop_time, parameters, estimator)``
+    #: returns ``(columns, data)``; None if it has none
+    inprocess: Optional[Callable] = None
+
+    def variant(self, estimator=None, plant=None):
+        """The chosen variants, checked: ``[(kind, name, Variant), ...]``."""
+        chosen = []
+        for kind, table, name in (("estimator", self.estimators, estimator), ("plant", self.plants, plant)):
+            name = next(iter(table)) if name is None else name
+            if name not in table:
+                raise KeyError(f"{self.name} system: unknown {kind} {name!r}; choose one of {', '.join(table)}")
+            chosen.append((kind, name, table[name]))
+        return chosen
+
+    def fmu_files(self, estimator=None, plant=None):
+        """instance -> FMU file name, with the chosen variants' replacements."""
+        files = dict(self.fmus)
+        for _, _, variant in self.variant(estimator, plant):
+            files.update(variant.fmus)
+        return files
+
+    def fmu_paths(self, fmu_dir=FMU_DIR, estimator=None, plant=None):
+        return {name: Path(fmu_dir) / file for name, file in self.fmu_files(estimator, plant).items()}
+
+    def wiring(self, connections=None, estimator=None, plant=None):
+        """The connections of a run: the system's (or ``connections``, as read
+        from its SSP) with the chosen variants' sources and additions."""
+        wired = [tuple(c) for c in (self.connections if connections is None else connections)]
+        for _, _, variant in self.variant(estimator, plant):
+            wired = [(variant.sources.get(target, source), target) for source, target in wired]
+            wired += [tuple(c) for c in variant.connections]
+        return wired
+
+    def all_fmu_files(self):
+        """Every FMU file the system or one of its variants uses."""
+        files = set(self.fmus.values())
+        for table in (self.estimators, self.plants):
+            for variant in table.values():
+                files.update(variant.fmus.values())
+        return sorted(files)
 
 
-SYSTEMS = {
-    "planar": System(FMUS, ORDER, CONNECTIONS, TRUTH_SOURCES, "QuadPayload.ssp"),
-    "spatial": System(FMUS_3D, ORDER_3D, CONNECTIONS_3D, TRUTH_SOURCES_3D, "QuadPayload3D.ssp"),
-}
+def _planar_inprocess(stop_time, parameters=None, estimator="cdkf"):
+    from cosim.inprocess import run_planar
+
+    return run_planar(stop_time, parameters, estimator=estimator)
 
 
-def connections_for(estimator="cdkf", connections=CONNECTIONS, truth_sources=TRUTH_SOURCES):
-    """The connections of a mode: 'cdkf' as given, 'truth' with the
-    controller's swing inputs taken from the plant instead."""
-    if estimator == "cdkf":
-        return list(connections)
-    if estimator == "truth":
-        return [(truth_sources.get(target, source), target) for source, target in connections]
-    raise ValueError(f"unknown estimator mode {estimator!r}: use 'cdkf' or 'truth'")
+def _spatial_inprocess(stop_time, parameters=None, estimator="cdkf"):
+    from cosim.inprocess import run_spatial
+
+    return run_spatial(stop_time, parameters, estimator=estimator)
+
+
+_STATES_3D = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
+
+PLANAR = System(
+    name="planar",
+    description="Planar quadcopter with a cable-suspended payload, the CDKF and the payload controller",
+    fmus={
+        "plant": "QuadPayloadPlant.fmu",
+        "estimator": "CableAngleCDKF.fmu",
+        "controller": "PayloadController.fmu",
+    },
+    # The order of a digital controller: the plant steps to t_k and is
+    # measured, the estimator takes the measurement at t_k, then the controller
+    # computes the command at t_k from both; the plant holds it over [t_k, t_k+1].
+    order=("plant", "estimator", "controller"),
+    connections=(
+        ("plant.phi_l_meas", "estimator.phi_l_meas"),
+        ("plant.x_Q", "controller.x_Q"),
+        ("plant.z_Q", "controller.z_Q"),
+        ("plant.vx_Q", "controller.vx_Q"),
+        ("plant.vz_Q", "controller.vz_Q"),
+        ("plant.theta", "controller.theta"),
+        ("plant.omega_y", "controller.omega_y"),
+        ("estimator.phi_l_hat", "controller.phi_l"),
+        ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),
+        ("controller.u1", "plant.u1"),
+        ("controller.tau_y", "plant.tau_y"),
+    ),
+    ssp="QuadPayload.ssp",
+    estimators={
+        "cdkf": Variant("CDKF in the loop"),
+        # The paper's comparison: the controller sees the true swing angle and
+        # rate (the estimator still runs, so its estimates are recorded beside the truth).
+        "truth": Variant("true swing angle and rate",
+                         sources={"controller.phi_l": "plant.phi_l", "controller.phi_l_dot": "plant.phi_l_dot"}),
+        "eso": Variant("ESO in the loop", fmus={"estimator": "CableAngleESO.fmu"}),
+    },
+    plants={
+        "planar": Variant("the planar plant"),
+        # The spatial plant has the planar plant's ports among its own.
+        "3d": Variant("the spatial 8-DOF plant, restricted to the plane by the planar controller",
+                      fmus={"plant": "QuadPayloadPlant3D.fmu"}),
+    },
+    plot="plot_case",
+    inprocess=_planar_inprocess,
+)
+
+SPATIAL = System(
+    name="spatial",
+    description="Spatial quadcopter with a cable-suspended payload, one CDKF per swing angle and the 3D controller",
+    fmus={
+        "plant": "QuadPayloadPlant3D.fmu",
+        "estimator": "CableAngleCDKF.fmu",       # phi_l, the longitudinal swing
+        "estimator_lat": "CableAngleCDKF.fmu",   # theta_l, the lateral swing: the same filter
+        "controller": "PayloadController3D.fmu",
+    },
+    order=("plant", "estimator", "estimator_lat", "controller"),
+    connections=(
+        ("plant.phi_l_meas", "estimator.phi_l_meas"),
+        ("plant.theta_l_meas", "estimator_lat.phi_l_meas"),
+        *((f"plant.{name}", f"controller.{name}") for name in _STATES_3D),
+        ("estimator.phi_l_hat", "controller.phi_l"),
+        ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),
+        ("estimator_lat.phi_l_hat", "controller.theta_l"),
+        ("estimator_lat.phi_l_dot_hat", "controller.theta_l_dot"),
+        *((f"controller.{name}", f"plant.{name}") for name in ("u1", "tau_x", "tau_y", "tau_z")),
+    ),
+    ssp="QuadPayload3D.ssp",
+    estimators={
+        "cdkf": Variant("CDKF in the loop"),
+        "truth": Variant("true swing angles and rates",
+                         sources={"controller.phi_l": "plant.phi_l", "controller.phi_l_dot": "plant.phi_l_dot",
+                                  "controller.theta_l": "plant.theta_l",
+                                  "controller.theta_l_dot": "plant.theta_l_dot"}),
+        "eso": Variant("ESO in the loop",
+                       fmus={"estimator": "CableAngleESO.fmu", "estimator_lat": "CableAngleESO.fmu"}),
+    },
+    plants={"3d": Variant("the spatial 8-DOF plant")},
+    plot="plot_case3d",
+    inprocess=_spatial_inprocess,
+)
+
+#: Every system, by name (a case names its system).
+SYSTEMS = {system.name: system for system in (PLANAR, SPATIAL)}
+
+
+def get_system(name):
+    try:
+        return SYSTEMS[name]
+    except KeyError:
+        raise KeyError(f"unknown system {name!r}; known systems: {', '.join(SYSTEMS)}") from None

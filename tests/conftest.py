@@ -21,6 +21,6 @@ def fmu_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def fmu_paths(fmu_dir):
-    from cosim.system import FMUS
+    from cosim.system import PLANAR
 
-    return {name: fmu_dir / file for name, file in FMUS.items()}
+    return {name: fmu_dir / file for name, file in PLANAR.fmus.items()}

@@ -11,7 +11,7 @@ import pytest
 from cosim.cases import CASES
 from cosim.master import Master
 from cosim.results import read_csv
-from cosim.system import CONNECTIONS, ORDER
+from cosim.system import PLANAR
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
@@ -29,7 +29,7 @@ def test_jacobi_and_gauss_seidel_differ_by_a_bounded_amount(fmu_paths, case):
     swing estimate two steps late) and starts from the outputs' start values;
     the trajectories differ, by a bounded amount, and both meet the case."""
     c = CASES[case]
-    runs = {a: Master(fmu_paths, CONNECTIONS, ORDER, algorithm=a).run(c.stop_time, c.parameters)
+    runs = {a: Master(fmu_paths, PLANAR.connections, PLANAR.order, algorithm=a).run(c.stop_time, c.parameters)
             for a in ("gauss-seidel", "jacobi")}
     gs, ja = runs["gauss-seidel"], runs["jacobi"]
     assert gs.error is None and ja.error is None
@@ -53,7 +53,7 @@ def test_run_py_runs_a_case_in_another_engine(fmu_dir, fmu_paths, tmp_path, engi
     assert done.returncode == 0, done.stderr
     assert f"{engine}, jacobi" in done.stdout
     columns, data = read_csv(tmp_path / "case1.csv")
-    reference = Master(fmu_paths, CONNECTIONS, ORDER, algorithm="jacobi").run(3.0, CASES["case1"].parameters)
+    reference = Master(fmu_paths, PLANAR.connections, PLANAR.order, algorithm="jacobi").run(3.0, CASES["case1"].parameters)
     assert columns == reference.columns
     tolerance = 1e-9 if engine == "libcosim" else 1e-6  # ecos accumulates its time in floating point
     for i, name in enumerate(columns):

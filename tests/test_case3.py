@@ -10,9 +10,9 @@ import pytest
 from cosim.cases import CASES
 from cosim.master import Master
 from cosim.results import read_csv
-from cosim.system import SYSTEMS, connections_for
+from cosim.system import SPATIAL
 from fmus.plant3d.model import STATE_NAMES
-from test_controller3d_model import run_case3_inprocess
+from cosim.inprocess import run_spatial_arrays as run_case3_inprocess
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the 3D plant FMU's names for the model's rate states
@@ -54,9 +54,8 @@ def test_case3_figures(case3_runs):
 
 def test_case3_fmus_give_the_pure_models_numbers(fmu_dir):
     """The four FMUs through the master equal the plain in-process loop."""
-    system = SYSTEMS["spatial"]
-    fmus = {name: fmu_dir / file for name, file in system.fmus.items()}
-    result = Master(fmus, connections_for("cdkf", system.connections, system.truth_sources), system.order).run(
+    fmus = SPATIAL.fmu_paths(fmu_dir)
+    result = Master(fmus, SPATIAL.wiring(), SPATIAL.order).run(
         10.0, CASES["case3"].parameters)
     assert result.error is None
     time, states, _, estimates, _ = run_case3_inprocess(stop_time=10.0)

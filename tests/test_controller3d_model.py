@@ -23,6 +23,7 @@ from fmus.plant.model import PlanarPlant
 from fmus.plant3d import equations
 from fmus.plant3d.model import STATE_NAMES, SpatialPlant, from_planar, to_planar
 from fmus.sensors import CableAngleSensor
+from cosim.inprocess import CASE3_PLANT, meas3, run_spatial_arrays as run_case3_inprocess  # noqa: F401
 
 DEG = math.pi / 180.0
 S = {name: i for i, name in enumerate(STATE_NAMES)}
@@ -36,73 +37,11 @@ def rms(a):
     return float(np.sqrt(np.mean(np.square(a))))
 
 
-def meas3(state, swing=None):
-    """The controller's 16 inputs from a spatial plant state; ``swing`` =
-    (phi_l, phi_l_dot, theta_l, theta_l_dot) replaces the true swing."""
-    s = state
-    if swing is None:
-        swing = (s[S["phi_l"]], s[S["phi_l_dot"]], s[S["theta_l"]], s[S["theta_l_dot"]])
-    return (s[S["x_Q"]], s[S["y_Q"]], s[S["z_Q"]], s[S["x_Q_dot"]], s[S["y_Q_dot"]], s[S["z_Q_dot"]],
-            s[S["phi"]], s[S["theta"]], s[S["psi"]], s[S["phi_dot"]], s[S["theta_dot"]], s[S["psi_dot"]]) \
-        + tuple(swing)
-
-
 def planar_meas_to_3d(m):
     """Planar controller inputs (x, z, vx, vz, theta, omega_y, phi_l, phi_l_dot)
     as the 3D controller's, in the plane."""
     x, z, vx, vz, theta, omega_y, phi_l, phi_l_dot = m
     return (x, 0.0, z, vx, 0.0, vz, 0.0, theta, 0.0, 0.0, omega_y, 0.0, phi_l, phi_l_dot, 0.0, 0.0)
-
-
-# -- the closed loop on the pure models, in the master's Gauss-Seidel order ---------------
-CASE3_PLANT = {"theta_l_0": 20.0 * DEG, "phi_l_0": 30.0 * DEG}
-
-
-def run_case3_inprocess(stop_time=30.0, estimator="cdkf", plant=None, controller=None, noise_seed=0,
-                        noise_std=(0.1, 0.1), step_size=0.01):
-    """Case 3 (or any initial state, via ``plant``: ``<state>_0`` values and
-    plant parameters) with the spatial plant, two CDKF instances (phi_l from
-    the plant's channel-0 sensor, theta_l from its channel-1 sensor, as
-    ``QuadPayloadPlant3D`` measures them) and the 3D controller, stepped as the
-    FMU master does: plant to t_k+1, measure, estimators, controller.
-
-    Returns ``(time, states, commands, estimates, tension_min)``: arrays of
-    shape (n+1,), (n+1, 16), (n+1, 6) (:data:`model3d.OUTPUT_NAMES`),
-    (n+1, 4) (phi_l_hat, phi_l_dot_hat, theta_l_hat, theta_l_dot_hat) and (n,)
-    (smallest cable tension within each step).
-    """
-    p_plant = dict(CASE3_PLANT if plant is None else plant)
-    spatial = SpatialPlant(**{k: p_plant[k] for k in PLANT_KEYS if k in p_plant})
-    sensor_phi = CableAngleSensor(noise_std[0], noise_seed)
-    sensor_theta = CableAngleSensor(noise_std[1], noise_seed, channel=1, name="theta_l_noise_std")
-    cdkf_phi, cdkf_theta = CableAngleCDKF(), CableAngleCDKF()
-    ctrl = PayloadController3D(**(controller or {}))
-    state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES)
-    truth = estimator == "truth"
-    if estimator not in ("cdkf", "truth"):
-        raise ValueError(estimator)
-
-    def estimates():
-        return (cdkf_phi.m0, cdkf_phi.m1, cdkf_theta.m0, cdkf_theta.m1)
-
-    def measurements(s):
-        return meas3(s, None if truth else estimates())
-
-    n = int(round(stop_time / step_size))
-    states, commands, est = np.empty((n + 1, 16)), np.empty((n + 1, 6)), np.empty((n + 1, 4))
-    tension = np.empty(n)
-    cdkf_phi.start(0.0, sensor_phi.measure(state[S["phi_l"]]))
-    cdkf_theta.start(0.0, sensor_theta.measure(state[S["theta_l"]]))
-    u = ctrl.start(0.0, measurements(state))
-    states[0], commands[0], est[0] = state, u, estimates()
-    for k in range(n):
-        t = k * step_size
-        state, tension[k] = spatial.step(state, u[:4], step_size)
-        cdkf_phi.advance(t, step_size, sensor_phi.measure(state[S["phi_l"]]))
-        cdkf_theta.advance(t, step_size, sensor_theta.measure(state[S["theta_l"]]))
-        u = ctrl.control(t + step_size, measurements(state))
-        states[k + 1], commands[k + 1], est[k + 1] = state, u, estimates()
-    return np.arange(n + 1) * step_size, states, commands, est, tension
 
 
 def case3_metrics(run):

@@ -14,7 +14,7 @@ from cosim.cases import get_case
 from cosim.inprocess import COLUMNS, run_inprocess
 from cosim.master import ConfigurationError, Master
 from cosim.results import read_csv
-from cosim.system import ORDER, connections_for
+from cosim.system import PLANAR
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -97,7 +97,7 @@ def test_csv_has_every_output_of_every_fmu(case_runs, fmu_paths):
 def test_fmus_give_the_same_numbers_as_the_pure_models(fmu_paths, estimator):
     """The FMI layer adds nothing: same numbers as a plain loop over the model classes."""
     case = get_case("case1")
-    master = Master(fmu_paths, connections_for(estimator), ORDER)
+    master = Master(fmu_paths, PLANAR.wiring(estimator=estimator), PLANAR.order)
     result = master.run(10.0, case.parameters)
     assert result.error is None
     reference = run_inprocess(10.0, case.parameters, estimator=estimator)
@@ -181,7 +181,7 @@ def test_a_nan_input_stops_the_run_and_keeps_every_good_step(fmu_paths, tmp_path
     master stops and still returns every communication point before it."""
     broken = build_test_fmu(DATA / "nan_controller" / "NaNController.py", tmp_path)
     fmus = dict(fmu_paths, controller=broken)
-    result = Master(fmus, connections_for("cdkf"), ORDER).run(5.0, get_case("case1").parameters)
+    result = Master(fmus, PLANAR.wiring(), PLANAR.order).run(5.0, get_case("case1").parameters)
     assert result.error is not None
     assert "plant" in result.error and "u1" in result.error and "nan" in result.error
     assert result.data[-1, 0] == pytest.approx(1.0)
@@ -208,7 +208,7 @@ def test_each_fmu_runs_its_own_code_beside_a_foreign_python_fmu(fmu_paths, tmp_p
     project = DATA / "foreign_fmu"
     foreign = build_test_fmu(project / "Foreign.py", tmp_path, *(project / f"{m}.py" for m in ("model", "dynamics", "utils")))
     fmus = {"foreign": foreign, **fmu_paths}
-    master = Master(fmus, connections_for("cdkf"), ["foreign", *ORDER])
+    master = Master(fmus, PLANAR.wiring(), ["foreign", *PLANAR.order])
     case = get_case("case1")
     result = master.run(5.0, case.parameters)
     assert result.error is None
@@ -252,9 +252,9 @@ def test_a_copy_of_the_fmu_alone_runs_in_a_fresh_process_outside_the_repo(fmu_pa
 
 
 def test_master_refuses_a_wrong_connection_before_running(fmu_paths):
-    wrong = connections_for("cdkf") + [("plant.u1", "controller.x_Q"), ("plant.nothing", "estimator.phi_l_meas")]
+    wrong = PLANAR.wiring() + [("plant.u1", "controller.x_Q"), ("plant.nothing", "estimator.phi_l_meas")]
     with pytest.raises(ConfigurationError) as info:
-        Master(fmu_paths, wrong, ORDER)
+        Master(fmu_paths, wrong, PLANAR.order)
     text = str(info.value)
     assert "plant.u1: causality is input, expected output" in text
     assert "plant.nothing" in text and "connected twice" in text

@@ -7,7 +7,7 @@ import pytest
 
 from cosim.cases import get_case
 from cosim.master import ConfigurationError, Master
-from cosim.system import CONNECTIONS, ORDER
+from cosim.system import PLANAR
 
 SUBSET = ["plant.x_Q", "plant.phi_l", "plant.cable_slack", "estimator.phi_l_dot_hat", "controller.x_d"]
 
@@ -17,8 +17,8 @@ def test_a_recorded_subset_holds_exactly_the_numbers_of_a_full_run(fmu_paths, al
     """Outputs that are neither recorded nor connected are not read at all;
     that changes no number of those that are."""
     case = get_case("case2")
-    full = Master(fmu_paths, CONNECTIONS, ORDER, algorithm=algorithm).run(5.0, case.parameters)
-    part = Master(fmu_paths, CONNECTIONS, ORDER, algorithm=algorithm).run(5.0, case.parameters,
+    full = Master(fmu_paths, PLANAR.connections, PLANAR.order, algorithm=algorithm).run(5.0, case.parameters)
+    part = Master(fmu_paths, PLANAR.connections, PLANAR.order, algorithm=algorithm).run(5.0, case.parameters,
                                                                            record=list(reversed(SUBSET)))
     assert full.error is None and part.error is None
     assert part.columns == ["time"] + list(reversed(SUBSET))
@@ -29,11 +29,11 @@ def test_a_recorded_subset_holds_exactly_the_numbers_of_a_full_run(fmu_paths, al
 
 def test_recording_nothing_but_time_and_an_unknown_name(fmu_paths):
     case = get_case("case1")
-    result = Master(fmu_paths, CONNECTIONS, ORDER).run(1.0, case.parameters, record=[])
+    result = Master(fmu_paths, PLANAR.connections, PLANAR.order).run(1.0, case.parameters, record=[])
     assert result.error is None and result.columns == ["time"]
     np.testing.assert_array_equal(result.data[:, 0], np.arange(101) * 0.01)
     with pytest.raises(ConfigurationError, match="cannot record plant.nothing: not an output"):
-        Master(fmu_paths, CONNECTIONS, ORDER).run(1.0, record=["plant.x_Q", "plant.nothing"])
+        Master(fmu_paths, PLANAR.connections, PLANAR.order).run(1.0, record=["plant.x_Q", "plant.nothing"])
 
 
 SOURCE = '''

@@ -37,7 +37,7 @@ from fmpy.validation import validate_fmu
 from cosim.cases import CASES
 from cosim.master import Master, _extracted
 from cosim.results import read_csv
-from cosim.system import CONNECTIONS, ESO_FMU, FMUS, ORDER, STEP_SIZE
+from cosim.system import PLANAR, STEP_SIZE
 
 ROOT = Path(__file__).resolve().parent.parent
 C_SOURCES = Path(__file__).resolve().parent / "data" / "c"
@@ -195,7 +195,7 @@ def test_a_c_fmu_takes_the_estimators_place(fmu_paths, alpha_beta_fmu):
     """The master runs case 1 with the C observer as the estimator, and the
     observer's outputs are the filter run on the plant's recorded measurement."""
     fmus = dict(fmu_paths, estimator=alpha_beta_fmu)
-    result = Master(fmus, CONNECTIONS, ORDER).run(10.0, CASES["case1"].parameters)
+    result = Master(fmus, PLANAR.connections, PLANAR.order).run(10.0, CASES["case1"].parameters)
     assert result.error is None, result.error
     assert len(result.data) == 1001
     phi_hat, phi_dot_hat = alpha_beta(result.column("plant.phi_l_meas"), ALPHA, BETA, STEP_SIZE)
@@ -256,13 +256,13 @@ def swing_measurements(n, h=STEP_SIZE):
 #: instance -> (FMU file, parameters, input names, rows of input values: row 0
 #: at initialization, row j before step j, the last row holds)
 SCENARIOS = {
-    "plant": (FMUS["plant"], {"phi_l_0": 0.5, "phi_l_noise_std": 0.1, "noise_seed": 3},
+    "plant": (PLANAR.fmus["plant"], {"phi_l_0": 0.5, "phi_l_noise_std": 0.1, "noise_seed": 3},
               ["u1", "tau_y"], [[15.0, 0.001]]),
-    "estimator": (FMUS["estimator"], {"r_v": 0.02}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
-    "controller": (FMUS["controller"], {"vx_cruise": 1.0},
+    "estimator": (PLANAR.fmus["estimator"], {"r_v": 0.02}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
+    "controller": (PLANAR.fmus["controller"], {"vx_cruise": 1.0},
                    ["x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot"],
                    [[0.1, -0.05, 0.02, 0.0, 0.01, 0.0, 0.2, -0.1]]),
-    "eso": (ESO_FMU, {"omega_o": 5.0}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
+    "eso": (PLANAR.estimators["eso"].fmus["estimator"], {"omega_o": 5.0}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
 }
 STEPS = 1000
 
@@ -369,10 +369,10 @@ def test_each_fmu_in_a_c_host_twice_in_one_process(fmu_dir, native, tmp_path, in
 def cosim_plan(fmus, unzipdirs, parameters, stop_time, runs=2):
     mds = {name: read_model_description(str(path)) for name, path in fmus.items()}
     outputs = {name: [v.name for v in real_outputs(md)] for name, md in mds.items()}
-    position = {name: i for i, name in enumerate(ORDER)}
+    position = {name: i for i, name in enumerate(PLANAR.order)}
     lines = [f"runs {runs}", f"steps {int(round(stop_time / STEP_SIZE))}", f"step_size {STEP_SIZE!r}",
-             "start_time 0.0", f"stop_time {float(stop_time)!r}", f"components {len(ORDER)}"]
-    for name in ORDER:
+             "start_time 0.0", f"stop_time {float(stop_time)!r}", f"components {len(PLANAR.order)}"]
+    for name in PLANAR.order:
         md, unzipdir = mds[name], unzipdirs[name]
         variables = {v.name: v for v in md.modelVariables}
         given = parameters.get(name, {})
@@ -384,12 +384,12 @@ def cosim_plan(fmus, unzipdirs, parameters, stop_time, runs=2):
                   f"  real {len(reals)} " + " ".join(f"{vr} {float(v)!r}" for vr, v in reals),
                   f"  integer {len(ints)} " + " ".join(f"{vr} {int(v)}" for vr, v in ints),
                   f"  outputs {len(outputs[name])} " + " ".join(str(variables[n].valueReference) for n in outputs[name])]
-    lines.append(f"connections {len(CONNECTIONS)}")
-    for source, target in CONNECTIONS:
+    lines.append(f"connections {len(PLANAR.connections)}")
+    for source, target in PLANAR.connections:
         (s_inst, s_var), (t_inst, t_var) = source.split("."), target.split(".")
         t_vr = {v.name: v.valueReference for v in mds[t_inst].modelVariables}[t_var]
         lines.append(f"  {position[s_inst]} {outputs[s_inst].index(s_var)} {position[t_inst]} {t_vr}")
-    columns = [f"{name}.{n}" for name in ORDER for n in outputs[name]]
+    columns = [f"{name}.{n}" for name in PLANAR.order for n in outputs[name]]
     return "\n".join(lines) + "\n", columns
 
 
@@ -405,7 +405,7 @@ def test_the_three_fmus_in_one_c_process_give_the_masters_numbers(fmu_paths, nat
     runs = parse_runs(done.stdout)
     assert sorted(runs) == [1, 2]
 
-    result = Master(fmu_paths, CONNECTIONS, ORDER).run(10.0, parameters)
+    result = Master(fmu_paths, PLANAR.connections, PLANAR.order).run(10.0, parameters)
     assert result.error is None, result.error
     reference = np.column_stack([result.column("time")] + [result.column(c) for c in columns])
     for run in (1, 2):

@@ -8,7 +8,7 @@ from fmpy.fmi1 import FMICallException
 
 from cosim.cases import CASES
 from cosim.master import Master
-from cosim.system import CONNECTIONS, ORDER, PLANT3D_FMU
+from cosim.system import PLANAR
 from test_fmu_interface import FMI2_ERROR, FMI2_WARNING, Instance
 
 
@@ -17,8 +17,8 @@ def test_3d_plant_in_the_plane_gives_the_planar_results(fmu_paths, fmu_dir, case
     """Same controller, estimator and wiring; the 3D plant restricted to the
     plane by zero roll and yaw torques: every shared column within 1e-9 over 10 s."""
     parameters = CASES[case].parameters
-    planar = Master(fmu_paths, CONNECTIONS, ORDER).run(10.0, parameters)
-    spatial = Master(dict(fmu_paths, plant=fmu_dir / PLANT3D_FMU), CONNECTIONS, ORDER).run(10.0, parameters)
+    planar = Master(fmu_paths, PLANAR.connections, PLANAR.order).run(10.0, parameters)
+    spatial = Master(dict(fmu_paths, plant=fmu_dir / PLANAR.plants["3d"].fmus["plant"]), PLANAR.connections, PLANAR.order).run(10.0, parameters)
     assert planar.error is None and spatial.error is None
     shared = [c for c in planar.columns if c in spatial.columns]
     assert len(shared) >= 20 and "plant.phi_l_meas" in shared and "plant.omega_y" in shared
@@ -30,7 +30,7 @@ def test_3d_plant_in_the_plane_gives_the_planar_results(fmu_paths, fmu_dir, case
 
 @pytest.fixture
 def plant3d(fmu_dir, tmp_path):
-    instance = Instance(fmu_dir / PLANT3D_FMU, tmp_path)
+    instance = Instance(fmu_dir / PLANAR.plants["3d"].fmus["plant"], tmp_path)
     yield instance
     instance.close()
 

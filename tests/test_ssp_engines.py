@@ -6,7 +6,7 @@ What these tests pin down (details in cosim/ssp.py and cosim/engines.py):
 * libcosim and ecos run both cases, and agree with each other to ~1e-14;
 * libcosim applies each component's first parameter set, ecos the named one;
 * our master in Jacobi mode does not match libcosim, only because of how it
-  initializes (it copies each FMU's initial outputs to the next in ORDER; the
+  initializes (it copies each FMU's initial outputs to the next in PLANAR.order; the
   engines copy, in initialization mode, outputs the FMUs have not computed
   yet).  An fmpy loop that initializes the engines' way matches libcosim bit
   for bit, which shows what the master would have to do.
@@ -25,7 +25,7 @@ from cosim.engines import EcosError, LibcosimError, run_ecos, run_libcosim
 from cosim.master import Master
 from cosim.ssp import (NS, SSD_NAME, SSPError, parameter_set_names, read_connections, validate_ssd,
                        write_ssp)
-from cosim.system import CONNECTIONS, ORDER, STEP_SIZE
+from cosim.system import PLANAR, STEP_SIZE
 
 #: The planar system's cases (case3 belongs to the spatial system).
 CASES = {name: case for name, case in ALL_CASES.items() if case.system == "planar"}
@@ -51,10 +51,10 @@ def _require(engine):
 def ssp_files(fmu_paths, tmp_path_factory):
     folder = tmp_path_factory.mktemp("ssp")
     return {
-        "all": write_ssp(folder / "all.ssp", fmu_paths, CONNECTIONS, CASES),
-        "case1": write_ssp(folder / "case1.ssp", fmu_paths, CONNECTIONS, CASES, case_names=["case1"]),
-        "case2": write_ssp(folder / "case2.ssp", fmu_paths, CONNECTIONS, CASES, case_names=["case2"]),
-        "case2_first": write_ssp(folder / "case2_first.ssp", fmu_paths, CONNECTIONS, CASES,
+        "all": write_ssp(folder / "all.ssp", fmu_paths, PLANAR.connections, CASES),
+        "case1": write_ssp(folder / "case1.ssp", fmu_paths, PLANAR.connections, CASES, case_names=["case1"]),
+        "case2": write_ssp(folder / "case2.ssp", fmu_paths, PLANAR.connections, CASES, case_names=["case2"]),
+        "case2_first": write_ssp(folder / "case2_first.ssp", fmu_paths, PLANAR.connections, CASES,
                                  case_names=["case2", "case1"]),
     }
 
@@ -73,7 +73,7 @@ def runs(fmu_paths, ssp_files):
                 _require("ecos")
                 cache[kind, case] = run_ecos(ssp_files["all"], STOP, case)
             elif kind == "jacobi":
-                result = Master(fmu_paths, CONNECTIONS, ORDER, algorithm="jacobi").run(STOP, CASES[case].parameters)
+                result = Master(fmu_paths, PLANAR.connections, PLANAR.order, algorithm="jacobi").run(STOP, CASES[case].parameters)
                 assert result.error is None, result.error
                 cache[kind, case] = (result.columns, result.data)
         return cache[kind, case]
@@ -123,7 +123,7 @@ def test_validate_ssd_reports_each_kind_of_problem(ssp_files, tmp_path):
 
 def test_read_connections_round_trips_the_system(ssp_files, fmu_paths, tmp_path):
     connections, components = read_connections(ssp_files["all"])
-    assert connections == [tuple(c) for c in CONNECTIONS]
+    assert connections == [tuple(c) for c in PLANAR.connections]
     assert components == {name: f"resources/{path.name}" for name, path in fmu_paths.items()}
     # A bare SSD (an extracted archive) reads the same.
     with zipfile.ZipFile(ssp_files["all"]) as zf:
@@ -161,9 +161,9 @@ def test_write_ssp_refuses_what_does_not_fit(fmu_paths, tmp_path):
     with pytest.raises(SSPError, match="no variable 'no_such_input'"):
         write_ssp(tmp_path / "a.ssp", fmu_paths, bad_port, CASES)
     with pytest.raises(SSPError, match="is an output, not a parameter"):
-        write_ssp(tmp_path / "b.ssp", fmu_paths, CONNECTIONS, {"c": Case("c", 1.0, {"plant": {"x_Q": 1.0}})})
+        write_ssp(tmp_path / "b.ssp", fmu_paths, PLANAR.connections, {"c": Case("c", 1.0, {"plant": {"x_Q": 1.0}})})
     with pytest.raises(SSPError, match="unknown case"):
-        write_ssp(tmp_path / "c.ssp", fmu_paths, CONNECTIONS, CASES, case_names=["case9"])
+        write_ssp(tmp_path / "c.ssp", fmu_paths, PLANAR.connections, CASES, case_names=["case9"])
     assert not list(tmp_path.iterdir())  # nothing half written
 
 
@@ -245,7 +245,7 @@ def test_master_jacobi_matches_libcosim(case, runs):
 def _one_case_ssp(fmu_paths, folder, parameters):
     """An archive whose only parameter set is ``parameters``."""
     cases = {"bad": Case(title="test case", stop_time=1.0, parameters=parameters)}
-    return write_ssp(folder / "one.ssp", fmu_paths, CONNECTIONS, cases)
+    return write_ssp(folder / "one.ssp", fmu_paths, PLANAR.connections, cases)
 
 
 def test_libcosim_reports_a_failing_step_with_the_fmus_message(fmu_paths, tmp_path):
