@@ -31,6 +31,7 @@ COMPONENTS = {
     "eso": ("CableAngleESO", "quadpayload_eso"),
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
+    "wind": ("WindField", "quadpayload_wind"),
 }
 SHARED = ("checks.py", "fmi_slave.py", "sensors.py", "trajectories.py")
 #: Build-time code that must not go into an FMU (derive.py imports sympy).

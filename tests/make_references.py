@@ -12,7 +12,9 @@ independent of the project's model code: nothing below imports ``fmus`` or
 - estimator: filterpy's ``KalmanFilter``, with ``Phi`` and ``Q_d`` from
   ``filterpy.common.van_loan_discretization``;
 - controller: the equations of ``fmus/controller/README.md``, implemented here
-  from the README alone.
+  from the README alone;
+- wind: the README's shaping filters, discretized with scipy's ``expm`` and
+  van Loan's construction.
 
 CSV format: one header line of column names, comma separated, values ``%.17g``.
 """
@@ -305,8 +307,65 @@ def eso_reference():
     return ESO_COLUMNS, np.array(rows)
 
 
+# ---------------------------------------------------------------------- wind
+
+WIND_COLUMNS = ("time", "wind_x", "wind_y", "wind_z")
+#: The wind README's standard run: case 5's field (moderate turbulence at 10 m,
+#: a 5 m/s wind blowing toward -x, 8 m/s through the field), seed 7.
+WIND_RUN = dict(mean_speed=5.0, mean_direction=math.pi, airspeed=8.0, turbulence_level=2, altitude=10.0,
+                noise_seed=7, step=0.01, n_steps=500)
+
+
+def wind_reference():
+    """``(columns, rows)``: the wind of ``fmus/wind/README.md``, built from its
+    transfer functions and MIL-F-8785C's low-altitude formulas, discretized
+    with scipy's ``expm`` and van Loan's block matrix (the FMU uses closed
+    forms), the noise covariances factored by ``numpy.linalg.cholesky``, the
+    stationary start from scipy's Lyapunov solver.  The realization (state
+    order, five normals per sample in the order u; v1, v2; w1, w2 from PCG64
+    seeded with ``noise_seed``) is the README's."""
+    from scipy.linalg import expm, solve_continuous_lyapunov
+
+    run = WIND_RUN
+    dt = run["step"]
+    h = run["altitude"] / 0.3048
+    base = 0.177 + 0.000823 * h
+    sigma_w = 0.1 * 30.0 * 1852.0 / 3600.0  # moderate: W_20 = 30 kt
+    sigma_uv = sigma_w / base ** 0.4
+    L_uv = h / base ** 1.2 * 0.3048
+    V = run["airspeed"]
+    systems = []
+    for kind, sigma, L in (("u", sigma_uv, L_uv), ("v", sigma_uv, L_uv), ("w", sigma_w, run["altitude"])):
+        a = V / L
+        if kind == "u":  # sigma sqrt(2a) / (s + a)
+            A, B, C = np.array([[-a]]), np.array([[sigma * math.sqrt(2 * a)]]), np.array([1.0])
+        else:  # sigma sqrt(a) (sqrt(3) s + a) / (s + a)^2
+            A, B = np.array([[0.0, 1.0], [-a * a, -2 * a]]), np.array([[0.0], [1.0]])
+            C = sigma * math.sqrt(a) * np.array([a, math.sqrt(3.0)])
+        n = len(A)
+        block = np.zeros((2 * n, 2 * n))
+        block[:n, :n], block[:n, n:], block[n:, n:] = -A, B @ B.T, A.T
+        E = expm(block * dt)
+        Phi = E[n:, n:].T
+        Q_d = Phi @ E[:n, n:]
+        P = solve_continuous_lyapunov(A, -B @ B.T)
+        systems.append((Phi, np.linalg.cholesky(Q_d), np.linalg.cholesky(P), C))
+    rng = np.random.Generator(np.random.PCG64(run["noise_seed"]))
+    c, s = math.cos(run["mean_direction"]), math.sin(run["mean_direction"])
+    states, rows = [None] * 3, []
+    for k in range(run["n_steps"] + 1):
+        draws = rng.standard_normal(5)
+        noise = (draws[0:1], draws[1:3], draws[3:5])
+        for i, (Phi, L_q, L_p, C) in enumerate(systems):
+            states[i] = L_p @ noise[i] if k == 0 else Phi @ states[i] + L_q @ noise[i]
+        u, v, w = (float(C @ x) for (_, _, _, C), x in zip(systems, states))
+        along = run["mean_speed"] + u
+        rows.append((k * dt, along * c - v * s, along * s + v * c, w))
+    return WIND_COLUMNS, np.array(rows)
+
+
 GENERATORS = {"plant": plant_reference, "estimator": estimator_reference, "controller": controller_reference,
-              "eso": eso_reference}
+              "eso": eso_reference, "wind": wind_reference}
 
 
 def reference_path(component):

@@ -62,7 +62,7 @@ def plant(fmu_paths, tmp_path):
 
 
 @pytest.mark.parametrize("file", ["QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO",
-                                  "QuadPayloadPlant3D", "PayloadController3D"])
+                                  "QuadPayloadPlant3D", "PayloadController3D", "WindField"])
 def test_fmu_passes_fmpy_validation(fmu_dir, file):
     assert validate_fmu(str(fmu_dir / f"{file}.fmu")) == []
 
@@ -78,7 +78,7 @@ def test_model_description_carries_units_descriptions_and_default_experiment(fmu
     assert {u.name for u in md.unitDefinitions} >= {v.unit for v in md.modelVariables if v.unit}
 
 
-@pytest.mark.parametrize("component", ["plant", "estimator", "controller", "eso", "plant3d", "controller3d"])
+@pytest.mark.parametrize("component", ["plant", "estimator", "controller", "eso", "plant3d", "controller3d", "wind"])
 def test_component_readme_lists_exactly_the_fmus_variables(fmu_dir, component):
     sys.path.insert(0, str(ROOT))
     import build_fmus
@@ -169,15 +169,15 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
         "new = {m for m in new if not m.startswith('_')}  # compiled helpers of packages (numpy's _cython_*)\n"
         "print(' '.join(sorted(new)))\n")
     fmus = sorted(str(p) for p in fmu_dir.glob("*.fmu"))
-    assert len(fmus) == 6
+    assert len(fmus) == 7
     import subprocess
 
     done = subprocess.run([sys.executable, "-I", str(script), *fmus], capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     loaded = set(done.stdout.split())
     packages = {"quadpayload_plant", "quadpayload_cdkf", "quadpayload_controller", "quadpayload_eso",
-                "quadpayload_plant3d", "quadpayload_controller3d"}
+                "quadpayload_plant3d", "quadpayload_controller3d", "quadpayload_wind"}
     modules = {"QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO", "QuadPayloadPlant3D",
-               "PayloadController3D"}
+               "PayloadController3D", "WindField"}
     assert loaded - packages - modules <= {"numpy", "pythonfmu", "cython_runtime"}, loaded
     assert "scipy" not in loaded and "filterpy" not in loaded

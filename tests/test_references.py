@@ -18,7 +18,7 @@ import make_references as refs  # noqa: E402
 
 #: Tolerances: the FMU against its reference (the READMEs), and a regenerated
 #: reference against the checked-in CSV.
-FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9, "eso": 1e-10}
+FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9, "eso": 1e-10, "wind": 1e-10}
 REGENERATION_TOLERANCE = 1e-12
 
 
@@ -197,3 +197,26 @@ def test_eso_fmu_matches_reference(fmu_dir, tmp_path):
     deviation = _max_deviation(np.array(rows), expected[:, 2:])
     print("ESO max |FMU - reference|:", deviation)
     assert deviation <= FMU_TOLERANCE["eso"]
+
+
+def test_wind_fmu_matches_reference(fmu_dir, tmp_path):
+    path = fmu_dir / "WindField.fmu"
+    md = read_model_description(str(path))
+    columns, expected = refs.read_csv(refs.reference_path("wind"))
+    run = refs.WIND_RUN
+    slave = Slave(extract(str(path), unzipdir=str(tmp_path / "wind")), md)
+    outputs = list(columns[1:])
+    try:
+        slave.set(**{k: run[k] for k in ("mean_speed", "mean_direction", "airspeed", "altitude")})
+        slave.slave.setInteger([slave.vr["turbulence_level"], slave.vr["noise_seed"]],
+                               [run["turbulence_level"], run["noise_seed"]])
+        slave.slave.exitInitializationMode()
+        rows = [slave.get(outputs)]
+        for k in range(run["n_steps"]):
+            slave.slave.doStep(currentCommunicationPoint=k * run["step"], communicationStepSize=run["step"])
+            rows.append(slave.get(outputs))
+    finally:
+        slave.close()
+    deviation = _max_deviation(np.array(rows), expected[:, 1:])
+    print("wind max |FMU - reference|:", deviation)
+    assert deviation <= FMU_TOLERANCE["wind"]
