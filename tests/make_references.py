@@ -316,6 +316,19 @@ WIND_RUN = dict(mean_speed=5.0, mean_direction=math.pi, airspeed=8.0, turbulence
                 noise_seed=7, step=0.01, n_steps=500)
 
 
+def van_loan(A, B, dt):
+    """``(Phi, Q_d)`` of ``x' = A x + B eta`` (unit-intensity white noise) over
+    ``dt``, from van Loan's block matrix ``expm([[-A, B B^T], [0, A^T]] dt)``."""
+    from scipy.linalg import expm
+
+    n = len(A)
+    block = np.zeros((2 * n, 2 * n))
+    block[:n, :n], block[:n, n:], block[n:, n:] = -A, B @ B.T, A.T
+    E = expm(block * dt)
+    Phi = E[n:, n:].T
+    return Phi, Phi @ E[:n, n:]
+
+
 def wind_reference():
     """``(columns, rows)``: the wind of ``fmus/wind/README.md``, built from its
     transfer functions and MIL-F-8785C's low-altitude formulas, discretized
@@ -324,7 +337,7 @@ def wind_reference():
     stationary start from scipy's Lyapunov solver.  The realization (state
     order, five normals per sample in the order u; v1, v2; w1, w2 from PCG64
     seeded with ``noise_seed``) is the README's."""
-    from scipy.linalg import expm, solve_continuous_lyapunov
+    from scipy.linalg import solve_continuous_lyapunov
 
     run = WIND_RUN
     dt = run["step"]
@@ -342,12 +355,7 @@ def wind_reference():
         else:  # sigma sqrt(a) (sqrt(3) s + a) / (s + a)^2
             A, B = np.array([[0.0, 1.0], [-a * a, -2 * a]]), np.array([[0.0], [1.0]])
             C = sigma * math.sqrt(a) * np.array([a, math.sqrt(3.0)])
-        n = len(A)
-        block = np.zeros((2 * n, 2 * n))
-        block[:n, :n], block[:n, n:], block[n:, n:] = -A, B @ B.T, A.T
-        E = expm(block * dt)
-        Phi = E[n:, n:].T
-        Q_d = Phi @ E[:n, n:]
+        Phi, Q_d = van_loan(A, B, dt)
         P = solve_continuous_lyapunov(A, -B @ B.T)
         systems.append((Phi, np.linalg.cholesky(Q_d), np.linalg.cholesky(P), C))
     rng = np.random.Generator(np.random.PCG64(run["noise_seed"]))

@@ -17,6 +17,7 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 
 from fmus.checks import ModelInputError
 from fmus.wind.model import FirstOrderDryden, SecondOrderDryden, WindField, low_altitude_dryden
+from make_references import van_loan
 
 FT, KT = 0.3048, 1852.0 / 3600.0
 DT = 0.01
@@ -82,7 +83,7 @@ def test_bad_parameters_are_refused_with_their_name_and_value(name, value):
 
 @pytest.mark.parametrize("level", [-1, 4, 1.5])
 def test_unknown_turbulence_level_is_refused(level):
-    with pytest.raises(ModelInputError, match=rf"^turbulence_level must be .*got {re.escape(repr(level))}$"):
+    with pytest.raises(ModelInputError, match=rf"^turbulence_level must be .*got {re.escape(repr(level))}(\.0)?$"):
         WindField(turbulence_level=level)
 
 
@@ -108,12 +109,7 @@ def test_discretization_is_exact_against_expm_and_van_loan(kind, sigma, L, V, dt
     van Loan's block matrix expm([[-A, B B^T], [0, A^T]] dt)."""
     f = filter_for(kind, sigma, L, V, dt)
     A, B = np.array(f.A), np.array(f.B)
-    n = len(A)
-    block = np.zeros((2 * n, 2 * n))
-    block[:n, :n], block[:n, n:], block[n:, n:] = -A, B @ B.T, A.T
-    E = expm(block * dt)
-    Phi = E[n:, n:].T
-    Q_d = Phi @ E[:n, n:]
+    Phi, Q_d = van_loan(A, B, dt)
     np.testing.assert_allclose(np.array(f.Phi), expm(A * dt), rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(np.array(f.Phi), Phi, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(np.array(f.Q_d), Q_d, rtol=1e-11, atol=1e-13 * np.abs(Q_d).max())

@@ -43,7 +43,7 @@ in place of ``L`` and halves ``L_v`` and ``L_w``: the same spectra.
 """
 import math
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..checks import ModelInputError, Parameter, check_parameters, require_finite, require_positive
 
 FOOT = 0.3048            # m
 KNOT = 1852.0 / 3600.0   # m/s
@@ -53,6 +53,30 @@ LEVELS = {0: ("none", 0.0), 1: ("light", 15.0 * KNOT), 2: ("moderate", 30.0 * KN
 
 #: The low-altitude model's range of altitudes.
 ALTITUDE_RANGE = (10.0 * FOOT, 1000.0 * FOOT)
+
+#: The wind's parameters, declared once for the model and its FMU.
+PARAMETERS = (
+    Parameter("mean_speed", 0.0, "m/s", "mean wind speed", ">= 0"),
+    Parameter("mean_direction", 0.0, "rad",
+              "direction the mean wind blows toward, from +x in the horizontal plane (pi: toward -x)"),
+    Parameter("airspeed", 5.0, "m/s",
+              "speed V of the vehicle through the frozen turbulence (relative to the mean wind): omega = V Omega",
+              "> 0"),
+    Parameter("turbulence_level", 0, None, "0 none, 1 light, 2 moderate, 3 severe (MIL-F-8785C low altitude)",
+              ">= 0", type="Integer"),
+    Parameter("altitude", 10.0, "m", "altitude of the low-altitude Dryden scales and intensities, 3.048 to 304.8 m",
+              "> 0"),
+    Parameter("custom_turbulence", False, None,
+              "true: use sigma_u, sigma_v, sigma_w, L_u, L_v, L_w as given instead of altitude and level",
+              type="Boolean"),
+    Parameter("sigma_u", 0.0, "m/s", "custom: longitudinal (along the mean wind) turbulence intensity", ">= 0"),
+    Parameter("sigma_v", 0.0, "m/s", "custom: lateral turbulence intensity", ">= 0"),
+    Parameter("sigma_w", 0.0, "m/s", "custom: vertical turbulence intensity", ">= 0"),
+    Parameter("L_u", 200.0, "m", "custom: longitudinal scale length", "> 0"),
+    Parameter("L_v", 200.0, "m", "custom: lateral scale length", "> 0"),
+    Parameter("L_w", 50.0, "m", "custom: vertical scale length", "> 0"),
+    Parameter("noise_seed", 0, None, "seed of the turbulence's white noise", ">= 0", type="Integer"),
+)
 
 
 def low_altitude_dryden(altitude, level):
@@ -184,26 +208,19 @@ class WindField:
     gives the same wind, and ``start`` draws the stationary initial state.
     """
 
-    def __init__(self, mean_speed=0.0, mean_direction=0.0, airspeed=5.0, turbulence_level=0, altitude=10.0,
-                 custom_turbulence=False, sigma_u=0.0, sigma_v=0.0, sigma_w=0.0,
-                 L_u=200.0, L_v=200.0, L_w=50.0, noise_seed=0, dt=0.01):
-        require_nonnegative("mean_speed", mean_speed)
-        require_finite("mean_direction", mean_direction)
-        require_positive("airspeed", airspeed)
+    def __init__(self, dt=0.01, **parameters):
+        p = check_parameters(PARAMETERS, parameters, "wind parameter")
         require_positive("dt", dt)
-        if not (isinstance(noise_seed, int) or (isinstance(noise_seed, float) and noise_seed.is_integer())) \
-                or noise_seed < 0:
-            raise ModelInputError(f"noise_seed must be a non-negative integer, got {noise_seed!r}")
-        if custom_turbulence:
-            for name, value in (("sigma_u", sigma_u), ("sigma_v", sigma_v), ("sigma_w", sigma_w)):
-                require_nonnegative(name, value)
-            for name, value in (("L_u", L_u), ("L_v", L_v), ("L_w", L_w)):
-                require_positive(name, value)
-            self.intensities = (float(sigma_u), float(sigma_v), float(sigma_w))
-            self.scale_lengths = (float(L_u), float(L_v), float(L_w))
+        if p["custom_turbulence"]:
+            self.intensities = tuple(float(p[n]) for n in ("sigma_u", "sigma_v", "sigma_w"))
+            self.scale_lengths = tuple(float(p[n]) for n in ("L_u", "L_v", "L_w"))
         else:
-            values = low_altitude_dryden(altitude, turbulence_level)
+            values = low_altitude_dryden(p["altitude"], p["turbulence_level"])
             self.intensities, self.scale_lengths = values[:3], values[3:]
+        seed = p["noise_seed"]
+        if not float(seed).is_integer():
+            raise ModelInputError(f"noise_seed must be a non-negative integer, got {seed!r}")
+        mean_speed, mean_direction, airspeed = p["mean_speed"], p["mean_direction"], p["airspeed"]
         import numpy  # the only third-party import at FMU run time
 
         self.mean_speed, self.mean_direction, self.airspeed, self.dt = mean_speed, mean_direction, airspeed, dt
@@ -211,7 +228,7 @@ class WindField:
         (s_u, s_v, s_w), (L_u, L_v, L_w) = self.intensities, self.scale_lengths
         self.filters = (FirstOrderDryden(s_u, L_u, airspeed, dt), SecondOrderDryden(s_v, L_v, airspeed, dt),
                         SecondOrderDryden(s_w, L_w, airspeed, dt))
-        self._normal = numpy.random.Generator(numpy.random.PCG64(int(noise_seed))).standard_normal
+        self._normal = numpy.random.Generator(numpy.random.PCG64(int(seed))).standard_normal
 
     def _draws(self):
         n = self._normal(5).tolist()
