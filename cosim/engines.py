@@ -353,19 +353,43 @@ def _run_libcosim_here(ssp_path, stop_time, step_size):
 
 # -- ecos ----------------------------------------------------------------------------
 
-def _ecos():
+def load_tbb():
+    """Load the ``libtbb.so.12`` of PyPI's ``tbb`` wheel (installed into the
+    environment's ``lib/``, which the loader does not search) with global
+    symbols, so that ecospy's native library finds it without Debian's
+    libtbb12.  Does nothing when the wheel is not installed (a system
+    libtbb then serves); returns the path loaded, or None."""
+    from importlib import metadata
+
+    try:
+        files = metadata.distribution("tbb").files or []
+    except metadata.PackageNotFoundError:
+        return None
+    for file in files:
+        if file.name == "libtbb.so.12":
+            path = Path(file.locate()).resolve()
+            if path.is_file():
+                ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
+                return path
+    return None
+
+
+def import_ecospy():
+    """ecospy's ``EcosLib`` and ``EcosSimulation``, libtbb loaded first
+    (:func:`load_tbb`); import ecospy only through this."""
+    load_tbb()
     try:
         from ecospy import EcosLib, EcosSimulation
     except ImportError as error:
-        raise EcosError(f"ecos is not available: {error} (pip install ecospy)") from None
-    except OSError as error:  # libecosc.so needs libtbb12
-        raise EcosError(f"ecos cannot load its library: {error} (on Debian: apt-get install libtbb12)") from None
+        raise EcosError(f"ecos is not available: {error} (pip install ecospy tbb)") from None
+    except OSError as error:  # libecosc.so links libtbb.so.12
+        raise EcosError(f"ecos cannot load its library: {error} (pip install tbb)") from None
     return EcosLib, EcosSimulation
 
 
 def _run_ecos_here(ssp_path, stop_time, parameter_set, step_size):
     """run_ecos in this process (see there; it checks the arguments)."""
-    EcosLib, EcosSimulation = _ecos()
+    EcosLib, EcosSimulation = import_ecospy()
     path = Path(ssp_path)
     n = _steps(stop_time, step_size, EcosError)
     # ecospy lists no variables: take the outputs from the modelDescriptions in the archive.

@@ -1,5 +1,6 @@
 """The two orders of the project's master, the other engines through
 run.py, and the estimator comparison."""
+import importlib.util
 import math
 import subprocess
 import sys
@@ -47,7 +48,8 @@ def test_jacobi_and_gauss_seidel_differ_by_a_bounded_amount(fmu_paths, case):
 @pytest.mark.parametrize("engine", ["libcosim", "ecos"])
 def test_run_py_runs_a_case_in_another_engine(fmu_dir, fmu_paths, tmp_path, engine):
     """--master writes the same CSV as the project's master in Jacobi mode."""
-    pytest.importorskip("libcosimpy" if engine == "libcosim" else "ecospy")
+    if importlib.util.find_spec("libcosimpy" if engine == "libcosim" else "ecospy") is None:
+        pytest.skip(f"{engine} is not installed")
     done = subprocess.run([*RUN, "case1", "--master", engine, "--fmus", str(fmu_dir), "--out", str(tmp_path),
                            "--stop-time", "3", "--no-plot"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

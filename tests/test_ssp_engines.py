@@ -11,6 +11,7 @@ What these tests pin down (details in cosim/ssp.py and cosim/engines.py):
   yet).  An fmpy loop that initializes the engines' way matches libcosim bit
   for bit, which shows what the master would have to do.
 """
+import importlib.util
 import math
 import shutil
 import tempfile
@@ -21,7 +22,7 @@ import pytest
 from lxml import etree
 
 from cosim.cases import CASES as ALL_CASES, Case
-from cosim.engines import EcosError, LibcosimError, run_ecos, run_libcosim
+from cosim.engines import EcosError, LibcosimError, import_ecospy, run_ecos, run_libcosim
 from cosim.master import Master
 from cosim.ssp import (NS, SSD_NAME, SSPError, parameter_set_names, read_connections, validate_ssd,
                        write_ssp)
@@ -37,14 +38,16 @@ BOOLEANS = ["plant.cable_slack"]  # libcosim cannot record a boolean at t = 0 (N
 
 def _require(engine):
     """Skip, saying why, where an engine is not installed (it is not a
-    dependency of the package: pip install libcosimpy ecospy; ecos needs libtbb12)."""
-    try:
-        if engine == "libcosim":
+    dependency of the package: pip install -e ".[engines]")."""
+    if engine == "libcosim":
+        try:
             import libcosimpy.CosimExecution  # noqa: F401
-        else:
-            import ecospy  # noqa: F401
-    except (ImportError, OSError) as error:
-        pytest.skip(f"{engine} is not available here: {error}")
+        except (ImportError, OSError) as error:
+            pytest.skip(f"{engine} is not available here: {error}")
+    else:
+        if importlib.util.find_spec("ecospy") is None:
+            pytest.skip("ecos is not available here: ecospy is not installed")
+        import_ecospy()  # installed, then it must load: the engines extra brings its libtbb
 
 
 @pytest.fixture(scope="module")
