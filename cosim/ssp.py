@@ -33,6 +33,11 @@ parsers and checked by running both):
 * Both parsers match element names *with their prefix* (boost ptree and
   pugixml, neither namespace-aware), so the prefixes ``ssd``, ``ssc`` and
   ``ssv`` are not a choice here: they must be exactly these.
+* OMSimulator (3.0) imports a system only if the root ``ssd:System`` carries
+  an ``org.openmodelica`` annotation that says what kind of system it is:
+  ``oms:FixedStepMaster`` ("oms-ma", our step size), a fixed-step
+  co-simulation.  libcosim and ecos ignore it, and the SSP schema admits any
+  XML inside ``ssc:Annotation``.
 * A case's set holds only the values ``Case.parameters`` gives.  That
   defines the case completely, because every other parameter keeps the
   start value of the FMU's modelDescription, which is what our master does
@@ -56,10 +61,15 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     # libcosim reads its algorithm and base step size from this annotation.
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    # OMSimulator reads the system's type (a fixed-step co-simulation) and
+    # step from this one, on the root system; without it, it cannot import
+    # the system at all.
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+OMS_ANNOTATION_TYPE = "org.openmodelica"
 
 # FMI 2.0 causality -> SSP connector kind; other causalities get no connector.
 _KINDS = {"input": "input", "output": "output", "parameter": "parameter",
@@ -222,6 +232,11 @@ def _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, 
         (a, a_var), (b, b_var) = _split(source), _split(target)
         etree.SubElement(links, _q("ssd", "Connection"), startElement=a, startConnector=a_var,
                          endElement=b, endConnector=b_var)
+    system_annotations = etree.SubElement(system, _q("ssd", "Annotations"))
+    oms = etree.SubElement(etree.SubElement(system_annotations, _q("ssc", "Annotation"), type=OMS_ANNOTATION_TYPE),
+                           _q("oms", "Annotations"))
+    etree.SubElement(etree.SubElement(oms, _q("oms", "SimulationInformation")), _q("oms", "FixedStepMaster"),
+                     description="oms-ma", stepSize=repr(float(step_size)))
 
     units = _units(descriptions)
     if units:

@@ -108,6 +108,23 @@ def test_ssd_validates_against_the_ssp_schema(ssp_files):
         assert validate_ssd(path) == [], name
 
 
+def test_every_ssp_the_build_writes_carries_omsimulators_annotation(fmu_dir):
+    """OMSimulator takes the system's type and step from an org.openmodelica
+    annotation on the root system; the SSD stays valid SSP 1.0 with it."""
+    # the namespace OMSimulator recognizes, spelt out here independently of cosim/ssp.py
+    ns = dict(NS, oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd")
+    written = sorted(fmu_dir.parent.glob("*.ssp"))
+    assert {p.name for p in written} >= {"QuadPayload.ssp", "case1.ssp", "case2.ssp"}
+    for path in written:
+        assert validate_ssd(path) == [], path.name
+        root = etree.fromstring(zipfile.ZipFile(path).read(SSD_NAME))
+        masters = root.findall("ssd:System/ssd:Annotations/ssc:Annotation[@type='org.openmodelica']"
+                               "/oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", ns)
+        assert len(masters) == 1, path.name
+        assert masters[0].get("description") == "oms-ma"
+        assert float(masters[0].get("stepSize")) == STEP_SIZE, path.name
+
+
 def test_validate_ssd_reports_each_kind_of_problem(ssp_files, tmp_path):
     root = etree.fromstring(zipfile.ZipFile(ssp_files["all"]).read(SSD_NAME))
     del root.attrib["version"]                                    # the SSD schema
