@@ -10,15 +10,14 @@ The C sources are in tests/data/c/ and are compiled with gcc at test time:
 - ``cosim_host.c``: plant, estimator and controller in one process, stepped
   as cosim/master.py steps them (Gauss-Seidel), twice, then ``exit(0)``.
 
-A C host must make libpython's symbols global before it loads one of our
-FMUs (pythonfmu's library calls the Python C API without linking libpython)
-and the embedded interpreter must find numpy: the hosts take ``--libpython``,
-the tests set PYTHONPATH to the site-packages that holds numpy (see the
-README, "Tools that do not run Python").
+The hosts run with an empty environment (no LD_PRELOAD, no PYTHONPATH, no
+``--libpython``): our FMUs find a libpython and numpy themselves (the status
+shim and fmus/build_python.py; see the README, "Tools that do not run
+Python").
 """
 import ctypes.util
+import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -74,14 +73,8 @@ def find_libpython():
     return Path(found)
 
 
-def numpy_site_packages():
-    """The site-packages folder that holds numpy: what the embedded
-    interpreter needs on its path (in a venv it does not know the venv)."""
-    return Path(np.__file__).resolve().parent.parent
-
-
-def host_env():
-    return dict(os.environ, PYTHONPATH=str(numpy_site_packages()))
+#: What a C host process gets in its environment: nothing (as under ``env -i``).
+EMPTY_ENVIRONMENT = {}
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +84,6 @@ def native(tmp_path_factory):
         "host": compile_c(C_SOURCES / "host.c", where / "host"),
         "cosim_host": compile_c(C_SOURCES / "cosim_host.c", where / "cosim_host"),
         "observer_so": compile_c(C_SOURCES / "AlphaBetaObserver.c", where / "AlphaBetaObserver.so", shared=True),
-        "libpython": find_libpython(),
         "where": where,
     }
 
@@ -294,11 +286,11 @@ def parse_runs(stdout):
     return {r: np.array(rows) for r, rows in runs.items()}
 
 
-def run_host(program, plan, native, tmp_path, name):
+def run_host(program, plan, native, tmp_path, name, env=EMPTY_ENVIRONMENT):
     plan_path = tmp_path / f"{name}.plan"
     plan_path.write_text(plan)
-    return subprocess.run([str(native[program]), "--libpython", str(native["libpython"]), str(plan_path)],
-                          capture_output=True, text=True, env=host_env(), timeout=120)
+    return subprocess.run([str(native[program]), str(plan_path)], capture_output=True, text=True, env=env,
+                          timeout=120)
 
 
 def fmpy_reference(path, instance, parameters, inputs, rows, steps=STEPS):
@@ -332,18 +324,122 @@ def fmpy_reference(path, instance, parameters, inputs, rows, steps=STEPS):
     return np.array(result)
 
 
-def test_a_c_host_without_libpython_is_told_what_is_missing(fmu_paths, native, tmp_path):
-    """Without libpython loaded globally, pythonfmu's library cannot be
-    loaded: the shim says so and fmi2Instantiate returns NULL."""
+def plant_copy(fmu_paths, tmp_path, record=None):
+    """The plant FMU extracted to ``tmp_path``; ``record``: text to put in
+    place of its resources/build_python.txt.  Returns (plan, the record's path)."""
     path = fmu_paths["plant"]
     md = read_model_description(str(path))
     unzipdir = extract(str(path), unzipdir=str(tmp_path / "plant"))
-    plan = tmp_path / "plant.plan"
-    plan.write_text(host_plan("plant", md, unzipdir, {}, ["u1", "tau_y"], [[14.715, 0.0]], runs=1, steps=1))
-    env = {k: v for k, v in host_env().items() if k not in ("LD_PRELOAD", "FMU_HOST_LIBPYTHON")}
-    done = subprocess.run([str(native["host"]), str(plan)], capture_output=True, text=True, env=env, timeout=60)
+    recorded = Path(unzipdir, "resources", "build_python.txt")
+    if record is not None:
+        recorded.write_text(record)
+    plan = host_plan("plant", md, unzipdir, *SCENARIOS["plant"][1:], runs=1, steps=10)
+    return plan, recorded
+
+
+def recorded_lines(fmu_path):
+    with zipfile.ZipFile(fmu_path) as fmu:
+        text = fmu.read("resources/build_python.txt").decode()
+    return [line for line in text.splitlines() if line and not line.startswith("#")]
+
+
+def test_the_fmus_record_the_python_that_built_them(fmu_paths):
+    """What the shim and the FMU's package search: this interpreter's
+    version, its shared libpython, that file's soname, and numpy's site-packages."""
+    lines = recorded_lines(fmu_paths["plant"])
+    assert f"version {sys.version_info[0]}.{sys.version_info[1]}" in lines
+    assert f"libpython {find_libpython().resolve()}" in lines
+    assert f"soname {sysconfig.get_config_var('INSTSONAME')}" in lines
+    assert f"site-packages {Path(np.__file__).resolve().parent.parent}" in lines
+    for path in fmu_paths.values():
+        assert recorded_lines(path) == lines
+
+
+def test_a_c_host_is_told_what_is_missing_when_no_libpython_is_found(fmu_paths, native, tmp_path):
+    """The variable names a missing file, and the recorded libpython and
+    soname are hidden (a copy of the FMU, edited): fmi2Instantiate returns
+    NULL after one message that says where the shim looked and what to do."""
+    missing = tmp_path / "nowhere" / "libpython3.11.so.1.0"
+    hidden = tmp_path / "hidden" / "libpython3.11.so.1.0"
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    plan, recorded = plant_copy(fmu_paths, tmp_path, f"version {version}\nlibpython {hidden}\n"
+                                                     f"soname libpython{version}-hidden.so.1.0\n")
+    done = run_host("host", plan, native, tmp_path, "plant", env={"QUADPAYLOAD_LIBPYTHON": str(missing)})
     assert done.returncode == 4, done.stderr
-    assert "cannot load the pythonfmu library" in done.stderr and "undefined symbol" in done.stderr
+    messages = [line for line in done.stderr.splitlines() if line.startswith("log [")]
+    assert len(messages) == 1, done.stderr
+    message = messages[0]
+    assert message.startswith("log [plant] Error logStatusError: cannot start Python for this FMU"), message
+    assert f"QUADPAYLOAD_LIBPYTHON={missing} ({missing}: cannot open shared object file" in message
+    assert f"{hidden}, the libpython that built the FMU ({hidden}: cannot open" in message
+    assert f"libpython{version}-hidden.so.1.0 on the loader's path" in message
+    assert f"apt-get install libpython{version}" in message and "or set QUADPAYLOAD_LIBPYTHON" in message
+    assert "undefined symbol" not in done.stderr
+    assert "fmi2Instantiate returned NULL" in done.stderr
+
+
+def test_the_variable_comes_first_then_the_recorded_file_then_the_soname(fmu_paths, native, tmp_path):
+    """Each step of the search, alone, finds a libpython and the FMU runs."""
+    reference = fmpy_reference(fmu_paths["plant"], "plant", *SCENARIOS["plant"][1:], steps=10)
+    libpython = find_libpython().resolve()
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    site = f"site-packages {Path(np.__file__).resolve().parent.parent}\n"
+    trials = {
+        # the variable, with nothing recorded
+        "variable": (f"version {version}\n{site}", {"QUADPAYLOAD_LIBPYTHON": str(libpython)}),
+        # the recorded file, the variable naming a file that is no libpython
+        "recorded": (None, {"QUADPAYLOAD_LIBPYTHON": str(native["observer_so"])}),
+        # the soname, found on the loader's path
+        "soname": (f"version {version}\nlibpython {tmp_path / 'hidden.so'}\nsoname {libpython.name}\n{site}",
+                   {"LD_LIBRARY_PATH": str(libpython.parent)}),
+    }
+    for name, (record, env) in trials.items():
+        where = tmp_path / name
+        plan, _ = plant_copy(fmu_paths, where, record)
+        done = run_host("host", plan, native, where, "plant", env=env)
+        assert done.returncode == 0, (name, done.stderr[-3000:])
+        assert np.max(np.abs(parse_runs(done.stdout)[1] - reference)) == 0.0, name
+        if name == "recorded":
+            assert done.stderr == ""  # a file that is no libpython is passed over silently when another loads
+
+
+FACTS = ("import importlib.util, json, os, sys, sysconfig; v = sysconfig.get_config_var; "
+         "print(json.dumps({'version': '%d.%d' % sys.version_info[:2], 'shared': bool(v('Py_ENABLE_SHARED')), "
+         "'libpython': os.path.join(v('LIBDIR') or '', v('INSTSONAME') or ''), "
+         "'numpy': importlib.util.find_spec('numpy') is not None}))")
+
+
+def another_python(version):
+    """Facts of an installation of Python ``version`` other than this one: on
+    PATH as python3.X, or beside this one (pyenv, asdf and uv keep versions
+    side by side); None if there is none."""
+    candidates = [shutil.which(f"python{version}")]
+    candidates += sorted(str(p) for p in Path(sys.base_prefix).parent.glob(f"{version}*/bin/python{version}"))
+    for exe in filter(None, candidates):
+        done = subprocess.run([exe, "-c", FACTS], capture_output=True, text=True, timeout=60)
+        if done.returncode == 0:
+            return json.loads(done.stdout)
+    return None
+
+
+@pytest.mark.parametrize("version", ["3.9", "3.10", "3.12", "3.13"])
+def test_the_fmus_run_on_another_python_named_by_the_variable(fmu_paths, native, tmp_path, version):
+    """pythonfmu's library uses Python's stable ABI only: an FMU built with
+    this Python runs on another one's libpython, given numpy for it, with
+    the same numbers; without numpy, one message says so."""
+    facts = another_python(version)
+    if facts is None or not facts["shared"] or not Path(facts["libpython"]).is_file():
+        pytest.skip(f"no Python {version} with a shared libpython here")
+    plan, _ = plant_copy(fmu_paths, tmp_path)
+    done = run_host("host", plan, native, tmp_path, "plant", env={"QUADPAYLOAD_LIBPYTHON": facts["libpython"]})
+    if not facts["numpy"]:
+        assert done.returncode == 4, done.stderr
+        assert f"numpy is missing: the Python {version} that runs this FMU" in done.stderr, done.stderr
+        assert f"the build's site-packages are for Python {sys.version_info[0]}.{sys.version_info[1]}" in done.stderr
+        return
+    assert done.returncode == 0, done.stderr[-3000:]
+    reference = fmpy_reference(fmu_paths["plant"], "plant", *SCENARIOS["plant"][1:], steps=10)
+    assert np.max(np.abs(parse_runs(done.stdout)[1] - reference)) <= 1e-12
 
 
 @pytest.mark.parametrize("instance", list(SCENARIOS))
