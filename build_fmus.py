@@ -7,7 +7,7 @@ Every pythonfmu FMU that one process loads shares one interpreter and puts its
 ``resources/`` folder on the same ``sys.path``, so two FMUs that carry a module
 of the same name silently share whichever was imported first.  Each FMU
 therefore carries its code as one package named for that FMU: the component's
-folder, plus the shared ``fmi_slave.py`` and ``checks.py``, staged as
+folder, plus the shared modules of ``fmus/`` (:data:`SHARED`), staged as
 ``<package>/`` with the same relative layout as in this repository (so the
 relative imports work unchanged), and a three-line pythonfmu script that
 imports the slave class from it.
@@ -120,10 +120,12 @@ def install_status_shim(fmu, identifier, shim):
     rebuilt.replace(fmu)
 
 
-def build_one(component, out_dir, shim=None):
+def build_one(component, out_dir, shim=None, names=None):
+    """Build ``fmus/<component>/`` into ``out_dir``; ``names``: its (model
+    identifier, package) if it is not in :data:`COMPONENTS` (the template)."""
     from pythonfmu.builder import FmuBuilder
 
-    identifier, package = COMPONENTS[component]
+    identifier, package = names or COMPONENTS[component]
     with tempfile.TemporaryDirectory(prefix=f"stage_{component}_") as tmp:
         where = Path(tmp)
         script = stage(component, identifier, package, where)

@@ -1,4 +1,4 @@
-"""The FMI plumbing the three adapters share (the only module that knows pythonfmu).
+"""The FMI plumbing every component's adapter shares (the template: ``fmus/template/``).
 
 An adapter declares its variables as a table of :class:`Port` and implements
 ``start()`` (called at the end of initialization) and ``step(t, dt)``.  This

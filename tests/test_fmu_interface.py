@@ -13,6 +13,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy import calloc, free
 from fmpy.validation import validate_fmu
 
+import build_fmus
+
 ROOT = Path(__file__).resolve().parent.parent
 FMI2_ERROR, FMI2_WARNING = 3, 1
 
@@ -61,15 +63,14 @@ def plant(fmu_paths, tmp_path):
     instance.close()
 
 
-@pytest.mark.parametrize("file", ["QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO",
-                                  "QuadPayloadPlant3D", "PayloadController3D", "WindField"])
-def test_fmu_passes_fmpy_validation(fmu_dir, file):
-    assert validate_fmu(str(fmu_dir / f"{file}.fmu")) == []
+@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+def test_fmu_passes_fmpy_validation(fmu_dir, component):
+    assert validate_fmu(str(fmu_dir / f"{build_fmus.COMPONENTS[component][0]}.fmu")) == []
 
 
-@pytest.mark.parametrize("name", ["plant", "estimator", "controller"])
-def test_model_description_carries_units_descriptions_and_default_experiment(fmu_paths, name):
-    md = read_model_description(str(fmu_paths[name]))
+@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+def test_model_description_carries_units_descriptions_and_default_experiment(fmu_dir, component):
+    md = read_model_description(str(fmu_dir / f"{build_fmus.COMPONENTS[component][0]}.fmu"))
     assert md.defaultExperiment.stepSize == "0.01" or float(md.defaultExperiment.stepSize) == 0.01
     for v in md.modelVariables:
         assert v.description, v.name
@@ -78,11 +79,15 @@ def test_model_description_carries_units_descriptions_and_default_experiment(fmu
     assert {u.name for u in md.unitDefinitions} >= {v.unit for v in md.modelVariables if v.unit}
 
 
-@pytest.mark.parametrize("component", ["plant", "estimator", "controller", "eso", "plant3d", "controller3d", "wind"])
-def test_component_readme_lists_exactly_the_fmus_variables(fmu_dir, component):
-    sys.path.insert(0, str(ROOT))
-    import build_fmus
+@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+def test_component_folder_has_the_shape_of_every_component(component):
+    folder = ROOT / "fmus" / component
+    for name in ("model.py", "fmu.py", "README.md", "__init__.py"):
+        assert (folder / name).is_file(), f"fmus/{component}/{name} is missing (see fmus/template/README.md)"
 
+
+@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+def test_component_readme_lists_exactly_the_fmus_variables(fmu_dir, component):
     text = (ROOT / "fmus" / component / "README.md").read_text()
     table = text.split(build_fmus.VARIABLES_BEGIN)[1].split(build_fmus.VARIABLES_END)[0].strip()
     identifier = build_fmus.COMPONENTS[component][0]
