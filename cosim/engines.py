@@ -58,7 +58,6 @@ cause; the rows completed before a failure are on the exception
 """
 import ctypes
 import json
-import math
 import os
 import re
 import signal
@@ -69,6 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim import validate
 from cosim.ssp import fmu_model_descriptions, parameter_set_names, read_connections
 from cosim.system import ROOT, STEP_SIZE
 
@@ -94,14 +94,10 @@ _ERRORS = {"libcosim": LibcosimError, "ecos": EcosError}
 
 
 def _steps(stop_time, step_size, error):
-    if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
-        raise error(f"step size must be a finite number > 0, got {step_size!r}")
-    if not (isinstance(stop_time, (int, float)) and math.isfinite(stop_time)):
-        raise error(f"stop time must be a finite number, got {stop_time!r}")
-    n = int(round(stop_time / step_size))
-    if n < 1 or abs(n * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
-        raise error(f"stop time {stop_time!r} is not a whole number (>= 1) of {step_size} s steps")
-    return n
+    try:
+        return validate.number_of_steps(0.0, stop_time, step_size)
+    except ValueError as failure:
+        raise error(str(failure)) from None
 
 
 def _nanoseconds(step_size):

@@ -21,7 +21,6 @@ thus costs little more than the FMUs' own calls: see benchmarks/README.md.
 """
 import atexit
 import ctypes
-import difflib
 import os
 import shutil
 import tempfile
@@ -34,6 +33,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy import calloc, free
+
+from cosim import validate
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
@@ -65,18 +66,17 @@ class Result(NamedTuple):
 
 def number_of_steps(start_time, stop_time, step_size):
     """How many communication steps run from ``start_time`` to ``stop_time``."""
-    n_steps = int(round((stop_time - start_time) / step_size))
-    if not stop_time > start_time:
-        raise ConfigurationError(f"stop time {stop_time!r} must be after the start time {start_time!r}")
-    if n_steps < 1 or abs(start_time + n_steps * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
-        raise ConfigurationError(
-            f"stop time {stop_time!r} is not a whole number of {step_size} s steps after {start_time!r}")
-    return n_steps
+    try:
+        return validate.number_of_steps(start_time, stop_time, step_size)
+    except ValueError as error:
+        raise ConfigurationError(str(error)) from None
 
 
 def _split(port):
-    instance, _, variable = port.partition(".")
-    return instance, variable
+    try:
+        return validate.split_port(port)
+    except ValueError as error:
+        raise ConfigurationError(str(error)) from None
 
 
 _EXTRACTED = {}
@@ -344,55 +344,17 @@ class Master:
         self.messages = []
 
     # -- checks done before anything runs ------------------------------------------
+    def _tables(self):
+        return ({name: c.variables for name, c in self.components.items()},
+                {name: c.path for name, c in self.components.items()})
+
     def check_connections(self):
-        problems = []
-        targets = {}
-        for source, target in self.connections:
-            ends = []
-            for port, causality in ((source, "output"), (target, "input")):
-                instance, variable = _split(port)
-                component = self.components.get(instance)
-                if component is None:
-                    problems.append(f"{port}: no instance named {instance!r} (instances: {', '.join(self.components)})")
-                    ends.append(None)
-                    continue
-                v = component.variables.get(variable)
-                if v is None:
-                    problems.append(f"{port}: {component.path} has no variable {variable!r}")
-                elif v.causality != causality:
-                    problems.append(f"{port}: causality is {v.causality}, expected {causality}")
-                ends.append(v)
-            if targets.setdefault(target, source) != source:
-                problems.append(f"{target}: connected twice (from {targets[target]} and {source})")
-            a, b = ends
-            if a is not None and b is not None:
-                if a.type != b.type:
-                    problems.append(f"{source} -> {target}: type {a.type} does not match {b.type}")
-                if a.unit and b.unit and a.unit != b.unit:
-                    problems.append(f"{source} -> {target}: unit {a.unit} does not match {b.unit}")
+        problems = validate.connection_problems(*self._tables(), self.connections)
         if problems:
             raise ConfigurationError("the FMUs do not fit the system's connections:\n  " + "\n  ".join(problems))
 
     def check_parameters(self, parameters):
-        problems = []
-        for instance, values in parameters.items():
-            component = self.components.get(instance)
-            if component is None:
-                problems.append(f"no instance named {instance!r} (instances: {', '.join(self.components)})")
-                continue
-            for name in values:
-                v = component.variables.get(name)
-                if v is None:
-                    close = difflib.get_close_matches(name, list(component.variables), n=3)
-                    hint = f" (did you mean {', '.join(close)}?)" if close else ""
-                    problems.append(f"{instance}.{name}: {component.path} has no such variable{hint}")
-                elif v.causality not in ("parameter", "input"):
-                    problems.append(f"{instance}.{name}: its causality is {v.causality}; only parameters "
-                                    "and inputs can be set")
-                elif v.variability == "constant":
-                    problems.append(f"{instance}.{name}: is a constant")
-                elif v.type in ("Integer", "Enumeration") and float(values[name]) != int(values[name]):
-                    problems.append(f"{instance}.{name}: is an Integer, got {values[name]!r}")
+        problems = validate.parameter_problems(*self._tables(), parameters)
         if problems:
             raise ConfigurationError("cannot set:\n  " + "\n  ".join(problems))
 

@@ -53,6 +53,7 @@ from pathlib import Path
 
 from lxml import etree
 
+from cosim import validate
 from cosim.system import STEP_SIZE
 
 NS = {
@@ -87,10 +88,10 @@ def _q(prefix, tag):
 
 
 def _split(port):
-    instance, dot, variable = port.partition(".")
-    if not dot or not instance or not variable:
-        raise SSPError(f"{port!r}: a port is named 'instance.variable'")
-    return instance, variable
+    try:
+        return validate.split_port(port)
+    except ValueError as error:
+        raise SSPError(str(error)) from None
 
 
 def _format_value(kind, value):
@@ -126,44 +127,14 @@ def _read_model_descriptions(fmu_paths):
     return descriptions
 
 
-def _check(descriptions, connections, cases):
-    """The same checks the master makes, so that a bad system fails here with
-    a clear message instead of somewhere inside an engine."""
-    problems = []
+def _check(descriptions, connections, cases, paths):
+    """The master's checks (cosim/validate.py), so that a bad system fails
+    here with a clear message instead of somewhere inside an engine."""
     variables = {name: {v.name: v for v in md.modelVariables} for name, md in descriptions.items()}
-
-    def lookup(port):
-        instance, variable = _split(port)
-        if instance not in variables:
-            problems.append(f"{port}: no instance named {instance!r}")
-            return None
-        v = variables[instance].get(variable)
-        if v is None:
-            problems.append(f"{port}: the FMU of {instance} has no variable {variable!r}")
-        return v
-
-    targets = set()
-    for source, target in connections:
-        a, b = lookup(source), lookup(target)
-        if a is not None and a.causality != "output":
-            problems.append(f"{source}: is an {a.causality}, not an output")
-        if b is not None and b.causality != "input":
-            problems.append(f"{target}: is an {b.causality}, not an input")
-        if a is not None and b is not None and a.type != b.type:
-            problems.append(f"{source} -> {target}: type {a.type} does not match {b.type}")
-        if a is not None and b is not None and a.unit and b.unit and a.unit != b.unit:
-            problems.append(f"{source} -> {target}: unit {a.unit} does not match {b.unit}")
-        if target in targets:
-            problems.append(f"{target}: connected twice")
-        targets.add(target)
+    problems = validate.connection_problems(variables, paths, connections)
     for case_name, case in cases.items():
-        for instance, values in case.parameters.items():
-            for name in values:
-                v = lookup(f"{instance}.{name}")
-                if v is not None and (v.causality not in ("parameter", "input") or v.variability == "constant"):
-                    problems.append(f"{case_name}: {instance}.{name} is an {v.causality}, not a parameter")
-                elif v is not None and v.type not in _TYPES:
-                    problems.append(f"{case_name}: {instance}.{name} is a {v.type}, which is not supported")
+        problems += [f"{case_name}: {p}" for p in
+                     validate.parameter_problems(variables, paths, case.parameters, types=_TYPES)]
     if problems:
         raise SSPError("cannot write the SSP:\n  " + "\n  ".join(problems))
 
@@ -284,7 +255,7 @@ def write_ssp(path, fmu_paths, connections, cases, case_names=None, *, step_size
     if not step_size > 0:
         raise SSPError(f"step size must be > 0, got {step_size!r}")
     descriptions = _read_model_descriptions(fmu_paths)
-    _check(descriptions, connections, {name: cases[name] for name in case_names})
+    _check(descriptions, connections, {name: cases[name] for name in case_names}, fmu_paths)
 
     sources, members = {}, {}
     for instance, fmu in fmu_paths.items():

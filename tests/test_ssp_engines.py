@@ -178,9 +178,11 @@ def test_parameter_sets_hold_the_cases_values_exactly(ssp_files):
 
 def test_write_ssp_refuses_what_does_not_fit(fmu_paths, tmp_path):
     bad_port = [("plant.x_Q", "controller.no_such_input")]
-    with pytest.raises(SSPError, match="no variable 'no_such_input'"):
+    with pytest.raises(SSPError, match=r"^cannot write the SSP:\n  controller.no_such_input: \S+PayloadController.fmu "
+                                       r"has no variable 'no_such_input'$"):
         write_ssp(tmp_path / "a.ssp", fmu_paths, bad_port, CASES)
-    with pytest.raises(SSPError, match="is an output, not a parameter"):
+    with pytest.raises(SSPError, match=r"^cannot write the SSP:\n  c: plant.x_Q: its causality is output; only "
+                                       r"parameters and inputs can be set$"):
         write_ssp(tmp_path / "b.ssp", fmu_paths, PLANAR.connections, {"c": Case("c", 1.0, {"plant": {"x_Q": 1.0}})})
     with pytest.raises(SSPError, match="unknown case"):
         write_ssp(tmp_path / "c.ssp", fmu_paths, PLANAR.connections, CASES, case_names=["case9"])

@@ -1,0 +1,94 @@
+"""The checks of a system against its FMUs' modelDescriptions, made once for
+every consumer: the master before it instantiates anything, the SSP writer
+before it writes an archive, and the step count every engine runs.
+
+Each check returns the list of problems (empty if none), in the user's terms;
+the caller raises them as its own error, so one bad system gives one message
+that names everything wrong with it.
+"""
+import difflib
+import math
+
+
+def split_port(port):
+    """``"plant.x_Q"`` -> ``("plant", "x_Q")``; ``ValueError`` for anything else."""
+    instance, dot, variable = port.partition(".")
+    if not dot or not instance or not variable:
+        raise ValueError(f"{port!r}: a port is named 'instance.variable'")
+    return instance, variable
+
+
+def number_of_steps(start_time, stop_time, step_size):
+    """How many communication steps run from ``start_time`` to ``stop_time``;
+    ``ValueError`` unless that is a whole number >= 1 of finite steps."""
+    if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
+        raise ValueError(f"step size must be a finite number > 0, got {step_size!r}")
+    if not (isinstance(stop_time, (int, float)) and math.isfinite(stop_time)):
+        raise ValueError(f"stop time must be a finite number, got {stop_time!r}")
+    if not stop_time > start_time:
+        raise ValueError(f"stop time {stop_time!r} must be after the start time {start_time!r}")
+    n_steps = int(round((stop_time - start_time) / step_size))
+    if n_steps < 1 or abs(start_time + n_steps * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
+        raise ValueError(f"stop time {stop_time!r} is not a whole number of {step_size} s steps after {start_time!r}")
+    return n_steps
+
+
+def connection_problems(variables, paths, connections):
+    """``variables``: instance -> {name: fmpy ModelVariable}; ``paths``:
+    instance -> the FMU file (for the messages)."""
+    problems = []
+    targets = {}
+    for source, target in connections:
+        ends = []
+        for port, causality in ((source, "output"), (target, "input")):
+            try:
+                instance, name = split_port(port)
+            except ValueError as error:
+                problems.append(str(error))
+                ends.append(None)
+                continue
+            if instance not in variables:
+                problems.append(f"{port}: no instance named {instance!r} (instances: {', '.join(variables)})")
+                ends.append(None)
+                continue
+            v = variables[instance].get(name)
+            if v is None:
+                problems.append(f"{port}: {paths[instance]} has no variable {name!r}")
+            elif v.causality != causality:
+                problems.append(f"{port}: causality is {v.causality}, expected {causality}")
+            ends.append(v)
+        if targets.setdefault(target, source) != source:
+            problems.append(f"{target}: connected twice (from {targets[target]} and {source})")
+        a, b = ends
+        if a is not None and b is not None:
+            if a.type != b.type:
+                problems.append(f"{source} -> {target}: type {a.type} does not match {b.type}")
+            if a.unit and b.unit and a.unit != b.unit:
+                problems.append(f"{source} -> {target}: unit {a.unit} does not match {b.unit}")
+    return problems
+
+
+def parameter_problems(variables, paths, parameters, types=None):
+    """``parameters``: instance -> {name: value}; ``types``: the FMI types
+    the consumer can set (None: any)."""
+    problems = []
+    for instance, values in parameters.items():
+        if instance not in variables:
+            problems.append(f"no instance named {instance!r} (instances: {', '.join(variables)})")
+            continue
+        for name, value in values.items():
+            v = variables[instance].get(name)
+            if v is None:
+                close = difflib.get_close_matches(name, list(variables[instance]), n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                problems.append(f"{instance}.{name}: {paths[instance]} has no such variable{hint}")
+            elif v.causality not in ("parameter", "input"):
+                problems.append(f"{instance}.{name}: its causality is {v.causality}; only parameters "
+                                "and inputs can be set")
+            elif v.variability == "constant":
+                problems.append(f"{instance}.{name}: is a constant")
+            elif types is not None and v.type not in types:
+                problems.append(f"{instance}.{name}: is a {v.type}, which is not supported")
+            elif v.type in ("Integer", "Enumeration") and float(value) != int(value):
+                problems.append(f"{instance}.{name}: is an Integer, got {value!r}")
+    return problems
