@@ -1,4 +1,8 @@
-"""The paper's figures for one case, from result CSVs (angles in degrees)."""
+"""The paper's figures for one case, from result CSVs (angles in degrees).
+
+Each ``*_figure`` function draws and returns a matplotlib Figure (the tests
+inspect its axes and lines); each ``plot_*`` function draws, writes and
+closes it."""
 import math
 from pathlib import Path
 
@@ -12,8 +16,8 @@ def _pyplot():
     return plt
 
 
-def _finish(plt, fig, axes, ylabels, title, path):
-    """Label, grid and legend each time-history panel; write the figure."""
+def _finish(fig, axes, ylabels, title):
+    """Label, grid and legend each time-history panel."""
     for ax, ylabel in zip(axes, ylabels):
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
@@ -21,14 +25,23 @@ def _finish(plt, fig, axes, ylabels, title, path):
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
+    return fig
+
+
+def _save(fig, path):
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _pyplot().close(fig)
     return path
 
 
 def plot_case(stem, title, runs):
-    """Write ``<stem>.png``: the paper's five panels, plus the tracking error;
-    return ``[path]`` (every figure function of a system has this shape).
+    """Write :func:`case_figure` to ``<stem>.png``; return ``[path]`` (every
+    figure function of a system has this shape)."""
+    return [_save(case_figure(title, runs), Path(stem).with_suffix(".png"))]
+
+
+def case_figure(title, runs):
+    """One figure with the paper's five panels, plus the tracking error.
 
     ``runs`` maps a label ('CDKF in the loop', 'true swing angle and rate') to
     ``(columns, data)``; the first run is drawn solid, the others dashed and
@@ -65,10 +78,15 @@ def plot_case(stem, title, runs):
              "actual and estimated swing rate (Fig. 6 / 11)", "tracking error of the shaped command"]
     for ax, name in zip(axes, names):
         ax.set_title(name, fontsize=9, loc="left")
-    return [_finish(plt, fig, axes, labels, title, Path(stem).with_suffix(".png"))]
+    return _finish(fig, axes, labels, title)
 
 
 def plot_estimators(path, title, runs):
+    """Write :func:`estimators_figure` to ``path``; return the path."""
+    return _save(estimators_figure(title, runs), path)
+
+
+def estimators_figure(title, runs):
     """Swing rate and its estimation error for each estimator in the loop."""
     plt = _pyplot()
 
@@ -84,20 +102,27 @@ def plot_estimators(path, title, runs):
         axes[1].plot(t, c["estimator.phi_l_dot_hat"] * deg, color=f"C{i}", lw=0.6, alpha=0.6,
                      label=f"{label} estimate")
         axes[2].plot(t, error * deg, color=f"C{i}", lw=0.6, label=f"{label}: RMS {rms:.3f} rad/s")
-    return _finish(plt, fig, axes, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"],
-                   f"{title}: {', '.join(runs)}", path)
+    return _finish(fig, axes, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"],
+                   f"{title}: {', '.join(runs)}")
 
 
 def plot_case3d(stem, title, runs):
+    """Write :func:`case3d_figures` to ``<stem>_path.png`` and ``<stem>.png``;
+    return the two paths."""
+    stem = Path(stem)
+    path_figure, history_figure = case3d_figures(title, runs)
+    return [_save(path_figure, stem.with_name(stem.name + "_path.png")),
+            _save(history_figure, stem.with_suffix(".png"))]
+
+
+def case3d_figures(title, runs):
     """The spatial case: the 3D path of quad and payload, and the time
-    histories of both swing angles, roll and pitch.  Returns the two paths."""
+    histories of both swing angles, roll, pitch, position and swing rates.
+    Returns the two figures."""
     plt = _pyplot()
 
     deg = 180.0 / math.pi
-    stem = Path(stem)
-    path_figure, history_figure = stem.with_name(stem.name + "_path.png"), stem.with_suffix(".png")
-
-    fig = plt.figure(figsize=(8, 7))
+    path_figure = fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
     for i, (label, (columns, data)) in enumerate(runs.items()):
         c = {name: data[:, j] for j, name in enumerate(columns)}
@@ -115,8 +140,6 @@ def plot_case3d(stem, title, runs):
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path_figure, dpi=110)
-    plt.close(fig)
 
     fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
     for i, (label, (columns, data)) in enumerate(runs.items()):
@@ -135,6 +158,5 @@ def plot_case3d(stem, title, runs):
         axes[3].plot(t, c["plant.theta_l_dot"] * deg, ls, color=f"C{2 * i + 1}", lw=1.2, label="theta_l_dot" + tag)
         axes[3].plot(t, c["estimator_lat.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i + 1}", lw=0.5, alpha=0.5,
                      label="CDKF estimate" + tag)
-    _finish(plt, fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"],
-            title, history_figure)
-    return [path_figure, history_figure]
+    _finish(fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"], title)
+    return path_figure, fig

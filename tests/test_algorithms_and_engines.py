@@ -13,6 +13,7 @@ from cosim.cases import CASES
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
+from helpers import assert_lines, assert_png_of
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
@@ -58,10 +59,14 @@ def test_run_py_runs_a_case_in_another_engine(fmu_dir, fmu_paths, tmp_path, engi
     reference = Master(fmu_paths, PLANAR.connections, PLANAR.order, algorithm="jacobi").run(3.0, CASES["case1"].parameters)
     assert columns == reference.columns
     tolerance = 1e-9 if engine == "libcosim" else 1e-6  # ecos accumulates its time in floating point
+    assert np.isfinite(reference.data).all()  # so that NaN in the engine's run fails (assert_allclose: NaN == NaN)
     for i, name in enumerate(columns):
-        if name.endswith("cable_slack"):
-            continue  # libcosim cannot observe booleans at t = 0 (NaN there)
-        np.testing.assert_allclose(data[:, i], reference.data[:, i], rtol=0, atol=tolerance, err_msg=name)
+        first = 0
+        if engine == "libcosim" and name == "plant.cable_slack":
+            assert math.isnan(data[0, i])  # libcosim cannot observe a boolean at t = 0
+            first = 1
+        np.testing.assert_allclose(data[first:, i], reference.data[first:, i], rtol=0, atol=tolerance,
+                                   err_msg=name)
 
 
 def test_compare_estimators_writes_both_runs_a_table_and_a_figure(fmu_dir, tmp_path):
@@ -69,15 +74,40 @@ def test_compare_estimators_writes_both_runs_a_table_and_a_figure(fmu_dir, tmp_p
                            "--stop-time", "10"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "CDKF" in done.stdout and "ESO" in done.stdout
-    assert (tmp_path / "case1_estimators.png").stat().st_size > 10_000
     cdkf_cols, cdkf = read_csv(tmp_path / "case1.csv")
     eso_cols, eso = read_csv(tmp_path / "case1_eso.csv")
     assert "estimator.d_hat" in eso_cols and "estimator.P_phi_l" in cdkf_cols
-    # the same plant noise, different estimators
-    np.testing.assert_array_equal(cdkf[0, cdkf_cols.index("plant.phi_l_meas")],
-                                  eso[0, eso_cols.index("plant.phi_l_meas")])
-    rate_error = eso[:, eso_cols.index("estimator.phi_l_dot_hat")] - eso[:, eso_cols.index("plant.phi_l_dot")]
+    # the same plant noise at every step (measured minus true angle), different estimators
+    c = {name: cdkf[:, i] for i, name in enumerate(cdkf_cols)}
+    e = {name: eso[:, i] for i, name in enumerate(eso_cols)}
+    np.testing.assert_allclose(c["plant.phi_l_meas"] - c["plant.phi_l"], e["plant.phi_l_meas"] - e["plant.phi_l"],
+                               rtol=0, atol=1e-12)
+    assert np.max(np.abs(c["estimator.phi_l_dot_hat"] - e["estimator.phi_l_dot_hat"])) > 1e-3
+    rate_error = e["estimator.phi_l_dot_hat"] - e["plant.phi_l_dot"]
     assert math.sqrt(np.mean(rate_error ** 2)) <= 0.25
+
+    # the figure: each estimator's swing, rate, estimate and error, labelled, RMS error in the legend
+    from matplotlib import pyplot
+
+    from cosim.plots import estimators_figure
+
+    runs = {"CDKF": (cdkf_cols, cdkf), "ESO": (eso_cols, eso)}
+    fig = estimators_figure("the title", runs)
+    pyplot.close(fig)
+    deg = 180.0 / math.pi
+    panels = [[], [], []]
+    for label, run in (("CDKF", c), ("ESO", e)):
+        t, error = run["time"], run["estimator.phi_l_dot_hat"] - run["plant.phi_l_dot"]
+        panels[0].append((f"swing angle, {label} in the loop", t, deg * run["plant.phi_l"]))
+        panels[1] += [(f"actual ({label} run)", t, deg * run["plant.phi_l_dot"]),
+                      (f"{label} estimate", t, deg * run["estimator.phi_l_dot_hat"])]
+        panels[2].append((f"{label}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, deg * error))
+    assert len(fig.axes) == 3
+    for ax, expected, ylabel in zip(fig.axes, panels, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"]):
+        assert_lines(ax, expected)
+        assert ax.get_ylabel() == ylabel
+    assert [text.get_text() for text in fig.texts] == ["the title: CDKF, ESO"]
+    assert_png_of(tmp_path / "case1_estimators.png", fig)
 
 
 def test_engines_refuse_the_fmpy_only_algorithm_option(fmu_dir, tmp_path):

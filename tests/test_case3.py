@@ -1,4 +1,4 @@
-"""Case 3 (issue 4) through the built FMUs and the real master."""
+"""Case 3 through the built FMUs and the real master, and its figures."""
 import math
 import subprocess
 import sys
@@ -13,6 +13,7 @@ from cosim.results import read_csv
 from cosim.system import SPATIAL
 from fmus.plant3d.model import STATE_NAMES
 from cosim.inprocess import run_spatial_arrays as run_case3_inprocess
+from helpers import assert_lines, assert_png_of
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the 3D plant FMU's names for the model's rate states
@@ -48,8 +49,59 @@ def test_case3_damps_both_swings_and_holds_position(case3_runs, estimator):
 
 
 def test_case3_figures(case3_runs):
-    for name in ("case3.png", "case3_path.png"):
-        assert (case3_runs["out"] / name).stat().st_size > 20_000
+    """The figures drawn from both runs' CSVs (as run.py does after the
+    second run): each panel shows the named columns of each run, angles in
+    degrees, labelled; the 3D path shows quad and payload.  run.py wrote
+    PNGs of those figures."""
+    from cosim.plots import case3d_figures
+
+    out = case3_runs["out"]
+    runs = {"A": read_csv(out / "case3.csv"), "B": read_csv(out / "case3_truth.csv")}
+    path, history = case3d_figures("the title", runs)
+    try:
+        deg = 180.0 / math.pi
+        panels = [[], [], [], []]
+        lines_3d = []
+        for label, (columns, data) in runs.items():
+            c = {name: data[:, i] for i, name in enumerate(columns)}
+            t, tag = c["time"], f" ({label})"
+            panels[0] += [("phi_l (longitudinal)" + tag, t, deg * c["plant.phi_l"]),
+                          ("theta_l (lateral)" + tag, t, deg * c["plant.theta_l"])]
+            panels[1] += [("roll phi" + tag, t, deg * c["plant.phi"]),
+                          ("pitch theta" + tag, t, deg * c["plant.theta"])]
+            panels[2] += [("x_Q" + tag, t, c["plant.x_Q"]), ("y_Q" + tag, t, c["plant.y_Q"])]
+            panels[3] += [("phi_l_dot" + tag, t, deg * c["plant.phi_l_dot"]),
+                          ("CDKF estimate" + tag, t, deg * c["estimator.phi_l_dot_hat"]),
+                          ("theta_l_dot" + tag, t, deg * c["plant.theta_l_dot"]),
+                          ("CDKF estimate" + tag, t, deg * c["estimator_lat.phi_l_dot_hat"])]
+            lines_3d += [("quad" + tag, c["plant.x_Q"], c["plant.y_Q"], c["plant.z_Q"]),
+                         ("payload" + tag, c["plant.x_l"], c["plant.y_l"], c["plant.z_l"])]
+        assert len(history.axes) == 4
+        for ax, expected, ylabel in zip(history.axes, panels, ["swing angles (deg)", "roll, pitch (deg)",
+                                                               "position (m)", "swing rates (deg/s)"]):
+            assert_lines(ax, expected)
+            assert ax.get_ylabel() == ylabel
+            assert [text.get_text() for text in ax.get_legend().get_texts()] == [e[0] for e in expected]
+        assert history.axes[-1].get_xlabel() == "time (s)"
+        assert [text.get_text() for text in history.texts] == ["the title"]
+
+        (ax,) = path.axes
+        assert ax.name == "3d" and ax.get_title() == "the title"
+        assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x (m)", "y (m)", "z (m)")
+        assert_lines(ax, lines_3d)
+        (release,) = ax.collections  # the payload at release, from the first run
+        assert release.get_label() == "payload at release"
+        columns, data = runs["A"]
+        x, y, z = release._offsets3d
+        assert (x[0], y[0], z[0]) == tuple(data[0, columns.index(f"plant.{n}_l")] for n in "xyz")
+
+        assert_png_of(out / "case3.png", history)
+        assert_png_of(out / "case3_path.png", path)
+    finally:
+        from matplotlib import pyplot
+
+        pyplot.close(path)
+        pyplot.close(history)
 
 
 def test_case3_fmus_give_the_pure_models_numbers(fmu_dir):

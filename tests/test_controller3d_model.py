@@ -14,8 +14,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from fmus.checks import ModelInputError
-from fmus.controller.model import PayloadController, Reference, shaped_ramp, shaped_step
-from fmus.controller3d import model as model3d
+from fmus.controller.model import PayloadController, Reference
 from fmus.controller3d.model import (DEFAULTS, INPUT_NAMES, PayloadController3D, Reference3D,
                                      attitude_torques, thrust_vector)
 from fmus.estimator.model import CableAngleCDKF
@@ -23,10 +22,12 @@ from fmus.plant.model import PlanarPlant
 from fmus.plant3d import equations
 from fmus.plant3d.model import STATE_NAMES, SpatialPlant, from_planar, to_planar
 from fmus.sensors import CableAngleSensor
-from cosim.inprocess import CASE3_PLANT, meas3, run_spatial_arrays as run_case3_inprocess  # noqa: F401
+from cosim.inprocess import meas3, run_spatial_arrays as run_case3_inprocess
+from helpers import bad_value_pattern
 
 DEG = math.pi / 180.0
 S = {name: i for i, name in enumerate(STATE_NAMES)}
+
 OUT_OF_PLANE = ("y_Q", "theta_l", "phi", "psi", "y_Q_dot", "theta_l_dot", "phi_dot", "psi_dot")
 PLANT_KEYS = ("m_Q", "m_l", "l", "g", "I_xx", "I_yy", "I_zz", "I_l")
 MODELS = [{}, {"m_Q": 1.2, "m_l": 0.3, "l": 0.9, "g": 9.78, "I_xx": 0.015, "I_yy": 0.025, "I_zz": 0.04,
@@ -179,21 +180,49 @@ def test_case1_with_both_estimators_is_the_planar_case1():
     assert np.all(x[:, [S[n] for n in OUT_OF_PLANE]] == 0.0) and np.all(est[:, 2:] == 0.0)
 
 
-def test_reference_is_the_planar_one_plus_y():
-    """x_d and z_d (and derivatives) equal the planar Reference's to 1e-12,
-    y_d is the same shaped step; the shaping functions are the planar ones."""
-    for t in np.linspace(0.0, 20.0, 97):
-        for w in (0.5, 1.0, 3.0):
-            assert model3d.shaped_step(t, w) == shaped_step(t, w)
-            assert model3d.shaped_ramp(t, w) == shaped_ramp(t, w)
-    planar = Reference(1.0, -2.0, 4.0, 3.0, 2.5, 7.0, 1.3, t0=0.5)
-    spatial = Reference3D((1.0, 0.5, -2.0), (4.0, -1.5, 3.0), 2.5, 7.0, 1.3, t0=0.5)
-    planar_y = Reference(0.5, 0.0, -1.5, 0.0, 0.0, 0.0, 1.3, t0=0.5)
-    for t in np.linspace(0.0, 30.0, 301):
-        x, xd, xdd, z, zd, zdd = planar(t)
-        r = spatial(t)
-        assert (r[0], r[1], r[2], r[6], r[7], r[8]) == pytest.approx((x, xd, xdd, z, zd, zdd), abs=1e-12)
-        assert r[3:6] == pytest.approx(planar_y(t)[:3], abs=1e-12)
+def _filtered_command(start, target, vx_cruise, t_hover, w, t0, t_eval):
+    """One axis of the commanded trajectory from its definition: the raw
+    command (``start``, a step to ``target`` at ``t0``, plus a cruise at
+    ``vx_cruise`` from ``t0`` to ``t0 + t_hover``) through ``w^3/(s+w)^3``,
+    that is y''' + 3 w y'' + 3 w^2 y' + w^3 y = w^3 r(t), integrated by DOP853
+    at 1e-12 piece by piece between the command's corners.  Rows (y, y', y'')."""
+    def rhs(t, y, stepped):
+        tau = t - t0
+        r = start + (target - start) * stepped + vx_cruise * (max(tau, 0.0) - max(tau - t_hover, 0.0))
+        return [y[1], y[2], w ** 3 * (r - y[0]) - 3 * w * w * y[1] - 3 * w * y[2]]
+
+    corners = sorted({0.0, t0, t0 + t_hover, float(t_eval[-1])})
+    y, out = [start, 0.0, 0.0], np.full((len(t_eval), 3), np.nan)
+    for a, b in zip(corners, corners[1:]):
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True,
+                        args=(a >= t0,))  # the step is on from t0 on: its side of the corner
+        assert sol.success, sol.message
+        inside = (t_eval >= a) & (t_eval <= b)
+        out[inside] = sol.sol(t_eval[inside]).T
+        y = sol.y[:, -1]
+    return out
+
+
+@pytest.mark.parametrize("start, target, vx_cruise, t_hover, w, t0", [
+    ((1.0, 0.5, -2.0), (4.0, -1.5, 3.0), 2.5, 7.0, 1.3, 0.5),
+    ((0.0, 0.0, 0.0), (0.0, 2.0, -1.0), 0.0, 0.0, 3.0, 0.0),
+    ((0.3, -0.2, 0.1), (0.3, -0.2, 0.1), 3.0, 20.0, 0.5, 2.0)])
+def test_reference_is_the_filtered_command_on_each_axis(start, target, vx_cruise, t_hover, w, t0):
+    """x_d, y_d, z_d and their two derivatives equal the raw command passed
+    through the third-order filter, integrated here (the planar Reference
+    too, on x and z): a step on every axis, the cruise on x only."""
+    t = np.linspace(0.0, t0 + t_hover + 15.0 / w, 241)
+    expected = [_filtered_command(a, b, vx_cruise if i == 0 else 0.0, t_hover, w, t0, t)
+                for i, (a, b) in enumerate(zip(start, target))]
+    spatial = np.array([Reference3D(start, target, vx_cruise, t_hover, w, t0=t0)(ti) for ti in t])
+    planar = np.array([Reference(start[0], start[2], target[0], target[2], vx_cruise, t_hover, w, t0=t0)(ti)
+                       for ti in t])
+    for axis, name in enumerate("xyz"):
+        atol = 1e-9 * (1.0 + np.abs(expected[axis]).max())
+        np.testing.assert_allclose(spatial[:, 3 * axis:3 * axis + 3], expected[axis], rtol=0, atol=atol,
+                                   err_msg=f"{name}_d")
+    np.testing.assert_allclose(planar, np.hstack([expected[0], expected[2]]), rtol=0,
+                               atol=1e-9 * (1.0 + np.abs(expected[0]).max()), err_msg="planar")
 
 
 # -- 2. exact cancellation on the spatial plant's equations ----------------------------
@@ -548,17 +577,18 @@ def test_hover_equilibrium(params, at):
 ])
 def test_invalid_parameter_raises_naming_it(name, value):
     """Negative or zero gains and inertias, theta_max outside (0, pi/2), NaN and
-    infinity are rejected with a ModelInputError that names the parameter."""
-    with pytest.raises(ModelInputError, match=name):
+    infinity are rejected with a ModelInputError whose message starts with the
+    parameter's name and gives its value."""
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
         PayloadController3D(**{name: value})
 
 
 def test_unknown_parameters_inputs_and_misuse_rejected():
     """Unknown names, a payload with no inertia, non-finite inputs (named),
     the wrong number of inputs, control before start and time going back."""
-    with pytest.raises(ModelInputError, match="kp_q"):
+    with pytest.raises(ModelInputError, match=r"^unknown controller parameter\(s\): kp_q\b"):
         PayloadController3D(kp_q=1.0)
-    with pytest.raises(ModelInputError, match="m_l"):
+    with pytest.raises(ModelInputError, match="^m_l and I_l are both 0"):
         PayloadController3D(m_l=0.0, I_l=0.0)
     PayloadController3D(m_l=0.0, I_l=0.01)  # inertia without mass is a valid model
     ctrl = PayloadController3D()
@@ -567,9 +597,9 @@ def test_unknown_parameters_inputs_and_misuse_rejected():
     for i, name in enumerate(INPUT_NAMES):
         m = [0.0] * 16
         m[i] = math.nan
-        with pytest.raises(ModelInputError, match=f"^{name} must be finite"):
+        with pytest.raises(ModelInputError, match=bad_value_pattern(name, math.nan)):
             PayloadController3D().start(0.0, m)
-    with pytest.raises(ModelInputError, match="16|measurements"):
+    with pytest.raises(ModelInputError, match=r"^the measurements are .*, got 8 values$"):
         ctrl.start(0.0, (0.0,) * 8)
     ctrl.start(1.0, (0.0,) * 16)
     with pytest.raises(ModelInputError, match="backwards"):

@@ -24,6 +24,7 @@ from fmus.checks import ModelInputError  # noqa: E402
 from fmus.controller.model import (  # noqa: E402
     DEFAULTS, PayloadController, Reference, shaped_ramp, shaped_step)
 from fmus.plant.model import PlanarPlant  # noqa: E402
+from helpers import bad_value_pattern  # noqa: E402
 
 COL = {name: i for i, name in enumerate(COLUMNS)}
 DEG = math.pi / 180.0
@@ -419,16 +420,17 @@ def test_hover_equilibrium(params, at):
 ])
 def test_invalid_parameter_raises_naming_it(name, value):
     """Negative or zero gains, theta_max outside (0, pi/2), NaN and infinity are
-    rejected with a ModelInputError whose message names the parameter."""
-    with pytest.raises(ModelInputError, match=name):
+    rejected with a ModelInputError whose message starts with the parameter's
+    name and gives its value."""
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
         PayloadController(**{name: value})
 
 
 def test_unknown_and_inertialess_parameters_rejected():
     """Unknown names and a payload with no inertia at all are rejected."""
-    with pytest.raises(ModelInputError, match="kp_y"):
+    with pytest.raises(ModelInputError, match=r"^unknown controller parameter\(s\): kp_y\b"):
         PayloadController(kp_y=1.0)
-    with pytest.raises(ModelInputError, match="m_l"):
+    with pytest.raises(ModelInputError, match="^m_l and I_l are both 0"):
         PayloadController(m_l=0.0, I_l=0.0)
     PayloadController(m_l=0.0, I_l=0.01)  # inertia without mass is a valid model
     PayloadController(k_swing=0.0, t_hover=0.0, vx_cruise=-2.0)  # boundary values accepted

@@ -2,6 +2,7 @@
 the FMU/in-process equivalence, and what happens with bad input."""
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,6 +16,7 @@ from cosim.inprocess import COLUMNS, run_inprocess
 from cosim.master import ConfigurationError, Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
+from helpers import assert_lines, assert_png_of, bad_value_pattern
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -132,9 +134,48 @@ def test_truth_run_writes_its_own_csv_and_the_figure_overlays_both(fmu_dir, tmp_
         done = run_cli("case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--stop-time", "2", *extra)
         assert done.returncode == 0, done.stderr
     assert (tmp_path / "case1.csv").exists() and (tmp_path / "case1_truth.csv").exists()
-    assert (tmp_path / "case1.png").stat().st_size > 10_000
     columns, data = read_csv(tmp_path / "case1_truth.csv")
     assert "estimator.phi_l_dot_hat" in columns  # the estimator still runs beside the truth
+    assert_png_of(tmp_path / "case1.png", check_case_figure(
+        {"A": read_csv(tmp_path / "case1.csv"), "B": read_csv(tmp_path / "case1_truth.csv")}))
+
+
+def check_case_figure(runs):
+    """The paper's panels drawn from ``runs`` (label -> CSV) show, for every
+    run, the named columns (angles in degrees), labelled; the first run
+    also the commands and the noisy measurement.  Returns the figure."""
+    from matplotlib import pyplot
+
+    from cosim.plots import case_figure
+
+    fig = case_figure("the title", runs)
+    pyplot.close(fig)
+    deg = 180.0 / math.pi
+    panels = [[], [], [], [], [], []]
+    for i, (label, (columns, data)) in enumerate(runs.items()):
+        c = {name: data[:, j] for j, name in enumerate(columns)}
+        t, tag = c["time"], f" ({label})"
+        if i == 0:
+            panels[0].append(("commanded x_d", t, c["controller.x_d"]))
+            panels[1].append(("commanded z_d", t, c["controller.z_d"]))
+            panels[2].append(("measured (noisy)", t, deg * c["plant.phi_l_meas"]))
+        panels[0].append(("x_Q" + tag, t, c["plant.x_Q"]))
+        panels[1].append(("z_Q" + tag, t, c["plant.z_Q"]))
+        panels[2].append(("phi_l" + tag, t, deg * c["plant.phi_l"]))
+        panels[3] += [("theta" + tag, t, deg * c["plant.theta"]), ("theta_d" + tag, t, deg * c["controller.theta_d"])]
+        panels[4] += [("actual" + tag, t, deg * c["plant.phi_l_dot"]),
+                      ("CDKF estimate" + tag, t, deg * c["estimator.phi_l_dot_hat"])]
+        panels[5].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]))
+    ylabels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)",
+               "x_Q - x_d (m)"]
+    figures = ["Fig. 2 / 7", "Fig. 3 / 8", "Fig. 4 / 9", "Fig. 5 / 10", "Fig. 6 / 11", "tracking error"]
+    assert len(fig.axes) == 6
+    for ax, expected, ylabel, paper in zip(fig.axes, panels, ylabels, figures):
+        assert_lines(ax, expected)
+        assert ax.get_ylabel() == ylabel and paper in ax.get_title(loc="left")
+        assert [text.get_text() for text in ax.get_legend().get_texts()] == [e[0] for e in expected]
+    assert fig.axes[-1].get_xlabel() == "time (s)" and [text.get_text() for text in fig.texts] == ["the title"]
+    return fig
 
 
 @pytest.mark.parametrize("args, words", [
@@ -152,26 +193,21 @@ def test_configuration_errors_name_what_is_wrong(fmu_dir, tmp_path, args, words)
         assert word in done.stderr
 
 
-@pytest.mark.parametrize("setting, words", [
-    ("plant.m_Q=-1", ["m_Q", "-1"]),
-    ("plant.m_l=-0.5", ["m_l", "-0.5"]),
-    ("plant.l=0", ["l must be > 0", "0"]),
-    ("plant.g=nan", ["g", "nan"]),
-    ("plant.I_yy=0", ["I_yy"]),
-    ("plant.phi_l_0=inf", ["phi_l_0", "inf"]),
-    ("plant.phi_l_noise_std=-0.1", ["phi_l_noise_std", "-0.1"]),
-    ("estimator.r_v=0", ["r_v", "0"]),
-    ("estimator.q_w=-1", ["q_w"]),
-    ("controller.kp_x=-1", ["kp_x"]),
-    ("controller.theta_max=2", ["theta_max"]),
+@pytest.mark.parametrize("setting", [
+    "plant.m_Q=-1", "plant.m_l=-0.5", "plant.l=0", "plant.g=nan", "plant.I_yy=0", "plant.phi_l_0=inf",
+    "plant.phi_l_noise_std=-0.1", "estimator.r_v=0", "estimator.q_w=-1", "controller.kp_x=-1",
+    "controller.theta_max=2",
 ])
-def test_bad_parameters_stop_the_run_with_the_fmus_message(fmu_dir, tmp_path, setting, words):
+def test_bad_parameters_stop_the_run_with_the_fmus_message(fmu_dir, tmp_path, setting):
+    """The message names the failing instance, the parameter (as a whole
+    word: "l" is not found in "m_l") and the value the FMU received."""
+    target, text = setting.split("=")
+    instance, name = target.split(".")
     done = run_cli("case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot", "--set", setting)
     assert done.returncode == 1, done.stdout
     assert "Traceback" not in done.stderr
-    assert "initialization" in done.stderr
-    for word in words:
-        assert word in done.stderr
+    assert re.search(rf"(?<![\w.]){instance}\b.*\binitialization\b", done.stderr), done.stderr
+    assert re.search(bad_value_pattern(name, float(text), anchored=False), done.stderr), done.stderr
     columns, data = read_csv(tmp_path / "case1.csv")  # written, with no step completed
     assert columns[0] == "time" and data.shape == (0, len(columns))
 
@@ -183,7 +219,8 @@ def test_a_nan_input_stops_the_run_and_keeps_every_good_step(fmu_paths, tmp_path
     fmus = dict(fmu_paths, controller=broken)
     result = Master(fmus, PLANAR.wiring(), PLANAR.order).run(5.0, get_case("case1").parameters)
     assert result.error is not None
-    assert "plant" in result.error and "u1" in result.error and "nan" in result.error
+    assert re.search(r"(?<![\w.])plant\b", result.error), result.error
+    assert re.search(bad_value_pattern("input u1", math.nan, anchored=False), result.error), result.error
     assert result.data[-1, 0] == pytest.approx(1.0)
     assert np.all(np.isfinite(result.data[:, result.columns.index("plant.x_Q")]))
 
@@ -197,7 +234,8 @@ def test_cli_writes_the_csv_up_to_the_failure(fmu_dir, tmp_path):
     shutil.copy(broken, fmus / "PayloadController.fmu")
     done = run_cli("case1", "--out", str(tmp_path / "out"), "--fmus", str(fmus), "--no-plot")
     assert done.returncode == 1
-    assert "Traceback" not in done.stderr and "u1" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert re.search(bad_value_pattern("input u1", math.nan, anchored=False), done.stderr), done.stderr
     _, data = read_csv(tmp_path / "out" / "case1.csv")
     assert data[-1, 0] == pytest.approx(1.0) and len(data) == 101
 

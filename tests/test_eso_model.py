@@ -9,6 +9,7 @@ from scipy.linalg import expm
 
 from fmus.checks import ModelInputError
 from fmus.eso.model import CableAngleESO, gain, transition
+from helpers import bad_value_pattern
 
 
 @pytest.mark.parametrize("g, l, dt", [(9.81, 0.75, 0.01), (9.81, 2.0, 0.05), (3.7, 0.3, 0.002)])
@@ -50,5 +51,5 @@ def test_observer_recovers_swing_and_constant_disturbance():
 @pytest.mark.parametrize("name, value", [("g", 0.0), ("l", -1.0), ("omega_o", 0.0), ("omega_o", math.nan),
                                          ("phi_l_hat_0", math.inf)])
 def test_invalid_parameters_are_named(name, value):
-    with pytest.raises(ModelInputError, match=name):
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
         CableAngleESO(**{name: value})

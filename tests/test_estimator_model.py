@@ -14,6 +14,7 @@ from scipy.stats import binom, chi2
 
 from fmus.checks import ModelInputError
 from fmus.estimator.model import CableAngleCDKF, discretize
+from helpers import bad_value_pattern
 
 H = np.array([[1.0, 0.0]])
 
@@ -376,8 +377,8 @@ def test_covariance_converges_to_dare_solution(g, l, q_w, r_v, dt, period):
 ])
 def test_invalid_parameter_raises_model_input_error_naming_it(name, value):
     """Each invalid parameter raises ModelInputError whose message starts with
-    the parameter's name."""
-    with pytest.raises(ModelInputError, match=rf"^{name} must be") as info:
+    the parameter's name and gives its value."""
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)) as info:
         CableAngleCDKF(**{name: value})
     assert isinstance(info.value, ValueError)
 

@@ -1,59 +1,20 @@
 """Each built FMU on its own, through fmpy: its modelDescription, its status
 codes, and its behaviour at the edges of the model."""
 import math
+import re
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy import calloc, free
 from fmpy.validation import validate_fmu
 
 import build_fmus
+from helpers import FMI2_ERROR, FMI2_WARNING, Instance, bad_value_pattern
 
 ROOT = Path(__file__).resolve().parent.parent
-FMI2_ERROR, FMI2_WARNING = 3, 1
-
-
-class Instance:
-    """A bare fmpy slave with a logger that keeps the messages."""
-
-    def __init__(self, path, tmp_path):
-        self.md = read_model_description(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.messages = []
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode())))
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._callbacks = callbacks
-        unzipped = extract(str(path), unzipdir=str(tmp_path / f"unzip_{len(list(tmp_path.iterdir()))}"))
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="under_test")
-        self.slave.instantiate(callbacks=callbacks, loggingOn=True)
-        self.slave.setupExperiment(startTime=0.0)
-        self.slave.enterInitializationMode()
-
-    def set(self, **values):
-        for name, value in values.items():
-            if isinstance(value, bool):
-                self.slave.setBoolean([self.vr[name]], [value])
-            elif isinstance(value, int):
-                self.slave.setInteger([self.vr[name]], [value])
-            else:
-                self.slave.setReal([self.vr[name]], [float(value)])
-
-    def get(self, *names):
-        return self.slave.getReal([self.vr[n] for n in names])
-
-    def close(self):
-        # free the instance, keep the library loaded (see cosim.master._extracted)
-        self.slave.fmi2FreeInstance(self.slave.component)
 
 
 @pytest.fixture
@@ -102,7 +63,7 @@ def test_bad_plant_parameter_gives_fmi2Error_at_initialization(plant, name, valu
         plant.slave.exitInitializationMode()
     assert info.value.status == FMI2_ERROR
     errors = [m for s, m in plant.messages if s == FMI2_ERROR]
-    assert any(name in m and repr(value).lstrip("-") in m for m in errors), plant.messages
+    assert any(re.search(bad_value_pattern(name, value, anchored=False), m) for m in errors), plant.messages
 
 
 def test_nan_input_gives_fmi2Error_from_doStep(plant):
@@ -111,7 +72,8 @@ def test_nan_input_gives_fmi2Error_from_doStep(plant):
     with pytest.raises(FMICallException) as info:
         plant.slave.doStep(0.0, 0.01)
     assert info.value.status == FMI2_ERROR
-    assert any("tau_y" in m and "nan" in m for s, m in plant.messages if s == FMI2_ERROR)
+    errors = [m for s, m in plant.messages if s == FMI2_ERROR]
+    assert any(re.search(bad_value_pattern("input tau_y", math.nan), m) for m in errors), plant.messages
 
 
 def test_bad_estimator_parameter_gives_fmi2Error(fmu_paths, tmp_path):
@@ -121,7 +83,8 @@ def test_bad_estimator_parameter_gives_fmi2Error(fmu_paths, tmp_path):
         estimator.slave.exitInitializationMode()
     estimator.close()
     assert info.value.status == FMI2_ERROR
-    assert any("r_v" in m for _, m in estimator.messages)
+    errors = [m for s, m in estimator.messages if s == FMI2_ERROR]
+    assert any(re.search(bad_value_pattern("r_v", 0.0, anchored=False), m) for m in errors), estimator.messages
 
 
 def test_slack_cable_is_flagged_and_logged_once_per_episode(plant):

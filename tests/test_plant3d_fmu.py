@@ -1,6 +1,7 @@
 """The spatial plant's FMU: the planar cases through the planar controller
 and estimator, its rotor mode, and its errors."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from fmpy.fmi1 import FMICallException
 from cosim.cases import CASES
 from cosim.master import Master
 from cosim.system import PLANAR
-from test_fmu_interface import FMI2_ERROR, FMI2_WARNING, Instance
+from helpers import FMI2_ERROR, FMI2_WARNING, Instance
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
@@ -69,5 +70,6 @@ def test_euler_singularity_is_an_error_not_nans(plant3d):
         for k in range(1000):
             plant3d.slave.doStep(k * 0.01, 0.01)
     assert info.value.status == FMI2_ERROR
-    assert any("theta" in m and "85 deg" in m for s, m in plant3d.messages if s == FMI2_ERROR)
+    errors = [m for s, m in plant3d.messages if s == FMI2_ERROR]
+    assert any(re.search(r"(?<!\w)theta = \S+ rad .*\|theta\| must stay below 85 deg", m) for m in errors), errors
     assert math.isnan(plant3d.get("theta")[0])

@@ -5,8 +5,11 @@ The references are independent of the code under test: Kane's method in
 bodies, loads as forces and torques: no hand-written Euler-rate map, no
 Lagrangian), the planar plant, conservation laws, symmetry, numpy's linear
 algebra and finite differences.  One test regenerates ``equations.py`` with the
-derivation script and compares the text, so the checked-in file cannot drift.
+derivation script and compares what it computes (and, with the sympy that
+generated it, its text), so the checked-in file cannot drift.
 """
+import importlib.util
+import inspect
 import math
 import re
 import subprocess
@@ -24,6 +27,7 @@ from fmus.plant.model import PlanarPlant
 from fmus.plant3d import equations
 from fmus.plant3d.model import (ANGLE_LIMIT_DEG, DEFAULTS, STATE_NAMES, SpatialPlant, from_planar,
                                 to_planar)
+from helpers import bad_value_pattern
 
 ROOT = Path(__file__).resolve().parent.parent
 PARAM_NAMES = ("m_Q", "m_l", "l", "g", "I_xx", "I_yy", "I_zz", "I_l")
@@ -364,19 +368,59 @@ def test_planar_restriction_accelerations():
 
 
 # -- 5. the generated file -----------------------------------------------------------
+def _load(path, name):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _flat(value):
+    """Every number in nested tuples (dynamics returns (M, rhs)), as one array."""
+    if isinstance(value, (tuple, list)):
+        return np.concatenate([_flat(v) for v in value]) if value else np.empty(0)
+    return np.array([value], dtype=float)
+
+
+def _public(module):
+    return {name for name, value in vars(module).items() if not name.startswith("_") and name != "math"}
+
+
 def test_generated_equations_are_up_to_date(tmp_path):
-    """``python fmus/plant3d/derive.py --out FILE`` writes exactly the checked-in
-    ``equations.py`` (regenerate with ``python -m fmus.plant3d.derive``)."""
-    checked_in = (ROOT / "fmus" / "plant3d" / "equations.py").read_text()
+    """``python fmus/plant3d/derive.py --out FILE`` writes a module with the
+    names of the checked-in ``equations.py`` that computes the same numbers
+    (every function at 40 random arguments, to 1e-12 relative), whatever
+    sympy's version (``pyproject.toml`` asks for >= 1.12; another version may
+    print the expressions differently); with the version that generated the
+    checked-in file, the very same text.  Regenerate with
+    ``python -m fmus.plant3d.derive``."""
+    path = ROOT / "fmus" / "plant3d" / "equations.py"
     out = tmp_path / "equations.py"
     subprocess.run([sys.executable, str(ROOT / "fmus" / "plant3d" / "derive.py"), "--out", str(out)],
                    check=True, capture_output=True, text=True, cwd=tmp_path)
-    fresh = out.read_text()
-    recorded = re.search(r"\(sympy ([^)]+)\)", checked_in).group(1)
-    if recorded != sp.__version__:
-        pytest.skip(f"equations.py was generated with sympy {recorded}, sympy {sp.__version__} is installed: "
-                    "the text may differ; test_equations_match_kanes_method still checks the content")
-    assert fresh == checked_in, "fmus/plant3d/equations.py is stale: run python -m fmus.plant3d.derive"
+    checked_in, fresh = _load(path, "checked_in_equations"), _load(out, "fresh_equations")
+    stale = "fmus/plant3d/equations.py is stale: run python -m fmus.plant3d.derive"
+    assert _public(fresh) == _public(checked_in), stale
+    rng = np.random.default_rng(367)
+    for name in sorted(_public(checked_in)):
+        ours, theirs = getattr(checked_in, name), getattr(fresh, name)
+        if not callable(ours):
+            assert ours == theirs, (name, stale)
+            continue
+        assert inspect.signature(ours) == inspect.signature(theirs), (name, stale)
+        for _ in range(40):
+            p = random_params(rng)
+            state = random_state(rng)
+            values = dict(q=state[:8], qd=state[8:], qdd=tuple(rng.uniform(-5.0, 5.0, 8)),
+                          u=random_inputs(rng, SpatialPlant(**p)), p=tuple(p[n] for n in PARAM_NAMES))
+            values["M"], values["b"] = checked_in.dynamics(values["q"], values["qd"], values["u"], values["p"])
+            args = [values[a] for a in inspect.signature(ours).parameters]
+            expected, got = _flat(ours(*args)), _flat(theirs(*args))
+            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * (1.0 + np.abs(expected).max()),
+                                       err_msg=f"{name}: {stale}")
+    recorded = re.search(r"\(sympy ([^)]+)\)", path.read_text()).group(1)
+    if recorded == sp.__version__:
+        assert out.read_text() == path.read_text(), stale
 
 
 def test_generated_equations_need_only_math():
@@ -394,9 +438,12 @@ def test_angle_singularity_raises(angle):
     for value in (limit + 1e-9, -limit - 1e-9, math.pi / 2, -math.pi / 2, 3.0, math.nan):
         state = [0.0] * 16
         state[i] = value
-        with pytest.raises(ModelInputError, match=angle):
+        # the angle itself, not the other one ("theta" is inside "theta_l")
+        named = bad_value_pattern(angle, value) if math.isnan(value) else \
+            rf"^{angle} = {re.escape(repr(value))} rad .*\|{angle}\| must stay below 85 deg"
+        with pytest.raises(ModelInputError, match=named):
             plant.accelerations(state[:8], state[8:], 14.715, 0, 0, 0)
-        with pytest.raises(ModelInputError, match=angle):
+        with pytest.raises(ModelInputError, match=named):
             plant.step(state, (14.715, 0, 0, 0), DT)
     state = [0.0] * 16
     state[i] = limit * 0.999
@@ -409,7 +456,7 @@ def test_pitching_through_90_degrees_raises_before_nans():
     plant = SpatialPlant()
     state = from_planar((0, 0, 0, 0, 0, 0, 0, 0))
     states = []
-    with pytest.raises(ModelInputError, match=r"theta = .* must stay below 85 deg.*singular"):
+    with pytest.raises(ModelInputError, match=r"^theta = .* must stay below 85 deg.*singular"):
         for _ in range(10000):
             state, _ = plant.step(state, (plant.hover_thrust(), 0.0, 0.01, 0.0), DT)
             states.append(state)
@@ -421,12 +468,12 @@ def test_pitching_through_90_degrees_raises_before_nans():
     ("m_Q", 0.0), ("m_Q", -1.0), ("m_l", -0.1), ("l", 0.0), ("g", 0.0), ("I_xx", 0.0), ("I_yy", -0.01),
     ("I_zz", 0.0), ("I_l", -1.0), ("l", math.nan), ("I_xx", math.inf)])
 def test_invalid_parameters_name_the_parameter(name, value):
-    with pytest.raises(ModelInputError, match=rf"^{name} must"):
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
         SpatialPlant(**dict(DEFAULTS, **{name: value}))
 
 
 def test_payload_without_inertia_rejected():
-    with pytest.raises(ModelInputError, match="m_l and I_l"):
+    with pytest.raises(ModelInputError, match="^m_l and I_l are both 0"):
         SpatialPlant(**dict(DEFAULTS, m_l=0.0, I_l=0.0))
     SpatialPlant(**dict(DEFAULTS, m_l=0.0, I_l=0.1))  # a swinging disc, no mass: allowed
 

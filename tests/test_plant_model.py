@@ -7,7 +7,6 @@ at tight tolerances for the integrator; conservation laws; symmetry; and
 closed forms from the paper.
 """
 import math
-import re
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from scipy.integrate import solve_ivp
 
 from fmus.checks import ModelInputError
 from fmus.plant.model import STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
+from helpers import bad_value_pattern
 
 PARAM_NAMES = ("m_Q", "m_l", "l", "g", "I_yy", "I_l")
 DEFAULT_PARAMS = dict(m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0)
@@ -433,12 +433,6 @@ def test_step_reports_slack_inside_the_step():
 
 
 # -- 9. parameter validation ----------------------------------------------------
-def names_parameter(message, name):
-    """True if ``name`` appears in ``message`` as a whole identifier (so "l"
-    is not found inside "m_l")."""
-    return re.search(rf"(?<![A-Za-z0-9_]){re.escape(name)}(?![A-Za-z0-9_])", message) is not None
-
-
 BAD_VALUES = [("m_Q", 0.0), ("m_Q", -1.0), ("m_l", -0.1), ("l", 0.0), ("l", -0.75), ("g", 0.0),
               ("g", -9.81), ("I_yy", 0.0), ("I_yy", -0.02), ("I_l", -0.01)]
 BAD_VALUES += [(name, bad) for name in PARAM_NAMES for bad in (math.nan, math.inf, -math.inf)]
@@ -447,17 +441,16 @@ BAD_VALUES += [(name, bad) for name in PARAM_NAMES for bad in (math.nan, math.in
 @pytest.mark.parametrize("name,value", BAD_VALUES)
 def test_invalid_parameter_is_rejected_by_name(name, value):
     """Each non-physical or non-finite parameter raises ModelInputError (a
-    ValueError) whose message names that parameter."""
-    with pytest.raises(ModelInputError) as info:
+    ValueError) whose message starts with that parameter and gives its value."""
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)) as info:
         PlanarPlant(**dict(DEFAULT_PARAMS, **{name: value}))
     assert isinstance(info.value, ValueError)
-    assert names_parameter(str(info.value), name), str(info.value)
 
 
 def test_massless_payload_rules():
     """m_l = I_l = 0 leaves the swing without inertia and is refused; a
     massless cable with a rigid payload inertia, or a point mass, is fine."""
-    with pytest.raises(ModelInputError, match="m_l"):
+    with pytest.raises(ModelInputError, match="^m_l and I_l are both 0"):
         PlanarPlant(**dict(DEFAULT_PARAMS, m_l=0.0, I_l=0.0))
     PlanarPlant(**dict(DEFAULT_PARAMS, m_l=0.0, I_l=0.1))
     PlanarPlant(**dict(DEFAULT_PARAMS, I_l=0.0))
@@ -493,9 +486,7 @@ def test_sensor_noise_statistics():
 def test_sensor_rejects_bad_settings(kwargs):
     """Negative or non-finite noise std, and a negative or fractional seed,
     raise ModelInputError."""
-    with pytest.raises(ModelInputError) as info:
+    (key, value), = kwargs.items()
+    name = "phi_l_noise_std" if key == "noise_std" else key  # the sensor's FMU parameter
+    with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
         CableAngleSensor(**kwargs)
-    if "noise_std" in kwargs:
-        assert "noise_std" in str(info.value)
-    else:
-        assert "noise_seed" in str(info.value)

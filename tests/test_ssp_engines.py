@@ -13,8 +13,6 @@ What these tests pin down (details in cosim/ssp.py and cosim/engines.py):
 """
 import importlib.util
 import math
-import shutil
-import tempfile
 import zipfile
 
 import numpy as np
@@ -33,7 +31,9 @@ CASES = {name: case for name, case in ALL_CASES.items() if case.system == "plana
 
 STOP = 5.0  # s: enough for the comparisons; the full cases were run by hand (see the report)
 N_ROWS = int(round(STOP / STEP_SIZE)) + 1
-BOOLEANS = ["plant.cable_slack"]  # libcosim cannot record a boolean at t = 0 (NaN there)
+BOOLEANS = ["plant.cable_slack"]
+#: The cells a libcosim run holds NaN in: it cannot record a boolean at t = 0.
+LIBCOSIM_NAN = [(0, name) for name in BOOLEANS]
 
 
 def _require(engine):
@@ -88,15 +88,23 @@ def _column(columns, data, name):
     return data[:, columns.index(name)]
 
 
-def _max_difference(a, b):
+def _max_difference(a, b, nan_in_a=()):
     """Largest |a - b| over every recorded output and the time, by column
-    name; with the column and row where it is.  NaN (libcosim's booleans at
-    t = 0) compares as equal to anything."""
+    name; with the column and row where it is.  A NaN on either side fails,
+    except in the cells ``nan_in_a`` (row, column name), where ``a`` must be
+    NaN and nothing is compared (libcosim's booleans at t = 0)."""
     (a_cols, a_data), (b_cols, b_data) = a, b
     assert a_cols == b_cols, f"the columns differ:\n{a_cols}\n{b_cols}"
     assert a_data.shape == b_data.shape
+    documented = np.zeros(a_data.shape, bool)
+    for row, name in nan_in_a:
+        documented[row, a_cols.index(name)] = True
+    for data, expected, which in ((a_data, documented, "first"), (b_data, np.zeros_like(documented), "second")):
+        rows, cols = np.nonzero(np.isnan(data) != expected)
+        assert not len(rows), f"the {which} run has NaN (or lacks it) in " + ", ".join(
+            f"{a_cols[c]} at t = {a_data[r, 0]:g}" for r, c in zip(rows[:5], cols[:5]))
     diff = np.abs(a_data - b_data)
-    diff[np.isnan(diff)] = 0.0
+    diff[documented] = 0.0  # NaN on one side, by design: checked above
     row, col = np.unravel_index(np.argmax(diff), diff.shape)
     return float(diff[row, col]), a_cols[col], float(a_data[row, 0])
 
@@ -242,7 +250,7 @@ def test_ecos_runs_the_named_set_and_agrees_with_libcosim(case, runs, fmu_paths)
     _check_trajectories(case, columns, data, "ecos")
     # Same algorithm, same initialization: equal up to rounding (ecos adds up
     # its time in floating point, libcosim counts nanoseconds).
-    difference, where, when = _max_difference(runs("libcosim", case), (columns, data))
+    difference, where, when = _max_difference(runs("libcosim", case), (columns, data), LIBCOSIM_NAN)
     assert difference < 1e-9, f"{where} differs by {difference:.3g} at t = {when}"
 
 
@@ -260,7 +268,7 @@ def test_libcosim_applies_each_components_first_parameter_set(ssp_files, runs):
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_master_jacobi_matches_libcosim(case, runs):
     """Jacobi mode initializes and steps as libcosim does: same numbers."""
-    difference, where, when = _max_difference(runs("libcosim", case), runs("jacobi", case))
+    difference, where, when = _max_difference(runs("libcosim", case), runs("jacobi", case), LIBCOSIM_NAN)
     assert difference < 1e-9, f"{where} differs by {difference:.3g} at t = {when}"
 
 

@@ -1,0 +1,89 @@
+"""Helpers shared by the test modules (imported as ``helpers``: pytest puts
+this folder on ``sys.path``).
+
+* :class:`Instance`: a bare fmpy slave of one built FMU that keeps its log;
+* :func:`bad_value_pattern`: what an error message about a bad value must
+  say, matched strictly (a one-letter name such as ``g`` or ``l`` is found
+  inside "got" or "m_l" by a plain substring test);
+* :func:`assert_lines` and :func:`assert_png_of`: what a figure shows, through
+  matplotlib's objects.
+"""
+import re
+
+import numpy as np
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+FMI2_ERROR, FMI2_WARNING = 3, 1
+
+
+# -- error messages ---------------------------------------------------------------------
+_WORD = r"[A-Za-z0-9_]"
+
+
+def bad_value_pattern(name, value, anchored=True):
+    """A regex for "<name> must ..., got <value>": the variable as a whole
+    word (at the start of the message if ``anchored``) and its value as
+    Python prints it (``-1.0``, ``nan``, ``inf``), not as a prefix of another
+    number."""
+    start = "^" if anchored else rf"(?<!{_WORD})"
+    return rf"{start}{re.escape(name)} must\b.*\bgot {re.escape(repr(value))}(?![0-9.eE])"
+
+
+# -- one FMU through fmpy ---------------------------------------------------------------
+class Instance:
+    """A bare fmpy slave with a logger that keeps the messages."""
+
+    def __init__(self, path, tmp_path):
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.messages = []
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode())))
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = callbacks
+        unzipped = extract(str(path), unzipdir=str(tmp_path / f"unzip_{len(list(tmp_path.iterdir()))}"))
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="under_test")
+        self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+
+    def set(self, **values):
+        for name, value in values.items():
+            if isinstance(value, bool):
+                self.slave.setBoolean([self.vr[name]], [value])
+            elif isinstance(value, int):
+                self.slave.setInteger([self.vr[name]], [value])
+            else:
+                self.slave.setReal([self.vr[name]], [float(value)])
+
+    def get(self, *names):
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def close(self):
+        # free the instance, keep the library loaded (see cosim.master._extracted)
+        self.slave.fmi2FreeInstance(self.slave.component)
+
+
+# -- figures --------------------------------------------------------------------------------
+def assert_lines(ax, expected):
+    """The lines of ``ax``, in the order drawn, are ``expected``: a list of
+    ``(label, x, y)`` or ``(label, x, y, z)`` (3D axes) with the data each
+    line must show."""
+    assert [line.get_label() for line in ax.lines] == [e[0] for e in expected]
+    for line, (label, *data) in zip(ax.lines, expected):
+        shown = line.get_data_3d() if len(data) == 3 else line.get_data()
+        for axis, got, want in zip("xyz", shown, data):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12, err_msg=f"{label}: {axis}")
+
+
+def assert_png_of(path, fig, dpi=110):
+    """``path`` is a PNG image of ``fig``'s size at ``dpi``."""
+    from matplotlib.image import imread
+
+    width, height = fig.get_size_inches() * dpi
+    assert imread(path).shape[:2] == (round(height), round(width)), path
