@@ -5,7 +5,7 @@ A :class:`System` is data: its instances and their FMU files, the stepping
 order, the wiring, and its named variants.  The master checks every connection
 against the modelDescription of the FMU it actually loads; ``build_fmus.py``
 writes each system's wiring into its SSP, and ``run.py`` reads it back from
-there (see :func:`cosim.ssp.check_current`).  A new component joins a system
+there (and refuses an SSP older than this description: :func:`cosim.ssp.stale`).  A new component joins a system
 here, in one place: an instance, its connections, or a variant.
 """
 from pathlib import Path

@@ -1,6 +1,6 @@
 """The system as an SSP archive, run in libcosim and ecos, against our master.
 
-What these tests pin down (details in cosim/ssp.py and cosim/engines.py):
+What these tests pin down (details in cosim/ssp/ and cosim/engines/):
 
 * the SSD is valid SSP 1.0 and gives back our connections and cases;
 * libcosim and ecos run both cases, and agree with each other to ~1e-14;
@@ -119,7 +119,7 @@ def test_ssd_validates_against_the_ssp_schema(ssp_files):
 def test_every_ssp_the_build_writes_carries_omsimulators_annotation(fmu_dir):
     """OMSimulator takes the system's type and step from an org.openmodelica
     annotation on the root system; the SSD stays valid SSP 1.0 with it."""
-    # the namespace OMSimulator recognizes, spelt out here independently of cosim/ssp.py
+    # the namespace OMSimulator recognizes, spelt out here independently of cosim/ssp/
     ns = dict(NS, oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd")
     written = sorted(fmu_dir.parent.glob("*.ssp"))
     assert {p.name for p in written} >= {"QuadPayload.ssp", "case1.ssp", "case2.ssp"}
