@@ -12,10 +12,10 @@ import numpy as np
 from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D
 from fmus.estimator.model import CableAngleCDKF
-from fmus.plant.model import STATE_NAMES, CableAngleSensor, PlanarPlant
-from fmus.plant3d.model import STATE_NAMES as STATE_NAMES_3D, SpatialPlant
+from fmus.plant.model import CABLE_PARAMETERS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
+from fmus.plant3d.model import PARAMETERS as PARAMETERS_3D, STATE_NAMES as STATE_NAMES_3D, SpatialPlant
 
-_PLANT_PARAMETERS = ("m_Q", "m_l", "l", "g", "I_yy", "I_l")
+_PLANT_PARAMETERS = tuple(p.name for p in PARAMETERS + CABLE_PARAMETERS)
 COLUMNS = ("time",) + tuple(f"plant.{n}" for n in STATE_NAMES) + (
     "plant.phi_l_meas", "estimator.phi_l_hat", "estimator.phi_l_dot_hat",
     "controller.u1", "controller.tau_y", "controller.theta_d")
@@ -47,9 +47,13 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
     cdkf.start(0.0, y)
     u1, tau_y, theta_d = controller.start(0.0, measurements(state))
     out[0] = (0.0,) + state + (y, cdkf.m0, cdkf.m1, u1, tau_y, theta_d)
+    motion, events = plant.motion(state), []
+    motion.settle(plant.system(u1, tau_y, phi_ref=state[2]), 0.0, events)
     for k in range(n):
         t = k * step_size
-        state, _ = plant.step(state, u1, tau_y, step_size)
+        system = plant.system(u1, tau_y, phi_ref=state[2])
+        motion.advance(system, t, step_size, SUBSTEPS, events)
+        state, _ = plant.outputs(motion, system.phi_ref)
         y = sensor.measure(state[2])
         cdkf.advance(t, step_size, y)
         u1, tau_y, theta_d = controller.control(t + step_size, measurements(state))
@@ -59,7 +63,7 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
 
 # -- the spatial system --------------------------------------------------------------------
 S = {name: i for i, name in enumerate(STATE_NAMES_3D)}
-_PLANT_KEYS_3D = ("m_Q", "m_l", "l", "g", "I_xx", "I_yy", "I_zz", "I_l")
+_PLANT_KEYS_3D = tuple(p.name for p in PARAMETERS_3D + CABLE_PARAMETERS)
 
 
 def meas3(state, swing=None):
@@ -87,7 +91,7 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     Returns ``(time, states, commands, estimates, tension_min)``: arrays of
     shape (n+1,), (n+1, 16), (n+1, 6) (:data:`model3d.OUTPUT_NAMES`),
     (n+1, 4) (phi_l_hat, phi_l_dot_hat, theta_l_hat, theta_l_dot_hat) and (n,)
-    (smallest cable tension within each step).
+    (smallest taut cable tension within each step).
     """
     p_plant = dict(CASE3_PLANT if plant is None else plant)
     spatial = SpatialPlant(**{k: p_plant[k] for k in _PLANT_KEYS_3D if k in p_plant})
@@ -113,9 +117,13 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     cdkf_theta.start(0.0, sensor_theta.measure(state[S["theta_l"]]))
     u = ctrl.start(0.0, measurements(state))
     states[0], commands[0], est[0] = state, u, estimates()
+    motion, events = spatial.motion(state), []
+    motion.settle(spatial.system(u[:4], phi_ref=state[S["phi_l"]]), 0.0, events)
     for k in range(n):
         t = k * step_size
-        state, tension[k] = spatial.step(state, u[:4], step_size)
+        system = spatial.system(u[:4], phi_ref=state[S["phi_l"]])
+        tension[k] = motion.advance(system, t, step_size, SUBSTEPS, events)[0]
+        state, _ = spatial.outputs(motion, system.phi_ref)
         cdkf_phi.advance(t, step_size, sensor_phi.measure(state[S["phi_l"]]))
         cdkf_theta.advance(t, step_size, sensor_theta.measure(state[S["theta_l"]]))
         u = ctrl.control(t + step_size, measurements(state))

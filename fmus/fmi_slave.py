@@ -24,6 +24,7 @@ from pythonfmu import Boolean, Fmi2Slave, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
+from .cable import RIGID
 from .checks import ModelInputError
 
 STEP_SIZE = 0.01
@@ -34,8 +35,8 @@ UNITS = {
     "rad": dict(rad="1"), "rad/s": dict(rad="1", s="-1"), "rad/s2": dict(rad="1", s="-2"),
     "rad2": dict(rad="2"), "rad2/s2": dict(rad="2", s="-2"), "rad2/s3": dict(rad="2", s="-3"),
     "N": dict(kg="1", m="1", s="-2"), "N.m": dict(kg="1", m="2", s="-2"),
-    "kg": dict(kg="1"), "kg.m2": dict(kg="1", m="2"), "s": dict(s="1"),
-    "1/s": dict(s="-1"), "1/s2": dict(s="-2"),
+    "kg": dict(kg="1"), "kg.m2": dict(kg="1", m="2"), "s": dict(s="1"), "J": dict(kg="1", m="2", s="-2"),
+    "1/s": dict(s="-1"), "1/s2": dict(s="-2"), "1": dict(),
 }
 
 
@@ -186,9 +187,40 @@ class ComponentSlave(Fmi2Slave):
                 SubElement(initial, "Unknown", index=str(index_of[port.name]))
         return root
 
+    def warn_on_onset(self, key, active, message):
+        """Log ``message`` as a warning when condition ``key`` becomes true,
+        once per episode (a slack rod, saturated rotors)."""
+        episodes = self.__dict__.setdefault("_episodes", set())
+        if active and key not in episodes:
+            self.log(message, Fmi2Status.warning)
+        (episodes.add if active else episodes.discard)(key)
+
     @staticmethod
     def _set_dependencies(unknown, ports, index_of):
         name = next(n for n, i in index_of.items() if i == int(unknown.get("index")))
         depends = ports[name].depends_on
         if depends is not None:
             unknown.set("dependencies", " ".join(str(index_of[d]) for d in depends))
+
+
+class CablePlantSlave(ComponentSlave):
+    """What both plants' adapters share: the cable's outputs and messages.
+
+    ``report_cable`` takes what :meth:`fmus.cable.Motion.advance` returned
+    and the events of the step, sets ``cable_tension``, ``cable_slack`` and
+    ``cable_energy_lost``, logs each jerk, and warns once per episode when the
+    rigid rod pushes (where a cable would have gone slack)."""
+
+    def report_cable(self, result, events, t):
+        t_min, slack, tension = result
+        self.cable_tension, self.cable_slack = tension, slack
+        for event in events:
+            if event.kind == "slack":
+                self.log(f"t = {event.t:.9g} s: the cable went slack", Fmi2Status.ok)
+            else:
+                self.cable_energy_lost += event.energy_lost
+                self.log(f"t = {event.t:.9g} s: the cable snapped taut ({event.kind}): impulse "
+                         f"{event.impulse:.6g} N s, {event.energy_lost:.6g} J lost", Fmi2Status.ok)
+        if self.model.cable_model == RIGID:
+            self.warn_on_onset("slack", slack, f"t = {t:.6g} s: cable tension {t_min:.4g} N <= 0: the rigid rod "
+                               "pushes here, where a cable would go slack (cable_model = 1 models that)")

@@ -87,3 +87,10 @@ def assert_png_of(path, fig, dpi=110):
 
     width, height = fig.get_size_inches() * dpi
     assert imread(path).shape[:2] == (round(height), round(width)), path
+
+
+# -- plant parameters -----------------------------------------------------------------------
+def rigid_if_inertia(p):
+    """The slack cable needs a point-mass payload: with ``I_l > 0`` the tests
+    of the taut equations use the rigid rod (the same equations)."""
+    return dict(p, cable_model=0) if p.get("I_l", 0.0) > 0 else p

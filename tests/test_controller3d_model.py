@@ -23,7 +23,7 @@ from fmus.plant3d import equations
 from fmus.plant3d.model import STATE_NAMES, SpatialPlant, from_planar, to_planar
 from fmus.sensors import CableAngleSensor
 from cosim.inprocess import meas3, run_spatial_arrays as run_case3_inprocess
-from helpers import bad_value_pattern
+from helpers import bad_value_pattern, rigid_if_inertia
 
 DEG = math.pi / 180.0
 S = {name: i for i, name in enumerate(STATE_NAMES)}
@@ -244,7 +244,7 @@ def test_thrust_and_attitude_give_commanded_accelerations_exactly(model, psi_ref
     exactly the accelerations of the docstring's PD laws (computed here), at
     random states with both swing angles, also with a payload inertia I_l and
     a non-zero yaw: the cable-force cancellation is exact in 3D."""
-    plant = SpatialPlant(**model)
+    plant = SpatialPlant(**rigid_if_inertia(model))
     ctrl = PayloadController3D(theta_max=1.5, psi_ref=psi_ref, **model)
     ctrl.start(0.0, (0.0,) * 8 + (psi_ref,) + (0.0,) * 7)
     kp_x, kd_x, kp_y, kd_y, kp_z, kd_z, ks = (DEFAULTS[k] for k in
@@ -301,7 +301,7 @@ def test_attitude_torques_give_the_euler_accelerations_exactly(model):
     """attitude_torques inverts the plant's attitude block: at random states
     (any translation and swing) and random Euler-angle accelerations, the
     plant's phi_ddot, theta_ddot, psi_ddot are the requested ones to 1e-9."""
-    plant = SpatialPlant(**model)
+    plant = SpatialPlant(**rigid_if_inertia(model))
     inertia = [plant.I_xx, plant.I_yy, plant.I_zz]
     rng = np.random.default_rng(17)
     for _ in range(300):
@@ -319,7 +319,7 @@ def test_controller_torques_give_the_backstepping_accelerations(model):
     accelerations those of the per-angle backstepping law, written out here
     from the command filters' states (roll and pitch: lambda_theta,
     lambda_omega; yaw: lambda_psi, lambda_psi_dot)."""
-    plant = SpatialPlant(**model)
+    plant = SpatialPlant(**rigid_if_inertia(model))
     ctrl = PayloadController3D(**model)
     rng = np.random.default_rng(99)
     q, qd = _random_state(rng)

@@ -24,7 +24,7 @@ from fmus.checks import ModelInputError  # noqa: E402
 from fmus.controller.model import (  # noqa: E402
     DEFAULTS, PayloadController, Reference, shaped_ramp, shaped_step)
 from fmus.plant.model import PlanarPlant  # noqa: E402
-from helpers import bad_value_pattern  # noqa: E402
+from helpers import bad_value_pattern, rigid_if_inertia  # noqa: E402
 
 COL = {name: i for i, name in enumerate(COLUMNS)}
 DEG = math.pi / 180.0
@@ -240,7 +240,7 @@ def test_thrust_and_tilt_give_commanded_accelerations_exactly(model):
     docstring formula, reference at rest at the origin) at random states: the
     cable-force cancellation is exact, also with a payload inertia I_l."""
     ctrl = PayloadController(theta_max=1.5, **model)
-    plant = PlanarPlant(**model)
+    plant = PlanarPlant(**rigid_if_inertia(model))
     ctrl.start(0.0, REST)
     kp_x, kd_x, kp_z, kd_z, ks = (DEFAULTS[k] for k in ("kp_x", "kd_x", "kp_z", "kd_z", "k_swing"))
     rng = np.random.default_rng(20240611)

@@ -88,8 +88,8 @@ def test_bad_estimator_parameter_gives_fmi2Error(fmu_paths, tmp_path):
 
 
 def test_slack_cable_is_flagged_and_logged_once_per_episode(plant):
-    """Pushing down (u1 < 0) makes the tension negative: the plant says so."""
-    plant.set(phi_l_noise_std=0.0)
+    """Pushing down (u1 < 0) makes the rigid rod's tension negative: the plant says so."""
+    plant.set(phi_l_noise_std=0.0, cable_model=0)
     plant.slave.exitInitializationMode()
     slack_vr = plant.vr["cable_slack"]
     flags, t = [], 0.0

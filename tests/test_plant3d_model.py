@@ -27,7 +27,7 @@ from fmus.plant.model import PlanarPlant
 from fmus.plant3d import equations
 from fmus.plant3d.model import (ANGLE_LIMIT_DEG, DEFAULTS, STATE_NAMES, SpatialPlant, from_planar,
                                 to_planar)
-from helpers import bad_value_pattern
+from helpers import bad_value_pattern, rigid_if_inertia
 
 ROOT = Path(__file__).resolve().parent.parent
 PARAM_NAMES = ("m_Q", "m_l", "l", "g", "I_xx", "I_yy", "I_zz", "I_l")
@@ -176,7 +176,7 @@ def random_cases(seed, n):
     cases = []
     for _ in range(n):
         p = random_params(rng)
-        plant = SpatialPlant(**p)
+        plant = SpatialPlant(**rigid_if_inertia(p))
         cases.append((p, plant, random_state(rng), random_inputs(rng, plant)))
     return cases
 
@@ -273,7 +273,7 @@ def test_energy_conserved_without_input():
     worst = 0.0
     for k in range(5):
         p = random_params(rng) if k else dict(DEFAULTS)
-        plant = SpatialPlant(**p)
+        plant = SpatialPlant(**rigid_if_inertia(p))
         state = list(random_state(rng, angle=0.5, rate=0.05))
         state[12] = rng.uniform(-3.0, 3.0)  # phi_l_dot: whirl mostly in the x-z plane
         state[11] = rng.uniform(-0.1, 0.1)  # theta_l_dot
@@ -331,8 +331,8 @@ def test_planar_restriction_matches_planar_plant(params):
     """In the plane (y, theta_l, phi, psi and rates zero; tau_x = tau_z = 0)
     the spatial plant stepped at 0.01 s for 10 s equals the planar plant to
     1e-9 (states and step-minimum tension), and never leaves the plane."""
-    planar = PlanarPlant(**{k: params[k] for k in ("m_Q", "m_l", "l", "g", "I_yy", "I_l")})
-    spatial = SpatialPlant(**params)
+    planar = PlanarPlant(**rigid_if_inertia({k: params[k] for k in ("m_Q", "m_l", "l", "g", "I_yy", "I_l")}))
+    spatial = SpatialPlant(**rigid_if_inertia(params))
     worst = 0.0
     for s0, u1, tau_y in PLANAR_CASES:
         a, b = from_planar(s0), tuple(s0)
@@ -356,8 +356,8 @@ def test_planar_restriction_accelerations():
     rng = np.random.default_rng(8)
     for _ in range(100):
         p = random_params(rng)
-        planar = PlanarPlant(**{k: p[k] for k in ("m_Q", "m_l", "l", "g", "I_yy", "I_l")})
-        spatial = SpatialPlant(**p)
+        planar = PlanarPlant(**rigid_if_inertia({k: p[k] for k in ("m_Q", "m_l", "l", "g", "I_yy", "I_l")}))
+        spatial = SpatialPlant(**rigid_if_inertia(p))
         s = (*rng.uniform(-2, 2, 2), rng.uniform(-math.pi, math.pi), rng.uniform(-1.4, 1.4),
              *rng.uniform(-3, 3, 4))
         u1, tau_y = rng.uniform(0, 3) * planar.hover_thrust(), rng.uniform(-1, 1)
@@ -412,7 +412,7 @@ def test_generated_equations_are_up_to_date(tmp_path):
             p = random_params(rng)
             state = random_state(rng)
             values = dict(q=state[:8], qd=state[8:], qdd=tuple(rng.uniform(-5.0, 5.0, 8)),
-                          u=random_inputs(rng, SpatialPlant(**p)), p=tuple(p[n] for n in PARAM_NAMES))
+                          u=random_inputs(rng, SpatialPlant(**rigid_if_inertia(p))), p=tuple(p[n] for n in PARAM_NAMES))
             values["M"], values["b"] = checked_in.dynamics(values["q"], values["qd"], values["u"], values["p"])
             args = [values[a] for a in inspect.signature(ours).parameters]
             expected, got = _flat(ours(*args)), _flat(theirs(*args))
@@ -469,18 +469,18 @@ def test_pitching_through_90_degrees_raises_before_nans():
     ("I_zz", 0.0), ("I_l", -1.0), ("l", math.nan), ("I_xx", math.inf)])
 def test_invalid_parameters_name_the_parameter(name, value):
     with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
-        SpatialPlant(**dict(DEFAULTS, **{name: value}))
+        SpatialPlant(**rigid_if_inertia(dict(DEFAULTS, **{name: value})))
 
 
 def test_payload_without_inertia_rejected():
     with pytest.raises(ModelInputError, match="^m_l and I_l are both 0"):
-        SpatialPlant(**dict(DEFAULTS, m_l=0.0, I_l=0.0))
-    SpatialPlant(**dict(DEFAULTS, m_l=0.0, I_l=0.1))  # a swinging disc, no mass: allowed
+        SpatialPlant(**rigid_if_inertia(dict(DEFAULTS, m_l=0.0, I_l=0.0)))
+    SpatialPlant(**rigid_if_inertia(dict(DEFAULTS, m_l=0.0, I_l=0.1)))  # a swinging disc, no mass: allowed
 
 
-def test_defaults_match_signature():
-    import inspect
+def test_parameters_in_the_order_of_the_generated_equations():
+    from fmus.plant3d.model import PARAMETERS
 
-    sig = inspect.signature(SpatialPlant)
-    assert {k: v.default for k, v in sig.parameters.items()} == DEFAULTS
-    assert tuple(sig.parameters) == PARAM_NAMES == equations.PARAM_NAMES
+    plant = SpatialPlant()
+    assert tuple(p.name for p in PARAMETERS) == PARAM_NAMES == equations.PARAM_NAMES
+    assert plant.p == tuple(DEFAULTS[name] for name in PARAM_NAMES) == (1.0, 0.5, 0.75, 9.81, 0.01, 0.02, 0.03, 0.0)

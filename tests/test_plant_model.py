@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from fmus.checks import ModelInputError
 from fmus.plant.model import STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
-from helpers import bad_value_pattern
+from helpers import bad_value_pattern, rigid_if_inertia
 
 PARAM_NAMES = ("m_Q", "m_l", "l", "g", "I_yy", "I_l")
 DEFAULT_PARAMS = dict(m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0)
@@ -33,7 +33,7 @@ def random_params(rng, point_mass=None):
         p["I_l"] = 0.0
     elif point_mass is False:
         p["I_l"] = rng.uniform(0.01, 0.5)
-    return p
+    return rigid_if_inertia(p)
 
 
 def random_state(rng, swing=1.2, rate=3.0):
@@ -175,7 +175,7 @@ def test_accelerations_match_symbolic_euler_lagrange(sym):
     of phi_ddot) is right."""
     n_inertia = 0
     for p, state, u1, tau in random_cases(seed=1, n=100):
-        plant = PlanarPlant(**p)
+        plant = PlanarPlant(**rigid_if_inertia(p))
         ref = sym.accelerations(state, u1, tau, p)
         got = np.array(plant.accelerations(state[2], state[3], state[6], u1, tau))
         np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10 * (1 + np.abs(ref).max()))
@@ -198,7 +198,7 @@ def test_point_mass_swing_equation_is_paper_eq16(sym):
     rng = np.random.default_rng(16)
     for _ in range(50):
         p = random_params(rng, point_mass=True)
-        plant = PlanarPlant(**p)
+        plant = PlanarPlant(**rigid_if_inertia(p))
         phi, theta, phi_dot = rng.uniform(-math.pi, math.pi, 3)
         u = rng.uniform(0, 40)
         expected = -u * math.sin(phi - theta) / (p["m_Q"] * p["l"])
@@ -211,7 +211,7 @@ def test_energy_and_power_match_definitions(sym):
     the symbolic model, so the conservation tests below test the dynamics
     against the right energy."""
     for p, state, u1, tau in random_cases(seed=2, n=50):
-        plant = PlanarPlant(**p)
+        plant = PlanarPlant(**rigid_if_inertia(p))
         e_ref = sym.energy(state, p)
         assert plant.energy(state) == pytest.approx(e_ref, rel=1e-12, abs=1e-12)
         assert plant.power(state, u1, tau) == pytest.approx(sym.power(state, u1, tau, p), rel=1e-12, abs=1e-12)
@@ -228,7 +228,7 @@ def test_energy_conserved_without_inputs():
     rng = np.random.default_rng(3)
     worst = 0.0
     for i in range(6):
-        plant = PlanarPlant(**random_params(rng, point_mass=(i % 2 == 0)))
+        plant = PlanarPlant(**rigid_if_inertia(random_params(rng, point_mass=(i % 2 == 0))))
         state0 = random_state(rng)
         states, _ = simulate(plant, state0, 0.0, 0.0)
         energies = np.array([plant.energy(s) for s in states])
@@ -247,7 +247,7 @@ def test_power_balance_under_constant_inputs():
     rng = np.random.default_rng(4)
     worst_balance, worst_state = 0.0, 0.0
     for _ in range(5):
-        plant = PlanarPlant(**random_params(rng))
+        plant = PlanarPlant(**rigid_if_inertia(random_params(rng)))
         state0 = random_state(rng)
         u1, tau = rng.uniform(0.5, 2.0) * plant.hover_thrust(), rng.uniform(-0.02, 0.02)
 
@@ -279,7 +279,7 @@ def test_step_matches_dop853_reference():
     communication point, open loop with constant inputs u1 in [0.5, 2] hover
     and tau_y in [-0.02, 0.02] and random initial swing: max abs error <= 1e-6."""
     rng = np.random.default_rng(5)
-    plant = PlanarPlant(**DEFAULT_PARAMS)
+    plant = PlanarPlant(**rigid_if_inertia(DEFAULT_PARAMS))
     worst = 0.0
     per_state = np.zeros(8)
     for _ in range(8):
@@ -304,7 +304,7 @@ def test_step_converges_at_fourth_order():
     rng = np.random.default_rng(55)
     ratios = []
     for _ in range(4):
-        plant = PlanarPlant(**random_params(rng))
+        plant = PlanarPlant(**rigid_if_inertia(random_params(rng)))
         state0 = random_state(rng, swing=0.8, rate=2.0)
         u1, tau = rng.uniform(0.5, 2.0) * plant.hover_thrust(), rng.uniform(-0.02, 0.02)
         ref = reference_trajectory(plant, state0, u1, tau, n=100)
@@ -326,7 +326,7 @@ def test_hover_equilibrium(params):
     """Hanging payload, level quad, u1 = (m_Q + m_l) g: all accelerations 0,
     the state does not move in 10 s, and the cable carries the payload weight
     m_l g (also as the step's minimum tension)."""
-    plant = PlanarPlant(**params)
+    plant = PlanarPlant(**rigid_if_inertia(params))
     hover = (params["m_Q"] + params["m_l"]) * params["g"]
     assert plant.hover_thrust() == pytest.approx(hover, rel=1e-15)
     state0 = (0.3, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -349,7 +349,7 @@ def test_mirror_symmetry():
     the mirrored trajectory and the same tensions."""
     rng = np.random.default_rng(6)
     for _ in range(4):
-        plant = PlanarPlant(**random_params(rng))
+        plant = PlanarPlant(**rigid_if_inertia(random_params(rng)))
         state0 = random_state(rng)
         u1, tau = rng.uniform(0.5, 2.0) * plant.hover_thrust(), rng.uniform(-0.02, 0.02)
         states, tensions = simulate(plant, state0, u1, tau)
@@ -365,7 +365,7 @@ def test_cable_tension_from_payload_acceleration(sym):
     payload -> quad and a_l from the symbolic accelerations; for I_l = 0 also
     the closed form m_l/(m_Q+m_l) (u1 cos(phi-theta) + m_Q l phi_dot^2)."""
     for p, state, u1, tau in random_cases(seed=7, n=60):
-        plant = PlanarPlant(**p)
+        plant = PlanarPlant(**rigid_if_inertia(p))
         qdd = sym.accelerations(state, u1, tau, p)
         a_l = sym.payload_acceleration(state, qdd, p)
         e = np.array([math.sin(state[2]), math.cos(state[2])])
@@ -387,7 +387,7 @@ def test_step_reports_slack_and_taut_cable(I_l):
     and positive at hover; with u1 = 0 but a swing rate the cable stays taut
     (centripetal force), as the closed form says."""
     p = dict(DEFAULT_PARAMS, I_l=I_l)
-    plant = PlanarPlant(**p)
+    plant = PlanarPlant(**rigid_if_inertia(p))
     weight = p["m_l"] * p["g"]
 
     # Thrust cut, payload at rest relative to the quad: both fall at g.
@@ -417,7 +417,7 @@ def test_step_reports_slack_inside_the_step():
     so that the thrust points away from the cable (cos(phi - theta) < 0) at
     the inner substep boundary only.  The step's minimum equals the smallest
     tension over the substep states obtained by single-substep steps."""
-    plant = PlanarPlant(**DEFAULT_PARAMS)
+    plant = PlanarPlant(**rigid_if_inertia(DEFAULT_PARAMS))
     u1, dt, substeps = plant.hover_thrust(), 0.2, 2
     omega = (math.pi - 1.2) / (dt / substeps)  # phi - theta: -1.2, about -pi, about -5.1
     state0 = (0.0, 10.0, 0.0, 1.2, 0.0, 0.0, 0.0, omega)
@@ -443,7 +443,7 @@ def test_invalid_parameter_is_rejected_by_name(name, value):
     """Each non-physical or non-finite parameter raises ModelInputError (a
     ValueError) whose message starts with that parameter and gives its value."""
     with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)) as info:
-        PlanarPlant(**dict(DEFAULT_PARAMS, **{name: value}))
+        PlanarPlant(**rigid_if_inertia(dict(DEFAULT_PARAMS, **{name: value})))
     assert isinstance(info.value, ValueError)
 
 
@@ -451,9 +451,9 @@ def test_massless_payload_rules():
     """m_l = I_l = 0 leaves the swing without inertia and is refused; a
     massless cable with a rigid payload inertia, or a point mass, is fine."""
     with pytest.raises(ModelInputError, match="^m_l and I_l are both 0"):
-        PlanarPlant(**dict(DEFAULT_PARAMS, m_l=0.0, I_l=0.0))
-    PlanarPlant(**dict(DEFAULT_PARAMS, m_l=0.0, I_l=0.1))
-    PlanarPlant(**dict(DEFAULT_PARAMS, I_l=0.0))
+        PlanarPlant(**rigid_if_inertia(dict(DEFAULT_PARAMS, m_l=0.0, I_l=0.0)))
+    PlanarPlant(**rigid_if_inertia(dict(DEFAULT_PARAMS, m_l=0.0, I_l=0.1)))
+    PlanarPlant(**rigid_if_inertia(dict(DEFAULT_PARAMS, I_l=0.0)))
 
 
 # -- 10. sensor -----------------------------------------------------------------

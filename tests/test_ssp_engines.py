@@ -280,7 +280,8 @@ def _one_case_ssp(fmu_paths, folder, parameters):
 
 def test_libcosim_reports_a_failing_step_with_the_fmus_message(fmu_paths, tmp_path):
     _require("libcosim")
-    ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12}})  # the plant blows up
+    # the plant blows up (the rigid rod: a cable would chatter, slack and taut, before)
+    ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12}, "plant": {"cable_model": 0}})
     with pytest.raises(LibcosimError, match=r"libcosim failed in the step from t = .*plant.*no longer finite") as info:
         run_libcosim(ssp, 1.0)
     assert info.value.columns[0] == "time" and 1 < len(info.value.data) < 101  # the rows before the failure

@@ -26,15 +26,24 @@ which for ``I_l = 0`` is the paper's eq. (16), ``-u1 sin(phi - theta)/(m_Q l)``.
 The state vector is ``(x_Q, z_Q, phi_l, theta, vx_Q, vz_Q, phi_l_dot, omega_y)``.
 """
 import math
+from math import cos, sin
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from .. import cable
+from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, SLACK, TAUT, Motion,  # noqa: F401
+                     check_cable, hover_thrust, unwrap)
+from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
 from ..sensors import CableAngleSensor  # noqa: F401  (the plant's sensor, shared with the 3D plant)
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
+#: The slack phase's state: the quad's coordinates and the payload's own position, then their rates.
+SLACK_NAMES = ("x_Q", "z_Q", "theta", "x_l", "z_l", "vx_Q", "vz_Q", "omega_y", "vx_l", "vz_l")
 
-#: Default parameters: the paper's masses, length and gravity; the paper gives
-#: no inertia, so I_yy is our choice and the payload is a point mass.
-DEFAULTS = dict(m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0)
+#: The plant's parameters, declared once for the model and its FMU: the
+#: paper's masses, length and gravity; the paper gives no inertia, so I_yy is
+#: our choice and the payload is a point mass.
+PARAMETERS = MASS_PARAMETERS + (
+    Parameter("I_yy", 0.02, "kg.m2", "quad pitch inertia (not in the paper)", "> 0"), I_L_PARAMETER)
+DEFAULTS = defaults(PARAMETERS)
 
 #: Classical RK4 substeps per communication step.  With two substeps the
 #: open-loop error against a 1e-12 DOP853 reference over 2 s of 0.01 s steps
@@ -44,101 +53,179 @@ DEFAULTS = dict(m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0)
 SUBSTEPS = 3
 
 
+class PlanarSystem:
+    """The planar dynamics with the inputs and external forces held over a
+    step: what :class:`fmus.cable.Motion` integrates.
+
+    ``forces(X_Q, V_Q, X_l, V_l) -> ((F_Qx, F_Qz), (F_lx, F_lz))``, if given,
+    are Cartesian forces on the quad and on the payload (drag, wind), evaluated
+    at every RK4 stage.  Taut, they enter as generalized forces ``Q = J^T F``
+    (``J`` the Jacobian of the two positions in ``q``); slack, directly.
+    Without them the arithmetic is exactly the unforced model's."""
+
+    def __init__(self, plant, u1, tau_y, forces=None, phi_ref=0.0):
+        self.plant, self.u1, self.tau_y, self.forces, self.phi_ref = plant, u1, tau_y, forces, phi_ref
+        self.m_Q, self.m_l, self.l = plant.m_Q, plant.m_l, plant.l
+        self.at = tau_y / plant.I_yy  # constant over the step
+        self._k = (plant._phi_gain * u1, u1, plant.mll, plant.M, plant.M * plant.g)
+        if forces is not None:
+            self.taut_f, self.tension, self.slack_f = self._taut_forced, self._tension_forced, self._slack_forced
+
+    # -- taut -----------------------------------------------------------------
+    def taut_f(self, y):
+        _, _, phi, th, vx, vz, pd, om = y
+        gain, u1, mll, M, Mg = self._k
+        s, c = sin(phi), cos(phi)
+        phi_ddot = gain * sin(phi - th)
+        pd2 = pd * pd
+        x_ddot = (u1 * sin(th) - mll * s * pd2 + mll * c * phi_ddot) / M
+        z_ddot = (u1 * cos(th) - Mg - mll * c * pd2 - mll * s * phi_ddot) / M
+        return (vx, vz, pd, om, x_ddot, z_ddot, phi_ddot, self.at)
+
+    def tension(self, y, dy):
+        """``T = m_l (x_ddot sin(phi) + (z_ddot + g) cos(phi) + l phi_dot^2)``,
+        from the payload's equation along the cable."""
+        phi, pd = y[2], y[6]
+        p = self.plant
+        return p.m_l * (dy[4] * math.sin(phi) + (dy[5] + p.g) * math.cos(phi) + p.l * pd * pd)
+
+    def _forces_taut(self, y):
+        x, z, phi, _, vx, vz, pd, _ = y
+        l = self.l
+        s, c = math.sin(phi), math.cos(phi)
+        return s, c, self.forces((x, z), (vx, vz), (x - l * s, z - l * c), (vx - l * c * pd, vz + l * s * pd))
+
+    def _taut_forced(self, y):
+        th, vx, vz, pd, om = y[3], y[4], y[5], y[6], y[7]
+        p, u1 = self.plant, self.u1
+        s, c, ((FQx, FQz), (Flx, Flz)) = self._forces_taut(y)
+        Fx = u1 * math.sin(th) + FQx + Flx
+        Fz = u1 * math.cos(th) + FQz + Flz
+        mll, M = p.mll, p.M
+        # Eliminating x_ddot, z_ddot from the three equations with Q = J^T F
+        # (Q_phi = l (sin(phi) F_lz - cos(phi) F_lx)); gravity cancels.
+        phi_ddot = (M * p.l * (s * Flz - c * Flx) + mll * (c * Fx - s * Fz)) / (M * p.J - mll * mll)
+        pd2 = pd * pd
+        x_ddot = (Fx - mll * s * pd2 + mll * c * phi_ddot) / M
+        z_ddot = (Fz - M * p.g - mll * c * pd2 - mll * s * phi_ddot) / M
+        return (vx, vz, pd, om, x_ddot, z_ddot, phi_ddot, self.at)
+
+    def _tension_forced(self, y, dy):
+        s, c, (_, (Flx, Flz)) = self._forces_taut(y)
+        p, pd = self.plant, y[6]
+        return p.m_l * (dy[4] * s + (dy[5] + p.g) * c + p.l * pd * pd) - (Flx * s + Flz * c)
+
+    # -- slack ----------------------------------------------------------------
+    def slack_f(self, z):
+        th = z[2]
+        p, u1 = self.plant, self.u1
+        return (z[5], z[6], z[7], z[8], z[9],
+                u1 * math.sin(th) / p.m_Q, u1 * math.cos(th) / p.m_Q - p.g, self.at, 0.0, -p.g)
+
+    def _slack_forced(self, z):
+        th = z[2]
+        p, u1 = self.plant, self.u1
+        (FQx, FQz), (Flx, Flz) = self.forces((z[0], z[1]), (z[5], z[6]), (z[3], z[4]), (z[8], z[9]))
+        return (z[5], z[6], z[7], z[8], z[9], (u1 * math.sin(th) + FQx) / p.m_Q,
+                (u1 * math.cos(th) + FQz) / p.m_Q - p.g, self.at, Flx / p.m_l, Flz / p.m_l - p.g)
+
+    # -- the events' conversions ---------------------------------------------------
+    def to_slack(self, y):
+        x, z, phi, th, vx, vz, pd, om = y
+        l = self.l
+        s, c = math.sin(phi), math.cos(phi)
+        self.phi_ref = phi
+        return (x, z, th, x - l * s, z - l * c, vx, vz, om, vx - l * c * pd, vz + l * s * pd)
+
+    def to_taut(self, z):
+        phi, phi_dot, _ = self.plant.swing(z, self.phi_ref)
+        return (z[0], z[1], phi, z[2], z[5], z[6], phi_dot, z[7])
+
+    @staticmethod
+    def split(z):
+        return (z[0], z[1]), (z[5], z[6]), (z[3], z[4]), (z[8], z[9])
+
+    @staticmethod
+    def join(z, V_Q, V_l):
+        return tuple(z[:5]) + (V_Q[0], V_Q[1], z[7], V_l[0], V_l[1])
+
+
 class PlanarPlant:
     """The planar quad-payload dynamics, with a fixed-step integrator.
 
     scipy's ``solve_ivp`` is not used inside the step: each call costs tens of
     microseconds of setup for an 8-state system stepped 10,000 times, and
     importing scipy at FMU run time is what makes native FMI hosts crash at
-    exit (issue 5).  Accuracy is checked against ``solve_ivp`` in the tests.
+    exit.  Accuracy is checked against ``solve_ivp`` in the tests.
     """
 
-    def __init__(self, m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0):
-        require_positive("m_Q", m_Q)
-        require_nonnegative("m_l", m_l)
-        require_positive("l", l)
-        require_positive("g", g)
-        require_positive("I_yy", I_yy)
-        require_nonnegative("I_l", I_l)
-        if m_l == 0.0 and I_l == 0.0:
+    def __init__(self, **parameters):
+        p = check_parameters(PARAMETERS + CABLE_PARAMETERS, parameters, "plant parameter")
+        if p["m_l"] == 0.0 and p["I_l"] == 0.0:
             # The swing coordinate would carry no inertia at all.
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        self.m_Q, self.m_l, self.l, self.g, self.I_yy, self.I_l = m_Q, m_l, l, g, I_yy, I_l
+        check_cable(p)
+        self.cable_model, self.restitution = p["cable_model"], float(p["restitution"])
+        m_Q, m_l, l = self.m_Q, self.m_l, self.l = p["m_Q"], p["m_l"], p["l"]
+        self.g, self.I_yy, self.I_l = p["g"], p["I_yy"], p["I_l"]
         self.M = m_Q + m_l
-        self.J = m_l * l * l + I_l
+        self.J = m_l * l * l + self.I_l
         self.mll = m_l * l
         self._phi_gain = -self.mll / (self.M * self.J - self.mll * self.mll)
 
-    # -- dynamics -----------------------------------------------------------
+    def system(self, u1, tau_y, forces=None, phi_ref=0.0):
+        return PlanarSystem(self, u1, tau_y, forces, phi_ref)
+
+    # -- dynamics (taut) --------------------------------------------------------
     def accelerations(self, phi, theta, phi_dot, u1, tau_y):
         """Return ``(x_ddot, z_ddot, phi_ddot, theta_ddot)``."""
-        s, c = math.sin(phi), math.cos(phi)
-        phi_ddot = self._phi_gain * u1 * math.sin(phi - theta)
-        mll, M = self.mll, self.M
-        pd2 = phi_dot * phi_dot
-        x_ddot = (u1 * math.sin(theta) - mll * s * pd2 + mll * c * phi_ddot) / M
-        z_ddot = (u1 * math.cos(theta) - M * self.g - mll * c * pd2 - mll * s * phi_ddot) / M
-        return x_ddot, z_ddot, phi_ddot, tau_y / self.I_yy
+        d = self.system(u1, tau_y).taut_f((0.0, 0.0, phi, theta, 0.0, 0.0, phi_dot, 0.0))
+        return d[4], d[5], d[6], d[7]
 
-    def derivatives(self, state, u1, tau_y):
-        _, _, phi, theta, vx, vz, phi_dot, omega = state
-        ax, az, aphi, atheta = self.accelerations(phi, theta, phi_dot, u1, tau_y)
-        return (vx, vz, phi_dot, omega, ax, az, aphi, atheta)
+    def derivatives(self, state, u1, tau_y, forces=None):
+        return self.system(u1, tau_y, forces).taut_f(state)
 
-    def cable_tension(self, state, u1, tau_y):
-        """Axial force in the cable (N); zero or less means the model's
-        taut-cable assumption no longer holds.
+    def cable_tension(self, state, u1, tau_y, forces=None):
+        """Axial force in the cable (N) in the taut model; zero or less means
+        the cable cannot be taut."""
+        sys = self.system(u1, tau_y, forces)
+        return sys.tension(state, sys.taut_f(state))
 
-        From the payload's equation along the cable,
-        ``T = m_l (x_ddot sin(phi) + (z_ddot + g) cos(phi) + l phi_dot^2)``.
-        """
-        phi, phi_dot = state[2], state[6]
-        ax, az, _, _ = self.accelerations(phi, state[3], phi_dot, u1, tau_y)
-        return self.m_l * (ax * math.sin(phi) + (az + self.g) * math.cos(phi) + self.l * phi_dot * phi_dot)
-
-    def step(self, state, u1, tau_y, dt, substeps=SUBSTEPS):
-        """Advance ``state`` by ``dt`` with inputs held; classical RK4.
+    def step(self, state, u1, tau_y, dt, substeps=SUBSTEPS, forces=None):
+        """Advance a taut ``state`` by ``dt`` with inputs held (the rigid rod).
 
         Returns the new state and the smallest cable tension seen at the
         substep boundaries (so a slack episode inside a step is not missed).
         """
-        h = dt / substeps
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        acc = self.accelerations
-        x, z, phi, th, vx, vz, pd, om = state
-        at = tau_y / self.I_yy  # constant over the step
-        m_l, g, l = self.m_l, self.g, self.l
-        t_min = math.inf
-        for _ in range(substeps):
-            a1x, a1z, a1p, _ = acc(phi, th, pd, u1, tau_y)
-            tension = m_l * (a1x * math.sin(phi) + (a1z + g) * math.cos(phi) + l * pd * pd)
-            if tension < t_min:
-                t_min = tension
-            # stage 2
-            p2, t2, pd2, om2 = phi + h2 * pd, th + h2 * om, pd + h2 * a1p, om + h2 * at
-            a2x, a2z, a2p, _ = acc(p2, t2, pd2, u1, tau_y)
-            vx2, vz2 = vx + h2 * a1x, vz + h2 * a1z
-            # stage 3
-            p3, t3, pd3, om3 = phi + h2 * pd2, th + h2 * om2, pd + h2 * a2p, om + h2 * at
-            a3x, a3z, a3p, _ = acc(p3, t3, pd3, u1, tau_y)
-            vx3, vz3 = vx + h2 * a2x, vz + h2 * a2z
-            # stage 4
-            p4, t4, pd4, om4 = phi + h * pd3, th + h * om3, pd + h * a3p, om + h * at
-            a4x, a4z, a4p, _ = acc(p4, t4, pd4, u1, tau_y)
-            vx4, vz4 = vx + h * a3x, vz + h * a3z
-            x += h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4)
-            z += h6 * (vz + 2.0 * vz2 + 2.0 * vz3 + vz4)
-            phi += h6 * (pd + 2.0 * pd2 + 2.0 * pd3 + pd4)
-            th += h6 * (om + 2.0 * om2 + 2.0 * om3 + om4)
-            vx += h6 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
-            vz += h6 * (a1z + 2.0 * a2z + 2.0 * a3z + a4z)
-            pd += h6 * (a1p + 2.0 * a2p + 2.0 * a3p + a4p)
-            om += h * at
-        new_state = (x, z, phi, th, vx, vz, pd, om)
-        # kept for the FMU, which reports the tension at the communication point
-        end_tension = self.end_tension = self.cable_tension(new_state, u1, tau_y)
-        return new_state, min(t_min, end_tension)
+        sys = self.system(u1, tau_y, forces)
+        new_state, t_min, _ = cable.integrate(sys.taut_f, sys.tension, state, dt, substeps)
+        return new_state, t_min
+
+    # -- the hybrid cable ------------------------------------------------------
+    def motion(self, state):
+        """A :class:`fmus.cable.Motion` from a taut ``state`` (the swing coordinates)."""
+        return Motion(state, self.cable_model, self.restitution)
+
+    def swing(self, z, phi_ref):
+        """``(phi_l, phi_l_dot, distance)`` of a slack state, geometrically
+        from the positions: ``phi_l = atan2(x_Q - x_l, z_Q - z_l)`` (the branch
+        nearest ``phi_ref``), its rate, and ``|X_Q - X_l|``."""
+        rx, rz = z[0] - z[3], z[1] - z[4]
+        wx, wz = z[5] - z[8], z[6] - z[9]
+        d2 = rx * rx + rz * rz
+        return unwrap(math.atan2(rx, rz), phi_ref), (wx * rz - wz * rx) / d2, math.sqrt(d2)
+
+    def outputs(self, motion, phi_ref):
+        """The taut state's 8 values (swing geometric when slack), then
+        ``(x_l, z_l, vx_l, vz_l, distance)``."""
+        y = motion.y
+        if motion.mode == TAUT:
+            x, z, phi, _, vx, vz, pd, _ = y
+            s, c = math.sin(phi), math.cos(phi)
+            l = self.l
+            return tuple(y), (x - l * s, z - l * c, vx - l * c * pd, vz + l * s * pd, l)
+        phi, pd, d = self.swing(y, phi_ref)
+        return (y[0], y[1], phi, y[2], y[5], y[6], pd, y[7]), (y[3], y[4], y[8], y[9], d)
 
     # -- diagnostics ----------------------------------------------------------
     def payload_position(self, state):
@@ -160,8 +247,14 @@ class PlanarPlant:
         th, vx, vz, om = state[3], state[4], state[5], state[7]
         return u1 * (math.sin(th) * vx + math.cos(th) * vz) + tau_y * om
 
+    def energy_slack(self, z):
+        """Total mechanical energy (J) of a slack state."""
+        x, zq, th, xl, zl, vx, vz, om, vxl, vzl = z
+        return (0.5 * (self.m_Q * (vx * vx + vz * vz) + self.m_l * (vxl * vxl + vzl * vzl) + self.I_yy * om * om)
+                + self.g * (self.m_Q * zq + self.m_l * zl))
+
     def hover_thrust(self):
-        return self.M * self.g
+        return hover_thrust(self.m_Q, self.m_l, self.g)
 
 
 def check_state(state):

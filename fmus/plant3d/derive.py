@@ -65,7 +65,7 @@ What ``equations.py`` provides (all plain functions of tuples of floats,
 
 * ``dynamics(q, qd, u, p) -> (M, rhs)``: ``M`` as 8 tuples of 8 floats and
   ``rhs = f_ext - C qd - G`` (8 floats), ``u = (u1, tau_x, tau_y, tau_z)``;
-* ``coriolis_matrix(q, qd, p)``, ``gravity(q, p)``, ``generalized_force(q, u, p)``;
+* ``coriolis_matrix(q, qd, p)``, ``gravity(q, p)``;
 * ``energy(q, qd, p)``, ``power(q, qd, u, p)`` (the power of thrust and torques);
 * ``cable_tension(q, qd, qdd, p)``, ``body_rates(q, qd)``, ``payload_position(q, p)``;
 * ``solve(M, b)``: ``M^-1 b`` by an unrolled Cholesky factorization over the
@@ -352,9 +352,6 @@ BLOCKS = {d.blocks!r}
                            "Coriolis/centrifugal matrix C(q, qd) from the Christoffel symbols of M (8 tuples of 8)."))
     parts.append("\n\n")
     parts.append(_function("gravity", ("q", "p"), (q_, p_), list(d.G), "vector", "G(q) = dV/dq (8-tuple)."))
-    parts.append("\n\n")
-    parts.append(_function("generalized_force", ("q", "u", "p"), (q_, u_, p_), list(d.Q), "vector",
-                           "f_ext: thrust R [0, 0, u1] on x_Q, y_Q, z_Q; J_2^T tau on phi, theta, psi (8-tuple)."))
     parts.append("\n\n")
     parts.append(_function("energy", ("q", "qd", "p"), (q_, qd_, p_), [d.T + d.V], "scalar",
                            "Total mechanical energy T + V (J); V = 0 at z = 0."))

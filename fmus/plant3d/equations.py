@@ -160,20 +160,6 @@ def gravity(q, p):
     return (0.0, 0.0, g*(m_Q + m_l), c0*math.sin(theta_l)*math.cos(phi_l), c0*math.sin(phi_l)*math.cos(theta_l), 0.0, 0.0, 0.0)
 
 
-def generalized_force(q, u, p):
-    """f_ext: thrust R [0, 0, u1] on x_Q, y_Q, z_Q; J_2^T tau on phi, theta, psi (8-tuple)."""
-    _, _, _, _, _, phi, theta, psi = q
-    u1, tau_x, tau_y, tau_z = u
-    c0 = math.sin(phi)
-    c1 = math.sin(psi)
-    c2 = math.cos(psi)
-    c3 = math.cos(phi)
-    c4 = math.sin(theta)
-    c5 = math.cos(theta)
-    c6 = c3*c5
-    return (u1*(c0*c1 + c2*c3*c4), u1*(-c0*c2 + c1*c3*c4), c6*u1, 0.0, 0.0, tau_x, -c0*tau_z + c3*tau_y, c0*c5*tau_y - c4*tau_x + c6*tau_z)
-
-
 def energy(q, qd, p):
     """Total mechanical energy T + V (J); V = 0 at z = 0."""
     _, _, z_Q, theta_l, phi_l, phi, theta, _ = q

@@ -5,20 +5,19 @@ planar controller and estimator connect to it unchanged.
 """
 import math
 
-from pythonfmu.enums import Fmi2Status
-
+from ..cable import CABLE_PARAMETERS, SLACK, TAUT, hover_thrust
 from ..checks import ModelInputError, require_nonnegative, require_positive
-from ..fmi_slave import ComponentSlave, Port
+from ..fmi_slave import CablePlantSlave, Port, parameter_ports
 from ..sensors import CableAngleSensor
-from .model import DEFAULTS, SpatialPlant, check_state
+from .model import DEFAULTS, PARAMETERS, SUBSTEPS, SpatialPlant, check_state
 
 #: (state name, FMU name, unit, meaning); velocities under the planar plant's names
 STATES = (
     ("x_Q", "x_Q", "m", "quad position along x"),
     ("y_Q", "y_Q", "m", "quad position along y"),
     ("z_Q", "z_Q", "m", "quad altitude (z up)"),
-    ("theta_l", "theta_l", "rad", "lateral swing angle of the cable (about x)"),
-    ("phi_l", "phi_l", "rad", "longitudinal swing angle of the cable (about y)"),
+    ("theta_l", "theta_l", "rad", "lateral swing angle of the cable (about x; geometric when slack)"),
+    ("phi_l", "phi_l", "rad", "longitudinal swing angle of the cable (about y; geometric when slack)"),
     ("phi", "phi", "rad", "roll (Z-Y-X Euler angles)"),
     ("theta", "theta", "rad", "pitch"),
     ("psi", "psi", "rad", "yaw"),
@@ -32,17 +31,10 @@ STATES = (
     ("psi_dot", "psi_dot", "rad/s", "yaw-angle rate"),
 )
 _NAMES = tuple(fmu_name for _, fmu_name, _, _ in STATES)
-_HOVER = (DEFAULTS["m_Q"] + DEFAULTS["m_l"]) * DEFAULTS["g"]
+_HOVER = hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"])
 FORCES, ROTORS = 0, 1
 
-PORTS = tuple(
-    Port(name, "parameter", DEFAULTS[name], unit, meaning, min=0.0)
-    for name, unit, meaning in (
-        ("m_Q", "kg", "quadcopter mass"), ("m_l", "kg", "payload mass"), ("l", "m", "cable length"),
-        ("g", "m/s2", "gravitational acceleration"), ("I_xx", "kg.m2", "quad roll inertia"),
-        ("I_yy", "kg.m2", "quad pitch inertia"), ("I_zz", "kg.m2", "quad yaw inertia"),
-        ("I_l", "kg.m2", "payload inertia about the suspension point"))
-) + tuple(
+PORTS = parameter_ports(PARAMETERS) + tuple(
     Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}") for name, unit, meaning in
     ((n, u, m) for _, n, u, m in STATES)
 ) + (
@@ -73,20 +65,26 @@ PORTS = tuple(
     Port("phi_l_meas", "output", 0.0, "rad", "measured phi_l: true angle plus seeded Gaussian noise", depends_on=()),
     Port("theta_l_meas", "output", 0.0, "rad", "measured theta_l: true angle plus seeded Gaussian noise",
          depends_on=()),
-    Port("cable_tension", "output", 0.0, "N", "cable tension at the communication point", depends_on=()),
-    Port("cable_slack", "output", False, None, "true if the tension dropped to zero or below during the last step",
-         type="Boolean", depends_on=()),
+    Port("cable_tension", "output", 0.0, "N", "cable tension at the communication point (0 while slack)",
+         depends_on=()),
+    Port("cable_slack", "output", False, None, "true if the cable was slack at any time in the last step (rigid rod: "
+         "if its tension dropped to zero or below, where a cable would go slack)", type="Boolean", depends_on=()),
     Port("rotor_saturated", "output", False, None, "true if a rotor command was clipped to [0, f_max] in the last step",
          type="Boolean", depends_on=()),
-)
+) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in (
+    ("vx_l", "m/s", "payload velocity along x"), ("vy_l", "m/s", "payload velocity along y"),
+    ("vz_l", "m/s", "payload vertical velocity"),
+    ("cable_distance", "m", "distance between quad and payload (l while taut)"),
+    ("cable_energy_lost", "J", "kinetic energy lost in the jerks of the cable so far"))
+) + parameter_ports(CABLE_PARAMETERS)
 
 
-class QuadPayloadPlant3D(ComponentSlave):
+class QuadPayloadPlant3D(CablePlantSlave):
     description = "Spatial (8-DOF) quadcopter with a cable-suspended payload (Euler-Lagrange model)"
     PORTS = PORTS
 
     def start(self):
-        self.model = SpatialPlant(**{name: getattr(self, name) for name in DEFAULTS})
+        self.model = SpatialPlant(**{p.name: getattr(self, p.name) for p in PARAMETERS + CABLE_PARAMETERS})
         if self.input_mode not in (FORCES, ROTORS):
             raise ModelInputError(f"input_mode must be 0 (forces) or 1 (rotors), got {self.input_mode!r}")
         require_positive("L", self.L)
@@ -97,15 +95,20 @@ class QuadPayloadPlant3D(ComponentSlave):
         self.phi_sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
         self.theta_sensor = CableAngleSensor(self.theta_l_noise_std, self.noise_seed, channel=1,
                                              name="theta_l_noise_std")
-        self._slack_episode = self._saturation_episode = False
+        self.motion, self.phi_ref, self.cable_energy_lost = self.model.motion(state), state[4], 0.0
         inputs = self._inputs_now(self.start_time)
-        self._publish(state, self.model.cable_tension(state, inputs), inputs, self.start_time)
+        sys = self.model.system(inputs, phi_ref=self.phi_ref)
+        events = []
+        self.motion.settle(sys, self.start_time, events)
+        tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
+        self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events,
+                      self.start_time)
 
     def step(self, t, dt):
-        inputs = self._inputs_now(t)
-        state, tension_min = self.model.step(self.state, inputs, dt)
-        check_state(state)
-        self._publish(state, tension_min, inputs, t + dt, self.model.end_tension)
+        sys = self.model.system(self._inputs_now(t), phi_ref=self.phi_ref)
+        events = []
+        result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
+        self._publish(sys, result, events, t + dt)
 
     def _inputs_now(self, t):
         """``(u1, tau_x, tau_y, tau_z)``, through the seed's mixer in rotor mode
@@ -115,25 +118,22 @@ class QuadPayloadPlant3D(ComponentSlave):
             return (self.u1, self.tau_x, self.tau_y, self.tau_z)
         commanded = (self.f_1, self.f_2, self.f_3, self.f_4)
         f1, f2, f3, f4 = f = tuple(min(max(x, 0.0), self.f_max) for x in commanded)
-        saturated = f != commanded
-        if saturated and not self._saturation_episode:
-            self.log(f"t = {t:.6g} s: rotor thrusts {commanded} clipped to [0, {self.f_max:g}] N", Fmi2Status.warning)
-        self._saturation_episode = self.rotor_saturated = saturated
+        self.rotor_saturated = saturated = f != commanded
+        self.warn_on_onset("rotors", saturated, f"t = {t:.6g} s: rotor thrusts {commanded} clipped to "
+                           f"[0, {self.f_max:g}] N")
         return (f1 + f2 + f3 + f4, self.L * (f4 - f2), self.L * (f3 - f1), self.k_Q * (-f1 + f2 - f3 + f4))
 
-    def _publish(self, state, tension_min, inputs, t, tension=None):
-        self.state = state
+    def _publish(self, sys, result, events, t):
+        state, payload = self.model.outputs(self.motion, sys.phi_ref)
+        if not all(map(math.isfinite, state + payload + result[2:])):
+            raise ModelInputError(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(_NAMES, state))}")
+        if self.motion.mode == TAUT:  # slack, the swing angles are only outputs
+            check_state(state)
         for name, value in zip(_NAMES, state):
             setattr(self, name, value)
+        self.phi_ref = self.phi_l
         self.omega_x, self.omega_y, self.omega_z = self.model.body_rates(state)
-        self.x_l, self.y_l, self.z_l = self.model.payload_position(state)
+        (self.x_l, self.y_l, self.z_l, self.vx_l, self.vy_l, self.vz_l, self.cable_distance) = payload
         self.phi_l_meas = self.phi_sensor.measure(self.phi_l)
         self.theta_l_meas = self.theta_sensor.measure(self.theta_l)
-        self.cable_tension = self.model.cable_tension(state, inputs) if tension is None else tension
-        slack = tension_min <= 0.0
-        if slack and not self._slack_episode:
-            self.log(f"t = {t:.6g} s: cable tension {tension_min:.4g} N <= 0: the cable went slack and "
-                     "the taut-cable model no longer holds", Fmi2Status.warning)
-        self._slack_episode = self.cable_slack = slack
-        if not math.isfinite(self.cable_tension):
-            raise ModelInputError(f"t = {t:.6g} s: the cable tension is not finite")
+        self.report_cable(result, events, t)

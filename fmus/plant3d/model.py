@@ -51,10 +51,24 @@ on its pitch (nor on ``phi_l``; here ``phi_l`` is unlimited too).
 
 ``step`` returns ``(new_state, minimum cable tension at the substep
 boundaries)``, as the planar plant's does.
+
+The taut/slack cable
+--------------------
+As in the planar plant (:mod:`fmus.cable`): slack, the state is
+:data:`SLACK_NAMES`, the quad's position and attitude and the payload's own
+position, then their rates.  The quad's attitude equations do not couple with
+translation and swing (the mass matrix is block diagonal, ``equations.BLOCKS``),
+so they are the same in both modes; the slack quad is the generated model with
+a massless payload (``m_l = 0``, and a unit ``I_l`` that leaves the then
+meaningless swing coordinates at rest), which is exactly a free rigid body
+under thrust, torques and gravity.  The swing angles of a slack cable are
+geometric: ``theta_l = asin((y_l - y_Q)/d)``, ``phi_l = atan2(x_Q - x_l, z_Q - z_l)``.
 """
 import math
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust,
+                     integrate, unwrap)
+from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
 from . import equations
 
 Q_NAMES = equations.Q_NAMES
@@ -63,11 +77,21 @@ STATE_NAMES = Q_NAMES + QD_NAMES
 INPUT_NAMES = equations.INPUT_NAMES
 PARAM_NAMES = equations.PARAM_NAMES
 
-#: Default parameters: the seed's masses, length and gravity; the seed gives
-#: no inertia: I_yy as in the planar plant, I_xx and I_zz our choice (a
-#: quadcopter is roughly symmetric in roll and pitch; these defaults are not,
-#: so that the tests see every inertia term), point-mass payload.
-DEFAULTS = dict(m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_xx=0.01, I_yy=0.02, I_zz=0.03, I_l=0.0)
+SLACK_NAMES = ("x_Q", "y_Q", "z_Q", "phi", "theta", "psi", "x_l", "y_l", "z_l",
+               "x_Q_dot", "y_Q_dot", "z_Q_dot", "phi_dot", "theta_dot", "psi_dot", "vx_l", "vy_l", "vz_l")
+
+#: The plant's parameters, declared once for the model and its FMU, in the
+#: order of the generated equations: the seed's masses, length and gravity;
+#: the seed gives no inertia: I_yy as in the planar plant, I_xx and I_zz our
+#: choice (a quadcopter is roughly symmetric in roll and pitch; these defaults
+#: are not, so that the tests see every inertia term), point-mass payload.
+PARAMETERS = MASS_PARAMETERS + (
+    Parameter("I_xx", 0.01, "kg.m2", "quad roll inertia", "> 0"),
+    Parameter("I_yy", 0.02, "kg.m2", "quad pitch inertia", "> 0"),
+    Parameter("I_zz", 0.03, "kg.m2", "quad yaw inertia", "> 0"),
+    I_L_PARAMETER,
+)
+DEFAULTS = defaults(PARAMETERS)
 
 #: Classical RK4 substeps per communication step, as in the planar plant.
 SUBSTEPS = 3
@@ -107,13 +131,6 @@ def check_state(state):
     check_angles(state)
 
 
-def check_inputs(inputs):
-    if len(inputs) != len(INPUT_NAMES):
-        raise ModelInputError(f"the inputs are {INPUT_NAMES}, got {len(inputs)} values")
-    for name, value in zip(INPUT_NAMES, inputs):
-        require_finite(name, value)
-
-
 def from_planar(state):
     """The spatial state of a planar state ``(x_Q, z_Q, phi_l, theta, vx_Q, vz_Q, phi_l_dot, omega_y)``."""
     x, z, phi_l, th, vx, vz, pd, om = state
@@ -125,34 +142,118 @@ def to_planar(state):
     return (state[0], state[2], state[4], state[6], state[8], state[10], state[12], state[14])
 
 
+class SpatialSystem:
+    """The spatial dynamics with the inputs and external forces held over a
+    step, as :class:`fmus.plant.model.PlanarSystem`; ``forces(X_Q, V_Q, X_l,
+    V_l) -> ((F_Qx, F_Qy, F_Qz), (F_lx, F_ly, F_lz))``."""
+
+    def __init__(self, plant, inputs, forces=None, phi_ref=0.0):
+        self.plant, self.u, self.forces, self.phi_ref = plant, tuple(inputs), forces, phi_ref
+        self.m_Q, self.m_l, self.l = plant.m_Q, plant.m_l, plant.l
+        if forces is not None:
+            self.taut_f, self.tension = self._taut_forced, self._tension_forced
+
+    def taut_f(self, y):
+        return tuple(y[8:]) + tuple(self.plant._qdd(y[:8], y[8:], self.u))
+
+    def tension(self, y, dy):
+        return equations.cable_tension(y[:8], y[8:], dy[8:], self.plant.p)
+
+    def payload(self, y):
+        """Payload position and velocity of a taut state, and the swing
+        Jacobian's columns ``dX_l/dtheta_l``, ``dX_l/dphi_l``."""
+        x, yq, z, theta_l, phi_l = y[0:5]
+        l = self.l
+        st, ct = math.sin(theta_l), math.cos(theta_l)
+        sp, cp = math.sin(phi_l), math.cos(phi_l)
+        d_theta = (l * st * sp, l * ct, l * st * cp)
+        d_phi = (-l * ct * cp, 0.0, l * ct * sp)
+        X_l = (x - l * ct * sp, yq + l * st, z - l * ct * cp)
+        V_l = tuple(y[8 + i] + d_theta[i] * y[11] + d_phi[i] * y[12] for i in range(3))
+        return X_l, V_l, d_theta, d_phi
+
+    def _taut_forced(self, y):
+        q, v = y[:8], y[8:]
+        X_l, V_l, d_theta, d_phi = self.payload(y)
+        F_Q, F_l = self.forces(tuple(q[:3]), tuple(v[:3]), X_l, V_l)
+        check_angles(q)
+        M, rhs = equations.dynamics(q, v, self.u, self.plant.p)
+        rhs = list(rhs)
+        for i in range(3):  # Q = J^T F; the quad's Jacobian is the identity on x_Q, y_Q, z_Q
+            rhs[i] += F_Q[i] + F_l[i]
+        rhs[3] += d_theta[0] * F_l[0] + d_theta[1] * F_l[1] + d_theta[2] * F_l[2]
+        rhs[4] += d_phi[0] * F_l[0] + d_phi[2] * F_l[2]
+        return tuple(v) + tuple(equations.solve(M, rhs))
+
+    def _tension_forced(self, y, dy):
+        X_l, V_l, _, _ = self.payload(y)
+        _, F_l = self.forces(tuple(y[:3]), tuple(y[8:11]), X_l, V_l)
+        n = [(a - b) / self.l for a, b in zip(y[:3], X_l)]
+        return equations.cable_tension(y[:8], y[8:], dy[8:], self.plant.p) - sum(a * b for a, b in zip(n, F_l))
+
+    def slack_f(self, z):
+        x, yq, zq, ph, th, ps = z[0:6]
+        vx, vy, vz, ph_d, th_d, ps_d = z[9:15]
+        plant = self.plant
+        qdd = plant._qdd((x, yq, zq, 0.0, 0.0, ph, th, ps), (vx, vy, vz, 0.0, 0.0, ph_d, th_d, ps_d),
+                         self.u, plant.p_free)
+        if self.forces is None:
+            return tuple(z[9:]) + (qdd[0], qdd[1], qdd[2], qdd[5], qdd[6], qdd[7], 0.0, 0.0, -plant.g)
+        F_Q, F_l = self.forces(tuple(z[0:3]), tuple(z[9:12]), tuple(z[6:9]), tuple(z[15:18]))
+        m_Q, m_l = self.m_Q, self.m_l
+        return tuple(z[9:]) + (qdd[0] + F_Q[0] / m_Q, qdd[1] + F_Q[1] / m_Q, qdd[2] + F_Q[2] / m_Q,
+                               qdd[5], qdd[6], qdd[7], F_l[0] / m_l, F_l[1] / m_l, F_l[2] / m_l - plant.g)
+
+    def to_slack(self, y):
+        X_l, V_l, _, _ = self.payload(y)
+        self.phi_ref = y[4]
+        return (y[0], y[1], y[2], y[5], y[6], y[7]) + X_l + (y[8], y[9], y[10], y[13], y[14], y[15]) + V_l
+
+    def to_taut(self, z):
+        theta_l, phi_l, theta_l_dot, phi_l_dot, _ = self.plant.swing(z, self.phi_ref)
+        q = (z[0], z[1], z[2], theta_l, phi_l, z[3], z[4], z[5])
+        check_angles(q)
+        return q + (z[9], z[10], z[11], theta_l_dot, phi_l_dot, z[12], z[13], z[14])
+
+    @staticmethod
+    def split(z):
+        return tuple(z[0:3]), tuple(z[9:12]), tuple(z[6:9]), tuple(z[15:18])
+
+    @staticmethod
+    def join(z, V_Q, V_l):
+        return tuple(z[:9]) + tuple(V_Q) + tuple(z[12:15]) + tuple(V_l)
+
+
 class SpatialPlant:
     """The spatial quad-payload dynamics, with a fixed-step RK4 integrator."""
 
-    def __init__(self, m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_xx=0.01, I_yy=0.02, I_zz=0.03, I_l=0.0):
-        require_positive("m_Q", m_Q)
-        require_nonnegative("m_l", m_l)
-        require_positive("l", l)
-        require_positive("g", g)
-        require_positive("I_xx", I_xx)
-        require_positive("I_yy", I_yy)
-        require_positive("I_zz", I_zz)
-        require_nonnegative("I_l", I_l)
-        if m_l == 0.0 and I_l == 0.0:
+    def __init__(self, **parameters):
+        values = check_parameters(PARAMETERS + CABLE_PARAMETERS, parameters, "plant parameter")
+        if values["m_l"] == 0.0 and values["I_l"] == 0.0:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
+        check_cable(values)
+        self.cable_model, self.restitution = values["cable_model"], float(values["restitution"])
+        m_Q, m_l, l, g, I_xx, I_yy, I_zz, I_l = (values[p.name] for p in PARAMETERS)
         self.m_Q, self.m_l, self.l, self.g = m_Q, m_l, l, g
         self.I_xx, self.I_yy, self.I_zz, self.I_l = I_xx, I_yy, I_zz, I_l
         self.M = m_Q + m_l
         #: parameters in the order of the generated equations
         self.p = (m_Q, m_l, l, g, I_xx, I_yy, I_zz, I_l)
+        #: the quad alone: a massless payload with a unit inertia that keeps the
+        #: swing coordinates at rest (see the module docstring)
+        self.p_free = (m_Q, 0.0, l, g, I_xx, I_yy, I_zz, 1.0)
+
+    def system(self, inputs, forces=None, phi_ref=0.0):
+        return SpatialSystem(self, inputs, forces, phi_ref)
 
     # -- dynamics -----------------------------------------------------------
     def mass_matrix(self, q):
         """``M(q)``, 8 tuples of 8."""
         return equations.dynamics(q, (0.0,) * 8, (0.0,) * 4, self.p)[0]
 
-    def _qdd(self, q, qd, u):
+    def _qdd(self, q, qd, u, p=None):
         check_angles(q)
-        M, rhs = equations.dynamics(q, qd, u, self.p)
+        M, rhs = equations.dynamics(q, qd, u, self.p if p is None else p)
         try:
             return equations.solve(M, rhs)
         except ArithmeticError as error:  # cannot happen inside the angle limits
@@ -162,53 +263,57 @@ class SpatialPlant:
         """``qdd`` (8-tuple) solving ``M(q) qdd = f_ext - C(q, qd) qd - G(q)``."""
         return tuple(self._qdd(q, qd, (u1, tau_x, tau_y, tau_z)))
 
-    def derivatives(self, state, inputs):
+    def derivatives(self, state, inputs, forces=None):
         """Time derivative of the 16-value state with inputs ``(u1, tau_x, tau_y, tau_z)``."""
-        return tuple(state[8:]) + tuple(self._qdd(state[:8], state[8:], tuple(inputs)))
+        return self.system(inputs, forces).taut_f(state)
 
-    def cable_tension(self, state, inputs):
-        """Axial force in the cable (N); zero or less means the taut-cable
-        assumption no longer holds.  ``T = m_l (a_l + g e_z) . n``, ``n`` the
-        unit vector from payload to quad; the planar plant's formula in the plane."""
-        q, qd = state[:8], state[8:]
-        return equations.cable_tension(q, qd, self._qdd(q, qd, tuple(inputs)), self.p)
+    def cable_tension(self, state, inputs, forces=None):
+        """Axial force in the cable (N) in the taut model; zero or less means
+        the cable cannot be taut.  ``T = m_l (a_l + g e_z) . n - F_l . n``, ``n``
+        the unit vector from payload to quad; the planar plant's formula in the plane."""
+        sys = self.system(inputs, forces)
+        return sys.tension(state, sys.taut_f(state))
 
-    def step(self, state, inputs, dt, substeps=SUBSTEPS):
-        """Advance ``state`` by ``dt`` with ``inputs`` held; classical RK4 in ``substeps``.
+    def step(self, state, inputs, dt, substeps=SUBSTEPS, forces=None):
+        """Advance a taut ``state`` by ``dt`` with ``inputs`` held (the rigid rod).
 
         Returns the new state (16-tuple) and the smallest cable tension seen at
         the substep boundaries, like :meth:`PlanarPlant.step`.
         """
-        u = tuple(inputs)
-        h = dt / substeps
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        acc = self._qdd
-        tension = equations.cable_tension
-        p = self.p
-        q = list(state[:8])
-        v = list(state[8:])
-        r8 = range(8)
-        t_min = math.inf
-        for _ in range(substeps):
-            a1 = acc(q, v, u)
-            t = tension(q, v, a1, p)
-            if t < t_min:
-                t_min = t
-            q2 = [q[i] + h2 * v[i] for i in r8]
-            v2 = [v[i] + h2 * a1[i] for i in r8]
-            a2 = acc(q2, v2, u)
-            q3 = [q[i] + h2 * v2[i] for i in r8]
-            v3 = [v[i] + h2 * a2[i] for i in r8]
-            a3 = acc(q3, v3, u)
-            q4 = [q[i] + h * v3[i] for i in r8]
-            v4 = [v[i] + h * a3[i] for i in r8]
-            a4 = acc(q4, v4, u)
-            q = [q[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in r8]
-            v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in r8]
-        # kept for the FMU, which reports the tension at the communication point
-        end = self.end_tension = tension(q, v, acc(q, v, u), p)
-        return tuple(q) + tuple(v), min(t_min, end)
+        sys = self.system(inputs, forces)
+        new_state, t_min, _ = integrate(sys.taut_f, sys.tension, tuple(state), dt, substeps)
+        return new_state, t_min
+
+    # -- the hybrid cable ------------------------------------------------------
+    def motion(self, state):
+        return Motion(state, self.cable_model, self.restitution)
+
+    def swing(self, z, phi_ref):
+        """``(theta_l, phi_l, theta_l_dot, phi_l_dot, distance)`` of a slack
+        state, geometrically from the positions (``phi_l`` on the branch
+        nearest ``phi_ref``)."""
+        r = (z[6] - z[0], z[7] - z[1], z[8] - z[2])  # from quad to payload
+        w = (z[15] - z[9], z[16] - z[10], z[17] - z[11])
+        d = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        u = [c / d for c in r]
+        theta_l = math.asin(max(-1.0, min(1.0, u[1])))
+        phi_l = unwrap(math.atan2(-u[0], -u[2]), phi_ref)
+        radial = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
+        du = [(a - radial * b) / d for a, b in zip(w, u)]  # the unit vector's rate
+        ct = math.cos(theta_l)
+        return (theta_l, phi_l, du[1] / ct, (math.sin(phi_l) * du[2] - math.cos(phi_l) * du[0]) / ct, d)
+
+    def outputs(self, motion, phi_ref):
+        """The taut state's 16 values (swing geometric when slack), then
+        ``(x_l, y_l, z_l, vx_l, vy_l, vz_l, distance)``."""
+        y = motion.y
+        if motion.mode == TAUT:
+            X_l, V_l, _, _ = self.system((0.0,) * 4).payload(y)
+            return tuple(y), X_l + V_l + (self.l,)
+        theta_l, phi_l, theta_l_dot, phi_l_dot, d = self.swing(y, phi_ref)
+        state = (y[0], y[1], y[2], theta_l, phi_l, y[3], y[4], y[5],
+                 y[9], y[10], y[11], theta_l_dot, phi_l_dot, y[12], y[13], y[14])
+        return state, tuple(y[6:9]) + tuple(y[15:18]) + (d,)
 
     # -- diagnostics ----------------------------------------------------------
     def energy(self, state):
@@ -227,5 +332,13 @@ class SpatialPlant:
         """``(x_l, y_l, z_l)`` (m)."""
         return equations.payload_position(state[:8], self.p)
 
+    def energy_slack(self, z):
+        """Total mechanical energy (J) of a slack state: the quad's (the
+        generated energy with a massless payload at rest) plus the payload's."""
+        q = (z[0], z[1], z[2], 0.0, 0.0, z[3], z[4], z[5])
+        qd = (z[9], z[10], z[11], 0.0, 0.0, z[12], z[13], z[14])
+        v2 = z[15] * z[15] + z[16] * z[16] + z[17] * z[17]
+        return equations.energy(q, qd, self.p_free) + self.m_l * (0.5 * v2 + self.g * z[8])
+
     def hover_thrust(self):
-        return self.M * self.g
+        return hover_thrust(self.m_Q, self.m_l, self.g)

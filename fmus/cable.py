@@ -1,0 +1,317 @@
+"""What both plants share: the RK4 substep, the cable's two modes and its events.
+
+The cable is either a rigid rod (``cable_model = 0``, the paper's: it pushes
+as well as pulls) or a taut/slack cable (``cable_model = 1``):
+
+* **taut**: the plant's Euler-Lagrange equations in its swing coordinates,
+  while the tension they imply is >= 0;
+* **slack**: the quad flies alone under thrust, torques and gravity, the
+  payload ballistically (both under the external forces, if any); the cable
+  carries nothing.  The state holds the payload's own position and velocity.
+
+Taut -> slack when the taut tension would go negative; slack -> taut when the
+quad-payload distance comes back to ``l`` while they separate.  Then an
+impulse ``P`` along the cable (:func:`jerk`) removes the separating velocity,
+or reverses ``restitution`` times it.  Both events are located inside the RK4
+substep: the substep is re-integrated from its start with a shorter step
+until the event function changes sign within :data:`EVENT_TIME_TOL`
+(Illinois regula falsi), the rest of the substep is integrated in the new mode,
+and the substep grid is kept, so a step without an event is exactly the rigid
+model's step.  Events are seen at substep ends: a slack interval or a
+tension dip shorter than a substep (3.3 ms) that begins and ends inside one
+substep goes unnoticed.
+
+A plant provides a *system* object per step (inputs and external forces
+bound) with: ``taut_f(y)``, ``tension(y, dy)``, ``slack_f(z)``,
+``to_slack(y)``, ``to_taut(z)``, ``split(z) -> (X_Q, V_Q, X_l, V_l)``,
+``join(z, V_Q, V_l)`` and the masses ``m_Q``, ``m_l`` and length ``l``.
+"""
+import math
+from typing import NamedTuple
+
+from .checks import ModelInputError, Parameter
+
+RIGID, HYBRID = 0, 1
+TAUT, SLACK = 0, 1
+
+#: What both plants' parameters begin with: the paper's masses, length and gravity.
+MASS_PARAMETERS = (
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass", "> 0"),
+    Parameter("m_l", 0.5, "kg", "payload mass", ">= 0"),
+    Parameter("l", 0.75, "m", "cable length", "> 0"),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+)
+#: ... and end with: the payload's inertia (0, a point mass, by default).
+I_L_PARAMETER = Parameter("I_l", 0.0, "kg.m2", "payload inertia about the suspension point", ">= 0")
+
+#: The cable's parameters (both plants').
+CABLE_PARAMETERS = (
+    Parameter("cable_model", HYBRID, None, "0: rigid rod (the paper's model); 1: a cable that can go slack "
+              "and snaps taut with a jerk", ">= 0", type="Integer"),
+    Parameter("restitution", 0.0, "1", "restitution e in [0, 1] of the jerk when the cable snaps taut "
+              "(0: inelastic, 1: elastic rebound)", ">= 0"),
+)
+
+
+def hover_thrust(m_Q, m_l, g):
+    """The thrust that holds quad and payload still: (m_Q + m_l) g."""
+    return (m_Q + m_l) * g
+
+
+def check_cable(values):
+    """The cable's parameters, and what the slack model needs of the payload."""
+    model, e = values["cable_model"], values["restitution"]
+    if model not in (RIGID, HYBRID):
+        raise ModelInputError(f"cable_model must be 0 (rigid rod) or 1 (taut/slack cable), got {model!r}")
+    if not 0.0 <= e <= 1.0:
+        raise ModelInputError(f"restitution must be in [0, 1], got {e!r}")
+    if model == HYBRID:
+        # A slack cable leaves a point mass flying on its own; a payload with
+        # rotational inertia about the suspension point, or none at all, has
+        # no free flight in this model.
+        if values["I_l"] != 0.0:
+            raise ModelInputError(f"I_l must be 0 with cable_model = 1 (a point-mass payload), got {values['I_l']!r}")
+        if not values["m_l"] > 0.0:
+            raise ModelInputError(f"m_l must be > 0 with cable_model = 1, got {values['m_l']!r}")
+
+
+def unwrap(angle, reference):
+    """``angle`` plus the multiple of 2 pi that brings it nearest ``reference``."""
+    return angle + 2.0 * math.pi * round((reference - angle) / (2.0 * math.pi))
+
+
+#: Events are located to this width in time (s).
+EVENT_TIME_TOL = 1e-12
+#: A slack phase may end only after the distance has been this much (relative,
+#: on ``d^2 - l^2``) inside the cable's length, or when it goes this far beyond
+#: it: right after the cable slackens the distance equals ``l`` to round-off,
+#: and without the margin round-off would snap it taut at once.
+GAP_TOL = 1e-10
+#: Rebounds (``restitution > 0``) per communication step before the remaining
+#: jerks of the step are made inelastic; a jerk slower than MIN_REBOUND_SPEED
+#: is inelastic too.  Together they end the endless chain of ever smaller
+#: rebounds (a Zeno chain, as of a bouncing ball) in finite time.
+MAX_REBOUNDS = 8
+MIN_REBOUND_SPEED = 1e-4
+#: Any further event in one communication step is an error, not a hang.
+MAX_EVENTS = 64
+
+
+class CableEvent(NamedTuple):
+    t: float  # s
+    kind: str  # "slack", "taut" (inelastic jerk) or "rebound"
+    impulse: float  # N s, along the cable
+    energy_lost: float  # J
+
+
+def _rk4_source(n):
+    """Python source of :func:`rk4` unrolled for ``n`` states: per state the
+    same operations as the loops it replaces, at half their cost in a
+    CPython interpreter (no per-element iteration)."""
+    y = [f"y{i}" for i in range(n)]
+    k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
+
+    def stage(h, j):
+        return "(" + ", ".join(f"{a} + {h} * {b}" for a, b in zip(y, k(j))) + ",)"
+
+    lines = [f"def rk4_{n}(f, y, h, k1):",
+             f"    {', '.join(y)}, = y",
+             f"    {', '.join(k(1))}, = k1",
+             "    h2 = 0.5 * h",
+             f"    {', '.join(k(2))}, = f({stage('h2', 1)})",
+             f"    {', '.join(k(3))}, = f({stage('h2', 2)})",
+             f"    {', '.join(k(4))}, = f({stage('h', 3)})",
+             "    h6 = h / 6.0",
+             "    return (" + ", ".join(f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
+                                      for a, b, c, d, e in zip(y, k(1), k(2), k(3), k(4))) + ",)"]
+    return "\n".join(lines) + "\n"
+
+
+_RK4 = {}
+
+
+def rk4(f, y, h, k1):
+    """One classical RK4 step of ``y' = f(y)`` from ``y`` with ``k1 = f(y)``."""
+    n = len(y)
+    step = _RK4.get(n)
+    if step is None:
+        namespace = {}
+        exec(_rk4_source(n), namespace)  # a fixed template, no outside input
+        step = _RK4[n] = namespace[f"rk4_{n}"]
+    return step(f, y, h, k1)
+
+
+def integrate(f, tension, y, dt, substeps):
+    """``substeps`` RK4 substeps over ``dt``; the tension hook is evaluated at
+    every substep boundary from the stage-1 derivative (so it costs nothing).
+
+    Returns ``(y, smallest tension at the boundaries, tension at the end)``."""
+    h = dt / substeps
+    k = f(y)
+    t_min = math.inf
+    for _ in range(substeps):
+        t = tension(y, k)
+        if t < t_min:
+            t_min = t
+        y = rk4(f, y, h, k)
+        k = f(y)
+    end = tension(y, k)
+    return y, min(t_min, end), end
+
+
+def jerk(X_Q, V_Q, X_l, V_l, m_Q, m_l, e):
+    """The impulse along the cable when it snaps taut.
+
+    ``n = (X_Q - X_l)/|X_Q - X_l|``, separating speed ``s = n . (V_Q - V_l)``;
+    an impulse ``P = (1 + e) mu s`` (``mu = m_Q m_l/(m_Q + m_l)``, the reduced
+    mass along the cable) pulls the payload along ``+n`` and the quad along
+    ``-n``, so that the separating speed becomes ``-e s``.  Momentum is
+    conserved by construction; the kinetic energy lost is
+    ``1/2 mu s^2 (1 - e^2)``.  Returns ``(V_Q', V_l', P, energy lost)``."""
+    r = [a - b for a, b in zip(X_Q, X_l)]
+    d = math.sqrt(sum(c * c for c in r))
+    n = [c / d for c in r]
+    s = sum(a * (b - c) for a, b, c in zip(n, V_Q, V_l))
+    mu = m_Q * m_l / (m_Q + m_l)
+    P = (1.0 + e) * mu * s
+    V_Q = tuple(v - P / m_Q * c for v, c in zip(V_Q, n))
+    V_l = tuple(v + P / m_l * c for v, c in zip(V_l, n))
+    return V_Q, V_l, P, 0.5 * mu * s * s * (1.0 - e * e)
+
+
+def gap_and_rate(sys, z):
+    """``(|X_Q - X_l|^2 - l^2, (X_Q - X_l) . (V_Q - V_l))``: the event function
+    of the slack phase and its sign of separation."""
+    X_Q, V_Q, X_l, V_l = sys.split(z)
+    r = [a - b for a, b in zip(X_Q, X_l)]
+    return sum(c * c for c in r) - sys.l * sys.l, sum(a * (b - c) for a, b, c in zip(r, V_Q, V_l))
+
+
+def _locate(G, before, b, gb_value, tol=EVENT_TIME_TOL):
+    """The event in ``(0, b]``: ``G(s) -> (value, data)``, ``before(value)``
+    true at ``s = 0`` and false at ``b``.  Illinois regula falsi on ``[a, b]``;
+    returns ``(a, data at a)``, the last point before the event, within
+    ``tol`` of it."""
+    a, (ga, data_a) = 0.0, G(0.0)
+    gb = gb_value
+    side = 0
+    for _ in range(200):
+        if b - a <= tol:
+            break
+        c = b - gb * (b - a) / (gb - ga) if gb != ga else 0.5 * (a + b)
+        if not a < c < b:
+            c = 0.5 * (a + b)
+        gc, data_c = G(c)
+        if before(gc):
+            a, ga, data_a = c, gc, data_c
+            if side == -1:
+                gb *= 0.5
+            side = -1
+        else:
+            b, gb = c, gc
+            if side == 1:
+                ga *= 0.5
+            side = 1
+    return a, data_a
+
+
+class Motion:
+    """The plant's state in its current mode, stepped by :meth:`advance`.
+
+    ``mode`` is TAUT (``y`` in the plant's swing coordinates) or SLACK (``y``
+    holds the payload's own position and velocity).  ``armed`` says whether a
+    slack phase may end (see :data:`GAP_TOL`)."""
+
+    def __init__(self, y, model, restitution=0.0, mode=TAUT):
+        self.y, self.model, self.e = tuple(y), model, restitution
+        self.mode, self.armed = mode, False
+
+    def advance(self, sys, t0, dt, substeps, events):
+        """Advance by ``dt`` (inputs held in ``sys``), appending the events to
+        ``events``.  Returns ``(smallest taut tension seen, slack at any time
+        in the step, tension at the end (0 if slack))``."""
+        y, mode = self.y, self.mode
+        if self.model == RIGID:
+            self.y, t_min, end = integrate(sys.taut_f, sys.tension, y, dt, substeps)
+            return t_min, t_min <= 0.0, end
+        h = dt / substeps
+        t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
+        k = sys.taut_f(y) if mode == TAUT else None
+        T_next = None  # the tension at the end of the last taut substep, the next one's start
+        for i in range(substeps):
+            t, rem = t0 + i * h, h
+            while rem > 0.0:
+                if len(events) - count > MAX_EVENTS:
+                    raise ModelInputError(f"more than {MAX_EVENTS} cable events in the step from t = {t0:.6g} s")
+                if mode == TAUT:
+                    T = sys.tension(y, k) if T_next is None else T_next
+                    T_next = None
+                    if T < 0.0:  # the cable would push: it goes slack here
+                        y, mode, self.armed, slack_seen = sys.to_slack(y), SLACK, False, True
+                        events.append(CableEvent(t, "slack", 0.0, 0.0))
+                        continue
+                    t_min = min(t_min, T)
+                    y1 = rk4(sys.taut_f, y, rem, k)
+                    k1 = sys.taut_f(y1)
+                    T1 = sys.tension(y1, k1)
+                    if T1 >= 0.0:
+                        y, k, rem, T_next = y1, k1, 0.0, T1
+                        continue
+
+                    def G(s, y=y, k=k):
+                        ys = rk4(sys.taut_f, y, s, k) if s > 0.0 else y
+                        ks = sys.taut_f(ys) if s > 0.0 else k
+                        return sys.tension(ys, ks), ys
+
+                    s, y = _locate(G, lambda T: T >= 0.0, rem, T1)
+                    t, rem = t + s, rem - s
+                    y, mode, self.armed, slack_seen = sys.to_slack(y), SLACK, False, True
+                    events.append(CableEvent(t, "slack", 0.0, 0.0))
+                    continue
+                # slack
+                f = sys.slack_f
+                kz = f(y)
+                y1 = rk4(f, y, rem, kz)
+                gap1, rate1 = gap_and_rate(sys, y1)
+                tol = GAP_TOL * sys.l * sys.l
+                if not (gap1 >= 0.0 and rate1 > 0.0 and (self.armed or gap1 > tol)):
+                    if gap1 < -tol:
+                        self.armed = True
+                    y, rem = y1, 0.0
+                    continue
+                gap0 = gap_and_rate(sys, y)[0]
+                if gap0 < 0.0:
+                    def G(s, y=y, kz=kz):
+                        ys = rk4(f, y, s, kz) if s > 0.0 else y
+                        return gap_and_rate(sys, ys)[0], ys
+
+                    s, y = _locate(G, lambda g: g < 0.0, rem, gap1)
+                else:  # taut already at the substep's start: jerk there
+                    s = 0.0
+                t, rem = t + s, rem - s
+                X_Q, V_Q, X_l, V_l = sys.split(y)
+                gap, rate = gap_and_rate(sys, y)
+                speed = rate / math.sqrt(gap + sys.l * sys.l)  # the separating speed
+                e = self.e if rebounds < MAX_REBOUNDS and self.e * speed >= MIN_REBOUND_SPEED else 0.0
+                V_Q1, V_l1, P, lost = jerk(X_Q, V_Q, X_l, V_l, sys.m_Q, sys.m_l, e)
+                y = sys.join(y, V_Q1, V_l1)
+                if e > 0.0:  # the payload bounces back into the cable's circle
+                    rebounds += 1
+                    self.armed = False
+                    events.append(CableEvent(t, "rebound", P, lost))
+                else:
+                    y, mode = sys.to_taut(y), TAUT
+                    k = sys.taut_f(y)
+                    events.append(CableEvent(t, "taut", P, lost))
+        self.y, self.mode = y, mode
+        if mode == SLACK:
+            return t_min, slack_seen, 0.0
+        end = sys.tension(y, k) if T_next is None else T_next
+        # a jerk that ends the step taut at a negative tension slackens at the next step's start
+        return min(t_min, end), slack_seen, max(end, 0.0)
+
+    def settle(self, sys, t, events):
+        """At initialization: a taut start whose tension is negative is slack."""
+        if self.model == HYBRID and self.mode == TAUT and sys.tension(self.y, sys.taut_f(self.y)) < 0.0:
+            self.y, self.mode, self.armed = sys.to_slack(self.y), SLACK, False
+            events.append(CableEvent(t, "slack", 0.0, 0.0))
