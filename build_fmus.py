@@ -227,6 +227,12 @@ def main(argv=None):
     unknown = [c for c in args.components if c not in COMPONENTS]
     if unknown:
         parser.error(f"unknown component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}")
+    from cosim.results import OutputError, output_folder
+
+    try:
+        output_folder(args.out)  # before anything is built
+    except OutputError as error:
+        parser.error(str(error))
     build_all(args.out, tuple(args.components) or tuple(COMPONENTS), readmes=not args.no_readme)
 
 

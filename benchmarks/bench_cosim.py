@@ -61,6 +61,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cosim.cases import get_case  # noqa: E402
+from cosim.results import OutputError, output_file  # noqa: E402
 from cosim.system import BUILD_DIR, FMU_DIR, PLANAR, STEP_SIZE  # noqa: E402
 
 CASE = "case2"
@@ -449,6 +450,10 @@ def main(argv=None):
         return memory_probe(args.memory_probe, args.trace)
     if args.compare:
         return compare(Path(args.out), args.compare)
+    try:
+        output_file(args.out)  # before minutes of runs, not after
+    except OutputError as error:
+        parser.error(str(error))
 
     stop = get_case(CASE).stop_time
     steps = int(round(stop / STEP_SIZE))

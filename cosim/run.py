@@ -18,7 +18,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
-from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
+from cosim.results import OutputError, format_metrics, metrics, output_folder, read_csv, write_csv  # noqa: E402
 from cosim.system import FMU_DIR, ROOT, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
 
 MASTERS = ("fmpy", "libcosim", "ecos")
@@ -214,7 +214,6 @@ def main(argv=None):
                              "no metrics: they need every output)")
     args = parser.parse_args(argv)
 
-    out = Path(args.out)
     try:
         case = get_case(args.case)
         system = get_system(case.system)
@@ -232,6 +231,7 @@ def main(argv=None):
             number_of_steps(0.0, args.stop_time, STEP_SIZE)
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
+        out = output_folder(args.out)  # before any FMU is built or loaded
         fmu_dir = Path(args.fmus).resolve()
         compared = [name for name in system.estimators if name != "truth"] if args.compare_estimators else [estimator]
         files = set()
@@ -243,7 +243,7 @@ def main(argv=None):
             return compare_estimators(args, case, system, compared, swaps, fmu_dir, out)
         fmus = dict(system.fmu_paths(fmu_dir, estimator, args.plant), **swaps)
         result = simulate(args, case, fmus, system_connections(fmu_dir, system, estimator, args.plant))
-    except (ConfigurationError, SSPError, KeyError) as error:
+    except (ConfigurationError, SSPError, KeyError, OutputError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
 
