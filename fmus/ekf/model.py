@@ -1,0 +1,184 @@
+"""Extended Kalman filter (EKF) of the payload swing, driven by the thrust and the pitch.
+
+The swing model.  In the plant's coordinates (``fmus/plant/model.py``: z up,
+``x_l = x_Q - l sin(phi_l)``, ``z_l = z_Q - l cos(phi_l)``, thrust ``u1``
+along the body axis ``(sin theta, cos theta)``), eliminating the quad's
+accelerations from the three Euler-Lagrange equations of ``x_Q``, ``z_Q`` and
+``phi_l`` leaves the swing alone::
+
+    phi_l_ddot = -k u1 sin(phi_l - theta),   k = m_l l / (M J - (m_l l)^2),
+
+with ``M = m_Q + m_l`` and ``J = m_l l^2 + I_l``.  For a point-mass payload
+(``I_l = 0``) ``M J - (m_l l)^2 = m_Q m_l l^2``, so ``k = 1/(m_Q l)`` and
+``m_Q l phi_l_ddot = -u1 sin(phi_l - theta)``: the payload mass drops out, and
+gravity too (the pivot falls with the payload; only the thrust, which the
+controller commands, swings the cable relative to the quad).  The paper's
+pendulum ``-(g/l) phi_l`` is the special case of hover (``u1 = M g``,
+``theta = 0``, ``m_l << m_Q``...) that the CDKF must cover with a large
+process noise; this filter knows ``u1`` and ``theta`` instead.  The tests
+check ``k`` against an independent sympy derivation and against the plant.
+
+The filter.  State ``x = (phi_l, phi_l_dot)``.  Over a step ``dt`` the thrust
+is the command the plant held over it, and the pitch is interpolated linearly
+between its values at both ends (the filter keeps the last one).  The
+prediction is one classical RK4 step of the swing equation, ``x- = f(x)``,
+with ``F = df/dx`` computed exactly alongside it (forward-mode through the
+four stages), ``P- = F P F^T + Q``; then the update with ``phi_l_meas``
+(``H = [1, 0]``, Joseph form, as filterpy's ``ExtendedKalmanFilter``).  The
+process noise is a white swing acceleration of spectral density ``q_w``
+(rad^2/s^4 per Hz), discretized as ``Q = q_w [[dt^3/3, dt^2/2], [dt^2/2, dt]]``
+(filterpy's ``Q_continuous_white_noise``); it covers what the model does not
+know: a plant whose cable length or payload inertia differ from the
+filter's (README: the tuning).
+
+Everything is plain Python floats: numpy on 2x2 arrays costs ~35 us a step,
+this ~3 us (benchmarks/bench_ekf.py).
+"""
+import math
+
+from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+
+
+def swing_gain(m_Q, m_l, l, I_l):
+    """``k`` in ``phi_l_ddot = -k u1 sin(phi_l - theta)``."""
+    mll = m_l * l
+    return mll / ((m_Q + m_l) * (m_l * l * l + I_l) - mll * mll)
+
+
+def process_noise(q_w, dt):
+    """``(Q00, Q01, Q11)``: white swing acceleration of density ``q_w`` over ``dt``."""
+    return q_w * dt ** 3 / 3.0, q_w * dt * dt / 2.0, q_w * dt
+
+
+def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
+    """One RK4 step of the swing equation and its Jacobian.
+
+    ``theta`` goes linearly from ``theta_a`` to ``theta_b`` over the step.
+    Returns ``(phi, phi_dot, F00, F01, F10, F11)``.
+    """
+    h2 = 0.5 * dt
+    ku = k * u1
+    tm = 0.5 * (theta_a + theta_b)
+    # Stage 1: x; d(stage state)/dx = I.
+    s = x0 - theta_a
+    a1 = -ku * math.sin(s)
+    c1 = -ku * math.cos(s)  # d a / d phi at the stage
+    # k1 = (x1, a1); dk1/dx = [[0, 1], [c1, 0]]
+    # Stage 2: x + h2 k1
+    p2 = x0 + h2 * x1
+    v2 = x1 + h2 * a1
+    s = p2 - tm
+    a2 = -ku * math.sin(s)
+    c2 = -ku * math.cos(s)
+    # d(p2, v2)/dx = [[1, h2], [h2 c1, 1]]
+    # dk2/dx = [[h2 c1, 1], [c2, c2 h2]]
+    # Stage 3: x + h2 k2
+    p3 = x0 + h2 * v2
+    v3 = x1 + h2 * a2
+    s = p3 - tm
+    a3 = -ku * math.sin(s)
+    c3 = -ku * math.cos(s)
+    # d p3/dx = (1 + h2^2 c1, h2);  d v3/dx = (h2 c2, 1 + h2^2 c2)
+    dp3_0 = 1.0 + h2 * h2 * c1
+    dv3_0 = h2 * c2
+    dv3_1 = 1.0 + h2 * h2 * c2
+    # dk3/dx = [[dv3_0, dv3_1], [c3 dp3_0, c3 h2]]
+    # Stage 4: x + dt k3
+    p4 = x0 + dt * v3
+    v4 = x1 + dt * a3
+    s = p4 - theta_b
+    a4 = -ku * math.sin(s)
+    c4 = -ku * math.cos(s)
+    dp4_0 = 1.0 + dt * dv3_0
+    dp4_1 = dt * dv3_1
+    # dk4/dx = [[dv4_0, dv4_1], [c4 dp4_0, c4 dp4_1]] with dv4 = e2 + dt dk3[1]
+    dv4_0 = dt * c3 * dp3_0
+    dv4_1 = 1.0 + dt * c3 * h2
+    h6 = dt / 6.0
+    phi = x0 + h6 * (x1 + 2.0 * (v2 + v3) + v4)
+    phi_dot = x1 + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+    # F = I + h6 (dk1 + 2 dk2 + 2 dk3 + dk4)
+    F00 = 1.0 + h6 * (2.0 * (h2 * c1 + dv3_0) + dv4_0)
+    F01 = h6 * (1.0 + 2.0 * (1.0 + dv3_1) + dv4_1)
+    F10 = h6 * (c1 + 2.0 * (c2 + c3 * dp3_0) + c4 * dp4_0)
+    F11 = 1.0 + h6 * (2.0 * (c2 * h2 + c3 * h2) + c4 * dp4_1)
+    return phi, phi_dot, F00, F01, F10, F11
+
+
+class CableAngleEKF:
+    """The filter state and its schedule: :meth:`start` once, then :meth:`advance`."""
+
+    def __init__(self, m_Q=1.0, m_l=0.5, l=0.75, I_l=0.0, q_w=1e-4, r_v=0.01,
+                 phi_l_hat_0=0.0, phi_l_dot_hat_0=0.0, P_phi_l_0=1.0, P_phi_l_dot_0=1.0):
+        require_positive("m_Q", m_Q)
+        require_nonnegative("m_l", m_l)
+        require_positive("l", l)
+        require_nonnegative("I_l", I_l)
+        if m_l == 0.0 and I_l == 0.0:
+            raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
+        require_nonnegative("q_w", q_w)
+        require_positive("r_v", r_v)
+        require_finite("phi_l_hat_0", phi_l_hat_0)
+        require_finite("phi_l_dot_hat_0", phi_l_dot_hat_0)
+        require_nonnegative("P_phi_l_0", P_phi_l_0)
+        require_nonnegative("P_phi_l_dot_0", P_phi_l_dot_0)
+        self.k = swing_gain(m_Q, m_l, l, I_l)
+        self.q_w, self.r_v = q_w, r_v
+        self.m0, self.m1 = float(phi_l_hat_0), float(phi_l_dot_hat_0)
+        self.P00, self.P01, self.P11 = float(P_phi_l_0), 0.0, float(P_phi_l_dot_0)
+        self.theta = None
+        self.u1 = 0.0
+        self.innovation = self.S = math.nan  # of the last update (NIS = innovation^2 / S)
+        self._dt = None
+
+    def predict(self, dt, u1, theta):
+        """Propagate over ``dt`` with ``u1`` held and the pitch going from the
+        last one to ``theta``."""
+        if dt != self._dt:
+            self._Q = process_noise(self.q_w, dt)
+            self._dt = dt
+        q00, q01, q11 = self._Q
+        self.m0, self.m1, a, b, c, d = rk4_step(self.k, self.m0, self.m1, u1, self.theta, theta, dt)
+        self.theta, self.u1 = theta, u1
+        P00, P01, P11 = self.P00, self.P01, self.P11
+        t00, t01 = a * P00 + b * P01, a * P01 + b * P11
+        t10, t11 = c * P00 + d * P01, c * P01 + d * P11
+        self.P00 = t00 * a + t01 * b + q00
+        self.P01 = t00 * c + t01 * d + q01
+        self.P11 = t10 * c + t11 * d + q11
+
+    def update(self, phi_l_meas):
+        """Measurement update with ``phi_l_meas`` (rad), Joseph form."""
+        P00, P01, P11, r = self.P00, self.P01, self.P11, self.r_v
+        s = P00 + r
+        k0, k1 = P00 / s, P01 / s
+        innovation = phi_l_meas - self.m0
+        self.innovation, self.S = innovation, s
+        self.m0 += k0 * innovation
+        self.m1 += k1 * innovation
+        i0 = 1.0 - k0
+        self.P00 = i0 * i0 * P00 + k0 * k0 * r
+        self.P01 = i0 * (P01 - k1 * P00) + k0 * k1 * r
+        self.P11 = P11 - 2.0 * k1 * P01 + k1 * k1 * P00 + k1 * k1 * r
+
+    def start(self, t, phi_l_meas, theta, u1):
+        """First measurement update, at the start time."""
+        for name, value in (("phi_l_meas", phi_l_meas), ("theta", theta), ("u1", u1)):
+            require_finite(name, value)
+        self.theta, self.u1 = theta, u1
+        self.update(phi_l_meas)
+
+    def advance(self, t, dt, phi_l_meas, theta, u1):
+        """Predict from ``t`` to ``t + dt`` and update with the measurement there."""
+        if self.theta is None:
+            raise ModelInputError("advance() called before start()")
+        for name, value in (("phi_l_meas", phi_l_meas), ("theta", theta), ("u1", u1), ("dt", dt)):
+            require_finite(name, value)
+        if dt > 0.0:
+            self.predict(dt, u1, theta)
+        self.update(phi_l_meas)
+
+    @property
+    def phi_l_ddot_hat(self):
+        """Swing acceleration of the model at the estimate, the last ``u1`` and ``theta``."""
+        return -self.k * self.u1 * math.sin(self.m0 - self.theta)
