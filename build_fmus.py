@@ -31,6 +31,7 @@ COMPONENTS = {
     "estimator": ("CableAngleCDKF", "quadpayload_cdkf"),
     "controller": ("PayloadController", "quadpayload_controller"),
     "eso": ("CableAngleESO", "quadpayload_eso"),
+    "ekf": ("CableAngleEKF", "quadpayload_ekf"),
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
     "wind": ("WindField", "quadpayload_wind"),

@@ -11,6 +11,8 @@ independent of the project's model code: nothing below imports ``fmus`` or
   scipy's DOP853 at ``rtol = atol = 1e-12``;
 - estimator: filterpy's ``KalmanFilter``, with ``Phi`` and ``Q_d`` from
   ``filterpy.common.van_loan_discretization``;
+- ekf: filterpy's ``ExtendedKalmanFilter`` with the swing equation
+  integrated by scipy's DOP853 (and its variational equations for ``F``);
 - controller: the equations of ``fmus/controller/README.md``, implemented here
   from the README alone;
 - wind: the README's shaping filters, discretized with scipy's ``expm`` and
@@ -372,8 +374,64 @@ def wind_reference():
     return WIND_COLUMNS, np.array(rows)
 
 
+# ----------------------------------------------------------------------- EKF
+
+EKF_COLUMNS = ("time", "phi_l_meas", "theta", "u1", "phi_l_hat", "phi_l_dot_hat", "P_phi_l", "P_phi_l_dot")
+EKF_PARAMETERS = dict(m_Q=1.0, m_l=0.5, l=0.75, I_l=0.0, q_w=3e-4, r_v=0.01)
+
+
+def ekf_inputs(times):
+    """The pitch and the thrust of the EKF's standard run: ``0.1 sin(2 t)`` rad, ``14.715 + 2 sin(t)`` N."""
+    return 0.1 * np.sin(2.0 * times), 14.715 + 2.0 * np.sin(times)
+
+
+def ekf_reference():
+    """``(columns, rows)``: filterpy's ``ExtendedKalmanFilter`` on the CDKF's
+    measurements, with the swing equation of ``fmus/ekf/README.md``,
+    ``phi_ddot = -u1 sin(phi - theta)/(m_Q l)``, integrated over each step by
+    scipy's DOP853 (rtol 1e-12) together with its variational equations for
+    ``F`` (the FMU takes one RK4 step instead); the pitch linear within a step,
+    the thrust of the step's end held over it; ``Q`` from filterpy's
+    ``Q_continuous_white_noise``.  Prior mean 0, ``P = diag(1, 1)``; update at
+    t = 0, then per step: predict, update with the measurement at its end."""
+    from filterpy.common import Q_continuous_white_noise
+    from filterpy.kalman import ExtendedKalmanFilter
+    from scipy.integrate import solve_ivp
+
+    p, dt = EKF_PARAMETERS, ESTIMATOR_RUN["step"]
+    k = 1.0 / (p["m_Q"] * p["l"])
+    times, measurements = estimator_measurements()
+    thetas, thrusts = ekf_inputs(times)
+    ekf = ExtendedKalmanFilter(dim_x=2, dim_z=1)
+    ekf.x = np.zeros((2, 1))
+    ekf.P = np.diag(ESTIMATOR_RUN["P0"]).astype(float)
+    ekf.R = np.array([[p["r_v"]]])
+    ekf.Q = Q_continuous_white_noise(2, dt, p["q_w"])
+    H = np.array([[1.0, 0.0]])
+
+    def update(y):
+        ekf.update(np.array([[y]]), HJacobian=lambda x: H, Hx=lambda x: H @ x)
+        return (ekf.x[0, 0], ekf.x[1, 0], ekf.P[0, 0], ekf.P[1, 1])
+
+    rows = [(times[0], measurements[0], thetas[0], thrusts[0], *update(measurements[0]))]
+    for n in range(1, times.size):
+        ta, tb, u1 = thetas[n - 1], thetas[n], thrusts[n]
+
+        def rhs(t, y):
+            theta = ta + (tb - ta) * t / dt
+            j = -k * u1 * math.cos(y[0] - theta)
+            return [y[1], -k * u1 * math.sin(y[0] - theta), y[4], y[5], j * y[2], j * y[3]]
+        sol = solve_ivp(rhs, (0.0, dt), [ekf.x[0, 0], ekf.x[1, 0], 1.0, 0.0, 0.0, 1.0],
+                        method="DOP853", rtol=1e-12, atol=1e-14)
+        ekf.F = sol.y[2:, -1].reshape(2, 2)
+        ekf.predict()
+        ekf.x = sol.y[:2, -1].reshape(2, 1)
+        rows.append((times[n], measurements[n], tb, u1, *update(measurements[n])))
+    return EKF_COLUMNS, np.array(rows)
+
+
 GENERATORS = {"plant": plant_reference, "estimator": estimator_reference, "controller": controller_reference,
-              "eso": eso_reference, "wind": wind_reference}
+              "eso": eso_reference, "wind": wind_reference, "ekf": ekf_reference}
 
 
 def reference_path(component):

@@ -136,16 +136,73 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
         "new = set(m.split('.')[0] for m in sys.modules) - before - set(sys.stdlib_module_names)\n"
         "new = {m for m in new if not m.startswith('_')}  # compiled helpers of packages (numpy's _cython_*)\n"
         "print(' '.join(sorted(new)))\n")
+    sys.path.insert(0, str(ROOT))
+    from build_fmus import COMPONENTS
+
     fmus = sorted(str(p) for p in fmu_dir.glob("*.fmu"))
-    assert len(fmus) == 7
+    assert len(fmus) == len(COMPONENTS)
     import subprocess
 
     done = subprocess.run([sys.executable, "-I", str(script), *fmus], capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     loaded = set(done.stdout.split())
-    packages = {"quadpayload_plant", "quadpayload_cdkf", "quadpayload_controller", "quadpayload_eso",
-                "quadpayload_plant3d", "quadpayload_controller3d", "quadpayload_wind"}
-    modules = {"QuadPayloadPlant", "CableAngleCDKF", "PayloadController", "CableAngleESO", "QuadPayloadPlant3D",
-               "PayloadController3D", "WindField"}
+    packages = {package for _, package in COMPONENTS.values()}
+    modules = {identifier for identifier, _ in COMPONENTS.values()}
     assert loaded - packages - modules <= {"numpy", "pythonfmu", "cython_runtime"}, loaded
     assert "scipy" not in loaded and "filterpy" not in loaded
+
+
+# -- the EKF: refused parameters and inputs, and its ports ---------------------------
+
+@pytest.fixture
+def ekf(fmu_dir, tmp_path):
+    instance = Instance(fmu_dir / "CableAngleEKF.fmu", tmp_path)
+    yield instance
+    instance.close()
+
+
+def error_names(messages, name, value):
+    """An fmi2Error message that names ``name`` as a word and shows ``value``."""
+    pattern = rf"(?<![\w.]){re.escape(name)} must .*got {re.escape(repr(value))}"
+    return any(status == FMI2_ERROR and re.search(pattern, text) for status, text in messages)
+
+
+@pytest.mark.parametrize("name,value", [("l", 0.0), ("l", -0.75), ("m_Q", 0.0), ("m_Q", -1.0),
+                                        ("r_v", 0.0), ("r_v", -0.01), ("q_w", -1e-4), ("m_l", -0.5),
+                                        ("I_l", -0.1)])
+def test_bad_parameter_gives_fmi2Error_naming_it(ekf, name, value):
+    ekf.set(**{name: value})
+    with pytest.raises(FMICallException) as info:
+        ekf.slave.exitInitializationMode()
+    assert info.value.status == FMI2_ERROR
+    assert error_names(ekf.messages, name, value), ekf.messages
+
+
+@pytest.mark.parametrize("name", ["phi_l_meas", "theta", "u1"])
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_non_finite_input_gives_fmi2Error_in_a_step(ekf, name, value):
+    ekf.slave.exitInitializationMode()
+    ekf.slave.doStep(0.0, 0.01)
+    ekf.set(**{name: value})
+    with pytest.raises(FMICallException) as info:
+        ekf.slave.doStep(0.01, 0.01)
+    assert info.value.status == FMI2_ERROR
+    assert error_names(ekf.messages, name, value), ekf.messages
+
+
+@pytest.mark.parametrize("name", ["phi_l_meas", "theta", "u1"])
+def test_non_finite_input_at_initialization_gives_fmi2Error(ekf, name):
+    ekf.set(**{name: math.nan})
+    with pytest.raises(FMICallException) as info:
+        ekf.slave.exitInitializationMode()
+    assert info.value.status == FMI2_ERROR
+    assert error_names(ekf.messages, name, math.nan), ekf.messages
+
+
+def test_ports_are_the_cdkfs_plus_theta_and_u1(fmu_dir):
+    """Swappable for the CDKF: its outputs with the same names and units."""
+    def ports(file, causality):
+        md = read_model_description(str(fmu_dir / file))
+        return {v.name: v.unit for v in md.modelVariables if v.causality == causality}
+    assert ports("CableAngleEKF.fmu", "output") == ports("CableAngleCDKF.fmu", "output")
+    assert ports("CableAngleEKF.fmu", "input") == {"phi_l_meas": "rad", "theta": "rad", "u1": "N"}

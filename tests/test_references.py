@@ -18,7 +18,7 @@ import make_references as refs  # noqa: E402
 
 #: Tolerances: the FMU against its reference (the READMEs), and a regenerated
 #: reference against the checked-in CSV.
-FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9, "eso": 1e-10, "wind": 1e-10}
+FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9, "eso": 1e-10, "wind": 1e-10, "ekf": 1e-6}
 REGENERATION_TOLERANCE = 1e-12
 
 
@@ -220,3 +220,30 @@ def test_wind_fmu_matches_reference(fmu_dir, tmp_path):
     deviation = _max_deviation(np.array(rows), expected[:, 1:])
     print("wind max |FMU - reference|:", deviation)
     assert deviation <= FMU_TOLERANCE["wind"]
+
+
+def test_ekf_fmu_matches_reference(fmu_dir, tmp_path):
+    """The EKF's reference: the CDKF's measurements, a pitch and a thrust that
+    vary; the FMU's RK4 step against DOP853 (FMU_TOLERANCE: RK4's error)."""
+    path = fmu_dir / "CableAngleEKF.fmu"
+    md = read_model_description(str(path))
+    start = _start_values(md)
+    for name, value in refs.EKF_PARAMETERS.items():
+        assert float(start[name]) == value, name
+    columns, expected = refs.read_csv(refs.reference_path("ekf"))
+    inputs, outputs = ["phi_l_meas", "theta", "u1"], list(columns[4:])
+    slave = Slave(extract(str(path), unzipdir=str(tmp_path / "ekf")), md)
+    try:
+        slave.set(**dict(zip(inputs, expected[0, 1:4])))
+        slave.slave.exitInitializationMode()
+        rows = [slave.get(outputs)]
+        step = refs.ESTIMATOR_RUN["step"]
+        for k in range(1, expected.shape[0]):
+            slave.set(**dict(zip(inputs, expected[k, 1:4])))
+            slave.slave.doStep(currentCommunicationPoint=(k - 1) * step, communicationStepSize=step)
+            rows.append(slave.get(outputs))
+    finally:
+        slave.close()
+    deviation = _max_deviation(np.array(rows), expected[:, 4:])
+    print("EKF max |FMU - reference|:", deviation)
+    assert deviation <= FMU_TOLERANCE["ekf"]

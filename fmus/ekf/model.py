@@ -36,7 +36,22 @@ this ~3 us (benchmarks/bench_ekf.py).
 """
 import math
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from ..checks import ModelInputError, Parameter, check_parameters, require_finite
+
+#: The filter's parameters, declared once for the model and its FMU.
+PARAMETERS = (
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass of the filter model", "> 0"),
+    Parameter("m_l", 0.5, "kg", "payload mass of the filter model (drops out for a point mass, I_l = 0)", ">= 0"),
+    Parameter("l", 0.75, "m", "cable length of the filter model", "> 0"),
+    Parameter("I_l", 0.0, "kg.m2", "payload inertia about its centre of the filter model", ">= 0"),
+    Parameter("q_w", 3e-4, "rad2/s3",
+              "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
+    Parameter("r_v", 0.01, "rad2", "variance of the swing-angle measurement noise", "> 0"),
+    Parameter("phi_l_hat_0", 0.0, "rad", "prior mean of the swing angle"),
+    Parameter("phi_l_dot_hat_0", 0.0, "rad/s", "prior mean of the swing rate"),
+    Parameter("P_phi_l_0", 1.0, "rad2", "prior variance of the swing angle", ">= 0"),
+    Parameter("P_phi_l_dot_0", 1.0, "rad2/s2", "prior variance of the swing rate", ">= 0"),
+)
 
 
 def swing_gain(m_Q, m_l, l, I_l):
@@ -108,20 +123,13 @@ def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
 class CableAngleEKF:
     """The filter state and its schedule: :meth:`start` once, then :meth:`advance`."""
 
-    def __init__(self, m_Q=1.0, m_l=0.5, l=0.75, I_l=0.0, q_w=1e-4, r_v=0.01,
-                 phi_l_hat_0=0.0, phi_l_dot_hat_0=0.0, P_phi_l_0=1.0, P_phi_l_dot_0=1.0):
-        require_positive("m_Q", m_Q)
-        require_nonnegative("m_l", m_l)
-        require_positive("l", l)
-        require_nonnegative("I_l", I_l)
-        if m_l == 0.0 and I_l == 0.0:
+    def __init__(self, **parameters):
+        p = check_parameters(PARAMETERS, parameters, "filter parameter")
+        if p["m_l"] == 0.0 and p["I_l"] == 0.0:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        require_nonnegative("q_w", q_w)
-        require_positive("r_v", r_v)
-        require_finite("phi_l_hat_0", phi_l_hat_0)
-        require_finite("phi_l_dot_hat_0", phi_l_dot_hat_0)
-        require_nonnegative("P_phi_l_0", P_phi_l_0)
-        require_nonnegative("P_phi_l_dot_0", P_phi_l_dot_0)
+        m_Q, m_l, l, I_l, q_w, r_v = (p[n] for n in ("m_Q", "m_l", "l", "I_l", "q_w", "r_v"))
+        phi_l_hat_0, phi_l_dot_hat_0 = p["phi_l_hat_0"], p["phi_l_dot_hat_0"]
+        P_phi_l_0, P_phi_l_dot_0 = p["P_phi_l_0"], p["P_phi_l_dot_0"]
         self.k = swing_gain(m_Q, m_l, l, I_l)
         self.q_w, self.r_v = q_w, r_v
         self.m0, self.m1 = float(phi_l_hat_0), float(phi_l_dot_hat_0)
@@ -172,8 +180,9 @@ class CableAngleEKF:
         """Predict from ``t`` to ``t + dt`` and update with the measurement there."""
         if self.theta is None:
             raise ModelInputError("advance() called before start()")
-        for name, value in (("phi_l_meas", phi_l_meas), ("theta", theta), ("u1", u1), ("dt", dt)):
-            require_finite(name, value)
+        if not math.isfinite(phi_l_meas + theta + u1 + dt):  # one test: a sum is finite iff all terms are
+            for name, value in (("phi_l_meas", phi_l_meas), ("theta", theta), ("u1", u1), ("dt", dt)):
+                require_finite(name, value)
         if dt > 0.0:
             self.predict(dt, u1, theta)
         self.update(phi_l_meas)
