@@ -11,6 +11,7 @@ import numpy as np
 
 from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D
+from fmus.ekf.model import CableAngleEKF
 from fmus.estimator.model import CableAngleCDKF
 from fmus.plant.model import CABLE_PARAMETERS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
 from fmus.plant3d.model import PARAMETERS as PARAMETERS_3D, STATE_NAMES as STATE_NAMES_3D, SpatialPlant
@@ -32,7 +33,9 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
     p_plant = dict(parameters.get("plant", {}))
     plant = PlanarPlant(**{k: p_plant[k] for k in _PLANT_PARAMETERS if k in p_plant})
     sensor = CableAngleSensor(p_plant.get("phi_l_noise_std", 0.1), p_plant.get("noise_seed", 0))
-    cdkf = CableAngleCDKF(**parameters.get("estimator", {}))
+    ekf = estimator == "ekf"
+    # The EKF also takes the pitch and the thrust held over the step.
+    filt = (CableAngleEKF if ekf else CableAngleCDKF)(**parameters.get("estimator", {}))
     controller = PayloadController(**parameters.get("controller", {}))
     state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES)
     n = int(round(stop_time / step_size))
@@ -40,13 +43,16 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
     truth = estimator == "truth"
 
     def measurements(s):
-        phi, phi_dot = (s[2], s[6]) if truth else (cdkf.m0, cdkf.m1)
+        phi, phi_dot = (s[2], s[6]) if truth else (filt.m0, filt.m1)
         return (s[0], s[1], s[4], s[5], s[3], s[7], phi, phi_dot)
 
     y = sensor.measure(state[2])
-    cdkf.start(0.0, y)
+    if ekf:  # the controller's u1 at initialization is its output's start value, the hover thrust
+        filt.start(0.0, y, state[3], controller.M * controller.g)
+    else:
+        filt.start(0.0, y)
     u1, tau_y, theta_d = controller.start(0.0, measurements(state))
-    out[0] = (0.0,) + state + (y, cdkf.m0, cdkf.m1, u1, tau_y, theta_d)
+    out[0] = (0.0,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
     motion, events = plant.motion(state), []
     motion.settle(plant.system(u1, tau_y, phi_ref=state[2]), 0.0, events)
     for k in range(n):
@@ -55,9 +61,12 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
         motion.advance(system, t, step_size, SUBSTEPS, events)
         state, _ = plant.outputs(motion, system.phi_ref)
         y = sensor.measure(state[2])
-        cdkf.advance(t, step_size, y)
+        if ekf:
+            filt.advance(t, step_size, y, state[3], u1)
+        else:
+            filt.advance(t, step_size, y)
         u1, tau_y, theta_d = controller.control(t + step_size, measurements(state))
-        out[k + 1] = ((k + 1) * step_size,) + state + (y, cdkf.m0, cdkf.m1, u1, tau_y, theta_d)
+        out[k + 1] = ((k + 1) * step_size,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
     return out
 
 

@@ -135,6 +135,9 @@ PLANAR = System(
         "truth": Variant("true swing angle and rate",
                          sources={"controller.phi_l": "plant.phi_l", "controller.phi_l_dot": "plant.phi_l_dot"}),
         "eso": Variant("ESO in the loop", fmus={"estimator": "CableAngleESO.fmu"}),
+        # The EKF's model is driven by the thrust held over the step and the pitch.
+        "ekf": Variant("EKF in the loop", fmus={"estimator": "CableAngleEKF.fmu"},
+                       connections=(("controller.u1", "estimator.u1"), ("plant.theta", "estimator.theta"))),
     },
     plants={
         "planar": Variant("the planar plant"),

@@ -95,11 +95,11 @@ def test_csv_has_every_output_of_every_fmu(case_runs, fmu_paths):
     assert set(case_runs["case1"]) == expected
 
 
-@pytest.mark.parametrize("estimator", ["cdkf", "truth"])
-def test_fmus_give_the_same_numbers_as_the_pure_models(fmu_paths, estimator):
+@pytest.mark.parametrize("estimator", ["cdkf", "truth", "ekf"])
+def test_fmus_give_the_same_numbers_as_the_pure_models(fmu_dir, estimator):
     """The FMI layer adds nothing: same numbers as a plain loop over the model classes."""
     case = get_case("case1")
-    master = Master(fmu_paths, PLANAR.wiring(estimator=estimator), PLANAR.order)
+    master = Master(PLANAR.fmu_paths(fmu_dir, estimator=estimator), PLANAR.wiring(estimator=estimator), PLANAR.order)
     result = master.run(10.0, case.parameters)
     assert result.error is None
     reference = run_inprocess(10.0, case.parameters, estimator=estimator)

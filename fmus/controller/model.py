@@ -41,7 +41,8 @@ third-order filter of bandwidth ``omega_ref``, evaluated in closed form.
 """
 import math
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from .. import controls
+from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 from ..trajectories import ShapedReference, shaped_ramp, shaped_step  # noqa: F401 (shaped_*: public here too)
 
 INPUT_NAMES = ("x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot")
@@ -55,16 +56,36 @@ class Reference(ShapedReference):
         super().__init__((x_start, z_start), (x_ref, z_ref), vx_cruise, t_hover, omega_ref, t0)
 
 
-DEFAULTS = dict(
+#: The controller's parameters, declared once for the model and its FMU.
+PARAMETERS = (
     # model knowledge (the paper's values; I_yy is ours)
-    m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_yy=0.02, I_l=0.0,
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0"),
+    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0"),
+    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0"),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+    Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0"),
+    Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0"),
     # outer loop
-    kp_x=1.0, kd_x=2.0, kp_z=4.0, kd_z=4.0, k_swing=0.5,
+    Parameter("kp_x", 1.0, "1/s2", "position gain along x", "> 0"),
+    Parameter("kd_x", 2.0, "1/s", "velocity gain along x", "> 0"),
+    Parameter("kp_z", 4.0, "1/s2", "altitude gain", "> 0"),
+    Parameter("kd_z", 4.0, "1/s", "vertical velocity gain", "> 0"),
+    Parameter("k_swing", 0.5, "m", "swing-damping gain (0 gives the paper's literal PD law)", ">= 0"),
     # inner loop
-    lambda_theta=10.0, lambda_omega=20.0, omega_cmd=20.0, theta_max=math.radians(30.0),
+    Parameter("lambda_theta", 10.0, "1/s", "decay rate of the pitch error", "> 0"),
+    Parameter("lambda_omega", 20.0, "1/s", "decay rate of the pitch-rate error", "> 0"),
+    Parameter("omega_cmd", 20.0, "rad/s", "bandwidth of the pitch command filter", "> 0"),
+    Parameter("theta_max", math.radians(30.0), "rad", "bound on the desired pitch", "> 0", below=0.5 * math.pi),
     # commanded trajectory
-    x_ref=0.0, z_ref=0.0, vx_cruise=0.0, t_hover=0.0, omega_ref=1.0,
-)
+    Parameter("x_ref", 0.0, "m", "commanded hover position along x (start of the cruise)"),
+    Parameter("z_ref", 0.0, "m", "commanded altitude"),
+    Parameter("vx_cruise", 0.0, "m/s", "cruise speed along x from t = 0 until t_hover (0: hover)"),
+    Parameter("t_hover", 0.0, "s", "time at which the cruise ends and the quad is commanded to hover", ">= 0"),
+    Parameter("omega_ref", 1.0, "rad/s", "bandwidth of the third-order shaping of the commanded trajectory",
+              "> 0"),
+) + controls.PARAMETERS
+
+DEFAULTS = {p.name: p.default for p in PARAMETERS}
 
 
 class PayloadController:
@@ -72,66 +93,50 @@ class PayloadController:
     at every sample with the measurements of that instant."""
 
     def __init__(self, **params):
-        unknown = set(params) - set(DEFAULTS)
-        if unknown:
-            raise ModelInputError(f"unknown controller parameter(s): {', '.join(sorted(unknown))}")
-        p = dict(DEFAULTS, **params)
-        for name in ("m_Q", "l", "g", "I_yy", "kp_x", "kd_x", "kp_z", "kd_z",
-                     "lambda_theta", "lambda_omega", "omega_cmd", "omega_ref"):
-            require_positive(name, p[name])
-        for name in ("m_l", "I_l", "k_swing", "t_hover"):
-            require_nonnegative(name, p[name])
-        for name in ("x_ref", "z_ref", "vx_cruise"):
-            require_finite(name, p[name])
-        require_positive("theta_max", p["theta_max"])
-        if p["theta_max"] >= 0.5 * math.pi:
-            raise ModelInputError(f"theta_max must be < pi/2 rad, got {p['theta_max']!r}")
+        p = check_parameters(PARAMETERS, params, "controller parameter")
         if p["m_l"] == 0.0 and p["I_l"] == 0.0:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        self.p = p
         self.__dict__.update(p)
         self.M = self.m_Q + self.m_l
         self.lam = self.m_l * self.l / self.M
         self.swing_gain = self.m_l * self.l / (self.m_l * self.l * self.l + self.I_l)
+        self.mass = controls.MassEstimate(self.M, self.tau_M, self.g)
         # command filter state: theta_c, theta_c_dot, and the held theta_d
         self.theta_c = self.theta_c_dot = self.theta_d = 0.0
         self.t = None
         self.reference = None
+        # the last command, for the mass estimate: thrust, pitch, swing term, saturated?
+        self._u1 = self._cos_theta = self._swing_z = 0.0
+        self._saturated = False
 
     def start(self, t, meas):
         """Initialize at time ``t`` from the first measurements."""
-        x, z, _, _, theta, _, _, _ = meas
+        x, z, _, vz, theta, _, _, _ = meas
         self.reference = Reference(x, z, self.x_ref, self.z_ref, self.vx_cruise,
                                    self.t_hover, self.omega_ref, t0=t)
         self.theta_c, self.theta_c_dot = theta, 0.0
+        self.mass.start(vz)
         self.t = t
         return self._compute(t, meas)
 
     def control(self, t, meas):
-        """Advance the command filter to ``t`` and compute the control there."""
+        """Advance the command filter (and the mass estimate) to ``t`` and compute the control there."""
         if self.t is None:
             raise ModelInputError("control() called before start()")
         if t < self.t:
             raise ModelInputError(f"time went backwards: {t!r} s after {self.t!r} s")
         for name, value in zip(INPUT_NAMES, meas):
             require_finite(name, value)
-        self._advance_filter(t - self.t)
+        dt = t - self.t
+        if dt > 0.0:
+            self.theta_c, self.theta_c_dot = controls.advance_command_filter(
+                self.theta_c, self.theta_c_dot, self.theta_d, self.omega_cmd, dt)
+            if self.mass.active:
+                cos_theta = math.cos(meas[4])
+                self.mass.update(dt, meas[3], self._u1 * 0.5 * (self._cos_theta + cos_theta),
+                                 self._swing_z, self._saturated)
         self.t = t
         return self._compute(t, meas)
-
-    def _advance_filter(self, dt):
-        # Critically damped filter with theta_d held: the error
-        # e = theta_c - theta_d obeys e'' = -w^2 e - 2 w e', solved exactly:
-        # expm(A dt) = exp(-w dt) (I + (A + w I) dt).
-        if dt <= 0.0:
-            return
-        w = self.omega_cmd
-        e, ed = self.theta_c - self.theta_d, self.theta_c_dot
-        k = math.exp(-w * dt)
-        e_new = k * (e * (1.0 + w * dt) + ed * dt)
-        ed_new = k * (-w * w * dt * e + ed * (1.0 - w * dt))
-        self.theta_c = self.theta_d + e_new
-        self.theta_c_dot = ed_new
 
     def _compute(self, t, meas):
         x, z, vx, vz, theta, omega_y, phi, phi_dot = meas
@@ -147,15 +152,22 @@ class PayloadController:
         pd2 = phi_dot * phi_dot
         f1 = c * pd2 + s * phi_ddot
         f2 = s * pd2 - c * phi_ddot
-        Fx = self.M * (u_x + self.lam * f2)
-        Fz = self.M * (self.g + u_z + self.lam * f1)
+        M = self.mass.M_hat
+        lam = self.lam if M == self.M else self.m_l * self.l / M
+        Fx = M * (u_x + lam * f2)
+        Fz = M * (self.g + u_z + lam * f1)
         theta_d = math.atan2(Fx, Fz)
         tm = self.theta_max
+        saturated = not -tm <= theta_d <= tm
         theta_d = tm if theta_d > tm else (-tm if theta_d < -tm else theta_d)
         self.theta_d = theta_d
         u1 = Fx * math.sin(theta) + Fz * math.cos(theta)
         if u1 < 0.0:
-            u1 = 0.0
+            u1, saturated = 0.0, True
+        elif u1 > self.u1_max:
+            u1, saturated = self.u1_max, True
+        self._u1, self._cos_theta, self._saturated = u1, math.cos(theta), saturated
+        self._swing_z = M * lam * f1
         # inner loop: nested backstepping on the command-filtered theta_d
         w = self.omega_cmd
         theta_c, theta_c_dot = self.theta_c, self.theta_c_dot

@@ -52,7 +52,8 @@ Only the standard library is needed (the FMU imports nothing else from here).
 """
 import math
 
-from ..checks import ModelInputError, require_finite, require_nonnegative, require_positive
+from .. import controls
+from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 from ..trajectories import ShapedReference, shaped_ramp, shaped_step  # noqa: F401
 
 INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi",
@@ -143,32 +144,46 @@ def desired_attitude(F, psi_d, theta_max):
     return math.atan2(-fy, math.hypot(fx, fz)), math.atan2(fx, fz)
 
 
-def _advance_filter(c, c_dot, target, w, dt):
-    """The planar controller's critically damped command filter with the
-    target held, solved exactly over ``dt``."""
-    e, ed = c - target, c_dot
-    k = math.exp(-w * dt)
-    e_new = k * (e * (1.0 + w * dt) + ed * dt)
-    ed_new = k * (-w * w * dt * e + ed * (1.0 - w * dt))
-    return target + e_new, ed_new
-
-
-DEFAULTS = dict(
+#: The controller's parameters, declared once for the model and its FMU.
+PARAMETERS = (
     # model knowledge (the planar controller's; I_xx, I_zz the spatial plant's)
-    m_Q=1.0, m_l=0.5, l=0.75, g=9.81, I_xx=0.01, I_yy=0.02, I_zz=0.03, I_l=0.0,
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0"),
+    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0"),
+    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0"),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+    Parameter("I_xx", 0.01, "kg.m2", "roll inertia assumed by the controller", "> 0"),
+    Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0"),
+    Parameter("I_zz", 0.03, "kg.m2", "yaw inertia assumed by the controller", "> 0"),
+    Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0"),
     # outer loop (y: the x gains)
-    kp_x=1.0, kd_x=2.0, kp_y=1.0, kd_y=2.0, kp_z=4.0, kd_z=4.0, k_swing=0.5,
+    Parameter("kp_x", 1.0, "1/s2", "position gain along x", "> 0"),
+    Parameter("kd_x", 2.0, "1/s", "velocity gain along x", "> 0"),
+    Parameter("kp_y", 1.0, "1/s2", "position gain along y", "> 0"),
+    Parameter("kd_y", 2.0, "1/s", "velocity gain along y", "> 0"),
+    Parameter("kp_z", 4.0, "1/s2", "altitude gain", "> 0"),
+    Parameter("kd_z", 4.0, "1/s", "vertical velocity gain", "> 0"),
+    Parameter("k_swing", 0.5, "m", "swing-damping gain, both swing angles (0 gives the paper's literal PD law)",
+              ">= 0"),
     # inner loop: roll and pitch share lambda_theta, lambda_omega; yaw its own
-    lambda_theta=10.0, lambda_omega=20.0, lambda_psi=5.0, lambda_psi_dot=10.0,
-    omega_cmd=20.0, theta_max=math.radians(30.0),
+    Parameter("lambda_theta", 10.0, "1/s", "decay rate of the roll and pitch errors", "> 0"),
+    Parameter("lambda_omega", 20.0, "1/s", "decay rate of the roll-rate and pitch-rate errors", "> 0"),
+    Parameter("lambda_psi", 5.0, "1/s", "decay rate of the yaw error", "> 0"),
+    Parameter("lambda_psi_dot", 10.0, "1/s", "decay rate of the yaw-rate error", "> 0"),
+    Parameter("omega_cmd", 20.0, "rad/s", "bandwidth of the roll, pitch and yaw command filters", "> 0"),
+    Parameter("theta_max", math.radians(30.0), "rad",
+              "bound on the desired tilt (angle of the thrust axis from vertical)", "> 0", below=0.5 * math.pi),
     # commanded trajectory
-    x_ref=0.0, y_ref=0.0, z_ref=0.0, psi_ref=0.0, vx_cruise=0.0, t_hover=0.0, omega_ref=1.0,
-)
+    Parameter("x_ref", 0.0, "m", "commanded hover position along x (start of the cruise)"),
+    Parameter("y_ref", 0.0, "m", "commanded position along y"),
+    Parameter("z_ref", 0.0, "m", "commanded altitude"),
+    Parameter("psi_ref", 0.0, "rad", "commanded yaw"),
+    Parameter("vx_cruise", 0.0, "m/s", "cruise speed along x from t = 0 until t_hover (0: hover)"),
+    Parameter("t_hover", 0.0, "s", "time at which the cruise ends and the quad is commanded to hover", ">= 0"),
+    Parameter("omega_ref", 1.0, "rad/s", "bandwidth of the third-order shaping of the commanded trajectory",
+              "> 0"),
+) + controls.PARAMETERS
 
-_POSITIVE = ("m_Q", "l", "g", "I_xx", "I_yy", "I_zz", "kp_x", "kd_x", "kp_y", "kd_y", "kp_z", "kd_z",
-             "lambda_theta", "lambda_omega", "lambda_psi", "lambda_psi_dot", "omega_cmd", "omega_ref")
-_NONNEGATIVE = ("m_l", "I_l", "k_swing", "t_hover")
-_FINITE = ("x_ref", "y_ref", "z_ref", "psi_ref", "vx_cruise")
+DEFAULTS = {p.name: p.default for p in PARAMETERS}
 
 
 class PayloadController3D:
@@ -177,23 +192,14 @@ class PayloadController3D:
     (:data:`INPUT_NAMES`); both return :data:`OUTPUT_NAMES`."""
 
     def __init__(self, **params):
-        unknown = set(params) - set(DEFAULTS)
-        if unknown:
-            raise ModelInputError(f"unknown controller parameter(s): {', '.join(sorted(unknown))}")
-        p = dict(DEFAULTS, **params)
-        for name in _POSITIVE:
-            require_positive(name, p[name])
-        for name in _NONNEGATIVE:
-            require_nonnegative(name, p[name])
-        for name in _FINITE:
-            require_finite(name, p[name])
-        require_positive("theta_max", p["theta_max"])
-        if p["theta_max"] >= 0.5 * math.pi:
-            raise ModelInputError(f"theta_max must be < pi/2 rad, got {p['theta_max']!r}")
+        p = check_parameters(PARAMETERS, params, "controller parameter")
         if p["m_l"] == 0.0 and p["I_l"] == 0.0:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        self.p = p
         self.__dict__.update(p)
+        self.mass = controls.MassEstimate(self.m_Q + self.m_l, self.tau_M, self.g)
+        # the last command, for the mass estimate: thrust, thrust axis's vertical, swing term, saturated?
+        self._u1 = self._b3z = self._swing_z = 0.0
+        self._saturated = False
         # command filters of (phi, theta, psi): value, rate, and the held target
         self.eta_c = [0.0, 0.0, 0.0]
         self.eta_c_dot = [0.0, 0.0, 0.0]
@@ -212,6 +218,7 @@ class PayloadController3D:
                                      self.vx_cruise, self.t_hover, self.omega_ref, t0=t)
         self.eta_c = [meas[6], meas[7], meas[8]]
         self.eta_c_dot = [0.0, 0.0, 0.0]
+        self.mass.start(meas[5])
         self.t = t
         return self._compute(t, meas)
 
@@ -225,8 +232,11 @@ class PayloadController3D:
         dt = t - self.t
         if dt > 0.0:
             for i in range(3):
-                self.eta_c[i], self.eta_c_dot[i] = _advance_filter(
+                self.eta_c[i], self.eta_c_dot[i] = controls.advance_command_filter(
                     self.eta_c[i], self.eta_c_dot[i], self.eta_d[i], self.omega_cmd, dt)
+            if self.mass.active:
+                b3z = math.cos(meas[7]) * math.cos(meas[6])
+                self.mass.update(dt, meas[5], self._u1 * 0.5 * (self._b3z + b3z), self._swing_z, self._saturated)
         self.t = t
         return self._compute(t, meas)
 
@@ -253,8 +263,11 @@ class PayloadController3D:
         u_y = yd_ddot - self.kp_y * xi_y - self.kd_y * xi_y_dot
         u_z = zd_ddot - self.kp_z * (z - zd) - self.kd_z * (vz - zd_dot)
         self.u = (u_x, u_y, u_z)
+        M = self.mass.M_hat
+        # The estimated total mass M_hat goes where the quad's mass does: M_hat - m_l plays m_Q.
+        m_Q = self.m_Q if M == self.m_Q + self.m_l else M - self.m_l
         F = thrust_vector(self.u, (theta_l, phi_l), (theta_l_dot, phi_l_dot),
-                          self.m_Q, self.m_l, self.l, self.g, self.I_l)
+                          m_Q, self.m_l, self.l, self.g, self.I_l)
         self.F = F
         phi_d, theta_d = desired_attitude(F, self.psi_ref, self.theta_max)
         self.eta_d = [phi_d, theta_d, self.psi_ref]
@@ -265,8 +278,13 @@ class PayloadController3D:
         b3y = ss * sth * cf - cs * sf
         b3z = cth * cf
         u1 = F[0] * b3x + F[1] * b3y + F[2] * b3z
+        saturated = math.atan2(math.hypot(F[0], F[1]), F[2]) > self.theta_max
         if u1 < 0.0:
-            u1 = 0.0
+            u1, saturated = 0.0, True
+        elif u1 > self.u1_max:
+            u1, saturated = self.u1_max, True
+        self._u1, self._b3z, self._saturated = u1, b3z, saturated
+        self._swing_z = F[2] - (m_Q + self.m_l) * (self.g + u_z)
         # -- inner loop: command-filtered backstepping per Euler angle --------------
         w = self.omega_cmd
         eta, eta_dot = (phi, theta, psi), (phi_dot, theta_dot, psi_dot)
