@@ -280,8 +280,8 @@ def _one_case_ssp(fmu_paths, folder, parameters):
 
 def test_libcosim_reports_a_failing_step_with_the_fmus_message(fmu_paths, tmp_path):
     _require("libcosim")
-    # the plant blows up (the rigid rod: a cable would chatter, slack and taut, before)
-    ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12}, "plant": {"cable_model": 0}})
+    # the plant blows up (no thrust limit; the rigid rod: a cable would chatter, slack and taut, before)
+    ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12, "u1_max": 1e300}, "plant": {"cable_model": 0}})
     with pytest.raises(LibcosimError, match=r"libcosim failed in the step from t = .*plant.*no longer finite") as info:
         run_libcosim(ssp, 1.0)
     assert info.value.columns[0] == "time" and 1 < len(info.value.data) < 101  # the rows before the failure
@@ -307,7 +307,7 @@ def test_ecos_reports_a_bad_parameter_it_does_not_notice_itself(fmu_paths, tmp_p
 
 def test_ecos_reports_a_blow_up_that_it_does_not_notice_itself(fmu_paths, tmp_path):
     _require("ecos")
-    ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12}})
+    ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12, "u1_max": 1e300}})
     with pytest.raises(EcosError, match=r"non-finite output at t = .*plant\.x_Q"):
         run_ecos(ssp, 1.0, "bad")
 
