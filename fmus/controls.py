@@ -25,7 +25,25 @@ import math
 
 from .checks import Parameter
 
-#: The parameters of the mass estimate and the thrust limit, shared by both controllers.
+#: What both controllers assume of the system (each adds its inertias).
+MODEL = (
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0"),
+    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0"),
+    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0"),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+)
+
+#: The commanded trajectory of both controllers (:mod:`fmus.trajectories`; the 3D one adds y and yaw).
+TRAJECTORY = (
+    Parameter("x_ref", 0.0, "m", "commanded hover position along x (start of the cruise)"),
+    Parameter("z_ref", 0.0, "m", "commanded altitude"),
+    Parameter("vx_cruise", 0.0, "m/s", "cruise speed along x from t = 0 until t_hover (0: hover)"),
+    Parameter("t_hover", 0.0, "s", "time at which the cruise ends and the quad is commanded to hover", ">= 0"),
+    Parameter("omega_ref", 1.0, "rad/s", "bandwidth of the third-order shaping of the commanded trajectory",
+              "> 0"),
+)
+
+#: The parameters of the mass estimate and the thrust limit.
 PARAMETERS = (
     Parameter("tau_M", 0.0, "s", "time constant of the online total-mass estimate (0: off, the nominal "
               "m_Q + m_l as in the paper)", ">= 0"),

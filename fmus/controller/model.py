@@ -57,12 +57,8 @@ class Reference(ShapedReference):
 
 
 #: The controller's parameters, declared once for the model and its FMU.
-PARAMETERS = (
-    # model knowledge (the paper's values; I_yy is ours)
-    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0"),
-    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0"),
-    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0"),
-    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+PARAMETERS = controls.MODEL + (
+    # model knowledge beyond controls.MODEL (the paper's values; I_yy is ours)
     Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0"),
     Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0"),
     # outer loop
@@ -76,14 +72,7 @@ PARAMETERS = (
     Parameter("lambda_omega", 20.0, "1/s", "decay rate of the pitch-rate error", "> 0"),
     Parameter("omega_cmd", 20.0, "rad/s", "bandwidth of the pitch command filter", "> 0"),
     Parameter("theta_max", math.radians(30.0), "rad", "bound on the desired pitch", "> 0", below=0.5 * math.pi),
-    # commanded trajectory
-    Parameter("x_ref", 0.0, "m", "commanded hover position along x (start of the cruise)"),
-    Parameter("z_ref", 0.0, "m", "commanded altitude"),
-    Parameter("vx_cruise", 0.0, "m/s", "cruise speed along x from t = 0 until t_hover (0: hover)"),
-    Parameter("t_hover", 0.0, "s", "time at which the cruise ends and the quad is commanded to hover", ">= 0"),
-    Parameter("omega_ref", 1.0, "rad/s", "bandwidth of the third-order shaping of the commanded trajectory",
-              "> 0"),
-) + controls.PARAMETERS
+) + controls.TRAJECTORY + controls.PARAMETERS
 
 DEFAULTS = {p.name: p.default for p in PARAMETERS}
 

@@ -145,12 +145,8 @@ def desired_attitude(F, psi_d, theta_max):
 
 
 #: The controller's parameters, declared once for the model and its FMU.
-PARAMETERS = (
+PARAMETERS = controls.MODEL + (
     # model knowledge (the planar controller's; I_xx, I_zz the spatial plant's)
-    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0"),
-    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0"),
-    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0"),
-    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
     Parameter("I_xx", 0.01, "kg.m2", "roll inertia assumed by the controller", "> 0"),
     Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0"),
     Parameter("I_zz", 0.03, "kg.m2", "yaw inertia assumed by the controller", "> 0"),
@@ -172,16 +168,10 @@ PARAMETERS = (
     Parameter("omega_cmd", 20.0, "rad/s", "bandwidth of the roll, pitch and yaw command filters", "> 0"),
     Parameter("theta_max", math.radians(30.0), "rad",
               "bound on the desired tilt (angle of the thrust axis from vertical)", "> 0", below=0.5 * math.pi),
-    # commanded trajectory
-    Parameter("x_ref", 0.0, "m", "commanded hover position along x (start of the cruise)"),
+    # commanded trajectory beyond controls.TRAJECTORY
     Parameter("y_ref", 0.0, "m", "commanded position along y"),
-    Parameter("z_ref", 0.0, "m", "commanded altitude"),
     Parameter("psi_ref", 0.0, "rad", "commanded yaw"),
-    Parameter("vx_cruise", 0.0, "m/s", "cruise speed along x from t = 0 until t_hover (0: hover)"),
-    Parameter("t_hover", 0.0, "s", "time at which the cruise ends and the quad is commanded to hover", ">= 0"),
-    Parameter("omega_ref", 1.0, "rad/s", "bandwidth of the third-order shaping of the commanded trajectory",
-              "> 0"),
-) + controls.PARAMETERS
+) + controls.TRAJECTORY + controls.PARAMETERS
 
 DEFAULTS = {p.name: p.default for p in PARAMETERS}
 

@@ -1,4 +1,5 @@
 """pythonfmu adapter of the thrust-driven swing EKF (the CDKF's outputs, plus theta and u1 in)."""
+from .. import swing_kalman
 from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
 
@@ -6,13 +7,9 @@ PORTS = parameter_ports(model.PARAMETERS) + (
     Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
     Port("theta", "input", 0.0, "rad", "quad pitch (from the plant)"),
     Port("u1", "input", 14.715, "N", "thrust command held over the step (from the controller)"),
-    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=()),
-    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=()),
-    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2",
-         "swing acceleration of the filter model, -k u1 sin(phi_l_hat - theta)", depends_on=()),
-    Port("P_phi_l", "output", 0.0, "rad2", "posterior variance of the swing angle", depends_on=()),
-    Port("P_phi_l_dot", "output", 0.0, "rad2/s2", "posterior variance of the swing rate", depends_on=()),
-)
+) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in
+          swing_kalman.outputs("swing acceleration of the filter model, -k u1 sin(phi_l_hat - theta)"))
+OUTPUTS = tuple(p.name for p in PORTS if p.causality == "output")
 
 
 class CableAngleEKF(ComponentSlave):
@@ -29,7 +26,5 @@ class CableAngleEKF(ComponentSlave):
         self._publish()
 
     def _publish(self):
-        f = self.filter
-        self.phi_l_hat, self.phi_l_dot_hat = f.m0, f.m1
-        self.phi_l_ddot_hat = f.phi_l_ddot_hat
-        self.P_phi_l, self.P_phi_l_dot = f.P00, f.P11
+        for name, value in zip(OUTPUTS, swing_kalman.output_values(self.filter)):
+            setattr(self, name, value)

@@ -36,6 +36,7 @@ this ~3 us (benchmarks/bench_ekf.py).
 """
 import math
 
+from .. import swing_kalman
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
 #: The filter's parameters, declared once for the model and its FMU.
@@ -46,12 +47,7 @@ PARAMETERS = (
     Parameter("I_l", 0.0, "kg.m2", "payload inertia about its centre of the filter model", ">= 0"),
     Parameter("q_w", 3e-4, "rad2/s3",
               "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
-    Parameter("r_v", 0.01, "rad2", "variance of the swing-angle measurement noise", "> 0"),
-    Parameter("phi_l_hat_0", 0.0, "rad", "prior mean of the swing angle"),
-    Parameter("phi_l_dot_hat_0", 0.0, "rad/s", "prior mean of the swing rate"),
-    Parameter("P_phi_l_0", 1.0, "rad2", "prior variance of the swing angle", ">= 0"),
-    Parameter("P_phi_l_dot_0", 1.0, "rad2/s2", "prior variance of the swing rate", ">= 0"),
-)
+) + swing_kalman.PARAMETERS
 
 
 def swing_gain(m_Q, m_l, l, I_l):
@@ -120,23 +116,18 @@ def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
     return phi, phi_dot, F00, F01, F10, F11
 
 
-class CableAngleEKF:
+class CableAngleEKF(swing_kalman.SwingGaussian):
     """The filter state and its schedule: :meth:`start` once, then :meth:`advance`."""
 
     def __init__(self, **parameters):
         p = check_parameters(PARAMETERS, parameters, "filter parameter")
         if p["m_l"] == 0.0 and p["I_l"] == 0.0:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        m_Q, m_l, l, I_l, q_w, r_v = (p[n] for n in ("m_Q", "m_l", "l", "I_l", "q_w", "r_v"))
-        phi_l_hat_0, phi_l_dot_hat_0 = p["phi_l_hat_0"], p["phi_l_dot_hat_0"]
-        P_phi_l_0, P_phi_l_dot_0 = p["P_phi_l_0"], p["P_phi_l_dot_0"]
-        self.k = swing_gain(m_Q, m_l, l, I_l)
-        self.q_w, self.r_v = q_w, r_v
-        self.m0, self.m1 = float(phi_l_hat_0), float(phi_l_dot_hat_0)
-        self.P00, self.P01, self.P11 = float(P_phi_l_0), 0.0, float(P_phi_l_dot_0)
+        super().__init__(p)
+        self.k = swing_gain(p["m_Q"], p["m_l"], p["l"], p["I_l"])
+        self.q_w = p["q_w"]
         self.theta = None
         self.u1 = 0.0
-        self.innovation = self.S = math.nan  # of the last update (NIS = innovation^2 / S)
         self._dt = None
 
     def predict(self, dt, u1, theta):
@@ -148,26 +139,9 @@ class CableAngleEKF:
         q00, q01, q11 = self._Q
         self.m0, self.m1, a, b, c, d = rk4_step(self.k, self.m0, self.m1, u1, self.theta, theta, dt)
         self.theta, self.u1 = theta, u1
-        P00, P01, P11 = self.P00, self.P01, self.P11
-        t00, t01 = a * P00 + b * P01, a * P01 + b * P11
-        t10, t11 = c * P00 + d * P01, c * P01 + d * P11
-        self.P00 = t00 * a + t01 * b + q00
-        self.P01 = t00 * c + t01 * d + q01
-        self.P11 = t10 * c + t11 * d + q11
+        self.propagate_covariance(a, b, c, d, q00, q01, q11)
 
-    def update(self, phi_l_meas):
-        """Measurement update with ``phi_l_meas`` (rad), Joseph form."""
-        P00, P01, P11, r = self.P00, self.P01, self.P11, self.r_v
-        s = P00 + r
-        k0, k1 = P00 / s, P01 / s
-        innovation = phi_l_meas - self.m0
-        self.innovation, self.S = innovation, s
-        self.m0 += k0 * innovation
-        self.m1 += k1 * innovation
-        i0 = 1.0 - k0
-        self.P00 = i0 * i0 * P00 + k0 * k0 * r
-        self.P01 = i0 * (P01 - k1 * P00) + k0 * k1 * r
-        self.P11 = P11 - 2.0 * k1 * P01 + k1 * k1 * P00 + k1 * k1 * r
+    update = swing_kalman.SwingGaussian.joseph_update
 
     def start(self, t, phi_l_meas, theta, u1):
         """First measurement update, at the start time."""

@@ -1,15 +1,13 @@
 """pythonfmu adapter of the swing-angle CDKF."""
+from .. import swing_kalman
 from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
 
 PORTS = parameter_ports(model.PARAMETERS) + (
     Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
-    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=()),
-    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=()),
-    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2", "swing acceleration of the filter model, -(g/l) phi_l_hat", depends_on=()),
-    Port("P_phi_l", "output", 0.0, "rad2", "posterior variance of the swing angle", depends_on=()),
-    Port("P_phi_l_dot", "output", 0.0, "rad2/s2", "posterior variance of the swing rate", depends_on=()),
-)
+) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in
+          swing_kalman.outputs("swing acceleration of the filter model, -(g/l) phi_l_hat"))
+OUTPUTS = tuple(p.name for p in PORTS if p.causality == "output")
 
 
 class CableAngleCDKF(ComponentSlave):
@@ -26,7 +24,5 @@ class CableAngleCDKF(ComponentSlave):
         self._publish()
 
     def _publish(self):
-        f = self.filter
-        self.phi_l_hat, self.phi_l_dot_hat = f.m0, f.m1
-        self.phi_l_ddot_hat = f.phi_l_ddot_hat
-        self.P_phi_l, self.P_phi_l_dot = f.P00, f.P11
+        for name, value in zip(OUTPUTS, swing_kalman.output_values(self.filter)):
+            setattr(self, name, value)

@@ -20,6 +20,7 @@ in plain floats costs a few microseconds a step.
 """
 import math
 
+from .. import swing_kalman
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
 #: The filter's parameters, declared once for the model and its FMU.
@@ -28,13 +29,8 @@ PARAMETERS = (
     Parameter("l", 0.75, "m", "cable length of the filter model", "> 0"),
     Parameter("q_w", 0.25, "rad2/s3",
               "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
-    Parameter("r_v", 0.01, "rad2", "variance of the swing-angle measurement noise", "> 0"),
     Parameter("update_period", 0.01, "s", "time between measurement updates", "> 0"),
-    Parameter("phi_l_hat_0", 0.0, "rad", "prior mean of the swing angle"),
-    Parameter("phi_l_dot_hat_0", 0.0, "rad/s", "prior mean of the swing rate"),
-    Parameter("P_phi_l_0", 1.0, "rad2", "prior variance of the swing angle", ">= 0"),
-    Parameter("P_phi_l_dot_0", 1.0, "rad2/s2", "prior variance of the swing rate", ">= 0"),
-)
+) + swing_kalman.PARAMETERS
 
 
 def discretize(g, l, q_w, dt):
@@ -49,18 +45,14 @@ def discretize(g, l, q_w, dt):
     return phi, ((q00, q01), (q01, q11))
 
 
-class CableAngleCDKF:
+class CableAngleCDKF(swing_kalman.SwingGaussian):
     """The filter state and its two operations, ``predict`` and ``update``."""
 
     def __init__(self, **parameters):
         p = check_parameters(PARAMETERS, parameters, "filter parameter")
-        g, l, q_w, r_v = p["g"], p["l"], p["q_w"], p["r_v"]
-        update_period, phi_l_hat_0, phi_l_dot_hat_0 = p["update_period"], p["phi_l_hat_0"], p["phi_l_dot_hat_0"]
-        P_phi_l_0, P_phi_l_dot_0 = p["P_phi_l_0"], p["P_phi_l_dot_0"]
-        self.g, self.l, self.q_w, self.r_v = g, l, q_w, r_v
-        self.update_period = update_period
-        self.m0, self.m1 = float(phi_l_hat_0), float(phi_l_dot_hat_0)
-        self.P00, self.P01, self.P11 = float(P_phi_l_0), 0.0, float(P_phi_l_dot_0)
+        super().__init__(p)
+        self.g, self.l, self.q_w = p["g"], p["l"], p["q_w"]
+        self.update_period = p["update_period"]
         self._cached_dt = None
         self._t_last_update = None
 
@@ -78,29 +70,12 @@ class CableAngleCDKF:
         ((a, b), (c, d)), ((q00, q01), (q11_, q11)) = self._matrices(dt)
         m0, m1 = self.m0, self.m1
         self.m0, self.m1 = a * m0 + b * m1, c * m0 + d * m1
-        P00, P01, P11 = self.P00, self.P01, self.P11
-        # Phi P Phi^T for symmetric P, written out.
-        t00, t01 = a * P00 + b * P01, a * P01 + b * P11
-        t10, t11 = c * P00 + d * P01, c * P01 + d * P11
-        self.P00 = t00 * a + t01 * b + q00
-        self.P01 = t00 * c + t01 * d + q01
-        self.P11 = t10 * c + t11 * d + q11
+        self.propagate_covariance(a, b, c, d, q00, q01, q11)
 
     def update(self, phi_l_meas):
         """Measurement update with ``phi_l_meas`` (rad), Joseph form."""
         require_finite("phi_l_meas", phi_l_meas)
-        P00, P01, P11, r = self.P00, self.P01, self.P11, self.r_v
-        s = P00 + r
-        k0, k1 = P00 / s, P01 / s
-        innovation = phi_l_meas - self.m0
-        self.m0 += k0 * innovation
-        self.m1 += k1 * innovation
-        # Joseph form (I-KH) P (I-KH)^T + K r K^T keeps P symmetric positive
-        # semi-definite, and is what filterpy's KalmanFilter.update computes.
-        i0 = 1.0 - k0
-        self.P00 = i0 * i0 * P00 + k0 * k0 * r
-        self.P01 = i0 * (P01 - k1 * P00) + k0 * k1 * r
-        self.P11 = P11 - 2.0 * k1 * P01 + k1 * k1 * P00 + k1 * k1 * r
+        self.joseph_update(phi_l_meas)
 
     # -- the schedule the FMU follows -------------------------------------------
     def start(self, t, phi_l_meas):
