@@ -176,25 +176,34 @@ def test_controller_fmu_matches_reference(unzipped):
     assert max(deviation.values()) <= FMU_TOLERANCE["controller"], deviation
 
 
-def test_eso_fmu_matches_reference(fmu_dir, tmp_path):
-    """The ESO's reference uses the CDKF's measurements and schedule."""
-    path = fmu_dir / "CableAngleESO.fmu"
+def run_estimator_fmu(path, unzip_to, names, expected, n_inputs):
+    """Step an estimator FMU through a reference CSV: ``names`` = (inputs,
+    outputs); the inputs of row k (its columns 1..n_inputs) are set before the
+    step that ends at row k's time, the first row's before initialization;
+    returns the outputs of every row."""
     md = read_model_description(str(path))
-    columns, expected = refs.read_csv(refs.reference_path("eso"))
-    outputs = list(columns[2:])
-    slave = Slave(extract(str(path), unzipdir=str(tmp_path / "eso")), md)
+    slave = Slave(extract(str(path), unzipdir=str(unzip_to)), md)
+    step = refs.ESTIMATOR_RUN["step"]
+    inputs, outputs = names
     try:
-        slave.set(phi_l_meas=expected[0, 1])
+        slave.set(**dict(zip(inputs, expected[0, 1:1 + n_inputs])))
         slave.slave.exitInitializationMode()
         rows = [slave.get(outputs)]
-        step = refs.ESTIMATOR_RUN["step"]
         for k in range(1, expected.shape[0]):
-            slave.set(phi_l_meas=expected[k, 1])
+            slave.set(**dict(zip(inputs, expected[k, 1:1 + n_inputs])))
             slave.slave.doStep(currentCommunicationPoint=(k - 1) * step, communicationStepSize=step)
             rows.append(slave.get(outputs))
     finally:
         slave.close()
-    deviation = _max_deviation(np.array(rows), expected[:, 2:])
+    return np.array(rows)
+
+
+def test_eso_fmu_matches_reference(fmu_dir, tmp_path):
+    """The ESO's reference uses the CDKF's measurements and schedule."""
+    columns, expected = refs.read_csv(refs.reference_path("eso"))
+    rows = run_estimator_fmu(fmu_dir / "CableAngleESO.fmu", tmp_path / "eso",
+                             (["phi_l_meas"], list(columns[2:])), expected, 1)
+    deviation = _max_deviation(rows, expected[:, 2:])
     print("ESO max |FMU - reference|:", deviation)
     assert deviation <= FMU_TOLERANCE["eso"]
 
@@ -226,24 +235,11 @@ def test_ekf_fmu_matches_reference(fmu_dir, tmp_path):
     """The EKF's reference: the CDKF's measurements, a pitch and a thrust that
     vary; the FMU's RK4 step against DOP853 (FMU_TOLERANCE: RK4's error)."""
     path = fmu_dir / "CableAngleEKF.fmu"
-    md = read_model_description(str(path))
-    start = _start_values(md)
+    start = _start_values(read_model_description(str(path)))
     for name, value in refs.EKF_PARAMETERS.items():
         assert float(start[name]) == value, name
     columns, expected = refs.read_csv(refs.reference_path("ekf"))
-    inputs, outputs = ["phi_l_meas", "theta", "u1"], list(columns[4:])
-    slave = Slave(extract(str(path), unzipdir=str(tmp_path / "ekf")), md)
-    try:
-        slave.set(**dict(zip(inputs, expected[0, 1:4])))
-        slave.slave.exitInitializationMode()
-        rows = [slave.get(outputs)]
-        step = refs.ESTIMATOR_RUN["step"]
-        for k in range(1, expected.shape[0]):
-            slave.set(**dict(zip(inputs, expected[k, 1:4])))
-            slave.slave.doStep(currentCommunicationPoint=(k - 1) * step, communicationStepSize=step)
-            rows.append(slave.get(outputs))
-    finally:
-        slave.close()
-    deviation = _max_deviation(np.array(rows), expected[:, 4:])
+    rows = run_estimator_fmu(path, tmp_path / "ekf", (["phi_l_meas", "theta", "u1"], list(columns[4:])), expected, 3)
+    deviation = _max_deviation(rows, expected[:, 4:])
     print("EKF max |FMU - reference|:", deviation)
     assert deviation <= FMU_TOLERANCE["ekf"]
