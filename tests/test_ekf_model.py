@@ -59,7 +59,7 @@ def test_swing_equation_matches_the_plant():
     for _ in range(200):
         m_Q, m_l, l = rng.uniform(0.3, 3.0), rng.uniform(0.05, 2.0), rng.uniform(0.2, 3.0)
         I_l = rng.choice([0.0, rng.uniform(0.0, 0.3)])
-        plant = PlanarPlant(m_Q=m_Q, m_l=m_l, l=l, I_l=I_l)
+        plant = PlanarPlant(m_Q=m_Q, m_l=m_l, l=l, I_l=I_l, cable_model=0)  # the rigid rod: any I_l
         phi, theta, phi_dot = rng.uniform(-1.5, 1.5), rng.uniform(-0.6, 0.6), rng.uniform(-4, 4)
         u1 = rng.uniform(0.0, 40.0)
         expected = plant.accelerations(phi, theta, phi_dot, u1, 0.3)[2]
