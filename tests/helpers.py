@@ -18,6 +18,23 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 FMI2_ERROR, FMI2_WARNING = 3, 1
 
 
+# -- a case's bounds -------------------------------------------------------------------
+def assert_meets_case(case_name, run):
+    """Every bounded metric of the case holds on ``run`` ({column: array},
+    or ``(columns, data)``): the bounds come from cosim/cases.py alone."""
+    from cosim.cases import case_metrics, get_case
+
+    if isinstance(run, dict):
+        columns, data = list(run), np.column_stack(list(run.values()))
+    else:
+        columns, data = run
+    rows = case_metrics(get_case(case_name), list(columns), np.asarray(data))
+    failed = [f"{m.label} = {value:.6g} {m.unit} (bound {m.bound_text})" for m, value, ok in rows if ok is False]
+    assert not failed, f"{case_name}: " + "; ".join(failed)
+    assert any(ok for _, _, ok in rows), f"{case_name}: no bounded metric was evaluated"
+    return rows
+
+
 # -- error messages ---------------------------------------------------------------------
 _WORD = r"[A-Za-z0-9_]"
 

@@ -13,7 +13,7 @@ from cosim.cases import CASES
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
-from helpers import assert_lines, assert_png_of
+from helpers import assert_lines, assert_meets_case, assert_png_of
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
@@ -38,12 +38,8 @@ def test_jacobi_and_gauss_seidel_differ_by_a_bounded_amount(fmu_paths, case):
     for name, bound in BOUNDS[case].items():
         difference = np.max(np.abs(gs.column(name) - ja.column(name)))
         assert 1e-4 < difference <= bound, (name, difference)
-    x, t = ja.column("plant.x_Q"), ja.column("time")
-    if case == "case1":
-        assert np.max(np.abs(x)) <= 1.0 and abs(x[-1]) <= 0.1
-        assert math.degrees(math.sqrt(np.mean(ja.column("plant.phi_l")[t >= 20] ** 2))) <= 2.0
-    else:
-        assert abs(x[-1] - 150.0) <= 0.2
+    for run in (gs, ja):
+        assert_meets_case(case, (run.columns, run.data))
 
 
 @pytest.mark.parametrize("engine", ["libcosim", "ecos"])

@@ -13,7 +13,7 @@ from cosim.results import read_csv
 from cosim.system import SPATIAL
 from fmus.plant3d.model import STATE_NAMES
 from cosim.inprocess import run_spatial_arrays as run_case3_inprocess
-from helpers import assert_lines, assert_png_of
+from helpers import assert_lines, assert_meets_case, assert_png_of
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the 3D plant FMU's names for the model's rate states
@@ -38,11 +38,8 @@ def case3_runs(fmu_dir, tmp_path_factory):
 def test_case3_damps_both_swings_and_holds_position(case3_runs, estimator):
     c = case3_runs[estimator]
     t = c["time"]
-    last = t >= 20.0
     assert t[-1] == pytest.approx(30.0)
-    for angle in ("plant.phi_l", "plant.theta_l"):
-        assert math.degrees(math.sqrt(np.mean(c[angle][last] ** 2))) <= 2.0
-    assert np.max(np.abs(c["plant.x_Q"])) <= 1.0 and np.max(np.abs(c["plant.y_Q"])) <= 1.0
+    assert_meets_case("case3", {name: column for name, column in c.items()})
     assert not np.any(c["plant.cable_slack"])
     assert c["plant.theta_l"][0] == pytest.approx(math.radians(20)) and c["plant.phi_l"][0] == pytest.approx(
         math.radians(30))

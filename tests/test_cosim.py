@@ -16,7 +16,7 @@ from cosim.inprocess import COLUMNS, run_inprocess
 from cosim.master import ConfigurationError, Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
-from helpers import assert_lines, assert_png_of, bad_value_pattern
+from helpers import assert_lines, assert_meets_case, assert_png_of, bad_value_pattern
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -58,29 +58,17 @@ def rms(values):
 def test_case1_meets_the_papers_goal(case_runs):
     """Swing decays and the quad returns home, with the CDKF in the loop."""
     c = case_runs["case1"]
-    t, deg = c["time"], math.degrees
+    t = c["time"]
     assert t[-1] == pytest.approx(30.0) and np.allclose(np.diff(t), 0.01)
-    assert deg(rms(c["plant.phi_l"][t >= 20.0])) <= 2.0
-    assert np.max(np.abs(c["plant.x_Q"])) <= 1.0
-    assert abs(c["plant.x_Q"][-1]) <= 0.1
-    assert np.max(np.abs(c["plant.z_Q"])) <= 0.2
-    assert deg(np.max(np.abs(c["plant.theta"]))) <= 30.0
-    assert rms(c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]) <= 0.25
+    assert_meets_case("case1", c)
     assert not np.any(c["plant.cable_slack"])
 
 
 def test_case2_cruises_and_comes_to_rest_at_150_m(case_runs):
     c = case_runs["case2"]
-    t, deg = c["time"], math.degrees
-    cruise = (t >= 30.0) & (t <= 50.0)
+    t = c["time"]
     assert t[-1] == pytest.approx(100.0)
-    assert abs(np.mean(c["plant.vx_Q"][cruise]) - 3.0) <= 0.1
-    assert deg(rms(c["plant.phi_l"][cruise])) <= 2.0
-    assert deg(rms(c["plant.phi_l"][t >= 90.0])) <= 2.0
-    assert abs(c["plant.x_Q"][-1] - 150.0) <= 0.2
-    assert np.max(np.abs(c["plant.z_Q"])) <= 0.3
-    assert deg(np.max(np.abs(c["plant.theta"]))) <= 35.0
-    assert rms(c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]) <= 0.25
+    assert_meets_case("case2", c)
     # the shaped command never passes the hover point
     assert np.max(c["controller.x_d"]) <= 150.0 + 1e-9
 
