@@ -462,7 +462,7 @@ def main(argv=None):
         print(f"building the FMUs ({', '.join(p.name for p in missing)} missing)", file=sys.stderr)
         import build_fmus
 
-        build_fmus.build_all(FMU_DIR, quiet=True, readmes=False)
+        build_fmus.build_all(BUILD_DIR, quiet=True, readmes=False)  # the FMUs go to BUILD_DIR/fmus
 
     figures = dict(label=args.label, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"),
                    machine=dict(cpus=os.cpu_count(), python=platform.python_version(), platform=platform.platform(),
