@@ -5,11 +5,9 @@ What these tests pin down (details in cosim/ssp/ and cosim/engines/):
 * the SSD is valid SSP 1.0 and gives back our connections and cases;
 * libcosim and ecos run both cases, and agree with each other to ~1e-14;
 * libcosim applies each component's first parameter set, ecos the named one;
-* our master in Jacobi mode does not match libcosim, only because of how it
-  initializes (it copies each FMU's initial outputs to the next in PLANAR.order; the
-  engines copy, in initialization mode, outputs the FMUs have not computed
-  yet).  An fmpy loop that initializes the engines' way matches libcosim bit
-  for bit, which shows what the master would have to do.
+* our master in Jacobi mode matches libcosim to 1e-9 on every recorded
+  variable: it initializes the engines' way (all FMUs enter initialization,
+  the outputs' start values cross, then all leave it), see cosim/master.py.
 """
 import importlib.util
 import math

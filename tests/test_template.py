@@ -3,6 +3,7 @@
 The reference is the lag's ODE integrated by scipy at a tight tolerance, not
 the template's own formula."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -37,7 +38,7 @@ def test_the_template_model_is_the_lags_exact_discretization():
 
 @pytest.mark.parametrize("name, value", [("tau", 0.0), ("tau", math.nan), ("y_0", math.inf)])
 def test_the_template_refuses_bad_parameters_by_name(name, value):
-    with pytest.raises(ModelInputError, match=rf"^{name} must be (> 0|finite), got {value!r}$"):
+    with pytest.raises(ModelInputError, match=rf"^{name} must be (> 0|finite), got {re.escape(repr(value))}$"):
         FirstOrderLag(**{name: value})
 
 
