@@ -32,6 +32,7 @@ COMPONENTS = {
     "controller": ("PayloadController", "quadpayload_controller"),
     "eso": ("CableAngleESO", "quadpayload_eso"),
     "ekf": ("CableAngleEKF", "quadpayload_ekf"),
+    "ekf3d": ("CableAngleEKF3D", "quadpayload_ekf3d"),
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
     "wind": ("WindField", "quadpayload_wind"),

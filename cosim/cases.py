@@ -75,6 +75,13 @@ def _rate_error(estimator="estimator", angle="phi_l"):
     return lambda r: rms(r[f"{estimator}.phi_l_dot_hat"] - r[f"plant.{angle}_dot"])
 
 
+def _lateral_rate_error(r):
+    # One estimator of both swings (the 3D EKF) reports theta_l itself; else estimator_lat does.
+    if "estimator.theta_l_dot_hat" in r:
+        return rms(r["estimator.theta_l_dot_hat"] - r["plant.theta_l_dot"])
+    return _rate_error("estimator_lat", "theta_l")(r)
+
+
 def _slack_steps(r):
     return float(np.sum(r["plant.cable_slack"] > 0.5))
 
@@ -113,7 +120,7 @@ CASE3_METRICS = (
     Metric("peak |phi| (roll)", "deg", lambda r: math.degrees(peak(r["plant.phi"]))),
     Metric("peak |theta| (pitch)", "deg", lambda r: math.degrees(peak(r["plant.theta"]))),
     Metric("RMS phi_l_dot estimation error", "rad/s", _rate_error()),
-    Metric("RMS theta_l_dot estimation error", "rad/s", _rate_error("estimator_lat", "theta_l")),
+    Metric("RMS theta_l_dot estimation error", "rad/s", _lateral_rate_error),
     SLACK,
 )
 

@@ -12,6 +12,7 @@ import numpy as np
 from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D
 from fmus.ekf.model import CableAngleEKF
+from fmus.ekf3d.model import CableAngleEKF3D
 from fmus.estimator.model import CableAngleCDKF
 from fmus.plant.model import CABLE_PARAMETERS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
 from fmus.plant3d.model import PARAMETERS as PARAMETERS_3D, STATE_NAMES as STATE_NAMES_3D, SpatialPlant
@@ -110,10 +111,17 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     ctrl = PayloadController3D(**(controller or {}))
     state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES_3D)
     truth = estimator == "truth"
-    if estimator not in ("cdkf", "truth"):
+    if estimator not in ("cdkf", "truth", "ekf"):
         raise ValueError(estimator)
+    # The 3D EKF estimates both swings from both angles, the thrust and the attitude.
+    ekf = CableAngleEKF3D() if estimator == "ekf" else None
+
+    def attitude(s):
+        return s[S["phi"]], s[S["theta"]], s[S["psi"]]
 
     def estimates():
+        if ekf is not None:
+            return ekf.estimates
         return (cdkf_phi.m0, cdkf_phi.m1, cdkf_theta.m0, cdkf_theta.m1)
 
     def measurements(s):
@@ -122,8 +130,11 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     n = int(round(stop_time / step_size))
     states, commands, est = np.empty((n + 1, 16)), np.empty((n + 1, 6)), np.empty((n + 1, 4))
     tension = np.empty(n)
-    cdkf_phi.start(0.0, sensor_phi.measure(state[S["phi_l"]]))
-    cdkf_theta.start(0.0, sensor_theta.measure(state[S["theta_l"]]))
+    y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
+    cdkf_phi.start(0.0, y_phi)
+    cdkf_theta.start(0.0, y_theta)
+    if ekf is not None:  # the controller's u1 at initialization: its output's start value, the hover thrust
+        ekf.start(0.0, y_phi, y_theta, (ctrl.m_Q + ctrl.m_l) * ctrl.g, *attitude(state))
     u = ctrl.start(0.0, measurements(state))
     states[0], commands[0], est[0] = state, u, estimates()
     motion, events = spatial.motion(state), []
@@ -133,8 +144,11 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
         system = spatial.system(u[:4], phi_ref=state[S["phi_l"]])
         tension[k] = motion.advance(system, t, step_size, SUBSTEPS, events)[0]
         state, _ = spatial.outputs(motion, system.phi_ref)
-        cdkf_phi.advance(t, step_size, sensor_phi.measure(state[S["phi_l"]]))
-        cdkf_theta.advance(t, step_size, sensor_theta.measure(state[S["theta_l"]]))
+        y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
+        cdkf_phi.advance(t, step_size, y_phi)
+        cdkf_theta.advance(t, step_size, y_theta)
+        if ekf is not None:
+            ekf.advance(t, step_size, y_phi, y_theta, u[0], *attitude(state))
         u = ctrl.control(t + step_size, measurements(state))
         states[k + 1], commands[k + 1], est[k + 1] = state, u, estimates()
     return np.arange(n + 1) * step_size, states, commands, est, tension

@@ -178,6 +178,13 @@ SPATIAL = System(
                                   "controller.theta_l_dot": "plant.theta_l_dot"}),
         "eso": Variant("ESO in the loop",
                        fmus={"estimator": "CableAngleESO.fmu", "estimator_lat": "CableAngleESO.fmu"}),
+        # One EKF of both swings (estimator_lat's CDKF still runs, unused, recorded).
+        "ekf": Variant("3D EKF in the loop", fmus={"estimator": "CableAngleEKF3D.fmu"},
+                       connections=(("plant.theta_l_meas", "estimator.theta_l_meas"),
+                                    ("controller.u1", "estimator.u1"), ("plant.phi", "estimator.phi"),
+                                    ("plant.theta", "estimator.theta"), ("plant.psi", "estimator.psi")),
+                       sources={"controller.theta_l": "estimator.theta_l_hat",
+                                "controller.theta_l_dot": "estimator.theta_l_dot_hat"}),
     },
     plants={"3d": Variant("the spatial 8-DOF plant")},
     plot="plot_case3d",

@@ -113,3 +113,18 @@ def test_case3_fmus_give_the_pure_models_numbers(fmu_dir):
         np.testing.assert_allclose(result.column(f"plant.{FMU_NAME.get(name, name)}"), states[:, i],
                                    rtol=0, atol=1e-12, err_msg=name)
     np.testing.assert_allclose(result.column("estimator_lat.phi_l_dot_hat"), estimates[:, 3], rtol=0, atol=1e-12)
+
+
+def test_case3_with_the_3d_ekf_gives_the_pure_models_numbers(fmu_dir):
+    """--estimator ekf: the 3D EKF's FMU in the loop equals the in-process
+    loop, and the controller takes both swings from it."""
+    fmus = SPATIAL.fmu_paths(fmu_dir, estimator="ekf")
+    result = Master(fmus, SPATIAL.wiring(estimator="ekf"), SPATIAL.order).run(5.0, CASES["case3"].parameters)
+    assert result.error is None
+    time, states, _, estimates, _ = run_case3_inprocess(stop_time=5.0, estimator="ekf")
+    for i, name in enumerate(STATE_NAMES):
+        np.testing.assert_allclose(result.column(f"plant.{FMU_NAME.get(name, name)}"), states[:, i],
+                                   rtol=0, atol=1e-12, err_msg=name)
+    for i, name in enumerate(("phi_l_hat", "phi_l_dot_hat", "theta_l_hat", "theta_l_dot_hat")):
+        np.testing.assert_allclose(result.column(f"estimator.{name}"), estimates[:, i], rtol=0, atol=1e-12)
+    assert ("estimator.theta_l_dot_hat", "controller.theta_l_dot") in SPATIAL.wiring(estimator="ekf")

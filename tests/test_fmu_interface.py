@@ -206,3 +206,30 @@ def test_ports_are_the_cdkfs_plus_theta_and_u1(fmu_dir):
         return {v.name: v.unit for v in md.modelVariables if v.causality == causality}
     assert ports("CableAngleEKF.fmu", "output") == ports("CableAngleCDKF.fmu", "output")
     assert ports("CableAngleEKF.fmu", "input") == {"phi_l_meas": "rad", "theta": "rad", "u1": "N"}
+
+
+@pytest.mark.parametrize("name,value", [("l", 0.0), ("m_Q", -1.0), ("r_v", 0.0), ("q_w", -1e-4)])
+def test_bad_3d_ekf_parameter_gives_fmi2Error_naming_it(fmu_dir, tmp_path, name, value):
+    ekf3d = Instance(fmu_dir / "CableAngleEKF3D.fmu", tmp_path)
+    try:
+        ekf3d.set(**{name: value})
+        with pytest.raises(FMICallException) as info:
+            ekf3d.slave.exitInitializationMode()
+    finally:
+        ekf3d.close()
+    assert info.value.status == FMI2_ERROR
+    assert error_names(ekf3d.messages, name, value), ekf3d.messages
+
+
+@pytest.mark.parametrize("name", ["theta_l_meas", "u1", "psi"])
+def test_non_finite_3d_ekf_input_gives_fmi2Error_in_a_step(fmu_dir, tmp_path, name):
+    ekf3d = Instance(fmu_dir / "CableAngleEKF3D.fmu", tmp_path)
+    try:
+        ekf3d.slave.exitInitializationMode()
+        ekf3d.set(**{name: math.inf})
+        with pytest.raises(FMICallException) as info:
+            ekf3d.slave.doStep(0.0, 0.01)
+    finally:
+        ekf3d.close()
+    assert info.value.status == FMI2_ERROR
+    assert error_names(ekf3d.messages, name, math.inf), ekf3d.messages
