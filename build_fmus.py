@@ -37,8 +37,8 @@ COMPONENTS = {
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
     "wind": ("WindField", "quadpayload_wind"),
 }
-SHARED = ("build_python.py", "cable.py", "checks.py", "fmi_slave.py", "sensors.py", "trajectories.py", "controls.py",
-          "swing_kalman.py")
+SHARED = ("air.py", "build_python.py", "cable.py", "checks.py", "fmi_slave.py", "sensors.py", "trajectories.py",
+          "controls.py", "swing_kalman.py")
 #: Build-time code that must not go into an FMU (derive.py imports sympy).
 BUILD_ONLY = ("derive.py",)
 #: What the FMUs import at run time (see README, 'Tools that do not run Python').

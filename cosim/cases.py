@@ -111,6 +111,21 @@ CASE2_METRICS = (
     SLACK,
 )
 
+def _mean_deg(name, start, stop):
+    return lambda r: math.degrees(float(np.mean(r[name][r.window(start, stop)])))
+
+
+#: Case 2's bounds, and what the wind did (no bounds: the paper has no wind).
+CASE5_METRICS = CASE2_METRICS + (
+    Metric("mean swing, 30-50 s", "deg", _mean_deg("plant.phi_l", 30.0, 50.0)),
+    Metric("swing about its mean, 30-50 s", "deg",
+           lambda r: math.degrees(float(np.std(r["plant.phi_l"][r.window(30.0, 50.0)])))),
+    Metric("mean swing, 90-100 s", "deg", _mean_deg("plant.phi_l", 90.0, None)),
+    Metric("mean wind_x", "m/s", lambda r: float(np.mean(r["wind.wind_x"])), optional=True),
+    Metric("RMS gust along x", "m/s", lambda r: float(np.std(r["wind.wind_x"])), optional=True),
+    Metric("RMS gust along z", "m/s", lambda r: float(np.std(r["wind.wind_z"])), optional=True),
+)
+
 CASE3_METRICS = (
     Metric("RMS phi_l, last 10 s", "deg", _deg_rms("plant.phi_l", lambda r: r.last(10.0)), 2.0),
     Metric("RMS theta_l, last 10 s", "deg", _deg_rms("plant.theta_l", lambda r: r.last(10.0)), 2.0),
@@ -163,6 +178,17 @@ CASES = {
         parameters={"plant": {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0)}},
         system="spatial",
         metrics=CASE3_METRICS,
+    ),
+    "case5": Case(
+        title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
+        stop_time=100.0,
+        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0},
+                    "plant": {"cd_area_Q": 0.03, "cd_area_l": 0.01},
+                    # toward -x: a headwind; 8 m/s through the air while cruising
+                    "wind": {"mean_speed": 5.0, "mean_direction": math.pi, "turbulence_level": 2,
+                             "altitude": 10.0, "airspeed": 8.0}},
+        system="planar_wind",
+        metrics=CASE5_METRICS,
     ),
 }
 

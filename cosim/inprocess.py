@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from fmus.air import AIR_PARAMETERS, Drag
 from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D
 from fmus.ekf.model import CableAngleEKF
@@ -16,6 +17,7 @@ from fmus.ekf3d.model import CableAngleEKF3D
 from fmus.estimator.model import CableAngleCDKF
 from fmus.plant.model import CABLE_PARAMETERS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
 from fmus.plant3d.model import PARAMETERS as PARAMETERS_3D, STATE_NAMES as STATE_NAMES_3D, SpatialPlant
+from fmus.wind.model import WindField
 
 _PLANT_PARAMETERS = tuple(p.name for p in PARAMETERS + CABLE_PARAMETERS)
 COLUMNS = ("time",) + tuple(f"plant.{n}" for n in STATE_NAMES) + (
@@ -28,11 +30,28 @@ def run_planar(stop_time, parameters=None, estimator="cdkf"):
     return list(COLUMNS), run_inprocess(stop_time, parameters, estimator=estimator)
 
 
-def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
-    """The planar system: an array with the :data:`COLUMNS` at every communication point."""
+def run_planar_wind(stop_time, parameters=None, estimator="cdkf"):
+    """The planar system in the wind: ``(columns, data)``, :data:`COLUMNS` and the wind."""
+    data = run_inprocess(stop_time, parameters, estimator=estimator, wind=True)
+    return list(COLUMNS) + [f"wind.{n}" for n in ("wind_x", "wind_y", "wind_z")], data
+
+
+def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", wind=False):
+    """The planar system: an array with the :data:`COLUMNS` at every communication point.
+
+    With ``wind``, the system in the wind (``parameters["wind"]`` for the
+    wind field, the drag parameters among the plant's), stepped as the master
+    does, wind last: the plant holds the wind of t_k over the step; the
+    wind's three outputs are the last columns."""
     parameters = parameters or {}
     p_plant = dict(parameters.get("plant", {}))
     plant = PlanarPlant(**{k: p_plant[k] for k in _PLANT_PARAMETERS if k in p_plant})
+    forces = None
+    if wind:
+        field = WindField(**parameters.get("wind", {}))
+        drag = Drag(**{p.name: p_plant[p.name] for p in AIR_PARAMETERS if p.name in p_plant})
+        gust = field.start()
+        forces = drag.forces((gust[0], gust[2]))
     sensor = CableAngleSensor(p_plant.get("phi_l_noise_std", 0.1), p_plant.get("noise_seed", 0))
     ekf = estimator == "ekf"
     # The EKF also takes the pitch and the thrust held over the step.
@@ -40,7 +59,7 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
     controller = PayloadController(**parameters.get("controller", {}))
     state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES)
     n = int(round(stop_time / step_size))
-    out = np.empty((n + 1, len(COLUMNS)))
+    out = np.empty((n + 1, len(COLUMNS) + (3 if wind else 0)))
     truth = estimator == "truth"
 
     def measurements(s):
@@ -53,12 +72,14 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
     else:
         filt.start(0.0, y)
     u1, tau_y, theta_d = controller.start(0.0, measurements(state))
-    out[0] = (0.0,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
+    out[0, :len(COLUMNS)] = (0.0,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
     motion, events = plant.motion(state), []
-    motion.settle(plant.system(u1, tau_y, phi_ref=state[2]), 0.0, events)
+    motion.settle(plant.system(u1, tau_y, forces, phi_ref=state[2]), 0.0, events)
+    if wind:
+        out[0, len(COLUMNS):] = gust
     for k in range(n):
         t = k * step_size
-        system = plant.system(u1, tau_y, phi_ref=state[2])
+        system = plant.system(u1, tau_y, forces, phi_ref=state[2])
         motion.advance(system, t, step_size, SUBSTEPS, events)
         state, _ = plant.outputs(motion, system.phi_ref)
         y = sensor.measure(state[2])
@@ -67,7 +88,10 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf"):
         else:
             filt.advance(t, step_size, y)
         u1, tau_y, theta_d = controller.control(t + step_size, measurements(state))
-        out[k + 1] = ((k + 1) * step_size,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
+        out[k + 1, :len(COLUMNS)] = ((k + 1) * step_size,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
+        if wind:
+            gust = out[k + 1, len(COLUMNS):] = field.advance(step_size)
+            forces = drag.forces((gust[0], gust[2]))
     return out
 
 

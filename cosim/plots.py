@@ -50,7 +50,9 @@ def case_figure(title, runs):
     plt = _pyplot()
 
     deg = 180.0 / math.pi
-    fig, axes = plt.subplots(6, 1, figsize=(9, 15), sharex=True)
+    # a system in the wind gets a seventh panel: the wind the plant flew through
+    windy = any("wind.wind_x" in columns for columns, _ in runs.values())
+    fig, axes = plt.subplots(7 if windy else 6, 1, figsize=(9, 17.5 if windy else 15), sharex=True)
     # (state colour, companion colour) per run
     palette = [("C0", "C1"), ("C2", "C4"), ("C5", "C6")]
     for i, (label, (columns, data)) in enumerate(runs.items()):
@@ -71,11 +73,15 @@ def case_figure(title, runs):
         axes[4].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color=other, lw=0.8, alpha=0.8,
                      label="CDKF estimate" + tag)
         axes[5].plot(t, c["plant.x_Q"] - c["controller.x_d"], ls, color=main, label="x_Q - x_d" + tag)
+        if windy and i == 0 and "wind.wind_x" in c:
+            axes[6].plot(t, c["wind.wind_x"], color="C0", lw=0.8, label="wind_x")
+            axes[6].plot(t, c["wind.wind_z"], color="C3", lw=0.8, label="wind_z")
     labels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)",
-              "x_Q - x_d (m)"]
+              "x_Q - x_d (m)", "wind (m/s)"][:len(axes)]
     names = ["longitudinal position (paper Fig. 2 / 7)", "altitude (Fig. 3 / 8)",
              "payload cable angle (Fig. 4 / 9)", "pitch angle (Fig. 5 / 10)",
-             "actual and estimated swing rate (Fig. 6 / 11)", "tracking error of the shaped command"]
+             "actual and estimated swing rate (Fig. 6 / 11)", "tracking error of the shaped command",
+             "the wind at the quad (mean plus Dryden turbulence)"]
     for ax, name in zip(axes, names):
         ax.set_title(name, fontsize=9, loc="left")
     return _finish(fig, axes, labels, title)

@@ -118,10 +118,28 @@ def parse_swap(items, instances):
     return out
 
 
+def case_parameters(case, fmus, swapped):
+    """The case's parameter values; of a swapped instance only those its
+    replacement has (the others were meant for the FMU the case names, and
+    are left out with a note; --set values are checked as always)."""
+    from fmpy import read_model_description
+
+    parameters = {instance: dict(values) for instance, values in case.parameters.items()}
+    for instance in sorted(set(swapped) & set(parameters)):
+        names = {v.name for v in read_model_description(str(fmus[instance])).modelVariables}
+        left_out = sorted(set(parameters[instance]) - names)
+        if left_out:
+            print(f"note: {fmus[instance].name} in {instance}'s place has no {', '.join(left_out)}: "
+                  f"the case's values for them are left out", file=sys.stderr)
+        parameters[instance] = {k: v for k, v in parameters[instance].items() if k in names}
+    return parameters
+
+
 def simulate(args, case, fmus, connections):
     """Run the case with the chosen master; return a Result."""
     stop_time = case.stop_time if args.stop_time is None else args.stop_time
-    parameters = merge(case.parameters, parse_set(args.set))
+    swapped = [item.partition("=")[0] for item in args.swap]
+    parameters = merge(case_parameters(case, fmus, swapped), parse_set(args.set))
     if args.master == "fmpy":
         order = get_system(case.system).order
         return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(

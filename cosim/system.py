@@ -94,6 +94,12 @@ def _planar_inprocess(stop_time, parameters=None, estimator="cdkf"):
     return run_planar(stop_time, parameters, estimator=estimator)
 
 
+def _planar_wind_inprocess(stop_time, parameters=None, estimator="cdkf"):
+    from cosim.inprocess import run_planar_wind
+
+    return run_planar_wind(stop_time, parameters, estimator=estimator)
+
+
 def _spatial_inprocess(stop_time, parameters=None, estimator="cdkf"):
     from cosim.inprocess import run_spatial
 
@@ -149,6 +155,21 @@ PLANAR = System(
     inprocess=_planar_inprocess,
 )
 
+#: The planar system in the wind: the wind is a component of its own (any FMU
+#: with outputs wind_x, wind_z can take its place), stepped last, so that the
+#: plant holds the wind of t_k over [t_k, t_k+1] as it holds the command.  With
+#: the 3D plant variant only the in-plane wind is connected: the planar
+#: controller has no lateral loop.
+PLANAR_WIND = PLANAR._replace(
+    name="planar_wind",
+    description="The planar system in the wind: mean wind and Dryden turbulence, drag on quad and payload",
+    fmus=dict(PLANAR.fmus, wind="WindField.fmu"),
+    order=PLANAR.order + ("wind",),
+    connections=PLANAR.connections + (("wind.wind_x", "plant.wind_x"), ("wind.wind_z", "plant.wind_z")),
+    ssp="QuadPayloadWind.ssp",
+    inprocess=_planar_wind_inprocess,
+)
+
 SPATIAL = System(
     name="spatial",
     description="Spatial quadcopter with a cable-suspended payload, one CDKF per swing angle and the 3D controller",
@@ -192,7 +213,7 @@ SPATIAL = System(
 )
 
 #: Every system, by name (a case names its system).
-SYSTEMS = {system.name: system for system in (PLANAR, SPATIAL)}
+SYSTEMS = {system.name: system for system in (PLANAR, SPATIAL, PLANAR_WIND)}
 
 
 def get_system(name):

@@ -36,7 +36,7 @@ UNITS = {
     "rad2": dict(rad="2"), "rad2/s2": dict(rad="2", s="-2"), "rad2/s3": dict(rad="2", s="-3"),
     "N": dict(kg="1", m="1", s="-2"), "N.m": dict(kg="1", m="2", s="-2"),
     "kg": dict(kg="1"), "kg.m2": dict(kg="1", m="2"), "s": dict(s="1"), "J": dict(kg="1", m="2", s="-2"),
-    "1/s": dict(s="-1"), "1/s2": dict(s="-2"), "1": dict(),
+    "1/s": dict(s="-1"), "1/s2": dict(s="-2"), "1": dict(), "m2": dict(m="2"), "kg/m3": dict(kg="1", m="-3"),
 }
 
 

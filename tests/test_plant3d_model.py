@@ -84,9 +84,11 @@ class KaneModel:
     frame ``R_y(phi_l) R_x(theta_l)`` at ``-l`` along its z axis; thrust
     ``u1`` along the body z axis at the quad, torques on the body frame,
     gravity on both.  Generalized speeds are the coordinate rates, so Kane's
-    equations are row by row the Euler-Lagrange equations."""
+    equations are row by row the Euler-Lagrange equations.  With ``drag``,
+    also ``-k_i |v_i - w| (v_i - w)`` at the two points, and the inputs
+    ``(u1, tau_x, tau_y, tau_z)`` gain ``(k_Q, k_l, w_x, w_y, w_z)``."""
 
-    def __init__(self):
+    def __init__(self, drag=False):
         q = me.dynamicsymbols("x y z th_l ph_l phi th psi")
         u = me.dynamicsymbols("u0:8")
         x, y, z, th_l, ph_l, phi, th, psi = q
@@ -110,6 +112,13 @@ class KaneModel:
         quad = me.RigidBody("quad", PQ, B, m_Q, (me.inertia(B, I_xx, I_yy, I_zz), PQ))
         payload = me.RigidBody("payload", PL, Cf, m_l, (me.inertia(Cf, I_l, I_l, I_l), PL))
         loads = [(PQ, -m_Q * g * N.z + u1 * B.z), (PL, -m_l * g * N.z), (B, tx * B.x + ty * B.y + tz * B.z)]
+        if drag:
+            air = sp.symbols("k_Q k_l w_x w_y w_z", real=True)
+            self.inputs += air
+            wind = air[2] * N.x + air[3] * N.y + air[4] * N.z
+            for point, k in ((PQ, air[0]), (PL, air[1])):
+                rel = point.vel(N) - wind
+                loads.append((point, -k * sp.sqrt(rel.dot(rel)) * rel))
         kane = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff() - ui for qi, ui in zip(q, u)])
         kane.kanes_equations([quad, payload], loads)
 

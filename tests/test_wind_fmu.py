@@ -7,7 +7,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from fmus.wind.model import WindField
-from test_fmu_interface import FMI2_ERROR, Instance
+from helpers import FMI2_ERROR, Instance
 
 CASE5 = dict(mean_speed=5.0, mean_direction=math.pi, airspeed=8.0, turbulence_level=2, altitude=10.0, noise_seed=3)
 

@@ -1,6 +1,7 @@
 """pythonfmu adapter of the planar plant: ports, initialization, stepping."""
 import math
 
+from ..air import AIR_PARAMETERS, Drag
 from ..checks import ModelInputError
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
 from .model import (CABLE_PARAMETERS, DEFAULTS, PARAMETERS, SLACK, STATE_NAMES, SUBSTEPS, CableAngleSensor,
@@ -23,6 +24,8 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
     Port("u1", "input", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N",
          "total thrust along the body axis"),
     Port("tau_y", "input", 0.0, "N.m", "pitch torque"),
+    Port("wind_x", "input", 0.0, "m/s", "wind velocity along x (drag only)"),
+    Port("wind_z", "input", 0.0, "m/s", "wind velocity along z (drag only)"),
 ) + tuple(
     Port(name, "output", 0.0, unit, meaning, depends_on=())
     for name, unit, meaning in zip(STATE_NAMES, _STATE_UNITS, _STATE_MEANING)
@@ -35,7 +38,7 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
 ) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _PAYLOAD) + (
     Port("cable_energy_lost", "output", 0.0, "J", "kinetic energy lost in the jerks of the cable so far",
          depends_on=()),
-) + parameter_ports(CABLE_PARAMETERS)
+) + parameter_ports(CABLE_PARAMETERS) + parameter_ports(AIR_PARAMETERS)
 
 
 class QuadPayloadPlant(CablePlantSlave):
@@ -47,16 +50,21 @@ class QuadPayloadPlant(CablePlantSlave):
         state = tuple(float(getattr(self, f"{name}_0")) for name in STATE_NAMES)
         check_state(state)
         self.sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
+        self.drag = Drag(**{p.name: getattr(self, p.name) for p in AIR_PARAMETERS})
         self.motion, self.phi_ref, self.cable_energy_lost = self.model.motion(state), state[2], 0.0
-        sys = self.model.system(self.u1, self.tau_y, phi_ref=self.phi_ref)
+        sys = self.model.system(self.u1, self.tau_y, self._forces(), phi_ref=self.phi_ref)
         events = []
         self.motion.settle(sys, self.start_time, events)
         tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
         self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events,
                       self.start_time)
 
+    def _forces(self):
+        """The drag on quad and payload in the wind held over the step (None without drag)."""
+        return self.drag.forces((self.wind_x, self.wind_z))
+
     def step(self, t, dt):
-        sys = self.model.system(self.u1, self.tau_y, phi_ref=self.phi_ref)
+        sys = self.model.system(self.u1, self.tau_y, self._forces(), phi_ref=self.phi_ref)
         events = []
         result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
         self._publish(sys, result, events, t + dt)

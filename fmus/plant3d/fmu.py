@@ -5,6 +5,7 @@ planar controller and estimator connect to it unchanged.
 """
 import math
 
+from ..air import AIR_PARAMETERS, Drag
 from ..cable import CABLE_PARAMETERS, SLACK, TAUT, hover_thrust
 from ..checks import ModelInputError, require_nonnegative, require_positive
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
@@ -51,6 +52,9 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
     Port("tau_x", "input", 0.0, "N.m", "roll torque, body frame (force mode)"),
     Port("tau_y", "input", 0.0, "N.m", "pitch torque, body frame (force mode)"),
     Port("tau_z", "input", 0.0, "N.m", "yaw torque, body frame (force mode)"),
+    Port("wind_x", "input", 0.0, "m/s", "wind velocity along x (drag only)"),
+    Port("wind_y", "input", 0.0, "m/s", "wind velocity along y (drag only)"),
+    Port("wind_z", "input", 0.0, "m/s", "wind velocity along z (drag only)"),
 ) + tuple(
     Port(f"f_{i}", "input", _HOVER / 4, "N", f"thrust of rotor {i} (rotor mode)") for i in range(1, 5)
 ) + tuple(
@@ -76,7 +80,7 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
     ("vz_l", "m/s", "payload vertical velocity"),
     ("cable_distance", "m", "distance between quad and payload (l while taut)"),
     ("cable_energy_lost", "J", "kinetic energy lost in the jerks of the cable so far"))
-) + parameter_ports(CABLE_PARAMETERS)
+) + parameter_ports(CABLE_PARAMETERS) + parameter_ports(AIR_PARAMETERS)
 
 
 class QuadPayloadPlant3D(CablePlantSlave):
@@ -95,17 +99,22 @@ class QuadPayloadPlant3D(CablePlantSlave):
         self.phi_sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
         self.theta_sensor = CableAngleSensor(self.theta_l_noise_std, self.noise_seed, channel=1,
                                              name="theta_l_noise_std")
+        self.drag = Drag(**{p.name: getattr(self, p.name) for p in AIR_PARAMETERS})
         self.motion, self.phi_ref, self.cable_energy_lost = self.model.motion(state), state[4], 0.0
         inputs = self._inputs_now(self.start_time)
-        sys = self.model.system(inputs, phi_ref=self.phi_ref)
+        sys = self.model.system(inputs, self._forces(), phi_ref=self.phi_ref)
         events = []
         self.motion.settle(sys, self.start_time, events)
         tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
         self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events,
                       self.start_time)
 
+    def _forces(self):
+        """The drag on quad and payload in the wind held over the step (None without drag)."""
+        return self.drag.forces((self.wind_x, self.wind_y, self.wind_z))
+
     def step(self, t, dt):
-        sys = self.model.system(self._inputs_now(t), phi_ref=self.phi_ref)
+        sys = self.model.system(self._inputs_now(t), self._forces(), phi_ref=self.phi_ref)
         events = []
         result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
         self._publish(sys, result, events, t + dt)
