@@ -20,13 +20,14 @@ def _cli(fmu_dir, out, *args):
     return run_cli("case5", "--out", str(out), "--fmus", str(fmu_dir), "--no-plot", *args)
 
 
-def test_the_wind_fmus_give_the_same_numbers_as_the_pure_models(fmu_dir):
-    """Plant with drag, CDKF, controller and the wind FMU through the master
-    equal the in-process loop over the pure models (wind stepped last) to 1e-12."""
-    result = Master(PLANAR_WIND.fmu_paths(fmu_dir), PLANAR_WIND.wiring(), PLANAR_WIND.order).run(
-        10.0, CASE5.parameters)
+@pytest.mark.parametrize("estimator", ["cdkf", "ekf"])
+def test_the_wind_fmus_give_the_same_numbers_as_the_pure_models(fmu_dir, estimator):
+    """Plant with drag, the estimator, controller and the wind FMU through the
+    master equal the in-process loop over the pure models (wind stepped last) to 1e-12."""
+    result = Master(PLANAR_WIND.fmu_paths(fmu_dir, estimator), PLANAR_WIND.wiring(estimator=estimator),
+                    PLANAR_WIND.order).run(10.0, CASE5.parameters)
     assert result.error is None
-    columns, reference = PLANAR_WIND.inprocess(10.0, CASE5.parameters)
+    columns, reference = PLANAR_WIND.inprocess(10.0, CASE5.parameters, estimator)
     got = columns_of(result)
     for i, name in enumerate(columns):
         np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)
@@ -137,3 +138,17 @@ def test_the_3d_plant_in_the_wind_flies_the_planar_plants_motion(fmu_dir):
                               PLANAR_WIND.order).run(10.0, case)) for plant in ("planar", "3d")]
     for name in ("plant.x_Q", "plant.z_Q", "plant.phi_l", "plant.theta", "estimator.phi_l_dot_hat", "wind.wind_x"):
         np.testing.assert_allclose(runs[1][name], runs[0][name], rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_libcosim_runs_the_windy_system_from_its_ssp(fmu_dir, tmp_path):
+    """The wind is in the system's SSP like the other components: libcosim,
+    which reads nothing but the SSP, steps case 5 as our master does in
+    Jacobi order."""
+    for out, extra in (("libcosim", ["--master", "libcosim"]), ("jacobi", ["--algorithm", "jacobi"])):
+        done = _cli(fmu_dir, tmp_path / out, "--stop-time", "3", *extra)
+        assert done.returncode == 0, done.stderr
+    (ca, a), (cb, b) = (read_csv(tmp_path / out / "case5.csv") for out in ("libcosim", "jacobi"))
+    assert "wind.wind_x" in ca
+    A, B = dict(zip(ca, a.T)), dict(zip(cb, b.T))
+    for name in ("plant.x_Q", "plant.phi_l", "plant.theta", "wind.wind_x", "wind.wind_z"):
+        np.testing.assert_allclose(A[name], B[name], rtol=0, atol=1e-9, err_msg=name)
