@@ -42,7 +42,7 @@ fmi2Set*, fmi2DoStep and fmi2Get* inside the loop of (a) and of (e)
 cost of recording, and a pyinstrument profile of (a) and (b) summed by
 component (``pip install pyinstrument``; skipped without it).
 ``--compare LABEL ...`` prints stored runs side by side as a markdown table.
-Nothing here is a test: the targets of issue 6 are printed and stored as
+Nothing here is a test: the targets are printed and stored as
 figures, not asserted.
 """
 import argparse
@@ -324,8 +324,6 @@ def op_breakdown(fmus, stop_time):
     time (recording included).  Each timed call adds a timer (~0.1 us)."""
     import cosim.master as master
 
-    if not hasattr(master, "_Exchange"):
-        return None  # the master before issue 6 had no per-instance calls to time
     clock, totals, build = time.perf_counter, {}, master._Exchange.__init__
 
     def instrumented(self, name, *args, **kwargs):
@@ -449,6 +447,8 @@ def main(argv=None):
     if args.memory_probe:
         return memory_probe(args.memory_probe, args.trace)
     if args.compare:
+        if not Path(args.out).is_file():
+            parser.error(f"--out {args.out}: no such results file to compare runs from")
         return compare(Path(args.out), args.compare)
     try:
         output_file(args.out)  # before minutes of runs, not after
@@ -671,7 +671,8 @@ def compare(path, labels):
     runs = json.loads(path.read_text())["runs"]
     missing = [label for label in labels if label not in runs]
     if missing:
-        raise SystemExit(f"{path} has no run labelled {', '.join(missing)}; it has {', '.join(runs)}")
+        print(f"error: {path} has no run labelled {', '.join(missing)}; it has {', '.join(runs)}", file=sys.stderr)
+        return 2
     def variant(r, key):
         v = r["variants"].get(key)
         return f"{v['median_s']:.3f} ({v['rtf']:.0f})" if v else "n/a"

@@ -26,6 +26,8 @@ class Metric(NamedTuple):
     def holds(self, value):
         if self.bound is None:
             return None
+        if self.op not in ("<=", ">="):
+            raise ValueError(f"metric {self.label!r}: op must be '<=' or '>=', got {self.op!r}")
         return bool(value <= self.bound) if self.op == "<=" else bool(value >= self.bound)
 
     @property

@@ -95,3 +95,21 @@ def test_benchmark_refuses_a_bad_results_file_before_running(tmp_path):
     assert done.stdout == ""
     done = _run(ROOT / "benchmarks" / "bench_cosim.py", "--out", tmp_path, "--repeats", "1")
     _refused(done, tmp_path, "a folder, not a file")
+
+
+def test_benchmark_compare_names_a_missing_results_file_or_label(tmp_path):
+    done = _run(ROOT / "benchmarks" / "bench_cosim.py", "--compare", "committed", "--out", tmp_path / "none.json")
+    _refused(done, tmp_path / "none.json", "no such results file to compare runs from")
+    results = tmp_path / "results.json"
+    results.write_text('{"runs": {"before": {}}}\n')
+    done = _run(ROOT / "benchmarks" / "bench_cosim.py", "--compare", "after", "--out", results)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.strip() == f"error: {results} has no run labelled after; it has before"
+
+
+def test_derive_refuses_a_bad_out_before_deriving(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    done = _run(ROOT / "fmus" / "plant3d" / "derive.py", "--out", a_file / "equations.py")
+    _refused(done, a_file / "equations.py", f"its folder {a_file} not a folder")
+    assert a_file.read_text() == ""

@@ -118,3 +118,5 @@ def test_a_metric_bound_holds_on_either_side():
     assert (at_most.holds(1.0), at_most.holds(1.0 + 1e-12)) == (True, False)
     assert (at_least.holds(1.0), at_least.holds(1.0 - 1e-12)) == (True, False)
     assert Metric("c", "", lambda r: 0.0).holds(5.0) is None
+    with pytest.raises(ValueError, match=r"^metric 'd': op must be '<=' or '>=', got '<'$"):
+        Metric("d", "", lambda r: 0.0, 1.0, op="<").holds(0.5)

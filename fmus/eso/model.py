@@ -42,7 +42,7 @@ def transition(g, l, dt):
 def gain(Phi, pole):
     """Ackermann gain for the current-estimator error dynamics ``(I - L C) Phi``
     with ``C = [1, 0, 0]``: all three eigenvalues at ``pole``."""
-    import numpy as np  # numpy.linalg is safe in native hosts (issue 5)
+    import numpy as np  # numpy.linalg, unlike scipy.linalg, is safe in native hosts
 
     F = np.array(Phi)
     Cp = F[0]  # C Phi: the error dynamics are F - L (C F)

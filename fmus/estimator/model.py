@@ -15,7 +15,7 @@ check them against filterpy's ``van_loan_discretization`` and against scipy
 integrating the mean and Riccati ODEs, and the whole filter against filterpy's
 ``KalmanFilter``.  The filter computes them itself instead of calling scipy or
 filterpy at run time, because an FMU that imports scipy.linalg (filterpy does)
-crashes native FMI hosts at process exit (issue 5), and because a 2x2 filter
+crashed native FMI hosts at process exit with pythonfmu 0.7.0, and because a 2x2 filter
 in plain floats costs a few microseconds a step.
 """
 import math

@@ -442,6 +442,13 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=OUTPUT, help=f"where to write (default {OUTPUT})")
     parser.add_argument("--check", action="store_true", help="only check that the file is up to date")
     args = parser.parse_args(argv)
+    if not args.check:
+        from cosim.results import OutputError, output_file
+
+        try:
+            output_file(args.out)  # before the derivation's seconds of sympy, not after
+        except OutputError as error:
+            parser.error(str(error))
     text = generate()
     if args.check:
         current = args.out.read_text() if args.out.exists() else ""

@@ -19,8 +19,8 @@ from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
 
 PORTS = parameter_ports(model.PARAMETERS) + (
-    Port("u", "input", 0.0, None, "input of the lag"),
-    Port("y", "output", 0.0, None, "output of the lag", depends_on=()),
+    Port("u", "input", 0.0, "m", "input of the lag (a position, say: every Real carries an SI unit)"),
+    Port("y", "output", 0.0, "m", "output of the lag", depends_on=()),
 )
 
 

@@ -23,7 +23,7 @@ from ..checks import Parameter, check_parameters, require_finite
 
 PARAMETERS = (
     Parameter("tau", 0.5, "s", "time constant of the lag", "> 0"),
-    Parameter("y_0", 0.0, None, "initial output"),
+    Parameter("y_0", 0.0, "m", "initial output"),
 )
 
 
