@@ -37,16 +37,23 @@ class Drag:
             return None
         for axis, value in zip("xyz" if len(wind) == 3 else "xz", wind):
             require_finite(f"wind_{axis}", value)
-        k_Q, k_l, w = self.k_Q, self.k_l, tuple(wind)
+        k_Q, k_l = self.k_Q, self.k_l
+        sqrt = math.sqrt
+        # written out per dimension: the plants call this at every RK4 stage
+        if len(wind) == 2:
+            w_x, w_z = wind
 
-        def forces(X_Q, V_Q, X_l, V_l):
-            return drag(k_Q, V_Q, w), drag(k_l, V_l, w)
+            def forces(X_Q, V_Q, X_l, V_l):
+                qx, qz, lx, lz = V_Q[0] - w_x, V_Q[1] - w_z, V_l[0] - w_x, V_l[1] - w_z
+                c_Q, c_l = k_Q * sqrt(qx * qx + qz * qz), k_l * sqrt(lx * lx + lz * lz)
+                return (-c_Q * qx, -c_Q * qz), (-c_l * lx, -c_l * lz)
+        else:
+            w_x, w_y, w_z = wind
+
+            def forces(X_Q, V_Q, X_l, V_l):
+                qx, qy, qz = V_Q[0] - w_x, V_Q[1] - w_y, V_Q[2] - w_z
+                lx, ly, lz = V_l[0] - w_x, V_l[1] - w_y, V_l[2] - w_z
+                c_Q, c_l = k_Q * sqrt(qx * qx + qy * qy + qz * qz), k_l * sqrt(lx * lx + ly * ly + lz * lz)
+                return (-c_Q * qx, -c_Q * qy, -c_Q * qz), (-c_l * lx, -c_l * ly, -c_l * lz)
 
         return forces
-
-
-def drag(k, v, w):
-    """``-k |v - w| (v - w)``, componentwise for 2 or 3 components."""
-    rel = [vi - wi for vi, wi in zip(v, w)]
-    speed = math.sqrt(sum(r * r for r in rel))
-    return tuple(-k * speed * r for r in rel)

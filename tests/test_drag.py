@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from fmus.air import Drag, drag
+from fmus.air import Drag
 from fmus.checks import ModelInputError
 from fmus.plant.model import PlanarPlant
 from fmus.plant3d.model import SpatialPlant, from_planar, to_planar
@@ -122,10 +122,44 @@ def test_non_finite_wind_is_refused(wind, name):
 
 
 def test_drag_law():
-    """-k |v - w| (v - w): opposite the air-relative velocity, quadratic in its size."""
-    assert drag(0.5, (3.0, 4.0), (0.0, 0.0)) == (-7.5, -10.0)
-    assert drag(0.5, (1.0, 0.0, 0.0), (1.0, 0.0, 0.0)) == (0.0, 0.0, 0.0)
-    assert drag(2.0, (0.0, 0.0, 0.0), (-5.0, 0.0, 0.0)) == (-50.0, 0.0, 0.0)  # a 5 m/s headwind pushes back
+    """-1/2 rho C_d A |v - w| (v - w) on each body: opposite the air-relative
+    velocity, quadratic in its size, each body its own area."""
+    planar = Drag(cd_area_Q=2.0, cd_area_l=4.0, rho_air=0.5).forces((0.0, 0.0))
+    assert planar(None, (3.0, 4.0), None, (0.0, 0.0)) == ((-7.5, -10.0), (0.0, 0.0))
+    headwind = Drag(cd_area_Q=4.0, cd_area_l=1.0, rho_air=1.0).forces((-5.0, 0.0, 0.0))
+    assert headwind(None, (0.0, 0.0, 0.0), None, (-5.0, 0.0, 0.0)) == ((-50.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert headwind(None, (0.0, 0.0, 0.0), None, (-5.0, 0.0, 2.0)) == ((-50.0, 0.0, 0.0), (0.0, 0.0, -2.0))
+
+
+def test_slack_cable_each_body_feels_its_own_drag():
+    """Slack, the payload flies ballistically with its drag, the quad under
+    thrust, gravity and its drag: the accelerations of Newton's law, in both
+    plants (state layouts of their free flight)."""
+    air, wind = dict(cd_area_Q=0.03, cd_area_l=0.01, rho_air=1.2), (-5.0, 0.5, 1.0)
+    k_Q, k_l = 0.5 * 1.2 * 0.03, 0.5 * 1.2 * 0.01
+    v_Q, v_l, theta, u1 = np.array([3.0, -0.2, 1.0]), np.array([2.0, 0.7, -3.0]), 0.2, 12.0
+
+    def newton(k, v, w, m):
+        rel = v - np.asarray(w)
+        return -k * np.linalg.norm(rel) * rel / m
+
+    planar = PlanarPlant(**PAPER).system(u1, 0.0, Drag(**air).forces((wind[0], wind[2])))
+    z = (0.0, 1.0, theta, 0.1, 0.5, v_Q[0], v_Q[2], 0.0, v_l[0], v_l[2])
+    d = planar.slack_f(z)
+    a_Q = newton(k_Q, v_Q[[0, 2]], (wind[0], wind[2]), PAPER["m_Q"]) + u1 / PAPER["m_Q"] * np.array(
+        [math.sin(theta), math.cos(theta)]) - (0.0, PAPER["g"])
+    a_l = newton(k_l, v_l[[0, 2]], (wind[0], wind[2]), PAPER["m_l"]) - (0.0, PAPER["g"])
+    np.testing.assert_allclose(d[5:7], a_Q, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(d[8:10], a_l, rtol=1e-14, atol=1e-14)
+
+    spatial = SpatialPlant(**PAPER)
+    free = spatial.system((u1, 0.0, 0.0, 0.0), None)
+    forced = spatial.system((u1, 0.0, 0.0, 0.0), Drag(**air).forces(wind))
+    z3 = (0.0, 0.0, 1.0, 0.0, theta, 0.0, 0.1, 0.0, 0.5, *v_Q, 0.0, 0.0, 0.0, *v_l)
+    d0, d1 = np.array(free.slack_f(z3)), np.array(forced.slack_f(z3))
+    np.testing.assert_allclose(d1[9:12] - d0[9:12], newton(k_Q, v_Q, wind, PAPER["m_Q"]), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(d1[15:18], newton(k_l, v_l, wind, PAPER["m_l"]) - (0.0, 0.0, PAPER["g"]),
+                               rtol=1e-14, atol=1e-14)
 
 
 # -- steady cruise: the trailing swing angle ------------------------------------------
