@@ -1,4 +1,5 @@
 """pythonfmu adapter of the payload controller."""
+from ..cable import hover_thrust
 from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
@@ -11,7 +12,7 @@ _INPUT_MEANING = ("quad position along x", "quad altitude", "quad velocity along
 PORTS = parameter_ports(model.PARAMETERS) + tuple(
     Port(name, "input", 0.0, unit, meaning) for name, unit, meaning in zip(INPUT_NAMES, _INPUT_UNITS, _INPUT_MEANING)
 ) + (
-    Port("u1", "output", (DEFAULTS["m_Q"] + DEFAULTS["m_l"]) * DEFAULTS["g"], "N", "total thrust command", depends_on=()),
+    Port("u1", "output", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N", "total thrust command", depends_on=()),
     Port("tau_y", "output", 0.0, "N.m", "pitch torque command", depends_on=()),
     Port("theta_d", "output", 0.0, "rad", "desired pitch (bounded by theta_max)", depends_on=()),
     Port("x_d", "output", 0.0, "m", "shaped commanded position along x", depends_on=()),

@@ -1,4 +1,5 @@
 """pythonfmu adapter of the spatial payload controller."""
+from ..cable import hover_thrust
 from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
@@ -25,7 +26,7 @@ _INPUTS = dict(
 PORTS = parameter_ports(model.PARAMETERS) + tuple(
     Port(name, "input", 0.0, *_INPUTS[name]) for name in INPUT_NAMES
 ) + (
-    Port("u1", "output", (DEFAULTS["m_Q"] + DEFAULTS["m_l"]) * DEFAULTS["g"], "N", "total thrust command",
+    Port("u1", "output", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N", "total thrust command",
          depends_on=()),
     Port("tau_x", "output", 0.0, "N.m", "roll torque command, body frame", depends_on=()),
     Port("tau_y", "output", 0.0, "N.m", "pitch torque command, body frame", depends_on=()),

@@ -1,6 +1,10 @@
 """pythonfmu adapter of the spatial swing EKF: both angles from both measurements, the thrust and the attitude."""
+from ..cable import MASS_PARAMETERS, hover_thrust
 from ..fmi_slave import ComponentSlave, Port, parameter_ports
 from . import model
+
+#: the thrust held before the first command: the plant's hover at its default masses
+_HOVER_THRUST = hover_thrust(*(p.default for p in MASS_PARAMETERS if p.name in ("m_Q", "m_l", "g")))
 
 _INPUTS = (("phi_l_meas", "rad", "measured longitudinal swing angle"),
            ("theta_l_meas", "rad", "measured lateral swing angle"),
@@ -18,7 +22,7 @@ _OUTPUTS = (("phi_l_hat", "rad", "estimated longitudinal swing angle"),
             ("theta_l_ddot_hat", "rad/s2", "lateral swing acceleration of the filter model"))
 
 PORTS = parameter_ports(model.PARAMETERS) + tuple(
-    Port(name, "input", 14.715 if name == "u1" else 0.0, unit, meaning) for name, unit, meaning in _INPUTS
+    Port(name, "input", _HOVER_THRUST if name == "u1" else 0.0, unit, meaning) for name, unit, meaning in _INPUTS
 ) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _OUTPUTS)
 
 
