@@ -9,6 +9,9 @@ this folder on ``sys.path``).
   matplotlib's objects.
 """
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 from fmpy import calloc, extract, free, read_model_description
@@ -16,6 +19,28 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 FMI2_ERROR, FMI2_WARNING = 3, 1
+
+
+# -- the command line and test-only FMUs ------------------------------------------------
+DATA = Path(__file__).resolve().parent / "data"
+RUN = [sys.executable, str(Path(__file__).resolve().parent.parent / "cosim" / "run.py")]
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([*RUN, *args], capture_output=True, text=True, cwd=cwd)
+
+
+def build_test_fmu(script, out, *project_files):
+    """Build a test-only pythonfmu FMU in a separate process."""
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(out),
+                    *map(str, project_files)], check=True, capture_output=True, text=True)
+    return out / f"{Path(script).stem}.fmu"
+
+
+def columns_of(result):
+    return {name: result.data[:, i] for i, name in enumerate(result.columns)}
+
+
 
 
 # -- a case's bounds -------------------------------------------------------------------

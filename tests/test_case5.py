@@ -10,7 +10,7 @@ from cosim.cases import get_case
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR_WIND
-from test_cosim import DATA, build_test_fmu, columns_of, run_cli
+from helpers import DATA, build_test_fmu, columns_of, run_cli
 from helpers import FMI2_ERROR, Instance
 
 CASE5 = get_case("case5")

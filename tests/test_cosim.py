@@ -16,28 +16,9 @@ from cosim.inprocess import COLUMNS, run_inprocess
 from cosim.master import ConfigurationError, Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
-from helpers import assert_lines, assert_meets_case, assert_png_of, bad_value_pattern
+from helpers import DATA, build_test_fmu, columns_of, run_cli, assert_lines, assert_meets_case, assert_png_of, bad_value_pattern
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = Path(__file__).resolve().parent / "data"
-RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
-
-
-def run_cli(*args, cwd=None):
-    return subprocess.run([*RUN, *args], capture_output=True, text=True, cwd=cwd)
-
-
-def build_test_fmu(script, out, *project_files):
-    """Build a test-only pythonfmu FMU in a separate process."""
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(out),
-                    *map(str, project_files)], check=True, capture_output=True, text=True)
-    return out / f"{Path(script).stem}.fmu"
-
-
-def columns_of(result):
-    return {name: result.data[:, i] for i, name in enumerate(result.columns)}
-
-
 @pytest.fixture(scope="module")
 def case_runs(fmu_dir, tmp_path_factory):
     """Both cases run once by the command line, as a user would."""

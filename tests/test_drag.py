@@ -18,7 +18,7 @@ from fmus.air import Drag
 from fmus.checks import ModelInputError
 from fmus.plant.model import PlanarPlant
 from fmus.plant3d.model import SpatialPlant, from_planar, to_planar
-from test_plant3d_model import KaneModel
+from kane_reference import KaneModel
 
 PLANAR_PARAMS = ("m_Q", "m_l", "l", "g", "I_yy", "I_l")
 
