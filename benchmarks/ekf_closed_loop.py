@@ -7,7 +7,7 @@ estimate, ``tau_M``), and prints per configuration: the RMS swing-rate
 estimation error and the residual swing (case 1: last 10 s; case 2: the worse
 of 30-50 s and 90-100 s), mean and worst over the seeds, and whether every
 bound of the case held in every seed.  In-process (``cosim.inprocess``, the
-same numbers as the FMUs to 1e-12), so that 400 runs take minutes.  Figures,
+same numbers as the FMUs to 1e-12): some 440 runs, ~10 minutes.  Figures,
 not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).
 """
 import argparse
@@ -65,7 +65,7 @@ def case3_summary(estimator, seeds):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="noise seeds 1..N (default 20)")
-    parser.add_argument("--robust-seeds", type=int, default=5, help="seeds 1..N on the other plants (default 5)")
+    parser.add_argument("--robust-seeds", type=int, default=20, help="seeds 1..N on the other plants (default 20)")
     parser.add_argument("--tau-M", type=float, default=0.1, help="the controller's mass estimate on the other plants")
     parser.add_argument("--case3", type=int, default=0, help="only case 3 (spatial), seeds 1..N, CDKFs and 3D EKF")
     args = parser.parse_args()
