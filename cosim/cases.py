@@ -141,6 +141,39 @@ CASE3_METRICS = (
     SLACK,
 )
 
+def _last(name, seconds=10.0):
+    return lambda r: r[name][r.last(seconds)]
+
+
+def _jerk_energies(r):
+    """The energy lost at each jerk: the steps of ``plant.cable_energy_lost``."""
+    steps = np.diff(r["plant.cable_energy_lost"])
+    return steps[steps > 0.0]
+
+
+#: A case whose cable goes slack: the other cases' bounds, over the last 10 s,
+#: and what the slack phases and jerks were.
+CABLE_METRICS = (
+    Metric("peak |x_Q - x_d|, last 10 s", "m",
+           lambda r: peak(_last("plant.x_Q")(r) - _last("controller.x_d")(r)), 1.0),
+    Metric("|x_Q - x_d| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1] - r["controller.x_d"][-1])), 0.1),
+    Metric("|z_Q - z_d| at end", "m", lambda r: abs(float(r["plant.z_Q"][-1] - r["controller.z_d"][-1])), 0.2),
+    Metric("peak |z_Q - z_d|, last 10 s", "m",
+           lambda r: peak(_last("plant.z_Q")(r) - _last("controller.z_d")(r)), 0.2),
+    Metric("peak |theta|, last 10 s", "deg", lambda r: math.degrees(peak(_last("plant.theta")(r))), 30.0),
+    Metric("RMS swing, last 10 s", "deg", _deg_rms("plant.phi_l", lambda r: r.last(10.0)), 2.0),
+    Metric("RMS rate estimation error, last 10 s", "rad/s",
+           lambda r: rms(_last("estimator.phi_l_dot_hat")(r) - _last("plant.phi_l_dot")(r)), 0.25),
+    Metric("steps with a slack cable, last 10 s", "", lambda r: float(np.sum(_last("plant.cable_slack")(r) > 0.5)),
+           0.0),
+    Metric("steps with a slack cable", "", _slack_steps),
+    Metric("peak cable tension", "N", lambda r: float(np.max(r["plant.cable_tension"]))),
+    Metric("jerks", "", lambda r: float(len(_jerk_energies(r)))),
+    Metric("energy lost at the first jerk", "J",
+           lambda r: float(_jerk_energies(r)[0]) if len(_jerk_energies(r)) else 0.0),
+    Metric("energy lost at the jerks", "J", lambda r: float(r["plant.cable_energy_lost"][-1])),
+)
+
 #: What a run that is not a whole case (``--stop-time``) is judged by.
 GENERIC_METRICS = (
     Metric("peak |x_Q - x_d|", "m", lambda r: peak(r["plant.x_Q"] - r["controller.x_d"])),
@@ -159,6 +192,9 @@ class Case(NamedTuple):
     metrics: Tuple[Metric, ...] = GENERIC_METRICS
     #: a figure function of cosim.plots to use instead of the system's
     plot: Optional[str] = None
+    #: further runs drawn with the case's: (name, parameter changes), written
+    #: to ``<case>_<name>.csv``
+    overlays: Tuple[Tuple[str, Dict[str, Dict[str, float]]], ...] = ()
 
 
 CASES = {
@@ -181,6 +217,14 @@ CASES = {
         system="spatial",
         metrics=CASE3_METRICS,
     ),
+    "case4": Case(
+        title="Case 4: hover, payload released at phi_l = 120 deg: the cable goes slack and snaps taut",
+        stop_time=30.0,
+        parameters={"plant": {"phi_l_0": math.radians(120.0), "cable_model": 1}},
+        metrics=CABLE_METRICS,
+        plot="plot_cable",
+        overlays=(("rigid", {"plant": {"cable_model": 0}}),),
+    ),
     "case5": Case(
         title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
         stop_time=100.0,
@@ -191,6 +235,14 @@ CASES = {
                              "altitude": 10.0, "airspeed": 8.0}},
         system="planar_wind",
         metrics=CASE5_METRICS,
+    ),
+    "case6": Case(
+        title="Case 6: an 8 m dash along x (omega_ref = 6 rad/s): the cable goes slack while braking",
+        stop_time=30.0,
+        parameters={"plant": {"cable_model": 1}, "controller": {"x_ref": 8.0, "omega_ref": 6.0}},
+        metrics=CABLE_METRICS,
+        plot="plot_cable",
+        overlays=(("rigid", {"plant": {"cable_model": 0}}),),
     ),
 }
 

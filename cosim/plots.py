@@ -166,3 +166,62 @@ def case3d_figures(title, runs):
                      label="CDKF estimate" + tag)
     _finish(fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"], title)
     return path_figure, fig
+
+
+def plot_cable(stem, title, runs):
+    """Write :func:`cable_figure` to ``<stem>.png``, and the same zoomed on
+    the slack phases (up to 2 s after the last) to ``<stem>_slack.png``;
+    return the paths."""
+    stem = Path(stem)
+    columns, data = next(iter(runs.values()))
+    c = {name: data[:, j] for j, name in enumerate(columns)}
+    intervals = slack_intervals(c["time"], c["plant.cable_slack"])
+    paths = [_save(cable_figure(title, runs), stem.with_suffix(".png"))]
+    if intervals:
+        zoom = (0.0, min(intervals[-1][1] + 2.0, float(c["time"][-1])))
+        paths.append(_save(cable_figure(title, runs, zoom), stem.with_name(stem.name + "_slack.png")))
+    return paths
+
+
+def slack_intervals(t, slack):
+    """``[(t_start, t_end), ...]`` of the runs of steps flagged slack (a flag
+    at t_k covers the step that ended at t_k)."""
+    intervals, start = [], None
+    for k in range(1, len(t)):
+        if slack[k] > 0.5 and start is None:
+            start = t[k - 1]
+        elif slack[k] <= 0.5 and start is not None:
+            intervals.append((start, t[k - 1]))
+            start = None
+    if start is not None:
+        intervals.append((start, t[-1]))
+    return intervals
+
+
+def cable_figure(title, runs, xlim=None):
+    """A case whose cable goes slack: swing angle, cable tension, the
+    quad-payload distance, position and pitch, the slack intervals of the
+    first run shaded on every panel; the other runs (the rigid rod) dashed;
+    ``xlim``: the time span shown."""
+    plt = _pyplot()
+
+    deg = 180.0 / math.pi
+    fig, axes = plt.subplots(5, 1, figsize=(9, 13), sharex=True)
+    for i, (label, (columns, data)) in enumerate(runs.items()):
+        c = {name: data[:, j] for j, name in enumerate(columns)}
+        t, ls, tag = c["time"], "-" if i == 0 else "--", f" ({label})"
+        if i == 0:
+            for k, (a, b) in enumerate(slack_intervals(t, c["plant.cable_slack"])):
+                for ax in axes:
+                    ax.axvspan(a, b, color="0.85", lw=0, label="cable slack" if k == 0 and ax is axes[0] else None)
+        axes[0].plot(t, c["plant.phi_l"] * deg, ls, color=f"C{i}", label="phi_l" + tag)
+        axes[1].plot(t, c["plant.cable_tension"], ls, color=f"C{i}", label="tension" + tag)
+        axes[2].plot(t, c["plant.cable_distance"], ls, color=f"C{i}", label="|X_Q - X_l|" + tag)
+        axes[3].plot(t, c["plant.x_Q"], ls, color=f"C{i}", label="x_Q" + tag)
+        axes[3].plot(t, c["plant.z_Q"], ls, color=f"C{i + 2}", label="z_Q" + tag)
+        axes[4].plot(t, c["plant.theta"] * deg, ls, color=f"C{i}", label="theta" + tag)
+    if xlim is not None:
+        axes[-1].set_xlim(*xlim)
+        title = f"{title} (t = {xlim[0]:g} to {xlim[1]:g} s)"
+    return _finish(fig, axes, ["swing phi_l (deg)", "cable tension (N)", "quad-payload distance (m)",
+                               "position (m)", "pitch (deg)"], title)

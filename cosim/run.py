@@ -277,6 +277,16 @@ def main(argv=None):
     bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
     print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")
+    # The case's overlays: the same run with some parameters changed (the rigid rod).
+    overlays = {}
+    for name, changes in case.overlays:
+        overlay = simulate(args, case._replace(parameters=merge(case.parameters, changes)), fmus,
+                           system_connections(fmu_dir, system, estimator, args.plant))
+        path = out / f"{args.case}_{name}{_suffix(estimator, default)}.csv"
+        if not report(overlay, path):
+            return 1
+        print(f"wrote {path} ({name}: {', '.join(f'{i}.{k} = {v:g}' for i, c in changes.items() for k, v in c.items())})")
+        overlays[name] = (overlay.columns, overlay.data)
     if not args.no_plot:
         import cosim.plots
 
@@ -286,6 +296,7 @@ def main(argv=None):
             path = out / f"{args.case}{_suffix(mode, default)}.csv"
             if path.exists():
                 runs[system.estimators[mode].description] = read_csv(path)
+        runs.update(overlays)
         figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, case.title, runs)
         for figure in figures:
             print(f"wrote {figure}")

@@ -162,7 +162,8 @@ def test_archive_holds_the_fmus_and_one_named_set_per_case(ssp_files, fmu_paths)
         for name, path in fmu_paths.items():
             assert zf.read(f"resources/{path.name}") == path.read_bytes(), name
     # Every component has a set for every case, in order (libcosim takes the first).
-    assert parameter_set_names(ssp_files["all"]) == {name: ["case1", "case2"] for name in fmu_paths}
+    assert parameter_set_names(ssp_files["all"]) == {name: list(CASES) for name in fmu_paths}
+    assert list(CASES)[:2] == ["case1", "case2"]
     assert parameter_set_names(ssp_files["case2"]) == {name: ["case2"] for name in fmu_paths}
 
 

@@ -1,0 +1,136 @@
+"""Cases 4 and 6, whose cable goes slack, through the built FMUs and run.py;
+their figures."""
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cases import CASES, case_metrics
+from cosim.inprocess import run_inprocess
+from cosim.master import Master
+from cosim.results import read_csv
+from cosim.system import PLANAR
+from helpers import assert_lines, assert_png_of
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run(fmu_dir, out, case, *options):
+    done = subprocess.run([sys.executable, str(ROOT / "cosim" / "run.py"), case, "--fmus", str(fmu_dir),
+                           "--out", str(out), *options], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return done
+
+
+@pytest.fixture(scope="module")
+def runs(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("case4")
+    _run(fmu_dir, out, "case4")
+    _run(fmu_dir, out, "case6", "--no-plot")
+    return out
+
+
+def _columns(path):
+    columns, data = read_csv(path)
+    return {name: data[:, i] for i, name in enumerate(columns)}, (columns, data)
+
+
+@pytest.mark.parametrize("case", ["case4", "case6"])
+def test_the_controller_recovers_after_the_jerk(runs, case):
+    """The other cases' bounds hold over the last 10 s; the cable went slack
+    (the tension 0, the distance below l), snapped taut with one jerk that
+    lost energy, and stays taut after it."""
+    c, (columns, data) = _columns(runs / f"{case}.csv")
+    rows = case_metrics(CASES[case], columns, data)
+    assert all(ok for _, _, ok in rows if ok is not None), rows
+    slack = c["plant.cable_slack"] > 0.5
+    assert 10 <= np.sum(slack) <= 100
+    l = 0.75
+    assert np.all(c["plant.cable_tension"] >= 0.0) and np.all(c["plant.cable_distance"] <= l)
+    inside = c["plant.cable_distance"] < l
+    assert np.any(inside) and np.all(slack[inside]) and np.all(c["plant.cable_tension"][inside] == 0.0)
+    jumps = np.diff(c["plant.cable_energy_lost"])
+    assert np.sum(jumps > 0) == 1 and 0.5 < np.max(jumps) < 2.0 and np.all(jumps >= 0)
+    last_slack = np.flatnonzero(slack)[-1]
+    assert np.all(c["plant.cable_distance"][last_slack + 1:] == l)
+
+
+def test_case4_starts_slack_and_the_rigid_rod_gets_it_wrong(runs):
+    """Released above the horizontal, the cable is slack at once; the rigid
+    rod holds the payload there and pushes (negative tension), and its swing
+    departs from the cable's by tens of degrees; both recover."""
+    c, _ = _columns(runs / "case4.csv")
+    r, _ = _columns(runs / "case4_rigid.csv")
+    assert c["plant.cable_slack"][0] and c["plant.cable_tension"][0] == 0.0
+    assert r["plant.cable_tension"][0] < 0.0 and np.all(r["plant.cable_energy_lost"] == 0.0)
+    assert np.all(r["plant.cable_distance"] == 0.75)
+    assert math.degrees(np.max(np.abs(c["plant.phi_l"] - r["plant.phi_l"]))) > 5.0
+    assert math.degrees(math.sqrt(np.mean(r["plant.phi_l"][r["time"] >= 20.0] ** 2))) <= 2.0
+
+
+def test_case4_fmus_give_the_pure_models_numbers(fmu_dir):
+    """Through slack and jerk, the FMUs under the master equal the in-process
+    loop over the pure models to 1e-12."""
+    parameters = CASES["case4"].parameters
+    result = Master(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring(), PLANAR.order).run(5.0, parameters)
+    assert result.error is None
+    reference = run_inprocess(5.0, parameters)
+    from cosim.inprocess import COLUMNS
+
+    for i, name in enumerate(COLUMNS):
+        np.testing.assert_allclose(result.column(name), reference[:, i], rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_case4_reruns_byte_for_byte(runs, fmu_dir, tmp_path):
+    _run(fmu_dir, tmp_path, "case4", "--no-plot")
+    for name in ("case4.csv", "case4_rigid.csv"):
+        assert (tmp_path / name).read_bytes() == (runs / name).read_bytes()
+
+
+def test_case4_figures(runs):
+    """Each panel shows the named columns of both runs (the cable's solid,
+    the rigid rod's dashed), the slack intervals shaded; run.py wrote PNGs of
+    the whole run and of the slack phase."""
+    from matplotlib import pyplot
+
+    from cosim.plots import cable_figure, slack_intervals
+
+    data = {"A": read_csv(runs / "case4.csv"), "rigid": read_csv(runs / "case4_rigid.csv")}
+    fig = cable_figure("the title", data)
+    zoom = cable_figure("the title", data, (0.0, 3.0))
+    try:
+        deg = 180.0 / math.pi
+        panels = [[], [], [], [], []]
+        for label, (columns, d) in data.items():
+            c = {name: d[:, i] for i, name in enumerate(columns)}
+            t, tag = c["time"], f" ({label})"
+            panels[0].append(("phi_l" + tag, t, deg * c["plant.phi_l"]))
+            panels[1].append(("tension" + tag, t, c["plant.cable_tension"]))
+            panels[2].append(("|X_Q - X_l|" + tag, t, c["plant.cable_distance"]))
+            panels[3] += [("x_Q" + tag, t, c["plant.x_Q"]), ("z_Q" + tag, t, c["plant.z_Q"])]
+            panels[4].append(("theta" + tag, t, deg * c["plant.theta"]))
+        c, _ = _columns(runs / "case4.csv")
+        intervals = slack_intervals(c["time"], c["plant.cable_slack"])
+        assert intervals and intervals[0][0] == 0.0
+        flagged = c["time"][1:][c["plant.cable_slack"][1:] > 0.5]
+        assert all(any(a < t <= b + 1e-9 for a, b in intervals) for t in flagged)
+        for ax, expected, ylabel in zip(fig.axes, panels, ["swing phi_l (deg)", "cable tension (N)",
+                                                           "quad-payload distance (m)", "position (m)",
+                                                           "pitch (deg)"]):
+            assert_lines(ax, expected)
+            assert ax.get_ylabel() == ylabel
+            shaded = [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches]
+            np.testing.assert_allclose(shaded, intervals)
+        legend = [text.get_text() for text in fig.axes[0].get_legend().get_texts()]
+        assert legend == ["cable slack", "phi_l (A)", "phi_l (rigid)"]
+        assert [text.get_text() for text in fig.texts] == ["the title"]
+        assert zoom.axes[0].get_xlim() == (0.0, 3.0)
+        assert [text.get_text() for text in zoom.texts] == ["the title (t = 0 to 3 s)"]
+        assert_png_of(runs / "case4.png", fig)
+        assert_png_of(runs / "case4_slack.png", zoom)
+    finally:
+        pyplot.close(fig)
+        pyplot.close(zoom)
