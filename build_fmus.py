@@ -1,7 +1,8 @@
 """Build the project's FMUs and the system's SSP: ``python build_fmus.py [--out build]``.
 
 Writes ``<out>/fmus/*.fmu``, ``<out>/QuadPayload.ssp`` and one ``<out>/<case>.ssp``
-per case.
+per case, and the planar closed loop as one FMU, ``<out>/fmus/QuadPayloadClosedLoop.fmu``
+(``cosim/container.py``).
 
 Every pythonfmu FMU that one process loads shares one interpreter and puts its
 ``resources/`` folder on the same ``sys.path``, so two FMUs that carry a module
@@ -189,7 +190,25 @@ def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, rea
     for ssp in write_system_ssps(out_dir, Path(out)):
         if not quiet:
             print(f"wrote {_shown(ssp)}")
+    closed_loop = write_closed_loop(out_dir)
+    if closed_loop is not None and not quiet:
+        print(f"built {_shown(closed_loop)}")
     return built
+
+
+def write_closed_loop(fmu_dir):
+    """The planar system's three FMUs as one FMU (cosim/container.py), if they are built."""
+    sys.path.insert(0, str(ROOT))
+    from cosim.system import PLANAR
+
+    if not all((Path(fmu_dir) / file).exists() for file in PLANAR.fmus.values()):
+        return None
+    try:
+        from cosim.container import build_closed_loop
+        return build_closed_loop(fmu_dir)
+    except ImportError as error:
+        print(f"warning: no closed-loop FMU: {error} (pip install fmu-manipulation-toolbox)", file=sys.stderr)
+        return None
 
 
 def _shown(path):

@@ -1,0 +1,85 @@
+"""The planar closed loop as one FMU: ``QuadPayloadClosedLoop.fmu``.
+
+Many FMI tools import one FMU more easily than they wire three.  The build
+packs the plant, the CDKF and the controller of :data:`cosim.system.PLANAR`
+into one FMI 2.0 co-simulation FMU with fmu-manipulation-toolbox's FMU
+container (PyPI ``fmu-manipulation-toolbox``; its native container library
+loads the three FMUs and steps them).  The wiring and the order are the
+system's own (``PLANAR.connections``, ``PLANAR.order``); the container
+exposes the parameters the system's cases set plus the noise seed, as
+``instance.name`` (``plant.phi_l_0``, ``controller.vx_cruise``, ...), and
+every output of the three FMUs under the names of our CSV columns
+(``plant.x_Q``, ``estimator.phi_l_dot_hat``, ...).
+
+How the container steps (fmu-manipulation-toolbox 2.0, ``sequential``
+mode: the stepping read from its sources, the initialization found by
+running it against ``cosim/master.py``, tests/test_closed_loop.py): at each internal step of 0.01 s it takes the FMUs in
+the system's order, and for each sets its inputs from the latest outputs,
+steps it and reads its outputs, so the estimator sees the plant's new
+measurement and the controller the estimator's new estimate: our master's
+Gauss-Seidel order.  It initializes them in the same order, each leaving
+initialization with the outputs of the ones before it, except that the
+plant, first in a loop, gets 0 for the controller's thrust and torque (the
+container's link values before the controller has computed), where our
+master leaves the plant's inputs at their start values (hover thrust).
+That changes only the plant's outputs at t = 0 that use the command: the
+cable tension (0 N) and the slack flag; from the first step on the
+trajectories are our master's.  (Its default, parallel mode steps Jacobi but
+still initializes in this order: no mode of our master.)
+"""
+import logging
+from pathlib import Path
+
+from cosim.cases import CASES
+from cosim.system import PLANAR, STEP_SIZE
+
+CLOSED_LOOP_FMU = "QuadPayloadClosedLoop.fmu"
+#: Exposed besides the parameters the cases set: the seed of the sensor noise.
+EXTRA_PARAMETERS = ("plant.noise_seed",)
+#: The plant's inputs that the container feeds 0 at initialization (see above).
+ZERO_AT_INITIALIZATION = {"plant": {"u1": 0.0, "tau_y": 0.0}}
+
+
+def exposed_parameters(system=PLANAR):
+    """``instance.name`` of every parameter the container exposes."""
+    names = [f"{instance}.{name}" for case in CASES.values() if case.system == system.name
+             for instance, values in case.parameters.items() for name in values]
+    return list(dict.fromkeys(names + list(EXTRA_PARAMETERS)))
+
+
+def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
+    """Write ``<fmu_dir>/<name>`` from the system's FMUs in ``fmu_dir``; return its path."""
+    from fmpy import read_model_description
+    from fmu_manipulation_toolbox.assembly import AssemblyNode
+
+    fmu_dir = Path(fmu_dir)
+    # The container names an embedded FMU by its file, and its internal link
+    # variables after that name (``quadpayloadplant.x_Q``): the exposed
+    # ``instance.variable`` names stay free for the outputs.
+    embedded = {instance: system.fmus[instance] for instance in system.order}
+    if len(set(embedded.values())) != len(embedded):
+        raise ValueError(f"{system.name}: one FMU file in two instances; the container needs one file each")
+    node = AssemblyNode(name, step_size=STEP_SIZE, sequential=True, auto_link=False, auto_input=False,
+                        auto_output=False, auto_parameter=False)
+    for instance in system.order:
+        node.add_fmu(embedded[instance])
+    for source, target in system.connections:
+        (a, a_var), (b, b_var) = source.split("."), target.split(".")
+        node.add_link(embedded[a], a_var, embedded[b], b_var)
+    for parameter in exposed_parameters(system):
+        instance, variable = parameter.split(".")
+        node.add_input(parameter, embedded[instance], variable)
+    for instance in system.order:
+        md = read_model_description(str(fmu_dir / system.fmus[instance]))
+        for v in md.modelVariables:
+            if v.causality == "output":
+                node.add_output(embedded[instance], v.name, f"{instance}.{v.name}")
+    toolbox = logging.getLogger("fmu_manipulation_toolbox")
+    level = toolbox.level
+    # Its info lines and its warning about the loop (explained above) are not news to a user of the build.
+    toolbox.setLevel(logging.ERROR)
+    try:
+        node.make_fmu(fmu_dir)
+    finally:
+        toolbox.setLevel(level)
+    return fmu_dir / name

@@ -1,0 +1,113 @@
+"""QuadPayloadClosedLoop.fmu: the planar system's three FMUs in one
+fmu-manipulation-toolbox container (cosim/container.py), against the
+project's master in the container's order (Gauss-Seidel, see there)."""
+import subprocess
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from cosim.cases import CASES
+from cosim.container import CLOSED_LOOP_FMU, ZERO_AT_INITIALIZATION
+from cosim.master import Master
+from cosim.system import PLANAR, STEP_SIZE
+from test_native import C_SOURCES, GCC, compile_c, host_plan, parse_runs
+
+#: What the container exposes, spelt out (cosim/container.py derives it from the cases).
+PARAMETERS = {"plant.phi_l_0", "plant.noise_seed", "controller.vx_cruise", "controller.t_hover"}
+
+
+@pytest.fixture(scope="module")
+def closed_loop(fmu_dir):
+    path = fmu_dir / CLOSED_LOOP_FMU
+    assert path.is_file(), f"the build wrote no {CLOSED_LOOP_FMU}"
+    return path
+
+
+def flat(parameters):
+    return {f"{instance}.{name}": value for instance, values in parameters.items() for name, value in values.items()}
+
+
+def master_run(fmu_paths, case, zero_at_initialization):
+    parameters = {instance: dict(values) for instance, values in CASES[case].parameters.items()}
+    if zero_at_initialization:
+        for instance, values in ZERO_AT_INITIALIZATION.items():
+            parameters.setdefault(instance, {}).update(values)
+    result = Master(fmu_paths, PLANAR.connections, PLANAR.order).run(CASES[case].stop_time, parameters)
+    assert result.error is None, result.error
+    return result
+
+
+def test_the_closed_loop_fmu_passes_fmpy_validation(closed_loop):
+    assert validate_fmu(str(closed_loop)) == []
+
+
+def test_it_exposes_the_case_parameters_and_every_output(closed_loop, fmu_paths):
+    md = read_model_description(str(closed_loop))
+    variables = {v.name: v for v in md.modelVariables}
+    parameters = {name for name, v in variables.items() if v.causality == "parameter"}
+    assert parameters == PARAMETERS
+    expected_outputs = []
+    for instance in PLANAR.order:
+        inner = {v.name: v for v in read_model_description(str(fmu_paths[instance])).modelVariables}
+        expected_outputs += [(f"{instance}.{v.name}", v.type) for v in inner.values() if v.causality == "output"]
+        for name in PARAMETERS:
+            if name.startswith(instance + "."):
+                v = inner[name.split(".", 1)[1]]
+                assert (variables[name].type, float(variables[name].start)) == (v.type, float(v.start)), name
+    assert [(v.name, v.type) for v in md.modelVariables if v.causality == "output"] == expected_outputs
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_fmpy_runs_the_case_as_the_master_steps_gauss_seidel(closed_loop, fmu_paths, case):
+    """Every output, the whole case: the master's Gauss-Seidel run with the
+    plant's command inputs 0 at initialization, to 1e-9; the plain master
+    from the first step on, to 1e-9 (at t = 0 only the plant's tension and
+    slack flag, which use the command, differ)."""
+    res = simulate_fmu(str(closed_loop), stop_time=CASES[case].stop_time, step_size=STEP_SIZE,
+                       output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters), logger=lambda *a: None)
+    like_container = master_run(fmu_paths, case, zero_at_initialization=True)
+    plain = master_run(fmu_paths, case, zero_at_initialization=False)
+    names = res.dtype.names[1:]
+    assert set(names) == set(plain.columns[1:])
+    assert len(res) == len(plain.data) == int(round(CASES[case].stop_time / STEP_SIZE)) + 1
+    assert np.max(np.abs(res["time"] - plain.column("time"))) <= 1e-9
+    differ_at_start = set()
+    for name in names:
+        got = res[name].astype(float)
+        assert np.all(np.isfinite(got)), name
+        assert np.max(np.abs(got - like_container.column(name))) <= 1e-9, name
+        assert np.max(np.abs(got[1:] - plain.column(name)[1:])) <= 1e-9, name
+        if abs(got[0] - plain.column(name)[0]) > 1e-9:
+            differ_at_start.add(name)
+    assert differ_at_start == {"plant.cable_tension", "plant.cable_slack"}
+    # the case is the paper's: the swing released (case 1) or the cruise to 150 m (case 2)
+    x_Q = res["plant.x_Q"]
+    assert (abs(x_Q[-1]) <= 0.1) if case == "case1" else (abs(x_Q[-1] - 150.0) <= 0.2)
+
+
+@pytest.mark.skipif(GCC is None, reason="gcc is not installed: the test compiles a C host")
+def test_a_c_host_with_an_empty_environment_runs_both_cases(closed_loop, fmu_paths, tmp_path):
+    """The project's C host (tests/data/c/host.c), no environment at all:
+    case 1 twice and case 2 once in one process each, exit status 0, the
+    master's numbers (as above) exactly."""
+    host = compile_c(C_SOURCES / "host.c", tmp_path / "host")
+    md = read_model_description(str(closed_loop))
+    unzipdir = extract(str(closed_loop), unzipdir=str(tmp_path / "closed_loop"))
+    outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    for case, runs in (("case1", 2), ("case2", 1)):
+        steps = int(round(CASES[case].stop_time / STEP_SIZE))
+        plan = tmp_path / f"{case}.plan"
+        plan.write_text(host_plan("closed_loop", md, unzipdir, flat(CASES[case].parameters), [], [], runs=runs,
+                                  steps=steps))
+        done = subprocess.run([str(host), str(plan)], capture_output=True, text=True, env={}, timeout=600)
+        assert done.returncode == 0, f"{case}: exit status {done.returncode}\n{done.stderr[-3000:]}"
+        assert "Fatal" not in done.stderr and "undefined symbol" not in done.stderr
+        reference = master_run(fmu_paths, case, zero_at_initialization=True)
+        expected = np.column_stack([reference.column("time")] + [reference.column(n) for n in outputs])
+        got = parse_runs(done.stdout)
+        assert sorted(got) == list(range(1, runs + 1))
+        for run in got.values():
+            assert run.shape == expected.shape
+            assert np.max(np.abs(run - expected)) <= 1e-9, case
