@@ -140,12 +140,13 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
     from build_fmus import COMPONENTS
 
     fmus = sorted(str(p) for p in fmu_dir.glob("*.fmu"))
-    assert len(fmus) == len(COMPONENTS)
+    from cosim.container import CLOSED_LOOP_FMU
+    assert {Path(p).name for p in fmus} == {f"{i}.fmu" for i, _ in COMPONENTS.values()} | {CLOSED_LOOP_FMU}
     import subprocess
 
     done = subprocess.run([sys.executable, "-I", str(script), *fmus], capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    loaded = set(done.stdout.split())
+    loaded = set(done.stdout.splitlines()[-1].split())  # the last line: the container logs to stdout before it
     packages = {package for _, package in COMPONENTS.values()}
     modules = {identifier for identifier, _ in COMPONENTS.values()}
     assert loaded - packages - modules <= {"numpy", "pythonfmu", "cython_runtime"}, loaded
