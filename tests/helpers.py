@@ -5,18 +5,24 @@ this folder on ``sys.path``).
 * :func:`bad_value_pattern`: what an error message about a bad value must
   say, matched strictly (a one-letter name such as ``g`` or ``l`` is found
   inside "got" or "m_l" by a plain substring test);
+* :func:`compile_c`, :func:`host_plan`, :func:`parse_runs`: the C test hosts
+  of ``tests/data/c`` (compiled with gcc) and their plan files and output;
 * :func:`assert_lines` and :func:`assert_png_of`: what a figure shows, through
   matplotlib's objects.
 """
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import fmpy
 import numpy as np
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from cosim.system import STEP_SIZE
 
 FMI2_ERROR, FMI2_WARNING = 3, 1
 
@@ -24,6 +30,53 @@ FMI2_ERROR, FMI2_WARNING = 3, 1
 # -- the command line and test-only FMUs ------------------------------------------------
 DATA = Path(__file__).resolve().parent / "data"
 RUN = [sys.executable, str(Path(__file__).resolve().parent.parent / "cosim" / "run.py")]
+
+
+# -- C hosts (tests/data/c) --------------------------------------------------------------
+C_SOURCES = DATA / "c"
+FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+GCC = shutil.which("gcc")
+
+
+def compile_c(source, target, shared=False):
+    command = [GCC, *(["-shared", "-fPIC"] if shared else []), "-O2", "-ffp-contract=off",
+               "-Wall", "-Wextra", "-Werror", "-I", str(FMI_HEADERS), "-I", str(C_SOURCES),
+               str(source), "-o", str(target), "-ldl", "-lm"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, f"{' '.join(command)}\n{done.stderr}"
+    return target
+
+
+def real_outputs(md):
+    return [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+
+def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=1000):
+    """The plan file of tests/data/c/host.c for one FMU (see its header)."""
+    variables = {v.name: v for v in md.modelVariables}
+    reals = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Real"]
+    ints = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Integer"]
+    outputs = real_outputs(md)
+    lines = [f"binary {Path(unzipdir, 'binaries', 'linux64', md.coSimulation.modelIdentifier + '.so')}",
+             f"guid {md.guid}", f"resources {Path(unzipdir, 'resources').as_uri()}", f"instance {instance}",
+             f"runs {runs}", f"steps {steps}", f"step_size {STEP_SIZE!r}",
+             f"real {len(reals)} " + " ".join(f"{vr} {float(v)!r}" for vr, v in reals),
+             f"integer {len(ints)} " + " ".join(f"{vr} {int(v)}" for vr, v in ints),
+             f"inputs {len(inputs)} " + " ".join(str(variables[n].valueReference) for n in inputs),
+             f"outputs {len(outputs)} " + " ".join(str(v.valueReference) for v in outputs),
+             f"sequence {len(rows)}"]
+    lines += [" ".join(repr(float(x)) for x in row) for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def parse_runs(stdout):
+    """``run r k t y...`` lines -> {r: array of rows [t, y...]}."""
+    runs = {}
+    for line in stdout.splitlines():
+        if line.startswith("run "):
+            fields = line.split()
+            runs.setdefault(int(fields[1]), []).append([float(x) for x in fields[3:]])
+    return {r: np.array(rows) for r, rows in runs.items()}
 
 
 def run_cli(*args, cwd=None):

@@ -12,7 +12,7 @@ from cosim.cases import CASES
 from cosim.container import CLOSED_LOOP_FMU, ZERO_AT_INITIALIZATION
 from cosim.master import Master
 from cosim.system import PLANAR, STEP_SIZE
-from test_native import C_SOURCES, GCC, compile_c, host_plan, parse_runs
+from helpers import C_SOURCES, GCC, compile_c, host_plan, parse_runs
 
 #: What the container exposes, spelt out (cosim/container.py derives it from the cases).
 PARAMETERS = {"plant.phi_l_0", "plant.noise_seed", "controller.vx_cruise", "controller.t_hover"}

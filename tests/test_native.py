@@ -26,7 +26,6 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-import fmpy
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
@@ -37,11 +36,9 @@ from cosim.cases import CASES
 from cosim.master import Master, _extracted
 from cosim.results import read_csv
 from cosim.system import PLANAR, STEP_SIZE
+from helpers import C_SOURCES, GCC, compile_c, host_plan, parse_runs, real_outputs
 
 ROOT = Path(__file__).resolve().parent.parent
-C_SOURCES = Path(__file__).resolve().parent / "data" / "c"
-FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
-GCC = shutil.which("gcc")
 RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
 
 pytestmark = pytest.mark.skipif(GCC is None, reason="gcc is not installed: these tests compile C hosts and a C FMU")
@@ -49,13 +46,7 @@ pytestmark = pytest.mark.skipif(GCC is None, reason="gcc is not installed: these
 
 # -- building -----------------------------------------------------------------------------
 
-def compile_c(source, target, shared=False):
-    command = [GCC, *(["-shared", "-fPIC"] if shared else []), "-O2", "-ffp-contract=off",
-               "-Wall", "-Wextra", "-Werror", "-I", str(FMI_HEADERS), "-I", str(C_SOURCES),
-               str(source), "-o", str(target), "-ldl", "-lm"]
-    done = subprocess.run(command, capture_output=True, text=True)
-    assert done.returncode == 0, f"{' '.join(command)}\n{done.stderr}"
-    return target
+
 
 
 def find_libpython():
@@ -235,10 +226,6 @@ def test_a_c_fmu_with_the_wrong_ports_is_refused_before_any_step(fmu_dir, native
 
 # -- our FMUs in C hosts ------------------------------------------------------------------------
 
-def real_outputs(md):
-    return [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-
-
 def swing_measurements(n, h=STEP_SIZE):
     """A fixed, noisy-looking swing-angle sequence (rad)."""
     t = np.arange(n) * h
@@ -257,33 +244,6 @@ SCENARIOS = {
     "eso": (PLANAR.estimators["eso"].fmus["estimator"], {"omega_o": 5.0}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
 }
 STEPS = 1000
-
-
-def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=STEPS):
-    variables = {v.name: v for v in md.modelVariables}
-    reals = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Real"]
-    ints = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Integer"]
-    outputs = real_outputs(md)
-    lines = [f"binary {Path(unzipdir, 'binaries', 'linux64', md.coSimulation.modelIdentifier + '.so')}",
-             f"guid {md.guid}", f"resources {Path(unzipdir, 'resources').as_uri()}", f"instance {instance}",
-             f"runs {runs}", f"steps {steps}", f"step_size {STEP_SIZE!r}",
-             f"real {len(reals)} " + " ".join(f"{vr} {float(v)!r}" for vr, v in reals),
-             f"integer {len(ints)} " + " ".join(f"{vr} {int(v)}" for vr, v in ints),
-             f"inputs {len(inputs)} " + " ".join(str(variables[n].valueReference) for n in inputs),
-             f"outputs {len(outputs)} " + " ".join(str(v.valueReference) for v in outputs),
-             f"sequence {len(rows)}"]
-    lines += [" ".join(repr(float(x)) for x in row) for row in rows]
-    return "\n".join(lines) + "\n"
-
-
-def parse_runs(stdout):
-    """``run r k t y...`` lines -> {r: array of rows [t, y...]}."""
-    runs = {}
-    for line in stdout.splitlines():
-        if line.startswith("run "):
-            fields = line.split()
-            runs.setdefault(int(fields[1]), []).append([float(x) for x in fields[3:]])
-    return {r: np.array(rows) for r, rows in runs.items()}
 
 
 def run_host(program, plan, native, tmp_path, name, env=EMPTY_ENVIRONMENT):
