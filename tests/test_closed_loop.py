@@ -14,8 +14,9 @@ from cosim.master import Master
 from cosim.system import PLANAR, STEP_SIZE
 from helpers import C_SOURCES, GCC, compile_c, host_plan, parse_runs
 
-#: What the container exposes, spelt out (cosim/container.py derives it from the cases).
-PARAMETERS = {"plant.phi_l_0", "plant.noise_seed", "controller.vx_cruise", "controller.t_hover"}
+#: What the container exposes: every parameter a case of the planar system sets, and the noise seed.
+PARAMETERS = {f"{instance}.{name}" for case in CASES.values() if case.system == "planar"
+              for instance, values in case.parameters.items() for name in values} | {"plant.noise_seed"}
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +49,7 @@ def test_it_exposes_the_case_parameters_and_every_output(closed_loop, fmu_paths)
     variables = {v.name: v for v in md.modelVariables}
     parameters = {name for name, v in variables.items() if v.causality == "parameter"}
     assert parameters == PARAMETERS
+    assert {"plant.phi_l_0", "controller.vx_cruise", "controller.t_hover", "plant.noise_seed"} <= parameters
     expected_outputs = []
     for instance in PLANAR.order:
         inner = {v.name: v for v in read_model_description(str(fmu_paths[instance])).modelVariables}
