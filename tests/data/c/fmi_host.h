@@ -43,11 +43,11 @@ static void die(const char *fmt, ...) {
     exit(3);
 }
 
-/* A Python FMU's native library calls the Python C API but does not link
- * libpython: its symbols must be global in the process before the FMU is
- * loaded.  The path comes from --libpython or the environment variable
- * FMU_HOST_LIBPYTHON; with neither, nothing is preloaded (fine for C FMUs,
- * or when libpython was put in with LD_PRELOAD). */
+/* A plain pythonfmu FMU's native library calls the Python C API but does not
+ * link libpython: its symbols must be global in the process before the FMU
+ * is loaded.  (Our FMUs load a libpython themselves, so the tests run without
+ * this.)  The path comes from --libpython or the environment variable
+ * FMU_HOST_LIBPYTHON; with neither, nothing is preloaded. */
 static void preload_libpython(const char *path) {
     if (!path || !*path) path = getenv("FMU_HOST_LIBPYTHON");
     if (!path || !*path) return;
