@@ -565,3 +565,31 @@ def test_planar_fmu_through_slack_and_jerk_equals_the_model(fmu_dir, tmp_path):
     assert np.all(rows[:k_jerk, 9] == 0.0)
     infos = [m for _, m in plant.messages if "snapped taut" in m or "went slack" in m]
     assert len(infos) == 2 and f"{jerk.energy_lost:.6g} J lost" in infos[1]
+
+
+@pytest.mark.parametrize("e", [0.5, 0.9])
+def test_a_chain_of_rebounds_ends_taut(e):
+    """Hover thrust, the payload hanging slack 1 cm inside the cable's length:
+    it falls onto the cable and rebounds ever less (a Zeno chain: infinitely
+    many rebounds in finite time for the exact model); the guard makes the
+    small ones inelastic, so the cable ends taut after finitely many events."""
+    from fmus.cable import MIN_REBOUND_SPEED, SLACK, TAUT, Motion
+
+    plant = PlanarPlant(restitution=e)
+    z = (0.0, 0.0, 0.0, 0.0, -0.99 * plant.l, 0.0, 0.0, 0.0, 0.0, 0.0)
+    motion, events, ref = Motion(z, plant.cable_model, e, mode=SLACK), [], 0.0
+    for k in range(300):
+        system = plant.system(plant.hover_thrust(), 0.0, phi_ref=ref)
+        motion.advance(system, k * DT, DT, SUBSTEPS, events)
+        ref = plant.outputs(motion, system.phi_ref)[0][2]
+    kinds = [ev.kind for ev in events]
+    assert motion.mode == TAUT and kinds.count("rebound") >= 3 and kinds.count("taut") == 1
+    # without the guard a rebound of separating speed s comes back after
+    # ~2 e s / g: the chain would need ln(1e-4 m/s / s_1) / ln(e) rebounds to
+    # slow below MIN_REBOUND_SPEED; the guard ends it there or earlier
+    s_1 = events[0].impulse / ((1 + e) * plant.m_Q * plant.m_l / plant.M)
+    assert kinds[-1] == "taut" and len(events) <= math.log(MIN_REBOUND_SPEED / s_1) / math.log(e) + 2
+    assert events[-1].t < 1.0
+    mu = plant.m_Q * plant.m_l / plant.M
+    speeds = [math.sqrt(2 * ev.energy_lost / (1 - e * e) / mu) for ev in events if ev.kind == "rebound"]
+    assert all(a > b for a, b in zip(speeds, speeds[1:]))  # each rebound slower than the last

@@ -134,3 +134,24 @@ def test_case4_figures(runs):
     finally:
         pyplot.close(fig)
         pyplot.close(zoom)
+
+
+@pytest.mark.parametrize("case", ["case1", "case2", "case3"])
+def test_paper_cases_are_the_same_bytes_with_the_rod_and_the_cable(fmu_dir, case):
+    """Where the cable stays taut the two models run the same arithmetic: the
+    FMUs' recorded outputs with cable_model = 0 and 1 are identical (so are
+    the CSVs written from them)."""
+    from cosim.system import get_system
+
+    spec = CASES[case]
+    system = get_system(spec.system)
+    results = []
+    for model in (0, 1):
+        parameters = {k: dict(v) for k, v in spec.parameters.items()}
+        parameters.setdefault("plant", {})["cable_model"] = model
+        result = Master(system.fmu_paths(fmu_dir), system.wiring(), system.order).run(spec.stop_time, parameters)
+        assert result.error is None
+        results.append(result)
+    assert results[0].columns == results[1].columns
+    assert np.array_equal(results[0].data, results[1].data)
+    assert not np.any(results[1].column("plant.cable_slack"))
