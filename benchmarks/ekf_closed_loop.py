@@ -27,20 +27,22 @@ SWING = {"case1": ("RMS swing, last 10 s",), "case2": ("RMS swing, 30-50 s", "RM
 RATE = "RMS swing-rate estimation error"
 
 
-def evaluate(case_name, estimator, seed, plant=None, controller=None):
+def evaluate(case_name, estimator, seed, plant=None, controller=None, filter_settings=None):
     """``(rate error, residual swing, every bound held, rows)`` of one run."""
     case = get_case(case_name)
     parameters = {k: dict(v) for k, v in case.parameters.items()}
     parameters.setdefault("plant", {}).update(dict(plant or {}, noise_seed=seed))
     parameters.setdefault("controller", {}).update(controller or {})
+    if filter_settings:
+        parameters["estimator"] = dict(filter_settings)
     columns, data = run_planar(case.stop_time, parameters, estimator=estimator)
     rows = metrics(case, columns, data)
     value = {label: v for label, v, _, _, _ in rows}
     return value[RATE], max(value[s] for s in SWING[case_name]), all(ok is not False for *_, ok in rows), rows
 
 
-def summary(case_name, estimator, seeds, plant=None, controller=None):
-    results = [evaluate(case_name, estimator, s, plant, controller) for s in seeds]
+def summary(case_name, estimator, seeds, plant=None, controller=None, filter_settings=None):
+    results = [evaluate(case_name, estimator, s, plant, controller, filter_settings) for s in seeds]
     rate, swing = np.array([r[0] for r in results]), np.array([r[1] for r in results])
     failed = [(s, [label for label, _, _, _, ok in r[3] if ok is False]) for s, r in zip(seeds, results) if not r[2]]
     return rate.mean(), rate.max(), swing.mean(), swing.max(), failed
@@ -67,6 +69,8 @@ def main():
     parser.add_argument("--seeds", type=int, default=20, help="noise seeds 1..N (default 20)")
     parser.add_argument("--robust-seeds", type=int, default=20, help="seeds 1..N on the other plants (default 20)")
     parser.add_argument("--tau-M", type=float, default=0.1, help="the controller's mass estimate on the other plants")
+    parser.add_argument("--q-kappa", type=float, default=0.0,
+                        help="the EKF's q_kappa (> 0: the swing gain estimated; default 0, the FMU's default)")
     parser.add_argument("--case3", type=int, default=0, help="only case 3 (spatial), seeds 1..N, CDKFs and 3D EKF")
     args = parser.parse_args()
     if args.case3:
@@ -77,12 +81,14 @@ def main():
                   + f"; bounds {'all held' if held else 'NOT all held'}", flush=True)
         return
     seeds = range(1, args.seeds + 1)
+    ekf_settings = {"q_kappa": args.q_kappa} if args.q_kappa else None
     header = f"{'configuration':<44} {'rate err mean/worst (rad/s)':>28} {'swing mean/worst (deg)':>24}  bounds"
-    print(f"seeds 1-{args.seeds}, measurement noise 0.1 rad std")
+    print(f"seeds 1-{args.seeds}, measurement noise 0.1 rad std, EKF q_kappa = {args.q_kappa:g}")
     print(header)
     for case_name in ("case1", "case2"):
         for estimator in ("cdkf", "ekf"):
-            r_mean, r_max, s_mean, s_max, failed = summary(case_name, estimator, seeds)
+            r_mean, r_max, s_mean, s_max, failed = summary(case_name, estimator, seeds,
+                                                           filter_settings=ekf_settings if estimator == "ekf" else None)
             print(f"{case_name + ', ' + estimator:<44} {r_mean:13.4f} / {r_max:.4f}   {s_mean:11.3f} / {s_max:.3f}  "
                   f"{'all held' if not failed else failed}", flush=True)
     print(f"\nthe EKF on other plants (estimator and controller nominal, controller tau_M = {args.tau_M:g} s), "
@@ -93,7 +99,8 @@ def main():
         for m_l in (0.25, 0.5, 0.8):
             for case_name in ("case1", "case2"):
                 r_mean, r_max, s_mean, s_max, failed = summary(
-                    case_name, "ekf", range(1, args.robust_seeds + 1), dict(l=l, m_l=m_l), dict(tau_M=args.tau_M))
+                    case_name, "ekf", range(1, args.robust_seeds + 1), dict(l=l, m_l=m_l), dict(tau_M=args.tau_M),
+                    ekf_settings)
                 worst = max(worst, s_max)
                 label = f"{case_name}, plant l = {l:g} m, m_l = {m_l:g} kg"
                 print(f"{label:<44} {r_mean:13.4f} / {r_max:.4f}   {s_mean:11.3f} / {s_max:.3f}  "

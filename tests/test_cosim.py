@@ -64,14 +64,16 @@ def test_csv_has_every_output_of_every_fmu(case_runs, fmu_paths):
     assert set(case_runs["case1"]) == expected
 
 
-@pytest.mark.parametrize("estimator", ["cdkf", "truth", "ekf"])
-def test_fmus_give_the_same_numbers_as_the_pure_models(fmu_dir, estimator):
+@pytest.mark.parametrize("estimator,settings", [("cdkf", {}), ("truth", {}), ("ekf", {}),
+                                                ("ekf", {"estimator": {"q_kappa": 1e-4}})])
+def test_fmus_give_the_same_numbers_as_the_pure_models(fmu_dir, estimator, settings):
     """The FMI layer adds nothing: same numbers as a plain loop over the model classes."""
     case = get_case("case1")
+    parameters = dict(case.parameters, **settings)
     master = Master(PLANAR.fmu_paths(fmu_dir, estimator=estimator), PLANAR.wiring(estimator=estimator), PLANAR.order)
-    result = master.run(10.0, case.parameters)
+    result = master.run(10.0, parameters)
     assert result.error is None
-    reference = run_inprocess(10.0, case.parameters, estimator=estimator)
+    reference = run_inprocess(10.0, parameters, estimator=estimator)
     got = columns_of(result)
     for i, name in enumerate(COLUMNS):
         np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)

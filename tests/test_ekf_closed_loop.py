@@ -36,3 +36,14 @@ def test_other_plants_keep_every_bound(case, l, m_l):
     _, swing, ok, rows = evaluate(case, "ekf", 1, dict(l=l, m_l=m_l), dict(tau_M=0.1))
     assert ok, rows
     assert swing <= 0.6
+
+
+def test_estimated_swing_gain_brings_the_worst_seed_under_the_bound():
+    """The worst seed of the far corner (l = 1 m, m_l = 0.25 kg, case 1,
+    seed 14 of 1-20): 0.64 deg with the swing gain known, under 0.6 deg with
+    it estimated (q_kappa = 1e-4)."""
+    plant, controller = dict(l=1.0, m_l=0.25), dict(tau_M=0.1)
+    _, known, ok_known, _ = evaluate("case1", "ekf", 14, plant, controller)
+    _, estimated, ok, rows = evaluate("case1", "ekf", 14, plant, controller, {"q_kappa": 1e-4})
+    assert ok and ok_known, rows
+    assert known > 0.6 and estimated <= 0.6, (known, estimated)

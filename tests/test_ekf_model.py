@@ -160,15 +160,15 @@ def test_process_noise_is_filterpys_continuous_white_noise(q_w, dt):
 # -- 3. the filter against filterpy ---------------------------------------------
 
 def test_filter_matches_filterpy_extended_kalman_filter():
-    """Same data, same model: mean and covariance equal filterpy's EKF to 1e-12
-    after every step (filterpy predicts with F and Q we hand it and with the
+    """The swing gain known (q_kappa = 0): on the same data mean and covariance
+    equal filterpy's EKF to 1e-12 after every step (filterpy predicts with F and Q we hand it and with the
     nonlinear mean propagation overridden; it updates with H = [1, 0], HJacobian
     and Hx, in Joseph form)."""
     rng = np.random.default_rng(11)
     q_w, r_v, dt = 0.05, 0.01, 0.01
     m_Q, m_l, l, I_l = 1.2, 0.4, 0.9, 0.01
     k = swing_gain(m_Q, m_l, l, I_l)
-    f = CableAngleEKF(m_Q=m_Q, m_l=m_l, l=l, I_l=I_l, q_w=q_w, r_v=r_v,
+    f = CableAngleEKF(m_Q=m_Q, m_l=m_l, l=l, I_l=I_l, q_w=q_w, q_kappa=0.0, r_v=r_v,
                       phi_l_hat_0=0.1, phi_l_dot_hat_0=-0.2, P_phi_l_0=0.5, P_phi_l_dot_0=2.0)
     ref = ExtendedKalmanFilter(dim_x=2, dim_z=1)
     ref.x = np.array([[0.1], [-0.2]])
@@ -298,3 +298,69 @@ def test_non_finite_input_is_rejected_by_name(name, value):
     g = CableAngleEKF()
     with pytest.raises(ModelInputError, match=rf"^{name} must be finite, got {value!r}$"):
         g.start(0.0, **inputs)
+
+
+# -- 6. the swing gain estimated (q_kappa > 0) ------------------------------------
+
+@pytest.mark.parametrize("case", CASES + [EXTREME])
+def test_sensitivity_to_k_is_the_derivative_of_the_step(case):
+    k, x0, x1, u1, ta, tb, dt = case
+    got = rk4_step(*case, with_k=True)
+    assert got[:6] == rk4_step(*case)  # the same step
+    h = 1e-6 * k
+    column = (np.array(rk4_step(k + h, x0, x1, u1, ta, tb, dt)[:2])
+              - np.array(rk4_step(k - h, x0, x1, u1, ta, tb, dt)[:2])) / (2 * h)
+    np.testing.assert_allclose(got[6:], column, rtol=1e-7, atol=1e-10)
+
+
+def test_kappa_filter_matches_filterpy_extended_kalman_filter():
+    """kappa = k / k_model a third state (random walk): mean and covariance
+    equal filterpy's EKF with F = [[a, b, e], [c, d, f], [0, 0, 1]] to 1e-12."""
+    rng = np.random.default_rng(12)
+    q_w, q_kappa, r_v, dt = 0.05, 0.01, 0.01, 0.01
+    f = CableAngleEKF(q_w=q_w, q_kappa=q_kappa, r_v=r_v, phi_l_hat_0=0.1, P_phi_l_0=0.5, P_phi_l_dot_0=2.0)
+    k_model = f.k_model
+    ref = ExtendedKalmanFilter(dim_x=3, dim_z=1)
+    ref.x = np.array([[0.1], [0.0], [1.0]])
+    ref.P = np.diag([0.5, 2.0, 0.25])
+    ref.R = np.array([[r_v]])
+    ref.Q = np.zeros((3, 3))
+    ref.Q[:2, :2] = Q_continuous_white_noise(2, dt, q_w)
+    ref.Q[2, 2] = q_kappa * dt
+    H = np.array([[1.0, 0.0, 0.0]])
+    theta_prev, u1 = 0.0, 14.0
+    y = 0.3 + 0.1 * rng.standard_normal()
+    f.start(0.0, y, theta_prev, u1)
+    ref.update(np.array([[y]]), HJacobian=lambda x: H, Hx=lambda x: H @ x)
+    for n in range(400):
+        t = n * dt
+        theta, u1 = 0.2 * math.sin(2.0 * t), 14.7 + 3.0 * math.sin(t)
+        y = 0.4 * math.cos(4.0 * t) + 0.1 * rng.standard_normal()
+        f.advance(t, dt, y, theta, u1)
+        kappa = ref.x[2, 0]
+        m0, m1, a, b, c, d, e, g = rk4_step(kappa * k_model, ref.x[0, 0], ref.x[1, 0], u1, theta_prev, theta, dt,
+                                            with_k=True)
+        ref.F = np.array([[a, b, e * k_model], [c, d, g * k_model], [0.0, 0.0, 1.0]])
+        ref.predict()
+        ref.x = np.array([[m0], [m1], [kappa]])
+        ref.update(np.array([[y]]), HJacobian=lambda x: H, Hx=lambda x: H @ x)
+        theta_prev = theta
+        np.testing.assert_allclose([f.m0, f.m1, f.kappa], ref.x.ravel(), rtol=1e-12, atol=1e-12)
+        P = [[f.P00, f.P01, f.P02], [f.P01, f.P11, f.P12], [f.P02, f.P12, f.P22]]
+        np.testing.assert_allclose(P, ref.P, rtol=1e-12, atol=1e-14)
+    assert f.k == f.kappa * k_model
+
+
+def test_kappa_converges_to_the_plants_swing_gain():
+    """Driven like the plant (the swing equation with k = 0.8 k_model and
+    measured with noise), the estimated kappa goes to 0.8."""
+    rng = np.random.default_rng(3)
+    f = CableAngleEKF(q_kappa=1e-4)
+    k_true = 0.8 * f.k_model
+    x = [0.5, 0.0]
+    f.start(0.0, x[0], 0.0, 14.7)
+    for n in range(3000):
+        theta, u1 = 0.1 * math.sin(0.5 * n * 0.01), 14.7
+        x = list(rk4_step(k_true, x[0], x[1], u1, 0.1 * math.sin(0.5 * (n - 1) * 0.01) if n else 0.0, theta, 0.01)[:2])
+        f.advance(n * 0.01, 0.01, x[0] + 0.1 * rng.standard_normal(), theta, u1)
+    assert f.kappa == pytest.approx(0.8, abs=0.02)

@@ -47,7 +47,12 @@ PARAMETERS = (
     Parameter("I_l", 0.0, "kg.m2", "payload inertia about its centre of the filter model", ">= 0"),
     Parameter("q_w", 3e-4, "rad2/s3",
               "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
+    Parameter("q_kappa", 0.0, "1/s", "0: the model's swing gain k is known; > 0: k = kappa k_model with kappa "
+              "estimated as a third state, a random walk of this spectral density (prior 1 +- 0.5)", ">= 0"),
 ) + swing_kalman.PARAMETERS
+
+#: Prior variance of kappa when it is estimated: the cable length known to about +-50 %.
+KAPPA_PRIOR_VARIANCE = 0.25
 
 
 def swing_gain(m_Q, m_l, l, I_l):
@@ -61,25 +66,28 @@ def process_noise(q_w, dt):
     return q_w * dt ** 3 / 3.0, q_w * dt * dt / 2.0, q_w * dt
 
 
-def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
+def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt, with_k=False):
     """One RK4 step of the swing equation and its Jacobian.
 
     ``theta`` goes linearly from ``theta_a`` to ``theta_b`` over the step.
-    Returns ``(phi, phi_dot, F00, F01, F10, F11)``.
+    Returns ``(phi, phi_dot, F00, F01, F10, F11)``, and with ``with_k`` also
+    ``(d phi / d k, d phi_dot / d k)`` (forward mode through the stages).
     """
     h2 = 0.5 * dt
     ku = k * u1
     tm = 0.5 * (theta_a + theta_b)
     # Stage 1: x; d(stage state)/dx = I.
     s = x0 - theta_a
-    a1 = -ku * math.sin(s)
+    sn1 = math.sin(s)
+    a1 = -ku * sn1
     c1 = -ku * math.cos(s)  # d a / d phi at the stage
     # k1 = (x1, a1); dk1/dx = [[0, 1], [c1, 0]]
     # Stage 2: x + h2 k1
     p2 = x0 + h2 * x1
     v2 = x1 + h2 * a1
     s = p2 - tm
-    a2 = -ku * math.sin(s)
+    sn2 = math.sin(s)
+    a2 = -ku * sn2
     c2 = -ku * math.cos(s)
     # d(p2, v2)/dx = [[1, h2], [h2 c1, 1]]
     # dk2/dx = [[h2 c1, 1], [c2, c2 h2]]
@@ -87,7 +95,8 @@ def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
     p3 = x0 + h2 * v2
     v3 = x1 + h2 * a2
     s = p3 - tm
-    a3 = -ku * math.sin(s)
+    sn3 = math.sin(s)
+    a3 = -ku * sn3
     c3 = -ku * math.cos(s)
     # d p3/dx = (1 + h2^2 c1, h2);  d v3/dx = (h2 c2, 1 + h2^2 c2)
     dp3_0 = 1.0 + h2 * h2 * c1
@@ -98,7 +107,8 @@ def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
     p4 = x0 + dt * v3
     v4 = x1 + dt * a3
     s = p4 - theta_b
-    a4 = -ku * math.sin(s)
+    sn4 = math.sin(s)
+    a4 = -ku * sn4
     c4 = -ku * math.cos(s)
     dp4_0 = 1.0 + dt * dv3_0
     dp4_1 = dt * dv3_1
@@ -113,7 +123,18 @@ def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt):
     F01 = h6 * (1.0 + 2.0 * (1.0 + dv3_1) + dv4_1)
     F10 = h6 * (c1 + 2.0 * (c2 + c3 * dp3_0) + c4 * dp4_0)
     F11 = 1.0 + h6 * (2.0 * (c2 * h2 + c3 * h2) + c4 * dp4_1)
-    return phi, phi_dot, F00, F01, F10, F11
+    if not with_k:
+        return phi, phi_dot, F00, F01, F10, F11
+    # d a_i / d k = -u1 sin(s_i) + c_i d p_i / d k; the stage states' k-sensitivities
+    da1 = -u1 * sn1
+    dv2 = h2 * da1
+    da2 = -u1 * sn2
+    dp3, dv3 = h2 * dv2, h2 * da2
+    da3 = -u1 * sn3 + c3 * dp3
+    dp4, dv4 = dt * dv3, dt * da3
+    da4 = -u1 * sn4 + c4 * dp4
+    return (phi, phi_dot, F00, F01, F10, F11,
+            h6 * (2.0 * (dv2 + dv3) + dv4), h6 * (da1 + 2.0 * (da2 + da3) + da4))
 
 
 class CableAngleEKF(swing_kalman.SwingGaussian):
@@ -124,8 +145,12 @@ class CableAngleEKF(swing_kalman.SwingGaussian):
         if p["m_l"] == 0.0 and p["I_l"] == 0.0:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
         super().__init__(p)
-        self.k = swing_gain(p["m_Q"], p["m_l"], p["l"], p["I_l"])
-        self.q_w = p["q_w"]
+        self.k_model = self.k = swing_gain(p["m_Q"], p["m_l"], p["l"], p["I_l"])
+        self.q_w, self.q_kappa = p["q_w"], p["q_kappa"]
+        # the third state (kappa = k / k_model) and its covariances, when estimated
+        self.kappa, self.P02, self.P12, self.P22 = 1.0, 0.0, 0.0, KAPPA_PRIOR_VARIANCE
+        if self.q_kappa > 0.0:
+            self.predict, self.update = self._predict_kappa, self._update_kappa
         self.theta = None
         self.u1 = 0.0
         self._dt = None
@@ -142,6 +167,40 @@ class CableAngleEKF(swing_kalman.SwingGaussian):
         self.propagate_covariance(a, b, c, d, q00, q01, q11)
 
     update = swing_kalman.SwingGaussian.joseph_update
+
+    def _predict_kappa(self, dt, u1, theta):
+        """:meth:`predict` with ``kappa`` a state: ``F = [[a, b, e], [c, d, f], [0, 0, 1]]``."""
+        if dt != self._dt:
+            self._Q = process_noise(self.q_w, dt)
+            self._dt = dt
+        q00, q01, q11 = self._Q
+        km = self.k_model
+        self.m0, self.m1, a, b, c, d, e, f = rk4_step(self.k, self.m0, self.m1, u1, self.theta, theta, dt, True)
+        e, f = e * km, f * km  # d/d kappa = k_model d/dk
+        self.theta, self.u1 = theta, u1
+        P00, P01, P11, P02, P12, P22 = self.P00, self.P01, self.P11, self.P02, self.P12, self.P22
+        t00, t01, t02 = a * P00 + b * P01 + e * P02, a * P01 + b * P11 + e * P12, a * P02 + b * P12 + e * P22
+        t10, t11, t12 = c * P00 + d * P01 + f * P02, c * P01 + d * P11 + f * P12, c * P02 + d * P12 + f * P22
+        self.P00 = t00 * a + t01 * b + t02 * e + q00
+        self.P01 = t00 * c + t01 * d + t02 * f + q01
+        self.P11 = t10 * c + t11 * d + t12 * f + q11
+        self.P02, self.P12 = t02, t12
+        self.P22 = P22 + self.q_kappa * dt
+
+    def _update_kappa(self, phi_l_meas):
+        """:meth:`update` with ``kappa`` a state (``H = [1, 0, 0]``; ``P - P_0 P_0^T / S``)."""
+        P00, P01, P02, r = self.P00, self.P01, self.P02, self.r_v
+        s = P00 + r
+        innovation = phi_l_meas - self.m0
+        self.innovation, self.S = innovation, s
+        self.m0 += P00 / s * innovation
+        self.m1 += P01 / s * innovation
+        self.kappa += P02 / s * innovation
+        self.k = self.kappa * self.k_model
+        self.P11 -= P01 * P01 / s
+        self.P12 -= P01 * P02 / s
+        self.P22 -= P02 * P02 / s
+        self.P00, self.P01, self.P02 = P00 - P00 * P00 / s, P01 - P00 * P01 / s, P02 - P00 * P02 / s
 
     def start(self, t, phi_l_meas, theta, u1):
         """First measurement update, at the start time."""
