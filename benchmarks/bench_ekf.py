@@ -27,8 +27,8 @@ def inputs(steps, seed=1):
                 14.715 + np.sin(t))]
 
 
-def time_pure(data):
-    f = CableAngleEKF()
+def time_pure(data, **settings):
+    f = CableAngleEKF(**settings)
     f.start(0.0, *data[0])
     advance = f.advance
     start = time.perf_counter()
@@ -85,6 +85,7 @@ def main():
     args = parser.parse_args()
     data = inputs(args.steps)
     variants = (("pure model, plain floats (the FMU's)", time_pure, args.steps),
+                ("the same, kappa estimated (q_kappa = 1e-4)", lambda d: time_pure(d, q_kappa=1e-4), args.steps),
                 ("numpy 2x2 arrays", time_numpy, max(1, args.steps // 10)),
                 ("filterpy ExtendedKalmanFilter", time_filterpy, max(1, args.steps // 10)))
     print(f"one 0.01 s prediction + one measurement update, median of {args.repeats} runs:")
