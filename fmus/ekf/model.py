@@ -31,8 +31,12 @@ process noise is a white swing acceleration of spectral density ``q_w``
 know: a plant whose cable length or payload inertia differ from the
 filter's (README: the tuning).
 
-Everything is plain Python floats: numpy on 2x2 arrays costs ~35 us a step,
-this ~3 us (benchmarks/bench_ekf.py).
+With ``q_kappa > 0`` the gain is ``k = kappa k_model`` and ``kappa`` a third
+state (a random walk), for a plant whose cable differs from the model's
+(README: estimating the swing gain); ``q_kappa = 0`` is the 2-state filter.
+
+Everything is plain Python floats: numpy on 2x2 arrays costs ~30 us a step,
+this ~4 us (benchmarks/bench_ekf.py).
 """
 import math
 
