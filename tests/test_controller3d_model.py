@@ -22,8 +22,8 @@ from fmus.plant.model import PlanarPlant
 from fmus.plant3d import equations
 from fmus.plant3d.model import STATE_NAMES, SpatialPlant, from_planar, to_planar
 from fmus.sensors import CableAngleSensor
-from cosim.inprocess import meas3, run_spatial_arrays as run_case3_inprocess
-from helpers import bad_value_pattern, rigid_if_inertia
+from cosim.inprocess import CASE3_PLANT, meas3, run_spatial, run_spatial_arrays as run_case3_inprocess
+from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia
 
 DEG = math.pi / 180.0
 S = {name: i for i, name in enumerate(STATE_NAMES)}
@@ -62,11 +62,10 @@ def case3_metrics(run):
     )
 
 
-def assert_case3(m):
-    assert m["rms_phi_l_deg"] <= 2.0, m
-    assert m["rms_theta_l_deg"] <= 2.0, m
-    assert m["max_abs_x"] <= 1.0, m
-    assert m["max_abs_y"] <= 1.0, m
+def assert_case3(m, estimator="cdkf", noise_seed=0):
+    """The case's bounds (cosim/cases.py) on the same loop, and no slack cable."""
+    parameters = {"plant": dict(CASE3_PLANT, noise_seed=noise_seed)}
+    assert_meets_case("case3", run_spatial(30.0, parameters, estimator=estimator))
     assert m["slack_steps"] == 0, m
 
 
@@ -478,7 +477,7 @@ def test_case3_meets_the_bounds(estimator):
     assert all(np.all(np.isfinite(a)) for a in run)
     m = case3_metrics(run)
     print(estimator, m)
-    assert_case3(m)
+    assert_case3(m, estimator)
     assert m["max_abs_z"] <= 0.2 and m["max_abs_psi_deg"] <= 0.1, m
     if estimator == "truth":
         assert m["rms_phi_l_deg"] < 1e-3 and m["rms_theta_l_deg"] < 1e-3, m
@@ -493,7 +492,7 @@ def test_case3_monte_carlo_over_noise_seeds():
     worst = {}
     for seed in range(1, 11):
         m = case3_metrics(run_case3_inprocess(noise_seed=seed))
-        assert_case3(m)
+        assert_case3(m, noise_seed=seed)
         worst = {k: max(worst.get(k, -math.inf), v) for k, v in m.items()}
     print("case-3 Monte Carlo worst:", worst)
 

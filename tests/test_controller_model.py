@@ -24,7 +24,7 @@ from fmus.checks import ModelInputError  # noqa: E402
 from fmus.controller.model import (  # noqa: E402
     DEFAULTS, PayloadController, Reference, shaped_ramp, shaped_step)
 from fmus.plant.model import PlanarPlant  # noqa: E402
-from helpers import bad_value_pattern, rigid_if_inertia  # noqa: E402
+from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia  # noqa: E402
 
 COL = {name: i for i, name in enumerate(COLUMNS)}
 DEG = math.pi / 180.0
@@ -65,49 +65,10 @@ def run(case, estimator="cdkf", step_size=0.01):
     return _run_cached(key, estimator, step_size)
 
 
-# -- paper targets, as independent acceptance criteria -------------------------
-def case1_metrics(out):
-    last = window(out, 20.0)
-    return dict(
-        rms_swing_deg=rms(out[last, COL["plant.phi_l"]]) / DEG,
-        max_abs_x=float(np.max(np.abs(out[:, COL["plant.x_Q"]]))),
-        abs_x_end=abs(float(out[-1, COL["plant.x_Q"]])),
-        max_abs_z=float(np.max(np.abs(out[:, COL["plant.z_Q"]]))),
-        max_abs_theta_deg=float(np.max(np.abs(out[:, COL["plant.theta"]]))) / DEG,
-        rms_rate_err=rms(out[:, COL["estimator.phi_l_dot_hat"]] - out[:, COL["plant.phi_l_dot"]]),
-    )
-
-
-def assert_case1(m):
-    assert m["rms_swing_deg"] <= 2.0, m
-    assert m["max_abs_x"] <= 1.0, m
-    assert m["abs_x_end"] <= 0.1, m
-    assert m["max_abs_z"] <= 0.2, m
-    assert m["max_abs_theta_deg"] <= 30.0, m
-    assert m["rms_rate_err"] <= 0.25, m
-
-
-def case2_metrics(out):
-    cruise, end = window(out, 30.0, 50.0), window(out, 90.0)
-    phi = out[:, COL["plant.phi_l"]]
-    assert out[-1, COL["time"]] == pytest.approx(100.0)
-    return dict(
-        mean_vx=float(np.mean(out[cruise, COL["plant.vx_Q"]])),
-        rms_swing_cruise_deg=rms(phi[cruise]) / DEG,
-        rms_swing_end_deg=rms(phi[end]) / DEG,
-        x_err_end=abs(float(out[-1, COL["plant.x_Q"]]) - 150.0),
-        max_abs_z=float(np.max(np.abs(out[:, COL["plant.z_Q"]]))),
-        max_abs_theta_deg=float(np.max(np.abs(out[:, COL["plant.theta"]]))) / DEG,
-    )
-
-
-def assert_case2(m):
-    assert abs(m["mean_vx"] - 3.0) <= 0.1, m
-    assert m["rms_swing_cruise_deg"] <= 2.0, m
-    assert m["rms_swing_end_deg"] <= 2.0, m
-    assert m["x_err_end"] <= 0.2, m
-    assert m["max_abs_z"] <= 0.3, m
-    assert m["max_abs_theta_deg"] <= 35.0, m
+# -- the cases' bounds (cosim/cases.py), on the pure models' loop ---------------------
+def assert_case(name, out):
+    assert np.all(np.isfinite(out))
+    return assert_meets_case(name, (COLUMNS, out))
 
 
 # -- 1. closed loop on the pure models -------------------------------------------
@@ -115,9 +76,7 @@ def assert_case2(m):
 def test_case1_meets_targets(estimator):
     """Case 1 (released at 30 deg): swing damped, quad holds position, with the
     CDKF estimate and with the true swing fed back."""
-    out = run(CASE1, estimator)
-    assert np.all(np.isfinite(out))
-    assert_case1(case1_metrics(out))
+    assert_case("case1", run(CASE1, estimator))
 
 
 @pytest.mark.parametrize("estimator", ["cdkf", "truth"])
@@ -125,8 +84,8 @@ def test_case2_meets_targets(estimator):
     """Case 2 (3 m/s cruise, hover at t = 50 s): cruise speed, low swing during
     cruise and after stopping, stops at 150 m."""
     out = run(CASE2, estimator)
-    assert np.all(np.isfinite(out))
-    assert_case2(case2_metrics(out))
+    assert out[-1, COL["time"]] == pytest.approx(100.0)
+    assert_case("case2", out)
 
 
 def test_case1_monte_carlo_over_noise_seeds():
@@ -134,17 +93,15 @@ def test_case1_monte_carlo_over_noise_seeds():
     default seed is not a lucky one)."""
     worst = {}
     for seed in range(1, 11):
-        m = case1_metrics(run(with_params(CASE1, plant={"noise_seed": seed})))
-        assert_case1(m)
-        for k, v in m.items():
-            worst[k] = max(worst.get(k, -math.inf), v)
+        for metric, value, _ in assert_case("case1", run(with_params(CASE1, plant={"noise_seed": seed}))):
+            worst[metric.label] = max(worst.get(metric.label, -math.inf), value)
     print("case-1 Monte Carlo worst:", worst)
 
 
 def test_case2_monte_carlo_over_noise_seeds():
     """Five noise seeds of case 2 all meet the case-2 bounds."""
     for seed in range(1, 6):
-        assert_case2(case2_metrics(run(with_params(CASE2, plant={"noise_seed": seed}))))
+        assert_case("case2", run(with_params(CASE2, plant={"noise_seed": seed})))
 
 
 # -- 2. why the swing term exists --------------------------------------------------
