@@ -24,7 +24,7 @@ from pythonfmu import Boolean, Fmi2Slave, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
-from .cable import RIGID
+from .cable import RIGID, SLACK
 from .checks import ModelInputError
 
 STEP_SIZE = 0.01
@@ -210,6 +210,14 @@ class CablePlantSlave(ComponentSlave):
     and the events of the step, sets ``cable_tension``, ``cable_slack`` and
     ``cable_energy_lost``, logs each jerk, and warns once per episode when the
     rigid rod pushes (where a cable would have gone slack)."""
+
+    def start_cable(self, state, sys):
+        """At the start time: the cable's mode from the initial ``state``
+        (slack if the taut tension would be negative), then publish."""
+        events = []
+        self.motion.settle(sys, self.start_time, events)
+        tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
+        self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events, self.start_time)
 
     def report_cable(self, result, events, t):
         t_min, slack, tension = result

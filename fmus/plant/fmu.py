@@ -4,7 +4,7 @@ import math
 from ..air import AIR_PARAMETERS, Drag
 from ..checks import ModelInputError
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
-from .model import (CABLE_PARAMETERS, DEFAULTS, PARAMETERS, SLACK, STATE_NAMES, SUBSTEPS, CableAngleSensor,
+from .model import (CABLE_PARAMETERS, DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor,
                     PlanarPlant, check_state, hover_thrust)
 
 _STATE_UNITS = ("m", "m", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s")
@@ -53,11 +53,7 @@ class QuadPayloadPlant(CablePlantSlave):
         self.drag = Drag(**{p.name: getattr(self, p.name) for p in AIR_PARAMETERS})
         self.motion, self.phi_ref, self.cable_energy_lost = self.model.motion(state), state[2], 0.0
         sys = self.model.system(self.u1, self.tau_y, self._forces(), phi_ref=self.phi_ref)
-        events = []
-        self.motion.settle(sys, self.start_time, events)
-        tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
-        self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events,
-                      self.start_time)
+        self.start_cable(state, sys)
 
     def _forces(self):
         """The drag on quad and payload in the wind held over the step (None without drag)."""

@@ -6,7 +6,7 @@ planar controller and estimator connect to it unchanged.
 import math
 
 from ..air import AIR_PARAMETERS, Drag
-from ..cable import CABLE_PARAMETERS, SLACK, TAUT, hover_thrust
+from ..cable import CABLE_PARAMETERS, TAUT, hover_thrust
 from ..checks import ModelInputError, require_nonnegative, require_positive
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
 from ..sensors import CableAngleSensor
@@ -103,11 +103,7 @@ class QuadPayloadPlant3D(CablePlantSlave):
         self.motion, self.phi_ref, self.cable_energy_lost = self.model.motion(state), state[4], 0.0
         inputs = self._inputs_now(self.start_time)
         sys = self.model.system(inputs, self._forces(), phi_ref=self.phi_ref)
-        events = []
-        self.motion.settle(sys, self.start_time, events)
-        tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
-        self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events,
-                      self.start_time)
+        self.start_cable(state, sys)
 
     def _forces(self):
         """The drag on quad and payload in the wind held over the step (None without drag)."""
