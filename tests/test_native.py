@@ -5,8 +5,8 @@ The C sources are in tests/data/c/ and are compiled with gcc at test time:
 
 - ``AlphaBetaObserver.c``: a fixed-gain alpha-beta observer with the
   estimator's ports, an FMU with no Python in it, swapped in for the CDKF;
-- ``host.c``: one FMU, instantiated, initialized, stepped 1,000 times and
-  freed, twice in one process, then ``exit(0)``;
+- ``host.c``: one FMU, instantiated, initialized, stepped (300 times here,
+  for each FMU of the build) and freed, twice in one process, then ``exit(0)``;
 - ``cosim_host.c``: plant, estimator and controller in one process, stepped
   as cosim/master.py steps them (Gauss-Seidel), twice, then ``exit(0)``.
 
@@ -32,10 +32,12 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from build_fmus import COMPONENTS
 from cosim.cases import CASES
 from cosim.master import Master, _extracted
 from cosim.results import read_csv
 from cosim.system import PLANAR, STEP_SIZE
+from fmus.plant.model import PlanarPlant
 from helpers import C_SOURCES, GCC, compile_c, host_plan, parse_runs, real_outputs
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -226,24 +228,76 @@ def test_a_c_fmu_with_the_wrong_ports_is_refused_before_any_step(fmu_dir, native
 
 # -- our FMUs in C hosts ------------------------------------------------------------------------
 
-def swing_measurements(n, h=STEP_SIZE):
-    """A fixed, noisy-looking swing-angle sequence (rad)."""
-    t = np.arange(n) * h
-    return 0.4 * np.cos(3.6 * t) + 0.03 * np.sin(47.0 * t + 0.3) + 0.02 * np.cos(131.0 * t)
+#: Steps of each FMU's run in the C host (and in fmpy): 3 s, more than one swing period.
+STEPS = 300
+#: The time of each row of inputs: row 0 at initialization, row j before the j-th step.
+T = np.arange(STEPS + 1) * STEP_SIZE
+#: The hover thrust of the plants' default masses, (m_Q + m_l) g.
+U1_HOVER = PlanarPlant().hover_thrust()
 
 
-#: instance -> (FMU file, parameters, input names, rows of input values: row 0
-#: at initialization, row j before step j, the last row holds)
+def swing(t, amplitude=0.4, phase=0.0):
+    """A swinging angle (rad) at the pendulum's frequency sqrt(g / l) with a
+    fixed, noisy-looking ripple: what a swing sensor measures."""
+    return (amplitude * np.cos(3.6 * t + phase) + 0.03 * np.sin(47.0 * t + 0.3 + phase)
+            + 0.02 * np.cos(131.0 * t + phase))
+
+
+def wobble(amplitude, omega, phase=0.0):
+    """A slow attitude or position excursion and its time derivative."""
+    return amplitude * np.sin(omega * T + phase), amplitude * omega * np.cos(omega * T + phase)
+
+
+def inputs_over_time(**signals):
+    """(input names, rows): each signal an array over T, or a constant."""
+    columns = [np.broadcast_to(np.asarray(v, dtype=float), T.shape) for v in signals.values()]
+    return list(signals), np.column_stack(columns).tolist()
+
+
+THRUST = U1_HOVER + 0.3 * np.sin(1.7 * T)          # hover thrust, breathing by 2 %
+THETA, THETA_DOT = wobble(0.08, 2.1)                # pitch (rad) and its rate
+PHI, PHI_DOT = wobble(-0.06, 1.6, 0.4)              # roll
+PSI, PSI_DOT = wobble(0.1, 0.7)                     # yaw
+X_Q, VX_Q = 0.5 * T + 0.05 * np.sin(2.0 * T), 0.5 + 0.1 * np.cos(2.0 * T)   # a quad cruising along x
+Y_Q, VY_Q = wobble(0.15, 1.1)
+Z_Q, VZ_Q = wobble(-0.05, 1.2)
+PHI_L, PHI_L_DOT = 0.2 * np.cos(3.6 * T), -0.72 * np.sin(3.6 * T)           # a swinging payload
+THETA_L, THETA_L_DOT = wobble(0.15, 3.6, 0.5)
+
+#: component of build_fmus.COMPONENTS -> (parameters, input names, rows of
+#: input values: row 0 at initialization, row j before step j)
 SCENARIOS = {
-    "plant": (PLANAR.fmus["plant"], {"phi_l_0": 0.5, "phi_l_noise_std": 0.1, "noise_seed": 3},
-              ["u1", "tau_y"], [[15.0, 0.001]]),
-    "estimator": (PLANAR.fmus["estimator"], {"r_v": 0.02}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
-    "controller": (PLANAR.fmus["controller"], {"vx_cruise": 1.0},
-                   ["x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot"],
-                   [[0.1, -0.05, 0.02, 0.0, 0.01, 0.0, 0.2, -0.1]]),
-    "eso": (PLANAR.estimators["eso"].fmus["estimator"], {"omega_o": 5.0}, ["phi_l_meas"], swing_measurements(1001)[:, None].tolist()),
+    # released at 120 deg (the cable goes slack and snaps taut), hover thrust, a
+    # small pitch torque and a gusty wind toward -x on the drag
+    "plant": ({"phi_l_0": math.radians(120.0), "phi_l_noise_std": 0.1, "noise_seed": 3, "cd_area_Q": 0.02,
+               "cd_area_l": 0.01},
+              *inputs_over_time(u1=THRUST, tau_y=0.003 * np.sin(2.5 * T), wind_x=-3.0 + 0.5 * np.sin(0.9 * T),
+                                wind_z=0.2 * np.cos(1.1 * T))),
+    "plant3d": ({"theta_l_0": 0.3, "phi_l_0": -0.2, "psi_0": 0.1, "phi_l_noise_std": 0.1, "theta_l_noise_std": 0.05,
+                 "noise_seed": 5, "cd_area_Q": 0.02},
+                *inputs_over_time(u1=THRUST, tau_x=0.002 * np.sin(2.3 * T), tau_y=0.003 * np.sin(2.5 * T),
+                                  tau_z=0.001 * np.cos(1.9 * T), wind_x=2.0, wind_y=-1.0 + 0.3 * np.sin(0.8 * T),
+                                  wind_z=0.0)),
+    "estimator": ({"r_v": 0.02, "q_w": 0.5}, *inputs_over_time(phi_l_meas=swing(T))),
+    "eso": ({"omega_o": 5.0}, *inputs_over_time(phi_l_meas=swing(T))),
+    "ekf": ({"r_v": 0.02, "q_w": 0.001, "P_phi_l_0": 0.5},
+            *inputs_over_time(phi_l_meas=swing(T), theta=THETA, u1=THRUST)),
+    "ekf3d": ({"r_v": 0.02, "q_w": 0.001},
+              *inputs_over_time(phi_l_meas=swing(T), theta_l_meas=swing(T, 0.25, 0.5), u1=THRUST, phi=PHI,
+                                theta=THETA, psi=PSI)),
+    # the states of a quad cruising with a swinging payload; the cruise ends at t_hover
+    "controller": ({"vx_cruise": 1.0, "t_hover": 1.5},
+                   *inputs_over_time(x_Q=X_Q, z_Q=Z_Q, vx_Q=VX_Q, vz_Q=VZ_Q, theta=THETA, omega_y=THETA_DOT,
+                                     phi_l=PHI_L, phi_l_dot=PHI_L_DOT)),
+    "controller3d": ({"vx_cruise": 1.0, "t_hover": 1.5, "y_ref": 0.5, "psi_ref": 0.2},
+                     *inputs_over_time(x_Q=X_Q, y_Q=Y_Q, z_Q=Z_Q, vx_Q=VX_Q, vy_Q=VY_Q, vz_Q=VZ_Q, phi=PHI,
+                                       theta=THETA, psi=PSI, phi_dot=PHI_DOT, theta_dot=THETA_DOT, psi_dot=PSI_DOT,
+                                       phi_l=PHI_L, phi_l_dot=PHI_L_DOT, theta_l=THETA_L,
+                                       theta_l_dot=THETA_L_DOT)),
+    # no inputs: a mean wind with moderate Dryden turbulence
+    "wind": ({"mean_speed": 5.0, "mean_direction": 0.4, "turbulence_level": 2, "altitude": 10.0, "noise_seed": 7},
+             [], []),
 }
-STEPS = 1000
 
 
 def run_host(program, plan, native, tmp_path, name, env=EMPTY_ENVIRONMENT):
@@ -270,11 +324,13 @@ def fmpy_reference(path, instance, parameters, inputs, rows, steps=STEPS):
                 slave.setInteger([variables[name].valueReference], [int(value)])
             else:
                 slave.setReal([variables[name].valueReference], [float(value)])
-        slave.setReal(in_vrs, rows[0])
+        if inputs:
+            slave.setReal(in_vrs, rows[0])
         slave.exitInitializationMode()
         result = [[0.0, *slave.getReal(out_vrs)]]
         for k in range(steps):
-            slave.setReal(in_vrs, rows[min(k + 1, len(rows) - 1)])
+            if inputs:
+                slave.setReal(in_vrs, rows[min(k + 1, len(rows) - 1)])
             slave.doStep(k * STEP_SIZE, STEP_SIZE)
             result.append([(k + 1) * STEP_SIZE, *slave.getReal(out_vrs)])
         slave.terminate()
@@ -293,7 +349,7 @@ def plant_copy(fmu_paths, tmp_path, record=None):
     recorded = Path(unzipdir, "resources", "build_python.txt")
     if record is not None:
         recorded.write_text(record)
-    plan = host_plan("plant", md, unzipdir, *SCENARIOS["plant"][1:], runs=1, steps=10)
+    plan = host_plan("plant", md, unzipdir, *SCENARIOS["plant"], runs=1, steps=10)
     return plan, recorded
 
 
@@ -340,7 +396,7 @@ def test_a_c_host_is_told_what_is_missing_when_no_libpython_is_found(fmu_paths, 
 
 def test_the_variable_comes_first_then_the_recorded_file_then_the_soname(fmu_paths, native, tmp_path):
     """Each step of the search, alone, finds a libpython and the FMU runs."""
-    reference = fmpy_reference(fmu_paths["plant"], "plant", *SCENARIOS["plant"][1:], steps=10)
+    reference = fmpy_reference(fmu_paths["plant"], "plant", *SCENARIOS["plant"], steps=10)
     libpython = find_libpython().resolve()
     version = f"{sys.version_info[0]}.{sys.version_info[1]}"
     site = f"site-packages {Path(np.__file__).resolve().parent.parent}\n"
@@ -353,14 +409,18 @@ def test_the_variable_comes_first_then_the_recorded_file_then_the_soname(fmu_pat
         "soname": (f"version {version}\nlibpython {tmp_path / 'hidden.so'}\nsoname {libpython.name}\n{site}",
                    {"LD_LIBRARY_PATH": str(libpython.parent)}),
     }
+    logs = {}
     for name, (record, env) in trials.items():
         where = tmp_path / name
         plan, _ = plant_copy(fmu_paths, where, record)
         done = run_host("host", plan, native, where, "plant", env=env)
         assert done.returncode == 0, (name, done.stderr[-3000:])
         assert np.max(np.abs(parse_runs(done.stdout)[1] - reference)) == 0.0, name
-        if name == "recorded":
-            assert done.stderr == ""  # a file that is no libpython is passed over silently when another loads
+        logs[name] = done.stderr
+    # only the model's own messages (the cable goes slack): a file that is no
+    # libpython is passed over silently when another loads
+    assert logs["recorded"] == logs["variable"] == logs["soname"]
+    assert str(native["observer_so"]) not in logs["recorded"]
 
 
 FACTS = ("import importlib.util, json, os, sys, sysconfig; v = sysconfig.get_config_var; "
@@ -372,13 +432,30 @@ FACTS = ("import importlib.util, json, os, sys, sysconfig; v = sysconfig.get_con
 def another_python(version):
     """Facts of an installation of Python ``version`` other than this one: on
     PATH as python3.X, or beside this one (pyenv, asdf and uv keep versions
-    side by side); None if there is none."""
+    side by side).  Returns (its executable, its facts), or (None, why none
+    could be used: where it looked, what each one found said)."""
+    beside = Path(sys.base_prefix).parent
     candidates = [shutil.which(f"python{version}")]
-    candidates += sorted(str(p) for p in Path(sys.base_prefix).parent.glob(f"{version}*/bin/python{version}"))
+    candidates += sorted(str(p) for p in beside.glob(f"{version}*/bin/python{version}"))
+    failed = []
     for exe in filter(None, candidates):
         done = subprocess.run([exe, "-c", FACTS], capture_output=True, text=True, timeout=60)
         if done.returncode == 0:
-            return json.loads(done.stdout)
+            return exe, json.loads(done.stdout)
+        failed.append(f"{exe} exited {done.returncode}: {done.stderr.strip()[-200:]}")
+    looked = f"looked for python{version} on PATH and for {beside}/{version}*/bin/python{version}"
+    return None, "; ".join([looked, *failed])
+
+
+def unusable_reason(version, exe, facts):
+    """Why the Python found for ``version`` cannot run an FMU, or None."""
+    if exe is None:
+        return f"no Python {version} on this machine ({facts})"
+    if not facts["shared"]:
+        return (f"Python {version} at {exe} was built without a shared libpython (Py_ENABLE_SHARED is 0; "
+                "pyenv: PYTHON_CONFIGURE_OPTS=--enable-shared)")
+    if not Path(facts["libpython"]).is_file():
+        return f"Python {version} at {exe}: its shared libpython {facts['libpython']} is not a file"
     return None
 
 
@@ -386,10 +463,12 @@ def another_python(version):
 def test_the_fmus_run_on_another_python_named_by_the_variable(fmu_paths, native, tmp_path, version):
     """pythonfmu's library uses Python's stable ABI only: an FMU built with
     this Python runs on another one's libpython, given numpy for it, with
-    the same numbers; without numpy, one message says so."""
-    facts = another_python(version)
-    if facts is None or not facts["shared"] or not Path(facts["libpython"]).is_file():
-        pytest.skip(f"no Python {version} with a shared libpython here")
+    the same numbers; without numpy, one message says so.  Skipped, saying
+    why, for a version that is not on the machine with a shared libpython."""
+    exe, facts = another_python(version)
+    reason = unusable_reason(version, exe, facts)
+    if reason is not None:
+        pytest.skip(f"{reason}: this test needs another Python {version} with a shared libpython")
     plan, _ = plant_copy(fmu_paths, tmp_path)
     done = run_host("host", plan, native, tmp_path, "plant", env={"QUADPAYLOAD_LIBPYTHON": facts["libpython"]})
     if not facts["numpy"]:
@@ -398,28 +477,46 @@ def test_the_fmus_run_on_another_python_named_by_the_variable(fmu_paths, native,
         assert f"the build's site-packages are for Python {sys.version_info[0]}.{sys.version_info[1]}" in done.stderr
         return
     assert done.returncode == 0, done.stderr[-3000:]
-    reference = fmpy_reference(fmu_paths["plant"], "plant", *SCENARIOS["plant"][1:], steps=10)
+    reference = fmpy_reference(fmu_paths["plant"], "plant", *SCENARIOS["plant"], steps=10)
     assert np.max(np.abs(parse_runs(done.stdout)[1] - reference)) <= 1e-12
 
 
-@pytest.mark.parametrize("instance", list(SCENARIOS))
-def test_each_fmu_in_a_c_host_twice_in_one_process(fmu_dir, native, tmp_path, instance):
-    """Instantiated, run 1,000 steps and freed twice in one C process, each
-    FMU gives fmpy's numbers, and the process exits with status 0."""
-    file, parameters, inputs, rows = SCENARIOS[instance]
-    path = fmu_dir / file
+def test_every_component_has_a_c_host_scenario():
+    """A component added to the build without a scenario fails here (and in
+    the test below, which runs the build's list)."""
+    assert sorted(SCENARIOS) == sorted(COMPONENTS)
+
+
+@pytest.mark.parametrize("component", list(COMPONENTS))
+def test_each_fmu_in_a_c_host_twice_in_one_process(fmu_dir, native, tmp_path, component):
+    """Instantiated, run 300 steps on time-varying inputs and freed twice in
+    one C process with an empty environment, each FMU of the build gives
+    fmpy's numbers exactly, and the process exits with status 0."""
+    assert component in SCENARIOS, f"no scenario for {component}: add one to SCENARIOS"
+    parameters, inputs, rows = SCENARIOS[component]
+    path = fmu_dir / f"{COMPONENTS[component][0]}.fmu"
     md = read_model_description(str(path))
-    unzipdir = extract(str(path), unzipdir=str(tmp_path / instance))
-    done = run_host("host", host_plan(instance, md, unzipdir, parameters, inputs, rows), native, tmp_path, instance)
+    unzipdir = extract(str(path), unzipdir=str(tmp_path / component))
+    plan = host_plan(component, md, unzipdir, parameters, inputs, rows, steps=STEPS)
+    done = run_host("host", plan, native, tmp_path, component)
     assert "Fatal" not in done.stderr, done.stderr[-3000:]
     assert done.returncode == 0, f"exit status {done.returncode}\n{done.stderr[-3000:]}"
     runs = parse_runs(done.stdout)
     assert sorted(runs) == [1, 2]
-    reference = fmpy_reference(path, instance, parameters, inputs, rows)
+    reference = fmpy_reference(path, component, parameters, inputs, rows)
+    assert reference.shape == (STEPS + 1, 1 + len(real_outputs(md)))
     assert np.all(np.isfinite(reference))
     for run in (1, 2):
         assert runs[run].shape == reference.shape
-        assert np.max(np.abs(runs[run] - reference)) <= 1e-12, (run, np.max(np.abs(runs[run] - reference)))
+        assert np.max(np.abs(runs[run] - reference)) == 0.0, (run, np.max(np.abs(runs[run] - reference)))
+    # the scenario exercises the model: its inputs' variation reaches the
+    # outputs (held at their first values, the outputs differ), and the wind,
+    # which has no inputs, is turbulent
+    if inputs:
+        held = fmpy_reference(path, component, parameters, inputs, rows[:1])
+        assert np.max(np.abs(held - reference)) > 1e-3
+    else:
+        assert np.all(np.ptp(reference[:, 1:], axis=0) > 0.1)
 
 
 def cosim_plan(fmus, unzipdirs, parameters, stop_time, runs=2):
@@ -466,4 +563,4 @@ def test_the_three_fmus_in_one_c_process_give_the_masters_numbers(fmu_paths, nat
     reference = np.column_stack([result.column("time")] + [result.column(c) for c in columns])
     for run in (1, 2):
         assert runs[run].shape == reference.shape
-        assert np.max(np.abs(runs[run] - reference)) <= 1e-12, (run, np.max(np.abs(runs[run] - reference)))
+        assert np.max(np.abs(runs[run] - reference)) == 0.0, (run, np.max(np.abs(runs[run] - reference)))
