@@ -280,7 +280,8 @@ SCENARIOS = {
                                   wind_z=0.0)),
     "estimator": ({"r_v": 0.02, "q_w": 0.5}, *inputs_over_time(phi_l_meas=swing(T))),
     "eso": ({"omega_o": 5.0}, *inputs_over_time(phi_l_meas=swing(T))),
-    "ekf": ({"r_v": 0.02, "q_w": 0.001, "P_phi_l_0": 0.5},
+    # the swing gain's factor estimated too (a third state), the model's cable 7 % long
+    "ekf": ({"r_v": 0.02, "q_w": 0.001, "P_phi_l_0": 0.5, "q_kappa": 1e-4, "l": 0.8},
             *inputs_over_time(phi_l_meas=swing(T), theta=THETA, u1=THRUST)),
     "ekf3d": ({"r_v": 0.02, "q_w": 0.001},
               *inputs_over_time(phi_l_meas=swing(T), theta_l_meas=swing(T, 0.25, 0.5), u1=THRUST, phi=PHI,
