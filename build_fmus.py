@@ -10,7 +10,7 @@ of the same name silently share whichever was imported first.  Each FMU
 therefore carries its code as one package named for that FMU: the component's
 folder, plus the shared modules of ``fmus/`` (:data:`SHARED`), staged as
 ``<package>/`` with the same relative layout as in this repository (so the
-relative imports work unchanged), and a three-line pythonfmu script that
+relative imports work unchanged), and a short pythonfmu script that
 imports the slave class from it.
 """
 import argparse
@@ -45,18 +45,25 @@ BUILD_ONLY = ("derive.py",)
 #: What the FMUs import at run time (see README, 'Tools that do not run Python').
 RUNTIME_REQUIREMENTS = "numpy\n"
 
-#: The pythonfmu entry script.  pythonfmu 0.7.0's native findClass runs this
-#: script's code in the module's dict on every fmi2Instantiate and then
-#: releases a reference to that dict it never owned (Py_DECREF of the borrowed
-#: PyModule_GetDict result).  Without the extra reference taken here on each
-#: run, the second instance of the FMU in a process finds the module emptied
-#: ("module has no attribute ...") or reads freed memory.
-ENTRY_SCRIPT = '''"""pythonfmu entry point of {identifier}; the code lives in the {package} package."""
-from {package}.{component}.fmu import {identifier}  # noqa: F401
+#: The pythonfmu version whose native library the entry script below balances.
+PYTHONFMU_VERSION = "0.7.0"
 
-# Balance the reference to this module's dict that pythonfmu's findClass
-# releases on every instantiation (see build_fmus.py).
-globals().setdefault("_dict_references", []).append(globals())
+#: The pythonfmu entry script.  On every fmi2Instantiate, pythonfmu 0.7.0's
+#: native library inserts the resources folder into sys.path again (and leaks
+#: that string), then its findClass imports this module and runs this file's
+#: code once more in the module's dict with fresh locals: for each class in
+#: those locals it leaks a list of the class's MRO and two strings per entry,
+#: and at the end it releases a reference to the module's dict it never owned
+#: (Py_DECREF of the borrowed PyModule_GetDict result).  The run thus binds no
+#: class in its locals (findClass then finds nothing and looks up the module
+#: attribute "", which ``pythonfmu_entry`` sets), and ``pythonfmu_entry``
+#: (fmus/fmi_slave.py) takes the reference back, drops the duplicate sys.path
+#: entry and releases the leaked string: nothing grows per instantiation.
+ENTRY_SCRIPT = '''"""pythonfmu entry point of {identifier}; the code lives in the {package} package."""
+import {package}.fmi_slave as _fmi_slave
+import {package}.{component}.fmu as _fmu
+
+_fmi_slave.pythonfmu_entry(globals(), locals(), _fmu.{identifier})
 '''
 
 #: The FMU package's __init__: it runs before any of the package's modules
@@ -127,7 +134,13 @@ def install_status_shim(fmu, identifier, shim):
 def build_one(component, out_dir, shim=None, names=None):
     """Build ``fmus/<component>/`` into ``out_dir``; ``names``: its (model
     identifier, package) if it is not in :data:`COMPONENTS` (the template)."""
+    import pythonfmu
     from pythonfmu.builder import FmuBuilder
+
+    if pythonfmu.__version__ != PYTHONFMU_VERSION:
+        raise SystemExit(f"build_fmus.py balances the reference counting of pythonfmu {PYTHONFMU_VERSION}'s native "
+                         f"library (see ENTRY_SCRIPT); pythonfmu {pythonfmu.__version__} is installed: check its "
+                         "findClass and instance constructor, then update ENTRY_SCRIPT and PYTHONFMU_VERSION")
 
     identifier, package = names or COMPONENTS[component]
     with tempfile.TemporaryDirectory(prefix=f"stage_{component}_") as tmp:

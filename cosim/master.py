@@ -122,6 +122,22 @@ def _finalize_pythonfmu_early(dll):
         atexit.register(finalize)
 
 
+#: componentEnvironment -> the logger of the instance's current run.  fmpy's
+#: formatting proxy (addLoggerProxy) keeps one logger per process, the last
+#: one given: every instance therefore gets this one dispatcher, and its
+#: componentEnvironment says whose message it is.
+_LOGGERS = {}
+
+
+def _dispatch_log(env, instance, status, category, message):
+    log = _LOGGERS.get(env)
+    if log is not None:
+        log(env, instance, status, category, message)
+
+
+_DISPATCH_LOG = fmi2CallbackLoggerTYPE(_dispatch_log)
+
+
 class _Component:
     """One loaded FMU: its model description, variables and slave."""
 
@@ -137,15 +153,26 @@ class _Component:
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
         self.slave = None
         self.unzipdir = None
+        #: the instance ended its last run terminated, so fmi2Reset may reuse it
+        self.reusable = False
 
     def load(self, log):
+        """Instantiate the FMU, or reset the instance a previous run left."""
+        if self.slave is not None and self.reusable:
+            self.reusable = False  # until this run ends well
+            _LOGGERS[id(self)] = log
+            self.slave.reset()
+            return
+        self.close()
         self.unzipdir = _extracted(self.path)
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=self.name)
         _finalize_pythonfmu_early(self.slave.dll)
+        _LOGGERS[id(self)] = log
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks.logger = _DISPATCH_LOG
+        self._callbacks.componentEnvironment = id(self)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
@@ -173,7 +200,14 @@ class _Component:
             else:
                 raise ConfigurationError(f"{self.name}.{name}: cannot set a {kind} variable")
 
+    def release(self, reuse):
+        """After a run: keep a terminated instance for fmi2Reset, or free it."""
+        if not reuse:
+            self.close()
+
     def close(self):
+        self.reusable = False
+        _LOGGERS.pop(id(self), None)
         if self.slave is not None:
             try:
                 # fmi2FreeInstance only: fmpy's freeInstance() would also
@@ -328,13 +362,19 @@ def _filler(kind, values, sources):
 class Master:
     """Fixed-step master over named FMU instances."""
 
-    def __init__(self, fmus, connections, order=None, step_size=0.01, algorithm="gauss-seidel"):
+    def __init__(self, fmus, connections, order=None, step_size=0.01, algorithm="gauss-seidel",
+                 reuse_instances=False):
+        """``reuse_instances``: keep each instance after a run that ended well
+        and start the next run with fmi2Reset instead of freeing it and
+        instantiating again (the results are the same: tests/test_instances.py;
+        call ``close()`` when done)."""
         if algorithm not in ALGORITHMS:
             raise ConfigurationError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
         if not step_size > 0:
             raise ConfigurationError(f"step size must be > 0, got {step_size!r}")
         self.step_size = float(step_size)
         self.algorithm = algorithm
+        self.reuse_instances = bool(reuse_instances)
         self.order = list(order or fmus)
         if sorted(self.order) != sorted(fmus):
             raise ConfigurationError(f"the order {self.order} must name each instance of {sorted(fmus)} once")
@@ -463,11 +503,14 @@ class Master:
             for name in self.order:
                 self._who = name
                 self.components[name].slave.terminate()
+            for comp in self.components.values():
+                comp.reusable = True
         except FMICallException as exc:
             who = getattr(exc, "instance", self._who)
             error = self._describe_failure(who, phase, t, exc)
         finally:
-            self.close()
+            for comp in self.components.values():
+                comp.release(self.reuse_instances and comp.reusable)
         return Result(columns, data[:rows], error, time.perf_counter() - wall_start,
                       [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
 

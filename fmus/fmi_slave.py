@@ -15,7 +15,9 @@ status shim the build puts in front of pythonfmu's library returns fmi2Error
 for any call during which the model logged an error.  The message names the
 variable and its value, and the master stops with it.
 """
+import ctypes
 import math
+import sys
 import traceback
 from typing import NamedTuple, Optional, Tuple
 from xml.etree.ElementTree import Element, SubElement
@@ -64,6 +66,34 @@ def parameter_ports(declarations):
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
+
+
+def pythonfmu_entry(namespace, local_namespace, slave_class):
+    """What the FMU's entry script does (see ENTRY_SCRIPT in build_fmus.py).
+
+    Imported as a module (pythonfmu's builder, the first fmi2Instantiate in a
+    process): the slave class becomes the module's attribute, under its own
+    name and under "", which pythonfmu's findClass looks up when the locals
+    it searches hold no class.  Run again by findClass (``namespace`` is the
+    module's dict, ``local_namespace`` a fresh dict): undo what pythonfmu
+    0.7.0's instantiation leaves behind, so that nothing grows with the
+    number of instances.
+    """
+    if namespace is local_namespace:
+        namespace[slave_class.__name__] = namespace[""] = slave_class
+        return
+    # findClass releases one reference to the module's dict that it does not
+    # own: take one without keeping anything (a list of references would grow).
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
+    # The instance's constructor has just put the resources folder in front of
+    # sys.path, as a new string it keeps a reference to: if the folder is
+    # there already, drop the new entry and that reference.
+    path = sys.path
+    if len(path) > 1 and isinstance(path[0], str) and path[0] in path[1:]:
+        inserted = path.pop(0)
+        # Held by this frame, getrefcount's argument and pythonfmu's leak only.
+        if sys.getrefcount(inserted) == 3:
+            ctypes.pythonapi.Py_DecRef(ctypes.py_object(inserted))
 
 
 class ComponentSlave(Fmi2Slave):

@@ -51,8 +51,9 @@ def real_outputs(md):
     return [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
 
 
-def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=1000):
-    """The plan file of tests/data/c/host.c for one FMU (see its header)."""
+def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=1000, probe=None):
+    """The plan file of tests/data/c/host.c for one FMU (see its header);
+    ``probe``: the file the embedded interpreter reports to after each run."""
     variables = {v.name: v for v in md.modelVariables}
     reals = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Real"]
     ints = [(variables[n].valueReference, v) for n, v in parameters.items() if variables[n].type == "Integer"]
@@ -66,6 +67,8 @@ def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=10
              f"outputs {len(outputs)} " + " ".join(str(v.valueReference) for v in outputs),
              f"sequence {len(rows)}"]
     lines += [" ".join(repr(float(x)) for x in row) for row in rows]
+    if probe is not None:
+        lines.append(f"probe {probe}")
     return "\n".join(lines) + "\n"
 
 

@@ -22,6 +22,9 @@
  *     sequence   <k> then k rows of n input values: row 0 is set before
  *                fmi2ExitInitializationMode, row j before the j-th
  *                fmi2DoStep; the last row holds for the steps after it
+ *     probe      /path/file      after each run, the embedded interpreter
+ *                appends one JSON line to the file: [sys.path, number of
+ *                gc-tracked objects, bytes traced by tracemalloc]
  *
  * Each run: fmi2Instantiate, fmi2SetupExperiment, fmi2EnterInitializationMode,
  * fmi2SetReal/SetInteger of the parameters and first inputs,
@@ -33,7 +36,7 @@
 #include "fmi_host.h"
 
 typedef struct {
-    char *binary, *guid, *resources, *instance;
+    char *binary, *guid, *resources, *instance, *probe;
     int runs, steps;
     double step_size, start_time;
     size_t n_real, n_int, n_in, n_out, n_rows;
@@ -54,6 +57,7 @@ static void read_plan(const char *path, Plan *p) {
         else if (!strcmp(key, "guid")) p->guid = copy(token(in, key));
         else if (!strcmp(key, "resources")) p->resources = copy(token(in, key));
         else if (!strcmp(key, "instance")) p->instance = copy(token(in, key));
+        else if (!strcmp(key, "probe")) p->probe = copy(token(in, key));
         else if (!strcmp(key, "runs")) p->runs = (int)int_token(in, key);
         else if (!strcmp(key, "steps")) p->steps = (int)int_token(in, key);
         else if (!strcmp(key, "step_size")) p->step_size = real_token(in, key);
@@ -111,6 +115,30 @@ static void run_once(const FmuLib *f, const Plan *p, int run) {
     free(y);
 }
 
+/* What a run left behind in the interpreter the FMU started (or joined):
+ * the host calls the Python C API itself, from libpython's global symbols. */
+static void probe_python(const char *file) {
+    typedef int ensure_fn(void);
+    typedef void release_fn(int);
+    typedef int run_fn(const char *);
+    ensure_fn *ensure = (ensure_fn *)symbol(RTLD_DEFAULT, "PyGILState_Ensure");
+    release_fn *release = (release_fn *)symbol(RTLD_DEFAULT, "PyGILState_Release");
+    run_fn *run = (run_fn *)symbol(RTLD_DEFAULT, "PyRun_SimpleString");
+    char code[8192];
+    int n = snprintf(code, sizeof code,
+                     "import gc, json, sys, tracemalloc\n"
+                     "gc.collect()\n"
+                     "if not tracemalloc.is_tracing(): tracemalloc.start()\n"
+                     "with open(r'%s', 'a') as f: f.write(json.dumps([sys.path, len(gc.get_objects()), "
+                     "tracemalloc.get_traced_memory()[0]]) + '\\n')\n",
+                     file);
+    if (n < 0 || (size_t)n >= sizeof code) die("probe: file name too long");
+    int gil = ensure();
+    int failed = run(code);
+    release(gil);
+    if (failed) die("probe: the Python code failed");
+}
+
 int main(int argc, char **argv) {
     const char *libpython = NULL, *plan_path = NULL;
     for (int i = 1; i < argc; i++) {
@@ -123,7 +151,10 @@ int main(int argc, char **argv) {
     preload_libpython(libpython);
     FmuLib fmu;
     load_fmu(&fmu, plan.binary);
-    for (int run = 1; run <= plan.runs; run++) run_once(&fmu, &plan, run);
+    for (int run = 1; run <= plan.runs; run++) {
+        run_once(&fmu, &plan, run);
+        if (plan.probe) probe_python(plan.probe);
+    }
     fflush(stdout);
     exit(0);
 }
