@@ -571,6 +571,11 @@ def main(argv=None):
     figures["memory_a"] = probe(stop)
     print("measured the peak memory", flush=True)
 
+    from bench_instances import instantiation_costs, per_run_saving
+
+    figures["instances"] = dict(instantiation=instantiation_costs(args.repeats), per_run=per_run_saving())
+    print("timed the instantiations", flush=True)
+
     if not args.skip_growth:
         growth = []
         for simulated in (10.0, 100.0, 1000.0):
@@ -654,6 +659,10 @@ def report(f):
     m = f["memory_a"]
     print(f"memory of (a) in a fresh process: {m['rss_before_run_kib'] / 1024:.1f} MiB after the imports, "
           f"peak {m['peak_rss_kib'] / 1024:.1f} MiB")
+    if "instances" in f:
+        from bench_instances import report as report_instances
+
+        report_instances(f["instances"])
     if "growth" in f:
         print("growth:  simulated s   wall s   us/step   tracemalloc peak   of it the result array")
         for g in f["growth"]:
