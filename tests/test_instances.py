@@ -56,7 +56,8 @@ def test_many_runs_through_the_master_leave_nothing_behind(fmu_dir, setup):
         assert master.run(0.02, parameters).error is None
         gc.collect()
         objects.append(len(gc.get_objects()))
-    assert objects[-1] == objects[0], objects
+    # from the 10th on: objects other tests left may still be released before
+    assert objects[-1] == objects[9], objects
     assert {folder: sys.path.count(folder) for folder in folders} == {folder: 1 for folder in folders}
 
 
