@@ -24,6 +24,7 @@ SETUPS = {
     "eso": ("planar", "eso", "planar"),
     "ekf, 3d plant": ("planar", "ekf", "3d"),
     "spatial": ("spatial", "cdkf", "3d"),
+    "wind": ("planar_wind", "cdkf", "planar"),
 }
 
 
