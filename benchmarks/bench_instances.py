@@ -127,7 +127,8 @@ def master_cycles(cycles):
 def c_host_cycles(cycles, where):
     """Each FMU of the C host tests, ``cycles`` times in one C process."""
     from fmpy import extract, read_model_description
-    from test_native import C_SOURCES, EMPTY_ENVIRONMENT, SCENARIOS, compile_c, host_plan
+    from helpers import C_SOURCES, compile_c, host_plan
+    from test_native import EMPTY_ENVIRONMENT, SCENARIOS
 
     if shutil.which("gcc") is None:
         return "gcc is not installed"
