@@ -202,10 +202,10 @@ def _variant_names(kind):
     return names
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
-    parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
-    parser.add_argument("--out", default="results", help="output folder (default: results)")
+def add_run_options(parser):
+    """The options that say what one run is: ``--set``, ``--swap``,
+    ``--estimator``, ``--plant``, ``--algorithm``, ``--fmus``, ``--stop-time``
+    (shared with cosim/sweep.py)."""
     parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.NAME=VALUE",
                         help="override a parameter, e.g. --set plant.m_l=0.3 (repeatable)")
     parser.add_argument("--swap", action="append", default=[], metavar="INSTANCE=FMU",
@@ -213,19 +213,26 @@ def main(argv=None):
     parser.add_argument("--estimator", default=None,
                         help=f"what feeds the controller the swing: {', '.join(_variant_names('estimators'))} "
                              "(default: the system's first, the CDKF; 'truth': the true swing)")
-    parser.add_argument("--compare-estimators", action="store_true",
-                        help="run the case with each of the system's estimators in the loop; compare them")
     parser.add_argument("--plant", default=None,
                         help=f"the plant: {', '.join(_variant_names('plants'))} (default: the system's own; "
                              "3d on a planar case: the spatial 8-DOF plant, restricted to the plane by the "
                              "planar controller)")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
                         help="the fmpy master's order (libcosim and ecos always step Jacobi)")
-    parser.add_argument("--master", choices=MASTERS, default="fmpy",
-                        help="the co-simulation engine (default: the project's fmpy master)")
     parser.add_argument("--fmus", default=str(FMU_DIR),
                         help="folder of the FMUs, with the systems' SSPs in its parent (default: build/fmus)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
+    parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
+    parser.add_argument("--out", default="results", help="output folder (default: results)")
+    add_run_options(parser)
+    parser.add_argument("--compare-estimators", action="store_true",
+                        help="run the case with each of the system's estimators in the loop; compare them")
+    parser.add_argument("--master", choices=MASTERS, default="fmpy",
+                        help="the co-simulation engine (default: the project's fmpy master)")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
                         help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
