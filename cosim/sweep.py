@@ -35,6 +35,7 @@ import hashlib
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import shutil
@@ -529,6 +530,12 @@ def execute(args, p):
             indices = next_batch()
             if indices:
                 running.add(submit(indices))
+    except KeyboardInterrupt:
+        # Closing a cluster in the middle of transfers makes Dask log the
+        # broken connections: the message that matters is the client's.
+        for name in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        raise
     finally:
         if progress is not None:
             progress.close()
