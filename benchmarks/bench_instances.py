@@ -134,7 +134,10 @@ def c_host_cycles(cycles, where):
         return "gcc is not installed"
     host = compile_c(C_SOURCES / "host.c", where / "host")
     figures = {}
-    for instance, (file, parameters, inputs, rows) in SCENARIOS.items():
+    from build_fmus import COMPONENTS
+
+    for instance, (parameters, inputs, rows) in SCENARIOS.items():
+        file = f"{COMPONENTS[instance][0]}.fmu"
         path = FMU_DIR / file
         unzipdir = extract(str(path), unzipdir=str(where / instance))
         probe = where / f"{instance}.jsonl"

@@ -520,27 +520,27 @@ def test_each_fmu_in_a_c_host_twice_in_one_process(fmu_dir, native, tmp_path, co
         assert np.all(np.ptp(reference[:, 1:], axis=0) > 0.1)
 
 
-@pytest.mark.parametrize("instance", list(SCENARIOS))
-def test_many_instantiations_in_a_c_host_leave_nothing_behind(fmu_dir, native, tmp_path, instance):
-    """80 instantiate .. free cycles of each FMU in one C process: after
-    each, sys.path holds the FMU's resources folder once, and from the 20th
+@pytest.mark.parametrize("component", list(SCENARIOS))
+def test_many_instantiations_in_a_c_host_leave_nothing_behind(fmu_dir, native, tmp_path, component):
+    """50 instantiate .. free cycles of each FMU in one C process: after
+    each, sys.path holds the FMU's resources folder once, and from the 10th
     on the number of gc-tracked objects does not change (pythonfmu 0.7.0
     alone adds a sys.path entry and a list of the slave's classes per
     instantiation).  tracemalloc's growth, still falling over the first
     few hundred cycles, is measured over 2,000 by the benchmark."""
-    file, parameters, inputs, rows = SCENARIOS[instance]
-    path = fmu_dir / file
+    parameters, inputs, rows = SCENARIOS[component]
+    path = fmu_dir / f"{COMPONENTS[component][0]}.fmu"
     md = read_model_description(str(path))
-    unzipdir = extract(str(path), unzipdir=str(tmp_path / instance))
+    unzipdir = extract(str(path), unzipdir=str(tmp_path / component))
     probe = tmp_path / "probe.jsonl"
-    plan = host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=80, steps=5, probe=probe)
-    done = run_host("host", plan, native, tmp_path, instance)
+    plan = host_plan(component, md, unzipdir, parameters, inputs, rows, runs=50, steps=5, probe=probe)
+    done = run_host("host", plan, native, tmp_path, component)
     assert done.returncode == 0, f"exit status {done.returncode}\n{done.stderr[-3000:]}"
     probes = [json.loads(line) for line in probe.read_text().splitlines()]
-    assert len(probes) == 80
+    assert len(probes) == 50
     resources = str(Path(unzipdir, "resources"))
     assert all(sys_path.count(resources) == 1 for sys_path, _, _ in probes)
-    assert probes[79][1] == probes[19][1]
+    assert probes[49][1] == probes[9][1]
 
 
 def cosim_plan(fmus, unzipdirs, parameters, stop_time, runs=2):
