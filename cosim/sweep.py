@@ -485,6 +485,7 @@ def execute(args, p):
                   record=p["record"])
     progress = None
     client = cluster = None
+    signal.signal(signal.SIGINT, _interrupted)
     try:
         client, cluster = start_client(args)
         files = {}
@@ -530,12 +531,6 @@ def execute(args, p):
             indices = next_batch()
             if indices:
                 running.add(submit(indices))
-    except KeyboardInterrupt:
-        # Closing a cluster in the middle of transfers makes Dask log the
-        # broken connections: the message that matters is the client's.
-        for name in ("distributed", "tornado", "asyncio"):
-            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
-        raise
     finally:
         if progress is not None:
             progress.close()
@@ -547,6 +542,14 @@ def execute(args, p):
         if cluster is not None:
             cluster.close()
     return len(table.done) == sweep.size
+
+
+def _interrupted(signum, frame):
+    """Ctrl-C: closing a cluster in the middle of transfers makes Dask log
+    the connections it breaks; the message that matters is the client's."""
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    raise KeyboardInterrupt
 
 
 class _Series:

@@ -179,35 +179,52 @@ def test_a_worker_killed_mid_sweep_loses_nothing(cluster, fmu_dir, tmp_path):
     assert len(table(out)[1]) == 16
 
 
-def test_an_interrupted_sweep_leaves_a_valid_table_and_resumes_to_the_same_one(reference, fmu_dir, tmp_path):
-    """Ctrl-C (SIGINT to the process group, as a terminal sends it) after a
-    few runs: exit status 1, runs.csv holds the completed runs in index
-    order; --resume does the rest and ends with the uninterrupted table."""
+#: SPEC with twice the runs, each longer: time to interrupt it
+LONGER = [*SPEC, "--runs", "10", "--stop-time", "2.0"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("uninterrupted")
+    done = sweep(*LONGER, "--workers", 2, "--no-plot", fmu_dir=fmu_dir, out=out)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "killed"])
+def test_an_interrupted_sweep_leaves_a_valid_table_and_resumes_to_the_same_one(uninterrupted, fmu_dir, tmp_path,
+                                                                               how):
+    """After a few runs, Ctrl-C (SIGINT to the process group, as a terminal
+    sends it: exit status 1, one message) or SIGKILL to the client and its
+    local workers: runs.csv holds completed runs, whole rows in index order;
+    --resume does only the rest and ends with the uninterrupted table."""
     out = tmp_path / "interrupted"
-    sweeping = subprocess.Popen([*SWEEP, *SPEC, "--workers", "1", "--fmus", str(fmu_dir), "--out", str(out),
-                                 "--no-progress", "--no-plot", "--stop-time", "1.0"], env=ENV, cwd=ROOT,
+    sweeping = subprocess.Popen([*SWEEP, *LONGER, "--workers", "1", "--fmus", str(fmu_dir), "--out", str(out),
+                                 "--no-progress", "--no-plot"], env=ENV, cwd=ROOT,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     journal = out / "journal.jsonl"
     for _ in range(600):
         if journal.exists() and len(journal.read_text().splitlines()) >= 2:
             break
         time.sleep(0.05)
-    os.killpg(sweeping.pid, signal.SIGINT)
+    os.killpg(sweeping.pid, signal.SIGINT if how == "ctrl-c" else signal.SIGKILL)
     _, stderr = sweeping.communicate(timeout=120)
-    assert sweeping.returncode == 1, stderr[-3000:]
-    assert "--resume" in stderr and "Traceback" not in stderr
     header, rows, _ = table(out)
     indices = [int(r[0]) for r in rows]
-    assert 2 <= len(rows) < N_RUNS and indices == sorted(indices)
+    if how == "ctrl-c":
+        assert sweeping.returncode == 1, stderr[-3000:]
+        assert "--resume" in stderr and "Traceback" not in stderr
+        assert 2 <= len(rows)
+    else:
+        assert sweeping.returncode == -signal.SIGKILL
+    assert len(rows) < 2 * N_RUNS and indices == sorted(indices)
     assert all(len(r) == len(header) for r in rows)
 
-    resumed = sweep(*SPEC, "--stop-time", "1.0", "--workers", 1, "--resume", "--no-plot", fmu_dir=fmu_dir, out=out)
+    resumed = sweep(*LONGER, "--workers", 1, "--resume", "--no-plot", fmu_dir=fmu_dir, out=out)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    fresh = sweep(*SPEC, "--stop-time", "1.0", "--workers", 2, "--no-plot", fmu_dir=fmu_dir, out=tmp_path / "fresh")
-    assert fresh.returncode == 0, fresh.stderr[-3000:]
-    assert table(out)[2] == table(tmp_path / "fresh")[2]
+    assert table(out)[2] == table(uninterrupted)[2]
     # the runs done before the interruption were not done again
-    assert len(journal.read_text().splitlines()) == N_RUNS
+    assert len(journal.read_text().splitlines()) == 2 * N_RUNS
 
 
 def test_a_run_that_fails_is_a_row_with_its_message(fmu_dir, tmp_path):
