@@ -321,32 +321,21 @@ def profile(label, function, *args):
 def op_breakdown(fmus, stop_time):
     """Per instance, the time of its write (fmi2Set*), step (fmi2DoStep) and
     read (fmi2Get*) in the master's loop, in us per step, and the loop's own
-    time (recording included).  Each timed call adds a timer (~0.1 us)."""
-    import cosim.master as master
+    time (recording included), through the master's ``timings`` hook.  Each
+    timed call adds a timer (~0.1 us)."""
+    from cosim.master import Master
 
-    clock, totals, build = time.perf_counter, {}, master._Exchange.__init__
+    def run(stop, totals):
+        result = Master(fmus, PLANAR.connections, PLANAR.order, STEP_SIZE).run(
+            stop, get_case(CASE).parameters, timings=totals)
+        if result.error:
+            raise RuntimeError(result.error)
 
-    def instrumented(self, name, *args, **kwargs):
-        build(self, name, *args, **kwargs)
-        for op in ("write", "step", "read"):
-            function, key = getattr(self, op), f"{name}.{op}"
-            totals[key] = 0.0
-
-            def timed_op(*a, function=function, key=key):
-                start = clock()
-                function(*a)
-                totals[key] += clock() - start
-            setattr(self, op, timed_op)
-
-    master._Exchange.__init__ = instrumented
-    try:
-        run_master(fmus, 1.0)
-        totals.clear()
-        start = clock()
-        run_master(fmus, stop_time)
-        wall = clock() - start
-    finally:
-        master._Exchange.__init__ = build
+    run(1.0, {})  # warm-up: libraries loaded, caches filled
+    totals = {}
+    start = time.perf_counter()
+    run(stop_time, totals)
+    wall = time.perf_counter() - start
     steps = stop_time / STEP_SIZE
     figures = {k: round(v / steps * 1e6, 2) for k, v in totals.items()}
     figures["rest (loading, loop, recording, timers)"] = round((wall - sum(totals.values())) / steps * 1e6, 2)
@@ -394,23 +383,6 @@ def step_alone(stop_time):
         component.close()
         figures[name] = round(spent / (len(rows) - 1) * 1e6, 2)
     return figures
-
-
-def recording_cost(columns=24, repeats=5):
-    """The master's two recording statements per step, on arrays of the
-    run's shape, in us per step."""
-    import numpy as np
-
-    data, current = np.full((10001, columns), np.nan), np.zeros(columns - 1)
-    keep = np.arange(columns - 1)
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for rows in range(1, 10001):
-            data[rows, 0] = rows * 0.01
-            data[rows, 1:] = current[keep]
-        best = min(best, time.perf_counter() - start)
-    return round(best / 10000 * 1e6, 3)
 
 
 # -- the benchmark ------------------------------------------------------------------------
@@ -607,7 +579,7 @@ def main(argv=None):
     if args.profile:
         figures["profile"] = dict(
             instrumented_a=op_breakdown(fmu_paths(), stop), instrumented_e=op_breakdown(trivial, stop),
-            do_step_alone_a=step_alone(stop), recording_us_per_step=recording_cost())
+            do_step_alone_a=step_alone(stop))
         try:
             figures["profile"]["pyinstrument"] = {"a": profile("(a) the fmpy master", run_master, fmu_paths(), stop),
                                                   "b": profile("(b) the pure models", run_pure, stop)}
@@ -722,7 +694,6 @@ def report_profile(p):
         alone = p["do_step_alone_a"].get(key.split(".")[0]) if key.endswith(".step") else None
         print(f"  {key:<40} {a[key]:>10.2f} {e.get(key, float('nan')):>13.2f}"
               + (f" {alone:>15.2f}" if alone is not None else ""))
-    print(f"  recording (two numpy statements per step): {p['recording_us_per_step']:.2f} us")
 
 
 if __name__ == "__main__":

@@ -36,7 +36,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from cosim.master import Master, _extracted  # noqa: E402
+from cosim.loading import extracted as _extracted
+from cosim.master import Master  # noqa: E402
 from cosim.system import FMU_DIR, PLANAR  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results.json"

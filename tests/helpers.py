@@ -163,7 +163,7 @@ class Instance:
         return self.slave.getReal([self.vr[n] for n in names])
 
     def close(self):
-        # free the instance, keep the library loaded (see cosim.master._extracted)
+        # free the instance, keep the library loaded (see cosim.loading.extracted)
         self.slave.fmi2FreeInstance(self.slave.component)
 
 

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from cosim.cases import CASES
-from cosim.master import Master, _extracted
+from cosim.loading import extracted as _extracted
+from cosim.master import Master
 from cosim.system import SYSTEMS
 
 #: our FMUs in system runs: (system, estimator variant, plant variant)

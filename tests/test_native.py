@@ -34,7 +34,8 @@ from fmpy.validation import validate_fmu
 
 from build_fmus import COMPONENTS
 from cosim.cases import CASES
-from cosim.master import Master, _extracted
+from cosim.loading import extracted as _extracted
+from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR, STEP_SIZE
 from fmus.plant.model import PlanarPlant

@@ -45,7 +45,7 @@ class Slave:
 
     def close(self):
         self.slave.terminate()
-        # free the instance, keep the library loaded (see cosim.master._extracted)
+        # free the instance, keep the library loaded (see cosim.loading.extracted)
         self.slave.fmi2FreeInstance(self.slave.component)
 
 

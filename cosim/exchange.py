@@ -1,0 +1,164 @@
+"""The master's hot path: one instance's part of a communication step as
+prebuilt ctypes calls (fmi2Set*, fmi2DoStep, fmi2Get*).
+
+fmpy's convenience methods build new ctypes arrays and lists on every call;
+these are built once per run and called with ctypes objects only, checking
+each status as fmpy does.  A step thus costs little more than the FMUs' own
+calls (benchmarks/README.md).
+"""
+import ctypes
+import time
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+
+#: FMI 2.0's C types (fmi2TypesPlatform.h)
+_VR, _REAL, _INT = ctypes.c_uint, ctypes.c_double, ctypes.c_int
+_WARNING = 1  # fmi2Warning: a call that returns more has failed (fmpy's rule too)
+
+
+def _kind(fmi_type):
+    """How a value crosses the C interface: Real as double, Boolean as
+    fmi2Boolean (int), anything else as fmi2Integer (as fmpy's getters do)."""
+    return fmi_type if fmi_type in ("Real", "Boolean") else "Integer"
+
+
+def by_kind(items, key=lambda v: v):
+    """``items`` grouped by the kind of their variable, in the order each
+    kind first appears, the order of ``items`` kept within a group."""
+    groups = {}
+    for item in items:
+        groups.setdefault(_kind(key(item).type), []).append(item)
+    return list(groups.items())
+
+
+def _c_function(dll, name):
+    """A foreign function of its own, without argtypes: it is only ever
+    called with ctypes objects, which cross without any conversion (fmpy's
+    functions convert every argument on every call)."""
+    function = dll[name]  # dll[name], unlike dll.name, makes a new object
+    function.restype = ctypes.c_int
+    return function
+
+
+def _failed(instance, function, status):
+    error = FMICallException(function=function, status=status)
+    error.instance = instance
+    return error
+
+
+class Exchange:
+    """One instance's part of a communication step, built once per run.
+
+    ``write()`` copies the instance's inputs from the master's array of
+    current values into prebuilt ctypes arrays and calls fmi2Set*, ``step()``
+    calls fmi2DoStep from the shared ``clock`` (t_k) over ``h``, ``read()``
+    calls fmi2Get* (Real outputs land in the current-values array itself,
+    through a ctypes view of it).  Nothing is allocated but the temporaries
+    of a numpy copy and the status integer, nothing is looked up by name,
+    nothing is logged.  A call that returns more than fmi2Warning raises
+    fmpy's FMICallException, as fmpy's own methods do, naming the instance.
+    """
+
+    def __init__(self, name, slave, current, slots, outputs, inputs, clock, h, timings=None):
+        self.name = name
+        component = ctypes.c_void_p(slave.component)
+        self._reads, self._writes = [], []
+        for kind, variables in outputs:
+            n = len(variables)
+            vrs = (_VR * n)(*(v.valueReference for v in variables))
+            first = slots[f"{name}.{variables[0].name}"]
+            if kind == "Real":
+                values = (_REAL * n).from_buffer(current, first * current.itemsize)
+                post = None
+            else:
+                values = (_INT * n)()
+                post = _int_copier(np.frombuffer(values, dtype=np.intc), current[first:first + n])
+            self._reads.append((_c_function(slave.dll, f"fmi2Get{kind}"), (component, vrs, ctypes.c_size_t(n), values),
+                                f"fmi2Get{kind}", post))
+        for kind, connected in inputs:
+            n = len(connected)
+            vrs = (_VR * n)(*(v.valueReference for v, _ in connected))
+            sources = np.array([slot for _, slot in connected], dtype=np.intp)
+            values = ((_REAL if kind == "Real" else _INT) * n)()
+            fill = _filler(kind, values, sources)
+            self._writes.append((_c_function(slave.dll, f"fmi2Set{kind}"), (component, vrs, ctypes.c_size_t(n), values),
+                                 f"fmi2Set{kind}", fill))
+        self._do_step = (_c_function(slave.dll, "fmi2DoStep"),
+                         (component, clock, ctypes.c_double(h), ctypes.c_int(1)))  # noSetFMUStatePriorToCurrentPoint
+        self.read, self.write, self.step = self._make_read(), self._make_write(current), self._make_step()
+        if timings is not None:
+            for op in ("write", "step", "read"):
+                setattr(self, op, _timed(getattr(self, op), timings, f"{name}.{op}"))
+
+    def _make_read(self):
+        name, calls = self.name, tuple(self._reads)
+
+        def read():
+            for function, args, function_name, post in calls:
+                status = function(*args)
+                if status > _WARNING:
+                    raise _failed(name, function_name, status)
+                if post is not None:
+                    post()
+        return read
+
+    def _make_write(self, current):
+        name, calls = self.name, tuple(self._writes)
+
+        def write(source=current):
+            for function, args, function_name, fill in calls:
+                fill(source)
+                status = function(*args)
+                if status > _WARNING:
+                    raise _failed(name, function_name, status)
+        return write
+
+    def _make_step(self):
+        name, (function, args) = self.name, self._do_step
+
+        def step():
+            status = function(*args)
+            if status > _WARNING:
+                raise _failed(name, "fmi2DoStep", status)
+        return step
+
+
+def _timed(function, totals, key, clock=time.perf_counter):
+    """``function`` that adds the seconds it takes to ``totals[key]``."""
+    totals[key] = 0.0
+
+    def timed(*args):
+        start = clock()
+        function(*args)
+        totals[key] += clock() - start
+    return timed
+
+
+def _int_copier(values, target):
+    """After fmi2GetInteger/fmi2GetBoolean: the ints into the float array."""
+    def post():
+        target[:] = values
+    return post
+
+
+def _filler(kind, values, sources):
+    """Before fmi2Set*: the connected current values into the call's array,
+    converted as fmpy's setters convert them (float, bool, int)."""
+    if kind == "Real":
+        view = np.frombuffer(values)
+
+        def fill(source):
+            view[:] = source[sources]
+    elif kind == "Boolean":
+        view = np.frombuffer(values, dtype=np.intc)
+
+        def fill(source):
+            view[:] = source[sources] != 0.0  # bool(x): NaN is true
+    else:
+        pairs = tuple(enumerate(sources.tolist()))
+
+        def fill(source):
+            for i, j in pairs:
+                values[i] = int(source[j])  # int(): truncates, refuses NaN and inf
+    return fill

@@ -1,0 +1,153 @@
+"""Loading FMUs for the master: each file unpacked once per process, its
+library never unloaded, one logger dispatcher for every instance, and the
+instance's life (instantiate or fmi2Reset, set, free)."""
+import atexit
+import ctypes
+import os
+import shutil
+import tempfile
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from cosim.errors import ConfigurationError
+
+_EXTRACTED = {}
+
+
+def extracted(path):
+    """The folder an FMU file is unpacked to, once per file and process.
+
+    The master never unloads an FMU's library (``close`` frees the instance
+    only): pythonfmu 0.7.0's library frees its global state twice when it is
+    finalized (see fmus/native/status_shim.c), and when that happens while
+    the interpreter lives on, a later garbage collection or the process exit
+    crashes.  Unpacking each file once means that every later run of the same
+    FMU reuses the library already loaded, so many runs in one process
+    (tuning, Monte Carlo) do not pile up copies of it.
+    """
+    stat = os.stat(path)
+    key = (os.path.realpath(path), stat.st_mtime_ns, stat.st_size)
+    if key not in _EXTRACTED:
+        if not _EXTRACTED:
+            atexit.register(lambda: [shutil.rmtree(d, ignore_errors=True) for d in _EXTRACTED.values()])
+        _EXTRACTED[key] = extract(path, unzipdir=tempfile.mkdtemp(prefix="cosim_fmu_"))
+    return _EXTRACTED[key]
+
+
+_FINALIZERS = set()
+
+
+def _finalize_pythonfmu_early(dll):
+    """Guard the process exit against a pythonfmu FMU without our shim.
+
+    pythonfmu 0.7.0 frees its global state twice when its library is
+    finalized at exit (see fmus/native/status_shim.c), which aborts the
+    process.  Calling its exported finalizePythonInterpreter() first, from an
+    atexit handler (run while the interpreter still lives), makes both later
+    releases no-ops.  Our own FMUs do this in their shim, whose handle does
+    not export the function; a foreign pythonfmu FMU exports it directly.
+    """
+    finalize = getattr(dll, "finalizePythonInterpreter", None)
+    if finalize is not None and dll._handle not in _FINALIZERS:
+        _FINALIZERS.add(dll._handle)
+        finalize.restype = None
+        atexit.register(finalize)
+
+
+#: componentEnvironment -> the logger of the instance's current run.  fmpy's
+#: formatting proxy (addLoggerProxy) keeps one logger per process, the last
+#: one given: every instance therefore gets this one dispatcher, and its
+#: componentEnvironment says whose message it is.
+_LOGGERS = {}
+
+
+def _dispatch_log(env, instance, status, category, message):
+    log = _LOGGERS.get(env)
+    if log is not None:
+        log(env, instance, status, category, message)
+
+
+_DISPATCH_LOG = fmi2CallbackLoggerTYPE(_dispatch_log)
+
+
+class Component:
+    """One loaded FMU: its model description, variables and slave."""
+
+    def __init__(self, name, path):
+        self.name, self.path = name, str(path)
+        try:
+            self.md = read_model_description(self.path)
+        except Exception as error:  # fmpy raises bare Exceptions for bad files
+            raise ConfigurationError(f"{name}: cannot read {self.path}: {error}") from None
+        if self.md.coSimulation is None:
+            raise ConfigurationError(f"{name}: {self.path} is not a co-simulation FMU")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        self.slave = None
+        self.unzipdir = None
+        #: the instance ended its last run terminated, so fmi2Reset may reuse it
+        self.reusable = False
+
+    def load(self, log):
+        """Instantiate the FMU, or reset the instance a previous run left."""
+        if self.slave is not None and self.reusable:
+            self.reusable = False  # until this run ends well
+            _LOGGERS[id(self)] = log
+            self.slave.reset()
+            return
+        self.close()
+        self.unzipdir = extracted(self.path)
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=self.name)
+        _finalize_pythonfmu_early(self.slave.dll)
+        _LOGGERS[id(self)] = log
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = _DISPATCH_LOG
+        self._callbacks.componentEnvironment = id(self)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy  # formats the printf-style message
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:
+            pass
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+
+    def set(self, names_values):
+        """Set variables by name; values are grouped by FMI type."""
+        groups = {}
+        for name, value in names_values:
+            v = self.variables[name]
+            groups.setdefault(v.type, ([], []))
+            groups[v.type][0].append(v.valueReference)
+            groups[v.type][1].append(value)
+        for kind, (vrs, values) in groups.items():
+            if kind == "Real":
+                self.slave.setReal(vrs, [float(x) for x in values])
+            elif kind in ("Integer", "Enumeration"):
+                self.slave.setInteger(vrs, [int(x) for x in values])
+            elif kind == "Boolean":
+                self.slave.setBoolean(vrs, [bool(x) for x in values])
+            else:
+                raise ConfigurationError(f"{self.name}.{name}: cannot set a {kind} variable")
+
+    def release(self, reuse):
+        """After a run: keep a terminated instance for fmi2Reset, or free it."""
+        if not reuse:
+            self.close()
+
+    def close(self):
+        self.reusable = False
+        _LOGGERS.pop(id(self), None)
+        if self.slave is not None:
+            try:
+                # fmi2FreeInstance only: fmpy's freeInstance() would also
+                # unload the library (see extracted).
+                self.slave.fmi2FreeInstance(self.slave.component)
+            except Exception:
+                pass
+            self.slave = None
+        self.unzipdir = None
