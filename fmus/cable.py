@@ -104,16 +104,21 @@ class CableEvent(NamedTuple):
     energy_lost: float  # J
 
 
-def _rk4_source(n):
+def _rk4_source(n, constant=()):
     """Python source of :func:`rk4` unrolled for ``n`` states: per state the
     same operations as the loops it replaces, at half their cost in a
-    CPython interpreter (no per-element iteration)."""
+    CPython interpreter (no per-element iteration).  A state in ``constant``
+    has a derivative that is constant over the step (the planar pitch rate
+    under a held torque): it advances as ``y + h k1``, exactly the RK4 result
+    but without the weights' rounding, as the planar plant always did."""
     y = [f"y{i}" for i in range(n)]
     k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
 
     def stage(h, j):
         return "(" + ", ".join(f"{a} + {h} * {b}" for a, b in zip(y, k(j))) + ",)"
 
+    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
+             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
     lines = [f"def rk4_{n}(f, y, h, k1):",
              f"    {', '.join(y)}, = y",
              f"    {', '.join(k(1))}, = k1",
@@ -122,26 +127,27 @@ def _rk4_source(n):
              f"    {', '.join(k(3))}, = f({stage('h2', 2)})",
              f"    {', '.join(k(4))}, = f({stage('h', 3)})",
              "    h6 = h / 6.0",
-             "    return (" + ", ".join(f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
-                                      for a, b, c, d, e in zip(y, k(1), k(2), k(3), k(4))) + ",)"]
+             "    return (" + ", ".join(final) + ",)"]
     return "\n".join(lines) + "\n"
 
 
 _RK4 = {}
 
 
-def rk4(f, y, h, k1):
-    """One classical RK4 step of ``y' = f(y)`` from ``y`` with ``k1 = f(y)``."""
-    n = len(y)
-    step = _RK4.get(n)
+def rk4(f, y, h, k1, constant=()):
+    """One classical RK4 step of ``y' = f(y)`` from ``y`` with ``k1 = f(y)``;
+    ``constant``: the indices of states whose derivative is constant (see
+    :func:`_rk4_source`)."""
+    key = (len(y), constant)
+    step = _RK4.get(key)
     if step is None:
         namespace = {}
-        exec(_rk4_source(n), namespace)  # a fixed template, no outside input
-        step = _RK4[n] = namespace[f"rk4_{n}"]
+        exec(_rk4_source(*key), namespace)  # a fixed template, no outside input
+        step = _RK4[key] = namespace[f"rk4_{key[0]}"]
     return step(f, y, h, k1)
 
 
-def integrate(f, tension, y, dt, substeps):
+def integrate(f, tension, y, dt, substeps, constant=()):
     """``substeps`` RK4 substeps over ``dt``; the tension hook is evaluated at
     every substep boundary from the stage-1 derivative (so it costs nothing).
 
@@ -153,7 +159,7 @@ def integrate(f, tension, y, dt, substeps):
         t = tension(y, k)
         if t < t_min:
             t_min = t
-        y = rk4(f, y, h, k)
+        y = rk4(f, y, h, k, constant)
         k = f(y)
     end = tension(y, k)
     return y, min(t_min, end), end
@@ -232,7 +238,7 @@ class Motion:
         in the step, tension at the end (0 if slack))``."""
         y, mode = self.y, self.mode
         if self.model == RIGID:
-            self.y, t_min, end = integrate(sys.taut_f, sys.tension, y, dt, substeps)
+            self.y, t_min, end = integrate(sys.taut_f, sys.tension, y, dt, substeps, sys.constant_rates)
             return t_min, t_min <= 0.0, end
         h = dt / substeps
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
@@ -251,7 +257,7 @@ class Motion:
                         events.append(CableEvent(t, "slack", 0.0, 0.0))
                         continue
                     t_min = min(t_min, T)
-                    y1 = rk4(sys.taut_f, y, rem, k)
+                    y1 = rk4(sys.taut_f, y, rem, k, sys.constant_rates)
                     k1 = sys.taut_f(y1)
                     T1 = sys.tension(y1, k1)
                     if T1 >= 0.0:
@@ -259,7 +265,7 @@ class Motion:
                         continue
 
                     def G(s, y=y, k=k):
-                        ys = rk4(sys.taut_f, y, s, k) if s > 0.0 else y
+                        ys = rk4(sys.taut_f, y, s, k, sys.constant_rates) if s > 0.0 else y
                         ks = sys.taut_f(ys) if s > 0.0 else k
                         return sys.tension(ys, ks), ys
 

@@ -63,6 +63,9 @@ class PlanarSystem:
     (``J`` the Jacobian of the two positions in ``q``); slack, directly.
     Without them the arithmetic is exactly the unforced model's."""
 
+    #: the taut state whose derivative is constant over a step: omega_y (tau_y / I_yy)
+    constant_rates = (7,)
+
     def __init__(self, plant, u1, tau_y, forces=None, phi_ref=0.0):
         self.plant, self.u1, self.tau_y, self.forces, self.phi_ref = plant, u1, tau_y, forces, phi_ref
         self.m_Q, self.m_l, self.l = plant.m_Q, plant.m_l, plant.l
@@ -198,7 +201,7 @@ class PlanarPlant:
         substep boundaries (so a slack episode inside a step is not missed).
         """
         sys = self.system(u1, tau_y, forces)
-        new_state, t_min, _ = cable.integrate(sys.taut_f, sys.tension, state, dt, substeps)
+        new_state, t_min, _ = cable.integrate(sys.taut_f, sys.tension, state, dt, substeps, sys.constant_rates)
         return new_state, t_min
 
     # -- the hybrid cable ------------------------------------------------------

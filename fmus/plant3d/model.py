@@ -147,6 +147,9 @@ class SpatialSystem:
     step, as :class:`fmus.plant.model.PlanarSystem`; ``forces(X_Q, V_Q, X_l,
     V_l) -> ((F_Qx, F_Qy, F_Qz), (F_lx, F_ly, F_lz))``."""
 
+    #: no state of the spatial plant has a derivative constant over a step
+    constant_rates = ()
+
     def __init__(self, plant, inputs, forces=None, phi_ref=0.0):
         self.plant, self.u, self.forces, self.phi_ref = plant, tuple(inputs), forces, phi_ref
         self.m_Q, self.m_l, self.l = plant.m_Q, plant.m_l, plant.l
