@@ -1,5 +1,15 @@
 """Sensors shared by the plants: the cable-angle sensor."""
-from .checks import ModelInputError, require_nonnegative
+from .checks import ModelInputError, Parameter, require_nonnegative
+
+#: The sensor's parameters as the plants declare them (the 3D plant adds a
+#: theta_l_noise_std for its second angle, see :func:`noise_parameter`).
+NOISE_SEED = Parameter("noise_seed", 0, None, "seed of the sensor noise generator (phi_l draws the same sequence "
+                       "in both plants)", ">= 0", type="Integer")
+
+
+def noise_parameter(angle):
+    """The noise standard deviation of the sensor of ``angle`` (e.g. "phi_l")."""
+    return Parameter(f"{angle}_noise_std", 0.1, "rad", f"standard deviation of the {angle} sensor noise", ">= 0")
 
 
 class CableAngleSensor:

@@ -4,6 +4,7 @@ import math
 from ..air import AIR_PARAMETERS, Drag
 from ..checks import ModelInputError
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
+from ..sensors import NOISE_SEED, noise_parameter
 from .model import (CABLE_PARAMETERS, DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor,
                     PlanarPlant, check_state, hover_thrust)
 
@@ -18,9 +19,7 @@ _PAYLOAD = (("x_l", "m", "payload position along x"), ("z_l", "m", "payload alti
 PORTS = parameter_ports(PARAMETERS) + tuple(
     Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}")
     for name, unit, meaning in zip(STATE_NAMES, _STATE_UNITS, _STATE_MEANING)
-) + (
-    Port("phi_l_noise_std", "parameter", 0.1, "rad", "standard deviation of the swing-angle sensor noise", min=0.0),
-    Port("noise_seed", "parameter", 0, None, "seed of the sensor noise generator", type="Integer", min=0),
+) + parameter_ports((noise_parameter("phi_l"), NOISE_SEED)) + (
     Port("u1", "input", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N",
          "total thrust along the body axis"),
     Port("tau_y", "input", 0.0, "N.m", "pitch torque"),

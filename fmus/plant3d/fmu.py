@@ -7,7 +7,8 @@ import math
 
 from ..air import AIR_PARAMETERS, Drag
 from ..cable import CABLE_PARAMETERS, TAUT, hover_thrust
-from ..checks import ModelInputError, require_nonnegative, require_positive
+from ..checks import ModelInputError, Parameter, check_parameters
+from ..sensors import NOISE_SEED, noise_parameter
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
 from ..sensors import CableAngleSensor
 from .model import DEFAULTS, PARAMETERS, SUBSTEPS, SpatialPlant, check_state
@@ -35,19 +36,19 @@ _NAMES = tuple(fmu_name for _, fmu_name, _, _ in STATES)
 _HOVER = hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"])
 FORCES, ROTORS = 0, 1
 
+#: The rotor mode's parameters, declared once for the checks and the FMU.
+ROTOR_PARAMETERS = (
+    Parameter("input_mode", FORCES, None, "0: inputs u1, tau_x, tau_y, tau_z; 1: rotor thrusts f_1..f_4", ">= 0",
+              type="Integer"),
+    Parameter("L", 0.2, "m", "arm length of the quadcopter (rotor mode)", "> 0"),
+    Parameter("k_Q", 0.016, "m", "rotor drag moment per unit thrust, Q_i = k_Q f_i (rotor mode)", ">= 0"),
+    Parameter("f_max", 8.0, "N", "largest thrust of one rotor (rotor mode)", "> 0"),
+)
+
 PORTS = parameter_ports(PARAMETERS) + tuple(
     Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}") for name, unit, meaning in
     ((n, u, m) for _, n, u, m in STATES)
-) + (
-    Port("phi_l_noise_std", "parameter", 0.1, "rad", "standard deviation of the phi_l sensor noise", min=0.0),
-    Port("theta_l_noise_std", "parameter", 0.1, "rad", "standard deviation of the theta_l sensor noise", min=0.0),
-    Port("noise_seed", "parameter", 0, None, "seed of the sensor noise (phi_l draws the planar plant's sequence)",
-         type="Integer", min=0),
-    Port("input_mode", "parameter", FORCES, None, "0: inputs u1, tau_x, tau_y, tau_z; 1: rotor thrusts f_1..f_4",
-         type="Integer", min=0),
-    Port("L", "parameter", 0.2, "m", "arm length of the quadcopter (rotor mode)", min=0.0),
-    Port("k_Q", "parameter", 0.016, "m", "rotor drag moment per unit thrust, Q_i = k_Q f_i (rotor mode)", min=0.0),
-    Port("f_max", "parameter", 8.0, "N", "largest thrust of one rotor (rotor mode)", min=0.0),
+) + parameter_ports((noise_parameter("phi_l"), noise_parameter("theta_l"), NOISE_SEED) + ROTOR_PARAMETERS) + (
     Port("u1", "input", _HOVER, "N", "total thrust along the body z axis (force mode)"),
     Port("tau_x", "input", 0.0, "N.m", "roll torque, body frame (force mode)"),
     Port("tau_y", "input", 0.0, "N.m", "pitch torque, body frame (force mode)"),
@@ -89,11 +90,9 @@ class QuadPayloadPlant3D(CablePlantSlave):
 
     def start(self):
         self.model = SpatialPlant(**{p.name: getattr(self, p.name) for p in PARAMETERS + CABLE_PARAMETERS})
+        check_parameters(ROTOR_PARAMETERS, {p.name: getattr(self, p.name) for p in ROTOR_PARAMETERS})
         if self.input_mode not in (FORCES, ROTORS):
             raise ModelInputError(f"input_mode must be 0 (forces) or 1 (rotors), got {self.input_mode!r}")
-        require_positive("L", self.L)
-        require_nonnegative("k_Q", self.k_Q)
-        require_positive("f_max", self.f_max)
         state = tuple(float(getattr(self, f"{name}_0")) for name in _NAMES)
         check_state(state)
         self.phi_sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
