@@ -15,7 +15,9 @@ from fmus.controller3d.model import PayloadController3D
 from fmus.ekf.model import CableAngleEKF
 from fmus.ekf3d.model import CableAngleEKF3D
 from fmus.estimator.model import CableAngleCDKF
-from fmus.plant.model import CABLE_PARAMETERS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
+from fmus.cable import CABLE_PARAMETERS
+from fmus.plant.model import PARAMETERS, STATE_NAMES, SUBSTEPS, PlanarPlant
+from fmus.sensors import CableAngleSensor
 from fmus.plant3d.model import PARAMETERS as PARAMETERS_3D, STATE_NAMES as STATE_NAMES_3D, SpatialPlant
 from fmus.wind.model import WindField
 

@@ -14,7 +14,8 @@ from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D
 from fmus.controls import MassEstimate
 from fmus.ekf.model import CableAngleEKF
-from fmus.plant.model import CableAngleSensor, PlanarPlant
+from fmus.plant.model import PlanarPlant
+from fmus.sensors import CableAngleSensor
 
 G = 9.81
 

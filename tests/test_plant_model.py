@@ -14,7 +14,8 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from fmus.checks import ModelInputError
-from fmus.plant.model import STATE_NAMES, SUBSTEPS, CableAngleSensor, PlanarPlant
+from fmus.plant.model import STATE_NAMES, SUBSTEPS, PlanarPlant
+from fmus.sensors import CableAngleSensor
 from helpers import bad_value_pattern, rigid_if_inertia
 
 PARAM_NAMES = ("m_Q", "m_l", "l", "g", "I_yy", "I_l")

@@ -43,7 +43,7 @@ import math
 
 from .. import controls
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
-from ..trajectories import ShapedReference, shaped_ramp, shaped_step  # noqa: F401 (shaped_*: public here too)
+from ..trajectories import ShapedReference
 
 INPUT_NAMES = ("x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot")
 

@@ -54,7 +54,7 @@ import math
 
 from .. import controls
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
-from ..trajectories import ShapedReference, shaped_ramp, shaped_step  # noqa: F401
+from ..trajectories import ShapedReference
 
 INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi",
                "phi_dot", "theta_dot", "psi_dot", "phi_l", "phi_l_dot", "theta_l", "theta_l_dot")

@@ -5,8 +5,9 @@ from ..air import AIR_PARAMETERS, Drag
 from ..checks import ModelInputError
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
 from ..sensors import NOISE_SEED, noise_parameter
-from .model import (CABLE_PARAMETERS, DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, CableAngleSensor,
-                    PlanarPlant, check_state, hover_thrust)
+from ..cable import CABLE_PARAMETERS, hover_thrust
+from ..sensors import CableAngleSensor
+from .model import DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, PlanarPlant, check_state
 
 _STATE_UNITS = ("m", "m", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s")
 _STATE_MEANING = ("quad position along x", "quad altitude (z up)", "cable swing angle (geometric when slack)",

@@ -29,10 +29,8 @@ import math
 from math import cos, sin
 
 from .. import cable
-from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, SLACK, TAUT, Motion,  # noqa: F401
-                     check_cable, hover_thrust, unwrap)
+from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust, unwrap
 from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
-from ..sensors import CableAngleSensor  # noqa: F401  (the plant's sensor, shared with the 3D plant)
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
 #: The slack phase's state: the quad's coordinates and the payload's own position, then their rates.
