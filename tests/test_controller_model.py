@@ -21,9 +21,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from cosim.inprocess import COLUMNS, run_inprocess  # noqa: E402
 from fmus.checks import ModelInputError  # noqa: E402
-from fmus.controller.model import (  # noqa: E402
-    DEFAULTS, PayloadController, Reference, shaped_ramp, shaped_step)
+from fmus.controller.model import DEFAULTS, PayloadController, Reference  # noqa: E402
 from fmus.plant.model import PlanarPlant  # noqa: E402
+from fmus.trajectories import shaped_ramp, shaped_step  # noqa: E402
 from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia  # noqa: E402
 
 COL = {name: i for i, name in enumerate(COLUMNS)}
