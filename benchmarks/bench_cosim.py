@@ -414,6 +414,8 @@ def main(argv=None):
     parser.add_argument("--memory-probe", type=float, metavar="STOP", help=argparse.SUPPRESS)
     parser.add_argument("--trace", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
     if args.worker:
         return worker(args.worker[0], int(args.worker[1]))
     if args.memory_probe:

@@ -200,6 +200,10 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=15, help="timed instantiations of each FMU (default 15)")
     parser.add_argument("--label", default="latest", help="key in results.json (default: latest)")
     args = parser.parse_args(argv)
+    if args.cycles < 0:
+        parser.error(f"--cycles must be at least 0, got {args.cycles}")
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
     if not _fmus():
         parser.error(f"no FMUs in {FMU_DIR}: run python build_fmus.py")
     figures = dict(date=time.strftime("%Y-%m-%d %H:%M:%S"), load_average_before=os.getloadavg(),

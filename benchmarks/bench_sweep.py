@@ -77,6 +77,10 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=1000, help="runs of the big sweeps (default 1000)")
     parser.add_argument("--label", default="latest", help="key in results.json (default: latest)")
     args = parser.parse_args(argv)
+    if args.runs <= 100:  # the slope per run is taken between 100 runs and --runs
+        parser.error(f"--runs must be more than 100, got {args.runs}")
+    if not args.stop_time > 0:
+        parser.error(f"--stop-time must be > 0, got {args.stop_time}")
     figures = dict(date=time.strftime("%Y-%m-%d %H:%M:%S"), cpus=os.cpu_count(), stop_time_s=args.stop_time,
                    load_average_before=os.getloadavg())
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:

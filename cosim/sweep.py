@@ -452,7 +452,11 @@ def start_client(args):
     from distributed import Client, LocalCluster
 
     if args.scheduler:
-        return Client(args.scheduler, timeout="30s"), None
+        try:
+            return Client(args.scheduler, timeout="30s"), None
+        except (ValueError, OSError, TimeoutError) as error:  # a malformed address, or nobody listening there
+            raise ConfigurationError(f"--scheduler {args.scheduler}: cannot connect ({error}); give the "
+                                     "address the scheduler printed, e.g. tcp://head-node:8786") from None
     # Ctrl-C is the client's to handle: the worker processes, started while
     # SIGINT is ignored, keep ignoring it and are closed by the client.
     handler = signal.signal(signal.SIGINT, signal.SIG_IGN)

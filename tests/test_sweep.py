@@ -278,3 +278,11 @@ def test_a_bad_specification_exits_2_before_any_worker_starts(fmu_dir, tmp_path,
 def test_an_unknown_case_exits_2(fmu_dir, tmp_path, capsys):
     assert sweep_module.main(["case9", "--fmus", str(fmu_dir), "--out", str(tmp_path / "o")]) == 2
     assert "unknown case 'case9'" in capsys.readouterr().err
+
+
+def test_a_malformed_scheduler_address_exits_2_with_one_message(fmu_dir, tmp_path, capsys):
+    status = sweep_module.main(["case1", "--runs", "2", "--stop-time", "0.1", "--scheduler", "nonsense",
+                                "--fmus", str(fmu_dir), "--out", str(tmp_path / "o"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err
+    assert err.strip().startswith("error: --scheduler nonsense: cannot connect (missing port number"), err
