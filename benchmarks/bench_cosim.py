@@ -61,6 +61,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cosim.cases import get_case  # noqa: E402
+from cosim.validate import number_of_steps  # noqa: E402
 from cosim.results import OutputError, output_file  # noqa: E402
 from cosim.system import BUILD_DIR, FMU_DIR, PLANAR, STEP_SIZE  # noqa: E402
 
@@ -430,7 +431,7 @@ def main(argv=None):
         parser.error(str(error))
 
     stop = get_case(CASE).stop_time
-    steps = int(round(stop / STEP_SIZE))
+    steps = number_of_steps(0.0, stop, STEP_SIZE)
     missing = [p for p in list(fmu_paths().values()) + [BUILD_DIR / PLANAR.ssp, BUILD_DIR / f"{CASE}.ssp"] if not p.exists()]
     if missing:
         print(f"building the FMUs ({', '.join(p.name for p in missing)} missing)", file=sys.stderr)
@@ -556,7 +557,7 @@ def main(argv=None):
             n = 3 if simulated > 100 else args.repeats
             walls = [timed(run_master, fmu_paths(), simulated)["wall"] for _ in range(n)]
             memory = probe(simulated, trace=True)
-            growth.append(dict(simulated_s=simulated, steps=int(round(simulated / STEP_SIZE)), median_s=median(walls),
+            growth.append(dict(simulated_s=simulated, steps=number_of_steps(0.0, simulated, STEP_SIZE), median_s=median(walls),
                                us_per_step=median(walls) / simulated * STEP_SIZE * 1e6,
                                tracemalloc_peak_bytes=memory["tracemalloc_peak_bytes"],
                                result_array_bytes=memory["result_array_bytes"],

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from cosim import validate
 from fmus.air import AIR_PARAMETERS, Drag
 from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D
@@ -60,7 +61,7 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", 
     filt = (CableAngleEKF if ekf else CableAngleCDKF)(**parameters.get("estimator", {}))
     controller = PayloadController(**parameters.get("controller", {}))
     state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES)
-    n = int(round(stop_time / step_size))
+    n = validate.number_of_steps(0.0, stop_time, step_size)
     out = np.empty((n + 1, len(COLUMNS) + (3 if wind else 0)))
     truth = estimator == "truth"
 
@@ -153,7 +154,7 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     def measurements(s):
         return meas3(s, None if truth else estimates())
 
-    n = int(round(stop_time / step_size))
+    n = validate.number_of_steps(0.0, stop_time, step_size)
     states, commands, est = np.empty((n + 1, 16)), np.empty((n + 1, 6)), np.empty((n + 1, 4))
     tension = np.empty(n)
     y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
