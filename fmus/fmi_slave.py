@@ -15,8 +15,11 @@ status shim the build puts in front of pythonfmu's library returns fmi2Error
 for any call during which the model logged an error.  The message names the
 variable and its value, and the master stops with it.
 """
+import copy
 import ctypes
+import io
 import math
+import pickle
 import sys
 import traceback
 from typing import NamedTuple, Optional, Tuple
@@ -30,6 +33,13 @@ from .cable import RIGID, SLACK
 from .checks import ModelInputError
 
 STEP_SIZE = 0.01
+
+#: Attributes of a pythonfmu slave that an FMU state must not carry:
+#: pythonfmu's C++ holds ``log_queue`` (the list it drains after each call)
+#: and the variables' getters and setters close over the instance, so both
+#: stay the instance's own; everything else the slave and its model own is
+#: the FMU state.
+_NOT_STATE = frozenset({"vars", "log_queue"})
 
 #: SI units used by the components, as FMI 2.0 BaseUnit exponents.
 UNITS = {
@@ -183,10 +193,83 @@ class ComponentSlave(Fmi2Slave):
             if port.causality == "output" and port.type == "Real":
                 setattr(self, port.name, math.nan)
 
+    # -- values and FMU state ---------------------------------------------------
+    # The contract layer (fmus/native/contract.c) lets through only known value
+    # references of the right type, so pythonfmu's accessors cannot raise on a
+    # bad one; these wrappers make sure that nothing else they meet can raise
+    # into pythonfmu either (which would become fmi2Fatal, see above).
+
+    def _guarded(self, what, call, fallback):
+        try:
+            return call()
+        except Exception as error:
+            self.log(f"internal error in {what}: {error!r}", Fmi2Status.error)
+            return fallback
+
+    def get_real(self, vrs):
+        return self._guarded("fmi2GetReal", lambda: super(ComponentSlave, self).get_real(vrs), [math.nan] * len(vrs))
+
+    def get_integer(self, vrs):
+        return self._guarded("fmi2GetInteger", lambda: super(ComponentSlave, self).get_integer(vrs), [0] * len(vrs))
+
+    def get_boolean(self, vrs):
+        return self._guarded("fmi2GetBoolean", lambda: super(ComponentSlave, self).get_boolean(vrs),
+                             [False] * len(vrs))
+
+    def get_string(self, vrs):
+        return self._guarded("fmi2GetString", lambda: super(ComponentSlave, self).get_string(vrs), [""] * len(vrs))
+
+    def set_real(self, vrs, values):
+        self._guarded("fmi2SetReal", lambda: super(ComponentSlave, self).set_real(vrs, values), None)
+
+    def set_integer(self, vrs, values):
+        self._guarded("fmi2SetInteger", lambda: super(ComponentSlave, self).set_integer(vrs, values), None)
+
+    def set_boolean(self, vrs, values):
+        self._guarded("fmi2SetBoolean", lambda: super(ComponentSlave, self).set_boolean(vrs, values), None)
+
+    def set_string(self, vrs, values):
+        self._guarded("fmi2SetString", lambda: super(ComponentSlave, self).set_string(vrs, values), None)
+
+    def _get_fmu_state(self):
+        """The whole state: every attribute of the slave and, through them,
+        of its model (integrator, cable mode, filter, noise generators, command
+        filters, estimates), copied so that later steps do not change it."""
+        return self._guarded("fmi2GetFMUstate", lambda: copy.deepcopy(
+            {k: v for k, v in self.__dict__.items() if k not in _NOT_STATE}), None)
+
+    def _set_fmu_state(self, state):
+        def restore():
+            if not isinstance(state, dict):
+                raise ValueError("not an FMU state of this FMU")
+            for name in [k for k in self.__dict__ if k not in _NOT_STATE and k not in state]:
+                del self.__dict__[name]  # made after the state was saved (the model, at initialization)
+            self.__dict__.update(copy.deepcopy(state))
+        self._guarded("fmi2SetFMUstate", restore, None)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        try:
+            return pickle.dumps(state, protocol=4)
+        except Exception:  # a static method cannot log: the contract layer sees empty bytes and says so
+            return b""
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        try:
+            return _StateUnpickler(io.BytesIO(data)).load()
+        except Exception:  # _set_fmu_state then reports "not an FMU state of this FMU"
+            return None
+
     # -- modelDescription ---------------------------------------------------------
     def to_xml(self, model_options=dict()):
         """pythonfmu's XML plus units, ``min`` and ``InitialUnknowns``."""
         root = super().to_xml(model_options)
+        # What the contract layer and _get_fmu_state provide (see above).
+        co_simulation = root.find("CoSimulation")
+        co_simulation.set("canGetAndSetFMUstate", "true")
+        co_simulation.set("canSerializeFMUstate", "true")
+        co_simulation.set("canHandleVariableCommunicationStepSize", "true")
         ports = {p.name: p for p in self.PORTS}
         used = sorted({p.unit for p in self.PORTS if p.unit})
         if used:
@@ -231,6 +314,24 @@ class ComponentSlave(Fmi2Slave):
         depends = ports[name].depends_on
         if depends is not None:
             unknown.set("dependencies", " ".join(str(index_of[d]) for d in depends))
+
+
+class _StateUnpickler(pickle.Unpickler):
+    """Unpickles a serialized FMU state, and nothing that could run code.
+
+    The bytes come back from the host; a state holds only builtins, numpy
+    arrays and generators, and the classes of this FMU's own package."""
+
+    _PACKAGE = __name__.rsplit(".", 1)[0]
+    _BUILTINS = frozenset({"set", "frozenset", "complex", "slice", "range", "bytearray", "object"})
+
+    def find_class(self, module, name):
+        top = module.split(".", 1)[0]
+        if (top == "numpy" or module == self._PACKAGE or module.startswith(self._PACKAGE + ".")
+                or module in ("collections", "copyreg", "uuid", "enum", "pythonfmu.default_experiment",
+                              "pythonfmu.enums") or (module == "builtins" and name in self._BUILTINS)):
+            return super().find_class(module, name)
+        raise pickle.UnpicklingError(f"{module}.{name} is not part of an FMU state")
 
 
 class CablePlantSlave(ComponentSlave):

@@ -1,0 +1,785 @@
+/*
+ * The FMI 2.0 contract layer: what every FMU of the build puts in front of
+ * the library that does its work (pythonfmu's, or the closed loop's
+ * container), so that any host, however it calls, gets what the standard
+ * promises (FMI 2.0.4, section 4.2.4, the co-simulation state machine).
+ *
+ * build_fmus.py renames the inner library to <id><CONTRACT_INNER_SUFFIX> and
+ * compiles this file, with the FMU's own table (contract_table.h, generated
+ * from the modelDescription the build wrote: value references, types,
+ * causalities, variabilities, log categories, the step sizes it accepts),
+ * into binaries/linux64/<id>.so.  For each instance it
+ *
+ *   - tracks the state (instantiated, initialization mode, step complete,
+ *     step failed, terminated, error, fatal) and answers a call that state
+ *     does not allow with fmi2Error and one message naming the function and
+ *     the state, without calling the inner library;
+ *   - checks every value reference and its type, and what the variable's
+ *     causality and variability allow to be set in the current state, before
+ *     anything is forwarded (a set call is refused whole, never in part);
+ *   - checks every communication step: finite, > 0, at most the component's
+ *     largest step, and starting where the previous one ended;
+ *   - sees every error the inner library logs, whatever the host's logging
+ *     setting: the inner instance is always created with logging on, and this
+ *     layer decides what reaches the host (errors always, as the Modelica
+ *     Reference-FMUs do, the rest when logging is on, filtered by category).
+ *     pythonfmu (0.7.0) cannot return fmi2Error; the Python slave logs its
+ *     errors with that status instead (fmus/fmi_slave.py), so any call during
+ *     which an error was logged returns fmi2Error;
+ *   - moves to the error state whenever it returns fmi2Error, from which
+ *     only getters (for diagnosis), FMU state functions, fmi2Reset and
+ *     fmi2FreeInstance are accepted;
+ *   - wraps the inner FMU state with its own (the state machine's state and
+ *     clock), keeps the list of the states it handed out so that a pointer it
+ *     did not make is refused rather than followed, and frames serialized
+ *     states with a header (magic, GUID, length, checksum) checked before any
+ *     byte reaches the inner library.
+ *
+ * The Python-specific part (a libpython in hosts without Python, pythonfmu's
+ * shutdown order) is in python_loader.c.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "python_loader.h"
+
+typedef enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING } VariableType;
+typedef enum { C_PARAMETER, C_CALCULATED_PARAMETER, C_INPUT, C_OUTPUT, C_LOCAL, C_INDEPENDENT } Causality;
+typedef enum { V_CONSTANT, V_FIXED, V_TUNABLE, V_DISCRETE, V_CONTINUOUS } Variability;
+
+typedef struct {
+    VariableType type;
+    fmi2ValueReference vr;
+    Causality causality;
+    Variability variability;
+    const char *name;
+} ContractVariable;
+
+/* CONTRACT_IDENTIFIER, CONTRACT_GUID, CONTRACT_INNER_SUFFIX, CONTRACT_RUNS_PYTHON,
+   CONTRACT_CAN_SAVE_STATE, CONTRACT_MAX_STEP, CONTRACT_STEP_QUANTUM,
+   CONTRACT_VARIABLES (sorted by type, then value reference), CONTRACT_CATEGORIES. */
+#include "contract_table.h"
+
+#define N_VARIABLES (sizeof CONTRACT_VARIABLES / sizeof CONTRACT_VARIABLES[0])
+#define N_CATEGORIES (sizeof CONTRACT_CATEGORIES / sizeof CONTRACT_CATEGORIES[0])
+
+/* A communication point is where the previous step ended if it is within
+   this much (relative, with 1 s as the smallest scale) of it: hosts that
+   count time as k h and hosts that add h up differ by rounding only. */
+#define TIME_TOLERANCE 1e-9
+
+typedef enum {
+    INSTANTIATED = 1 << 0,
+    INITIALIZATION_MODE = 1 << 1,
+    STEP_COMPLETE = 1 << 2,
+    STEP_FAILED = 1 << 3,
+    TERMINATED = 1 << 4,
+    ERROR_STATE = 1 << 5,
+    FATAL_STATE = 1 << 6,
+} State;
+
+/* Where each function may be called (FMI 2.0.4, table of section 4.2.4; the
+   Modelica Reference-FMUs' MASK_fmi2* say the same, plus the error column:
+   "always, but retrieved values are usable for debugging only").  This FMU
+   never returns fmi2Pending, so it is never in stepInProgress or
+   stepCanceled. */
+#define ANY_BUT_FATAL (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
+#define MASK_SetDebugLogging ANY_BUT_FATAL
+#define MASK_SetupExperiment INSTANTIATED
+#define MASK_EnterInitializationMode INSTANTIATED
+#define MASK_ExitInitializationMode INITIALIZATION_MODE
+#define MASK_Terminate (STEP_COMPLETE | STEP_FAILED)
+#define MASK_Reset ANY_BUT_FATAL
+#define MASK_Get (INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
+#define MASK_Set (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE)
+#define MASK_FMUstate ANY_BUT_FATAL
+#define MASK_GetDirectionalDerivative MASK_Get
+#define MASK_SetRealInputDerivatives (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE)
+#define MASK_GetRealOutputDerivatives (STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
+#define MASK_DoStep STEP_COMPLETE
+#define MASK_CancelStep 0 /* stepInProgress only */
+#define MASK_GetStatus (STEP_COMPLETE | STEP_FAILED | TERMINATED)
+
+static const char *state_name(int state) {
+    switch (state) {
+    case INSTANTIATED: return "instantiated";
+    case INITIALIZATION_MODE: return "initialization mode";
+    case STEP_COMPLETE: return "step complete";
+    case STEP_FAILED: return "step failed";
+    case TERMINATED: return "terminated";
+    case ERROR_STATE: return "error";
+    case FATAL_STATE: return "fatal";
+    default: return "unknown";
+    }
+}
+
+#define STATE_MAGIC 0x51504653u /* "QPFS" */
+
+typedef struct Saved {
+    unsigned magic;
+    struct Saved *next;
+    int state, started;
+    double start_time, next_time;
+    fmi2FMUstate inner;
+} Saved;
+
+typedef struct {
+    void *lib;
+    fmi2Component inner;
+    const char *name;
+    fmi2CallbackFunctions host; /* the importer's callbacks */
+    fmi2CallbackFunctions mine; /* what the inner library gets */
+    int error_logged;
+    int state;
+    double start_time, next_time; /* the experiment's start; where the next step must begin */
+    int logging_on, errors_on;    /* what reaches the host's logger */
+    int category_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];
+    int filtered;                 /* categories chosen by fmi2SetDebugLogging */
+    Saved *saved;                 /* the FMU states this instance handed out */
+#define INNER_FUNCTIONS(F)                                                                               \
+    F(FreeInstance) F(SetupExperiment) F(EnterInitializationMode) F(ExitInitializationMode) F(Terminate) \
+    F(Reset) F(GetReal) F(GetInteger) F(GetBoolean) F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) \
+    F(SetString) F(GetFMUstate) F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize)                \
+    F(SerializeFMUstate) F(DeSerializeFMUstate) F(DoStep)
+#define DECLARE(name) fmi2##name##TYPE *name;
+    INNER_FUNCTIONS(DECLARE)
+#undef DECLARE
+} Instance;
+
+/* -- logging ------------------------------------------------------------------------------ */
+
+/* Pass finished text to the host's logger with its '%' escaped, so that it
+   stays text for any importer, formatting logger or not. */
+static void log_text(const fmi2CallbackFunctions *host, fmi2String instanceName, fmi2Status status,
+                     fmi2String category, const char *message) {
+    if (!host->logger || !message) return;
+    size_t n = strlen(message), k = 0;
+    char *text = (char *)malloc(2 * n + 1);
+    if (!text) return;
+    for (size_t i = 0; i < n; i++) {
+        if (message[i] == '%') text[k++] = '%';
+        text[k++] = message[i];
+    }
+    text[k] = '\0';
+    host->logger(host->componentEnvironment, instanceName ? instanceName : "", status, category ? category : "",
+                 text);
+    free(text);
+}
+
+static int category_index(const char *category) {
+    for (size_t i = 0; category && i < N_CATEGORIES; i++)
+        if (!strcmp(CONTRACT_CATEGORIES[i], category)) return (int)i;
+    return -1;
+}
+
+static int reaches_host(const Instance *s, fmi2Status status, const char *category) {
+    if (status >= fmi2Error) return s->errors_on;
+    if (!s->logging_on) return 0;
+    if (!s->filtered) return 1;
+    int i = category_index(category);
+    return i >= 0 && s->category_on[i];
+}
+
+static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status,
+                         fmi2String category, fmi2String message, ...) {
+    Instance *s = (Instance *)env;
+    if (!s) return;
+    if (status >= fmi2Error) s->error_logged = 1;
+    /* Both inner libraries hand over finished text as the format string. */
+    if (reaches_host(s, status, category)) log_text(&s->host, instanceName, status, category, message);
+}
+
+static void say(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void say(Instance *s, const char *fmt, ...) {
+    char text[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    if (reaches_host(s, fmi2Error, "logStatusError")) log_text(&s->host, s->name, fmi2Error, "logStatusError", text);
+}
+
+/* -- the state machine ---------------------------------------------------------------------- */
+
+static fmi2Status refuse(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static fmi2Status refuse(Instance *s, const char *fmt, ...) {
+    char text[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    say(s, "%s", text);
+    if (s->state != FATAL_STATE) s->state = ERROR_STATE;
+    return fmi2Error;
+}
+
+static int allowed(Instance *s, int mask, const char *function) {
+    if (s->state & mask) return 1;
+    refuse(s, "%s: not allowed in state %s", function, state_name(s->state));
+    return 0;
+}
+
+/* The status of a forwarded call: fmi2Error if an error was logged during
+   it (see the top of this file); the error and fatal states follow it. */
+static fmi2Status judged(Instance *s, fmi2Status status) {
+    if (s->error_logged && status < fmi2Error) status = fmi2Error;
+    s->error_logged = 0;
+    if (status == fmi2Fatal) s->state = FATAL_STATE;
+    else if (status == fmi2Error) s->state = ERROR_STATE;
+    return status;
+}
+
+#define BEGIN(mask, function)              \
+    Instance *s = (Instance *)c;           \
+    if (!s) return fmi2Error;              \
+    if (!allowed(s, mask, function)) return fmi2Error; \
+    s->error_logged = 0;
+
+/* -- variables ------------------------------------------------------------------------------ */
+
+static const char *type_name(VariableType t) {
+    static const char *names[] = {"Real", "Integer", "Boolean", "String"};
+    return names[t];
+}
+
+static const ContractVariable *find_variable(VariableType type, fmi2ValueReference vr) {
+    size_t lo = 0, hi = N_VARIABLES;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        const ContractVariable *v = &CONTRACT_VARIABLES[mid];
+        if (v->type < type || (v->type == type && v->vr < vr)) lo = mid + 1;
+        else hi = mid;
+    }
+    if (lo < N_VARIABLES && CONTRACT_VARIABLES[lo].type == type && CONTRACT_VARIABLES[lo].vr == vr)
+        return &CONTRACT_VARIABLES[lo];
+    return NULL;
+}
+
+/* 1 if every value reference is a variable of `type`; else refuse, naming the first that is not. */
+static int known(Instance *s, const char *function, VariableType type, const fmi2ValueReference vr[], size_t n,
+                 const void *values) {
+    if (n == 0) return 1;
+    if (!vr || !values) {
+        refuse(s, "%s: %s is NULL for %zu values", function, vr ? "the value array" : "the value reference array", n);
+        return 0;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (find_variable(type, vr[i])) continue;
+        for (int t = T_REAL; t <= T_STRING; t++) {
+            const ContractVariable *other = find_variable((VariableType)t, vr[i]);
+            if (other) {
+                refuse(s, "%s: value reference %u is the %s variable '%s', not a%s %s", function, (unsigned)vr[i],
+                       type_name(other->type), other->name, type == T_INTEGER ? "n" : "", type_name(type));
+                return 0;
+            }
+        }
+        refuse(s, "%s: unknown value reference %u (this FMU has no %s variable with it)", function, (unsigned)vr[i],
+               type_name(type));
+        return 0;
+    }
+    return 1;
+}
+
+/* What FMI 2.0 lets a host set (section 4.2.4, fmi2SetXXX, footnotes 1-3): in
+   instantiated and initialization mode, parameters and inputs (ours have
+   initial = exact); in step complete, inputs and tunable parameters only;
+   never an output, a local, a calculated parameter or the time. */
+static int settable(Instance *s, const char *function, VariableType type, const fmi2ValueReference vr[], size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        const ContractVariable *v = find_variable(type, vr[i]);
+        const char *why = NULL;
+        if (v->causality == C_INPUT) continue;
+        if (v->causality == C_PARAMETER && v->variability == V_TUNABLE) continue;
+        if (v->causality == C_PARAMETER && v->variability == V_FIXED) {
+            if (s->state & (INSTANTIATED | INITIALIZATION_MODE)) continue;
+            why = "a fixed parameter can be set only before fmi2ExitInitializationMode";
+        } else {
+            why = v->causality == C_OUTPUT ? "it is an output" :
+                  v->causality == C_INDEPENDENT ? "it is the independent variable" :
+                  v->causality == C_CALCULATED_PARAMETER ? "it is a calculated parameter" :
+                  v->variability == V_CONSTANT ? "it is a constant" : "it is a local variable";
+        }
+        refuse(s, "%s: '%s' (value reference %u) cannot be set in state %s: %s", function, v->name, (unsigned)vr[i],
+               state_name(s->state), why);
+        return 0;
+    }
+    return 1;
+}
+
+/* -- instantiation -------------------------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+static void log_to_host(const fmi2CallbackFunctions *functions, fmi2String name, const char *text) {
+    if (functions) log_text(functions, name, fmi2Error, "logStatusError", text);
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    char path[4096], text[8192];
+    const char *name = instanceName ? instanceName : "";
+    if (fmuType != fmi2CoSimulation) {
+        log_to_host(functions, name, "fmi2Instantiate: " CONTRACT_IDENTIFIER " is a co-simulation FMU only "
+                                     "(fmuType must be fmi2CoSimulation)");
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, CONTRACT_GUID)) {
+        snprintf(text, sizeof text, "fmi2Instantiate: GUID %s is not this FMU's (%s): the modelDescription and the "
+                 "binary do not belong together", fmuGUID ? fmuGUID : "(NULL)", CONTRACT_GUID);
+        log_to_host(functions, name, text);
+        return NULL;
+    }
+    Instance *s = (Instance *)calloc(1, sizeof(Instance));
+    if (!s) return NULL;
+    s->name = strdup(name);
+    if (functions) s->host = *functions;
+    s->mine = s->host;
+    s->mine.logger = inner_logger;
+    s->mine.componentEnvironment = s;
+    s->logging_on = loggingOn ? 1 : 0;
+    s->errors_on = 1;
+#if CONTRACT_RUNS_PYTHON
+    Text no_python = {{0}, 0};
+    if (!have_python(fmuResourceLocation, &no_python)) {
+        log_to_host(functions, name, no_python.text);
+        free((void *)s->name);
+        free(s);
+        return NULL;
+    }
+#endif
+    if (!inner_library_path(path, sizeof path, CONTRACT_INNER_SUFFIX) || !(s->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL))) {
+        const char *error = dlerror();
+        snprintf(text, sizeof text, "fmi2Instantiate: cannot load %s: %s", path, error ? error : "not found");
+        log_to_host(functions, name, text);
+        free((void *)s->name);
+        free(s);
+        return NULL;
+    }
+#if CONTRACT_RUNS_PYTHON
+    arrange_orderly_exit(s->lib);
+#endif
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(s->lib, "fmi2Instantiate");
+#define LOAD(f) s->f = (fmi2##f##TYPE *)dlsym(s->lib, "fmi2" #f);
+    INNER_FUNCTIONS(LOAD)
+#undef LOAD
+    /* Logging on inside: this layer filters (see the top of this file). */
+    if (instantiate)
+        s->inner = instantiate(s->name, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, fmi2True);
+    if (!s->inner) {
+        if (!s->error_logged) log_to_host(functions, name, "fmi2Instantiate: the inner library refused to instantiate");
+        /* The inner library stays loaded (pythonfmu's must: python_loader.c). */
+        free((void *)s->name);
+        free(s);
+        return NULL;
+    }
+    s->error_logged = 0;
+    s->state = INSTANTIATED;
+    return s;
+}
+
+static void free_saved(Instance *s, Saved *saved);
+
+void fmi2FreeInstance(fmi2Component c) {
+    Instance *s = (Instance *)c;
+    if (!s) return;
+    while (s->saved) free_saved(s, s->saved);
+    if (s->FreeInstance) s->FreeInstance(s->inner);
+    /* The inner library is never dlclose'd: the next fmi2Instantiate gets the same handle. */
+    free((void *)s->name);
+    free(s);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    BEGIN(MASK_SetDebugLogging, "fmi2SetDebugLogging")
+    if (nCategories > 0 && !categories) return refuse(s, "fmi2SetDebugLogging: categories is NULL for %zu names", nCategories);
+    for (size_t i = 0; i < nCategories; i++)
+        if (category_index(categories[i]) < 0)
+            return refuse(s, "fmi2SetDebugLogging: unknown log category '%s'", categories[i] ? categories[i] : "(NULL)");
+    if (nCategories == 0) {
+        s->logging_on = s->errors_on = loggingOn ? 1 : 0;
+        s->filtered = 0;
+        return fmi2OK;
+    }
+    if (!s->filtered) memset(s->category_on, 0, sizeof s->category_on);
+    s->filtered = 1;
+    s->logging_on = 1;
+    for (size_t i = 0; i < nCategories; i++) {
+        s->category_on[category_index(categories[i])] = loggingOn ? 1 : 0;
+        if (!strcmp(categories[i], "logStatusError") || !strcmp(categories[i], "logAll")) s->errors_on = loggingOn ? 1 : 0;
+    }
+    return fmi2OK;
+}
+
+/* -- initialization, termination ------------------------------------------------------------ */
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    BEGIN(MASK_SetupExperiment, "fmi2SetupExperiment")
+    if (!isfinite(startTime)) return refuse(s, "fmi2SetupExperiment: startTime must be finite, got %g", startTime);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return refuse(s, "fmi2SetupExperiment: stopTime %.17g is before startTime %.17g", stopTime, startTime);
+    fmi2Status status = judged(s, s->SetupExperiment(s->inner, toleranceDefined, tolerance, startTime, stopTimeDefined,
+                                                     stopTime));
+    if (status <= fmi2Warning) s->start_time = startTime;
+    return status;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    BEGIN(MASK_EnterInitializationMode, "fmi2EnterInitializationMode")
+    fmi2Status status = judged(s, s->EnterInitializationMode(s->inner));
+    if (status <= fmi2Warning) s->state = INITIALIZATION_MODE;
+    return status;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    BEGIN(MASK_ExitInitializationMode, "fmi2ExitInitializationMode")
+    fmi2Status status = judged(s, s->ExitInitializationMode(s->inner));
+    if (status <= fmi2Warning) {
+        s->state = STEP_COMPLETE;
+        s->next_time = s->start_time;
+    }
+    return status;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    BEGIN(MASK_Terminate, "fmi2Terminate")
+    fmi2Status status = judged(s, s->Terminate(s->inner));
+    if (status <= fmi2Warning) s->state = TERMINATED;
+    return status;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    BEGIN(MASK_Reset, "fmi2Reset")
+    fmi2Status status = judged(s, s->Reset(s->inner));
+    if (status <= fmi2Warning) {
+        s->state = INSTANTIATED;
+        s->start_time = s->next_time = 0.0;
+    }
+    return status;
+}
+
+/* -- getters and setters -------------------------------------------------------------------- */
+
+#define GETTER(Name, T, type)                                                                         \
+    fmi2Status fmi2Get##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, T value[]) { \
+        BEGIN(MASK_Get, "fmi2Get" #Name)                                                              \
+        if (!known(s, "fmi2Get" #Name, type, vr, nvr, value)) return fmi2Error;                      \
+        if (nvr == 0) return fmi2OK;                                                                  \
+        return judged(s, s->Get##Name(s->inner, vr, nvr, value));                                     \
+    }
+
+#define SETTER(Name, T, type)                                                                               \
+    fmi2Status fmi2Set##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const T value[]) { \
+        BEGIN(MASK_Set, "fmi2Set" #Name)                                                                    \
+        if (!known(s, "fmi2Set" #Name, type, vr, nvr, value)) return fmi2Error;                            \
+        if (!settable(s, "fmi2Set" #Name, type, vr, nvr)) return fmi2Error;                                \
+        if (nvr == 0) return fmi2OK;                                                                        \
+        return judged(s, s->Set##Name(s->inner, vr, nvr, value));                                           \
+    }
+
+GETTER(Real, fmi2Real, T_REAL)
+GETTER(Integer, fmi2Integer, T_INTEGER)
+GETTER(Boolean, fmi2Boolean, T_BOOLEAN)
+GETTER(String, fmi2String, T_STRING)
+SETTER(Real, fmi2Real, T_REAL)
+SETTER(Integer, fmi2Integer, T_INTEGER)
+SETTER(Boolean, fmi2Boolean, T_BOOLEAN)
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    BEGIN(MASK_Set, "fmi2SetString")
+    if (!known(s, "fmi2SetString", T_STRING, vr, nvr, value)) return fmi2Error;
+    if (!settable(s, "fmi2SetString", T_STRING, vr, nvr)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++)
+        if (!value[i]) return refuse(s, "fmi2SetString: value %zu is NULL", i);
+    if (nvr == 0) return fmi2OK;
+    return judged(s, s->SetString(s->inner, vr, nvr, value));
+}
+
+/* -- stepping ------------------------------------------------------------------------------- */
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    BEGIN(MASK_DoStep, "fmi2DoStep")
+    if (!isfinite(h) || !(h > 0.0))
+        return refuse(s, "fmi2DoStep: communicationStepSize must be finite and > 0, got %g s", h);
+    if (h > CONTRACT_MAX_STEP * (1.0 + TIME_TOLERANCE))
+        return refuse(s, "fmi2DoStep: communicationStepSize %g s is longer than the largest step this FMU takes, "
+                      "%g s (the model is discretized for it: take several steps)", h, (double)CONTRACT_MAX_STEP);
+    if (CONTRACT_STEP_QUANTUM > 0.0) {
+        double k = h / CONTRACT_STEP_QUANTUM;
+        if (fabs(k - nearbyint(k)) > TIME_TOLERANCE * fmax(1.0, k) || nearbyint(k) < 1.0)
+            return refuse(s, "fmi2DoStep: communicationStepSize %g s is not a whole multiple of this FMU's step, %g s",
+                          h, (double)CONTRACT_STEP_QUANTUM);
+    }
+    if (!isfinite(t) || fabs(t - s->next_time) > TIME_TOLERANCE * fmax(1.0, fabs(s->next_time)))
+        return refuse(s, "fmi2DoStep: currentCommunicationPoint %.17g s is not where the previous step ended, "
+                      "%.17g s", t, s->next_time);
+    fmi2Status status = judged(s, s->DoStep(s->inner, t, h, noSetFMUStatePriorToCurrentPoint));
+    if (status <= fmi2Warning) {
+        s->next_time = t + h;
+    } else if (status == fmi2Discard) {
+        s->state = STEP_FAILED;
+    }
+    return status;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    BEGIN(MASK_CancelStep, "fmi2CancelStep")
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Status *value) {
+    BEGIN(MASK_GetStatus, "fmi2GetStatus")
+    (void)value;
+    return refuse(s, "fmi2GetStatus: status kind %d is available only after fmi2Pending, which this FMU never "
+                  "returns", (int)kind);
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value) {
+    BEGIN(MASK_GetStatus, "fmi2GetRealStatus")
+    if (kind != fmi2LastSuccessfulTime || !value)
+        return refuse(s, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available, with a value pointer");
+    *value = s->next_time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Integer *value) {
+    BEGIN(MASK_GetStatus, "fmi2GetIntegerStatus")
+    (void)value;
+    return refuse(s, "fmi2GetIntegerStatus: status kind %d is not available (no integer status is defined)", (int)kind);
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Boolean *value) {
+    BEGIN(MASK_GetStatus, "fmi2GetBooleanStatus")
+    if (kind != fmi2Terminated || !value)
+        return refuse(s, "fmi2GetBooleanStatus: only fmi2Terminated is available, with a value pointer");
+    *value = fmi2False; /* this FMU never asks to end the simulation */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind kind, fmi2String *value) {
+    BEGIN(MASK_GetStatus, "fmi2GetStringStatus")
+    (void)value;
+    return refuse(s, "fmi2GetStringStatus: status kind %d is available only after fmi2Pending, which this FMU never "
+                  "returns", (int)kind);
+}
+
+/* -- what the modelDescription says this FMU does not provide ------------------------------- */
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) {
+    BEGIN(MASK_GetDirectionalDerivative, "fmi2GetDirectionalDerivative")
+    (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
+    return refuse(s, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative is false)");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real v[]) {
+    BEGIN(MASK_SetRealInputDerivatives, "fmi2SetRealInputDerivatives")
+    (void)vr; (void)n; (void)order; (void)v;
+    return refuse(s, "fmi2SetRealInputDerivatives: not provided (canInterpolateInputs is false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real v[]) {
+    BEGIN(MASK_GetRealOutputDerivatives, "fmi2GetRealOutputDerivatives")
+    (void)vr; (void)n; (void)order; (void)v;
+    return refuse(s, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder is 0)");
+}
+
+/* -- FMU state ------------------------------------------------------------------------------ */
+
+static Saved *ours(Instance *s, fmi2FMUstate state) {
+    for (Saved *p = s->saved; p; p = p->next)
+        if ((void *)p == (void *)state && p->magic == STATE_MAGIC) return p;
+    return NULL;
+}
+
+static void free_saved(Instance *s, Saved *saved) {
+    Saved **link = &s->saved;
+    while (*link && *link != saved) link = &(*link)->next;
+    if (*link) *link = saved->next;
+    if (saved->inner && s->FreeFMUstate) {
+        s->FreeFMUstate(s->inner, &saved->inner);
+        s->error_logged = 0;
+    }
+    saved->magic = 0;
+    free(saved);
+}
+
+static Saved *new_saved(Instance *s) {
+    Saved *saved = (Saved *)calloc(1, sizeof(Saved));
+    if (!saved) return NULL;
+    saved->magic = STATE_MAGIC;
+    saved->next = s->saved;
+    s->saved = saved;
+    return saved;
+}
+
+#if CONTRACT_CAN_SAVE_STATE
+#define BEGIN_STATE(function)                             \
+    BEGIN(MASK_FMUstate, function)
+#else
+#define BEGIN_STATE(function)                                                               \
+    BEGIN(MASK_FMUstate, function)                                                          \
+    return refuse(s, "%s: not provided (canGetAndSetFMUstate is false for this FMU)", function);
+#endif
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    BEGIN_STATE("fmi2GetFMUstate")
+    if (!state) return refuse(s, "fmi2GetFMUstate: the FMUstate pointer is NULL");
+    Saved *saved = NULL;
+    if (*state) {
+        if (!(saved = ours(s, *state)))
+            return refuse(s, "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this instance");
+    } else if (!(saved = new_saved(s))) {
+        return refuse(s, "fmi2GetFMUstate: out of memory");
+    }
+    int was = s->state;
+    fmi2FMUstate inner = NULL;
+    fmi2Status status = judged(s, s->GetFMUstate(s->inner, &inner));
+    if (status > fmi2Warning) {
+        if (!*state) free_saved(s, saved);
+        return status;
+    }
+    if (saved->inner) {
+        s->FreeFMUstate(s->inner, &saved->inner);
+        s->error_logged = 0;
+    }
+    saved->inner = inner;
+    saved->state = was;
+    saved->start_time = s->start_time;
+    saved->next_time = s->next_time;
+    *state = saved;
+    return status;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    BEGIN_STATE("fmi2SetFMUstate")
+    Saved *saved = ours(s, state);
+    if (!saved) return refuse(s, "fmi2SetFMUstate: not a state of this instance (get one with fmi2GetFMUstate or "
+                              "fmi2DeSerializeFMUstate)");
+    fmi2Status status = judged(s, s->SetFMUstate(s->inner, saved->inner));
+    if (status <= fmi2Warning) {
+        s->state = saved->state;
+        s->start_time = saved->start_time;
+        s->next_time = saved->next_time;
+    }
+    return status;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    BEGIN_STATE("fmi2FreeFMUstate")
+    if (!state || !*state) return fmi2OK;
+    Saved *saved = ours(s, *state);
+    if (!saved) return refuse(s, "fmi2FreeFMUstate: not a state of this instance");
+    free_saved(s, saved);
+    *state = NULL;
+    return fmi2OK;
+}
+
+/* A serialized state: this header, then the inner library's bytes. */
+#define SERIAL_MAGIC "QPFMU2S1"
+typedef struct {
+    char magic[8];
+    char guid[64];
+    int32_t state, reserved;
+    double start_time, next_time;
+    uint64_t length, checksum;
+} Header;
+
+static uint64_t fnv1a(const unsigned char *bytes, size_t n) {
+    uint64_t h = 1469598103934665603ull;
+    for (size_t i = 0; i < n; i++) h = (h ^ bytes[i]) * 1099511628211ull;
+    return h;
+}
+
+static fmi2Status inner_size(Instance *s, Saved *saved, size_t *size) {
+    *size = 0;
+    fmi2Status status = judged(s, s->SerializedFMUstateSize(s->inner, saved->inner, size));
+    if (status <= fmi2Warning && *size == 0)
+        return refuse(s, "fmi2SerializeFMUstate: the model's state could not be serialized");
+    return status;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    BEGIN_STATE("fmi2SerializedFMUstateSize")
+    Saved *saved = ours(s, state);
+    if (!saved || !size) return refuse(s, "fmi2SerializedFMUstateSize: not a state of this instance, or size is NULL");
+    size_t n;
+    fmi2Status status = inner_size(s, saved, &n);
+    if (status > fmi2Warning) return status;
+    *size = sizeof(Header) + n;
+    return status;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    BEGIN_STATE("fmi2SerializeFMUstate")
+    Saved *saved = ours(s, state);
+    if (!saved || !bytes) return refuse(s, "fmi2SerializeFMUstate: not a state of this instance, or bytes is NULL");
+    size_t n;
+    fmi2Status status = inner_size(s, saved, &n);
+    if (status > fmi2Warning) return status;
+    if (size < sizeof(Header) + n)
+        return refuse(s, "fmi2SerializeFMUstate: %zu bytes given, %zu needed (fmi2SerializedFMUstateSize)", size,
+                      sizeof(Header) + n);
+    status = judged(s, s->SerializeFMUstate(s->inner, saved->inner, bytes + sizeof(Header), n));
+    if (status > fmi2Warning) return status;
+    Header header;
+    memset(&header, 0, sizeof header);
+    memcpy(header.magic, SERIAL_MAGIC, 8);
+    strncpy(header.guid, CONTRACT_GUID, sizeof header.guid - 1);
+    header.state = saved->state;
+    header.start_time = saved->start_time;
+    header.next_time = saved->next_time;
+    header.length = n;
+    header.checksum = fnv1a((const unsigned char *)bytes + sizeof(Header), n);
+    memcpy(bytes, &header, sizeof header);
+    return status;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    BEGIN_STATE("fmi2DeSerializeFMUstate")
+    Header header;
+    if (!bytes || !state || size < sizeof header)
+        return refuse(s, "fmi2DeSerializeFMUstate: %zu bytes are not a serialized state of this FMU", size);
+    memcpy(&header, bytes, sizeof header);
+    if (memcmp(header.magic, SERIAL_MAGIC, 8) || strncmp(header.guid, CONTRACT_GUID, sizeof header.guid))
+        return refuse(s, "fmi2DeSerializeFMUstate: not a serialized state of this FMU (GUID %s)", CONTRACT_GUID);
+    if (header.length != size - sizeof header ||
+        header.checksum != fnv1a((const unsigned char *)bytes + sizeof header, size - sizeof header) ||
+        !(header.state & ANY_BUT_FATAL) || (header.state & (header.state - 1)))
+        return refuse(s, "fmi2DeSerializeFMUstate: the serialized state is truncated or corrupt");
+    Saved *saved = NULL;
+    if (*state) {
+        if (!(saved = ours(s, *state)))
+            return refuse(s, "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of this instance");
+    } else if (!(saved = new_saved(s))) {
+        return refuse(s, "fmi2DeSerializeFMUstate: out of memory");
+    }
+    fmi2FMUstate inner = NULL;
+    fmi2Status status = judged(s, s->DeSerializeFMUstate(s->inner, bytes + sizeof header, (size_t)header.length, &inner));
+    if (status > fmi2Warning) {
+        if (!*state) free_saved(s, saved);
+        return status;
+    }
+    if (saved->inner) {
+        s->FreeFMUstate(s->inner, &saved->inner);
+        s->error_logged = 0;
+    }
+    saved->inner = inner;
+    saved->state = header.state;
+    saved->start_time = header.start_time;
+    saved->next_time = header.next_time;
+    *state = saved;
+    return status;
+}
