@@ -14,6 +14,7 @@ relative imports work unchanged), and a short pythonfmu script that
 imports the slave class from it.
 """
 import argparse
+import math
 import shutil
 import subprocess
 import sys
@@ -113,6 +114,8 @@ class Contract(NamedTuple):
     """What the contract layer of one FMU enforces besides its modelDescription."""
     inner_suffix: str = "_pythonfmu.so"
     runs_python: bool = True
+    #: pythonfmu cannot return fmi2Error: an error its slave logs makes the call's status
+    errors_from_log: bool = True
     can_save_state: bool = True
     #: the longest communication step accepted (s): every component is
     #: discretized for 0.01 s (the sensor samples once per step, the
@@ -121,6 +124,14 @@ class Contract(NamedTuple):
     max_step: float = STEP_SIZE
     #: > 0: the step must be a whole multiple of it (the container's fixed step)
     step_quantum: float = 0.0
+
+
+#: The closed loop's container (cosim/container.py) is C, returns its own
+#: statuses and cannot save its state; it steps its FMUs at 0.01 s and takes
+#: any whole number of those steps per call (a fraction of one it would hold
+#: the outputs over, silently).
+CONTAINER_CONTRACT = Contract(inner_suffix="_container.so", runs_python=False, errors_from_log=False,
+                              can_save_state=False, max_step=math.inf, step_quantum=STEP_SIZE)
 
 
 def _c_string(text):
@@ -151,8 +162,9 @@ def contract_table(model_description, contract=Contract()):
         f"#define CONTRACT_GUID {_c_string(md.guid)}",
         f"#define CONTRACT_INNER_SUFFIX {_c_string(contract.inner_suffix)}",
         f"#define CONTRACT_RUNS_PYTHON {int(contract.runs_python)}",
+        f"#define CONTRACT_ERRORS_FROM_LOG {int(contract.errors_from_log)}",
         f"#define CONTRACT_CAN_SAVE_STATE {int(contract.can_save_state)}",
-        f"#define CONTRACT_MAX_STEP {contract.max_step!r}",
+        f"#define CONTRACT_MAX_STEP {'HUGE_VAL' if math.isinf(contract.max_step) else repr(contract.max_step)}",
         f"#define CONTRACT_STEP_QUANTUM {float(contract.step_quantum)!r}",
         f"static const ContractVariable CONTRACT_VARIABLES[] = {{\n{rows}\n}};",
         f"static const char *const CONTRACT_CATEGORIES[] = {{{categories}}};",
@@ -296,10 +308,13 @@ def write_closed_loop(fmu_dir):
         return None
     try:
         from cosim.container import build_closed_loop
-        return build_closed_loop(fmu_dir)
+        fmu = build_closed_loop(fmu_dir)
     except ImportError as error:
         print(f"warning: no closed-loop FMU: {error} (pip install fmu-manipulation-toolbox)", file=sys.stderr)
         return None
+    if have_compiler():
+        install_contract(fmu, fmu.stem, CONTAINER_CONTRACT)
+    return fmu
 
 
 def _shown(path):

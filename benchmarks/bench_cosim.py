@@ -12,7 +12,7 @@ Runs case 2 (100 s simulated, 10,000 communication steps of 0.01 s) at least
   (d) ecos on build/QuadPayload.ssp with the parameter set "case2";
   (e) the same master over three trivial pythonfmu FMUs, built here in a
       temporary folder from the modelDescriptions of ours: the same variables
-      (names, types, Boolean included, causalities), the same status shim in
+      (names, types, Boolean included, causalities), the same contract layer in
       front of pythonfmu's library, a do_step that does nothing.  Called exactly
       as (a) calls ours, it is the floor of the FMI stack itself.
 
@@ -143,12 +143,12 @@ def trivial_script(identifier, md):
 
 def build_trivial_fmus(where):
     """Build the three trivial FMUs into ``where``; return their paths and
-    whether our status shim sits in front of pythonfmu as in ours."""
+    whether our contract layer sits in front of pythonfmu as in ours."""
     import build_fmus
     from fmpy import read_model_description
 
     where = Path(where)
-    shim = build_fmus.compile_status_shim(where)
+    contract = build_fmus.have_compiler()
     for name, file in PLANAR.fmus.items():
         md = read_model_description(str(FMU_DIR / file))
         identifier = TRIVIAL_PREFIX + md.coSimulation.modelIdentifier
@@ -156,9 +156,11 @@ def build_trivial_fmus(where):
         script.write_text(trivial_script(identifier, md))
         subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(where)],
                        check=True, capture_output=True, text=True, cwd=where)
-        if shim is not None:
-            build_fmus.install_status_shim(where / f"{identifier}.fmu", identifier, shim)
-    return fmu_paths(where, TRIVIAL_PREFIX), shim is not None
+        if contract:
+            # their FMU state is pythonfmu's own (the FMI variables only): not offered
+            build_fmus.install_contract(where / f"{identifier}.fmu", identifier,
+                                        build_fmus.Contract(can_save_state=False))
+    return fmu_paths(where, TRIVIAL_PREFIX), contract
 
 
 # -- engine workers ----------------------------------------------------------------------------
@@ -448,7 +450,7 @@ def main(argv=None):
 
     print(f"building the trivial FMUs of (e) in {tmp} ...", flush=True)
     trivial, shimmed = build_trivial_fmus(tmp)
-    figures["trivial_fmus_have_status_shim"] = shimmed
+    figures["trivial_fmus_have_contract_layer"] = shimmed
 
     variants = {
         "a": ("fmpy master, three FMUs (Gauss-Seidel, loading included)", lambda: timed(run_master, fmu_paths(), stop)),

@@ -316,6 +316,14 @@ class ComponentSlave(Fmi2Slave):
             unknown.set("dependencies", " ".join(str(index_of[d]) for d in depends))
 
 
+def _public_getattr(owner, name, *default):
+    """getattr without the dunder and private names through which an object
+    reaches modules and globals it was not given."""
+    if not isinstance(name, str) or name.startswith("_"):
+        raise pickle.UnpicklingError(f"attribute {name!r} is not part of an FMU state")
+    return getattr(owner, name, *default)
+
+
 class _StateUnpickler(pickle.Unpickler):
     """Unpickles a serialized FMU state, and nothing that could run code.
 
@@ -326,6 +334,8 @@ class _StateUnpickler(pickle.Unpickler):
     _BUILTINS = frozenset({"set", "frozenset", "complex", "slice", "range", "bytearray", "object"})
 
     def find_class(self, module, name):
+        if module == "builtins" and name == "getattr":
+            return _public_getattr  # how pickle rebuilds bound methods and enum members
         top = module.split(".", 1)[0]
         if (top == "numpy" or module == self._PACKAGE or module.startswith(self._PACKAGE + ".")
                 or module in ("collections", "copyreg", "uuid", "enum", "pythonfmu.default_experiment",

@@ -62,7 +62,7 @@ typedef struct {
     const char *name;
 } ContractVariable;
 
-/* CONTRACT_IDENTIFIER, CONTRACT_GUID, CONTRACT_INNER_SUFFIX, CONTRACT_RUNS_PYTHON,
+/* CONTRACT_IDENTIFIER, CONTRACT_GUID, CONTRACT_INNER_SUFFIX, CONTRACT_RUNS_PYTHON, CONTRACT_ERRORS_FROM_LOG,
    CONTRACT_CAN_SAVE_STATE, CONTRACT_MAX_STEP, CONTRACT_STEP_QUANTUM,
    CONTRACT_VARIABLES (sorted by type, then value reference), CONTRACT_CATEGORIES. */
 #include "contract_table.h"
@@ -138,6 +138,7 @@ typedef struct {
     fmi2CallbackFunctions mine; /* what the inner library gets */
     int error_logged;
     int state;
+    int came_from;                /* the state the last fmi2Error left */
     double start_time, next_time; /* the experiment's start; where the next step must begin */
     int logging_on, errors_on;    /* what reaches the host's logger */
     int category_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];
@@ -191,9 +192,27 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName, 
                          fmi2String category, fmi2String message, ...) {
     Instance *s = (Instance *)env;
     if (!s) return;
+#if CONTRACT_ERRORS_FROM_LOG
     if (status >= fmi2Error) s->error_logged = 1;
-    /* Both inner libraries hand over finished text as the format string. */
-    if (reaches_host(s, status, category)) log_text(&s->host, instanceName, status, category, message);
+    int shown = reaches_host(s, status, category);
+#else
+    /* An inner library that returns its own statuses (the container) and
+       logs chatter with the error status ("Solver configure...."): its
+       messages follow the logging setting, whatever their status. */
+    int shown = reaches_host(s, fmi2OK, category);
+#endif
+    if (!shown || !message) return;
+#if CONTRACT_RUNS_PYTHON
+    /* pythonfmu hands over finished text as the format string. */
+    log_text(&s->host, instanceName, status, category, message);
+#else
+    char text[4096];
+    va_list ap;
+    va_start(ap, message);
+    vsnprintf(text, sizeof text, message, ap);
+    va_end(ap);
+    log_text(&s->host, instanceName, status, category, text);
+#endif
 }
 
 static void say(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -208,6 +227,12 @@ static void say(Instance *s, const char *fmt, ...) {
 
 /* -- the state machine ---------------------------------------------------------------------- */
 
+static void enter_error(Instance *s) {
+    if (s->state == FATAL_STATE || s->state == ERROR_STATE) return;
+    s->came_from = s->state;
+    s->state = ERROR_STATE;
+}
+
 static fmi2Status refuse(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 static fmi2Status refuse(Instance *s, const char *fmt, ...) {
     char text[1024];
@@ -216,7 +241,7 @@ static fmi2Status refuse(Instance *s, const char *fmt, ...) {
     vsnprintf(text, sizeof text, fmt, ap);
     va_end(ap);
     say(s, "%s", text);
-    if (s->state != FATAL_STATE) s->state = ERROR_STATE;
+    enter_error(s);
     return fmi2Error;
 }
 
@@ -232,7 +257,7 @@ static fmi2Status judged(Instance *s, fmi2Status status) {
     if (s->error_logged && status < fmi2Error) status = fmi2Error;
     s->error_logged = 0;
     if (status == fmi2Fatal) s->state = FATAL_STATE;
-    else if (status == fmi2Error) s->state = ERROR_STATE;
+    else if (status == fmi2Error) enter_error(s);
     return status;
 }
 
@@ -470,9 +495,19 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* -- getters and setters -------------------------------------------------------------------- */
 
+/* In the error state values are for diagnosis; an instance that failed
+   before its initialization has none (the standard does not allow getters
+   in the instantiated state, where nothing has been computed). */
+static int has_values(Instance *s, const char *function) {
+    if (s->state != ERROR_STATE || s->came_from != INSTANTIATED) return 1;
+    refuse(s, "%s: no values: the instance failed before its initialization", function);
+    return 0;
+}
+
 #define GETTER(Name, T, type)                                                                         \
     fmi2Status fmi2Get##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, T value[]) { \
         BEGIN(MASK_Get, "fmi2Get" #Name)                                                              \
+        if (!has_values(s, "fmi2Get" #Name)) return fmi2Error;                                       \
         if (!known(s, "fmi2Get" #Name, type, vr, nvr, value)) return fmi2Error;                      \
         if (nvr == 0) return fmi2OK;                                                                  \
         return judged(s, s->Get##Name(s->inner, vr, nvr, value));                                     \
