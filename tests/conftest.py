@@ -24,3 +24,13 @@ def fmu_paths(fmu_dir):
     from cosim.system import PLANAR
 
     return {name: fmu_dir / file for name, file in PLANAR.fmus.items()}
+
+
+@pytest.fixture(params=[True, False], ids=["logging-on", "logging-off"])
+def logging_on(request, monkeypatch):
+    """Run a test with the FMUs' logging on and off (helpers.Instance's
+    loggingOn): an FMU's errors, and its statuses, must not depend on it."""
+    import helpers
+
+    monkeypatch.setattr(helpers, "LOGGING_ON", request.param)
+    return request.param

@@ -130,10 +130,15 @@ def bad_value_pattern(name, value, anchored=True):
 
 
 # -- one FMU through fmpy ---------------------------------------------------------------
+#: loggingOn of the instances made by :class:`Instance` (the ``logging_on``
+#: fixture of conftest.py runs a test module both ways).
+LOGGING_ON = True
+
+
 class Instance:
     """A bare fmpy slave with a logger that keeps the messages."""
 
-    def __init__(self, path, tmp_path):
+    def __init__(self, path, tmp_path, logging_on=None):
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages = []
@@ -146,7 +151,7 @@ class Instance:
         unzipped = extract(str(path), unzipdir=str(tmp_path / f"unzip_{len(list(tmp_path.iterdir()))}"))
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="under_test")
-        self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        self.slave.instantiate(callbacks=callbacks, loggingOn=LOGGING_ON if logging_on is None else logging_on)
         self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
 

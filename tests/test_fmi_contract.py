@@ -609,3 +609,119 @@ def _outputs(raw):
     values = (ctypes.c_double * len(outputs))()
     assert raw.call("fmi2GetReal", (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values) == OK
     return bytes(values)
+
+
+# -- the same in a C host with an empty environment ----------------------------------------------
+
+class Script:
+    """The calls of :meth:`Raw.exercise` as a script for tests/data/c/script_host.c."""
+
+    def __init__(self, path, unzipped):
+        self.md = Raw.description(path)
+        variables = self.md.modelVariables
+        self.real_parameter = next((v for v in variables if v.causality == "parameter" and v.type == "Real"), None)
+        self.real_input = next((v for v in variables if v.causality == "input" and v.type == "Real"), None)
+        self.real_output = next(v for v in variables if v.causality == "output" and v.type == "Real")
+        self.by_type = {t: next((v for v in variables if v.type == t), None) for t in ("Integer", "Boolean", "String")}
+        self.binary = Path(unzipped) / "binaries" / "linux64" / f"{self.md.coSimulation.modelIdentifier}.so"
+        self.uri = (Path(unzipped) / "resources").as_uri()
+        self.lines = [f"fmu {self.uri} {self.md.guid}"]
+
+    def drive_to(self, state):
+        calls = {INSTANTIATED: [], INITIALIZATION: ["fmi2SetupExperiment", "fmi2EnterInitializationMode"]}
+        calls[STEP_COMPLETE] = calls[INITIALIZATION] + ["fmi2ExitInitializationMode", "fmi2DoStep 0 0.01"]
+        calls[TERMINATED] = calls[STEP_COMPLETE] + ["fmi2Terminate"]
+        calls[ERROR_STATE] = calls[STEP_COMPLETE] + ["fmi2DoStep 0.01 -1"]
+        return [f"call 0 {c}" for c in calls[state]]
+
+    def exercise(self, function, state):
+        t = "0.01" if state in (STEP_COMPLETE, TERMINATED, ERROR_STATE) else "0"
+        if function == "fmi2SetDebugLogging":
+            return [f"call 0 {function} 1"]
+        if function == "fmi2DoStep":
+            return [f"call 0 {function} {t} 0.01"]
+        if function in ("fmi2GetReal", "fmi2SetReal"):
+            if function == "fmi2GetReal":
+                return [f"call 0 {function} 1 {self.real_output.valueReference}"]
+            v = (self.real_parameter or self.real_input) if state in (INSTANTIATED, INITIALIZATION) else self.real_input
+            if v is None:
+                return [f"call 0 {function} 0"]
+            return [f"call 0 {function} 1 {v.valueReference} {float(v.start or 0.0)!r}"]
+        for kind in ("Integer", "Boolean", "String"):
+            if function in (f"fmi2Get{kind}", f"fmi2Set{kind}"):
+                v = self.by_type[kind]
+                settable = v is not None and (v.causality == "input" or (
+                    v.causality == "parameter" and state in (INSTANTIATED, INITIALIZATION)))
+                if v is None or (function.startswith("fmi2Set") and not settable):
+                    return [f"call 0 {function} 0"]
+                if function.startswith("fmi2Get"):
+                    return [f"call 0 {function} 1 {v.valueReference}"]
+                value = int(str(v.start).lower() in ("true", "1")) if kind == "Boolean" else v.start
+                return [f"call 0 {function} 1 {v.valueReference} {value}"]
+        if function in FMU_STATE_FUNCTIONS:
+            before = {"fmi2GetFMUstate": [], "fmi2SetFMUstate": ["fmi2GetFMUstate 0"],
+                      "fmi2FreeFMUstate": ["fmi2GetFMUstate 0"], "fmi2SerializedFMUstateSize": ["fmi2GetFMUstate 0"],
+                      "fmi2SerializeFMUstate": ["fmi2GetFMUstate 0"],
+                      "fmi2DeSerializeFMUstate": ["fmi2GetFMUstate 0", "fmi2SerializeFMUstate 0"]}[function]
+            target = "1" if function == "fmi2DeSerializeFMUstate" else "0"
+            return [f"call 0 {c}" for c in before] + [f"call 0 {function} {target}"]
+        kinds = {"fmi2GetStatus": 0, "fmi2GetRealStatus": 2, "fmi2GetIntegerStatus": 0, "fmi2GetBooleanStatus": 3,
+                 "fmi2GetStringStatus": 1}
+        if function in kinds:
+            return [f"call 0 {function} {kinds[function]}"]
+        return [f"call 0 {function}"]
+
+
+STATUS_NAMES = {"OK": OK, "Warning": WARNING, "Discard": DISCARD, "Error": ERROR, "Fatal": FATAL}
+
+
+@pytest.fixture(scope="module")
+def script_host(tmp_path_factory):
+    from helpers import C_SOURCES, GCC, compile_c
+
+    if GCC is None:
+        pytest.skip("gcc is not installed: the C host cannot be compiled")
+    return compile_c(C_SOURCES / "script_host.c", tmp_path_factory.mktemp("script_host") / "script_host")
+
+
+def run_script(script_host, binary, lines, tmp_path, name):
+    import subprocess
+
+    path = tmp_path / f"{name}.script"
+    path.write_text("\n".join(lines) + "\n")
+    done = subprocess.run([str(script_host), str(binary), str(path)], capture_output=True, text=True, env={},
+                          timeout=600)
+    assert done.returncode == 0, f"exit status {done.returncode}\n{done.stderr[-3000:]}"
+    return done
+
+
+@pytest.mark.parametrize("fmu", FMUS)
+def test_every_function_from_every_state_in_a_c_host_with_an_empty_environment(unzipped, fmu, script_host,
+                                                                               tmp_path):
+    """The table test above, in one C process without Python and with an
+    empty environment: every status the last call of each block returns is
+    the table's, the calls that lead there return fmi2OK, the process ends with 0."""
+    path, where = unzipped[fmu]
+    script = Script(path, where)
+    lines, blocks = list(script.lines), []
+    for state in STATES:
+        for function in ALLOWED:
+            drive, exercise = script.drive_to(state), script.exercise(function, state)
+            lines += ["new 0 0", *drive, *exercise, "free 0"]
+            blocks.append((state, function, len(drive), len(exercise)))
+    done = run_script(script_host, script.binary, lines, tmp_path, Path(fmu).stem)
+    statuses = [line.split() for line in done.stdout.splitlines() if line.startswith("status ")]
+    assert done.stdout.count("new 0 ok") == len(blocks), done.stderr[-2000:]
+    wrong, k = [], 0
+    for state, function, n_drive, n_exercise in blocks:
+        drive, exercise = statuses[k:k + n_drive], statuses[k + n_drive:k + n_drive + n_exercise]
+        k += n_drive + n_exercise
+        for i, (_, name, status) in enumerate(drive):
+            want = ERROR if (state == ERROR_STATE and i == n_drive - 1) else OK
+            if STATUS_NAMES[status] != want:
+                wrong.append(f"driving to {state}: {name} returned {status}")
+        got, want = STATUS_NAMES[exercise[-1][2]], expected_status(fmu, function, state)
+        if got != want:
+            wrong.append(f"{function} in {state}: {got}, expected {want}")
+    assert k == len(statuses)
+    assert not wrong, "\n".join(wrong)

@@ -14,6 +14,9 @@ from fmpy.validation import validate_fmu
 import build_fmus
 from helpers import FMI2_ERROR, FMI2_WARNING, Instance, bad_value_pattern
 
+#: every test here runs with the FMUs' logging on and off
+pytestmark = pytest.mark.usefixtures("logging_on")
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -87,7 +90,7 @@ def test_bad_estimator_parameter_gives_fmi2Error(fmu_paths, tmp_path):
     assert any(re.search(bad_value_pattern("r_v", 0.0, anchored=False), m) for m in errors), estimator.messages
 
 
-def test_slack_cable_is_flagged_and_logged_once_per_episode(plant):
+def test_slack_cable_is_flagged_and_logged_once_per_episode(plant, logging_on):
     """Pushing down (u1 < 0) makes the rigid rod's tension negative: the plant says so."""
     plant.set(phi_l_noise_std=0.0, cable_model=0)
     plant.slave.exitInitializationMode()
@@ -100,6 +103,9 @@ def test_slack_cable_is_flagged_and_logged_once_per_episode(plant):
         flags.append(plant.slave.getBoolean([slack_vr])[0])
     assert flags == [False] * 5 + [True] * 10 + [False] * 10 + [True] * 5
     warnings = [m for s, m in plant.messages if s == FMI2_WARNING]
+    if not logging_on:  # warnings reach the host only with logging on; errors always
+        assert warnings == []
+        return
     assert len(warnings) == 2 and all("slack" in m for m in warnings)
     assert "t = 0.06 s" in warnings[0] and "t = 0.26 s" in warnings[1]
 

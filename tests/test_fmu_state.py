@@ -153,3 +153,57 @@ def test_an_unpickler_refuses_what_no_state_holds():
     back = ComponentSlave._fmu_state_from_bytes(ComponentSlave._fmu_state_to_bytes(state))
     assert back["x"].tolist() == [0.0, 1.0, 2.0] and back["n"] == {1, 2}
     assert back["rng"].random() == np.random.default_rng(3).random()
+
+
+@pytest.mark.parametrize("component", COMPONENTS)
+def test_state_round_trips_in_a_c_host_with_an_empty_environment(built, component, tmp_path):
+    """In a C process without Python: the state saved at t1, serialized, the
+    run to t2; the state set back, the run to t2 again; a second instance
+    deserializing the bytes, the run to t2 a third time.  All three are
+    fmpy's run of the same calls, to the bit."""
+    from test_fmi_contract import Script, run_script
+    from helpers import C_SOURCES, GCC, compile_c
+
+    if GCC is None:
+        pytest.skip("gcc is not installed: the C host cannot be compiled")
+    host = compile_c(C_SOURCES / "script_host.c", tmp_path / "script_host")
+    path, unzipped, md = built[component]
+    script = Script(path, unzipped)
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    read = f"call {{i}} fmi2GetReal {len(outputs)} {' '.join(map(str, outputs))}"
+
+    def steps(i, first, last):
+        lines = []
+        for k in range(first, last):
+            values = inputs_at(k, md)
+            if values:
+                lines.append(f"call {i} fmi2SetReal {len(values)} {' '.join(map(str, values))} "
+                             f"{' '.join(repr(v) for v in values.values())}")
+            lines += [f"call {i} fmi2DoStep {k * H!r} {H!r}", read.format(i=i)]
+        return lines
+
+    lines = [*script.lines, "new 0 0", "call 0 fmi2SetupExperiment", "call 0 fmi2EnterInitializationMode",
+             "call 0 fmi2ExitInitializationMode", *steps(0, 0, T1_STEPS), "call 0 fmi2GetFMUstate 0",
+             "call 0 fmi2SerializeFMUstate 0", *steps(0, T1_STEPS, T2_STEPS), "call 0 fmi2SetFMUstate 0",
+             *steps(0, T1_STEPS, T2_STEPS), "free 0", "new 1 0", "call 1 fmi2DeSerializeFMUstate 0",
+             "call 1 fmi2SetFMUstate 0", *steps(1, T1_STEPS, T2_STEPS), "call 1 fmi2FreeFMUstate 0", "free 1"]
+    done = run_script(host, script.binary, lines, tmp_path, component)
+    assert all(line.endswith(" OK") for line in done.stdout.splitlines() if line.startswith("status ")), \
+        done.stderr[-2000:]
+    values = [np.array([float.fromhex(x) for x in line.split()[1:]]).tobytes()
+              for line in done.stdout.splitlines() if line.startswith("values")]
+    n = T2_STEPS - T1_STEPS
+    first, again, other = values[T1_STEPS:T1_STEPS + n], values[T1_STEPS + n:T1_STEPS + 2 * n], values[-n:]
+    run = Run(path, unzipped, md)
+    try:
+        run.initialize()
+        run.steps(0, T1_STEPS)
+        reference = []
+        for k in range(T1_STEPS, T2_STEPS):
+            run.step(k)
+            reference.append(np.array(run.slave.getReal(run.outputs)).tobytes())
+    finally:
+        run.free()
+    assert len(values) == T1_STEPS + 3 * n
+    assert first == again == other
+    assert first == reference

@@ -12,6 +12,9 @@ from cosim.master import Master
 from cosim.system import PLANAR
 from helpers import FMI2_ERROR, FMI2_WARNING, Instance
 
+#: every test here runs with the FMUs' logging on and off
+pytestmark = pytest.mark.usefixtures("logging_on")
+
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_3d_plant_in_the_plane_gives_the_planar_results(fmu_paths, fmu_dir, case):
@@ -36,7 +39,7 @@ def plant3d(fmu_dir, tmp_path):
     instance.close()
 
 
-def test_rotor_mode_mixes_and_reports_saturation(plant3d):
+def test_rotor_mode_mixes_and_reports_saturation(plant3d, logging_on):
     """Equal rotor thrusts summing to the hover thrust hold the quad still;
     a command beyond f_max is clipped, flagged and logged once."""
     hover = 1.5 * 9.81 / 4
@@ -55,7 +58,7 @@ def test_rotor_mode_mixes_and_reports_saturation(plant3d):
         flags.append(plant3d.slave.getBoolean([saturated_vr])[0])
     assert all(flags)
     warnings = [m for s, m in plant3d.messages if s == FMI2_WARNING and "clipped" in m]
-    assert len(warnings) == 1
+    assert len(warnings) == (1 if logging_on else 0)
     # f_1 = 8 N > the others: tau_y = L (f_3 - f_1) < 0 pitches the quad nose down
     assert plant3d.get("theta")[0] < 0.0
 

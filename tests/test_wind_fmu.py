@@ -9,6 +9,9 @@ from fmpy.fmi1 import FMICallException
 from fmus.wind.model import WindField
 from helpers import FMI2_ERROR, Instance
 
+#: every test here runs with the FMUs' logging on and off
+pytestmark = pytest.mark.usefixtures("logging_on")
+
 CASE5 = dict(mean_speed=5.0, mean_direction=math.pi, airspeed=8.0, turbulence_level=2, altitude=10.0, noise_seed=3)
 
 
@@ -28,13 +31,14 @@ def _run(instance, n=300):
     return np.array(rows)
 
 
-def test_fmu_gives_the_pure_models_numbers_exactly(wind):
+def test_fmu_gives_the_pure_models_numbers_exactly(wind, logging_on):
     wind.set(**CASE5)
     rows = _run(wind)
     field = WindField(**CASE5)
     expected = np.array([field.start()] + [field.advance(0.01) for _ in range(300)])
     assert np.array_equal(rows, expected)
-    assert any("Dryden turbulence: sigma_u" in m for _, m in wind.messages)
+    # an information message: it reaches the host only with logging on
+    assert any("Dryden turbulence: sigma_u" in m for _, m in wind.messages) == logging_on
 
 
 def test_defaults_are_no_wind(wind):
