@@ -21,7 +21,7 @@ def extracted(path):
 
     The master never unloads an FMU's library (``close`` frees the instance
     only): pythonfmu 0.7.0's library frees its global state twice when it is
-    finalized (see fmus/native/status_shim.c), and when that happens while
+    finalized (see fmus/native/python_loader.c), and when that happens while
     the interpreter lives on, a later garbage collection or the process exit
     crashes.  Unpacking each file once means that every later run of the same
     FMU reuses the library already loaded, so many runs in one process
@@ -43,7 +43,7 @@ def _finalize_pythonfmu_early(dll):
     """Guard the process exit against a pythonfmu FMU without our shim.
 
     pythonfmu 0.7.0 frees its global state twice when its library is
-    finalized at exit (see fmus/native/status_shim.c), which aborts the
+    finalized at exit (see fmus/native/python_loader.c), which aborts the
     process.  Calling its exported finalizePythonInterpreter() first, from an
     atexit handler (run while the interpreter still lives), makes both later
     releases no-ops.  Our own FMUs do this in their shim, whose handle does

@@ -1,7 +1,7 @@
 """The Python that built an FMU, recorded in its resources, and numpy from it.
 
 A host that does not run Python (a C or C++ tool) gets an interpreter from a
-shared libpython that the status shim loads (``fmus/native/status_shim.c``).
+shared libpython that the FMU's C layer loads (``fmus/native/python_loader.c``).
 That interpreter starts from its own installation, not from the virtual
 environment or site-packages the FMU was built in, so numpy may be missing
 from its ``sys.path``.  The build therefore writes ``resources/build_python.txt``
@@ -35,7 +35,7 @@ def record():
     soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{version}.so.1.0"
     if ".so" not in soname:  # a static build names its .a here
         soname = f"libpython{version}.so.1.0"
-    lines = ["# The Python that built this FMU: the status shim loads this libpython",
+    lines = ["# The Python that built this FMU: the FMU's C layer loads this libpython",
              "# (or the soname) when the host has none; the FMU's package adds these",
              "# site-packages when numpy is not importable otherwise.",
              f"version {version}"]

@@ -11,7 +11,8 @@ fmi2Fatal (and then frees the Python instance twice, see below) and a
 ``do_step`` that returns False to fmi2Discard; it has no way to return
 fmi2Error.  So the slave never raises: it logs the error with status error,
 returns normally (``do_step``: False) and refuses further steps, and the
-status shim the build puts in front of pythonfmu's library returns fmi2Error
+contract layer the build puts in front of pythonfmu's library
+(fmus/native/contract.c), which always sees the slave's log, returns fmi2Error
 for any call during which the model logged an error.  The message names the
 variable and its value, and the master stops with it.
 """
@@ -183,8 +184,8 @@ class ComponentSlave(Fmi2Slave):
         return True
 
     def _fail(self, message):
-        """Log an error and refuse to step from now on.  With the status shim
-        (see fmus/native/status_shim.c) the FMI call returns fmi2Error.  The
+        """Log an error and refuse to step from now on.  With the contract
+        layer (see fmus/native/contract.c) the FMI call returns fmi2Error.  The
         Real outputs become NaN, so that a host that ignores status codes
         (ecos 0.7.2 does) still sees that the results are not valid."""
         self._error = message
