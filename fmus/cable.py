@@ -30,6 +30,7 @@ import math
 from typing import NamedTuple
 
 from .checks import ModelInputError, Parameter
+from .component import Component
 
 RIGID, HYBRID = 0, 1
 TAUT, SLACK = 0, 1
@@ -321,3 +322,37 @@ class Motion:
         if self.model == HYBRID and self.mode == TAUT and sys.tension(self.y, sys.taut_f(self.y)) < 0.0:
             self.y, self.mode, self.armed = sys.to_slack(self.y), SLACK, False
             events.append(CableEvent(t, "slack", 0.0, 0.0))
+
+
+class CablePlant(Component):
+    """What both plants share: the cable's outputs and messages, from what
+    :meth:`fmus.cable.Motion.advance` returns and the events of the step:
+    ``cable_tension``, ``cable_slack`` and ``cable_energy_lost``, a note for
+    each jerk, and a warning once per episode when the rigid rod pushes
+    (where a cable would have gone slack)."""
+
+    def start_cable(self, state, sys, t, state_outputs):
+        """At the start time: the cable's mode from the initial ``state``
+        (slack if the taut tension would be negative), then the outputs
+        (``state_outputs()``: the state's, in that mode) and the cable's."""
+        events = []
+        self.motion.settle(sys, t, events)
+        tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
+        return self.cable_outputs((tension, self.motion.mode == SLACK or tension <= 0.0, tension), events, t,
+                                  state_outputs())
+
+    def cable_outputs(self, result, events, t, outputs):
+        t_min, slack, tension = result
+        outputs["cable_tension"], outputs["cable_slack"] = tension, slack
+        for event in events:
+            if event.kind == "slack":
+                self.note(f"t = {event.t:.9g} s: the cable went slack")
+            else:
+                self.cable_energy_lost += event.energy_lost
+                self.note(f"t = {event.t:.9g} s: the cable snapped taut ({event.kind}): impulse "
+                          f"{event.impulse:.6g} N s, {event.energy_lost:.6g} J lost")
+        outputs["cable_energy_lost"] = self.cable_energy_lost
+        if self.model.cable_model == RIGID:
+            self.warn_on_onset("slack", slack, f"t = {t:.6g} s: cable tension {t_min:.4g} N <= 0: the rigid rod "
+                               "pushes here, where a cable would go slack (cable_model = 1 models that)")
+        return outputs

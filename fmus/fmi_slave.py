@@ -30,10 +30,10 @@ from pythonfmu import Boolean, Fmi2Slave, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
-from .cable import RIGID, SLACK
 from .checks import ModelInputError
+from .component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
+from .ports import UNITS, Port, parameter_ports  # noqa: F401  (Port and parameter_ports: the adapters' vocabulary)
 
-STEP_SIZE = 0.01
 
 #: Attributes of a pythonfmu slave that an FMU state must not carry:
 #: pythonfmu's C++ holds ``log_queue`` (the list it drains after each call)
@@ -41,38 +41,6 @@ STEP_SIZE = 0.01
 #: stay the instance's own; everything else the slave and its model own is
 #: the FMU state.
 _NOT_STATE = frozenset({"vars", "log_queue"})
-
-#: SI units used by the components, as FMI 2.0 BaseUnit exponents.
-UNITS = {
-    "m": dict(m="1"), "m/s": dict(m="1", s="-1"), "m/s2": dict(m="1", s="-2"),
-    "rad": dict(rad="1"), "rad/s": dict(rad="1", s="-1"), "rad/s2": dict(rad="1", s="-2"),
-    "rad2": dict(rad="2"), "rad2/s2": dict(rad="2", s="-2"), "rad2/s3": dict(rad="2", s="-3"),
-    "N": dict(kg="1", m="1", s="-2"), "N.m": dict(kg="1", m="2", s="-2"),
-    "kg": dict(kg="1"), "kg.m2": dict(kg="1", m="2"), "s": dict(s="1"), "J": dict(kg="1", m="2", s="-2"),
-    "1/s": dict(s="-1"), "1/s2": dict(s="-2"), "1": dict(), "m2": dict(m="2"), "kg/m3": dict(kg="1", m="-3"),
-}
-
-
-class Port(NamedTuple):
-    """One FMI variable: its name, causality, default, unit and meaning."""
-    name: str
-    causality: str  # "parameter" | "input" | "output"
-    start: object
-    unit: Optional[str]
-    description: str
-    type: str = "Real"  # "Real" | "Integer" | "Boolean"
-    min: Optional[float] = None
-    #: outputs: the inputs they depend on directly.  Ours change only in a
-    #: step or at initialization, never when an input is set: ``()``.
-    depends_on: Optional[Tuple[str, ...]] = None
-
-
-def parameter_ports(declarations):
-    """The FMI parameters of a component's :class:`~fmus.checks.Parameter`
-    table: the same names, defaults, units, bounds and meanings the model checks."""
-    return tuple(Port(p.name, "parameter", float(p.default) if p.type == "Real" else p.default, p.unit,
-                      p.description, type=p.type, min=p.min) for p in declarations)
-
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
@@ -108,8 +76,11 @@ def pythonfmu_entry(namespace, local_namespace, slave_class):
 
 
 class ComponentSlave(Fmi2Slave):
-    """Base of the project's pythonfmu slaves."""
+    """The one generic adapter: the pythonfmu slave of a component
+    (:mod:`fmus.component`).  A component's FMU class is
+    ``slave_of(ComponentClass)``; nothing here knows any physics."""
 
+    COMPONENT = None  # the fmus.component.Component subclass this slave runs
     PORTS: Tuple[Port, ...] = ()
     author = "quadpayload-fmi contributors"
     license = "MIT"
@@ -129,15 +100,16 @@ class ComponentSlave(Fmi2Slave):
             self.register_variable(_TYPES[port.type](
                 port.name, causality=_CAUSALITY[port.causality],
                 variability=variability, description=port.description))
-        self._inputs = tuple(p.name for p in self.PORTS if p.causality == "input" and p.type == "Real")
+        self._parameter_names = tuple(p.name for p in self.PORTS if p.causality == "parameter")
+        self._input_names = tuple(p.name for p in self.PORTS if p.causality == "input")
+        # value reference -> attribute, per type: the contract layer
+        # (fmus/native/contract.c) lets only known references of the right
+        # type through, so one dict lookup per value is all a getter needs
+        # (pythonfmu's own getters look the variable up and call a closure).
+        self._names = {kind: {vr: v.name for vr, v in self.vars.items() if type(v) is cls}
+                       for kind, cls in _TYPES.items()}
         self._error = None
-
-    # -- what an adapter implements -------------------------------------------
-    def start(self):
-        raise NotImplementedError
-
-    def step(self, t, dt):
-        raise NotImplementedError
+        self.model = None
 
     # -- FMI calls ----------------------------------------------------------------
     # No exception may leave these methods: pythonfmu turns one into fmi2Fatal
@@ -150,30 +122,34 @@ class ComponentSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self._error = None
-        for port in self.PORTS:
-            if port.causality == "parameter" and port.type == "Real":
-                value = getattr(self, port.name)
-                if not math.isfinite(value):
-                    return self._fail(f"invalid parameter: {port.name} must be finite, got {value!r}")
+        component = self.COMPONENT
         try:
-            self.start()
+            values = {name: getattr(self, name) for name in self._parameter_names}
+            check_parameter_values(component, values)
+        except ModelInputError as error:
+            return self._fail(str(error))
+        try:
+            self.model = component(**values)
+            self._publish(self.model.start(self.start_time, self._inputs_now()))
         except ModelInputError as error:
             self._fail(f"invalid parameter or initial value: {error}")
         except Exception as error:  # a bug: say so rather than crash the host
             self._fail(f"internal error during initialization: {error!r}\n{traceback.format_exc()}")
+        finally:
+            self._pass_on_messages()
 
     def do_step(self, current_time, step_size):
         if self._error is not None:
             self.log(f"cannot step: {self._error}", Fmi2Status.error)
             return False
-        for name in self._inputs:
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                self.log(f"input {name} must be finite, got {value!r} (step from t = {current_time:.6g} s)",
-                         Fmi2Status.error)
-                return False
+        inputs = self._inputs_now()
         try:
-            self.step(current_time, step_size)
+            check_input_values(self.COMPONENT, inputs, current_time)
+        except ModelInputError as error:
+            self.log(str(error), Fmi2Status.error)
+            return False
+        try:
+            self._publish(self.model.step(current_time, step_size, inputs))
         except ModelInputError as error:
             self._fail(f"{error} (step from t = {current_time:.6g} s)")
             return False
@@ -181,7 +157,20 @@ class ComponentSlave(Fmi2Slave):
             self._fail(f"internal error in the step from t = {current_time:.6g} s: {error!r}\n"
                        f"{traceback.format_exc()}")
             return False
+        finally:
+            self._pass_on_messages()
         return True
+
+    def _inputs_now(self):
+        return {name: getattr(self, name) for name in self._input_names}
+
+    def _publish(self, outputs):
+        self.__dict__.update(outputs)
+
+    def _pass_on_messages(self):
+        if self.model is not None:
+            for level, text in self.model.messages():
+                self.log(text, Fmi2Status.warning if level == WARNING else Fmi2Status.ok)
 
     def _fail(self, message):
         """Log an error and refuse to step from now on.  With the contract
@@ -207,27 +196,42 @@ class ComponentSlave(Fmi2Slave):
             self.log(f"internal error in {what}: {error!r}", Fmi2Status.error)
             return fallback
 
+    def _get(self, kind, vrs, convert, fallback):
+        try:
+            names, values = self._names[kind], self.__dict__
+            return [convert(values[names[vr]]) for vr in vrs]
+        except Exception as error:
+            self.log(f"internal error in fmi2Get{kind}: {error!r}", Fmi2Status.error)
+            return [fallback] * len(vrs)
+
+    def _set(self, kind, vrs, values):
+        try:
+            names, attributes = self._names[kind], self.__dict__
+            for vr, value in zip(vrs, values):
+                attributes[names[vr]] = value
+        except Exception as error:
+            self.log(f"internal error in fmi2Set{kind}: {error!r}", Fmi2Status.error)
+
     def get_real(self, vrs):
-        return self._guarded("fmi2GetReal", lambda: super(ComponentSlave, self).get_real(vrs), [math.nan] * len(vrs))
+        return self._get("Real", vrs, float, math.nan)
 
     def get_integer(self, vrs):
-        return self._guarded("fmi2GetInteger", lambda: super(ComponentSlave, self).get_integer(vrs), [0] * len(vrs))
+        return self._get("Integer", vrs, int, 0)
 
     def get_boolean(self, vrs):
-        return self._guarded("fmi2GetBoolean", lambda: super(ComponentSlave, self).get_boolean(vrs),
-                             [False] * len(vrs))
+        return self._get("Boolean", vrs, bool, False)
 
     def get_string(self, vrs):
         return self._guarded("fmi2GetString", lambda: super(ComponentSlave, self).get_string(vrs), [""] * len(vrs))
 
     def set_real(self, vrs, values):
-        self._guarded("fmi2SetReal", lambda: super(ComponentSlave, self).set_real(vrs, values), None)
+        self._set("Real", vrs, values)
 
     def set_integer(self, vrs, values):
-        self._guarded("fmi2SetInteger", lambda: super(ComponentSlave, self).set_integer(vrs, values), None)
+        self._set("Integer", vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._guarded("fmi2SetBoolean", lambda: super(ComponentSlave, self).set_boolean(vrs, values), None)
+        self._set("Boolean", vrs, values)
 
     def set_string(self, vrs, values):
         self._guarded("fmi2SetString", lambda: super(ComponentSlave, self).set_string(vrs, values), None)
@@ -301,14 +305,6 @@ class ComponentSlave(Fmi2Slave):
                 SubElement(initial, "Unknown", index=str(index_of[port.name]))
         return root
 
-    def warn_on_onset(self, key, active, message):
-        """Log ``message`` as a warning when condition ``key`` becomes true,
-        once per episode (a slack rod, saturated rotors)."""
-        episodes = self.__dict__.setdefault("_episodes", set())
-        if active and key not in episodes:
-            self.log(message, Fmi2Status.warning)
-        (episodes.add if active else episodes.discard)(key)
-
     @staticmethod
     def _set_dependencies(unknown, ports, index_of):
         name = next(n for n, i in index_of.items() if i == int(unknown.get("index")))
@@ -345,32 +341,11 @@ class _StateUnpickler(pickle.Unpickler):
         raise pickle.UnpicklingError(f"{module}.{name} is not part of an FMU state")
 
 
-class CablePlantSlave(ComponentSlave):
-    """What both plants' adapters share: the cable's outputs and messages.
-
-    ``report_cable`` takes what :meth:`fmus.cable.Motion.advance` returned
-    and the events of the step, sets ``cable_tension``, ``cable_slack`` and
-    ``cable_energy_lost``, logs each jerk, and warns once per episode when the
-    rigid rod pushes (where a cable would have gone slack)."""
-
-    def start_cable(self, state, sys):
-        """At the start time: the cable's mode from the initial ``state``
-        (slack if the taut tension would be negative), then publish."""
-        events = []
-        self.motion.settle(sys, self.start_time, events)
-        tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
-        self._publish(sys, (tension, self.motion.mode == SLACK or tension <= 0.0, tension), events, self.start_time)
-
-    def report_cable(self, result, events, t):
-        t_min, slack, tension = result
-        self.cable_tension, self.cable_slack = tension, slack
-        for event in events:
-            if event.kind == "slack":
-                self.log(f"t = {event.t:.9g} s: the cable went slack", Fmi2Status.ok)
-            else:
-                self.cable_energy_lost += event.energy_lost
-                self.log(f"t = {event.t:.9g} s: the cable snapped taut ({event.kind}): impulse "
-                         f"{event.impulse:.6g} N s, {event.energy_lost:.6g} J lost", Fmi2Status.ok)
-        if self.model.cable_model == RIGID:
-            self.warn_on_onset("slack", slack, f"t = {t:.6g} s: cable tension {t_min:.4g} N <= 0: the rigid rod "
-                               "pushes here, where a cable would go slack (cable_model = 1 models that)")
+def slave_of(component):
+    """The FMU class of a component: the generic adapter bound to it, named
+    as the FMU's model identifier (the component class's name)."""
+    return type(component.__name__, (ComponentSlave,), {
+        "COMPONENT": component, "PORTS": component.PORTS, "description": component.description,
+        "__module__": component.__module__.rsplit(".", 1)[0] + ".fmu",
+        "__doc__": f"The pythonfmu slave of :class:`{component.__module__}.{component.__name__}`.",
+    })

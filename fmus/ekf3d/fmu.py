@@ -1,49 +1,5 @@
-"""pythonfmu adapter of the spatial swing EKF: both angles from both measurements, the thrust and the attitude."""
-from ..cable import MASS_PARAMETERS, hover_thrust
-from ..fmi_slave import ComponentSlave, Port, parameter_ports
-from . import model
+"""The FMU of :class:`.component.CableAngleEKF3D`: the generic adapter bound to it."""
+from ..fmi_slave import slave_of
+from .component import CableAngleEKF3D
 
-#: the thrust held before the first command: the plant's hover at its default masses
-_HOVER_THRUST = hover_thrust(*(p.default for p in MASS_PARAMETERS if p.name in ("m_Q", "m_l", "g")))
-
-_INPUTS = (("phi_l_meas", "rad", "measured longitudinal swing angle"),
-           ("theta_l_meas", "rad", "measured lateral swing angle"),
-           ("u1", "N", "thrust command held over the step (from the controller)"),
-           ("phi", "rad", "quad roll"), ("theta", "rad", "quad pitch"), ("psi", "rad", "quad yaw"))
-_OUTPUTS = (("phi_l_hat", "rad", "estimated longitudinal swing angle"),
-            ("phi_l_dot_hat", "rad/s", "estimated longitudinal swing rate"),
-            ("theta_l_hat", "rad", "estimated lateral swing angle"),
-            ("theta_l_dot_hat", "rad/s", "estimated lateral swing rate"),
-            ("P_phi_l", "rad2", "posterior variance of phi_l"),
-            ("P_phi_l_dot", "rad2/s2", "posterior variance of phi_l_dot"),
-            ("P_theta_l", "rad2", "posterior variance of theta_l"),
-            ("P_theta_l_dot", "rad2/s2", "posterior variance of theta_l_dot"),
-            ("phi_l_ddot_hat", "rad/s2", "longitudinal swing acceleration of the filter model"),
-            ("theta_l_ddot_hat", "rad/s2", "lateral swing acceleration of the filter model"))
-
-PORTS = parameter_ports(model.PARAMETERS) + tuple(
-    Port(name, "input", _HOVER_THRUST if name == "u1" else 0.0, unit, meaning) for name, unit, meaning in _INPUTS
-) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _OUTPUTS)
-
-
-class CableAngleEKF3D(ComponentSlave):
-    description = "Extended Kalman filter of both payload swing angles, driven by the thrust and the attitude"
-    PORTS = PORTS
-
-    def start(self):
-        self.filter = model.CableAngleEKF3D(**{p.name: getattr(self, p.name) for p in model.PARAMETERS})
-        self.filter.start(self.start_time, *self._inputs_now())
-        self._publish()
-
-    def step(self, t, dt):
-        self.filter.advance(t, dt, *self._inputs_now())
-        self._publish()
-
-    def _inputs_now(self):
-        return tuple(getattr(self, name) for name in model.INPUT_NAMES)
-
-    def _publish(self):
-        f = self.filter
-        (self.phi_l_hat, self.phi_l_dot_hat, self.theta_l_hat, self.theta_l_dot_hat) = f.estimates
-        (self.P_phi_l, self.P_phi_l_dot, self.P_theta_l, self.P_theta_l_dot) = f.variances
-        self.phi_l_ddot_hat, self.theta_l_ddot_hat = f.accelerations
+CableAngleEKF3D = slave_of(CableAngleEKF3D)

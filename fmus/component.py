@@ -1,0 +1,96 @@
+"""The one contract every component keeps (its template: ``fmus/template/``).
+
+A component is a plain Python class, importable and testable without FMI,
+that is the *whole* component: everything its FMU does (sensor noise, drag,
+the rotor mixer, the cable's events, command filters, estimates) and nothing
+of FMI.  It declares
+
+- ``PORTS``: its FMI variables (:class:`~fmus.ports.Port`): the parameters
+  first (what the constructor takes, by name), then the inputs and outputs;
+- ``description``: one line, the FMU's description;
+
+and implements
+
+- ``__init__(**parameters)``: every parameter port's value, by name; bad
+  values raise :class:`~fmus.checks.ModelInputError` naming the value;
+- ``start(t, inputs) -> outputs``: at the end of initialization, with the
+  inputs' values at the start time ``t``; returns every output by name;
+- ``step(t, dt, inputs) -> outputs``: from ``t`` to ``t + dt`` with the
+  inputs held over the step (zero-order hold, as every master here holds
+  them); returns every output at ``t + dt``.
+
+``inputs`` and ``outputs`` are dicts keyed by port name.  Messages for the
+user (a cable event, a saturation) go through :meth:`Component.note` and
+:meth:`Component.warn_on_onset`; whoever runs the component (the FMU
+adapter, ``cosim/runner.py``) collects them with :meth:`Component.messages`.
+
+The FMU is built from this class by one generic adapter
+(``fmus/fmi_slave.py``); the systems run over these classes without FMI by
+one runner (``cosim/runner.py``).
+"""
+import math
+
+from .checks import ModelInputError
+
+INFO, WARNING = "info", "warning"
+
+#: The communication step every component is discretized for (s).
+STEP_SIZE = 0.01
+
+
+class Component:
+    PORTS = ()
+    description = ""
+
+    # -- what a component implements ---------------------------------------------
+    def start(self, t, inputs):
+        raise NotImplementedError
+
+    def step(self, t, dt, inputs):
+        raise NotImplementedError
+
+    # -- messages ------------------------------------------------------------------
+    def note(self, text, level=INFO):
+        self.__dict__.setdefault("_messages", []).append((level, text))
+
+    def warn_on_onset(self, key, active, text):
+        """Warn with ``text`` when condition ``key`` becomes true, once per
+        episode (a slack rod, saturated rotors)."""
+        episodes = self.__dict__.setdefault("_episodes", set())
+        if active and key not in episodes:
+            self.note(text, WARNING)
+        (episodes.add if active else episodes.discard)(key)
+
+    def messages(self):
+        """The messages noted since the last call, oldest first."""
+        return self.__dict__.pop("_messages", [])
+
+    # -- the interface as data --------------------------------------------------------
+    @classmethod
+    def ports(cls, causality):
+        return tuple(p for p in cls.PORTS if p.causality == causality)
+
+    @classmethod
+    def defaults(cls):
+        """Every parameter port's start value, by name."""
+        return {p.name: p.start for p in cls.ports("parameter")}
+
+    @classmethod
+    def start_inputs(cls):
+        return {p.name: p.start for p in cls.ports("input")}
+
+
+def check_parameter_values(component, values):
+    """Every Real parameter finite (the model checks its own bounds)."""
+    for port in component.ports("parameter"):
+        value = values[port.name]
+        if port.type == "Real" and not math.isfinite(value):
+            raise ModelInputError(f"invalid parameter: {port.name} must be finite, got {value!r}")
+
+
+def check_input_values(component, inputs, t):
+    """Every Real input finite, with the time of the step in the message."""
+    for port in component.ports("input"):
+        value = inputs[port.name]
+        if port.type == "Real" and not math.isfinite(value):
+            raise ModelInputError(f"input {port.name} must be finite, got {value!r} (step from t = {t:.6g} s)")

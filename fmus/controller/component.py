@@ -1,0 +1,40 @@
+"""The payload controller as a component (:mod:`fmus.component`)."""
+from ..cable import hover_thrust
+from ..component import Component
+from ..ports import Port, parameter_ports
+from . import model
+from .model import DEFAULTS, INPUT_NAMES
+
+_INPUT_UNITS = ("m", "m", "m/s", "m/s", "rad", "rad/s", "rad", "rad/s")
+_INPUT_MEANING = ("quad position along x", "quad altitude", "quad velocity along x",
+                  "quad vertical velocity", "quad pitch", "quad pitch rate",
+                  "swing angle (estimated or true)", "swing rate (estimated or true)")
+
+PORTS = parameter_ports(model.PARAMETERS) + tuple(
+    Port(name, "input", 0.0, unit, meaning) for name, unit, meaning in zip(INPUT_NAMES, _INPUT_UNITS, _INPUT_MEANING)
+) + (
+    Port("u1", "output", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N", "total thrust command", depends_on=()),
+    Port("tau_y", "output", 0.0, "N.m", "pitch torque command", depends_on=()),
+    Port("theta_d", "output", 0.0, "rad", "desired pitch (bounded by theta_max)", depends_on=()),
+    Port("x_d", "output", 0.0, "m", "shaped commanded position along x", depends_on=()),
+    Port("z_d", "output", 0.0, "m", "shaped commanded altitude", depends_on=()),
+)
+
+
+class PayloadController(Component):
+    description = "Passivity-based position and swing control with a backstepping pitch loop"
+    PORTS = PORTS
+
+    def __init__(self, **parameters):
+        self.controller = model.PayloadController(**parameters)
+
+    def start(self, t, inputs):
+        return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES)))
+
+    def step(self, t, dt, inputs):
+        return self._outputs(self.controller.control(t + dt, tuple(inputs[name] for name in INPUT_NAMES)))
+
+    def _outputs(self, commands):
+        u1, tau_y, theta_d = commands
+        reference = self.controller.reference_now  # evaluated at t by the control law
+        return {"u1": u1, "tau_y": tau_y, "theta_d": theta_d, "x_d": reference[0], "z_d": reference[3]}

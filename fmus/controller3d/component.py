@@ -1,0 +1,61 @@
+"""The spatial payload controller as a component (:mod:`fmus.component`)."""
+from ..cable import hover_thrust
+from ..component import Component
+from ..ports import Port, parameter_ports
+from . import model
+from .model import DEFAULTS, INPUT_NAMES
+
+_INPUTS = dict(
+    x_Q=("m", "quad position along x"),
+    y_Q=("m", "quad position along y"),
+    z_Q=("m", "quad altitude (z up)"),
+    vx_Q=("m/s", "quad velocity along x"),
+    vy_Q=("m/s", "quad velocity along y"),
+    vz_Q=("m/s", "quad vertical velocity"),
+    phi=("rad", "quad roll (Z-Y-X Euler angles)"),
+    theta=("rad", "quad pitch"),
+    psi=("rad", "quad yaw"),
+    phi_dot=("rad/s", "roll-angle rate"),
+    theta_dot=("rad/s", "pitch-angle rate"),
+    psi_dot=("rad/s", "yaw-angle rate"),
+    phi_l=("rad", "longitudinal swing angle, about y (estimated or true)"),
+    phi_l_dot=("rad/s", "longitudinal swing rate (estimated or true)"),
+    theta_l=("rad", "lateral swing angle, about x (estimated or true)"),
+    theta_l_dot=("rad/s", "lateral swing rate (estimated or true)"),
+)
+
+PORTS = parameter_ports(model.PARAMETERS) + tuple(
+    Port(name, "input", 0.0, *_INPUTS[name]) for name in INPUT_NAMES
+) + (
+    Port("u1", "output", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N", "total thrust command",
+         depends_on=()),
+    Port("tau_x", "output", 0.0, "N.m", "roll torque command, body frame", depends_on=()),
+    Port("tau_y", "output", 0.0, "N.m", "pitch torque command, body frame", depends_on=()),
+    Port("tau_z", "output", 0.0, "N.m", "yaw torque command, body frame", depends_on=()),
+    Port("theta_d", "output", 0.0, "rad", "desired pitch (tilt bounded by theta_max)", depends_on=()),
+    Port("phi_d", "output", 0.0, "rad", "desired roll (tilt bounded by theta_max)", depends_on=()),
+    Port("x_d", "output", 0.0, "m", "shaped commanded position along x", depends_on=()),
+    Port("y_d", "output", 0.0, "m", "shaped commanded position along y", depends_on=()),
+    Port("z_d", "output", 0.0, "m", "shaped commanded altitude", depends_on=()),
+)
+
+
+class PayloadController3D(Component):
+    description = "Passivity-based 3D position and swing control with backstepping roll, pitch and yaw loops"
+    PORTS = PORTS
+
+    def __init__(self, **parameters):
+        self.controller = model.PayloadController3D(**parameters)
+
+    def start(self, t, inputs):
+        return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES)), t)
+
+    def step(self, t, dt, inputs):
+        t_end = t + dt
+        return self._outputs(self.controller.control(t_end, tuple(inputs[name] for name in INPUT_NAMES)), t_end)
+
+    def _outputs(self, commands, t):
+        u1, tau_x, tau_y, tau_z, theta_d, phi_d = commands
+        reference = self.controller.reference(t)
+        return {"u1": u1, "tau_x": tau_x, "tau_y": tau_y, "tau_z": tau_z, "theta_d": theta_d, "phi_d": phi_d,
+                "x_d": reference[0], "y_d": reference[3], "z_d": reference[6]}

@@ -1,0 +1,34 @@
+"""The swing-angle ESO as a component (:mod:`fmus.component`): the CDKF's ports."""
+from ..component import Component
+from ..ports import Port, parameter_ports
+from . import model
+
+PORTS = parameter_ports(model.PARAMETERS) + (
+    Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
+    Port("phi_l_hat", "output", 0.0, "rad", "estimated swing angle", depends_on=()),
+    Port("phi_l_dot_hat", "output", 0.0, "rad/s", "estimated swing rate", depends_on=()),
+    Port("phi_l_ddot_hat", "output", 0.0, "rad/s2", "estimated swing acceleration, -(g/l) phi_l_hat + d_hat", depends_on=()),
+    Port("d_hat", "output", 0.0, "rad/s2", "estimated total disturbance on the swing acceleration", depends_on=()),
+)
+
+
+class CableAngleESO(Component):
+    description = "Extended state observer of the payload swing angle, rate and disturbance"
+    PORTS = PORTS
+
+    def __init__(self, **parameters):
+        self.observer = model.CableAngleESO(**parameters)
+
+    def start(self, t, inputs):
+        self.observer.start(t, inputs["phi_l_meas"])
+        return self._outputs()
+
+    def step(self, t, dt, inputs):
+        self.observer.advance(t, dt, inputs["phi_l_meas"])
+        return self._outputs()
+
+    def _outputs(self):
+        o = self.observer
+        phi_l_hat, phi_l_dot_hat, d_hat = o.x
+        return {"phi_l_hat": phi_l_hat, "phi_l_dot_hat": phi_l_dot_hat, "phi_l_ddot_hat": o.phi_l_ddot_hat,
+                "d_hat": d_hat}
