@@ -23,24 +23,14 @@ import zipfile
 from pathlib import Path
 from typing import NamedTuple
 
-from fmus import build_python
+from fmus import build_python, registry
 from fmus.fmi_slave import STEP_SIZE
 
 ROOT = Path(__file__).resolve().parent
 FMUS = ROOT / "fmus"
 
-#: component folder -> (model identifier, package name inside the FMU)
-COMPONENTS = {
-    "plant": ("QuadPayloadPlant", "quadpayload_plant"),
-    "estimator": ("CableAngleCDKF", "quadpayload_cdkf"),
-    "controller": ("PayloadController", "quadpayload_controller"),
-    "eso": ("CableAngleESO", "quadpayload_eso"),
-    "ekf": ("CableAngleEKF", "quadpayload_ekf"),
-    "ekf3d": ("CableAngleEKF3D", "quadpayload_ekf3d"),
-    "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
-    "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
-    "wind": ("WindField", "quadpayload_wind"),
-}
+#: component folder -> (model identifier, package name inside the FMU): fmus/registry.py
+COMPONENTS = registry.COMPONENTS
 #: What every FMU carries of fmus/ besides what its component imports (see shared_modules).
 ALWAYS_SHARED = ("build_python.py", "fmi_slave.py")
 #: Build-time code that must not go into an FMU (derive.py imports sympy).

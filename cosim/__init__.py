@@ -1,5 +1,21 @@
-"""Co-simulation of the quad-payload FMUs: the master, the system, the cases."""
-from .cases import CASES, get_case
-from .master import ConfigurationError, CosimError, Master, Result
+"""Co-simulation of the quad-payload components: the systems, the cases, the masters.
 
-__all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result"]
+``import cosim`` loads no FMI library: the pure parts (cases, systems,
+metrics, the runner over the pure models) work without fmpy; ``Master``
+(fmpy) is loaded when it is first asked for.
+"""
+from .cases import CASES, get_case
+from .errors import ConfigurationError, CosimError
+from .results import Result
+
+__all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner"]
+
+
+def __getattr__(name):
+    if name == "Master":
+        from .master import Master
+        return Master
+    if name == "Runner":
+        from .runner import Runner
+        return Runner
+    raise AttributeError(f"module 'cosim' has no attribute {name!r}")

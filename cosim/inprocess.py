@@ -1,31 +1,37 @@
-"""The systems of :mod:`cosim.system`, stepped in-process over the pure model classes.
-
-Plain Python loops with no FMI in between, in exactly the master's
-Gauss-Seidel order: plant to t_k+1, measure, estimators, controller.  They are
-the references the FMU co-simulation is tested against (same numbers to
-1e-12) and the floor the FMI layer adds to.
+"""The systems of :mod:`cosim.system` over the pure models, in the shapes the
+tests and benchmarks use: thin views of :class:`cosim.runner.Runner`, which
+steps the components as the master steps their FMUs (no hand-written loops:
+the ones that were here had drifted from the FMUs, see the architecture issue).
 """
 import math
 
 import numpy as np
 
-from cosim import validate
-from fmus.air import AIR_PARAMETERS, Drag
-from fmus.controller.model import PayloadController
-from fmus.controller3d.model import PayloadController3D
-from fmus.ekf.model import CableAngleEKF
-from fmus.ekf3d.model import CableAngleEKF3D
-from fmus.estimator.model import CableAngleCDKF
-from fmus.cable import CABLE_PARAMETERS
-from fmus.plant.model import PARAMETERS, STATE_NAMES, SUBSTEPS, PlanarPlant
-from fmus.sensors import CableAngleSensor
-from fmus.plant3d.model import PARAMETERS as PARAMETERS_3D, STATE_NAMES as STATE_NAMES_3D, SpatialPlant
-from fmus.wind.model import WindField
+from cosim.runner import Runner
+from cosim.system import PLANAR, PLANAR_WIND, SPATIAL
+from fmus.plant3d.model import STATE_NAMES as STATE_NAMES_3D
+from fmus.plant.model import STATE_NAMES
 
-_PLANT_PARAMETERS = tuple(p.name for p in PARAMETERS + CABLE_PARAMETERS)
 COLUMNS = ("time",) + tuple(f"plant.{n}" for n in STATE_NAMES) + (
     "plant.phi_l_meas", "estimator.phi_l_hat", "estimator.phi_l_dot_hat",
     "controller.u1", "controller.tau_y", "controller.theta_d")
+_WIND = tuple(f"wind.{n}" for n in ("wind_x", "wind_y", "wind_z"))
+
+
+def run_system(system, stop_time, parameters=None, estimator=None, plant=None, step_size=0.01, observe=None):
+    """``system`` with the chosen variants over the pure models: its Result
+    (every output of every instance, the master's columns)."""
+    files = system.fmu_files(estimator=estimator, plant=plant)
+    runner = Runner(files, system.wiring(estimator=estimator, plant=plant), system.order, step_size=step_size)
+    parameters = {name: values for name, values in (parameters or {}).items() if name in files}
+    result = runner.run(stop_time, parameters, observe=observe)
+    if result.error is not None:
+        raise ValueError(result.error)
+    return result
+
+
+def _columns(result, names):
+    return np.column_stack([result.column(name) for name in names])
 
 
 def run_planar(stop_time, parameters=None, estimator="cdkf"):
@@ -36,71 +42,20 @@ def run_planar(stop_time, parameters=None, estimator="cdkf"):
 def run_planar_wind(stop_time, parameters=None, estimator="cdkf"):
     """The planar system in the wind: ``(columns, data)``, :data:`COLUMNS` and the wind."""
     data = run_inprocess(stop_time, parameters, estimator=estimator, wind=True)
-    return list(COLUMNS) + [f"wind.{n}" for n in ("wind_x", "wind_y", "wind_z")], data
+    return list(COLUMNS) + list(_WIND), data
 
 
 def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", wind=False):
-    """The planar system: an array with the :data:`COLUMNS` at every communication point.
-
-    With ``wind``, the system in the wind (``parameters["wind"]`` for the
-    wind field, the drag parameters among the plant's), stepped as the master
-    does, wind last: the plant holds the wind of t_k over the step; the
-    wind's three outputs are the last columns."""
-    parameters = parameters or {}
-    p_plant = dict(parameters.get("plant", {}))
-    plant = PlanarPlant(**{k: p_plant[k] for k in _PLANT_PARAMETERS if k in p_plant})
-    forces = None
-    if wind:
-        field = WindField(**parameters.get("wind", {}))
-        drag = Drag(**{p.name: p_plant[p.name] for p in AIR_PARAMETERS if p.name in p_plant})
-        gust = field.start()
-        forces = drag.forces((gust[0], gust[2]))
-    sensor = CableAngleSensor(p_plant.get("phi_l_noise_std", 0.1), p_plant.get("noise_seed", 0))
-    ekf = estimator == "ekf"
-    # The EKF also takes the pitch and the thrust held over the step.
-    filt = (CableAngleEKF if ekf else CableAngleCDKF)(**parameters.get("estimator", {}))
-    controller = PayloadController(**parameters.get("controller", {}))
-    state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES)
-    n = validate.number_of_steps(0.0, stop_time, step_size)
-    out = np.empty((n + 1, len(COLUMNS) + (3 if wind else 0)))
-    truth = estimator == "truth"
-
-    def measurements(s):
-        phi, phi_dot = (s[2], s[6]) if truth else (filt.m0, filt.m1)
-        return (s[0], s[1], s[4], s[5], s[3], s[7], phi, phi_dot)
-
-    y = sensor.measure(state[2])
-    if ekf:  # the controller's u1 at initialization is its output's start value, the hover thrust
-        filt.start(0.0, y, state[3], controller.M * controller.g)
-    else:
-        filt.start(0.0, y)
-    u1, tau_y, theta_d = controller.start(0.0, measurements(state))
-    out[0, :len(COLUMNS)] = (0.0,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
-    motion, events = plant.motion(state), []
-    motion.settle(plant.system(u1, tau_y, forces, phi_ref=state[2]), 0.0, events)
-    if wind:
-        out[0, len(COLUMNS):] = gust
-    for k in range(n):
-        t = k * step_size
-        system = plant.system(u1, tau_y, forces, phi_ref=state[2])
-        motion.advance(system, t, step_size, SUBSTEPS, events)
-        state, _ = plant.outputs(motion, system.phi_ref)
-        y = sensor.measure(state[2])
-        if ekf:
-            filt.advance(t, step_size, y, state[3], u1)
-        else:
-            filt.advance(t, step_size, y)
-        u1, tau_y, theta_d = controller.control(t + step_size, measurements(state))
-        out[k + 1, :len(COLUMNS)] = ((k + 1) * step_size,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
-        if wind:
-            gust = out[k + 1, len(COLUMNS):] = field.advance(step_size)
-            forces = drag.forces((gust[0], gust[2]))
-    return out
+    """The planar system (``wind``: in the wind): an array with the :data:`COLUMNS`
+    (and the wind's three outputs last) at every communication point."""
+    result = run_system(PLANAR_WIND if wind else PLANAR, stop_time, parameters, estimator, step_size=step_size)
+    return _columns(result, COLUMNS + (_WIND if wind else ()))
 
 
 # -- the spatial system --------------------------------------------------------------------
 S = {name: i for i, name in enumerate(STATE_NAMES_3D)}
-_PLANT_KEYS_3D = tuple(p.name for p in PARAMETERS_3D + CABLE_PARAMETERS)
+#: the spatial plant's output names of its states (velocities under the planar plant's names)
+_STATE_OUTPUTS_3D = tuple({"x_Q_dot": "vx_Q", "y_Q_dot": "vy_Q", "z_Q_dot": "vz_Q"}.get(n, n) for n in STATE_NAMES_3D)
 
 
 def meas3(state, swing=None):
@@ -118,82 +73,38 @@ CASE3_PLANT = {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0)}
 
 
 def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=None, noise_seed=0,
-                        noise_std=(0.1, 0.1), step_size=0.01):
+                       noise_std=(0.1, 0.1), step_size=0.01):
     """Case 3 (or any initial state, via ``plant``: ``<state>_0`` values and
-    plant parameters) with the spatial plant, two CDKF instances (phi_l from
-    the plant's channel-0 sensor, theta_l from its channel-1 sensor, as
-    ``QuadPayloadPlant3D`` measures them) and the 3D controller, stepped as the
-    FMU master does: plant to t_k+1, measure, estimators, controller.
+    plant parameters) with the spatial plant, two CDKF instances and the 3D
+    controller (or the chosen estimator).
 
     Returns ``(time, states, commands, estimates, tension_min)``: arrays of
-    shape (n+1,), (n+1, 16), (n+1, 6) (:data:`model3d.OUTPUT_NAMES`),
-    (n+1, 4) (phi_l_hat, phi_l_dot_hat, theta_l_hat, theta_l_dot_hat) and (n,)
+    shape (n+1,), (n+1, 16), (n+1, 6) (the controller's u1, tau_x, tau_y,
+    tau_z, theta_d, phi_d), (n+1, 4) (the swing estimates the controller
+    gets: phi_l_hat, phi_l_dot_hat, theta_l_hat, theta_l_dot_hat) and (n,)
     (smallest taut cable tension within each step).
     """
     p_plant = dict(CASE3_PLANT if plant is None else plant)
-    spatial = SpatialPlant(**{k: p_plant[k] for k in _PLANT_KEYS_3D if k in p_plant})
-    sensor_phi = CableAngleSensor(noise_std[0], noise_seed)
-    sensor_theta = CableAngleSensor(noise_std[1], noise_seed, channel=1, name="theta_l_noise_std")
-    cdkf_phi, cdkf_theta = CableAngleCDKF(), CableAngleCDKF()
-    ctrl = PayloadController3D(**(controller or {}))
-    state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES_3D)
-    truth = estimator == "truth"
-    if estimator not in ("cdkf", "truth", "ekf"):
-        raise ValueError(estimator)
-    # The 3D EKF estimates both swings from both angles, the thrust and the attitude.
-    ekf = CableAngleEKF3D() if estimator == "ekf" else None
-
-    def attitude(s):
-        return s[S["phi"]], s[S["theta"]], s[S["psi"]]
-
-    def estimates():
-        if ekf is not None:
-            return ekf.estimates
-        return (cdkf_phi.m0, cdkf_phi.m1, cdkf_theta.m0, cdkf_theta.m1)
-
-    def measurements(s):
-        return meas3(s, None if truth else estimates())
-
-    n = validate.number_of_steps(0.0, stop_time, step_size)
-    states, commands, est = np.empty((n + 1, 16)), np.empty((n + 1, 6)), np.empty((n + 1, 4))
-    tension = np.empty(n)
-    y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
-    cdkf_phi.start(0.0, y_phi)
-    cdkf_theta.start(0.0, y_theta)
-    if ekf is not None:  # the controller's u1 at initialization: its output's start value, the hover thrust
-        ekf.start(0.0, y_phi, y_theta, (ctrl.m_Q + ctrl.m_l) * ctrl.g, *attitude(state))
-    u = ctrl.start(0.0, measurements(state))
-    states[0], commands[0], est[0] = state, u, estimates()
-    motion, events = spatial.motion(state), []
-    motion.settle(spatial.system(u[:4], phi_ref=state[S["phi_l"]]), 0.0, events)
-    for k in range(n):
-        t = k * step_size
-        system = spatial.system(u[:4], phi_ref=state[S["phi_l"]])
-        tension[k] = motion.advance(system, t, step_size, SUBSTEPS, events)[0]
-        state, _ = spatial.outputs(motion, system.phi_ref)
-        y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
-        cdkf_phi.advance(t, step_size, y_phi)
-        cdkf_theta.advance(t, step_size, y_theta)
-        if ekf is not None:
-            ekf.advance(t, step_size, y_phi, y_theta, u[0], *attitude(state))
-        u = ctrl.control(t + step_size, measurements(state))
-        states[k + 1], commands[k + 1], est[k + 1] = state, u, estimates()
-    return np.arange(n + 1) * step_size, states, commands, est, tension
+    p_plant.update(noise_seed=noise_seed, phi_l_noise_std=noise_std[0], theta_l_noise_std=noise_std[1])
+    parameters = {"plant": p_plant, "controller": dict(controller or {})}
+    tension = []
+    result = run_system(SPATIAL, stop_time, parameters, estimator, step_size=step_size,
+                        observe=lambda k, models: tension.append(models["plant"].tension_min))
+    states = _columns(result, [f"plant.{n}" for n in _STATE_OUTPUTS_3D])
+    commands = _columns(result, [f"controller.{n}" for n in ("u1", "tau_x", "tau_y", "tau_z", "theta_d", "phi_d")])
+    lateral = "estimator" if estimator == "ekf" else "estimator_lat"
+    lateral_names = ("theta_l_hat", "theta_l_dot_hat") if estimator == "ekf" else ("phi_l_hat", "phi_l_dot_hat")
+    estimates = _columns(result, ["estimator.phi_l_hat", "estimator.phi_l_dot_hat"]
+                         + [f"{lateral}.{n}" for n in lateral_names])
+    return result.column("time"), states, commands, estimates, np.array(tension)
 
 
 def run_spatial(stop_time, parameters=None, estimator="cdkf", step_size=0.01):
     """The spatial system with the master's column names (a subset of them):
     ``(columns, data)``."""
-    parameters = parameters or {}
-    p_plant = dict(parameters.get("plant", {}))
-    seed = int(p_plant.pop("noise_seed", 0))
-    noise = (p_plant.pop("phi_l_noise_std", 0.1), p_plant.pop("theta_l_noise_std", 0.1))
-    t, states, commands, est, _ = run_spatial_arrays(stop_time, estimator, p_plant, parameters.get("controller"),
-                                                     seed, noise, step_size)
-    fmu_name = {"x_Q_dot": "vx_Q", "y_Q_dot": "vy_Q", "z_Q_dot": "vz_Q"}  # the FMU's output names
-    columns = (["time"] + [f"plant.{fmu_name.get(n, n)}" for n in STATE_NAMES_3D]
-               + ["controller.u1", "controller.tau_x", "controller.tau_y", "controller.tau_z",
-                  "controller.theta_d", "controller.phi_d"]
+    result = run_system(SPATIAL, stop_time, parameters, estimator, step_size=step_size)
+    columns = (["time"] + [f"plant.{n}" for n in _STATE_OUTPUTS_3D]
+               + [f"controller.{n}" for n in ("u1", "tau_x", "tau_y", "tau_z", "theta_d", "phi_d")]
                + ["estimator.phi_l_hat", "estimator.phi_l_dot_hat",
                   "estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat"])
-    return columns, np.column_stack([t, states, commands, est])
+    return columns, _columns(result, columns)

@@ -21,7 +21,6 @@ thus costs little more than the FMUs' own calls: see benchmarks/README.md.
 """
 import ctypes
 import time
-from typing import List, NamedTuple, Optional
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
@@ -30,25 +29,10 @@ from cosim import validate
 from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
 from cosim.exchange import Exchange, by_kind
 from cosim.loading import Component
+from cosim.results import Result  # noqa: F401  (part of the master's API)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
-
-
-class Result(NamedTuple):
-    columns: List[str]
-    data: np.ndarray  # one row per completed communication point
-    error: Optional[str]
-    wall_time: float
-    messages: List[str]  # everything the FMUs logged, as "instance: status: text"
-
-    @property
-    def warnings(self):
-        """The logged warnings (the errors are summed up in ``error``)."""
-        return [m for m in self.messages if m.split(": ", 2)[1] == "warning"]
-
-    def column(self, name):
-        return self.data[:, self.columns.index(name)]
 
 
 def number_of_steps(start_time, stop_time, step_size):

@@ -1,8 +1,25 @@
 """Writing and judging results: output folders, CSV files and the cases' metrics."""
 import tempfile
 from pathlib import Path
+from typing import List, NamedTuple, Optional
 
 import numpy as np
+
+
+class Result(NamedTuple):
+    columns: List[str]
+    data: np.ndarray  # one row per completed communication point
+    error: Optional[str]
+    wall_time: float
+    messages: List[str]  # everything the FMUs logged, as "instance: status: text"
+
+    @property
+    def warnings(self):
+        """The logged warnings (the errors are summed up in ``error``)."""
+        return [m for m in self.messages if m.split(": ", 2)[1] == "warning"]
+
+    def column(self, name):
+        return self.data[:, self.columns.index(name)]
 
 
 class OutputError(ValueError):

@@ -11,7 +11,7 @@ here, in one place: an instance, its connections, or a variant.
 from pathlib import Path
 from typing import Callable, Dict, NamedTuple, Optional, Tuple
 
-from fmus.fmi_slave import STEP_SIZE  # noqa: F401  (one definition, the FMUs' own)
+from fmus.component import STEP_SIZE  # noqa: F401  (one definition, the components' own)
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD_DIR = ROOT / "build"

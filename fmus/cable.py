@@ -343,6 +343,7 @@ class CablePlant(Component):
 
     def cable_outputs(self, result, events, t, outputs):
         t_min, slack, tension = result
+        self.tension_min = t_min  # the smallest taut tension within the step (not a port)
         outputs["cable_tension"], outputs["cable_slack"] = tension, slack
         for event in events:
             if event.kind == "slack":

@@ -30,6 +30,13 @@ class Port(NamedTuple):
     #: step or at initialization, never when an input is set: ``()``.
     depends_on: Optional[Tuple[str, ...]] = None
 
+    @property
+    def variability(self):
+        """As the generic adapter declares it: parameters fixed, Reals continuous, the rest discrete."""
+        if self.causality == "parameter":
+            return "fixed"
+        return "continuous" if self.type == "Real" else "discrete"
+
 
 def parameter_ports(declarations):
     """The FMI parameters of a component's :class:`~fmus.checks.Parameter`

@@ -1,0 +1,174 @@
+"""One runner over the pure models: any system of :mod:`cosim.system`, no FMI.
+
+It takes the same arguments and returns the same :class:`~cosim.results.Result`
+as :class:`cosim.master.Master`, and steps the components
+(``fmus/<name>/component.py``) exactly as the master steps their FMUs: the
+same initialization (Gauss-Seidel: each component leaves initialization with
+the outputs of the ones before it; Jacobi: all with every output's start
+value), the same order, the inputs held over each step, the values passed as
+FMI passes them (Reals as floats, Integers as ints, Booleans as bools).  So
+its numbers are the FMU co-simulation's (tests/test_runner.py, to the bit),
+at the cost of the models alone: ``run.py --master python``.
+
+It runs only the project's own components: an FMU from elsewhere has no
+Python class to run (swap it in with the fmpy master).
+"""
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cosim import validate
+from cosim.errors import ConfigurationError
+from cosim.results import Result
+from fmus.checks import ModelInputError
+from fmus.component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
+from fmus.registry import component_class
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+_CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+
+
+class _Failure(Exception):
+    def __init__(self, instance, when, detail):
+        super().__init__(f"{instance} failed {when}: {detail}")
+
+
+class Runner:
+    """Fixed-step runner over named component instances (``fmus``: instance -> FMU file)."""
+
+    def __init__(self, fmus, connections, order=None, step_size=STEP_SIZE, algorithm="gauss-seidel"):
+        if algorithm not in ALGORITHMS:
+            raise ConfigurationError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
+        if not step_size > 0:
+            raise ConfigurationError(f"step size must be > 0, got {step_size!r}")
+        self.step_size, self.algorithm = float(step_size), algorithm
+        self.order = list(order or fmus)
+        if sorted(self.order) != sorted(fmus):
+            raise ConfigurationError(f"the order {self.order} must name each instance of {sorted(fmus)} once")
+        self.classes, self.paths = {}, {}
+        for name, fmu in fmus.items():
+            try:
+                self.classes[name] = component_class(Path(fmu).stem)
+            except KeyError as error:
+                raise ConfigurationError(f"{name}: the python master runs the project's components only: "
+                                         f"{error.args[0]}; run this one with --master fmpy") from None
+            self.paths[name] = Path(fmu).name
+        self.variables = {name: {p.name: p for p in cls.PORTS} for name, cls in self.classes.items()}
+        self.connections = [tuple(c) for c in connections]
+        problems = validate.connection_problems(self.variables, self.paths, self.connections)
+        if problems:
+            raise ConfigurationError("the components do not fit the system's connections:\n  " + "\n  ".join(problems))
+
+    def run(self, stop_time, parameters=None, start_time=0.0, record=None, observe=None):
+        """Run from ``start_time`` to ``stop_time``; always returns a Result.
+        ``observe(k, models)``, if given, is called after each step ``k``
+        with the component objects by instance (what no port shows: the
+        plant's smallest tension within the step, say)."""
+        parameters = parameters or {}
+        problems = validate.parameter_problems(self.variables, self.paths, parameters)
+        if problems:
+            raise ConfigurationError("cannot set:\n  " + "\n  ".join(problems))
+        try:
+            n_steps = validate.number_of_steps(start_time, stop_time, self.step_size)
+        except ValueError as error:
+            raise ConfigurationError(str(error)) from None
+        columns = ["time"] + [f"{name}.{p.name}" for name in self.order for p in self.classes[name].ports("output")]
+        if record is not None:
+            missing = [r for r in record if r not in set(columns[1:])]
+            if missing:
+                raise ConfigurationError(f"cannot record {', '.join(missing)}: not an output of any instance")
+            columns = ["time"] + list(record)
+        wall_start = time.perf_counter()
+        self.messages, current = [], {}
+        data = np.full((n_steps + 1, len(columns)), np.nan)
+        data[:, 0] = start_time + np.arange(n_steps + 1) * self.step_size
+        rows, error = 0, None
+        wires = {name: [(validate.split_port(t)[1], s) for s, t in self.connections if t.startswith(name + ".")]
+                 for name in self.order}
+        try:
+            models, inputs = self._initialize(parameters, start_time, current, wires)
+            data[0, 1:] = [current[c] for c in columns[1:]]
+            rows = 1
+            h = self.step_size
+            for k in range(n_steps):
+                t = start_time + k * h
+                if self.algorithm == "jacobi":
+                    snapshot = dict(current)
+                    for name in self.order:
+                        self._write(name, inputs[name], wires[name], snapshot)
+                    for name in self.order:
+                        self._step(name, models[name], t, h, inputs[name], current)
+                else:
+                    for name in self.order:
+                        self._write(name, inputs[name], wires[name], current)
+                        self._step(name, models[name], t, h, inputs[name], current)
+                data[k + 1, 1:] = [current[c] for c in columns[1:]]
+                rows = k + 2
+                if observe is not None:
+                    observe(k, models)
+        except _Failure as failure:
+            error = str(failure)
+        return Result(columns, data[:rows], error, time.perf_counter() - wall_start, self.messages)
+
+    # -- the parts of a run --------------------------------------------------------------
+    def _initialize(self, parameters, t0, current, wires):
+        models, inputs = {}, {}
+        for name in self.order:
+            cls = self.classes[name]
+            given = parameters.get(name, {})
+            inputs[name] = {p.name: _CAST[p.type](given.get(p.name, p.start)) for p in cls.ports("input")}
+            if self.algorithm == "jacobi":  # outputs as read in initialization mode: their start values
+                for p in cls.ports("output"):
+                    current[f"{name}.{p.name}"] = _CAST[p.type](p.start)
+        if self.algorithm == "jacobi":
+            snapshot = dict(current)
+            for name in self.order:
+                self._write(name, inputs[name], wires[name], snapshot)
+        for name in self.order:
+            cls = self.classes[name]
+            given = parameters.get(name, {})
+            values = {p.name: _CAST[p.type](given.get(p.name, p.start)) for p in cls.ports("parameter")}
+            if self.algorithm != "jacobi":  # the inputs from the components initialized before this one
+                self._write(name, inputs[name], [(port, s) for port, s in wires[name] if s in current], current)
+            try:
+                check_parameter_values(cls, values)
+            except ModelInputError as error:
+                self._fail(name, "during initialization", str(error))
+            try:
+                models[name] = model = cls(**values)
+                outputs = model.start(t0, dict(inputs[name]))
+            except ModelInputError as error:
+                self._fail(name, "during initialization", f"invalid parameter or initial value: {error}")
+            finally:
+                self._collect(name, models.get(name))
+            self._read(name, outputs, current)
+        return models, inputs
+
+    def _write(self, name, inputs, wires, values):
+        for port, source in wires:
+            inputs[port] = values[source]
+
+    def _step(self, name, model, t, h, inputs, current):
+        try:
+            check_input_values(self.classes[name], inputs, t)
+            outputs = model.step(t, h, dict(inputs))
+        except ModelInputError as error:
+            text = str(error)
+            self._fail(name, f"at t = {t:.6g} s", text if text.startswith("input ") else f"{text} (step from t = {t:.6g} s)")
+        finally:
+            self._collect(name, model)
+        self._read(name, outputs, current)
+
+    def _read(self, name, outputs, current):
+        for port in self.classes[name].ports("output"):
+            current[f"{name}.{port.name}"] = _CAST[port.type](outputs[port.name])
+
+    def _collect(self, name, model):
+        if model is not None:
+            self.messages += [f"{name}: {'warning' if level == WARNING else 'ok'}: {text}"
+                              for level, text in model.messages()]
+
+    def _fail(self, name, when, detail):
+        self.messages.append(f"{name}: error: {detail}")
+        raise _Failure(name, when, detail)

@@ -1,0 +1,79 @@
+"""The runner over the pure models (cosim/runner.py) against the FMU
+co-simulation (cosim/master.py): every case, every variant of its system,
+both algorithms, the same numbers to the bit; and what it refuses."""
+import numpy as np
+import pytest
+
+from cosim.cases import CASES
+from cosim.errors import ConfigurationError
+from cosim.master import Master
+from cosim.runner import Runner
+from cosim.system import PLANAR, get_system
+
+STOP = 3.0
+
+
+def variants():
+    for case_name, case in CASES.items():
+        system = get_system(case.system)
+        for estimator in system.estimators:
+            for plant in system.plants:
+                yield case_name, estimator, plant
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("case_name, estimator, plant", list(variants()))
+def test_the_runner_gives_the_fmu_cosimulations_numbers(fmu_dir, case_name, estimator, plant, algorithm):
+    case = CASES[case_name]
+    system = get_system(case.system)
+    fmus = system.fmu_paths(fmu_dir, estimator=estimator, plant=plant)
+    wiring = system.wiring(estimator=estimator, plant=plant)
+    parameters = {name: values for name, values in case.parameters.items() if name in fmus}
+    fmu_run = Master(fmus, wiring, system.order, algorithm=algorithm).run(STOP, parameters)
+    model_run = Runner(fmus, wiring, system.order, algorithm=algorithm).run(STOP, parameters)
+    assert fmu_run.error is None and model_run.error is None, (fmu_run.error, model_run.error)
+    assert model_run.columns == fmu_run.columns
+    assert model_run.data.shape == fmu_run.data.shape == (int(round(STOP / 0.01)) + 1, len(fmu_run.columns))
+    assert np.array_equal(model_run.data, fmu_run.data), \
+        max((float(np.max(np.abs(model_run.data[:, i] - fmu_run.data[:, i]))), c) for i, c in enumerate(fmu_run.columns))
+    # the runs move: the comparison is not between two constant tables
+    assert np.ptp(fmu_run.data[:, fmu_run.columns.index("plant.x_Q")]) > 0
+
+
+def test_the_runner_stops_with_the_fmus_message_and_keeps_the_good_rows(fmu_dir):
+    fmus = PLANAR.fmu_paths(fmu_dir)
+    for parameters in ({"plant": {"m_l": -1.0}}, {"controller": {"tau_M": float("nan")}}):
+        fmu_run = Master(fmus, PLANAR.wiring(), PLANAR.order).run(1.0, parameters)
+        model_run = Runner(fmus, PLANAR.wiring(), PLANAR.order).run(1.0, parameters)
+        assert fmu_run.error and model_run.error == fmu_run.error
+        assert len(model_run.data) == len(fmu_run.data) == 0
+
+
+def test_the_runner_refuses_what_it_cannot_run(fmu_dir, tmp_path):
+    foreign = tmp_path / "SomeoneElsesFilter.fmu"
+    foreign.write_bytes(b"")
+    with pytest.raises(ConfigurationError, match="runs the project's components only.*SomeoneElsesFilter"):
+        Runner({**PLANAR.fmu_paths(fmu_dir), "estimator": foreign}, PLANAR.wiring(), PLANAR.order)
+    with pytest.raises(ConfigurationError, match="plant.no_such_port"):
+        Runner(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring() + [("plant.no_such_port", "controller.x_Q")], PLANAR.order)
+    with pytest.raises(ConfigurationError, match="no such variable"):
+        Runner(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring(), PLANAR.order).run(1.0, {"plant": {"m_lx": 1.0}})
+    with pytest.raises(KeyError, match="unknown estimator 'kalman'"):
+        PLANAR.fmu_paths(fmu_dir, estimator="kalman")
+
+
+def test_the_pure_parts_of_cosim_load_no_fmi_library():
+    """The runner, the cases and the systems work without fmpy or pythonfmu."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from cosim.inprocess import run_inprocess\n"
+            "from cosim.cases import get_case\n"
+            "data = run_inprocess(0.5, get_case('case1').parameters)\n"
+            "assert data.shape == (51, 15), data.shape\n"
+            "loaded = sorted(m for m in ('fmpy', 'pythonfmu') if m in sys.modules)\n"
+            "print(loaded)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
