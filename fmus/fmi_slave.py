@@ -1,10 +1,12 @@
-"""The FMI plumbing every component's adapter shares (the template: ``fmus/template/``).
+"""The one generic FMI 2.0 adapter: ``slave_of(Component)`` is the pythonfmu
+slave of any component of :mod:`fmus.component` (the template: ``fmus/template/``).
 
-An adapter declares its variables as a table of :class:`Port` and implements
-``start()`` (called at the end of initialization) and ``step(t, dt)``.  This
-module registers the variables, writes the parts of the modelDescription that
-pythonfmu leaves out (units, ``min``, ``InitialUnknowns``), and turns a
-:class:`~fmus.checks.ModelInputError` into a logged FMI error.
+It registers the component's ports as FMI variables, builds the component
+from the parameters at the end of initialization and calls its ``start`` and
+``step`` with the inputs by name, writes the parts of the modelDescription
+that pythonfmu leaves out (units, ``min``, ``InitialUnknowns``, the FMU state
+capabilities), saves and restores the whole component as the FMU state, and
+turns a :class:`~fmus.checks.ModelInputError` into a logged FMI error.
 
 How errors reach the importer: pythonfmu maps a Python exception to
 fmi2Fatal (and then frees the Python instance twice, see below) and a
@@ -23,7 +25,7 @@ import math
 import pickle
 import sys
 import traceback
-from typing import NamedTuple, Optional, Tuple
+from typing import Tuple
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real

@@ -1,0 +1,100 @@
+"""Instructions per communication step, counted by valgrind's callgrind: a
+figure that does not drift with the load of a shared machine, for comparing
+two trees side by side (``python benchmarks/bench_instructions.py --baseline
+PATH``, PATH a checkout of another commit with its FMUs built).
+
+For each tree it runs case 2 twice under callgrind, for N1 and N2 steps, and
+prints (count(N2) - count(N1)) / (N2 - N1): the instructions of one step,
+without start-up, imports and loading, for
+
+  (a) the fmpy master over the three FMUs (``cosim.master.Master``);
+  (b) the same system over the pure models (``cosim.inprocess.run_inprocess``);
+
+and the FMI layer's (a) - (b), and the ratios of this tree to the baseline.
+Wall-clock figures: benchmarks/bench_cosim.py.
+"""
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: what each timed process runs: ``root variant steps``
+PROGRAM = '''
+import sys
+root, variant, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+sys.path.insert(0, root)
+from cosim.cases import get_case
+from cosim.system import PLANAR
+case = get_case("case2")
+if variant == "a":
+    from cosim.master import Master
+    result = Master(PLANAR.fmu_paths(root + "/build/fmus"), PLANAR.wiring(), PLANAR.order).run(n * 0.01, case.parameters)
+    assert result.error is None, result.error
+else:
+    from cosim.inprocess import run_inprocess
+    run_inprocess(n * 0.01, case.parameters)
+'''
+
+
+def python_binary():
+    """The interpreter itself (callgrind does not follow pyenv's shell shims)."""
+    candidate = Path(sysconfig.get_config_var("BINDIR") or "", f"python{sys.version_info[0]}.{sys.version_info[1]}")
+    return str(candidate if candidate.is_file() else Path(sys.executable).resolve())
+
+
+def count(root, variant, steps, where):
+    out = Path(where) / f"cg_{variant}_{steps}_{os.getpid()}"
+    program = Path(where) / "program.py"
+    program.write_text(PROGRAM)
+    done = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
+                           str(program), str(root), variant, str(steps)], capture_output=True, text=True)
+    found = re.search(r"Collected : (\d+)", done.stderr)
+    if done.returncode != 0 or not found:
+        raise SystemExit(f"callgrind failed on {root} ({variant}, {steps} steps):\n{done.stderr[-2000:]}")
+    return int(found.group(1))
+
+
+def per_step(root, variant, n1, n2, where):
+    return (count(root, variant, n2, where) - count(root, variant, n1, where)) / (n2 - n1)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", help="a checkout of another commit, its FMUs built (python build_fmus.py there)")
+    parser.add_argument("--steps", nargs=2, type=int, default=(100, 400), metavar=("N1", "N2"),
+                        help="the two run lengths, in steps (default 100 400)")
+    args = parser.parse_args(argv)
+    n1, n2 = args.steps
+    if not 0 < n1 < n2:
+        parser.error(f"--steps needs 0 < N1 < N2, got {n1} {n2}")
+    if shutil.which("valgrind") is None:
+        parser.error("valgrind is not installed (Debian: apt-get install valgrind)")
+    trees = {"this tree": ROOT}
+    if args.baseline:
+        baseline = Path(args.baseline).resolve()
+        if not (baseline / "build" / "fmus").is_dir():
+            parser.error(f"{baseline}/build/fmus is missing: run python build_fmus.py in {baseline}")
+        trees["baseline"] = baseline
+    figures = {}
+    with tempfile.TemporaryDirectory(prefix="bench_instructions_") as where:
+        for label, root in trees.items():
+            a, b = per_step(root, "a", n1, n2, where), per_step(root, "b", n1, n2, where)
+            figures[label] = (a, b, a - b)
+    print(f"instructions per step of case 2 (callgrind, ({n2} steps) - ({n1} steps))")
+    print(f"{'':12}{'(a) master':>14}{'(b) models':>14}{'(a)-(b) FMI':>14}")
+    for label, (a, b, fmi) in figures.items():
+        print(f"{label:12}{a:14,.0f}{b:14,.0f}{fmi:14,.0f}")
+    if "baseline" in figures:
+        ratios = [x / y for x, y in zip(figures["this tree"], figures["baseline"])]
+        print(f"{'ratio':12}" + "".join(f"{r:14.3f}" for r in ratios))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,66 @@
+"""Every component keeps the one contract of fmus/component.py: its ports
+declared with units and meanings, its constructor taking exactly its
+parameter ports, start() and step() returning exactly its outputs, and no
+FMI in it (the FMUs are the generic adapter bound to these classes)."""
+import inspect
+
+import pytest
+
+from fmus.component import Component
+from fmus.ports import UNITS
+from fmus.registry import COMPONENTS, component_class
+
+IDENTIFIERS = [identifier for identifier, _ in COMPONENTS.values()] + ["FirstOrderLag"]
+
+
+def _class(identifier):
+    if identifier == "FirstOrderLag":
+        from fmus.template.component import FirstOrderLag
+        return FirstOrderLag
+    return component_class(identifier)
+
+
+@pytest.mark.parametrize("identifier", IDENTIFIERS)
+def test_the_component_declares_its_ports(identifier):
+    cls = _class(identifier)
+    assert issubclass(cls, Component) and cls.__name__ == identifier and cls.description
+    names = [p.name for p in cls.PORTS]
+    assert len(names) == len(set(names)), "a port declared twice"
+    for port in cls.PORTS:
+        assert port.causality in ("parameter", "input", "output"), port
+        assert port.description, port
+        if port.type == "Real":
+            assert port.unit in UNITS, f"{port.name}: unit {port.unit!r} is not an SI unit of fmus/ports.py"
+        if port.causality == "output":
+            assert port.depends_on == (), port  # outputs change in start() and step() only
+
+
+@pytest.mark.parametrize("identifier", IDENTIFIERS)
+def test_start_and_step_return_exactly_the_outputs(identifier):
+    cls = _class(identifier)
+    outputs = {p.name for p in cls.ports("output")}
+    model = cls(**cls.defaults())
+    inputs = cls.start_inputs()
+    assert set(model.start(0.0, dict(inputs))) == outputs
+    for k in range(3):
+        assert set(model.step(k * 0.01, 0.01, dict(inputs))) == outputs
+
+
+@pytest.mark.parametrize("identifier", IDENTIFIERS)
+def test_no_fmi_in_a_component(identifier):
+    source = inspect.getsource(inspect.getmodule(_class(identifier)))
+    assert "pythonfmu" not in source and "fmpy" not in source and "Fmi2" not in source
+
+
+def test_every_fmu_adapter_is_the_generic_one_bound_to_its_component():
+    """fmus/<name>/fmu.py holds no code of its own: one call of slave_of."""
+    import importlib
+
+    from fmus.fmi_slave import ComponentSlave
+
+    for folder, (identifier, _) in COMPONENTS.items():
+        slave = getattr(importlib.import_module(f"fmus.{folder}.fmu"), identifier)
+        assert slave.__bases__ == (ComponentSlave,) and slave.COMPONENT is component_class(identifier)
+        body = [line for line in inspect.getsource(importlib.import_module(f"fmus.{folder}.fmu")).splitlines()
+                if line.strip() and not line.startswith(("from ", "import ", '"""', "#"))]
+        assert body == [f"{identifier} = slave_of({identifier})"], body
