@@ -80,6 +80,34 @@ class Component:
         return {p.name: p.start for p in cls.ports("input")}
 
 
+class FilterComponent(Component):
+    """A component that is one filter or observer object (``MODEL``): built
+    from every parameter, started with ``start(t, *inputs)`` and advanced
+    with ``advance(t, dt, *inputs)`` (the inputs in ``FILTER_INPUTS``
+    order); its outputs are ``output_values(filter)``, in output order."""
+    MODEL = None
+    FILTER_INPUTS = ()
+
+    def __init__(self, **parameters):
+        self.filter = self.MODEL(**parameters)
+        self._output_names = tuple(p.name for p in self.ports("output"))
+
+    @staticmethod
+    def output_values(f):
+        raise NotImplementedError
+
+    def start(self, t, inputs):
+        self.filter.start(t, *(inputs[name] for name in self.FILTER_INPUTS))
+        return self._outputs()
+
+    def step(self, t, dt, inputs):
+        self.filter.advance(t, dt, *(inputs[name] for name in self.FILTER_INPUTS))
+        return self._outputs()
+
+    def _outputs(self):
+        return dict(zip(self._output_names, self.output_values(self.filter)))
+
+
 def check_parameter_values(component, values):
     """Every Real parameter finite (the model checks its own bounds)."""
     for port in component.ports("parameter"):

@@ -1,7 +1,7 @@
 """The thrust-driven swing EKF as a component (:mod:`fmus.component`): the CDKF's ports plus theta and u1."""
 from .. import swing_kalman
 from ..cable import MASS_PARAMETERS, hover_thrust
-from ..component import Component
+from ..component import FilterComponent
 from ..ports import Port, parameter_ports
 from . import model
 
@@ -14,23 +14,11 @@ PORTS = parameter_ports(model.PARAMETERS) + (
     Port("u1", "input", _HOVER_THRUST, "N", "thrust command held over the step (from the controller)"),
 ) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in
           swing_kalman.outputs("swing acceleration of the filter model, -k u1 sin(phi_l_hat - theta)"))
-OUTPUTS = tuple(p.name for p in PORTS if p.causality == "output")
 
 
-class CableAngleEKF(Component):
+class CableAngleEKF(FilterComponent):
     description = "Extended Kalman filter of the payload swing, driven by the thrust and the pitch"
     PORTS = PORTS
-
-    def __init__(self, **parameters):
-        self.filter = model.CableAngleEKF(**parameters)
-
-    def start(self, t, inputs):
-        self.filter.start(t, inputs["phi_l_meas"], inputs["theta"], inputs["u1"])
-        return self._outputs()
-
-    def step(self, t, dt, inputs):
-        self.filter.advance(t, dt, inputs["phi_l_meas"], inputs["theta"], inputs["u1"])
-        return self._outputs()
-
-    def _outputs(self):
-        return dict(zip(OUTPUTS, swing_kalman.output_values(self.filter)))
+    MODEL = model.CableAngleEKF
+    FILTER_INPUTS = ("phi_l_meas", "theta", "u1")
+    output_values = staticmethod(swing_kalman.output_values)

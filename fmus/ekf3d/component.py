@@ -1,7 +1,7 @@
 """The spatial swing EKF as a component (:mod:`fmus.component`): both angles from both
 measurements, the thrust and the attitude."""
 from ..cable import MASS_PARAMETERS, hover_thrust
-from ..component import Component
+from ..component import FilterComponent
 from ..ports import Port, parameter_ports
 from . import model
 
@@ -28,24 +28,14 @@ PORTS = parameter_ports(model.PARAMETERS) + tuple(
 ) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _OUTPUTS)
 
 
-OUTPUTS = tuple(name for name, _, _ in _OUTPUTS)
 
 
-class CableAngleEKF3D(Component):
+class CableAngleEKF3D(FilterComponent):
     description = "Extended Kalman filter of both payload swing angles, driven by the thrust and the attitude"
     PORTS = PORTS
+    MODEL = model.CableAngleEKF3D
+    FILTER_INPUTS = model.INPUT_NAMES
 
-    def __init__(self, **parameters):
-        self.filter = model.CableAngleEKF3D(**parameters)
-
-    def start(self, t, inputs):
-        self.filter.start(t, *(inputs[name] for name in model.INPUT_NAMES))
-        return self._outputs()
-
-    def step(self, t, dt, inputs):
-        self.filter.advance(t, dt, *(inputs[name] for name in model.INPUT_NAMES))
-        return self._outputs()
-
-    def _outputs(self):
-        f = self.filter
-        return dict(zip(OUTPUTS, f.estimates + f.variances + f.accelerations))
+    @staticmethod
+    def output_values(f):
+        return f.estimates + f.variances + f.accelerations

@@ -1,5 +1,5 @@
 """The swing-angle ESO as a component (:mod:`fmus.component`): the CDKF's ports."""
-from ..component import Component
+from ..component import FilterComponent
 from ..ports import Port, parameter_ports
 from . import model
 
@@ -12,23 +12,13 @@ PORTS = parameter_ports(model.PARAMETERS) + (
 )
 
 
-class CableAngleESO(Component):
+class CableAngleESO(FilterComponent):
     description = "Extended state observer of the payload swing angle, rate and disturbance"
     PORTS = PORTS
+    MODEL = model.CableAngleESO
+    FILTER_INPUTS = ("phi_l_meas",)
 
-    def __init__(self, **parameters):
-        self.observer = model.CableAngleESO(**parameters)
-
-    def start(self, t, inputs):
-        self.observer.start(t, inputs["phi_l_meas"])
-        return self._outputs()
-
-    def step(self, t, dt, inputs):
-        self.observer.advance(t, dt, inputs["phi_l_meas"])
-        return self._outputs()
-
-    def _outputs(self):
-        o = self.observer
+    @staticmethod
+    def output_values(o):
         phi_l_hat, phi_l_dot_hat, d_hat = o.x
-        return {"phi_l_hat": phi_l_hat, "phi_l_dot_hat": phi_l_dot_hat, "phi_l_ddot_hat": o.phi_l_ddot_hat,
-                "d_hat": d_hat}
+        return phi_l_hat, phi_l_dot_hat, o.phi_l_ddot_hat, d_hat
