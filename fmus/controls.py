@@ -1,5 +1,6 @@
 """Pieces both controllers share: the pitch (attitude) command filter, the
-online estimate of the total mass, and the parameters that declare them.
+online estimates of the total mass and of the external force, and the
+parameters that declare them.
 
 The command filter is critically damped, ``c'' = w^2 (target - c) - 2 w c'``,
 with the target held between samples and solved exactly over ``dt``:
@@ -20,6 +21,28 @@ command was saturated over the step the estimate is frozen, since the
 momentum balance then has the quad far from the small-swing regime where the
 controller's swing term is right.  ``tau_M = 0`` switches it off: the
 controller keeps the nominal ``m_Q + m_l`` (the paper's law, bit for bit).
+
+The external-force estimate (an extended state observer of the translational
+dynamics, reduced to first order because the velocity is measured).  With an
+external force ``d`` (drag on quad and payload, anything the model lacks) the
+momentum balance summed over quad and payload is, per axis,
+``M (v_dot + g e_z) + S = F + d``, ``F`` the thrust vector applied and ``S``
+the controller's swing term.  Taking ``d`` as an extra state with
+``d_dot = 0`` and the velocity as measured, the reduced-order observer with
+its one pole at ``-1/tau_d`` is ``d_hat_dot = (d_meas - d_hat) / tau_d`` with
+``d_meas = M (v_dot + g e_z) + S - F`` (its Luenberger form needs no
+derivative of ``v``; sampled, ``v_dot`` is the difference quotient over the
+step, exact for a force held over it), solved exactly over each step:
+``d_hat += (1 - exp(-dt/tau_d)) (d_meas - d_hat)``.  The controller subtracts
+``d_hat`` from the thrust vector it would command.  It is frozen, like the
+mass estimate, while the command was saturated (thrust or tilt) over the step:
+the cancellation cannot be applied then, and freezing keeps ``d_hat`` from
+chasing a force the rotors cannot hold (anti-windup).  With the mass estimate
+on, the two would read one vertical residual (at hover a mass error ``dM`` is
+the vertical force ``-dM g``): the vertical axis is then the mass estimate's
+and ``d_hat_z`` stays 0.  ``tau_d = 0`` switches it off (the paper's law, bit
+for bit).  Derivation, alternatives measured, tuning:
+``fmus/controller/README.md``.
 """
 import math
 
@@ -43,10 +66,14 @@ TRAJECTORY = (
               "> 0"),
 )
 
-#: The parameters of the mass estimate and the thrust limit.
+#: The parameters of the mass estimate, the force estimate and the thrust limit.
 PARAMETERS = (
     Parameter("tau_M", 0.0, "s", "time constant of the online total-mass estimate (0: off, the nominal "
               "m_Q + m_l as in the paper)", ">= 0"),
+    Parameter("tau_d", 0.0, "s", "time constant of the online external-force estimate fed forward into the "
+              "thrust (0: off, as in the paper)", ">= 0"),
+    Parameter("tau_trail", 0.0, "s", "time constant of the slow mean of the swing about which the swing is "
+              "damped, the trailing angle in a wind (0: about 0, as in the paper)", ">= 0"),
     Parameter("u1_max", 30.0, "N", "largest thrust the rotors give (the command is clipped to [0, u1_max])",
               "> 0"),
 )
@@ -92,3 +119,66 @@ class MassEstimate:
             self._dt, self._gain = dt, 1.0 - math.exp(-dt / self.tau)
         self.M_hat += self._gain * ((vertical_thrust - swing_term) / a - self.M_hat)
         return self.M_hat
+
+
+class DisturbanceEstimate:
+    """``d_hat``, the external force on quad and payload, per axis (module
+    docstring); the last axis is the vertical one."""
+
+    def __init__(self, M, tau, g, axes, vertical=True):
+        self.d_hat = [0.0] * axes
+        self.tau, self.g = tau, g
+        #: the vertical axis is estimated (False while the mass estimate owns it)
+        self.vertical = vertical
+        self._dt = self._gain = None
+        self._v = None
+
+    @property
+    def active(self):
+        return self.tau > 0.0
+
+    def start(self, v):
+        self._v = tuple(v)
+
+    def update(self, dt, v, M, force, swing_term, frozen):
+        """Take one sample: ``v`` the velocity now, ``M`` the total mass the
+        command was computed with, ``force`` the thrust vector applied over
+        the last ``dt`` and ``swing_term`` the swing term ``S`` of that command."""
+        if dt <= 0.0:
+            return self.d_hat
+        v_old, self._v = self._v, tuple(v)
+        if frozen:
+            return self.d_hat
+        if dt != self._dt:
+            self._dt, self._gain = dt, 1.0 - math.exp(-dt / self.tau)
+        last = len(v) - 1
+        for i in range(last if not self.vertical else last + 1):
+            gravity = self.g if i == last else 0.0
+            d_meas = M * ((v[i] - v_old[i]) / dt + gravity) + swing_term[i] - force[i]
+            self.d_hat[i] += self._gain * (d_meas - self.d_hat[i])
+        return self.d_hat
+
+
+class SlowMean:
+    """A first-order lag of a measured signal, solved exactly over each step:
+    the swing coordinates' slow mean, which in a steady wind is the trailing
+    angle's (``fmus/controller/README.md``).  Starts at 0, the hanging
+    equilibrium without wind."""
+
+    def __init__(self, tau, size):
+        self.tau = tau
+        self.value = [0.0] * size
+        self._dt = self._gain = None
+
+    @property
+    def active(self):
+        return self.tau > 0.0
+
+    def update(self, dt, signal):
+        if dt <= 0.0:
+            return self.value
+        if dt != self._dt:
+            self._dt, self._gain = dt, 1.0 - math.exp(-dt / self.tau)
+        for i, x in enumerate(signal):
+            self.value[i] += self._gain * (x - self.value[i])
+        return self.value

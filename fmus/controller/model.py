@@ -27,6 +27,12 @@ makes ``V = e_x_dot^2/2 + k_swing E_swing + kp_x xi^2/2`` non-increasing, so the
 swing decays while the quad returns to its commanded position; the paper's
 literal PD (``k_swing = 0``) leaves the pendulum undamped.
 
+An external force (drag, a wind) is estimated and cancelled when
+``tau_d > 0``: ``F`` above less the estimate ``d_hat`` of
+:class:`fmus.controls.DisturbanceEstimate`, which reads the momentum balance
+of the last step (derivation and the choice over integral action in
+``fmus/controller/README.md``).
+
 Inner loop (pitch): the paper's nested backstepping,
 ``e_theta = theta - theta_c``, ``omega_yd = -lambda_theta e_theta + theta_c_dot``,
 ``e_omega = omega_y - omega_yd``, ``tau_y = I_yy (-lambda_omega e_omega + omega_yd_dot)``,
@@ -90,6 +96,10 @@ class PayloadController:
         self.lam = self.m_l * self.l / self.M
         self.swing_gain = self.m_l * self.l / (self.m_l * self.l * self.l + self.I_l)
         self.mass = controls.MassEstimate(self.M, self.tau_M, self.g)
+        # a mass error and a vertical force look alike: with tau_M on, the vertical axis is the mass estimate's
+        self.disturbance = controls.DisturbanceEstimate(self.M, self.tau_d, self.g, 2, vertical=not self.mass.active)
+        # slow means of sin(phi_l) and its rate cos(phi_l) phi_l_dot
+        self.trail = controls.SlowMean(self.tau_trail, 2)
         # command filter state: theta_c, theta_c_dot, and the held theta_d
         self.theta_c = self.theta_c_dot = self.theta_d = 0.0
         self.t = None
@@ -97,6 +107,8 @@ class PayloadController:
         # the last command, for the mass estimate: thrust, pitch, swing term, saturated?
         self._u1 = self._cos_theta = self._swing_z = 0.0
         self._saturated = False
+        # ... and for the force estimate: sin(theta), the mass used, the swing term (x, z)
+        self._sin_theta, self._M, self._swing = 0.0, self.M, (0.0, 0.0)
 
     def start(self, t, meas):
         """Initialize at time ``t`` from the first measurements."""
@@ -105,6 +117,7 @@ class PayloadController:
                                    self.t_hover, self.omega_ref, t0=t)
         self.theta_c, self.theta_c_dot = theta, 0.0
         self.mass.start(vz)
+        self.disturbance.start((meas[2], vz))
         self.t = t
         return self._compute(t, meas)
 
@@ -124,8 +137,19 @@ class PayloadController:
                 cos_theta = math.cos(meas[4])
                 self.mass.update(dt, meas[3], self._u1 * 0.5 * (self._cos_theta + cos_theta),
                                  self._swing_z, self._saturated)
+            if self.disturbance.active:
+                self._update_disturbance(dt, meas)
+            if self.trail.active:
+                self.trail.update(dt, (math.sin(meas[6]), math.cos(meas[6]) * meas[7]))
         self.t = t
         return self._compute(t, meas)
+
+    def _update_disturbance(self, dt, meas):
+        """The force estimate's sample: the thrust held over the step on the
+        thrust axis averaged over it, as the mass estimate takes it."""
+        u1, theta = self._u1, meas[4]
+        force = (u1 * 0.5 * (self._sin_theta + math.sin(theta)), u1 * 0.5 * (self._cos_theta + math.cos(theta)))
+        self.disturbance.update(dt, (meas[2], meas[3]), self._M, force, self._swing, self._saturated)
 
     def _compute(self, t, meas):
         x, z, vx, vz, theta, omega_y, phi, phi_dot = meas
@@ -133,8 +157,14 @@ class PayloadController:
         xd, xd_dot, xd_ddot, zd, zd_dot, zd_ddot = reference
         s, c = math.sin(phi), math.cos(phi)
         ks = self.k_swing
-        xi = x - xd + ks * s
-        xi_dot = vx - xd_dot + ks * c * phi_dot
+        if self.trail.active:
+            # about the swing's slow means: the trailing angle in a wind, and the swing-rate estimate's bias
+            s_bar, rate_bar = self.trail.value
+            xi = x - xd + ks * (s - s_bar)
+            xi_dot = vx - xd_dot + ks * (c * phi_dot - rate_bar)
+        else:
+            xi = x - xd + ks * s
+            xi_dot = vx - xd_dot + ks * c * phi_dot
         u_x = xd_ddot - self.kp_x * xi - self.kd_x * xi_dot
         u_z = zd_ddot - self.kp_z * (z - zd) - self.kd_z * (vz - zd_dot)
         phi_ddot = self.swing_gain * (u_x * c - (self.g + u_z) * s)
@@ -145,6 +175,10 @@ class PayloadController:
         lam = self.lam if M == self.M else self.m_l * self.l / M
         Fx = M * (u_x + lam * f2)
         Fz = M * (self.g + u_z + lam * f1)
+        if self.disturbance.active:
+            self._M, self._swing = M, (M * lam * f2, M * lam * f1)
+            d_x, d_z = self.disturbance.d_hat
+            Fx, Fz = Fx - d_x, Fz - d_z
         theta_d = math.atan2(Fx, Fz)
         tm = self.theta_max
         saturated = not -tm <= theta_d <= tm
@@ -156,6 +190,8 @@ class PayloadController:
         elif u1 > self.u1_max:
             u1, saturated = self.u1_max, True
         self._u1, self._cos_theta, self._saturated = u1, math.cos(theta), saturated
+        if self.disturbance.active:
+            self._sin_theta = math.sin(theta)
         self._swing_z = M * lam * f1
         # inner loop: nested backstepping on the command-filtered theta_d
         w = self.omega_cmd

@@ -31,6 +31,11 @@ cable tension ``T = m_l (b.(-q) + l |q_dot|^2)``.  Desired attitude: ``b3_d``
 along ``F`` with the tilt (angle from vertical) bounded by ``theta_max``, yaw
 ``psi_ref``; ``u1 = F . b3`` on the current attitude, ``u1 >= 0``.
 
+With ``tau_d > 0`` the estimate ``d_hat`` of the external force
+(:class:`fmus.controls.DisturbanceEstimate`, from the momentum balance of the
+last step, all three axes) is subtracted from ``F`` before the attitude and
+the thrust are taken from it (``fmus/controller/README.md``).
+
 Inner loop.  Per Euler angle ``a`` the planar command-filtered backstepping
 (command ``a_c`` from a critically damped filter of bandwidth ``omega_cmd``
 on ``a_d``) gives a desired angular acceleration::
@@ -127,6 +132,13 @@ def attitude_torques(eta, eta_dot, eta_ddot, I_xx, I_yy, I_zz):
             I_zz * az + (wx * hy - wy * hx))
 
 
+def body_z_axis(phi, theta, psi):
+    """The thrust axis ``R e_z`` of the Z-Y-X Euler angles, in the inertial frame."""
+    sf, cf, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    ss, cs = math.sin(psi), math.cos(psi)
+    return cs * sth * cf + ss * sf, ss * sth * cf - cs * sf, cth * cf
+
+
 def desired_attitude(F, psi_d, theta_max):
     """``(phi_d, theta_d)``: body z axis along ``F`` at yaw ``psi_d``, the tilt
     (angle of the body z axis from vertical) bounded by ``theta_max``, the
@@ -187,6 +199,11 @@ class PayloadController3D:
             raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
         self.__dict__.update(p)
         self.mass = controls.MassEstimate(self.m_Q + self.m_l, self.tau_M, self.g)
+        # with tau_M on, the vertical axis is the mass estimate's (a mass error is a vertical force at hover)
+        self.disturbance = controls.DisturbanceEstimate(self.m_Q + self.m_l, self.tau_d, self.g, 3,
+                                                        vertical=not self.mass.active)
+        # the last command, for the force estimate: thrust axis, mass used, swing term
+        self._b3, self._M, self._swing = (0.0, 0.0, 1.0), self.m_Q + self.m_l, (0.0, 0.0, 0.0)
         # the last command, for the mass estimate: thrust, thrust axis's vertical, swing term, saturated?
         self._u1 = self._b3z = self._swing_z = 0.0
         self._saturated = False
@@ -209,6 +226,7 @@ class PayloadController3D:
         self.eta_c = [meas[6], meas[7], meas[8]]
         self.eta_c_dot = [0.0, 0.0, 0.0]
         self.mass.start(meas[5])
+        self.disturbance.start(meas[3:6])
         self.t = t
         return self._compute(t, meas)
 
@@ -227,6 +245,10 @@ class PayloadController3D:
             if self.mass.active:
                 b3z = math.cos(meas[7]) * math.cos(meas[6])
                 self.mass.update(dt, meas[5], self._u1 * 0.5 * (self._b3z + b3z), self._swing_z, self._saturated)
+            if self.disturbance.active:
+                b3_then, b3_now = self._b3, body_z_axis(meas[6], meas[7], meas[8])
+                force = tuple(self._u1 * 0.5 * (b3_then[i] + b3_now[i]) for i in range(3))
+                self.disturbance.update(dt, meas[3:6], self._M, force, self._swing, self._saturated)
         self.t = t
         return self._compute(t, meas)
 
@@ -258,6 +280,13 @@ class PayloadController3D:
         m_Q = self.m_Q if M == self.m_Q + self.m_l else M - self.m_l
         F = thrust_vector(self.u, (theta_l, phi_l), (theta_l_dot, phi_l_dot),
                           m_Q, self.m_l, self.l, self.g, self.I_l)
+        swing_z = F[2] - (m_Q + self.m_l) * (self.g + u_z)
+        if self.disturbance.active:
+            M_used = m_Q + self.m_l
+            self._M = M_used
+            self._swing = (F[0] - M_used * u_x, F[1] - M_used * u_y, F[2] - M_used * (self.g + u_z))
+            d = self.disturbance.d_hat
+            F = (F[0] - d[0], F[1] - d[1], F[2] - d[2])
         self.F = F
         phi_d, theta_d = desired_attitude(F, self.psi_ref, self.theta_max)
         self.eta_d = [phi_d, theta_d, self.psi_ref]
@@ -274,7 +303,9 @@ class PayloadController3D:
         elif u1 > self.u1_max:
             u1, saturated = self.u1_max, True
         self._u1, self._b3z, self._saturated = u1, b3z, saturated
-        self._swing_z = F[2] - (m_Q + self.m_l) * (self.g + u_z)
+        self._swing_z = swing_z
+        if self.disturbance.active:
+            self._b3 = (b3x, b3y, b3z)
         # -- inner loop: command-filtered backstepping per Euler angle --------------
         w = self.omega_cmd
         eta, eta_dot = (phi, theta, psi), (phi_dot, theta_dot, psi_dot)
