@@ -117,12 +117,29 @@ def _mean_deg(name, start, stop):
     return lambda r: math.degrees(float(np.mean(r[name][r.window(start, stop)])))
 
 
-#: Case 2's bounds, and what the wind did (no bounds: the paper has no wind).
-CASE5_METRICS = CASE2_METRICS + (
-    Metric("mean swing, 30-50 s", "deg", _mean_deg("plant.phi_l", 30.0, 50.0)),
-    Metric("swing about its mean, 30-50 s", "deg",
-           lambda r: math.degrees(float(np.std(r["plant.phi_l"][r.window(30.0, 50.0)])))),
-    Metric("mean swing, 90-100 s", "deg", _mean_deg("plant.phi_l", 90.0, None)),
+def _deg_about_trailing(start, stop):
+    """RMS of the swing about the trailing angle of the window (the window's
+    mean swing; README, case 5)."""
+    return lambda r: math.degrees(float(np.std(r["plant.phi_l"][r.window(start, stop)])))
+
+
+def _unbounded(metric, note):
+    return metric._replace(label=f"{metric.label} {note}", bound=None)
+
+
+#: RMS of the swing about 0 in the wind measures the trailing angle no
+#: controller can remove at constant velocity: printed, not bounded.
+_ABOUT_ZERO = {"RMS swing, 30-50 s", "RMS swing, 90-100 s"}
+
+#: Case 2's bounds, the swing judged about the trailing angle (the window's
+#: mean swing, the quasi-static angle under the window's mean drag), and what
+#: the wind did.  The trailing-angle bounds are set by the reference loop,
+#: ``benchmarks/case5_wind.py`` (README, case 5).
+CASE5_METRICS = tuple(_unbounded(m, "(about 0)") if m.label in _ABOUT_ZERO else m for m in CASE2_METRICS) + (
+    Metric("RMS swing about trail, 30-50 s", "deg", _deg_about_trailing(30.0, 50.0), 2.0),
+    Metric("RMS swing about trail, 90-100 s", "deg", _deg_about_trailing(90.0, None), 2.0),
+    Metric("trailing angle, 30-50 s", "deg", _mean_deg("plant.phi_l", 30.0, 50.0)),
+    Metric("trailing angle, 90-100 s", "deg", _mean_deg("plant.phi_l", 90.0, None)),
     Metric("mean wind_x", "m/s", lambda r: float(np.mean(r["wind.wind_x"])), optional=True),
     Metric("RMS gust along x", "m/s", lambda r: float(np.std(r["wind.wind_x"])), optional=True),
     Metric("RMS gust along z", "m/s", lambda r: float(np.std(r["wind.wind_z"])), optional=True),
@@ -228,7 +245,7 @@ CASES = {
     "case5": Case(
         title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
         stop_time=100.0,
-        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0},
+        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.3, "tau_trail": 10.0},
                     "plant": {"cd_area_Q": 0.03, "cd_area_l": 0.01},
                     # toward -x: a headwind; 8 m/s through the air while cruising
                     "wind": {"mean_speed": 5.0, "mean_direction": math.pi, "turbulence_level": 2,

@@ -33,19 +33,47 @@ def run_planar(stop_time, parameters=None, estimator="cdkf"):
     return list(COLUMNS), run_inprocess(stop_time, parameters, estimator=estimator)
 
 
-def run_planar_wind(stop_time, parameters=None, estimator="cdkf"):
+def run_planar_wind(stop_time, parameters=None, estimator="ekf"):
     """The planar system in the wind: ``(columns, data)``, :data:`COLUMNS` and the wind."""
     data = run_inprocess(stop_time, parameters, estimator=estimator, wind=True)
     return list(COLUMNS) + [f"wind.{n}" for n in ("wind_x", "wind_y", "wind_z")], data
 
 
-def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", wind=False):
+class TrueForce:
+    """In place of the controller's force estimate: the drag the plant will
+    apply, set by the loop before each command, with the payload's share in
+    the controller's swing equation (the best any estimate of it can do: the
+    reference of case 5's bounds)."""
+    active = True
+
+    def __init__(self, axes):
+        self.d_hat = [0.0] * axes
+
+    def start(self, v):
+        pass
+
+    def update(self, *args):
+        return self.d_hat
+
+
+def _payload_velocity(state, l):
+    """The taut cable's payload velocity ``(vx_l, vz_l)``: ``x_l = x_Q - l sin(phi)``, ``z_l = z_Q - l cos(phi)``."""
+    phi, phi_dot = state[2], state[6]
+    return state[4] - l * math.cos(phi) * phi_dot, state[5] + l * math.sin(phi) * phi_dot
+
+
+def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", wind=False, true_force=False,
+                  controller_class=PayloadController):
     """The planar system: an array with the :data:`COLUMNS` at every communication point.
 
     With ``wind``, the system in the wind (``parameters["wind"]`` for the
     wind field, the drag parameters among the plant's), stepped as the master
     does, wind last: the plant holds the wind of t_k over the step; the
-    wind's three outputs are the last columns."""
+    wind's three outputs are the last columns.  ``true_force``: the
+    controller's force estimate replaced by the drag on quad and payload at
+    the state and wind of each command, held by the plant over the next step
+    (:class:`TrueForce`).  ``controller_class``: another controller with
+    the planar one's interface (a prototype)."""
     parameters = parameters or {}
     p_plant = dict(parameters.get("plant", {}))
     plant = PlanarPlant(**{k: p_plant[k] for k in _PLANT_PARAMETERS if k in p_plant})
@@ -59,8 +87,18 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", 
     ekf = estimator == "ekf"
     # The EKF also takes the pitch and the thrust held over the step.
     filt = (CableAngleEKF if ekf else CableAngleCDKF)(**parameters.get("estimator", {}))
-    controller = PayloadController(**parameters.get("controller", {}))
+    controller = controller_class(**parameters.get("controller", {}))
     state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES)
+    if true_force:
+        if not wind:
+            raise ValueError("true_force: the force is the wind's drag (wind=True)")
+        controller.disturbance = TrueForce(2)
+
+    def drag_now(s, f):
+        F_Q, F_l = f(None, (s[4], s[5]), None, _payload_velocity(s, plant.l))
+        controller.disturbance.d_hat = [F_Q[0] + F_l[0], F_Q[1] + F_l[1]]
+        controller.payload_force = F_l
+
     n = validate.number_of_steps(0.0, stop_time, step_size)
     out = np.empty((n + 1, len(COLUMNS) + (3 if wind else 0)))
     truth = estimator == "truth"
@@ -74,6 +112,8 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", 
         filt.start(0.0, y, state[3], controller.M * controller.g)
     else:
         filt.start(0.0, y)
+    if true_force and forces is not None:
+        drag_now(state, forces)
     u1, tau_y, theta_d = controller.start(0.0, measurements(state))
     out[0, :len(COLUMNS)] = (0.0,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
     motion, events = plant.motion(state), []
@@ -90,9 +130,14 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", 
             filt.advance(t, step_size, y, state[3], u1)
         else:
             filt.advance(t, step_size, y)
+        if true_force:  # the wind of t_k+1 first (it depends on nothing else), then the command
+            gust = out[k + 1, len(COLUMNS):] = field.advance(step_size)
+            forces = drag.forces((gust[0], gust[2]))
+            if forces is not None:
+                drag_now(state, forces)
         u1, tau_y, theta_d = controller.control(t + step_size, measurements(state))
         out[k + 1, :len(COLUMNS)] = ((k + 1) * step_size,) + state + (y, filt.m0, filt.m1, u1, tau_y, theta_d)
-        if wind:
+        if wind and not true_force:
             gust = out[k + 1, len(COLUMNS):] = field.advance(step_size)
             forces = drag.forces((gust[0], gust[2]))
     return out

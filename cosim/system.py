@@ -26,6 +26,8 @@ class Variant(NamedTuple):
     connections: Tuple[Tuple[str, str], ...] = ()
     #: target input -> the source that replaces its usual one
     sources: Dict[str, str] = {}
+    #: connections of the system it takes away (inputs its FMU lacks)
+    removes: Tuple[Tuple[str, str], ...] = ()
 
 
 class System(NamedTuple):
@@ -75,7 +77,8 @@ class System(NamedTuple):
         from its SSP) with the chosen variants' sources and additions."""
         wired = [tuple(c) for c in (self.connections if connections is None else connections)]
         for _, _, variant in self.variant(estimator, plant):
-            wired = [(variant.sources.get(target, source), target) for source, target in wired]
+            wired = [(variant.sources.get(target, source), target) for source, target in wired
+                     if (source, target) not in variant.removes]
             wired += [tuple(c) for c in variant.connections]
         return wired
 
@@ -94,7 +97,7 @@ def _planar_inprocess(stop_time, parameters=None, estimator="cdkf"):
     return run_planar(stop_time, parameters, estimator=estimator)
 
 
-def _planar_wind_inprocess(stop_time, parameters=None, estimator="cdkf"):
+def _planar_wind_inprocess(stop_time, parameters=None, estimator="ekf"):
     from cosim.inprocess import run_planar_wind
 
     return run_planar_wind(stop_time, parameters, estimator=estimator)
@@ -160,13 +163,24 @@ PLANAR = System(
 #: plant holds the wind of t_k over [t_k, t_k+1] as it holds the command.  With
 #: the 3D plant variant only the in-plane wind is connected: the planar
 #: controller has no lateral loop.
+#: Its estimator is the EKF: the CDKF's pendulum hangs at 0, so at a trailing
+#: angle its rate estimate is biased (0.17 rad/s RMS error in the steady wind,
+#: the EKF's 0.03; the README's case 5 section); the CDKF is a variant.
+_EKF_INPUTS = PLANAR.estimators["ekf"].connections
 PLANAR_WIND = PLANAR._replace(
     name="planar_wind",
-    description="The planar system in the wind: mean wind and Dryden turbulence, drag on quad and payload",
-    fmus=dict(PLANAR.fmus, wind="WindField.fmu"),
+    description="The planar system in the wind: mean wind and Dryden turbulence, drag on quad and payload, the EKF",
+    fmus=dict(PLANAR.fmus, estimator="CableAngleEKF.fmu", wind="WindField.fmu"),
     order=PLANAR.order + ("wind",),
-    connections=PLANAR.connections + (("wind.wind_x", "plant.wind_x"), ("wind.wind_z", "plant.wind_z")),
+    connections=PLANAR.connections + _EKF_INPUTS
+    + (("wind.wind_x", "plant.wind_x"), ("wind.wind_z", "plant.wind_z")),
     ssp="QuadPayloadWind.ssp",
+    estimators={
+        "ekf": Variant("EKF in the loop"),
+        "truth": PLANAR.estimators["truth"],
+        "cdkf": Variant("CDKF in the loop", fmus={"estimator": "CableAngleCDKF.fmu"}, removes=_EKF_INPUTS),
+        "eso": Variant("ESO in the loop", fmus={"estimator": "CableAngleESO.fmu"}, removes=_EKF_INPUTS),
+    },
     inprocess=_planar_wind_inprocess,
 )
 

@@ -104,6 +104,9 @@ class PayloadController:
         self.theta_c = self.theta_c_dot = self.theta_d = 0.0
         self.t = None
         self.reference = None
+        #: the external force on the payload (x, z) if known, for the swing equation; only a
+        #: reference loop knows it (``cosim.inprocess.TrueForce``), the estimate lumps it into d_hat
+        self.payload_force = None
         # the last command, for the mass estimate: thrust, pitch, swing term, saturated?
         self._u1 = self._cos_theta = self._swing_z = 0.0
         self._saturated = False
@@ -168,6 +171,9 @@ class PayloadController:
         u_x = xd_ddot - self.kp_x * xi - self.kd_x * xi_dot
         u_z = zd_ddot - self.kp_z * (z - zd) - self.kd_z * (vz - zd_dot)
         phi_ddot = self.swing_gain * (u_x * c - (self.g + u_z) * s)
+        if self.payload_force is not None:  # its generalized force l (sin(phi) F_lz - cos(phi) F_lx)
+            F_lx, F_lz = self.payload_force
+            phi_ddot += self.swing_gain * (s * F_lz - c * F_lx) / self.m_l
         pd2 = phi_dot * phi_dot
         f1 = c * pd2 + s * phi_ddot
         f2 = s * pd2 - c * phi_ddot
