@@ -47,7 +47,7 @@ class IntegralAction(PayloadController):
 
 #: name -> (estimator, controller changes, true force, controller class)
 CONFIGURATIONS = {
-    "case 5 (EKF, tau_d, tau_trail)": ("ekf", {}, False, PayloadController),
+    "case 5 (EKF, tau_d = 0.1 s, tau_trail = 10 s)": ("ekf", {}, False, PayloadController),
     "CDKF": ("cdkf", {}, False, PayloadController),
     "tau_trail = 0": ("ekf", {"tau_trail": 0.0}, False, PayloadController),
     "tau_d = 0, tau_trail = 0 (the paper's law)": ("ekf", {"tau_d": 0.0, "tau_trail": 0.0}, False, PayloadController),

@@ -133,11 +133,14 @@ _ABOUT_ZERO = {"RMS swing, 30-50 s", "RMS swing, 90-100 s"}
 
 #: Case 2's bounds, the swing judged about the trailing angle (the window's
 #: mean swing, the quasi-static angle under the window's mean drag), and what
-#: the wind did.  The trailing-angle bounds are set by the reference loop,
-#: ``benchmarks/case5_wind.py`` (README, case 5).
+#: the wind did.  The trailing-angle bounds come from the reference loop (the
+#: true drag force and the true swing fed to this controller,
+#: ``benchmarks/case5_wind.py``): its worst over wind seeds 0-19 (4.90 and
+#: 2.21 deg) plus 10%, rounded up to 0.1 deg; the issue's 2 deg is out of
+#: reach in turbulence (the reference misses it in 15 of 20 seeds; README, case 5).
 CASE5_METRICS = tuple(_unbounded(m, "(about 0)") if m.label in _ABOUT_ZERO else m for m in CASE2_METRICS) + (
-    Metric("RMS swing about trail, 30-50 s", "deg", _deg_about_trailing(30.0, 50.0), 2.0),
-    Metric("RMS swing about trail, 90-100 s", "deg", _deg_about_trailing(90.0, None), 2.0),
+    Metric("RMS swing about trail, 30-50 s", "deg", _deg_about_trailing(30.0, 50.0), 5.4),
+    Metric("RMS swing about trail, 90-100 s", "deg", _deg_about_trailing(90.0, None), 2.5),
     Metric("trailing angle, 30-50 s", "deg", _mean_deg("plant.phi_l", 30.0, 50.0)),
     Metric("trailing angle, 90-100 s", "deg", _mean_deg("plant.phi_l", 90.0, None)),
     Metric("mean wind_x", "m/s", lambda r: float(np.mean(r["wind.wind_x"])), optional=True),
@@ -245,7 +248,7 @@ CASES = {
     "case5": Case(
         title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
         stop_time=100.0,
-        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.3, "tau_trail": 10.0},
+        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.1, "tau_trail": 10.0},
                     "plant": {"cd_area_Q": 0.03, "cd_area_l": 0.01},
                     # toward -x: a headwind; 8 m/s through the air while cruising
                     "wind": {"mean_speed": 5.0, "mean_direction": math.pi, "turbulence_level": 2,

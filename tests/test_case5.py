@@ -119,11 +119,14 @@ def test_negative_drag_areas_and_density_give_fmi2Error(fmu_dir, tmp_path, file,
 
 def test_no_drag_is_the_papers_plant_bit_for_bit(fmu_dir):
     """Case 2 in the windy system with the drag areas 0 (the default) and a
-    wind blowing: every plant output equals case 2's in the plain system."""
-    plain = Master(PLANAR_WIND.fmu_paths(fmu_dir), PLANAR_WIND.wiring(), PLANAR_WIND.order)
-    windy = plain.run(20.0, dict(CASE5.parameters, plant={}))
+    wind blowing: every plant output equals case 2's in the plain system
+    (case 2's controller and estimator: case 5's own are the EKF and the
+    force estimate)."""
+    case2 = get_case("case2").parameters
+    plain = Master(PLANAR_WIND.fmu_paths(fmu_dir, "cdkf"), PLANAR_WIND.wiring(estimator="cdkf"), PLANAR_WIND.order)
+    windy = plain.run(20.0, dict(CASE5.parameters, plant={}, controller=case2["controller"]))
     from cosim.system import PLANAR
-    base = Master(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring(), PLANAR.order).run(20.0, get_case("case2").parameters)
+    base = Master(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring(), PLANAR.order).run(20.0, case2)
     a, b = columns_of(windy), columns_of(base)
     assert np.std(a["wind.wind_x"]) > 0.5
     for name in b:

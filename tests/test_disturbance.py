@@ -249,3 +249,59 @@ def case5_rows(seed, turbulence=True, true_force=False, estimator="ekf"):
         parameters["wind"]["turbulence_level"] = 0
     data = run_inprocess(case.stop_time, parameters, estimator=estimator, wind=True, true_force=true_force)
     return {label: (value, ok) for label, value, _, _, ok in metrics(case, CASE5_COLUMNS, data)}, data
+
+
+def trailing_angle(airspeed, cd_area_l=0.01, rho=1.225, m_l=0.5):
+    """The quasi-static trailing angle at constant velocity: the cable along
+    gravity plus the payload's drag, tan(phi) = D_l / (m_l g)."""
+    return math.degrees(math.atan(0.5 * rho * cd_area_l * airspeed ** 2 / (m_l * G)))
+
+
+def test_case5_steady_wind_meets_the_issues_targets():
+    """The steady 5 m/s headwind: |x_Q - 150 m| <= 0.02 m at the end (the PD
+    law alone: ~0.45 m), peak |z_Q| <= 0.3 m, RMS swing about the trailing
+    angle <= 0.5 deg in both windows; the trailing angle (the window's mean
+    swing) is the closed form at 8 m/s through the air (cruise) and 5 m/s
+    (hover)."""
+    rows, _ = case5_rows(0, turbulence=False)
+    assert rows["|x_Q - 150 m| at end"][0] <= 0.02
+    assert rows["peak |z_Q|"][0] <= 0.3
+    assert rows["RMS swing about trail, 30-50 s"][0] <= 0.5
+    assert rows["RMS swing about trail, 90-100 s"][0] <= 0.5
+    assert rows["trailing angle, 30-50 s"][0] == pytest.approx(trailing_angle(8.0), abs=0.01)
+    assert rows["trailing angle, 90-100 s"][0] == pytest.approx(trailing_angle(5.0), abs=0.02)
+    assert all(ok is not False for _, ok in rows.values())
+    case = get_case("case5")
+    parameters = {k: dict(v) for k, v in case.parameters.items()}
+    parameters["wind"]["turbulence_level"] = 0
+    parameters["controller"].update(tau_d=0.0, tau_trail=0.0)
+    data = run_inprocess(case.stop_time, parameters, estimator="ekf", wind=True)
+    x_end = abs(data[-1, CASE5_COLUMNS.index("plant.x_Q")] - 150.0)
+    assert 0.3 <= x_end <= 0.6
+
+
+@pytest.mark.parametrize("seed", [0, 7, 13])
+def test_case5_every_bound_holds_in_turbulence(seed):
+    rows, _ = case5_rows(seed)
+    failed = [label for label, (_, ok) in rows.items() if ok is False]
+    assert not failed, failed
+
+
+def test_the_issues_2_deg_swing_bound_is_out_of_reach_in_turbulence():
+    """The reference (the true drag force and the true swing fed to this
+    controller: the best its structure can do) swings more than 2 deg about
+    the trailing angle over 30-50 s in wind seed 7, and holds the trailing
+    angle to 1e-4 deg in the steady wind; case 5's bound is set from it."""
+    rows, _ = case5_rows(7, true_force=True, estimator="truth")
+    assert rows["RMS swing about trail, 30-50 s"][0] > 2.0
+    steady, _ = case5_rows(0, turbulence=False, true_force=True, estimator="truth")
+    assert steady["RMS swing about trail, 30-50 s"][0] <= 1e-4
+    assert steady["|x_Q - 150 m| at end"][0] <= 1e-3
+
+
+def test_case5_from_the_command_line_meets_every_bound(fmu_dir, tmp_path):
+    done = run_cli("case5", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot")
+    assert done.returncode == 0, done.stderr
+    assert "EKF in the loop" in done.stdout
+    table = [line for line in done.stdout.splitlines() if line.rstrip().endswith((" yes", " NO"))]
+    assert len(table) >= 8 and not any(line.rstrip().endswith(" NO") for line in table), done.stdout
