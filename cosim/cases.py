@@ -161,6 +161,31 @@ CASE3_METRICS = (
     SLACK,
 )
 
+def _deg_std_last(name, seconds=10.0):
+    return lambda r: math.degrees(float(np.std(r[name][r.last(seconds)])))
+
+
+#: Case 3's metrics in a crosswind: the final position and the swing about
+#: the trailing angles (each angle's mean over the last 10 s), bounded; case
+#: 3's about 0, printed.  The lateral swing's bound is the reference's (the
+#: true drag and swing fed to the controller, ``benchmarks/case5_wind.py
+#: --case7``) worst over wind seeds 0-9, 2.43 deg, plus 10%, rounded up: the
+#: issue's 2 deg is out of its reach in seed 2.
+CASE7_METRICS = (
+    Metric("|x_Q| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1])), 0.1),
+    Metric("|y_Q| at end", "m", lambda r: abs(float(r["plant.y_Q"][-1])), 0.1),
+    Metric("RMS phi_l about trail, last 10 s", "deg", _deg_std_last("plant.phi_l"), 2.0),
+    Metric("RMS theta_l about trail, last 10 s", "deg", _deg_std_last("plant.theta_l"), 2.7),
+    Metric("trailing phi_l, last 10 s", "deg", lambda r: math.degrees(float(np.mean(r["plant.phi_l"][r.last(10.0)])))),
+    Metric("trailing theta_l, last 10 s", "deg",
+           lambda r: math.degrees(float(np.mean(r["plant.theta_l"][r.last(10.0)])))),
+) + tuple(_unbounded(m, "(about 0)") if m.label.startswith("RMS ") and "last 10 s" in m.label else m
+          for m in CASE3_METRICS) + (
+    Metric("mean wind_y", "m/s", lambda r: float(np.mean(r["wind.wind_y"])), optional=True),
+    Metric("RMS gust along y", "m/s", lambda r: float(np.std(r["wind.wind_y"])), optional=True),
+)
+
+
 def _last(name, seconds=10.0):
     return lambda r: r[name][r.last(seconds)]
 
@@ -248,7 +273,7 @@ CASES = {
     "case5": Case(
         title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
         stop_time=100.0,
-        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.1, "tau_trail": 10.0},
+        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.05, "tau_trail": 10.0},
                     "plant": {"cd_area_Q": 0.03, "cd_area_l": 0.01},
                     # toward -x: a headwind; 8 m/s through the air while cruising
                     "wind": {"mean_speed": 5.0, "mean_direction": math.pi, "turbulence_level": 2,
@@ -263,6 +288,19 @@ CASES = {
         metrics=CABLE_METRICS,
         plot="plot_cable",
         overlays=(("rigid", {"plant": {"cable_model": 0}}),),
+    ),
+    "case7": Case(
+        title="Case 7: case 3's hover in a 5 m/s crosswind along y with moderate Dryden turbulence "
+              "(3D, force estimate on)",
+        stop_time=30.0,
+        parameters={"plant": {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0),
+                              "cd_area_Q": 0.03, "cd_area_l": 0.01},
+                    "controller": {"tau_d": 0.05, "tau_trail": 10.0},
+                    # toward +y; hovering, the quad moves through the frozen turbulence at the wind's speed
+                    "wind": {"mean_speed": 5.0, "mean_direction": 0.5 * math.pi, "turbulence_level": 2,
+                             "altitude": 10.0, "airspeed": 5.0}},
+        system="spatial_wind",
+        metrics=CASE7_METRICS,
     ),
 }
 

@@ -163,7 +163,7 @@ CASE3_PLANT = {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0)}
 
 
 def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=None, noise_seed=0,
-                        noise_std=(0.1, 0.1), step_size=0.01):
+                        noise_std=(0.1, 0.1), step_size=0.01, wind=None, true_force=False):
     """Case 3 (or any initial state, via ``plant``: ``<state>_0`` values and
     plant parameters) with the spatial plant, two CDKF instances (phi_l from
     the plant's channel-0 sensor, theta_l from its channel-1 sensor, as
@@ -174,6 +174,12 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     shape (n+1,), (n+1, 16), (n+1, 6) (:data:`model3d.OUTPUT_NAMES`),
     (n+1, 4) (phi_l_hat, phi_l_dot_hat, theta_l_hat, theta_l_dot_hat) and (n,)
     (smallest taut cable tension within each step).
+
+    ``wind``: the wind field's parameters (the drag's among ``plant``), the
+    system in the wind stepped as the master does, wind last; then a sixth
+    array, (n+1, 3), the wind at each communication point.  ``true_force``:
+    the controller's force estimate replaced by the drag at each command
+    (:class:`TrueForce`), as in the plane.
     """
     p_plant = dict(CASE3_PLANT if plant is None else plant)
     spatial = SpatialPlant(**{k: p_plant[k] for k in _PLANT_KEYS_3D if k in p_plant})
@@ -182,6 +188,27 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     cdkf_phi, cdkf_theta = CableAngleCDKF(), CableAngleCDKF()
     ctrl = PayloadController3D(**(controller or {}))
     state = tuple(float(p_plant.get(f"{n}_0", 0.0)) for n in STATE_NAMES_3D)
+    forces = None
+    if wind is not None:
+        field = WindField(**wind)
+        drag = Drag(**{p.name: p_plant[p.name] for p in AIR_PARAMETERS if p.name in p_plant})
+        gust = field.start()
+        forces = drag.forces(gust)
+    if true_force:
+        if wind is None:
+            raise ValueError("true_force: the force is the wind's drag (a wind)")
+        ctrl.disturbance = TrueForce(3)
+
+    def drag_now(s, f):
+        l = spatial.l
+        x_Q, v_Q = (s[S["x_Q"]], s[S["y_Q"]], s[S["z_Q"]]), (s[S["x_Q_dot"]], s[S["y_Q_dot"]], s[S["z_Q_dot"]])
+        # the payload's velocity on the taut cable, l q_dot
+        th, thd, ph, phd = s[S["theta_l"]], s[S["theta_l_dot"]], s[S["phi_l"]], s[S["phi_l_dot"]]
+        st, ct, sp, cp = math.sin(th), math.cos(th), math.sin(ph), math.cos(ph)
+        q_dot = (st * sp * thd - ct * cp * phd, ct * thd, st * cp * thd + ct * sp * phd)
+        F_Q, F_l = f(x_Q, v_Q, None, tuple(v_Q[i] + l * q_dot[i] for i in range(3)))
+        ctrl.disturbance.d_hat = [F_Q[i] + F_l[i] for i in range(3)]
+        ctrl.payload_force = F_l
     truth = estimator == "truth"
     if estimator not in ("cdkf", "truth", "ekf"):
         raise ValueError(estimator)
@@ -202,18 +229,23 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     n = validate.number_of_steps(0.0, stop_time, step_size)
     states, commands, est = np.empty((n + 1, 16)), np.empty((n + 1, 6)), np.empty((n + 1, 4))
     tension = np.empty(n)
+    gusts = np.empty((n + 1, 3))
+    if wind is not None:
+        gusts[0] = gust
     y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
     cdkf_phi.start(0.0, y_phi)
     cdkf_theta.start(0.0, y_theta)
     if ekf is not None:  # the controller's u1 at initialization: its output's start value, the hover thrust
         ekf.start(0.0, y_phi, y_theta, (ctrl.m_Q + ctrl.m_l) * ctrl.g, *attitude(state))
+    if true_force and forces is not None:
+        drag_now(state, forces)
     u = ctrl.start(0.0, measurements(state))
     states[0], commands[0], est[0] = state, u, estimates()
     motion, events = spatial.motion(state), []
-    motion.settle(spatial.system(u[:4], phi_ref=state[S["phi_l"]]), 0.0, events)
+    motion.settle(spatial.system(u[:4], forces, phi_ref=state[S["phi_l"]]), 0.0, events)
     for k in range(n):
         t = k * step_size
-        system = spatial.system(u[:4], phi_ref=state[S["phi_l"]])
+        system = spatial.system(u[:4], forces, phi_ref=state[S["phi_l"]])
         tension[k] = motion.advance(system, t, step_size, SUBSTEPS, events)[0]
         state, _ = spatial.outputs(motion, system.phi_ref)
         y_phi, y_theta = sensor_phi.measure(state[S["phi_l"]]), sensor_theta.measure(state[S["theta_l"]])
@@ -221,24 +253,39 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
         cdkf_theta.advance(t, step_size, y_theta)
         if ekf is not None:
             ekf.advance(t, step_size, y_phi, y_theta, u[0], *attitude(state))
+        if true_force:  # the wind of t_k+1 first (it depends on nothing else), then the command
+            gust = gusts[k + 1] = field.advance(step_size)
+            forces = drag.forces(gust)
+            if forces is not None:
+                drag_now(state, forces)
         u = ctrl.control(t + step_size, measurements(state))
         states[k + 1], commands[k + 1], est[k + 1] = state, u, estimates()
+        if wind is not None and not true_force:
+            gust = gusts[k + 1] = field.advance(step_size)
+            forces = drag.forces(gust)
+    if wind is not None:
+        return np.arange(n + 1) * step_size, states, commands, est, tension, gusts
     return np.arange(n + 1) * step_size, states, commands, est, tension
 
 
-def run_spatial(stop_time, parameters=None, estimator="cdkf", step_size=0.01):
+def run_spatial(stop_time, parameters=None, estimator="cdkf", step_size=0.01, wind=False, true_force=False):
     """The spatial system with the master's column names (a subset of them):
-    ``(columns, data)``."""
+    ``(columns, data)``; with ``wind``, in the wind (``parameters["wind"]``),
+    the wind's three outputs the last columns."""
     parameters = parameters or {}
     p_plant = dict(parameters.get("plant", {}))
     seed = int(p_plant.pop("noise_seed", 0))
     noise = (p_plant.pop("phi_l_noise_std", 0.1), p_plant.pop("theta_l_noise_std", 0.1))
-    t, states, commands, est, _ = run_spatial_arrays(stop_time, estimator, p_plant, parameters.get("controller"),
-                                                     seed, noise, step_size)
+    t, states, commands, est, *rest = run_spatial_arrays(
+        stop_time, estimator, p_plant, parameters.get("controller"), seed, noise, step_size,
+        wind=dict(parameters.get("wind", {})) if wind else None, true_force=true_force)
     fmu_name = {"x_Q_dot": "vx_Q", "y_Q_dot": "vy_Q", "z_Q_dot": "vz_Q"}  # the FMU's output names
     columns = (["time"] + [f"plant.{fmu_name.get(n, n)}" for n in STATE_NAMES_3D]
                + ["controller.u1", "controller.tau_x", "controller.tau_y", "controller.tau_z",
                   "controller.theta_d", "controller.phi_d"]
                + ["estimator.phi_l_hat", "estimator.phi_l_dot_hat",
                   "estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat"])
+    if wind:
+        return columns + ["wind.wind_x", "wind.wind_y", "wind.wind_z"], np.column_stack([t, states, commands, est,
+                                                                                          rest[1]])
     return columns, np.column_stack([t, states, commands, est])

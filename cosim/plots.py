@@ -147,7 +147,9 @@ def case3d_figures(title, runs):
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
 
-    fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+    # a system in the wind gets a fifth panel: the wind the plant flew through
+    windy = any("wind.wind_x" in columns for columns, _ in runs.values())
+    fig, axes = plt.subplots(5 if windy else 4, 1, figsize=(9, 13.5 if windy else 11), sharex=True)
     for i, (label, (columns, data)) in enumerate(runs.items()):
         c = {name: data[:, j] for j, name in enumerate(columns)}
         t, ls = c["time"], "-" if i == 0 else "--"
@@ -159,12 +161,21 @@ def case3d_figures(title, runs):
         axes[2].plot(t, c["plant.x_Q"], ls, color=f"C{2 * i}", label="x_Q" + tag)
         axes[2].plot(t, c["plant.y_Q"], ls, color=f"C{2 * i + 1}", label="y_Q" + tag)
         axes[3].plot(t, c["plant.phi_l_dot"] * deg, ls, color=f"C{2 * i}", lw=1.2, label="phi_l_dot" + tag)
+        estimate = "EKF estimate" if "estimator.theta_l_dot_hat" in c else "CDKF estimate"
         axes[3].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i}", lw=0.5, alpha=0.5,
-                     label="CDKF estimate" + tag)
+                     label=estimate + tag)
         axes[3].plot(t, c["plant.theta_l_dot"] * deg, ls, color=f"C{2 * i + 1}", lw=1.2, label="theta_l_dot" + tag)
-        axes[3].plot(t, c["estimator_lat.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i + 1}", lw=0.5, alpha=0.5,
-                     label="CDKF estimate" + tag)
-    _finish(fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)"], title)
+        if "estimator.theta_l_dot_hat" in c:  # the 3D EKF estimates both swings
+            axes[3].plot(t, c["estimator.theta_l_dot_hat"] * deg, ls, color=f"C{2 * i + 1}", lw=0.5, alpha=0.5,
+                         label=estimate + tag)
+        elif "estimator_lat.phi_l_dot_hat" in c:
+            axes[3].plot(t, c["estimator_lat.phi_l_dot_hat"] * deg, ls, color=f"C{2 * i + 1}", lw=0.5, alpha=0.5,
+                         label="CDKF estimate" + tag)
+        if windy and i == 0 and "wind.wind_x" in c:
+            for k, axis in enumerate("xyz"):
+                axes[4].plot(t, c[f"wind.wind_{axis}"], color=f"C{k}", lw=0.8, label=f"wind_{axis}")
+    _finish(fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (deg/s)",
+                        "wind (m/s)"][:len(axes)], title)
     return path_figure, fig
 
 

@@ -226,8 +226,37 @@ SPATIAL = System(
     inprocess=_spatial_inprocess,
 )
 
+def _spatial_wind_inprocess(stop_time, parameters=None, estimator="ekf"):
+    from cosim.inprocess import run_spatial
+
+    return run_spatial(stop_time, parameters, estimator=estimator, wind=True)
+
+
+#: The spatial system in the wind: the wind's three components reach the
+#: plant, stepped last as in the plane; the 3D EKF is its estimator, as the
+#: EKF is in the plane (the CDKFs a variant).
+_EKF3D = SPATIAL.estimators["ekf"]
+SPATIAL_WIND = SPATIAL._replace(
+    name="spatial_wind",
+    description="The spatial system in the wind: mean wind and Dryden turbulence, drag on quad and payload, "
+                "the 3D EKF",
+    fmus=dict(SPATIAL.fmus, wind="WindField.fmu", **_EKF3D.fmus),
+    order=SPATIAL.order + ("wind",),
+    connections=tuple(SPATIAL.wiring(estimator="ekf"))
+    + tuple((f"wind.wind_{a}", f"plant.wind_{a}") for a in "xyz"),
+    ssp="QuadPayload3DWind.ssp",
+    estimators={
+        "ekf": Variant("3D EKF in the loop"),
+        "truth": SPATIAL.estimators["truth"],
+        "cdkf": Variant("CDKF in the loop", fmus={"estimator": "CableAngleCDKF.fmu"}, removes=_EKF3D.connections,
+                        sources={"controller.theta_l": "estimator_lat.phi_l_hat",
+                                 "controller.theta_l_dot": "estimator_lat.phi_l_dot_hat"}),
+    },
+    inprocess=_spatial_wind_inprocess,
+)
+
 #: Every system, by name (a case names its system).
-SYSTEMS = {system.name: system for system in (PLANAR, SPATIAL, PLANAR_WIND)}
+SYSTEMS = {system.name: system for system in (PLANAR, SPATIAL, PLANAR_WIND, SPATIAL_WIND)}
 
 
 def get_system(name):

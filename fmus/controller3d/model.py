@@ -73,13 +73,16 @@ class Reference3D(ShapedReference):
 
 
 # -- the two exact inversions, as functions (the tests check them on the plant) ----------
-def thrust_vector(a, swing, swing_dot, m_Q, m_l, l, g, I_l):
+def thrust_vector(a, swing, swing_dot, m_Q, m_l, l, g, I_l, payload_force=None):
     """The thrust vector ``F`` (inertial frame) that gives the quad the
     acceleration ``a = (a_x, a_y, a_z)`` when the cable has the angles
     ``swing = (theta_l, phi_l)`` and rates ``swing_dot``: the swing equations
     are solved for the swing accelerations at ``a_Q = a`` and the quad's
     equation ``F = M (a + g e_z) + m_l l q_ddot`` is evaluated with them.
-    Exact for any ``I_l`` (see the module docstring)."""
+    Exact for any ``I_l`` (see the module docstring).  ``payload_force``: an
+    external force on the payload, if known, in its swing equations (the
+    payload's ``m_l (a + l q_ddot) = -T q - m_l g e_z + F_l`` along the
+    tangents: ``r`` less ``F_l / m_l``); the force itself is not in ``F``."""
     th, ph = swing
     thd, phd = swing_dot
     st, ct, sp, cp = math.sin(th), math.cos(th), math.sin(ph), math.cos(ph)
@@ -92,6 +95,8 @@ def thrust_vector(a, swing, swing_dot, m_Q, m_l, l, g, I_l):
     hy = -st * thd * thd
     hz = ct * cp * w2 - cross * sp
     rx, ry, rz = bx + l * hx, by + l * hy, bz + l * hz
+    if payload_force is not None:
+        rx, ry, rz = rx - payload_force[0] / m_l, ry - payload_force[1] / m_l, rz - payload_force[2] / m_l
     # orthonormal tangent basis of the cable direction
     e1x, e1y, e1z = st * sp, ct, st * cp
     e2x, e2z = -cp, sp
@@ -130,6 +135,13 @@ def attitude_torques(eta, eta_dot, eta_ddot, I_xx, I_yy, I_zz):
     return (I_xx * ax + (wy * hz - wz * hy),
             I_yy * ay + (wz * hx - wx * hz),
             I_zz * az + (wx * hy - wy * hx))
+
+
+def swing_coordinates(phi_l, phi_l_dot, theta_l, theta_l_dot):
+    """The swing-damping coordinates ``(cos(theta_l) sin(phi_l), its rate,
+    sin(theta_l), its rate)`` (the outer loop's ``xi`` less the position errors)."""
+    sp, cp, st, ct = math.sin(phi_l), math.cos(phi_l), math.sin(theta_l), math.cos(theta_l)
+    return ct * sp, ct * cp * phi_l_dot - st * sp * theta_l_dot, st, ct * theta_l_dot
 
 
 def body_z_axis(phi, theta, psi):
@@ -202,6 +214,8 @@ class PayloadController3D:
         # with tau_M on, the vertical axis is the mass estimate's (a mass error is a vertical force at hover)
         self.disturbance = controls.DisturbanceEstimate(self.m_Q + self.m_l, self.tau_d, self.g, 3,
                                                         vertical=not self.mass.active)
+        # slow means of the swing coordinates and their rates (the trailing angles in a wind, rate biases)
+        self.trail = controls.SlowMean(self.tau_trail, 4)
         # the last command, for the force estimate: thrust axis, mass used, swing term
         self._b3, self._M, self._swing = (0.0, 0.0, 1.0), self.m_Q + self.m_l, (0.0, 0.0, 0.0)
         # the last command, for the mass estimate: thrust, thrust axis's vertical, swing term, saturated?
@@ -216,6 +230,9 @@ class PayloadController3D:
         #: the last commanded quad acceleration (u_x, u_y, u_z), thrust vector F
         #: and Euler-angle acceleration, for diagnostics and tests
         self.u = self.F = self.eta_ddot_des = None
+        #: the external force on the payload if known, for the swing equations: only a reference
+        #: loop knows it (``cosim.inprocess.TrueForce``); the estimate lumps it into d_hat
+        self.payload_force = None
 
     def start(self, t, meas):
         """Initialize at time ``t`` from the first measurements."""
@@ -249,6 +266,8 @@ class PayloadController3D:
                 b3_then, b3_now = self._b3, body_z_axis(meas[6], meas[7], meas[8])
                 force = tuple(self._u1 * 0.5 * (b3_then[i] + b3_now[i]) for i in range(3))
                 self.disturbance.update(dt, meas[3:6], self._M, force, self._swing, self._saturated)
+            if self.trail.active:
+                self.trail.update(dt, swing_coordinates(meas[12], meas[13], meas[14], meas[15]))
         self.t = t
         return self._compute(t, meas)
 
@@ -267,10 +286,19 @@ class PayloadController3D:
         sp, cp = math.sin(phi_l), math.cos(phi_l)
         st, ct = math.sin(theta_l), math.cos(theta_l)
         ks = self.k_swing
-        xi_x = x - xd + ks * (ct * sp)
-        xi_x_dot = vx - xd_dot + ks * (ct * cp * phi_l_dot - st * sp * theta_l_dot)
-        xi_y = y - yd - ks * st
-        xi_y_dot = vy - yd_dot - ks * ct * theta_l_dot
+        if self.trail.active:
+            # about the slow means: the trailing angles in a wind, the rate estimates' biases
+            sx, sx_dot, sy, sy_dot = swing_coordinates(phi_l, phi_l_dot, theta_l, theta_l_dot)
+            bx, bx_dot, by, by_dot = self.trail.value
+            xi_x = x - xd + ks * (sx - bx)
+            xi_x_dot = vx - xd_dot + ks * (sx_dot - bx_dot)
+            xi_y = y - yd - ks * (sy - by)
+            xi_y_dot = vy - yd_dot - ks * (sy_dot - by_dot)
+        else:
+            xi_x = x - xd + ks * (ct * sp)
+            xi_x_dot = vx - xd_dot + ks * (ct * cp * phi_l_dot - st * sp * theta_l_dot)
+            xi_y = y - yd - ks * st
+            xi_y_dot = vy - yd_dot - ks * ct * theta_l_dot
         u_x = xd_ddot - self.kp_x * xi_x - self.kd_x * xi_x_dot
         u_y = yd_ddot - self.kp_y * xi_y - self.kd_y * xi_y_dot
         u_z = zd_ddot - self.kp_z * (z - zd) - self.kd_z * (vz - zd_dot)
@@ -279,7 +307,7 @@ class PayloadController3D:
         # The estimated total mass M_hat goes where the quad's mass does: M_hat - m_l plays m_Q.
         m_Q = self.m_Q if M == self.m_Q + self.m_l else M - self.m_l
         F = thrust_vector(self.u, (theta_l, phi_l), (theta_l_dot, phi_l_dot),
-                          m_Q, self.m_l, self.l, self.g, self.I_l)
+                          m_Q, self.m_l, self.l, self.g, self.I_l, self.payload_force)
         swing_z = F[2] - (m_Q + self.m_l) * (self.g + u_z)
         if self.disturbance.active:
             M_used = m_Q + self.m_l
