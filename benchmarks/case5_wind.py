@@ -1,4 +1,4 @@
-"""Case 5's table over wind seeds: ``python benchmarks/case5_wind.py``.
+"""Cases 5 and 7 over wind seeds: ``python benchmarks/case5_wind.py [--case7]``.
 
 Case 5 (case 2 in a 5 m/s headwind with moderate Dryden turbulence) over
 wind seeds 0-19 (``--seeds``) and in the steady wind (turbulence off), per
@@ -7,7 +7,9 @@ EKF), the same with the CDKF, the paper's law (``tau_d = 0``), the
 integral-action prototype, and the reference that sets the trailing-angle
 bounds: the same loop with the true drag force in place of the estimate and
 the true swing fed back (``--reference``).  Prints each metric's median
-(range) and how many seeds fail its bound.  In-process (``cosim.inprocess``,
+(range) and how many seeds fail its bound.  ``--case7``: case 7 (case 3's
+hover in a 5 m/s crosswind) over wind seeds 0-9, with the 3D EKF, the CDKFs,
+the estimate off and the same reference.  In-process (``cosim.inprocess``,
 the FMUs' numbers to 1e-12), ~1 s a run.  Figures, not a test
 (``tests/test_disturbance.py`` asserts a few seeds).
 """
@@ -20,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from cosim.cases import get_case  # noqa: E402
-from cosim.inprocess import COLUMNS, run_inprocess  # noqa: E402
+from cosim.inprocess import COLUMNS, run_inprocess, run_spatial  # noqa: E402
 from cosim.results import metrics  # noqa: E402
 from fmus.controller.model import PayloadController  # noqa: E402
 
@@ -47,7 +49,7 @@ class IntegralAction(PayloadController):
 
 #: name -> (estimator, controller changes, true force, controller class)
 CONFIGURATIONS = {
-    "case 5 (EKF, tau_d = 0.1 s, tau_trail = 10 s)": ("ekf", {}, False, PayloadController),
+    "case 5 (EKF, tau_d = 0.05 s, tau_trail = 10 s)": ("ekf", {}, False, PayloadController),
     "CDKF": ("cdkf", {}, False, PayloadController),
     "tau_trail = 0": ("ekf", {"tau_trail": 0.0}, False, PayloadController),
     "tau_d = 0, tau_trail = 0 (the paper's law)": ("ekf", {"tau_d": 0.0, "tau_trail": 0.0}, False, PayloadController),
@@ -72,6 +74,27 @@ def run(seed, estimator="ekf", controller=None, true_force=False, controller_cla
     return metrics(case, COLUMN_NAMES, data)
 
 
+#: case 7's: name -> (estimator, controller changes, true force)
+CASE7_CONFIGURATIONS = {
+    "case 7 (3D EKF, tau_d = 0.05 s, tau_trail = 10 s)": ("ekf", {}, False),
+    "CDKFs": ("cdkf", {}, False),
+    "tau_d = 0, tau_trail = 0": ("ekf", {"tau_d": 0.0, "tau_trail": 0.0}, False),
+    "reference: true force, true swing": ("truth", {}, True),
+}
+
+
+def run7(seed, estimator="ekf", controller=None, true_force=False, turbulence=True):
+    """Case 7's metric rows of one run."""
+    case = get_case("case7")
+    parameters = {k: dict(v) for k, v in case.parameters.items()}
+    parameters["wind"]["noise_seed"] = seed
+    if not turbulence:
+        parameters["wind"]["turbulence_level"] = 0
+    parameters["controller"].update(controller or {})
+    columns, data = run_spatial(case.stop_time, parameters, estimator=estimator, wind=True, true_force=true_force)
+    return metrics(case, columns, data)
+
+
 def table(label, runs):
     """Print one configuration: per metric, the median (range) over the runs and the failures."""
     print(f"\n{label} ({len(runs)} run{'s' if len(runs) > 1 else ''})")
@@ -86,9 +109,17 @@ def table(label, runs):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="wind seeds 0..N-1 (default 20)")
-    parser.add_argument("--only", choices=list(CONFIGURATIONS), action="append",
+    parser.add_argument("--only", choices=list(CONFIGURATIONS), action="append", metavar="CONFIGURATION",
                         help="only these configurations (repeatable)")
+    parser.add_argument("--case7", action="store_true", help="case 7 instead, wind seeds 0..N-1 (default 10)")
     args = parser.parse_args()
+    if args.case7:
+        seeds = args.seeds if "--seeds" in sys.argv else 10
+        for label, configuration in CASE7_CONFIGURATIONS.items():
+            table(f"{label}, steady wind", [run7(0, *configuration, turbulence=False)])
+            table(f"{label}, seeds 0-{seeds - 1}", [run7(s, *configuration) for s in range(seeds)])
+            sys.stdout.flush()
+        return
     for label in args.only or CONFIGURATIONS:
         configuration = CONFIGURATIONS[label]
         table(f"{label}, steady wind", [run(0, *configuration, turbulence=False)])

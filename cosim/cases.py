@@ -146,6 +146,9 @@ CASE5_METRICS = tuple(_unbounded(m, "(about 0)") if m.label in _ABOUT_ZERO else 
     Metric("mean wind_x", "m/s", lambda r: float(np.mean(r["wind.wind_x"])), optional=True),
     Metric("RMS gust along x", "m/s", lambda r: float(np.std(r["wind.wind_x"])), optional=True),
     Metric("RMS gust along z", "m/s", lambda r: float(np.std(r["wind.wind_z"])), optional=True),
+    # where the envelope ends (README, case 5): the command at the tilt or thrust limit
+    Metric("peak |theta_d| (tilt limit 30 deg)", "deg", lambda r: math.degrees(peak(r["controller.theta_d"]))),
+    Metric("peak u1 (thrust limit 30 N)", "N", lambda r: float(np.max(r["controller.u1"]))),
 )
 
 CASE3_METRICS = (

@@ -283,8 +283,10 @@ def run_spatial(stop_time, parameters=None, estimator="cdkf", step_size=0.01, wi
     columns = (["time"] + [f"plant.{fmu_name.get(n, n)}" for n in STATE_NAMES_3D]
                + ["controller.u1", "controller.tau_x", "controller.tau_y", "controller.tau_z",
                   "controller.theta_d", "controller.phi_d"]
-               + ["estimator.phi_l_hat", "estimator.phi_l_dot_hat",
-                  "estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat"])
+               + ["estimator.phi_l_hat", "estimator.phi_l_dot_hat"]
+               # the 3D EKF reports both swings itself, as its FMU does
+               + (["estimator.theta_l_hat", "estimator.theta_l_dot_hat"] if estimator == "ekf"
+                  else ["estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat"]))
     if wind:
         return columns + ["wind.wind_x", "wind.wind_y", "wind.wind_z"], np.column_stack([t, states, commands, est,
                                                                                           rest[1]])

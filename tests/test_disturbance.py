@@ -305,3 +305,69 @@ def test_case5_from_the_command_line_meets_every_bound(fmu_dir, tmp_path):
     assert "EKF in the loop" in done.stdout
     table = [line for line in done.stdout.splitlines() if line.rstrip().endswith((" yes", " NO"))]
     assert len(table) >= 8 and not any(line.rstrip().endswith(" NO") for line in table), done.stdout
+
+
+# -- case 7 -------------------------------------------------------------------------------------
+def case7_rows(seed, turbulence=True, true_force=False, estimator="ekf", stop_time=None):
+    from cosim.inprocess import run_spatial
+
+    case = get_case("case7")
+    parameters = {k: dict(v) for k, v in case.parameters.items()}
+    parameters["wind"]["noise_seed"] = seed
+    if not turbulence:
+        parameters["wind"]["turbulence_level"] = 0
+    columns, data = run_spatial(stop_time or case.stop_time, parameters, estimator=estimator, wind=True,
+                                true_force=true_force)
+    return {label: (value, ok) for label, value, _, _, ok in metrics(case, columns, data)}, (columns, data)
+
+
+def test_case7_fmus_give_the_pure_models_numbers(fmu_dir):
+    """The spatial system in the wind through the master (3D EKF, wind FMU
+    stepped last) equals the in-process loop over the pure models to 1e-12."""
+    from cosim.master import Master
+    from cosim.system import SPATIAL_WIND
+    from helpers import columns_of
+
+    case = get_case("case7")
+    result = Master(SPATIAL_WIND.fmu_paths(fmu_dir), SPATIAL_WIND.wiring(), SPATIAL_WIND.order).run(5.0, case.parameters)
+    assert result.error is None
+    columns, reference = SPATIAL_WIND.inprocess(5.0, case.parameters)
+    got = columns_of(result)
+    for i, name in enumerate(columns):
+        np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)
+    assert np.std(got["wind.wind_y"]) > 0.5 and abs(np.mean(got["wind.wind_y"])) > 2.0
+
+
+def test_case7_steady_crosswind_trails_at_the_closed_form_angle():
+    """Steady 5 m/s along y, no turbulence: the quad holds the origin (within
+    1 cm at 30 s, after case 3's release), the lateral swing trails at
+    atan(D_l / (m_l g)) at 5 m/s and the longitudinal one hangs at 0."""
+    rows, _ = case7_rows(0, turbulence=False)
+    assert rows["|x_Q| at end"][0] <= 0.01 and rows["|y_Q| at end"][0] <= 0.01
+    assert rows["trailing theta_l, last 10 s"][0] == pytest.approx(trailing_angle(5.0), abs=0.01)
+    assert abs(rows["trailing phi_l, last 10 s"][0]) <= 0.01
+    assert rows["RMS theta_l about trail, last 10 s"][0] <= 0.5
+
+
+@pytest.mark.parametrize("seed", [0, 2, 5])
+def test_case7_every_bound_holds_in_turbulence(seed):
+    rows, _ = case7_rows(seed)
+    failed = [label for label, (_, ok) in rows.items() if ok is False]
+    assert not failed, failed
+
+
+def test_case7_reference_misses_2_deg_lateral_swing_in_seed_2():
+    """The reference loop (true drag, true swing) swings more than 2 deg
+    about the lateral trailing angle in wind seed 2: the bound is set from it."""
+    rows, _ = case7_rows(2, true_force=True, estimator="truth")
+    assert rows["RMS theta_l about trail, last 10 s"][0] > 2.0
+    assert rows["|y_Q| at end"][0] <= 0.1
+
+
+def test_case7_from_the_command_line(fmu_dir, tmp_path):
+    done = run_cli("case7", "--out", str(tmp_path), "--fmus", str(fmu_dir))
+    assert done.returncode == 0, done.stderr
+    assert "3D EKF in the loop" in done.stdout
+    table = [line for line in done.stdout.splitlines() if line.rstrip().endswith((" yes", " NO"))]
+    assert len(table) >= 6 and not any(line.rstrip().endswith(" NO") for line in table), done.stdout
+    assert (tmp_path / "case7.png").exists() and (tmp_path / "case7_path.png").exists()
