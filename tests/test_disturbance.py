@@ -371,3 +371,13 @@ def test_case7_from_the_command_line(fmu_dir, tmp_path):
     table = [line for line in done.stdout.splitlines() if line.rstrip().endswith((" yes", " NO"))]
     assert len(table) >= 6 and not any(line.rstrip().endswith(" NO") for line in table), done.stdout
     assert (tmp_path / "case7.png").exists() and (tmp_path / "case7_path.png").exists()
+
+
+@pytest.mark.parametrize("case", ["case1", "case2", "case3", "case4", "case6"])
+def test_the_other_cases_meet_every_bound_with_both_on(fmu_dir, tmp_path, case):
+    """tau_d = 0.05 s and tau_trail = 10 s (case 5's) on cases 1-4 and 6: every bound still holds."""
+    done = run_cli(case, "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot",
+                   "--set", "controller.tau_d=0.05", "--set", "controller.tau_trail=10")
+    assert done.returncode == 0, done.stderr
+    table = [line for line in done.stdout.splitlines() if line.rstrip().endswith((" yes", " NO"))]
+    assert len(table) >= 4 and not any(line.rstrip().endswith(" NO") for line in table), done.stdout
