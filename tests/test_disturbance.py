@@ -329,7 +329,8 @@ def test_case7_fmus_give_the_pure_models_numbers(fmu_dir):
     from helpers import columns_of
 
     case = get_case("case7")
-    result = Master(SPATIAL_WIND.fmu_paths(fmu_dir), SPATIAL_WIND.wiring(), SPATIAL_WIND.order).run(5.0, case.parameters)
+    master = Master(SPATIAL_WIND.fmu_paths(fmu_dir), SPATIAL_WIND.wiring(), SPATIAL_WIND.order)
+    result = master.run(5.0, case.parameters)
     assert result.error is None
     columns, reference = SPATIAL_WIND.inprocess(5.0, case.parameters)
     got = columns_of(result)

@@ -31,7 +31,11 @@ An external force (drag, a wind) is estimated and cancelled when
 ``tau_d > 0``: ``F`` above less the estimate ``d_hat`` of
 :class:`fmus.controls.DisturbanceEstimate`, which reads the momentum balance
 of the last step (derivation and the choice over integral action in
-``fmus/controller/README.md``).
+``fmus/controller/README.md``).  With ``tau_trail > 0`` the swing is damped
+about its slow mean, the trailing angle in a wind: ``sin(phi)`` and
+``cos(phi) phi_dot`` in ``xi``, ``xi_dot`` less their first-order lags
+(:class:`fmus.controls.SlowMean`), which also removes a biased rate
+estimate's offset.
 
 Inner loop (pitch): the paper's nested backstepping,
 ``e_theta = theta - theta_c``, ``omega_yd = -lambda_theta e_theta + theta_c_dot``,
