@@ -70,8 +70,10 @@ def case_figure(title, runs):
         axes[3].plot(t, c["plant.theta"] * deg, ls, color=main, label="theta" + tag)
         axes[3].plot(t, c["controller.theta_d"] * deg, ls, color=other, lw=0.8, alpha=0.7, label="theta_d" + tag)
         axes[4].plot(t, c["plant.phi_l_dot"] * deg, ls, color=main, label="actual" + tag)
+        # the estimator in the loop names its estimate ("EKF in the loop": case 5's); else the CDKF's
+        estimate = label[:-len(" in the loop")] if label.endswith(" in the loop") else "CDKF"
         axes[4].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color=other, lw=0.8, alpha=0.8,
-                     label="CDKF estimate" + tag)
+                     label=f"{estimate} estimate" + tag)
         axes[5].plot(t, c["plant.x_Q"] - c["controller.x_d"], ls, color=main, label="x_Q - x_d" + tag)
         if windy and i == 0 and "wind.wind_x" in c:
             axes[6].plot(t, c["wind.wind_x"], color="C0", lw=0.8, label="wind_x")
