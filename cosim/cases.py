@@ -117,15 +117,38 @@ def _mean_deg(name, start, stop):
     return lambda r: math.degrees(float(np.mean(r[name][r.window(start, stop)])))
 
 
-#: Case 2's bounds, and what the wind did (no bounds: the paper has no wind).
-CASE5_METRICS = CASE2_METRICS + (
-    Metric("mean swing, 30-50 s", "deg", _mean_deg("plant.phi_l", 30.0, 50.0)),
-    Metric("swing about its mean, 30-50 s", "deg",
-           lambda r: math.degrees(float(np.std(r["plant.phi_l"][r.window(30.0, 50.0)])))),
-    Metric("mean swing, 90-100 s", "deg", _mean_deg("plant.phi_l", 90.0, None)),
+def _deg_about_trailing(start, stop):
+    """RMS of the swing about the trailing angle of the window (the window's
+    mean swing; README, case 5)."""
+    return lambda r: math.degrees(float(np.std(r["plant.phi_l"][r.window(start, stop)])))
+
+
+def _unbounded(metric, note):
+    return metric._replace(label=f"{metric.label} {note}", bound=None)
+
+
+#: RMS of the swing about 0 in the wind measures the trailing angle no
+#: controller can remove at constant velocity: printed, not bounded.
+_ABOUT_ZERO = {"RMS swing, 30-50 s", "RMS swing, 90-100 s"}
+
+#: Case 2's bounds, the swing judged about the trailing angle (the window's
+#: mean swing, the quasi-static angle under the window's mean drag), and what
+#: the wind did.  The trailing-angle bounds come from the reference loop (the
+#: true drag force and the true swing fed to this controller,
+#: ``benchmarks/case5_wind.py``): its worst over wind seeds 0-19 (4.90 and
+#: 2.21 deg) plus 10%, rounded up to 0.1 deg; the issue's 2 deg is out of
+#: reach in turbulence (the reference misses it in 15 of 20 seeds; README, case 5).
+CASE5_METRICS = tuple(_unbounded(m, "(about 0)") if m.label in _ABOUT_ZERO else m for m in CASE2_METRICS) + (
+    Metric("RMS swing about trail, 30-50 s", "deg", _deg_about_trailing(30.0, 50.0), 5.4),
+    Metric("RMS swing about trail, 90-100 s", "deg", _deg_about_trailing(90.0, None), 2.5),
+    Metric("trailing angle, 30-50 s", "deg", _mean_deg("plant.phi_l", 30.0, 50.0)),
+    Metric("trailing angle, 90-100 s", "deg", _mean_deg("plant.phi_l", 90.0, None)),
     Metric("mean wind_x", "m/s", lambda r: float(np.mean(r["wind.wind_x"])), optional=True),
     Metric("RMS gust along x", "m/s", lambda r: float(np.std(r["wind.wind_x"])), optional=True),
     Metric("RMS gust along z", "m/s", lambda r: float(np.std(r["wind.wind_z"])), optional=True),
+    # where the envelope ends (README, case 5): the command at the tilt or thrust limit
+    Metric("peak |theta_d| (tilt limit 30 deg)", "deg", lambda r: math.degrees(peak(r["controller.theta_d"]))),
+    Metric("peak u1 (thrust limit 30 N)", "N", lambda r: float(np.max(r["controller.u1"]))),
 )
 
 CASE3_METRICS = (
@@ -140,6 +163,31 @@ CASE3_METRICS = (
     Metric("RMS theta_l_dot estimation error", "rad/s", _lateral_rate_error),
     SLACK,
 )
+
+def _deg_std_last(name, seconds=10.0):
+    return lambda r: math.degrees(float(np.std(r[name][r.last(seconds)])))
+
+
+#: Case 3's metrics in a crosswind: the final position and the swing about
+#: the trailing angles (each angle's mean over the last 10 s), bounded; case
+#: 3's about 0, printed.  The lateral swing's bound is the reference's (the
+#: true drag and swing fed to the controller, ``benchmarks/case5_wind.py
+#: --case7``) worst over wind seeds 0-9, 2.43 deg, plus 10%, rounded up: the
+#: issue's 2 deg is out of its reach in seed 2.
+CASE7_METRICS = (
+    Metric("|x_Q| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1])), 0.1),
+    Metric("|y_Q| at end", "m", lambda r: abs(float(r["plant.y_Q"][-1])), 0.1),
+    Metric("RMS phi_l about trail, last 10 s", "deg", _deg_std_last("plant.phi_l"), 2.0),
+    Metric("RMS theta_l about trail, last 10 s", "deg", _deg_std_last("plant.theta_l"), 2.7),
+    Metric("trailing phi_l, last 10 s", "deg", lambda r: math.degrees(float(np.mean(r["plant.phi_l"][r.last(10.0)])))),
+    Metric("trailing theta_l, last 10 s", "deg",
+           lambda r: math.degrees(float(np.mean(r["plant.theta_l"][r.last(10.0)])))),
+) + tuple(_unbounded(m, "(about 0)") if m.label.startswith("RMS ") and "last 10 s" in m.label else m
+          for m in CASE3_METRICS) + (
+    Metric("mean wind_y", "m/s", lambda r: float(np.mean(r["wind.wind_y"])), optional=True),
+    Metric("RMS gust along y", "m/s", lambda r: float(np.std(r["wind.wind_y"])), optional=True),
+)
+
 
 def _last(name, seconds=10.0):
     return lambda r: r[name][r.last(seconds)]
@@ -228,7 +276,7 @@ CASES = {
     "case5": Case(
         title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
         stop_time=100.0,
-        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0},
+        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.05, "tau_trail": 10.0},
                     "plant": {"cd_area_Q": 0.03, "cd_area_l": 0.01},
                     # toward -x: a headwind; 8 m/s through the air while cruising
                     "wind": {"mean_speed": 5.0, "mean_direction": math.pi, "turbulence_level": 2,
@@ -243,6 +291,19 @@ CASES = {
         metrics=CABLE_METRICS,
         plot="plot_cable",
         overlays=(("rigid", {"plant": {"cable_model": 0}}),),
+    ),
+    "case7": Case(
+        title="Case 7: case 3's hover in a 5 m/s crosswind along y with moderate Dryden turbulence "
+              "(3D, force estimate on)",
+        stop_time=30.0,
+        parameters={"plant": {"theta_l_0": math.radians(20.0), "phi_l_0": math.radians(30.0),
+                              "cd_area_Q": 0.03, "cd_area_l": 0.01},
+                    "controller": {"tau_d": 0.05, "tau_trail": 10.0},
+                    # toward +y; hovering, the quad moves through the frozen turbulence at the wind's speed
+                    "wind": {"mean_speed": 5.0, "mean_direction": 0.5 * math.pi, "turbulence_level": 2,
+                             "altitude": 10.0, "airspeed": 5.0}},
+        system="spatial_wind",
+        metrics=CASE7_METRICS,
     ),
 }
 
