@@ -37,7 +37,9 @@ class _Failure(Exception):
 class Runner:
     """Fixed-step runner over named component instances (``fmus``: instance -> FMU file)."""
 
-    def __init__(self, fmus, connections, order=None, step_size=STEP_SIZE, algorithm="gauss-seidel"):
+    def __init__(self, fmus, connections, order=None, step_size=STEP_SIZE, algorithm="gauss-seidel", classes=None):
+        """``classes``: instance -> a component class to run in place of the
+        FMU file's (a prototype with the same ports)."""
         if algorithm not in ALGORITHMS:
             raise ConfigurationError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
         if not step_size > 0:
@@ -48,6 +50,9 @@ class Runner:
             raise ConfigurationError(f"the order {self.order} must name each instance of {sorted(fmus)} once")
         self.classes, self.paths = {}, {}
         for name, fmu in fmus.items():
+            if classes and name in classes:
+                self.classes[name], self.paths[name] = classes[name], Path(fmu).name
+                continue
             try:
                 self.classes[name] = component_class(Path(fmu).stem)
             except KeyError as error:
@@ -55,16 +60,22 @@ class Runner:
                                          f"{error.args[0]}; run this one with --master fmpy") from None
             self.paths[name] = Path(fmu).name
         self.variables = {name: {p.name: p for p in cls.PORTS} for name, cls in self.classes.items()}
+        #: instance -> ((column, port, FMI's conversion), ...) of its outputs
+        self._outputs = {name: tuple((f"{name}.{p.name}", p.name, _CAST[p.type]) for p in cls.ports("output"))
+                         for name, cls in self.classes.items()}
         self.connections = [tuple(c) for c in connections]
         problems = validate.connection_problems(self.variables, self.paths, self.connections)
         if problems:
             raise ConfigurationError("the components do not fit the system's connections:\n  " + "\n  ".join(problems))
 
-    def run(self, stop_time, parameters=None, start_time=0.0, record=None, observe=None):
+    def run(self, stop_time, parameters=None, start_time=0.0, record=None, observe=None, before=None):
         """Run from ``start_time`` to ``stop_time``; always returns a Result.
         ``observe(k, models)``, if given, is called after each step ``k``
         with the component objects by instance (what no port shows: the
-        plant's smallest tension within the step, say)."""
+        plant's smallest tension within the step, say).  ``before(name,
+        models, values)``, if given, is called before each instance starts
+        and steps, with the latest output values by ``instance.port`` (to feed
+        a component what no port carries: a reference's true disturbance)."""
         parameters = parameters or {}
         problems = validate.parameter_problems(self.variables, self.paths, parameters)
         if problems:
@@ -87,6 +98,7 @@ class Runner:
         wires = {name: [(validate.split_port(t)[1], s) for s, t in self.connections if t.startswith(name + ".")]
                  for name in self.order}
         try:
+            self._before = before
             models, inputs = self._initialize(parameters, start_time, current, wires)
             data[0, 1:] = [current[c] for c in columns[1:]]
             rows = 1
@@ -98,11 +110,11 @@ class Runner:
                     for name in self.order:
                         self._write(name, inputs[name], wires[name], snapshot)
                     for name in self.order:
-                        self._step(name, models[name], t, h, inputs[name], current)
+                        self._step(name, models, t, h, inputs[name], current)
                 else:
                     for name in self.order:
                         self._write(name, inputs[name], wires[name], current)
-                        self._step(name, models[name], t, h, inputs[name], current)
+                        self._step(name, models, t, h, inputs[name], current)
                 data[k + 1, 1:] = [current[c] for c in columns[1:]]
                 rows = k + 2
                 if observe is not None:
@@ -137,6 +149,8 @@ class Runner:
                 self._fail(name, "during initialization", str(error))
             try:
                 models[name] = model = cls(**values)
+                if self._before is not None:
+                    self._before(name, models, current)
                 outputs = model.start(t0, dict(inputs[name]))
             except ModelInputError as error:
                 self._fail(name, "during initialization", f"invalid parameter or initial value: {error}")
@@ -149,7 +163,10 @@ class Runner:
         for port, source in wires:
             inputs[port] = values[source]
 
-    def _step(self, name, model, t, h, inputs, current):
+    def _step(self, name, models, t, h, inputs, current):
+        model = models[name]
+        if self._before is not None:
+            self._before(name, models, current)
         try:
             check_input_values(self.classes[name], inputs, t)
             outputs = model.step(t, h, dict(inputs))
@@ -161,8 +178,8 @@ class Runner:
         self._read(name, outputs, current)
 
     def _read(self, name, outputs, current):
-        for port in self.classes[name].ports("output"):
-            current[f"{name}.{port.name}"] = _CAST[port.type](outputs[port.name])
+        for key, port, cast in self._outputs[name]:
+            current[key] = cast(outputs[port])
 
     def _collect(self, name, model):
         if model is not None:

@@ -63,12 +63,23 @@ class Component:
 
     def messages(self):
         """The messages noted since the last call, oldest first."""
-        return self.__dict__.pop("_messages", [])
+        d = self.__dict__
+        return d.pop("_messages") if "_messages" in d else ()
 
     # -- the interface as data --------------------------------------------------------
     @classmethod
     def ports(cls, causality):
-        return tuple(p for p in cls.PORTS if p.causality == causality)
+        """The ports of one causality, in declaration order (computed once per class:
+        the runner and the adapter ask for them every step)."""
+        cache = cls.__dict__.get("_ports_by_causality")
+        if cache is None:
+            cache = {}
+            for port in cls.PORTS:
+                cache.setdefault(port.causality, []).append(port)
+            cache = {k: tuple(v) for k, v in cache.items()}
+            cache["real input names"] = tuple(p.name for p in cache.get("input", ()) if p.type == "Real")
+            cls._ports_by_causality = cache
+        return cache.get(causality, ())
 
     @classmethod
     def defaults(cls):
@@ -118,7 +129,8 @@ def check_parameter_values(component, values):
 
 def check_input_values(component, inputs, t):
     """Every Real input finite, with the time of the step in the message."""
-    for port in component.ports("input"):
-        value = inputs[port.name]
-        if port.type == "Real" and not math.isfinite(value):
-            raise ModelInputError(f"input {port.name} must be finite, got {value!r} (step from t = {t:.6g} s)")
+    isfinite = math.isfinite
+    for name in component.ports("real input names"):
+        value = inputs[name]
+        if not isfinite(value):
+            raise ModelInputError(f"input {name} must be finite, got {value!r} (step from t = {t:.6g} s)")

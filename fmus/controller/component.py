@@ -24,9 +24,11 @@ PORTS = parameter_ports(model.PARAMETERS) + tuple(
 class PayloadController(Component):
     description = "Passivity-based position and swing control with a backstepping pitch loop"
     PORTS = PORTS
+    #: the control law (a prototype of another law with its interface can take its place)
+    MODEL = model.PayloadController
 
     def __init__(self, **parameters):
-        self.controller = model.PayloadController(**parameters)
+        self.controller = self.MODEL(**parameters)
 
     def start(self, t, inputs):
         return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES)))

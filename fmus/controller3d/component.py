@@ -43,9 +43,11 @@ PORTS = parameter_ports(model.PARAMETERS) + tuple(
 class PayloadController3D(Component):
     description = "Passivity-based 3D position and swing control with backstepping roll, pitch and yaw loops"
     PORTS = PORTS
+    #: the control law (a prototype of another law with its interface can take its place)
+    MODEL = model.PayloadController3D
 
     def __init__(self, **parameters):
-        self.controller = model.PayloadController3D(**parameters)
+        self.controller = self.MODEL(**parameters)
 
     def start(self, t, inputs):
         return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES)), t)
