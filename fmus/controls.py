@@ -89,6 +89,28 @@ def advance_command_filter(c, c_dot, target, w, dt):
     return target + e_new, ed_new
 
 
+def backstepping_axis(angle, rate, c, c_dot, target, w, lam, lam_rate):
+    """The desired angular acceleration of one axis of the nested
+    backstepping loop (the paper's pitch loop; each Euler angle's in 3D), on
+    the command-filtered target ``c`` (``c_dot``), the filter's ``target``
+    and bandwidth ``w``: the angle error decays at ``lam``, the rate error
+    about the rate that makes it so at ``lam_rate``."""
+    c_ddot = w * w * (target - c) - 2.0 * w * c_dot
+    rate_d = -lam * (angle - c) + c_dot
+    rate_d_dot = -lam * (rate - c_dot) + c_ddot
+    return -lam_rate * (rate - rate_d) + rate_d_dot
+
+
+def clip_thrust(u1, u1_max, saturated):
+    """``u1`` clipped to ``[0, u1_max]``, and whether the command saturated
+    (``saturated`` already, or clipped here)."""
+    if u1 < 0.0:
+        return 0.0, True
+    if u1 > u1_max:
+        return u1_max, True
+    return u1, saturated
+
+
 class MassEstimate:
     """``M_hat`` from the vertical momentum balance (module docstring)."""
 

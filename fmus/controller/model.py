@@ -194,22 +194,12 @@ class PayloadController:
         saturated = not -tm <= theta_d <= tm
         theta_d = tm if theta_d > tm else (-tm if theta_d < -tm else theta_d)
         self.theta_d = theta_d
-        u1 = Fx * math.sin(theta) + Fz * math.cos(theta)
-        if u1 < 0.0:
-            u1, saturated = 0.0, True
-        elif u1 > self.u1_max:
-            u1, saturated = self.u1_max, True
+        u1, saturated = controls.clip_thrust(Fx * math.sin(theta) + Fz * math.cos(theta), self.u1_max, saturated)
         self._u1, self._cos_theta, self._saturated = u1, math.cos(theta), saturated
         if self.disturbance.active:
             self._sin_theta = math.sin(theta)
         self._swing_z = M * lam * f1
         # inner loop: nested backstepping on the command-filtered theta_d
-        w = self.omega_cmd
-        theta_c, theta_c_dot = self.theta_c, self.theta_c_dot
-        theta_c_ddot = w * w * (theta_d - theta_c) - 2.0 * w * theta_c_dot
-        e_theta = theta - theta_c
-        omega_yd = -self.lambda_theta * e_theta + theta_c_dot
-        omega_yd_dot = -self.lambda_theta * (omega_y - theta_c_dot) + theta_c_ddot
-        e_omega = omega_y - omega_yd
-        tau_y = self.I_yy * (-self.lambda_omega * e_omega + omega_yd_dot)
+        tau_y = self.I_yy * controls.backstepping_axis(theta, omega_y, self.theta_c, self.theta_c_dot, theta_d,
+                                                       self.omega_cmd, self.lambda_theta, self.lambda_omega)
         return u1, tau_y, theta_d

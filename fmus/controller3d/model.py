@@ -324,29 +324,18 @@ class PayloadController3D:
         b3x = cs * sth * cf + ss * sf
         b3y = ss * sth * cf - cs * sf
         b3z = cth * cf
-        u1 = F[0] * b3x + F[1] * b3y + F[2] * b3z
         saturated = math.atan2(math.hypot(F[0], F[1]), F[2]) > self.theta_max
-        if u1 < 0.0:
-            u1, saturated = 0.0, True
-        elif u1 > self.u1_max:
-            u1, saturated = self.u1_max, True
+        u1, saturated = controls.clip_thrust(F[0] * b3x + F[1] * b3y + F[2] * b3z, self.u1_max, saturated)
         self._u1, self._b3z, self._saturated = u1, b3z, saturated
         self._swing_z = swing_z
         if self.disturbance.active:
             self._b3 = (b3x, b3y, b3z)
         # -- inner loop: command-filtered backstepping per Euler angle --------------
-        w = self.omega_cmd
         eta, eta_dot = (phi, theta, psi), (phi_dot, theta_dot, psi_dot)
         gains = ((self.lambda_theta, self.lambda_omega), (self.lambda_theta, self.lambda_omega),
                  (self.lambda_psi, self.lambda_psi_dot))
-        acc = []
-        for i in range(3):
-            c, c_dot = self.eta_c[i], self.eta_c_dot[i]
-            c_ddot = w * w * (self.eta_d[i] - c) - 2.0 * w * c_dot
-            lam, lam_rate = gains[i]
-            rate_d = -lam * (eta[i] - c) + c_dot
-            rate_d_dot = -lam * (eta_dot[i] - c_dot) + c_ddot
-            acc.append(-lam_rate * (eta_dot[i] - rate_d) + rate_d_dot)
-        self.eta_ddot_des = tuple(acc)
+        self.eta_ddot_des = tuple(
+            controls.backstepping_axis(eta[i], eta_dot[i], self.eta_c[i], self.eta_c_dot[i], self.eta_d[i],
+                                       self.omega_cmd, *gains[i]) for i in range(3))
         tau_x, tau_y, tau_z = attitude_torques(eta, eta_dot, self.eta_ddot_des, self.I_xx, self.I_yy, self.I_zz)
         return u1, tau_x, tau_y, tau_z, theta_d, phi_d
