@@ -29,7 +29,7 @@ bound) with: ``taut_f(y)``, ``tension(y, dy)``, ``slack_f(z)``,
 import math
 from typing import NamedTuple
 
-from .checks import ModelInputError, Parameter
+from .checks import ModelInputError, Parameter, check_parameters
 from .component import Component
 
 RIGID, HYBRID = 0, 1
@@ -322,6 +322,40 @@ class Motion:
         if self.model == HYBRID and self.mode == TAUT and sys.tension(self.y, sys.taut_f(self.y)) < 0.0:
             self.y, self.mode, self.armed = sys.to_slack(self.y), SLACK, False
             events.append(CableEvent(t, "slack", 0.0, 0.0))
+
+
+class CablePlantModel:
+    """What both plants' models share: the checks of the parameters they
+    have in common, the cable's :class:`Motion`, the taut model's
+    derivatives and tension, and the hover thrust.  A plant implements
+    ``system(*inputs, forces, phi_ref=...)``: the planar plant's inputs are
+    ``(u1, tau_y)``, the spatial plant's one tuple ``(u1, tau_x, tau_y, tau_z)``."""
+
+    def _checked(self, declarations, parameters):
+        p = check_parameters(declarations, parameters, "plant parameter")
+        if p["m_l"] == 0.0 and p["I_l"] == 0.0:
+            # The swing coordinates would carry no inertia at all.
+            raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
+        check_cable(p)
+        self.cable_model, self.restitution = p["cable_model"], float(p["restitution"])
+        return p
+
+    def derivatives(self, state, *inputs, forces=None):
+        """The taut state's time derivative with the inputs held."""
+        return self.system(*inputs, forces).taut_f(state)
+
+    def cable_tension(self, state, *inputs, forces=None):
+        """Axial force in the cable (N) in the taut model; zero or less means
+        the cable cannot be taut."""
+        sys = self.system(*inputs, forces)
+        return sys.tension(state, sys.taut_f(state))
+
+    def motion(self, state):
+        """A :class:`Motion` from a taut ``state`` (the swing coordinates)."""
+        return Motion(state, self.cable_model, self.restitution)
+
+    def hover_thrust(self):
+        return hover_thrust(self.m_Q, self.m_l, self.g)
 
 
 class CablePlant(Component):

@@ -34,7 +34,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from .checks import ModelInputError
 from .component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
-from .ports import UNITS, Port, parameter_ports  # noqa: F401  (Port and parameter_ports: the adapters' vocabulary)
+from .ports import UNITS, Port
 
 
 #: Attributes of a pythonfmu slave that an FMU state must not carry:

@@ -29,8 +29,8 @@ import math
 from math import cos, sin
 
 from .. import cable
-from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust, unwrap
-from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
+from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, unwrap
+from ..checks import Parameter, defaults, require_finite
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
 #: The slack phase's state: the quad's coordinates and the payload's own position, then their rates.
@@ -151,7 +151,7 @@ class PlanarSystem:
         return tuple(z[:5]) + (V_Q[0], V_Q[1], z[7], V_l[0], V_l[1])
 
 
-class PlanarPlant:
+class PlanarPlant(cable.CablePlantModel):
     """The planar quad-payload dynamics, with a fixed-step integrator.
 
     scipy's ``solve_ivp`` is not used inside the step: each call costs tens of
@@ -161,12 +161,7 @@ class PlanarPlant:
     """
 
     def __init__(self, **parameters):
-        p = check_parameters(PARAMETERS + CABLE_PARAMETERS, parameters, "plant parameter")
-        if p["m_l"] == 0.0 and p["I_l"] == 0.0:
-            # The swing coordinate would carry no inertia at all.
-            raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        check_cable(p)
-        self.cable_model, self.restitution = p["cable_model"], float(p["restitution"])
+        p = self._checked(PARAMETERS + CABLE_PARAMETERS, parameters)
         m_Q, m_l, l = self.m_Q, self.m_l, self.l = p["m_Q"], p["m_l"], p["l"]
         self.g, self.I_yy, self.I_l = p["g"], p["I_yy"], p["I_l"]
         self.M = m_Q + m_l
@@ -183,15 +178,6 @@ class PlanarPlant:
         d = self.system(u1, tau_y).taut_f((0.0, 0.0, phi, theta, 0.0, 0.0, phi_dot, 0.0))
         return d[4], d[5], d[6], d[7]
 
-    def derivatives(self, state, u1, tau_y, forces=None):
-        return self.system(u1, tau_y, forces).taut_f(state)
-
-    def cable_tension(self, state, u1, tau_y, forces=None):
-        """Axial force in the cable (N) in the taut model; zero or less means
-        the cable cannot be taut."""
-        sys = self.system(u1, tau_y, forces)
-        return sys.tension(state, sys.taut_f(state))
-
     def step(self, state, u1, tau_y, dt, substeps=SUBSTEPS, forces=None):
         """Advance a taut ``state`` by ``dt`` with inputs held (the rigid rod).
 
@@ -203,10 +189,6 @@ class PlanarPlant:
         return new_state, t_min
 
     # -- the hybrid cable ------------------------------------------------------
-    def motion(self, state):
-        """A :class:`fmus.cable.Motion` from a taut ``state`` (the swing coordinates)."""
-        return Motion(state, self.cable_model, self.restitution)
-
     def swing(self, z, phi_ref):
         """``(phi_l, phi_l_dot, distance)`` of a slack state, geometrically
         from the positions: ``phi_l = atan2(x_Q - x_l, z_Q - z_l)`` (the branch
@@ -253,9 +235,6 @@ class PlanarPlant:
         x, zq, th, xl, zl, vx, vz, om, vxl, vzl = z
         return (0.5 * (self.m_Q * (vx * vx + vz * vz) + self.m_l * (vxl * vxl + vzl * vzl) + self.I_yy * om * om)
                 + self.g * (self.m_Q * zq + self.m_l * zl))
-
-    def hover_thrust(self):
-        return hover_thrust(self.m_Q, self.m_l, self.g)
 
 
 def check_state(state):

@@ -66,9 +66,9 @@ geometric: ``theta_l = asin((y_l - y_Q)/d)``, ``phi_l = atan2(x_Q - x_l, z_Q - z
 """
 import math
 
-from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust,
+from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, CablePlantModel,
                      integrate, unwrap)
-from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
+from ..checks import ModelInputError, Parameter, defaults, require_finite
 from . import equations
 
 Q_NAMES = equations.Q_NAMES
@@ -227,15 +227,11 @@ class SpatialSystem:
         return tuple(z[:9]) + tuple(V_Q) + tuple(z[12:15]) + tuple(V_l)
 
 
-class SpatialPlant:
+class SpatialPlant(CablePlantModel):
     """The spatial quad-payload dynamics, with a fixed-step RK4 integrator."""
 
     def __init__(self, **parameters):
-        values = check_parameters(PARAMETERS + CABLE_PARAMETERS, parameters, "plant parameter")
-        if values["m_l"] == 0.0 and values["I_l"] == 0.0:
-            raise ModelInputError("m_l and I_l are both 0: the payload has no inertia")
-        check_cable(values)
-        self.cable_model, self.restitution = values["cable_model"], float(values["restitution"])
+        values = self._checked(PARAMETERS + CABLE_PARAMETERS, parameters)
         m_Q, m_l, l, g, I_xx, I_yy, I_zz, I_l = (values[p.name] for p in PARAMETERS)
         self.m_Q, self.m_l, self.l, self.g = m_Q, m_l, l, g
         self.I_xx, self.I_yy, self.I_zz, self.I_l = I_xx, I_yy, I_zz, I_l
@@ -266,17 +262,6 @@ class SpatialPlant:
         """``qdd`` (8-tuple) solving ``M(q) qdd = f_ext - C(q, qd) qd - G(q)``."""
         return tuple(self._qdd(q, qd, (u1, tau_x, tau_y, tau_z)))
 
-    def derivatives(self, state, inputs, forces=None):
-        """Time derivative of the 16-value state with inputs ``(u1, tau_x, tau_y, tau_z)``."""
-        return self.system(inputs, forces).taut_f(state)
-
-    def cable_tension(self, state, inputs, forces=None):
-        """Axial force in the cable (N) in the taut model; zero or less means
-        the cable cannot be taut.  ``T = m_l (a_l + g e_z) . n - F_l . n``, ``n``
-        the unit vector from payload to quad; the planar plant's formula in the plane."""
-        sys = self.system(inputs, forces)
-        return sys.tension(state, sys.taut_f(state))
-
     def step(self, state, inputs, dt, substeps=SUBSTEPS, forces=None):
         """Advance a taut ``state`` by ``dt`` with ``inputs`` held (the rigid rod).
 
@@ -288,9 +273,6 @@ class SpatialPlant:
         return new_state, t_min
 
     # -- the hybrid cable ------------------------------------------------------
-    def motion(self, state):
-        return Motion(state, self.cable_model, self.restitution)
-
     def swing(self, z, phi_ref):
         """``(theta_l, phi_l, theta_l_dot, phi_l_dot, distance)`` of a slack
         state, geometrically from the positions (``phi_l`` on the branch
@@ -342,6 +324,3 @@ class SpatialPlant:
         qd = (z[9], z[10], z[11], 0.0, 0.0, z[12], z[13], z[14])
         v2 = z[15] * z[15] + z[16] * z[16] + z[17] * z[17]
         return equations.energy(q, qd, self.p_free) + self.m_l * (0.5 * v2 + self.g * z[8])
-
-    def hover_thrust(self):
-        return hover_thrust(self.m_Q, self.m_l, self.g)
