@@ -11,11 +11,15 @@ without start-up, imports and loading, for
   (b) the same system over the pure models (``cosim.inprocess.run_inprocess``);
 
 and the FMI layer's (a) - (b), and the ratios of this tree to the baseline.
-Wall-clock figures: benchmarks/bench_cosim.py.
+Python's string hashing is randomized per process, and dict and set layouts
+with it, which moves these counts by up to 20 % from one process to the next:
+each count is taken under several fixed ``PYTHONHASHSEED`` values and the
+median printed.  Wall-clock figures: benchmarks/bench_cosim.py.
 """
 import argparse
 import os
 import re
+import statistics
 import shutil
 import subprocess
 import sys
@@ -49,20 +53,22 @@ def python_binary():
     return str(candidate if candidate.is_file() else Path(sys.executable).resolve())
 
 
-def count(root, variant, steps, where):
+def count(root, variant, steps, where, hash_seed):
     out = Path(where) / f"cg_{variant}_{steps}_{os.getpid()}"
     program = Path(where) / "program.py"
     program.write_text(PROGRAM)
+    env = dict(os.environ, PYTHONHASHSEED=str(hash_seed))
     done = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
-                           str(program), str(root), variant, str(steps)], capture_output=True, text=True)
+                           str(program), str(root), variant, str(steps)], capture_output=True, text=True, env=env)
     found = re.search(r"Collected : (\d+)", done.stderr)
     if done.returncode != 0 or not found:
         raise SystemExit(f"callgrind failed on {root} ({variant}, {steps} steps):\n{done.stderr[-2000:]}")
     return int(found.group(1))
 
 
-def per_step(root, variant, n1, n2, where):
-    return (count(root, variant, n2, where) - count(root, variant, n1, where)) / (n2 - n1)
+def per_step(root, variant, n1, n2, where, hash_seeds):
+    return statistics.median((count(root, variant, n2, where, seed) - count(root, variant, n1, where, seed)) / (n2 - n1)
+                             for seed in hash_seeds)
 
 
 def main(argv=None):
@@ -70,8 +76,11 @@ def main(argv=None):
     parser.add_argument("--baseline", help="a checkout of another commit, its FMUs built (python build_fmus.py there)")
     parser.add_argument("--steps", nargs=2, type=int, default=(100, 400), metavar=("N1", "N2"),
                         help="the two run lengths, in steps (default 100 400)")
+    parser.add_argument("--hash-seeds", type=int, default=3, help="PYTHONHASHSEED values 0..N-1 (default 3)")
     args = parser.parse_args(argv)
     n1, n2 = args.steps
+    if args.hash_seeds < 1:
+        parser.error(f"--hash-seeds must be >= 1, got {args.hash_seeds}")
     if not 0 < n1 < n2:
         parser.error(f"--steps needs 0 < N1 < N2, got {n1} {n2}")
     if shutil.which("valgrind") is None:
@@ -85,9 +94,11 @@ def main(argv=None):
     figures = {}
     with tempfile.TemporaryDirectory(prefix="bench_instructions_") as where:
         for label, root in trees.items():
-            a, b = per_step(root, "a", n1, n2, where), per_step(root, "b", n1, n2, where)
+            seeds = range(args.hash_seeds)
+            a, b = per_step(root, "a", n1, n2, where, seeds), per_step(root, "b", n1, n2, where, seeds)
             figures[label] = (a, b, a - b)
-    print(f"instructions per step of case 2 (callgrind, ({n2} steps) - ({n1} steps))")
+    print(f"instructions per step of case 2 (callgrind, ({n2} steps) - ({n1} steps), median over "
+          f"PYTHONHASHSEED 0..{args.hash_seeds - 1})")
     print(f"{'':12}{'(a) master':>14}{'(b) models':>14}{'(a)-(b) FMI':>14}")
     for label, (a, b, fmi) in figures.items():
         print(f"{label:12}{a:14,.0f}{b:14,.0f}{fmi:14,.0f}")
