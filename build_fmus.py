@@ -13,6 +13,11 @@ folder, plus the shared modules of ``fmus/`` (:data:`SHARED`), staged as
 relative imports work unchanged), and a short pythonfmu script that
 imports the slave class from it.
 """
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt
+
+    interrupt.install()
+
 import argparse
 import shutil
 import subprocess
@@ -118,17 +123,21 @@ def compile_status_shim(where):
     return target
 
 
-def install_status_shim(fmu, identifier, shim):
-    """Put the shim in pythonfmu's place as binaries/linux64/<id>.so."""
+def install_status_shim(fmu, identifier, shim, target=None):
+    """Put the shim in pythonfmu's place as binaries/linux64/<id>.so; write
+    the result to ``target`` (default: over ``fmu``), whole or not at all."""
+    from cosim.files import atomic_path
+
     original = f"binaries/linux64/{identifier}.so"
     renamed = f"binaries/linux64/{identifier}_pythonfmu.so"
-    rebuilt = fmu.with_suffix(".tmp")
-    with zipfile.ZipFile(fmu) as old, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as new:
-        for item in old.infolist():
-            name = renamed if item.filename == original else item.filename
-            new.writestr(name, old.read(item.filename))
-        new.write(shim, original)
-    rebuilt.replace(fmu)
+    target = fmu if target is None else Path(target)
+    with atomic_path(target, needed=fmu.stat().st_size) as rebuilt:
+        with zipfile.ZipFile(fmu) as old, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as new:
+            for item in old.infolist():
+                name = renamed if item.filename == original else item.filename
+                new.writestr(name, old.read(item.filename))
+            new.write(shim, original)
+    return target
 
 
 def build_one(component, out_dir, shim=None, names=None):
@@ -142,15 +151,22 @@ def build_one(component, out_dir, shim=None, names=None):
                          f"library (see ENTRY_SCRIPT); pythonfmu {pythonfmu.__version__} is installed: check its "
                          "findClass and instance constructor, then update ENTRY_SCRIPT and PYTHONFMU_VERSION")
 
+    from cosim.files import copy_file
+
     identifier, package = names or COMPONENTS[component]
     with tempfile.TemporaryDirectory(prefix=f"stage_{component}_") as tmp:
         where = Path(tmp)
         script = stage(component, identifier, package, where)
-        fmu = Path(FmuBuilder.build_FMU(script, dest=out_dir,
-                                        project_files=[where / package, where / "requirements.txt",
-                                                       where / build_python.RECORD]))
+        # pythonfmu writes its archive in place: build it in the staging
+        # folder, and only a complete FMU reaches out_dir (cosim/files.py).
+        built = Path(FmuBuilder.build_FMU(script, dest=where / "built",
+                                          project_files=[where / package, where / "requirements.txt",
+                                                         where / build_python.RECORD]))
+        fmu = Path(out_dir) / built.name
         if shim is not None:
-            install_status_shim(fmu, identifier, shim)
+            install_status_shim(built, identifier, shim, fmu)
+        else:
+            copy_file(built, fmu)
         # pythonfmu imports the script to read the class; forget it so that a
         # later build in this process does not see this one's package.
         for name in [m for m in sys.modules if m == package or m.startswith(package + ".")
@@ -183,7 +199,9 @@ def update_readme(component, fmu_path):
     _, tail = rest.split(VARIABLES_END, 1)
     new = f"{head}{VARIABLES_BEGIN}\n{variables_table(fmu_path)}\n{VARIABLES_END}{tail}"
     if new != text:
-        readme.write_text(new)
+        from cosim.files import write_text
+
+        write_text(readme, new)
 
 
 def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, readmes=True):
@@ -264,12 +282,23 @@ def main(argv=None):
         parser.error(f"unknown component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}")
     from cosim.results import OutputError, output_folder
 
+    from cosim.files import WriteError
+
     try:
         output_folder(args.out)  # before anything is built
     except OutputError as error:
         parser.error(str(error))
-    build_all(args.out, tuple(args.components) or tuple(COMPONENTS), readmes=not args.no_readme)
+    try:
+        build_all(args.out, tuple(args.components) or tuple(COMPONENTS), readmes=not args.no_readme)
+    except WriteError as error:  # every file is renamed into place when complete: nothing half-written is left
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted: the FMUs and SSPs built so far are complete; run the same command again for the rest",
+              file=sys.stderr)
+        return 130
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(interrupt.run_main(main))

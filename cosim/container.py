@@ -28,6 +28,7 @@ trajectories are our master's.  (Its default, parallel mode steps Jacobi but
 still initializes in this order: no mode of our master.)
 """
 import logging
+import shutil
 from pathlib import Path
 
 from cosim.cases import CASES
@@ -78,8 +79,17 @@ def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
     level = toolbox.level
     # Its info lines and its warning about the loop (explained above) are not news to a user of the build.
     toolbox.setLevel(logging.ERROR)
+    from cosim.files import atomic_path
+
+    target = fmu_dir / name
     try:
-        node.make_fmu(fmu_dir)
+        # Under a temporary name, renamed when complete (cosim/files.py); the
+        # toolbox works in a folder named after that file, removed either way.
+        with atomic_path(target) as tmp:
+            try:
+                node.make_fmu(fmu_dir, filename=tmp.name)
+            finally:
+                shutil.rmtree(tmp.with_suffix(""), ignore_errors=True)
     finally:
         toolbox.setLevel(level)
-    return fmu_dir / name
+    return target

@@ -26,7 +26,7 @@ from typing import List, NamedTuple, Optional
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from cosim import validate
+from cosim import interrupt, validate
 from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
 from cosim.exchange import Exchange, by_kind
 from cosim.loading import Component
@@ -57,6 +57,18 @@ def number_of_steps(start_time, stop_time, step_size):
         return validate.number_of_steps(start_time, stop_time, step_size)
     except ValueError as error:
         raise ConfigurationError(str(error)) from None
+
+
+def _allocate(rows, columns):
+    """The result array, NaN-filled; ConfigurationError, with the size, if
+    it would not fit in memory (checked before any FMU is loaded)."""
+    problem = validate.result_size_problem(rows, columns)
+    if problem is None:
+        try:
+            return np.full((rows, columns), np.nan)
+        except MemoryError:
+            problem = f"the results of {rows} x {columns} values ({8 * rows * columns / 2**30:.4g} GiB) do not fit in memory"
+    raise ConfigurationError(problem)
 
 
 def _split(port):
@@ -128,47 +140,61 @@ class Master:
         self.messages = []
         wall_start = time.perf_counter()
         plan = _Plan(self, record)
-        data = np.full((n_steps + 1, len(plan.columns)), np.nan)
+        data = _allocate(n_steps + 1, len(plan.columns))
         #: where the run is, for the message if an FMU fails: phase, instance, t
         where = _Where()
         rows, error = 0, None
-        try:
-            for name in self.order:
-                where.instance = name
-                self.components[name].load(self._log)
-            clock = ctypes.c_double(start_time)  # the t_k every fmi2DoStep of a step gets
-            exchanges = {name: plan.exchange(name, clock, timings) for name in self.order}
-            where.phase = "initialization"
-            initialize = self._initialize_jacobi if self.algorithm == "jacobi" else self._initialize_gauss_seidel
-            initialize(parameters, start_time, stop_time, exchanges, plan, where)
-            data[:, 0] = start_time + np.arange(n_steps + 1) * self.step_size
-            data[0, 1:] = plan.current[plan.keep]
-            rows = 1
-            where.phase = "step"
-            rows = self._step(exchanges, plan, data, clock, start_time, n_steps, where)
-            where.phase = "termination"
-            for name in self.order:
-                where.instance = name
-                self.components[name].slave.terminate()
-            for comp in self.components.values():
-                comp.reusable = True
-        except FMICallException as exc:
-            error = self._describe_failure(getattr(exc, "instance", where.instance), where, exc)
-            rows = where.rows if where.phase == "step" else rows
-        finally:
-            for comp in self.components.values():
-                comp.release(self.reuse_instances and comp.reusable)
-        return Result(plan.columns, data[:rows], error, time.perf_counter() - wall_start,
-                      [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
+        # Ctrl-C must not reach the FMUs' Python (cosim/interrupt.py): it is
+        # held until the next communication point, where the run stops.
+        with interrupt.deferred() as sigint:
+            try:
+                for name in self.order:
+                    where.instance = name
+                    self.components[name].load(self._log)
+                    if sigint.pending:
+                        break
+                else:
+                    clock = ctypes.c_double(start_time)  # the t_k every fmi2DoStep of a step gets
+                    exchanges = {name: plan.exchange(name, clock, timings) for name in self.order}
+                    where.phase = "initialization"
+                    initialize = (self._initialize_jacobi if self.algorithm == "jacobi"
+                                  else self._initialize_gauss_seidel)
+                    initialize(parameters, start_time, stop_time, exchanges, plan, where)
+                    data[:, 0] = start_time + np.arange(n_steps + 1) * self.step_size
+                    data[0, 1:] = plan.current[plan.keep]
+                    rows = 1
+                    where.phase = "step"
+                    rows = self._step(exchanges, plan, data, clock, start_time, n_steps, where, sigint)
+                    if not sigint.pending:
+                        where.phase = "termination"
+                        for name in self.order:
+                            where.instance = name
+                            self.components[name].slave.terminate()
+                        for comp in self.components.values():
+                            comp.reusable = True
+            except FMICallException as exc:
+                error = self._describe_failure(getattr(exc, "instance", where.instance), where, exc)
+                rows = where.rows if where.phase == "step" else rows
+            finally:
+                for comp in self.components.values():
+                    comp.release(self.reuse_instances and comp.reusable)
+        result = Result(plan.columns, data[:rows], error, time.perf_counter() - wall_start,
+                        [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
+        if error is None and interrupt.take():
+            raise interrupt.Interrupted(result)
+        return result
 
-    def _step(self, exchanges, plan, data, clock, start_time, n_steps, where):
+    def _step(self, exchanges, plan, data, clock, start_time, n_steps, where, sigint):
         """The communication steps: prebuilt calls only (cosim/exchange.py).
-        Returns the number of rows recorded; ``where`` follows along."""
+        Returns the number of rows recorded; ``where`` follows along; a
+        Ctrl-C (``sigint.pending``) ends the loop at the next step."""
         h, current, keep = self.step_size, plan.current, plan.keep
         steps = [(x.write, x.step, x.read) for x in (exchanges[name] for name in self.order)]
         where.rows = 1
         if self.algorithm == "jacobi":  # every input from the previous communication point
             for k in range(n_steps):
+                if sigint.pending:
+                    break
                 where.t = clock.value = start_time + k * h
                 for write_inputs, _, _ in steps:
                     write_inputs()
@@ -180,6 +206,8 @@ class Master:
                 np.take(current, keep, out=data[k + 1, 1:])
         else:
             for k in range(n_steps):
+                if sigint.pending:
+                    break
                 where.t = clock.value = start_time + k * h
                 for write_inputs, do_step, read_outputs in steps:
                     write_inputs()

@@ -29,8 +29,14 @@ def _finish(fig, axes, ylabels, title):
 
 
 def _save(fig, path):
-    fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
+    """Write the figure whole or not at all (cosim/files.py)."""
+    from cosim.files import atomic_path
+
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=Path(path).suffix.lstrip(".") or "png")
+    finally:
+        _pyplot().close(fig)
     return path
 
 

@@ -63,10 +63,18 @@ def write_csv(path, columns, data):
     """Write ``data`` with a header of ``columns``.
 
     ``%.17g`` keeps every double exactly, so equal runs give equal files.
+    The file is written whole or not at all (:mod:`cosim.files`): a full
+    disk raises :class:`cosim.files.WriteError` and leaves no truncated CSV.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+    import io
+
+    from cosim.files import write_text
+
+    # Formatted in memory first: the message of a full disk can then say how
+    # much was needed, and the file is one write.
+    text = io.StringIO()
+    np.savetxt(text, data, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+    return write_text(path, text.getvalue())
 
 
 def read_csv(path):

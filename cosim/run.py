@@ -4,17 +4,27 @@ Writes ``<out>/<case>.csv`` (``<case>_truth.csv`` with ``--estimator truth``),
 one column per output of every FMU, and ``<out>/<case>.png`` with the paper's
 plots (both runs overlaid when both CSVs exist), and prints the case's metrics
 beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
-(the CSV then holds every step up to the failure), 2 for a configuration error.
+(the CSV then holds every step up to the failure) or a file could not be
+written, 2 for a configuration error, 130 if interrupted (Ctrl-C: the CSV
+holds every completed communication point); see the README's "Exit statuses".
 """
-import argparse
 import sys
 from pathlib import Path
-
-import numpy as np
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+if __name__ == "__main__":  # hold Ctrl-C from the first import on (cosim/interrupt.py)
+    from cosim import interrupt
+
+    interrupt.install()
+
+import argparse  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from cosim import interrupt  # noqa: E402,F811
+from cosim.files import WriteError  # noqa: E402
 from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
@@ -172,8 +182,14 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
         except EngineError as failure:
             columns = failure.columns or ["time"]
             data = failure.data if failure.data is not None else np.empty((0, len(columns)))
-            error = str(failure)
-    return Result(columns, data, error, time.perf_counter() - start, [])
+            error = None if failure.interrupted else str(failure)
+            if failure.interrupted:
+                interrupt.take()
+                raise interrupt.Interrupted(Result(columns, data, None, time.perf_counter() - start, []))
+    result = Result(columns, data, error, time.perf_counter() - start, [])
+    if error is None and interrupt.take():  # Ctrl-C as the engine finished: the run is complete
+        raise interrupt.Interrupted(result)
+    return result
 
 
 def report(result, csv_path):
@@ -238,7 +254,19 @@ def main(argv=None):
                         help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
                              "no metrics: they need every output)")
     args = parser.parse_args(argv)
+    reached = []  # the end of each run that returned: what "interrupted at" reports
+    try:
+        return _main(args, reached)
+    except WriteError as error:  # a full disk, say: the file's final name holds nothing half-written
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # Ctrl-C outside a run (cosim/interrupt.py): what was written stays
+        where = f"t = {reached[-1]:g} s" if reached else "before the first communication point"
+        print(f"interrupted {where}", file=sys.stderr)
+        return interrupt.EXIT_INTERRUPTED
 
+
+def _main(args, reached):
     try:
         case = get_case(args.case)
         system = get_system(case.system)
@@ -265,31 +293,42 @@ def main(argv=None):
         ensure_fmus(fmu_dir, system, sorted(files))
         swaps = parse_swap(args.swap, list(system.fmus))
         if args.compare_estimators:
-            return compare_estimators(args, case, system, compared, swaps, fmu_dir, out)
+            return compare_estimators(args, case, system, compared, swaps, fmu_dir, out, reached)
         fmus = dict(system.fmu_paths(fmu_dir, estimator, args.plant), **swaps)
-        result = simulate(args, case, fmus, system_connections(fmu_dir, system, estimator, args.plant))
+        result, stopped = simulate_or_stop(args, case, fmus, system_connections(fmu_dir, system, estimator, args.plant),
+                                           reached)
     except (ConfigurationError, SSPError, KeyError, OutputError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
 
     default = next(iter(system.estimators))
     csv_path = out / f"{args.case}{_suffix(estimator, default)}.csv"
+    title = run_title(case, args)
+    if stopped:
+        report(result, csv_path)
+        return interrupted(args, case, system, result, csv_path, out, title,
+                           {system.estimators[estimator].description: (result.columns, result.data)})
     if not report(result, csv_path):
         return 1
     how = args.algorithm if args.master == "fmpy" else f"{args.master}, jacobi"
     swapped = [f"{name}={path.name}" for name, path in fmus.items()
                if path != fmu_dir / system.fmu_files(estimator, args.plant)[name]]
     label = system.estimators[estimator].description if not swapped else ", ".join(swapped)
-    print(f"{case.title} [{label}, {how}]")
+    print(f"{title} [{label}, {how}]")
     bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
     print(format_metrics(bounds, timing(result)))
     print(f"wrote {csv_path}")
     # The case's overlays: the same run with some parameters changed (the rigid rod).
     overlays = {}
     for name, changes in case.overlays:
-        overlay = simulate(args, case._replace(parameters=merge(case.parameters, changes)), fmus,
-                           system_connections(fmu_dir, system, estimator, args.plant))
+        overlay, stopped = simulate_or_stop(args, case._replace(parameters=merge(case.parameters, changes)), fmus,
+                                            system_connections(fmu_dir, system, estimator, args.plant), reached)
         path = out / f"{args.case}_{name}{_suffix(estimator, default)}.csv"
+        if stopped:
+            report(overlay, path)
+            runs = {system.estimators[estimator].description: (result.columns, result.data), **overlays,
+                    name: (overlay.columns, overlay.data)}
+            return interrupted(args, case, system, overlay, path, out, title, runs)
         if not report(overlay, path):
             return 1
         print(f"wrote {path} ({name}: {', '.join(f'{i}.{k} = {v:g}' for i, c in changes.items() for k, v in c.items())})")
@@ -304,31 +343,72 @@ def main(argv=None):
             if path.exists():
                 runs[system.estimators[mode].description] = read_csv(path)
         runs.update(overlays)
-        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, case.title, runs)
+        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs)
         for figure in figures:
             print(f"wrote {figure}")
     return 0
+
+
+def run_title(case, args):
+    """The case's title, and what --set changed of it: the title describes
+    the case's own values (e.g. "released at phi_l = 30 deg")."""
+    if not args.set:
+        return case.title
+    return f"{case.title}; run with {', '.join(item.strip() for item in args.set)}"
+
+
+def simulate_or_stop(args, case, fmus, connections, reached):
+    """:func:`simulate`, and whether Ctrl-C cut the run short: ``(result, stopped)``."""
+    try:
+        result, stopped = simulate(args, case, fmus, connections), False
+    except interrupt.Interrupted as stop:
+        result, stopped = stop.result, True
+    if len(result.data):
+        reached.append(float(result.data[-1, 0]))
+    return result, stopped
+
+
+def interrupted(args, case, system, result, csv_path, out, title, runs):
+    """After Ctrl-C stopped a run: its CSV is written (every completed
+    communication point); one line on stderr, the figure of what ran
+    (``runs``, as the plot functions take them), status 130."""
+    where = f"at t = {result.data[-1, 0]:g} s" if len(result.data) else "before the first communication point"
+    print(f"interrupted {where}", file=sys.stderr)
+    print(f"wrote {csv_path}")
+    if not args.no_plot and args.record is None and all(len(data) > 1 for _, data in runs.values()):
+        import cosim.plots
+
+        for figure in getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs):
+            print(f"wrote {figure}")
+    return interrupt.EXIT_INTERRUPTED
 
 
 def _suffix(estimator, default):
     return "" if estimator == default else f"_{estimator}"
 
 
-def compare_estimators(args, case, system, estimators, swaps, fmu_dir, out):
+def compare_estimators(args, case, system, estimators, swaps, fmu_dir, out, reached):
     """The case with each of the system's estimators in the loop in turn."""
     runs = {}
     default = next(iter(system.estimators))
     for name in estimators:
         fmus = dict(system.fmu_paths(fmu_dir, name, args.plant), **swaps)
-        result = simulate(args, case, fmus, system_connections(fmu_dir, system, name, args.plant))
+        result, stopped = simulate_or_stop(args, case, fmus, system_connections(fmu_dir, system, name, args.plant),
+                                           reached)
         csv_path = out / f"{args.case}{_suffix(name, default)}.csv"
+        if stopped:
+            report(result, csv_path)
+            where = f"at t = {result.data[-1, 0]:g} s" if len(result.data) else "before the first communication point"
+            print(f"interrupted {where} ({name} in the loop)", file=sys.stderr)
+            print(f"wrote {csv_path}")
+            return interrupt.EXIT_INTERRUPTED
         if not report(result, csv_path):
             return 1
         print(f"wrote {csv_path}")
         runs[name.upper()] = result
     whole = args.stop_time is None
     rows = {label: metrics(case, r.columns, r.data, whole) + timing(r) for label, r in runs.items()}
-    print(f"{case.title}: estimators compared")
+    print(f"{run_title(case, args)}: estimators compared")
     print(f"{'metric':<34} " + " ".join(f"{label:>12}" for label in rows) + "  unit   bound")
     for table in zip(*rows.values()):
         print(f"{table[0][0]:<34} " + " ".join(f"{row[1]:>12.4g}" for row in table)
@@ -336,11 +416,11 @@ def compare_estimators(args, case, system, estimators, swaps, fmu_dir, out):
     if not args.no_plot:
         from cosim.plots import plot_estimators
 
-        figure = plot_estimators(out / f"{args.case}_estimators.png", case.title,
+        figure = plot_estimators(out / f"{args.case}_estimators.png", run_title(case, args),
                                  {label: (r.columns, r.data) for label, r in runs.items()})
         print(f"wrote {figure}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(interrupt.run_main(main))

@@ -33,6 +33,33 @@ def number_of_steps(start_time, stop_time, step_size):
     return n_steps
 
 
+def available_memory():
+    """Bytes the kernel says a new allocation can get (MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def result_size_problem(rows, columns, available=None):
+    """Why a result array of ``rows`` x ``columns`` doubles cannot be held
+    in memory, or None.  The masters keep a run's results in one array
+    allocated before the first step (so that a failed run still returns
+    every row it completed), so a run too long for the memory is refused
+    before it starts rather than killed by the kernel half-way."""
+    needed = 8 * rows * columns
+    available = available_memory() if available is None else available
+    if available is None or needed <= available:
+        return None
+    return (f"the results of {rows} communication points x {columns} columns would need "
+            f"{needed / 2**30:.4g} GiB of memory; {available / 2**30:.4g} GiB are available: "
+            "shorten --stop-time (or record fewer outputs)")
+
+
 def connection_problems(variables, paths, connections):
     """``variables``: instance -> {name: fmpy ModelVariable}; ``paths``:
     instance -> the FMU file (for the messages)."""

@@ -9,10 +9,12 @@ from cosim import validate
 class EngineError(RuntimeError):
     """An engine could not load or run the SSP; ``data`` holds the rows it completed."""
 
-    def __init__(self, message, columns=None, data=None):
+    def __init__(self, message, columns=None, data=None, interrupted=False):
         super().__init__(message)
         self.columns = columns
         self.data = data
+        #: Ctrl-C stopped the run between two steps (not a failure of the engine)
+        self.interrupted = interrupted
 
 
 class LibcosimError(EngineError):
@@ -24,6 +26,14 @@ class EcosError(EngineError):
 
 
 _ERRORS = {"libcosim": LibcosimError, "ecos": EcosError}
+
+
+def _stop_if_interrupted(error, t, columns=None, data=None):
+    """Between two steps: end the run if Ctrl-C arrived (cosim/interrupt.py)."""
+    from cosim import interrupt
+
+    if interrupt.pending():
+        raise error(f"interrupted at t = {t:g} s", columns, data, interrupted=True)
 
 
 def _steps(stop_time, step_size, error):

@@ -6,7 +6,7 @@ import numpy as np
 
 from cosim.ssp import fmu_model_descriptions
 
-from .common import EcosError, _check_finite, _steps
+from .common import EcosError, _check_finite, _steps, _stop_if_interrupted
 
 
 def load_tbb():
@@ -80,6 +80,7 @@ def _run_ecos_here(ssp_path, stop_time, parameter_set, step_size):
         record(0)
         rows = 1
         for k in range(n):
+            _stop_if_interrupted(EcosError, k * step_size)
             t = simulation.step(1)
             expected = (k + 1) * step_size
             if not abs(t - expected) <= 1e-9 * max(1.0, expected):
@@ -90,7 +91,7 @@ def _run_ecos_here(ssp_path, stop_time, parameter_set, step_size):
     except Exception as error:
         # ecospy raises bare Exceptions carrying ecos's last error message.
         message = str(error) if isinstance(error, EcosError) else f"ecos: {error}"
-        raise EcosError(message, columns, data[:rows].copy()) from None
+        raise EcosError(message, columns, data[:rows].copy(), getattr(error, "interrupted", False)) from None
     finally:
         simulation.free()
     return columns, data

@@ -6,7 +6,7 @@ import numpy as np
 
 from cosim.ssp import read_connections
 
-from .common import LibcosimError, _check_finite, _nanoseconds, _steps
+from .common import LibcosimError, _check_finite, _nanoseconds, _steps, _stop_if_interrupted
 
 
 def _libcosim():
@@ -99,6 +99,7 @@ def _run_libcosim_here(ssp_path, stop_time, step_size):
     k = 0
     try:
         for k in range(n):
+            _stop_if_interrupted(LibcosimError, k * step_size)
             if not execution.step(1):
                 raise LibcosimError(f"libcosim failed in the step from t = {k * step_size:.6g} s: {last_error()}")
             for slave, (cols, refs) in by_slave.items():

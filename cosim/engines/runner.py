@@ -38,46 +38,86 @@ def _crash_message(engine, returncode, log):
     return f"{message}: {' | '.join(tail) if tail else 'nothing logged'}"
 
 
+def _ignore_sigint():
+    # In the child before it runs Python: until its runner takes SIGINT
+    # (cosim/interrupt.py), a Ctrl-C passed on must not end it with a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _run_in_child(engine, kwargs, timeout):
     """Run one engine in a fresh interpreter; return (columns, data) or raise
-    the engine's error, whatever the child died of."""
+    the engine's error, whatever the child died of.
+
+    Ctrl-C reaches the child through this process only (the child has a
+    session of its own): this process passes SIGINT on, again every 0.2 s
+    until the child ends (it ignores SIGINT until its runner is ready), and
+    the child stops at its next step with the rows it completed, which come
+    back as an error whose ``interrupted`` is true."""
+    from cosim import interrupt
+
     error = _ERRORS[engine]
     with tempfile.TemporaryDirectory(prefix=f"cosim_{engine}_") as workdir:
         out = Path(workdir) / "result.npz"
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [env.get("PYTHONPATH")] if p])
+        # ecos unpacks the SSP into a folder of the temporary folder that it
+        # never removes (ecos_ssp_*): give the child this folder, removed below.
+        env["TMPDIR"] = workdir
         command = [sys.executable, "-m", "cosim.engines", engine, json.dumps(kwargs), str(out)]
-        try:
-            child = subprocess.run(command, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
-        except subprocess.TimeoutExpired:
-            raise error(f"{engine}: no result after {timeout} s; the run was stopped") from None
+        with interrupt.deferred() as sigint:
+            child = subprocess.Popen(command, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, start_new_session=True, preexec_fn=_ignore_sigint)
+            waited, stdout, stderr = 0.0, "", ""
+            try:
+                while True:
+                    try:
+                        stdout, stderr = child.communicate(timeout=0.2)
+                        break
+                    except subprocess.TimeoutExpired:
+                        waited += 0.2
+                        if sigint.pending:
+                            child.send_signal(signal.SIGINT)
+                        if timeout is not None and waited >= timeout:
+                            child.kill()
+                            child.communicate()
+                            raise error(f"{engine}: no result after {timeout} s; the run was stopped") from None
+            finally:
+                if child.poll() is None:  # an exception in this process: do not leave the engine running
+                    child.kill()
+                    child.wait()
         # Pass the engine's log on (libcosim writes it, FMU warnings included,
         # to stdout), as an in-process run would show it.
-        sys.stdout.write(child.stdout)
-        sys.stderr.write(child.stderr)
+        sys.stdout.write(stdout)
+        sys.stderr.write(stderr)
         if not out.exists():
-            raise error(_crash_message(engine, child.returncode, child.stdout + "\n" + child.stderr))
+            raise error(_crash_message(engine, child.returncode, stdout + "\n" + stderr))
         with np.load(out, allow_pickle=False) as result:
             columns = [str(c) for c in result["columns"]]
             data = result["data"]
             message = str(result["error"]) if "error" in result.files else None
+            interrupted = bool(result["interrupted"]) if "interrupted" in result.files else False
     if message is not None:
-        raise error(message, columns or None, data if columns else None)
+        raise error(message, columns or None, data if columns else None, interrupted)
     return columns, data
 
 
 def _main(argv):
     """The child: ``python -m cosim.engines ENGINE JSON_KWARGS OUT.npz``."""
+    from cosim import interrupt
+
     engine, kwargs, out = argv[0], json.loads(argv[1]), argv[2]
     from .ecos import _run_ecos_here
     from .libcosim import _run_libcosim_here
 
     run = {"libcosim": _run_libcosim_here, "ecos": _run_ecos_here}[engine]
-    try:
-        columns, data = run(**kwargs)
-        np.savez(out, columns=np.array(columns), data=data)
-    except EngineError as exc:
-        columns = exc.columns or []
-        data = exc.data if exc.data is not None else np.empty((0, len(columns)))
-        np.savez(out, columns=np.array(columns, dtype=str), data=data, error=np.array(str(exc)))
+    # SIGINT only sets a flag from here on: the engine loops look at it between steps.
+    with interrupt.deferred():
+        try:
+            columns, data = run(**kwargs)
+            np.savez(out, columns=np.array(columns), data=data)
+        except EngineError as exc:
+            columns = exc.columns or []
+            data = exc.data if exc.data is not None else np.empty((0, len(columns)))
+            np.savez(out, columns=np.array(columns, dtype=str), data=data, error=np.array(str(exc)),
+                     interrupted=np.array(exc.interrupted))
     return 0
