@@ -59,6 +59,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install()
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 
 from cosim.cases import get_case  # noqa: E402
 from cosim.validate import number_of_steps  # noqa: E402
@@ -355,33 +361,36 @@ def step_alone(stop_time):
     column = {name: reference.data[:, i] for i, name in enumerate(reference.columns)}
     figures = {}
     for name in PLANAR.order:
-        inputs = [(target.split(".", 1)[1], source) for source, target in PLANAR.connections if target.startswith(name + ".")]
-        alone = Master({name: fmu_paths()[name]}, [], [name], STEP_SIZE)
-        component = alone.components[name]
-        component.load(alone._log)
-        slave = component.slave
-        slave.setupExperiment(startTime=0.0, stopTime=stop_time)
-        slave.enterInitializationMode()
-        component.set(get_case(CASE).parameters.get(name, {}).items())
-        component.set((variable, column[source][0]) for variable, source in inputs)
-        slave.exitInitializationMode()
-        set_real, do_step = slave.dll["fmi2SetReal"], slave.dll["fmi2DoStep"]
-        handle = ctypes.c_void_p(slave.component)
-        vrs = (ctypes.c_uint * len(inputs))(*(component.variables[v].valueReference for v, _ in inputs))
-        values, n = (ctypes.c_double * len(inputs))(), ctypes.c_size_t(len(inputs))
-        t, h, true = ctypes.c_double(0.0), ctypes.c_double(STEP_SIZE), ctypes.c_int(1)
-        # Gauss-Seidel: the plant holds the command of t_k, the others get the values of t_k+1.
-        rows = list(zip(*(column[source] for _, source in inputs)))
-        first = 0 if name == PLANAR.order[0] else 1
-        spent = 0.0
-        for k in range(len(rows) - 1):
-            values[:] = rows[k + first]
-            set_real(handle, vrs, n, values)
-            t.value = k * STEP_SIZE
-            start = time.perf_counter()
-            do_step(handle, t, h, true)
-            spent += time.perf_counter() - start
-        component.close()
+        # FMU calls outside the master: Ctrl-C waits for this FMU's loop (cosim/interrupt.py)
+        with interrupt.deferred():
+            inputs = [(target.split(".", 1)[1], source) for source, target in PLANAR.connections if target.startswith(name + ".")]
+            alone = Master({name: fmu_paths()[name]}, [], [name], STEP_SIZE)
+            component = alone.components[name]
+            component.load(alone._log)
+            slave = component.slave
+            slave.setupExperiment(startTime=0.0, stopTime=stop_time)
+            slave.enterInitializationMode()
+            component.set(get_case(CASE).parameters.get(name, {}).items())
+            component.set((variable, column[source][0]) for variable, source in inputs)
+            slave.exitInitializationMode()
+            set_real, do_step = slave.dll["fmi2SetReal"], slave.dll["fmi2DoStep"]
+            handle = ctypes.c_void_p(slave.component)
+            vrs = (ctypes.c_uint * len(inputs))(*(component.variables[v].valueReference for v, _ in inputs))
+            values, n = (ctypes.c_double * len(inputs))(), ctypes.c_size_t(len(inputs))
+            t, h, true = ctypes.c_double(0.0), ctypes.c_double(STEP_SIZE), ctypes.c_int(1)
+            # Gauss-Seidel: the plant holds the command of t_k, the others get the values of t_k+1.
+            rows = list(zip(*(column[source] for _, source in inputs)))
+            first = 0 if name == PLANAR.order[0] else 1
+            spent = 0.0
+            for k in range(len(rows) - 1):
+                values[:] = rows[k + first]
+                set_real(handle, vrs, n, values)
+                t.value = k * STEP_SIZE
+                start = time.perf_counter()
+                do_step(handle, t, h, true)
+                spent += time.perf_counter() - start
+            component.close()
+        interrupt.check()
         figures[name] = round(spent / (len(rows) - 1) * 1e6, 2)
     return figures
 
@@ -606,7 +615,7 @@ def main(argv=None):
     out_file = Path(args.out)
     stored = json.loads(out_file.read_text()) if out_file.exists() else {}
     stored.setdefault("runs", {})[args.label] = figures
-    out_file.write_text(json.dumps(stored, indent=1) + "\n")
+    write_text(out_file, json.dumps(stored, indent=1) + "\n")
     print(f"\nwrote {out_file} (label {args.label!r})")
     scratch.cleanup()
     return 0
@@ -700,4 +709,4 @@ def report_profile(p):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(interrupt.run_main(main))

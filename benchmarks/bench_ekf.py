@@ -13,6 +13,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install()
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 
 import numpy as np  # noqa: E402
 
@@ -80,9 +86,13 @@ def time_filterpy(data):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--steps", type=int, default=20000, help="steps timed per run (default 20000)")
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
+    if args.steps < 1:
+        parser.error(f"--steps must be at least 1, got {args.steps}")
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
     data = inputs(args.steps)
     variants = (("pure model, plain floats (the FMU's)", time_pure, args.steps),
                 ("the same, kappa estimated (q_kappa = 1e-4)", lambda d: time_pure(d, q_kappa=1e-4), args.steps),
@@ -96,4 +106,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(interrupt.run_main(main))

@@ -34,6 +34,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install()
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 sys.path.insert(0, str(ROOT / "tests"))
 
 from cosim.loading import extracted as _extracted
@@ -64,20 +70,23 @@ def instantiation_costs(repeats=15):
 
         fresh, reset = [], []
         slave = None
-        for _ in range(repeats + 1):  # the first: imports, not counted
-            start = time.perf_counter()
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
-            slave.instantiate()
-            initialize(slave)
-            fresh.append(time.perf_counter() - start)
-            slave.terminate()
-            start = time.perf_counter()
-            slave.reset()
-            initialize(slave)
-            reset.append(time.perf_counter() - start)
-            slave.terminate()
-            slave.fmi2FreeInstance(slave.component)  # not freeInstance(): it would unload the library
+        # FMU calls outside the master: Ctrl-C waits for the end of a cycle (cosim/interrupt.py)
+        with interrupt.deferred():
+            for _ in range(repeats + 1):  # the first: imports, not counted
+                start = time.perf_counter()
+                slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+                slave.instantiate()
+                initialize(slave)
+                fresh.append(time.perf_counter() - start)
+                slave.terminate()
+                start = time.perf_counter()
+                slave.reset()
+                initialize(slave)
+                reset.append(time.perf_counter() - start)
+                slave.terminate()
+                slave.fmi2FreeInstance(slave.component)  # not freeInstance(): it would unload the library
+                interrupt.check()
         costs[path.name] = dict(fresh_s=statistics.median(fresh[1:]), reset_s=statistics.median(reset[1:]))
     return costs
 
@@ -191,7 +200,7 @@ def report(f):
 def store(figures, label, out=RESULTS):
     stored = json.loads(out.read_text()) if out.exists() else {}
     stored.setdefault("runs", {}).setdefault(label, {})["instances"] = figures
-    out.write_text(json.dumps(stored, indent=1) + "\n")
+    write_text(out, json.dumps(stored, indent=1) + "\n")
 
 
 def main(argv=None):
@@ -215,4 +224,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(interrupt.run_main(main))

@@ -29,6 +29,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install()
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 VARY = ["--vary", "plant.m_l=uniform:0.3:0.7"]
@@ -106,7 +112,7 @@ def main(argv=None):
     report(figures, args.runs)
     stored = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     stored.setdefault("sweeps", {})[args.label] = figures
-    RESULTS.write_text(json.dumps(stored, indent=1) + "\n")
+    write_text(RESULTS, json.dumps(stored, indent=1) + "\n")
     print(f"wrote {RESULTS} (sweeps.{args.label})")
     return 0
 
@@ -132,4 +138,4 @@ def report(f, runs):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(interrupt.run_main(main))

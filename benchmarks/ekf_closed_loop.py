@@ -16,6 +16,12 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install()
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 
 import numpy as np  # noqa: E402
 
@@ -73,6 +79,14 @@ def main():
                         help="the EKF's q_kappa (> 0: the swing gain estimated; default 0, the FMU's default)")
     parser.add_argument("--case3", type=int, default=0, help="only case 3 (spatial), seeds 1..N, CDKFs and 3D EKF")
     args = parser.parse_args()
+    for option, value in (("--seeds", args.seeds), ("--robust-seeds", args.robust_seeds)):
+        if value < 1:
+            parser.error(f"{option} must be at least 1, got {value}")
+    if args.case3 < 0:
+        parser.error(f"--case3 must be at least 0 (0: cases 1 and 2), got {args.case3}")
+    for option, value in (("--tau-M", args.tau_M), ("--q-kappa", args.q_kappa)):
+        if not (math.isfinite(value) and value >= 0):
+            parser.error(f"{option} must be a finite number >= 0, got {value!r}")
     if args.case3:
         print(f"case 3, seeds 1-{args.case3}: mean / worst")
         for estimator in ("cdkf", "ekf"):
@@ -109,4 +123,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(interrupt.run_main(main))

@@ -146,3 +146,21 @@ def test_ctrl_c_during_the_build_leaves_only_complete_fmus(tmp_path):
             with zipfile.ZipFile(fmu) as archive:
                 assert "modelDescription.xml" in archive.namelist()
                 assert archive.testzip() is None
+
+
+@pytest.mark.parametrize("command, delay", [
+    (["bench_ekf.py", "--steps", "20000000"], 2.0),
+    (["bench_cosim.py", "--repeats", "1", "--skip-growth", "--out", "{out}"], 4.0),
+])
+def test_ctrl_c_in_a_benchmark_stores_nothing_and_exits_130(fmu_dir, tmp_path, command, delay):
+    """A benchmark stopped by Ctrl-C prints one line, exits 130 and leaves
+    its results file as it was (bench_cosim runs FMUs through the master and
+    outside it)."""
+    out = tmp_path / "results.json"
+    out.write_text('{"runs": {}}\n')
+    command = [sys.executable, str(ROOT / "benchmarks" / command[0])] + [c.format(out=out) for c in command[1:]]
+    code, _, stderr = interrupt_after(command, delay, cwd=tmp_path)
+    assert code == 130, stderr
+    assert "Traceback" not in stderr and "fatal" not in stderr.lower(), stderr
+    assert stderr.strip().splitlines()[-1] == "interrupted"
+    assert out.read_text() == '{"runs": {}}\n'
