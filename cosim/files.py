@@ -134,11 +134,13 @@ def copy_file(source, path):
     return Path(path)
 
 
-def append_line(fd_or_file, line, path=None):
+def append_line(fd_or_file, line, path=None, sync=True):
     """Append one complete line (``line`` without its newline) with a single
-    ``write`` on a file opened for appending, flushed to the disk: a reader
-    finds whole lines, and at most the last one cut short (a crash in the
-    middle of the write), which it can recognise by its missing newline."""
+    ``write`` on a file opened for appending, flushed to the disk unless
+    ``sync`` is false: a reader finds whole lines, and at most the last one
+    cut short (a crash in the middle of the write), which it can recognise
+    by its missing newline.  (Without ``sync`` a power cut may lose the last
+    lines, never leave a line in the middle.)"""
     data = (line + "\n").encode()
     fd = fd_or_file if isinstance(fd_or_file, int) else fd_or_file.fileno()
     end = os.lseek(fd, 0, os.SEEK_END)
@@ -146,7 +148,8 @@ def append_line(fd_or_file, line, path=None):
         written = os.write(fd, data)
         while written < len(data):  # a short write: the rest follows at once
             written += os.write(fd, data[written:])
-        os.fsync(fd)
+        if sync:
+            os.fsync(fd)
     except OSError as error:
         # Cut off what part of the line got in, so that the next line, after
         # the disk has room again, does not continue it.

@@ -54,6 +54,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 from cosim.cases import GENERIC_METRICS, get_case  # noqa: E402
 from cosim.master import ConfigurationError, Master, number_of_steps  # noqa: E402
+from cosim.files import WriteError, append_line, atomic_path, copy_file, write_text  # noqa: E402
 from cosim.results import OutputError, output_folder  # noqa: E402
 from cosim.run import (add_run_options, ensure_fmus, merge, parse_record, parse_set, parse_swap,  # noqa: E402
                        parse_value, system_connections)
@@ -75,8 +76,18 @@ class Vary(NamedTuple):
     @property
     def values(self):
         """A grid's points."""
+        return [self.point(i) for i in range(self.size)]
+
+    @property
+    def size(self):
+        """A grid's number of points."""
+        return self.args[2]
+
+    def point(self, i):
+        """A grid's point ``i``, without the list of them all (a 10^7-point
+        grid would cost seconds a run); the same arithmetic as ``values``."""
         a, b, n = self.args
-        return [a] if n == 1 else [a + (b - a) * i / (n - 1) for i in range(n)]
+        return a if n == 1 else a + (b - a) * i / (n - 1)
 
 
 def parse_vary(item):
@@ -140,7 +151,7 @@ class Sweep:
         self.random = [v for v in self.varies if v.kind != "grid"]
         self.seed_targets = list(seed_targets)  # "instance.noise_seed" not varied explicitly
         self.runs = runs if runs is not None else 1
-        self.points = math.prod(len(v.values) for v in self.grids)
+        self.points = math.prod(v.size for v in self.grids)
         self.size = self.points * self.runs
 
     def values(self, index):
@@ -171,8 +182,8 @@ def _grid_point(grids, point):
     """The values of grid point ``point`` (the last --vary grid varies fastest)."""
     values = []
     for vary in reversed(grids):
-        point, i = divmod(point, len(vary.values))
-        values.append(vary.values[i])
+        point, i = divmod(point, vary.size)
+        values.append(vary.point(i))
     return list(reversed(values))
 
 
@@ -183,13 +194,18 @@ _FILES = {}  # SHA-256 -> the FMU file written from the bytes the cluster sent
 _MASTERS = {}  # the configuration's key -> a Master whose instances are reset between runs
 
 
+_WORKER_FOLDER = []  # this worker process's private folder, made on first use
+
+
 def _fmu_file(digest, data):
     if digest not in _FILES:
-        where = Path(tempfile.gettempdir()) / f"cosim_sweep_{os.getpid()}"
-        if not where.exists():
-            where.mkdir()
-            atexit.register(shutil.rmtree, where, True)
-        path = where / f"{digest}.fmu"
+        if not _WORKER_FOLDER:
+            # mkdtemp: a new folder of a name nobody can guess, mode 0700 (a
+            # fixed name in the shared temporary folder could be a symlink
+            # planted by another user); removed when the worker process ends.
+            _WORKER_FOLDER.append(Path(tempfile.mkdtemp(prefix="cosim_sweep_")))
+            atexit.register(shutil.rmtree, _WORKER_FOLDER[0], True)
+        path = _WORKER_FOLDER[0] / f"{digest}.fmu"
         path.write_bytes(data)
         _FILES[digest] = path
     return _FILES[digest]
@@ -240,23 +256,31 @@ def _text(value):
 
 class Table:
     """runs.csv in index order (a reorder buffer holds runs that arrive
-    early) and journal.jsonl, every result as it arrives (for --resume)."""
+    early) and journal.jsonl, every result as it arrives (for --resume).
 
-    def __init__(self, out, header, metrics, resume):
+    Both grow by whole lines, each one ``write`` (cosim/files.py,
+    ``append_line``): a reader finds complete rows, and a crash leaves at
+    most the last line cut short, which --resume drops and does again.
+    ``done``: the runs already in the journal (--resume), ``valid(index,
+    cells)`` tells which of them still count."""
+
+    def __init__(self, out, header, metrics, resume, size, valid=None):
         self.csv_path, self.journal_path = out / "runs.csv", out / "journal.jsonl"
         self.header, self.metrics = header, metrics
         self.pending, self.next = {}, 0
         self.done = set()
-        if resume and self.journal_path.exists():
-            for line in _complete_lines(self.journal_path):
-                record = json.loads(line)
-                self.pending[record["index"]] = record["cells"]
-                self.done.add(record["index"])
-        elif self.journal_path.exists():
-            self.journal_path.unlink()
-        self.csv = open(self.csv_path, "w", newline="")
-        self.csv.write(self._line(header))
-        self.journal = open(self.journal_path, "a")
+        records = read_journal(self.journal_path, size, len(header)) if resume else []
+        for index, cells in records:
+            if valid is None or valid(index, cells):
+                self.pending[index] = cells
+                self.done.add(index)
+        # The journal is rewritten with what is kept (a truncated last line
+        # dropped), whole, then appended to; runs.csv is rebuilt from it.
+        write_text(self.journal_path, "".join(json.dumps(dict(index=i, cells=self.pending[i])) + "\n"
+                                              for i in sorted(self.pending)))
+        write_text(self.csv_path, self._line(header))
+        self.csv = os.open(self.csv_path, os.O_WRONLY | os.O_APPEND)
+        self.journal = os.open(self.journal_path, os.O_WRONLY | os.O_APPEND)
         self._flush_in_order()
 
     @staticmethod
@@ -266,37 +290,68 @@ class Table:
         return buffer.getvalue()
 
     def add(self, index, cells):
-        self.journal.write(json.dumps(dict(index=index, cells=cells)) + "\n")
-        self.journal.flush()
+        append_line(self.journal, json.dumps(dict(index=index, cells=cells)), self.journal_path, sync=False)
         self.done.add(index)
         self.pending[index] = cells
         self._flush_in_order()
 
     def _flush_in_order(self):
         while self.next in self.pending:
-            self.csv.write(self._line(self.pending.pop(self.next)))
+            append_line(self.csv, self._line(self.pending.pop(self.next))[:-1], self.csv_path, sync=False)
             self.next += 1
-        self.csv.flush()
 
     def close(self):
         """Write every completed run, in index order (with gaps if the sweep
         was interrupted), so that runs.csv holds all of them."""
-        for index in sorted(self.pending):
-            self.csv.write(self._line(self.pending[index]))
-        self.pending.clear()
-        self.csv.close()
-        self.journal.close()
+        try:
+            for index in sorted(self.pending):
+                append_line(self.csv, self._line(self.pending[index])[:-1], self.csv_path, sync=False)
+            self.pending.clear()
+            for fd in (self.csv, self.journal):
+                os.fsync(fd)
+        finally:
+            os.close(self.csv)
+            os.close(self.journal)
 
 
-def _complete_lines(path):
-    """The journal's lines up to the last newline (a killed client may have
-    left half a line); the file is truncated there."""
+class JournalError(ConfigurationError):
+    """journal.jsonl holds a line --resume cannot trust."""
+
+
+def read_journal(path, size, width):
+    """The ``(index, cells)`` of each line of the journal; a last line
+    without its newline (what a crash in the middle of a write leaves) is
+    dropped, to be done again; any other bad line is refused with its
+    number, since it was not written by a sweep of this definition."""
+    if not path.exists():
+        return []
     data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    if end != len(data):
-        with open(path, "r+b") as f:
-            f.truncate(end)
-    return data[:end].decode().splitlines()
+    lines = data.split(b"\n")
+    if lines[-1] != b"":
+        lines = lines[:-1]  # cut short by a crash: done again
+    else:
+        lines = lines[:-1]
+    records = []
+    for number, line in enumerate(lines, start=1):
+        where = f"{path}, line {number}"
+        try:
+            record = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise JournalError(f"{where}: not a JSON record ({error.msg if hasattr(error, 'msg') else error}); "
+                               "the journal is not this sweep's: start again with --overwrite") from None
+        index = record.get("index") if isinstance(record, dict) else None
+        cells = record.get("cells") if isinstance(record, dict) else None
+        if type(index) is not int:
+            raise JournalError(f"{where}: the index {index!r} is not a whole number; start again with --overwrite")
+        if not 0 <= index < size:
+            raise JournalError(f"{where}: run {index} is not a run of this sweep (0 to {size - 1}); "
+                               "start again with --overwrite")
+        if not (isinstance(cells, list) and len(cells) == width and all(isinstance(c, str) for c in cells)):
+            raise JournalError(f"{where}: run {index}'s row is not {width} text cells; start again with --overwrite")
+        if cells[0] != str(index):
+            raise JournalError(f"{where}: run {index}'s row says it is run {cells[0]!r}")
+        records.append((index, cells))
+    return records
 
 
 def row_cells(sweep, metrics, row):
@@ -336,7 +391,12 @@ def parse_args(argv):
     parser.add_argument("--save-series", action="store_true", help="keep each run's recorded outputs in series.h5")
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
                         help="with --save-series: the outputs to keep (default: every output)")
-    parser.add_argument("--resume", action="store_true", help="do only the runs missing from --out")
+    parser.add_argument("--resume", action="store_true",
+                        help="do only the runs missing from --out (the same command: checked against its sweep.json)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="start again in an --out that holds a sweep (otherwise refused)")
+    parser.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT, metavar="SECONDS",
+                        help=f"how long to wait for --scheduler to answer (default {CONNECT_TIMEOUT:g} s)")
     parser.add_argument("--no-plot", action="store_true", help="no sweep.png")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser.parse_args(argv)
@@ -353,6 +413,8 @@ def plan(args):
         raise ConfigurationError(f"--runs must be at least 1, got {args.runs}")
     if args.workers is not None and args.workers < 1:
         raise ConfigurationError(f"--workers must be at least 1, got {args.workers}")
+    if not (math.isfinite(args.connect_timeout) and args.connect_timeout > 0):
+        raise ConfigurationError(f"--connect-timeout must be a finite number of seconds > 0, got {args.connect_timeout!r}")
     if args.workers is not None and args.scheduler:
         raise ConfigurationError("--workers starts a local cluster; --scheduler uses an existing one: not both")
     targets = [v.target for v in varies]
@@ -448,12 +510,56 @@ def add_run_defaults():
     return vars(parser.parse_args([]))
 
 
+#: seconds to wait for a --scheduler to answer (--connect-timeout)
+CONNECT_TIMEOUT = 30.0
+#: how many times a run may take its worker process down before it is a failed row
+WORKER_DEATHS = 3
+
+
+def _probe_scheduler(address, timeout):
+    """A Dask scheduler sends its handshake as soon as a client connects;
+    a server that says nothing (an HTTP server, say) would keep Dask's
+    client waiting for ever, whatever its timeout.  Raise ConfigurationError
+    unless ``address`` (tcp://host:port) answers within ``timeout`` s."""
+    import socket
+
+    from distributed.comm import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+    except (ValueError, TypeError) as error:
+        raise ConfigurationError(f"--scheduler {address}: not an address ({error}); give the address the "
+                                 "scheduler printed, e.g. tcp://head-node:8786") from None
+    if scheme != "tcp":
+        return
+    try:
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as error:
+        raise ConfigurationError(f"--scheduler {address}: cannot connect ({error}); give the address the "
+                                 "scheduler printed, e.g. tcp://head-node:8786") from None
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as connection:
+            connection.settimeout(timeout)
+            first = connection.recv(1)
+    except socket.timeout:
+        raise ConfigurationError(f"--scheduler {address}: something listens there but sent nothing in "
+                                 f"{timeout:g} s: not a Dask scheduler (--connect-timeout to wait longer)") from None
+    except OSError as error:
+        raise ConfigurationError(f"--scheduler {address}: cannot connect ({error.strerror or error}); give the "
+                                 "address the scheduler printed, e.g. tcp://head-node:8786") from None
+    if not first:
+        raise ConfigurationError(f"--scheduler {address}: the server there closed the connection: not a Dask scheduler")
+
+
 def start_client(args):
+    import dask
     from distributed import Client, LocalCluster
 
+    timeout = args.connect_timeout
     if args.scheduler:
+        _probe_scheduler(args.scheduler, timeout)
         try:
-            return Client(args.scheduler, timeout="30s"), None
+            return Client(args.scheduler, timeout=f"{timeout}s"), None
         except (ValueError, OSError, TimeoutError) as error:  # a malformed address, or nobody listening there
             raise ConfigurationError(f"--scheduler {args.scheduler}: cannot connect ({error}); give the "
                                      "address the scheduler printed, e.g. tcp://head-node:8786") from None
@@ -461,11 +567,82 @@ def start_client(args):
     # SIGINT is ignored, keep ignoring it and are closed by the client.
     handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        cluster = LocalCluster(n_workers=args.workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        # A run that takes its worker down is tried this many times in all,
+        # then given up (KilledWorker): see execute.
+        with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_DEATHS - 1}):
+            cluster = LocalCluster(n_workers=args.workers or os.cpu_count(), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
     finally:
         signal.signal(signal.SIGINT, handler)
     return Client(cluster), cluster
+
+
+class SweepLock:
+    """``<out>/.sweep.lock``: one sweep at a time per folder.  An advisory
+    lock (flock) that the kernel releases when its process ends, however it
+    ends, so a dead sweep's lock never blocks the next; the file holds the
+    holder's PID and host for the message."""
+
+    def __init__(self, folder):
+        import fcntl
+
+        self.path = Path(folder) / ".sweep.lock"
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(self.fd, 200, 0).decode(errors="replace").strip() or "another process"
+            os.close(self.fd)
+            raise ConfigurationError(f"--out {folder}: another sweep is writing into it ({holder}); wait for it "
+                                     "to end, or choose another --out") from None
+        import socket
+
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, f"PID {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+
+    def release(self):
+        if self.fd is not None:
+            os.close(self.fd)  # closing releases the flock; the file may stay
+            self.fd = None
+
+
+SWEEP_FILES = ("sweep.json", "journal.jsonl", "runs.csv", "series.h5")
+
+
+def definition_difference(stored, spec):
+    """What differs between a stored sweep definition and this command's, in words."""
+    names = dict(case="the case", vary="--vary", seed="--seed", runs="--runs", set="--set",
+                 stop_time="the stop time", estimator="the estimator", plant="--plant", algorithm="--algorithm",
+                 fmus="the FMUs (SHA-256)", record="the recorded outputs")
+    differences = []
+    for key in list(spec) + [k for k in stored if k not in spec]:
+        if stored.get(key) != spec.get(key):
+            differences.append(f"{names.get(key, key)}: {json.dumps(stored.get(key))} in the folder, "
+                               f"{json.dumps(spec.get(key))} in this command")
+    return "; ".join(differences)
+
+
+def check_folder(args, out, spec):
+    """What the folder holds against --resume and --overwrite; touches nothing."""
+    held = [name for name in SWEEP_FILES if (out / name).exists()]
+    spec_path = out / "sweep.json"
+    if args.resume and args.overwrite:
+        raise ConfigurationError("--resume continues the sweep in --out, --overwrite starts it again: not both")
+    if args.resume:
+        if not spec_path.exists():
+            raise ConfigurationError(f"--resume: {out} holds no sweep.json, the definition to check this command "
+                                     "against" + (f" (it holds {', '.join(held)})" if held else "")
+                                     + "; without --resume (and with --overwrite) the sweep starts again")
+        try:
+            stored = json.loads(spec_path.read_text())
+        except (OSError, ValueError) as error:
+            raise ConfigurationError(f"--resume: {spec_path} cannot be read ({error})") from None
+        if stored != spec:
+            raise ConfigurationError(f"--resume: {spec_path} describes another sweep: "
+                                     f"{definition_difference(stored, spec)}")
+    elif held and not args.overwrite:
+        raise ConfigurationError(f"--out {out} holds a sweep ({', '.join(held)}): --resume to complete it, "
+                                 "--overwrite to start it again, or choose another --out")
 
 
 def execute(args, p):
@@ -476,22 +653,29 @@ def execute(args, p):
     out = p["out"]
     out.mkdir(parents=True, exist_ok=True)
     spec = definition(args, p)
-    spec_path = out / "sweep.json"
-    if args.resume and spec_path.exists() and json.loads(spec_path.read_text()) != spec:
-        raise ConfigurationError(f"--resume: {spec_path} describes another sweep; run without --resume to start over")
-    spec_path.write_text(json.dumps(spec, indent=1) + "\n")
-    table = Table(out, header_of(sweep, metrics), metrics, args.resume)
-    series = _Series(out / "series.h5", p["record"], args.resume) if p["record"] is not None else None
-    todo = (i for i in range(sweep.size) if i not in table.done)
-    base = merge(p["case"].parameters, p["fixed"])
-    config = dict(key=json.dumps(spec, sort_keys=True), connections=p["connections"], order=p["system"].order,
-                  algorithm=args.algorithm, stop_time=p["stop_time"], case=args.case, whole=args.stop_time is None,
-                  record=p["record"])
-    progress = None
+    lock = SweepLock(out)
+    progress = table = series = None
     client = cluster = None
-    signal.signal(signal.SIGINT, _interrupted)
     try:
+        check_folder(args, out, spec)
+        # The copies a killed sweep left (cosim/files.py names them .<stem>-*.tmp<suffix>).
+        for name in SWEEP_FILES + ("sweep.png",):
+            for stale in out.glob(f".{Path(name).stem}-*.tmp{Path(name).suffix}"):
+                stale.unlink(missing_ok=True)
+        base = merge(p["case"].parameters, p["fixed"])
+        config = dict(key=json.dumps(spec, sort_keys=True), connections=p["connections"], order=p["system"].order,
+                      algorithm=args.algorithm, stop_time=p["stop_time"], case=args.case,
+                      whole=args.stop_time is None, record=p["record"])
+        signal.signal(signal.SIGINT, _interrupted)
         client, cluster = start_client(args)
+        # The sweep has started: only now is anything in the folder written.
+        write_text(out / "sweep.json", json.dumps(spec, indent=1) + "\n")
+        series = _Series(out / "series.h5", p["record"], args.resume) if p["record"] is not None else None
+        table = Table(out, header_of(sweep, metrics), metrics, args.resume, sweep.size,
+                      valid=None if series is None else (lambda index, cells: series.has(index)))
+        if series is not None:
+            series.keep(table.done)
+        todo = (i for i in range(sweep.size) if i not in table.done)
         files = {}
         for name, path in p["fmus"].items():
             data = Path(path).read_bytes()
@@ -499,6 +683,7 @@ def execute(args, p):
         shipped = {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
                    for name, (file, digest, data) in files.items()}
         workers = max(1, len(client.scheduler_info().get("workers", {})))
+        deaths = _allowed_deaths(client)
         # Runs go out in batches, a few per worker in flight: a task per run
         # would cost the scheduler's round trip on every short run.
         batch = max(1, min(16, (sweep.size - len(table.done)) // (8 * workers)))
@@ -513,39 +698,96 @@ def execute(args, p):
 
         spec_hash = hashlib.sha256(config["key"].encode()).hexdigest()[:12]
 
-        def submit(indices):
+        def submit(indices, attempt=0):
             runs = [(index, merge(base, _nested(sweep.values(index)))) for index in indices]
-            return client.submit(task, config, shipped, runs, key=f"runs-{spec_hash}-{indices[0]}", pure=False)
+            future = client.submit(task, config, shipped, runs, key=f"runs-{spec_hash}-{indices[0]}-{attempt}",
+                                   pure=False)
+            batches[future.key] = (indices, attempt)
+            return future
 
         def next_batch():
             return list(itertools.islice(todo, batch))
 
-        running = as_completed([], with_results=True)
-        for _ in range(3 * workers):
-            indices = next_batch()
-            if indices:
-                running.add(submit(indices))
-        for _, rows in running:
+        def record(rows):
             for row in rows:
                 table.add(row["index"], row_cells(sweep, metrics, row))
                 if series is not None and row["series"] is not None:
                     series.add(row["index"], row["series"])
             if progress is not None:
                 progress.update(len(rows))
+
+        batches = {}
+        running = as_completed([])
+        for _ in range(3 * workers):
+            indices = next_batch()
+            if indices:
+                running.add(submit(indices))
+        for future in running:
+            indices, attempt = batches.pop(future.key)
+            if future.status == "finished":
+                record(future.result())
+            else:
+                error = future.exception() if future.status == "error" else None
+                if error is not None and not _worker_died(error):
+                    raise error
+                # The batch's worker died every time it ran it (the scheduler's
+                # allowed-failures): one of its runs takes the process down (an
+                # FMU that aborts, say).  Each run alone then; a run that kills
+                # its worker alone is a failed row, and the sweep goes on.
+                if len(indices) > 1:
+                    for index in indices:
+                        running.add(submit([index], attempt + 1))
+                elif error is None and attempt < 2:  # cancelled (a lost worker's task, rarely): once more
+                    running.add(submit(indices, attempt + 1))
+                else:
+                    how = f"{deaths} times" if deaths else "more often than the scheduler allows"
+                    record([dict(index=indices[0], wall=0.0, metrics=None, series=None,
+                                 error=f"the worker process died running it, {how}"
+                                       + (f" ({type(error).__name__})" if error is not None else " (cancelled)"))])
+                future.release()
+                continue
+            future.release()
             indices = next_batch()
             if indices:
                 running.add(submit(indices))
     finally:
         if progress is not None:
             progress.close()
-        table.close()
-        if series is not None:
-            series.close()
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        try:
+            if table is not None:
+                table.close()
+        finally:
+            try:
+                if series is not None:
+                    series.close()
+            finally:
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
+                lock.release()
     return len(table.done) == sweep.size
+
+
+def _allowed_deaths(client):
+    """How many times the scheduler lets a task take its worker down (its
+    allowed-failures + 1), or None if it will not say."""
+    try:
+        return 1 + int(client.run_on_scheduler(_scheduler_allowed_failures))
+    except Exception:  # an older or locked-down scheduler: the message says less
+        return None
+
+
+def _scheduler_allowed_failures():
+    import dask
+
+    return dask.config.get("distributed.scheduler.allowed-failures")
+
+
+def _worker_died(error):
+    from distributed import KilledWorker
+
+    return isinstance(error, KilledWorker)
 
 
 def _interrupted(signum, frame):
@@ -557,16 +799,45 @@ def _interrupted(signum, frame):
 
 
 class _Series:
-    """series.h5: one dataset per run, ``/runs/<index>``; the columns as an attribute."""
+    """series.h5: one dataset per run, ``/runs/<index>``; the columns as an attribute.
+
+    HDF5 cannot be appended in complete records a reader can trust (a crash
+    in the middle of a write can spoil the whole file), so the sweep writes
+    a copy beside it (the old file's runs copied first with --resume) and
+    renames it over series.h5 when the sweep ends, Ctrl-C included: a
+    killed client leaves the previous series.h5, and --resume does again the
+    runs of the journal that it lacks.  Each run's data is checked against
+    the free space first: HDF5 hitting a full disk can abort the process."""
 
     def __init__(self, path, columns, resume):
         import h5py
 
-        self.file = h5py.File(path, "a" if resume else "w")
+        self.path, self.broken = Path(path), False
+        self._context = atomic_path(self.path)
+        self.tmp = self._context.__enter__()
+        if resume and self.path.exists():
+            copy_file(self.path, self.tmp)
+        self.file = h5py.File(self.tmp, "a" if resume else "w")
         self.file.attrs["columns"] = ",".join(["time"] + list(columns))
         self.runs = self.file.require_group("runs")
 
+    def has(self, index):
+        return f"{index:07d}" in self.runs
+
+    def keep(self, indices):
+        """Drop the runs not in ``indices`` (a run whose row did not reach the journal)."""
+        for name in [n for n in self.runs if int(n) not in indices]:
+            del self.runs[name]
+
     def add(self, index, data):
+        from cosim.files import free_bytes
+
+        needed = data.nbytes + 64 * 1024  # the dataset and HDF5's bookkeeping, generously
+        free = free_bytes(self.path.parent)
+        if free is not None and free < needed:
+            self.broken = True
+            raise WriteError(f"cannot write {self.path}: no space left on device (run {index}'s series needs "
+                             f"about {needed} bytes, {free} bytes free in {self.path.parent})")
         name = f"{index:07d}"
         if name in self.runs:
             del self.runs[name]
@@ -575,6 +846,10 @@ class _Series:
 
     def close(self):
         self.file.close()
+        if self.broken:
+            self._context.__exit__(WriteError, WriteError("disk full"), None)  # removes the copy
+        else:
+            self._context.__exit__(None, None, None)  # renames the copy over series.h5
 
 
 # -- the summary and the figure -----------------------------------------------------------------
@@ -645,8 +920,11 @@ def plot(p):
     fig.suptitle(f"{p['case'].title}: {len(rows)} runs", fontsize=10)
     fig.tight_layout()
     path = p["out"] / "sweep.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -663,6 +941,10 @@ def main(argv=None):
     except ConfigurationError as error:
         print(f"error: {error.args[0]}", file=sys.stderr)
         return 2
+    except WriteError as error:  # a full disk: runs.csv and the journal hold whole rows of the runs done
+        print(f"error: {error}; {p['out'] / 'runs.csv'} holds the runs completed before it, and the same "
+              "command with --resume does the rest once there is room", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"\ninterrupted: {p['out'] / 'runs.csv'} holds the completed runs; the same command with --resume "
               "does the rest", file=sys.stderr)
@@ -670,7 +952,11 @@ def main(argv=None):
     print(summarize(args, p))
     print(f"wall time {time.perf_counter() - start:.1f} s")
     if not args.no_plot:
-        print(f"wrote {plot(p)}")
+        try:
+            print(f"wrote {plot(p)}")
+        except WriteError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 1
     return 0 if complete else 1
 
 
