@@ -30,6 +30,7 @@ specification (before any worker starts).
 """
 import argparse
 import atexit
+import collections
 import csv
 import hashlib
 import io
@@ -647,6 +648,8 @@ def check_folder(args, out, spec):
 
 def execute(args, p):
     """Run the missing runs; return True if every run of the sweep is in the table."""
+    from concurrent.futures import CancelledError
+
     from distributed import as_completed
 
     sweep, metrics = p["sweep"], p["metrics"]
@@ -680,8 +683,11 @@ def execute(args, p):
         for name, path in p["fmus"].items():
             data = Path(path).read_bytes()
             files[name] = (Path(path).name, hashlib.sha256(data).hexdigest(), data)
-        shipped = {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
-                   for name, (file, digest, data) in files.items()}
+        def ship():
+            return {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
+                    for name, (file, digest, data) in files.items()}
+
+        shipped = ship()
         workers = max(1, len(client.scheduler_info().get("workers", {})))
         deaths = _allowed_deaths(client)
         # Runs go out in batches, a few per worker in flight: a task per run
@@ -698,11 +704,14 @@ def execute(args, p):
 
         spec_hash = hashlib.sha256(config["key"].encode()).hexdigest()[:12]
 
-        def submit(indices, attempt=0):
+        tries = collections.Counter()
+
+        def submit(indices, suspect=False):
             runs = [(index, merge(base, _nested(sweep.values(index)))) for index in indices]
-            future = client.submit(task, config, shipped, runs, key=f"runs-{spec_hash}-{indices[0]}-{attempt}",
-                                   pure=False)
-            batches[future.key] = (indices, attempt)
+            tries[indices[0]] += 1  # a key of its own for each try
+            future = client.submit(task, config, shipped, runs,
+                                   key=f"runs-{spec_hash}-{indices[0]}-{tries[indices[0]]}", pure=False)
+            batches[future.key] = (indices, suspect)
             return future
 
         def next_batch():
@@ -716,40 +725,60 @@ def execute(args, p):
             if progress is not None:
                 progress.update(len(rows))
 
-        batches = {}
+        # A run whose worker dies (an FMU that aborts the process, say) takes
+        # with it the tasks queued on that worker, and the scattered FMU
+        # bytes if it held their only copy, so a lost task proves nothing
+        # about its own runs.  Its runs become suspects, run one at a time
+        # with nothing else in flight: a suspect's death is then its own.
+        # WORKER_DEATHS of them and it is a failed row; the others complete.
+        batches = {}  # future key -> (indices, suspect)
+        suspects = collections.deque()
+        died = collections.Counter()
         running = as_completed([])
-        for _ in range(3 * workers):
-            indices = next_batch()
-            if indices:
+
+        def top_up():
+            nonlocal shipped
+            if suspects:
+                if not batches:  # drained: the next suspect, alone
+                    if any(f.status != "finished" for _, _, f in shipped.values()):
+                        shipped = ship()
+                    running.add(submit([suspects.popleft()], suspect=True))
+                return
+            if any(f.status != "finished" for _, _, f in shipped.values()):
+                shipped = ship()
+            while len(batches) < 3 * workers:
+                indices = next_batch()
+                if not indices:
+                    return
                 running.add(submit(indices))
+
+        top_up()
         for future in running:
-            indices, attempt = batches.pop(future.key)
+            indices, suspect = batches.pop(future.key)
+            rows = error = None
             if future.status == "finished":
-                record(future.result())
-            else:
-                error = future.exception() if future.status == "error" else None
-                if error is not None and not _worker_died(error):
+                try:
+                    rows = future.result()
+                except CancelledError:  # its worker died before the result was fetched
+                    pass
+            elif future.status == "error":
+                error = future.exception()
+                if not _worker_died(error):
                     raise error
-                # The batch's worker died every time it ran it (the scheduler's
-                # allowed-failures): one of its runs takes the process down (an
-                # FMU that aborts, say).  Each run alone then; a run that kills
-                # its worker alone is a failed row, and the sweep goes on.
-                if len(indices) > 1:
-                    for index in indices:
-                        running.add(submit([index], attempt + 1))
-                elif error is None and attempt < 2:  # cancelled (a lost worker's task, rarely): once more
-                    running.add(submit(indices, attempt + 1))
-                else:
-                    how = f"{deaths} times" if deaths else "more often than the scheduler allows"
-                    record([dict(index=indices[0], wall=0.0, metrics=None, series=None,
-                                 error=f"the worker process died running it, {how}"
-                                       + (f" ({type(error).__name__})" if error is not None else " (cancelled)"))])
-                future.release()
-                continue
             future.release()
-            indices = next_batch()
-            if indices:
-                running.add(submit(indices))
+            if rows is not None:
+                record(rows)
+            elif not suspect:
+                suspects.extend(indices)
+            else:
+                # KilledWorker: the scheduler ran it on a new worker each time it died
+                died[indices[0]] += deaths if error is not None and deaths else 1
+                if died[indices[0]] < WORKER_DEATHS:
+                    suspects.append(indices[0])
+                else:
+                    record([dict(index=indices[0], wall=0.0, metrics=None, series=None,
+                                 error=f"the worker process died running it, {died[indices[0]]} times")])
+            top_up()
     finally:
         if progress is not None:
             progress.close()
@@ -778,10 +807,8 @@ def _allowed_deaths(client):
         return None
 
 
-def _scheduler_allowed_failures():
-    import dask
-
-    return dask.config.get("distributed.scheduler.allowed-failures")
+def _scheduler_allowed_failures(dask_scheduler=None):
+    return dask_scheduler.allowed_failures
 
 
 def _worker_died(error):
