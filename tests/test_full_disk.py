@@ -98,3 +98,60 @@ def test_append_line_on_a_full_disk_leaves_whole_lines(tiny_disk):
     finally:
         os.close(fd)
     assert path.read_text() == "first\n"
+
+
+SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+def test_a_sweep_on_a_full_disk_keeps_whole_rows_and_resumes(fmu_dir, tiny_disk, tmp_path):
+    """--save-series fills the disk at the first run: one message, exit 1,
+    whole rows in runs.csv and the journal, no series.h5 under its name; the
+    same sweep with --resume, once there is room, gives the table of a sweep
+    that never met a full disk (wall times aside)."""
+    spec = ["case1", "--runs", "6", "--stop-time", "1", "--vary", "plant.m_l=uniform:0.3:0.7", "--workers", "1",
+            "--save-series", "--no-progress", "--no-plot", "--fmus", str(fmu_dir)]
+    done = subprocess.run([*SWEEP, *spec, "--out", str(tiny_disk)], capture_output=True, text=True, env=ENV, cwd=ROOT,
+                          timeout=300)
+    assert done.returncode == 1, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr
+    assert f"error: cannot write {tiny_disk / 'series.h5'}: no space left on device" in done.stderr
+    assert not (tiny_disk / "series.h5").exists() and leftovers(tiny_disk) == []
+    for name in ("runs.csv", "journal.jsonl"):
+        assert (tiny_disk / name).read_bytes().endswith(b"\n")
+    # room again: the folder moves to a big disk, and the sweep is resumed there
+    roomy = tmp_path / "roomy"
+    subprocess.run(["cp", "-a", str(tiny_disk), str(roomy)], check=True)
+    resumed = subprocess.run([*SWEEP, *spec, "--out", str(roomy), "--resume"], capture_output=True, text=True, env=ENV,
+                             cwd=ROOT, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    fresh = tmp_path / "fresh"
+    whole = subprocess.run([*SWEEP, *spec, "--out", str(fresh)], capture_output=True, text=True, env=ENV, cwd=ROOT,
+                           timeout=300)
+    assert whole.returncode == 0, whole.stderr[-3000:]
+
+    def without_wall(folder):
+        import csv
+
+        rows = list(csv.reader((folder / "runs.csv").open()))
+        wall = rows[0].index("wall time s")
+        return [r[:wall] + r[wall + 1:] for r in rows]
+
+    assert without_wall(roomy) == without_wall(fresh)
+    import h5py
+
+    with h5py.File(roomy / "series.h5") as a, h5py.File(fresh / "series.h5") as b:
+        assert sorted(a["runs"]) == sorted(b["runs"]) == [f"{i:07d}" for i in range(6)]
+        assert all(np.array_equal(a["runs"][k][()], b["runs"][k][()]) for k in a["runs"])
+
+
+def test_a_sweep_figure_that_does_not_fit_is_one_message(fmu_dir, tiny_disk):
+    done = subprocess.run([*SWEEP, "case1", "--runs", "20", "--stop-time", "0.5", "--vary", "plant.m_l=uniform:0.3:0.7",
+                           "--workers", "1", "--no-progress", "--fmus", str(fmu_dir), "--out", str(tiny_disk)],
+                          capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=300)
+    assert done.returncode == 1, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith(
+        f"error: cannot write {tiny_disk / 'sweep.png'}: no space left on device")
+    assert not (tiny_disk / "sweep.png").exists() and leftovers(tiny_disk) == []
+    assert len((tiny_disk / "runs.csv").read_text().splitlines()) == 21
