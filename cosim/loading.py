@@ -11,7 +11,19 @@ from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-from cosim.errors import ConfigurationError
+from cosim.archives import check_archive
+from cosim.errors import ConfigurationError, CosimError
+
+#: fmpy's name of this machine's binaries folder (binaries/<platform>)
+try:
+    from fmpy import platform as _PLATFORM
+except ImportError:  # pragma: no cover - every fmpy has it
+    _PLATFORM = "linux64"
+
+
+class LoadError(CosimError):
+    """An FMU's library would not load, or its fmi2Instantiate failed;
+    the message carries what the FMU logged."""
 
 _EXTRACTED = {}
 
@@ -30,6 +42,7 @@ def extracted(path):
     stat = os.stat(path)
     key = (os.path.realpath(path), stat.st_mtime_ns, stat.st_size)
     if key not in _EXTRACTED:
+        check_archive(path)  # nothing unpacked that would land outside its folder
         if not _EXTRACTED:
             atexit.register(lambda: [shutil.rmtree(d, ignore_errors=True) for d in _EXTRACTED.values()])
         _EXTRACTED[key] = extract(path, unzipdir=tempfile.mkdtemp(prefix="cosim_fmu_"))
@@ -77,18 +90,34 @@ class Component:
 
     def __init__(self, name, path):
         self.name, self.path = name, str(path)
+        check_archive(self.path, f"{name}: {self.path}")
         try:
             self.md = read_model_description(self.path)
         except Exception as error:  # fmpy raises bare Exceptions for bad files
             raise ConfigurationError(f"{name}: cannot read {self.path}: {error}") from None
         if self.md.coSimulation is None:
             raise ConfigurationError(f"{name}: {self.path} is not a co-simulation FMU")
+        self._check_binary()
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
         self.slave = None
         self.unzipdir = None
         #: the instance ended its last run terminated, so fmi2Reset may reuse it
         self.reusable = False
+
+    def _check_binary(self):
+        """Refuse, before anything runs, an FMU without a library for this machine."""
+        import zipfile
+
+        from fmpy import sharedLibraryExtension
+
+        wanted = f"binaries/{_PLATFORM}/{self.md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+        with zipfile.ZipFile(self.path) as archive:
+            names = archive.namelist()
+        if wanted not in names:
+            has = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise ConfigurationError(f"{self.name}: {self.path} has no {wanted}, so it cannot run on this machine"
+                                     f" ({'it has binaries for ' + ', '.join(has) if has else 'it has no binaries'})")
 
     def load(self, log):
         """Instantiate the FMU, or reset the instance a previous run left."""
@@ -99,9 +128,12 @@ class Component:
             return
         self.close()
         self.unzipdir = extracted(self.path)
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier,
-                               instanceName=self.name)
+        try:
+            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                   instanceName=self.name)
+        except Exception as error:  # fmpy raises bare Exceptions: the library would not load
+            raise LoadError(f"{self.name}: cannot load the library of {self.path}: {error}") from None
         _finalize_pythonfmu_early(self.slave.dll)
         _LOGGERS[id(self)] = log
         self._callbacks = fmi2CallbackFunctions()
@@ -114,7 +146,11 @@ class Component:
             addLoggerProxy(ctypes.byref(self._callbacks))
         except Exception:
             pass
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception:  # fmpy: "Failed to instantiate model"; the FMU's log says why
+            self.slave = None
+            raise LoadError(f"fmi2Instantiate of {self.path} returned NULL") from None
 
     def set(self, names_values):
         """Set variables by name; values are grouped by FMI type."""

@@ -29,7 +29,7 @@ from fmpy.fmi1 import FMICallException
 from cosim import interrupt, validate
 from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
 from cosim.exchange import Exchange, by_kind
-from cosim.loading import Component
+from cosim.loading import Component, LoadError
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
@@ -172,7 +172,7 @@ class Master:
                             self.components[name].slave.terminate()
                         for comp in self.components.values():
                             comp.reusable = True
-            except FMICallException as exc:
+            except (FMICallException, LoadError) as exc:
                 error = self._describe_failure(getattr(exc, "instance", where.instance), where, exc)
                 rows = where.rows if where.phase == "step" else rows
             finally:
@@ -265,6 +265,9 @@ class Master:
         # own error message; the model's message is the one that explains.
         own = [m for w, s, m in self.messages if w == who and s >= 2 and not m.startswith("Fatal py exception")]
         when = f"at t = {where.t:.6g} s" if where.phase == "step" else f"during {where.phase}"
+        if isinstance(exc, LoadError):  # what failed, and all the FMU said about it
+            logged = [m for w, s, m in self.messages if w == who] or ["nothing"]
+            return f"{who} failed {when}: {exc}; the FMU logged: {'; '.join(logged)}"
         detail = "; ".join(own) if own else str(exc)
         return f"{who} failed {when}: {detail}"
 

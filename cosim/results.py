@@ -13,6 +13,13 @@ def _folder_problem(folder):
     """Why ``folder`` cannot be created or take a new file, or None.  Nothing
     is created: a probe file goes into the nearest folder that exists and is
     removed at once (a refused run leaves no empty folder behind)."""
+    try:
+        return _probe_folder(folder)
+    except OSError as error:  # a name too long for the file system, say: stat() itself fails
+        return f"cannot be used ({(error.strerror or str(error)).lower()})"
+
+
+def _probe_folder(folder):
     if folder.exists() and not folder.is_dir():
         return "not a folder"
     existing = folder

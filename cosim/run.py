@@ -24,6 +24,8 @@ import argparse  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cosim import interrupt  # noqa: E402,F811
+from cosim.archives import check_archive  # noqa: E402
+from cosim.validate import result_size_problem  # noqa: E402
 from cosim.files import WriteError  # noqa: E402
 from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
@@ -109,6 +111,7 @@ def system_connections(fmu_dir, system, estimator=None, plant=None):
     chosen variants applied."""
     from cosim.ssp import read_connections
 
+    check_archive(fmu_dir.parent / system.ssp)  # and the FMUs among its resources
     connections, _ = read_connections(fmu_dir.parent / system.ssp)
     return system.wiring(connections, estimator, plant)
 
@@ -124,6 +127,7 @@ def parse_swap(items, instances):
             raise ConfigurationError(f"--swap {item!r}: no instance {instance!r} (instances: {', '.join(instances)})")
         if not Path(path).is_file():
             raise ConfigurationError(f"--swap {item!r}: no file {path}")
+        check_archive(path, f"--swap {item}")  # before any engine unpacks it (cosim/archives.py)
         out[instance] = Path(path).resolve()
     return out
 
@@ -154,6 +158,14 @@ def simulate(args, case, fmus, connections):
         order = get_system(case.system).order
         return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(
             stop_time, parameters, record=parse_record(args.record))
+    from cosim.loading import Component
+
+    # What the fmpy master checks first: a safe archive, a library for this
+    # machine, and room in memory for the results the engine preallocates.
+    outputs = sum(len(Component(name, path).outputs) for name, path in fmus.items())
+    problem = result_size_problem(number_of_steps(0.0, stop_time, STEP_SIZE) + 1, 1 + outputs)
+    if problem:
+        raise ConfigurationError(problem)
     return run_engine(args, case, fmus, connections, parameters, stop_time)
 
 
