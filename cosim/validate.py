@@ -118,4 +118,26 @@ def parameter_problems(variables, paths, parameters, types=None):
                 problems.append(f"{instance}.{name}: is a {v.type}, which is not supported")
             elif v.type in ("Integer", "Enumeration") and float(value) != int(value):
                 problems.append(f"{instance}.{name}: is an Integer, got {value!r}")
+            elif v.type in ("Integer", "Enumeration"):
+                problem = _integer_problem(int(value), v)
+                if problem:
+                    problems.append(f"{instance}.{name} = {value!r}: {problem}")
     return problems
+
+
+#: FMI 2.0's Integer is a 32-bit int: a larger value would wrap on its way in
+INT32 = (-2**31, 2**31 - 1)
+
+
+def _integer_problem(value, variable):
+    """Why an Integer value cannot be set: outside 32 bits (it would wrap,
+    silently: 4294967296 arrives as 0) or outside the variable's declared
+    min/max; None if it fits."""
+    if not INT32[0] <= value <= INT32[1]:
+        return f"an FMI Integer is 32-bit, from {INT32[0]} to {INT32[1]}"
+    low = None if variable.min is None else int(float(variable.min))
+    high = None if variable.max is None else int(float(variable.max))
+    if (low is not None and value < low) or (high is not None and value > high):
+        return (f"outside its declared range, [{low if low is not None else INT32[0]}, "
+                f"{high if high is not None else INT32[1]}]")
+    return None

@@ -29,20 +29,62 @@ bound) with: ``taut_f(y)``, ``tension(y, dy)``, ``slack_f(z)``,
 import math
 from typing import NamedTuple
 
-from .checks import ModelInputError, Parameter
+from .checks import ModelInputError, Parameter, check_range
 
 RIGID, HYBRID = 0, 1
 TAUT, SLACK = 0, 1
 
+#: Where both plants are valid (fmus/plant/README.md, "Valid ranges"): a
+#: quadcopter of 10 g to 1 t, a payload up to 1 t, a cable of 1 cm to 100 m,
+#: gravity from a tenth of the Moon's to four times Jupiter's.  Outside
+#: them the numbers stop meaning anything (a 1e-12 m cable swings at 1e6
+#: rad/s, far beyond what 0.01 s steps resolve) rather than the physics.
+MASS_RANGE, PAYLOAD_RANGE, LENGTH_RANGE, GRAVITY_RANGE = (0.01, 1000.0), (0.0, 1000.0), (0.01, 100.0), (0.1, 100.0)
+#: inertias of 1e-6 to 1000 kg m^2 (a 10 g quad's is ~1e-6)
+INERTIA_RANGE = (1e-6, 1000.0)
+
 #: What both plants' parameters begin with: the paper's masses, length and gravity.
 MASS_PARAMETERS = (
-    Parameter("m_Q", 1.0, "kg", "quadcopter mass", "> 0"),
-    Parameter("m_l", 0.5, "kg", "payload mass", ">= 0"),
-    Parameter("l", 0.75, "m", "cable length", "> 0"),
-    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass", "> 0", range=MASS_RANGE),
+    Parameter("m_l", 0.5, "kg", "payload mass", ">= 0", range=PAYLOAD_RANGE),
+    Parameter("l", 0.75, "m", "cable length", "> 0", range=LENGTH_RANGE),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0", range=GRAVITY_RANGE),
 )
 #: ... and end with: the payload's inertia (0, a point mass, by default).
-I_L_PARAMETER = Parameter("I_l", 0.0, "kg.m2", "payload inertia about the suspension point", ">= 0")
+I_L_PARAMETER = Parameter("I_l", 0.0, "kg.m2", "payload inertia about the suspension point", ">= 0",
+                          range=(0.0, INERTIA_RANGE[1]))
+
+#: The initial values' ranges, by unit: the quad within POSITION_LIMIT / 10 of
+#: the origin, speeds up to 100 m/s, angles within one turn either way (an
+#: angle of 1e10 rad is a typo, not a state), rates up to 100 rad/s.
+INITIAL_RANGES = {"m": (-1000.0, 1000.0), "m/s": (-100.0, 100.0), "rad": (-2 * math.pi, 2 * math.pi),
+                  "rad/s": (-100.0, 100.0)}
+
+
+def check_initial_values(values, units):
+    """Each ``<state>_0`` within INITIAL_RANGES of its unit (ModelInputError otherwise)."""
+    for name, value in values.items():
+        check_range(name, value, INITIAL_RANGES[units[name]], units[name])
+
+
+#: The state's validity, checked after every step: a quad farther than
+#: POSITION_LIMIT from the origin has left any scenario of this model (it
+#: was seen at 6.7e8 m after a 1e-12 m cable), and a cable tension above
+#: TENSION_LIMIT times the payload's weight is a numerical blow-up, not a
+#: load any cable carries.
+POSITION_LIMIT = 10_000.0  # m
+TENSION_LIMIT = 1000.0  # payload weights
+
+
+def check_validity(t, position, tension, m_l, g):
+    """Stop a run whose state left the model's validity, with a message."""
+    distance = math.sqrt(sum(x * x for x in position))
+    if distance > POSITION_LIMIT:
+        raise ModelInputError(f"t = {t:.6g} s: the quad is {distance:.4g} m from the origin, beyond the "
+                              f"{POSITION_LIMIT:g} m the model is valid for: the run has diverged")
+    if m_l > 0.0 and tension > TENSION_LIMIT * m_l * g:
+        raise ModelInputError(f"t = {t:.6g} s: cable tension {tension:.4g} N is more than {TENSION_LIMIT:g} times "
+                              f"the payload's weight ({m_l * g:.4g} N): the run has diverged")
 
 #: The cable's parameters (both plants').
 CABLE_PARAMETERS = (

@@ -11,7 +11,7 @@ offending quantity and its value; the FMI adapters turn it into an fmi2Error
 with that message in the log, and the master shows it to the user.
 """
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple, Optional, Tuple
 
 
 class ModelInputError(ValueError):
@@ -54,16 +54,40 @@ class Parameter(NamedTuple):
     type: str = "Real"  # "Real" | "Integer" | "Boolean"
     #: an exclusive upper bound, if any (e.g. a tilt limit below pi/2)
     below: Optional[float] = None
+    #: ``(low, high)``, inclusive: where the model is valid (a physical
+    #: quantity's defensible range, each component's README says why),
+    #: declared as ``min``/``max`` in the modelDescription as well
+    range: Optional[Tuple[float, float]] = None
 
     @property
     def min(self):
-        return _BOUNDS[self.bound][1]
+        bound = _BOUNDS[self.bound][1]
+        if self.range is None:
+            return bound
+        return self.range[0] if bound is None else max(bound, self.range[0])
+
+    @property
+    def max(self):
+        return None if self.range is None else self.range[1]
 
     def check(self, value):
         if self.type != "Boolean":
             _BOUNDS[self.bound][0](self.name, float(value))
         if self.below is not None and not value < self.below:
             raise ModelInputError(f"{self.name} must be < {self.below!r}, got {value!r}")
+        check_range(self.name, value, self.range, self.unit)
+
+
+def check_range(name, value, valid, unit=None):
+    """``value`` within the inclusive range ``valid`` (None: any), or
+    ModelInputError with the name, the value as given and the range."""
+    if valid is None:
+        return
+    low, high = valid
+    if not low <= value <= high:
+        unit = f" {unit}" if unit and unit != "1" else ""
+        raise ModelInputError(f"{name} = {value!r}{unit} is outside the range the model is valid in, "
+                              f"[{low!r}, {high!r}]{unit}")
 
 
 def check_parameters(declarations, values, what="parameter"):

@@ -54,13 +54,15 @@ class Port(NamedTuple):
     #: outputs: the inputs they depend on directly.  Ours change only in a
     #: step or at initialization, never when an input is set: ``()``.
     depends_on: Optional[Tuple[str, ...]] = None
+    #: the largest value the model is valid for (FMI's inclusive ``max``)
+    max: Optional[float] = None
 
 
 def parameter_ports(declarations):
     """The FMI parameters of a component's :class:`~fmus.checks.Parameter`
     table: the same names, defaults, units, bounds and meanings the model checks."""
     return tuple(Port(p.name, "parameter", float(p.default) if p.type == "Real" else p.default, p.unit,
-                      p.description, type=p.type, min=p.min) for p in declarations)
+                      p.description, type=p.type, min=p.min, max=p.max) for p in declarations)
 
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
@@ -185,7 +187,7 @@ class ComponentSlave(Fmi2Slave):
 
     # -- modelDescription ---------------------------------------------------------
     def to_xml(self, model_options=dict()):
-        """pythonfmu's XML plus units, ``min`` and ``InitialUnknowns``."""
+        """pythonfmu's XML plus units, ``min``, ``max`` and ``InitialUnknowns``."""
         root = super().to_xml(model_options)
         ports = {p.name: p for p in self.PORTS}
         used = sorted({p.unit for p in self.PORTS if p.unit})
@@ -203,8 +205,10 @@ class ComponentSlave(Fmi2Slave):
             typed = variable[0]
             if port.unit:
                 typed.set("unit", port.unit)
-            if port.min is not None:
-                typed.set("min", str(int(port.min)) if port.type == "Integer" else repr(float(port.min)))
+            for attribute in ("min", "max"):
+                bound = getattr(port, attribute)
+                if bound is not None:
+                    typed.set(attribute, str(int(bound)) if port.type == "Integer" else repr(float(bound)))
         structure = root.find("ModelStructure")
         for unknown in structure.iter("Unknown"):
             self._set_dependencies(unknown, ports, index_of)

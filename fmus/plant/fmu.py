@@ -5,7 +5,7 @@ from ..air import AIR_PARAMETERS, Drag
 from ..checks import ModelInputError
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
 from ..sensors import NOISE_SEED, noise_parameter
-from ..cable import CABLE_PARAMETERS, hover_thrust
+from ..cable import CABLE_PARAMETERS, INITIAL_RANGES, check_initial_values, check_validity, hover_thrust
 from ..sensors import CableAngleSensor
 from .model import DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, PlanarPlant, check_state
 
@@ -17,8 +17,10 @@ _PAYLOAD = (("x_l", "m", "payload position along x"), ("z_l", "m", "payload alti
             ("vx_l", "m/s", "payload velocity along x"), ("vz_l", "m/s", "payload vertical velocity"),
             ("cable_distance", "m", "distance between quad and payload (l while taut)"))
 
+_INITIAL_UNITS = {f"{name}_0": unit for name, unit in zip(STATE_NAMES, _STATE_UNITS)}
 PORTS = parameter_ports(PARAMETERS) + tuple(
-    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}")
+    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}", min=INITIAL_RANGES[unit][0],
+         max=INITIAL_RANGES[unit][1])
     for name, unit, meaning in zip(STATE_NAMES, _STATE_UNITS, _STATE_MEANING)
 ) + parameter_ports((noise_parameter("phi_l"), NOISE_SEED)) + (
     Port("u1", "input", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N",
@@ -49,6 +51,7 @@ class QuadPayloadPlant(CablePlantSlave):
         self.model = PlanarPlant(**{p.name: getattr(self, p.name) for p in PARAMETERS + CABLE_PARAMETERS})
         state = tuple(float(getattr(self, f"{name}_0")) for name in STATE_NAMES)
         check_state(state)
+        check_initial_values({name: getattr(self, name) for name in _INITIAL_UNITS}, _INITIAL_UNITS)
         self.sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
         self.drag = Drag(**{p.name: getattr(self, p.name) for p in AIR_PARAMETERS})
         self.motion, self.phi_ref, self.cable_energy_lost = self.model.motion(state), state[2], 0.0
@@ -75,3 +78,4 @@ class QuadPayloadPlant(CablePlantSlave):
         self.phi_ref = self.phi_l
         self.phi_l_meas = self.sensor.measure(self.phi_l)
         self.report_cable(result, events, t)
+        check_validity(t, (self.x_Q, self.z_Q), self.cable_tension, self.model.m_l, self.model.g)

@@ -29,7 +29,7 @@ import math
 from math import cos, sin
 
 from .. import cable
-from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust, unwrap
+from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, INERTIA_RANGE, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust, unwrap
 from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
@@ -40,7 +40,7 @@ SLACK_NAMES = ("x_Q", "z_Q", "theta", "x_l", "z_l", "vx_Q", "vz_Q", "omega_y", "
 #: paper's masses, length and gravity; the paper gives no inertia, so I_yy is
 #: our choice and the payload is a point mass.
 PARAMETERS = MASS_PARAMETERS + (
-    Parameter("I_yy", 0.02, "kg.m2", "quad pitch inertia (not in the paper)", "> 0"), I_L_PARAMETER)
+    Parameter("I_yy", 0.02, "kg.m2", "quad pitch inertia (not in the paper)", "> 0", range=INERTIA_RANGE), I_L_PARAMETER)
 DEFAULTS = defaults(PARAMETERS)
 
 #: Classical RK4 substeps per communication step.  With two substeps the

@@ -6,7 +6,7 @@ planar controller and estimator connect to it unchanged.
 import math
 
 from ..air import AIR_PARAMETERS, Drag
-from ..cable import CABLE_PARAMETERS, TAUT, hover_thrust
+from ..cable import CABLE_PARAMETERS, INITIAL_RANGES, TAUT, check_initial_values, check_validity, hover_thrust
 from ..checks import ModelInputError, Parameter, check_parameters
 from ..sensors import NOISE_SEED, noise_parameter
 from ..fmi_slave import CablePlantSlave, Port, parameter_ports
@@ -45,8 +45,10 @@ ROTOR_PARAMETERS = (
     Parameter("f_max", 8.0, "N", "largest thrust of one rotor (rotor mode)", "> 0"),
 )
 
+_INITIAL_UNITS = {f"{name}_0": unit for _, name, unit, _ in STATES}
 PORTS = parameter_ports(PARAMETERS) + tuple(
-    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}") for name, unit, meaning in
+    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}", min=INITIAL_RANGES[unit][0],
+         max=INITIAL_RANGES[unit][1]) for name, unit, meaning in
     ((n, u, m) for _, n, u, m in STATES)
 ) + parameter_ports((noise_parameter("phi_l"), noise_parameter("theta_l"), NOISE_SEED) + ROTOR_PARAMETERS) + (
     Port("u1", "input", _HOVER, "N", "total thrust along the body z axis (force mode)"),
@@ -95,6 +97,7 @@ class QuadPayloadPlant3D(CablePlantSlave):
             raise ModelInputError(f"input_mode must be 0 (forces) or 1 (rotors), got {self.input_mode!r}")
         state = tuple(float(getattr(self, f"{name}_0")) for name in _NAMES)
         check_state(state)
+        check_initial_values({name: getattr(self, name) for name in _INITIAL_UNITS}, _INITIAL_UNITS)
         self.phi_sensor = CableAngleSensor(self.phi_l_noise_std, self.noise_seed)
         self.theta_sensor = CableAngleSensor(self.theta_l_noise_std, self.noise_seed, channel=1,
                                              name="theta_l_noise_std")
@@ -141,3 +144,4 @@ class QuadPayloadPlant3D(CablePlantSlave):
         self.phi_l_meas = self.phi_sensor.measure(self.phi_l)
         self.theta_l_meas = self.theta_sensor.measure(self.theta_l)
         self.report_cable(result, events, t)
+        check_validity(t, (self.x_Q, self.y_Q, self.z_Q), self.cable_tension, self.model.m_l, self.model.g)

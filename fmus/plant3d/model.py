@@ -66,7 +66,7 @@ geometric: ``theta_l = asin((y_l - y_Q)/d)``, ``phi_l = atan2(x_Q - x_l, z_Q - z
 """
 import math
 
-from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust,
+from ..cable import (CABLE_PARAMETERS, I_L_PARAMETER, INERTIA_RANGE, MASS_PARAMETERS, TAUT, Motion, check_cable, hover_thrust,
                      integrate, unwrap)
 from ..checks import ModelInputError, Parameter, check_parameters, defaults, require_finite
 from . import equations
@@ -86,9 +86,9 @@ SLACK_NAMES = ("x_Q", "y_Q", "z_Q", "phi", "theta", "psi", "x_l", "y_l", "z_l",
 #: choice (a quadcopter is roughly symmetric in roll and pitch; these defaults
 #: are not, so that the tests see every inertia term), point-mass payload.
 PARAMETERS = MASS_PARAMETERS + (
-    Parameter("I_xx", 0.01, "kg.m2", "quad roll inertia", "> 0"),
-    Parameter("I_yy", 0.02, "kg.m2", "quad pitch inertia", "> 0"),
-    Parameter("I_zz", 0.03, "kg.m2", "quad yaw inertia", "> 0"),
+    Parameter("I_xx", 0.01, "kg.m2", "quad roll inertia", "> 0", range=INERTIA_RANGE),
+    Parameter("I_yy", 0.02, "kg.m2", "quad pitch inertia", "> 0", range=INERTIA_RANGE),
+    Parameter("I_zz", 0.03, "kg.m2", "quad yaw inertia", "> 0", range=INERTIA_RANGE),
     I_L_PARAMETER,
 )
 DEFAULTS = defaults(PARAMETERS)
