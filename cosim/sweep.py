@@ -25,8 +25,12 @@ to an existing cluster (``--scheduler tcp://host:8786``).  The FMU files reach
 the workers as bytes through the cluster, cached per worker process by their
 SHA-256; each worker process loads each FMU once and resets its instances
 between runs (the master's ``reuse_instances``).  Exit status: 0 when every
-run was done (failed runs included), 1 when interrupted, 2 for a bad sweep
-specification (before any worker starts).
+run was done (failed runs included), 1 when interrupted or when a file could
+not be written (runs.csv and the journal then hold whole rows of the runs
+done), 2 for a bad sweep specification or a folder this command may not use
+(another sweep's, a sweep without --resume or --overwrite, a --resume that
+is not the sweep's), before anything in the folder is touched.  See the
+README's "Exit statuses".
 """
 import argparse
 import atexit
