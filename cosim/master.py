@@ -180,7 +180,9 @@ class Master:
                     comp.release(self.reuse_instances and comp.reusable)
         result = Result(plan.columns, data[:rows], error, time.perf_counter() - wall_start,
                         [f"{w}: {_STATUS[s]}: {m}" for w, s, m in self.messages])
-        if error is None and interrupt.take():
+        # (taken either way: a failed run is reported as failed, and the flag
+        # must not stop the next run)
+        if interrupt.take() and error is None:
             raise interrupt.Interrupted(result)
         return result
 
