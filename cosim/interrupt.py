@@ -67,10 +67,10 @@ def install():
         _STATE.depth += 1  # the imports count as a region; run_main ends it
 
 
-def run_main(main, *args):
-    """``main(*args)`` with Ctrl-C as exit status 130 and one line, never a
-    traceback; SIGINT is ignored from then on, because the interpreter's
-    exit frees the FMUs (Python code again)."""
+def run_main(main, *args, message="interrupted"):
+    """``main(*args)`` with Ctrl-C as exit status 130 and one line
+    (``message``), never a traceback; SIGINT is ignored from then on,
+    because the interpreter's exit frees the FMUs (Python code again)."""
     install()
     _STATE.depth -= 1
     try:
@@ -79,7 +79,7 @@ def run_main(main, *args):
             raise KeyboardInterrupt
         status = main(*args)
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(message, file=sys.stderr)
         status = EXIT_INTERRUPTED
     finally:
         if _main_thread():

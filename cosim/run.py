@@ -435,4 +435,5 @@ def compare_estimators(args, case, system, estimators, swaps, fmu_dir, out, reac
 
 
 if __name__ == "__main__":
-    sys.exit(interrupt.run_main(main))
+    # a Ctrl-C while the modules import or the options are read: nothing ran yet
+    sys.exit(interrupt.run_main(main, message="interrupted before the first communication point"))
