@@ -677,6 +677,9 @@ def execute(args, p):
         client, cluster = start_client(args)
         # The sweep has started: only now is anything in the folder written.
         write_text(out / "sweep.json", json.dumps(spec, indent=1) + "\n")
+        if args.overwrite:  # what the old sweep wrote and this one will not write again
+            for stale in ([] if p["record"] is not None else ["series.h5"]) + ["sweep.png"]:
+                (out / stale).unlink(missing_ok=True)
         series = _Series(out / "series.h5", p["record"], args.resume) if p["record"] is not None else None
         table = Table(out, header_of(sweep, metrics), metrics, args.resume, sweep.size,
                       valid=None if series is None else (lambda index, cells: series.has(index)))
