@@ -13,10 +13,14 @@ folder, plus the shared modules of ``fmus/`` (:data:`SHARED`), staged as
 relative imports work unchanged), and a short pythonfmu script that
 imports the slave class from it.
 """
-if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
     from cosim import interrupt
 
-    interrupt.install()
+    interrupt.install(_EARLY_SIGINT)
 
 import argparse
 import shutil

@@ -45,6 +45,11 @@ component (``pip install pyinstrument``; skipped without it).
 Nothing here is a test: the targets are printed and stored as
 figures, not asserted.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import json
 import os
@@ -62,7 +67,7 @@ sys.path.insert(0, str(ROOT))
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
-    _interrupt.install()
+    _interrupt.install(_EARLY_SIGINT)
 from cosim import interrupt  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
 

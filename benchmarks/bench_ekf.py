@@ -6,6 +6,11 @@ measurement update, with the input checks) in plain Python floats, over
 median per step; beside it, for scale, the same step with numpy 2x2 arrays
 and filterpy's ``ExtendedKalmanFilter``.  A printed figure, not a test.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import statistics
 import sys
@@ -16,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
-    _interrupt.install()
+    _interrupt.install(_EARLY_SIGINT)
 from cosim import interrupt  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
 

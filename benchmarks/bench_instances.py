@@ -19,6 +19,11 @@ Prints, and stores in ``benchmarks/results.json`` under ``runs.<label>.instances
 
 ``bench_cosim.py`` runs the first two parts too.  Nothing here is a test.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import gc
 import json
@@ -37,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
-    _interrupt.install()
+    _interrupt.install(_EARLY_SIGINT)
 from cosim import interrupt  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
 sys.path.insert(0, str(ROOT / "tests"))

@@ -16,6 +16,11 @@ in ``benchmarks/results.json`` under ``sweeps.<label>``:
 minutes) shortens every run alike; the figures scale with it (see the
 projection printed for the whole case).  Nothing here is a test.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import json
 import os
@@ -32,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
-    _interrupt.install()
+    _interrupt.install(_EARLY_SIGINT)
 from cosim import interrupt  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
 

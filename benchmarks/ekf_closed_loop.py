@@ -10,6 +10,11 @@ bound of the case held in every seed.  In-process (``cosim.inprocess``, the
 same numbers as the FMUs to 1e-12): some 440 runs, ~10 minutes.  Figures,
 not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import math
 import sys
@@ -19,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
-    _interrupt.install()
+    _interrupt.install(_EARLY_SIGINT)
 from cosim import interrupt  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
 

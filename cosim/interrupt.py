@@ -58,13 +58,19 @@ def _main_thread():
     return threading.current_thread() is threading.main_thread()
 
 
-def install():
+def install(early=()):
     """Take SIGINT for the rest of the process (a command-line tool's first
-    call): held while its modules import, until :func:`run_main` starts."""
+    call): held while its modules import, until :func:`run_main` starts.
+    ``early``: the list a script's own first lines appended each SIGINT to,
+    before it could import this module (importing the cosim package loads
+    numpy and fmpy, long enough for a Ctrl-C); read after the handler is
+    in place, so that no signal falls between the two."""
     if _main_thread() and not _STATE.installed:
         signal.signal(signal.SIGINT, _handler)
         _STATE.installed = True
         _STATE.depth += 1  # the imports count as a region; run_main ends it
+    if early:
+        _STATE.pending = True
 
 
 def run_main(main, *args, message="interrupted"):

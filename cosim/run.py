@@ -8,16 +8,22 @@ beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
 written, 2 for a configuration error, 130 if interrupted (Ctrl-C: the CSV
 holds every completed communication point); see the README's "Exit statuses".
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+
 import sys
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-if __name__ == "__main__":  # hold Ctrl-C from the first import on (cosim/interrupt.py)
+if __name__ == "__main__":
     from cosim import interrupt
 
-    interrupt.install()
+    interrupt.install(_EARLY_SIGINT)
 
 import argparse  # noqa: E402
 

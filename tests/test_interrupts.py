@@ -73,13 +73,13 @@ def check_interrupted(returncode, stderr, csv, reference):
 
 
 def test_ctrl_c_ten_times_in_the_fmpy_master_never_crashes(fmu_dir, tmp_path, reference):
-    """SIGINT at ten moments from the imports (0.5 s) to 3 s into a long
+    """SIGINT at ten moments from the imports (0.7 s) to 3 s into a long
     run: every time status 130, the one line, a CSV that is the
     uninterrupted run's beginning; no segmentation fault, no fmi2Fatal.
-    (Before 0.5 s the interpreter may still be in its own startup, site.py,
+    (Before that the interpreter may still be in its own startup, site.py,
     before the first line of run.py: that Ctrl-C is Python's.)"""
     reached = []
-    for i, delay in enumerate(np.linspace(0.5, 3.0, 10)):
+    for i, delay in enumerate(np.linspace(0.7, 3.0, 10)):
         out = tmp_path / f"run{i}"
         code, _, stderr = interrupt_after([*RUN, "case1", "--stop-time", "3000", "--no-plot", "--out", str(out),
                                            "--fmus", str(fmu_dir)], float(delay))

@@ -41,14 +41,15 @@ this ~4 us (benchmarks/bench_ekf.py).
 import math
 
 from .. import swing_kalman
+from ..cable import INERTIA_RANGE, LENGTH_RANGE, MASS_RANGE, PAYLOAD_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
 #: The filter's parameters, declared once for the model and its FMU.
 PARAMETERS = (
-    Parameter("m_Q", 1.0, "kg", "quadcopter mass of the filter model", "> 0"),
-    Parameter("m_l", 0.5, "kg", "payload mass of the filter model (drops out for a point mass, I_l = 0)", ">= 0"),
-    Parameter("l", 0.75, "m", "cable length of the filter model", "> 0"),
-    Parameter("I_l", 0.0, "kg.m2", "payload inertia about its centre of the filter model", ">= 0"),
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass of the filter model", "> 0", range=MASS_RANGE),
+    Parameter("m_l", 0.5, "kg", "payload mass of the filter model (drops out for a point mass, I_l = 0)", ">= 0", range=PAYLOAD_RANGE),
+    Parameter("l", 0.75, "m", "cable length of the filter model", "> 0", range=LENGTH_RANGE),
+    Parameter("I_l", 0.0, "kg.m2", "payload inertia about its centre of the filter model", ">= 0", range=(0.0, INERTIA_RANGE[1])),
     Parameter("q_w", 3e-4, "rad2/s3",
               "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
     Parameter("q_kappa", 0.0, "1/s", "0: the model's swing gain k is known; > 0: k = kappa k_model with kappa "

@@ -32,12 +32,13 @@ floats and the standard library (cmath), as every FMU's run time.
 import cmath
 import math
 
+from ..cable import LENGTH_RANGE, MASS_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
 #: The filter's parameters, declared once for the model and its FMU.
 PARAMETERS = (
-    Parameter("m_Q", 1.0, "kg", "quadcopter mass of the filter model", "> 0"),
-    Parameter("l", 0.75, "m", "cable length of the filter model (a point-mass payload)", "> 0"),
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass of the filter model", "> 0", range=MASS_RANGE),
+    Parameter("l", 0.75, "m", "cable length of the filter model (a point-mass payload)", "> 0", range=LENGTH_RANGE),
     Parameter("q_w", 3e-4, "rad2/s3",
               "spectral density of the process noise on each swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
     Parameter("r_v", 0.01, "rad2", "variance of each swing-angle measurement's noise", "> 0"),

@@ -17,12 +17,13 @@ one tuning knob, ``omega_o``.
 """
 import math
 
+from ..cable import GRAVITY_RANGE, LENGTH_RANGE
 from ..checks import Parameter, check_parameters
 
 #: The observer's parameters, declared once for the model and its FMU.
 PARAMETERS = (
-    Parameter("g", 9.81, "m/s2", "gravitational acceleration of the observer model", "> 0"),
-    Parameter("l", 0.75, "m", "cable length of the observer model", "> 0"),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration of the observer model", "> 0", range=GRAVITY_RANGE),
+    Parameter("l", 0.75, "m", "cable length of the observer model", "> 0", range=LENGTH_RANGE),
     Parameter("omega_o", 4.0, "rad/s", "observer bandwidth: the error dynamics have a triple pole at -omega_o",
               "> 0"),
     Parameter("phi_l_hat_0", 0.0, "rad", "initial swing-angle estimate (replaced by the first measurement)"),

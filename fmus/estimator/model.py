@@ -21,12 +21,13 @@ in plain floats costs a few microseconds a step.
 import math
 
 from .. import swing_kalman
+from ..cable import GRAVITY_RANGE, LENGTH_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
 #: The filter's parameters, declared once for the model and its FMU.
 PARAMETERS = (
-    Parameter("g", 9.81, "m/s2", "gravitational acceleration of the filter model", "> 0"),
-    Parameter("l", 0.75, "m", "cable length of the filter model", "> 0"),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration of the filter model", "> 0", range=GRAVITY_RANGE),
+    Parameter("l", 0.75, "m", "cable length of the filter model", "> 0", range=LENGTH_RANGE),
     Parameter("q_w", 0.25, "rad2/s3",
               "spectral density of the process noise on the swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
     Parameter("update_period", 0.01, "s", "time between measurement updates", "> 0"),
