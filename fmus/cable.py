@@ -80,10 +80,10 @@ def check_validity(t, position, tension, m_l, g):
     """Stop a run whose state left the model's validity, with a message."""
     distance = math.sqrt(sum(x * x for x in position))
     if distance > POSITION_LIMIT:
-        raise ModelInputError(f"t = {t:.6g} s: the quad is {distance:.4g} m from the origin, beyond the "
+        raise ModelInputError(f"t = {t:.6g} s: the quad is {distance:.6g} m from the origin, beyond the "
                               f"{POSITION_LIMIT:g} m the model is valid for: the run has diverged")
     if m_l > 0.0 and tension > TENSION_LIMIT * m_l * g:
-        raise ModelInputError(f"t = {t:.6g} s: cable tension {tension:.4g} N is more than {TENSION_LIMIT:g} times "
+        raise ModelInputError(f"t = {t:.6g} s: cable tension {tension:.6g} N is more than {TENSION_LIMIT:g} times "
                               f"the payload's weight ({m_l * g:.4g} N): the run has diverged")
 
 #: The cable's parameters (both plants').

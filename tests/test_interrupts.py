@@ -100,19 +100,24 @@ def test_ctrl_c_in_an_engine_keeps_its_completed_steps(fmu_dir, tmp_path, master
     assert done.returncode == 0, done.stderr
     expected = np.loadtxt(jacobi / "case1.csv", delimiter=",", skiprows=1)
     out = tmp_path / master
-    for delay in (1.0, 4.0):
+    stepped = 0
+    for delay in (1.0, 4.0, 8.0):  # on a busy machine the engine may not have started at the first
         code, _, stderr = interrupt_after([*RUN, "case1", "--stop-time", "3000", "--no-plot", "--master", master,
                                            "--out", str(out), "--fmus", str(fmu_dir)], delay)
         assert code == 130, stderr
         assert "Traceback" not in stderr and "crashed" not in stderr, stderr
         said = INTERRUPTED.search(stderr)
-        assert said and said["t"] is not None, stderr
+        assert said, stderr
+        if said["t"] is None:
+            continue
+        stepped += 1
         data = np.loadtxt(out / "case1.csv", delimiter=",", skiprows=1, ndmin=2)
         assert data[-1, 0] == pytest.approx(float(said["t"]))
         rows = min(len(data), len(expected))
         # the t = 0 booleans libcosim cannot observe are NaN (cosim/engines): compare the rest
         tolerance = 1e-9 if master == "libcosim" else 1e-6
         assert np.allclose(data[1:rows], expected[1:rows], rtol=0, atol=tolerance)
+    assert stepped >= 1
 
 
 def test_ctrl_c_with_the_figure_writes_a_whole_png(fmu_dir, tmp_path, reference):

@@ -281,7 +281,9 @@ def test_libcosim_reports_a_failing_step_with_the_fmus_message(fmu_paths, tmp_pa
     _require("libcosim")
     # the plant blows up (no thrust limit; the rigid rod: a cable would chatter, slack and taut, before)
     ssp = _one_case_ssp(fmu_paths, tmp_path, {"controller": {"kp_x": 1e12, "u1_max": 1e300}, "plant": {"cable_model": 0}})
-    with pytest.raises(LibcosimError, match=r"libcosim failed in the step from t = .*plant.*no longer finite") as info:
+    # (it stops when its state leaves the model's validity, 10 km out, before it is no longer finite)
+    with pytest.raises(LibcosimError, match=r"libcosim failed in the step from t = .*plant.*"
+                                            r"(no longer finite|the run has diverged)") as info:
         run_libcosim(ssp, 1.0)
     assert info.value.columns[0] == "time" and 1 < len(info.value.data) < 101  # the rows before the failure
     assert np.isfinite(info.value.data[1:5, 1:]).all()
