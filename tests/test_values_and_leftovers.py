@@ -76,7 +76,7 @@ def test_a_state_that_diverges_stops_the_run_with_a_message(fmu_dir, tmp_path):
 
 def test_check_validity_bounds_the_distance_and_the_tension():
     check_validity(1.0, (9999.0, 0.0), 4904.0, 0.5, 9.81)
-    with pytest.raises(ModelInputError, match=r"the quad is 10000\.6 m from the origin, beyond the 10000 m"):
+    with pytest.raises(ModelInputError, match=r"the quad is 10000\.5 m from the origin, beyond the 10000 m"):
         check_validity(1.0, (8000.0, 0.0, 6000.8), 0.0, 0.5, 9.81)
     with pytest.raises(ModelInputError, match="more than 1000 times the payload's weight"):
         check_validity(1.0, (0.0, 0.0), 1000 * 0.5 * 9.81 + 1e-6, 0.5, 9.81)
