@@ -690,6 +690,7 @@ def execute(args, p):
         for name, path in p["fmus"].items():
             data = Path(path).read_bytes()
             files[name] = (Path(path).name, hashlib.sha256(data).hexdigest(), data)
+
         def ship():
             return {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
                     for name, (file, digest, data) in files.items()}
