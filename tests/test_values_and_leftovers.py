@@ -97,3 +97,18 @@ def test_ecos_leaves_no_temporary_folder(fmu_dir, tmp_path):
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "out" / "case1.csv").exists()
     assert list(scratch.iterdir()) == []
+
+
+@pytest.mark.parametrize("case, setting, who, name, value, unit, valid", [
+    ("case1", "estimator.l=1e-12", "estimator", "l", 1e-12, "m", LENGTH_RANGE),
+    ("case1", "estimator.g=1000", "estimator", "g", 1000.0, "m/s2", (0.1, 100.0)),
+    ("case5", "wind.mean_speed=500", "wind", "mean_speed", 500.0, "m/s", (0.0, 100.0)),
+])
+def test_other_components_refuse_values_outside_their_range(fmu_dir, tmp_path, case, setting, who, name, value,
+                                                            unit, valid):
+    done = subprocess.run([*RUN, case, "--stop-time", "0.1", "--no-plot", "--fmus", str(fmu_dir), "--out",
+                           str(tmp_path), "--set", setting], capture_output=True, text=True)
+    assert done.returncode == 1, done.stderr
+    assert f"{who} failed during initialization" in done.stderr
+    assert (f"{name} = {value!r} {unit} is outside the range the model is valid in, [{valid[0]!r}, {valid[1]!r}] "
+            f"{unit}") in done.stderr

@@ -54,14 +54,20 @@ LEVELS = {0: ("none", 0.0), 1: ("light", 15.0 * KNOT), 2: ("moderate", 30.0 * KN
 #: The low-altitude model's range of altitudes.
 ALTITUDE_RANGE = (10.0 * FOOT, 1000.0 * FOOT)
 
+#: Where the model is valid (README, "Valid ranges"): speeds up to 100 m/s
+#: (above the strongest gusts measured, 113 m/s aside), turbulence
+#: intensities up to 20 m/s (MIL-F-8785C's severe level at 10 m is 4.3 m/s
+#: vertically), scale lengths of 1 m to 10 km.
+SPEED_RANGE, SIGMA_RANGE, SCALE_RANGE = (0.0, 100.0), (0.0, 20.0), (1.0, 10_000.0)
+
 #: The wind's parameters, declared once for the model and its FMU.
 PARAMETERS = (
-    Parameter("mean_speed", 0.0, "m/s", "mean wind speed", ">= 0"),
+    Parameter("mean_speed", 0.0, "m/s", "mean wind speed", ">= 0", range=SPEED_RANGE),
     Parameter("mean_direction", 0.0, "rad",
               "direction the mean wind blows toward, from +x in the horizontal plane (pi: toward -x)"),
     Parameter("airspeed", 5.0, "m/s",
               "speed V of the vehicle through the frozen turbulence (relative to the mean wind): omega = V Omega",
-              "> 0"),
+              "> 0", range=(0.1, SPEED_RANGE[1])),
     Parameter("turbulence_level", 0, None, "0 none, 1 light, 2 moderate, 3 severe (MIL-F-8785C low altitude)",
               ">= 0", type="Integer"),
     Parameter("altitude", 10.0, "m", "altitude of the low-altitude Dryden scales and intensities, 3.048 to 304.8 m",
@@ -69,12 +75,13 @@ PARAMETERS = (
     Parameter("custom_turbulence", False, None,
               "true: use sigma_u, sigma_v, sigma_w, L_u, L_v, L_w as given instead of altitude and level",
               type="Boolean"),
-    Parameter("sigma_u", 0.0, "m/s", "custom: longitudinal (along the mean wind) turbulence intensity", ">= 0"),
-    Parameter("sigma_v", 0.0, "m/s", "custom: lateral turbulence intensity", ">= 0"),
-    Parameter("sigma_w", 0.0, "m/s", "custom: vertical turbulence intensity", ">= 0"),
-    Parameter("L_u", 200.0, "m", "custom: longitudinal scale length", "> 0"),
-    Parameter("L_v", 200.0, "m", "custom: lateral scale length", "> 0"),
-    Parameter("L_w", 50.0, "m", "custom: vertical scale length", "> 0"),
+    Parameter("sigma_u", 0.0, "m/s", "custom: longitudinal (along the mean wind) turbulence intensity", ">= 0",
+              range=SIGMA_RANGE),
+    Parameter("sigma_v", 0.0, "m/s", "custom: lateral turbulence intensity", ">= 0", range=SIGMA_RANGE),
+    Parameter("sigma_w", 0.0, "m/s", "custom: vertical turbulence intensity", ">= 0", range=SIGMA_RANGE),
+    Parameter("L_u", 200.0, "m", "custom: longitudinal scale length", "> 0", range=SCALE_RANGE),
+    Parameter("L_v", 200.0, "m", "custom: lateral scale length", "> 0", range=SCALE_RANGE),
+    Parameter("L_w", 50.0, "m", "custom: vertical scale length", "> 0", range=SCALE_RANGE),
     Parameter("noise_seed", 0, None, "seed of the turbulence's white noise", ">= 0", type="Integer"),
 )
 
