@@ -65,13 +65,28 @@ def test_the_ranges_are_in_the_modeldescription(fmu_dir):
 
 def test_a_state_that_diverges_stops_the_run_with_a_message(fmu_dir, tmp_path):
     """A 100 m cable swinging at 100 rad/s: a tension of some 3e5 N, 70 times
-    the 1000 payload weights the model is checked for; the run stops there."""
+    the 1000 payload weights the model is checked for, refused at t = 0."""
     done = run(fmu_dir, tmp_path, "--set", "plant.l=100", "--set", "plant.phi_l_dot_0=100")
     assert done.returncode == 1, done.stderr
-    assert "the run has diverged" in done.stderr and f"more than {TENSION_LIMIT:g} times the payload's weight" \
-        in done.stderr
+    assert (f"plant failed during initialization: invalid parameter or initial value: t = 0 s: cable tension "
+            f"333338 N is more than {TENSION_LIMIT:g} times the payload's weight (4.905 N): the run has diverged"
+            in done.stderr)
+    assert (tmp_path / "case1.csv").read_text().count("\n") == 1  # the header: no step was completed
+
+
+def test_a_run_that_flies_away_stops_10_km_out(fmu_dir, tmp_path):
+    """An absurd position gain with no thrust limit (the rigid rod: a cable
+    would chatter first): the quad leaves, and the run stops when it is more
+    than 10 km from the origin, with every row before that finite."""
+    done = run(fmu_dir, tmp_path, "--set", "controller.kp_x=1e12", "--set", "controller.u1_max=1e300", "--set",
+               "plant.cable_model=0")
+    assert done.returncode == 1, done.stderr
+    assert "m from the origin, beyond the 10000 m the model is valid for: the run has diverged" in done.stderr
     data = np.loadtxt(tmp_path / "case1.csv", delimiter=",", skiprows=1, ndmin=2)
-    assert np.isfinite(data).all()
+    columns = (tmp_path / "case1.csv").read_text().splitlines()[0].split(",")
+    assert 1 < len(data) < 11 and np.isfinite(data).all()
+    x, z = data[:, columns.index("plant.x_Q")], data[:, columns.index("plant.z_Q")]
+    assert np.hypot(x, z).max() <= 10_000.0
 
 
 def test_check_validity_bounds_the_distance_and_the_tension():
