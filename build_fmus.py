@@ -13,6 +13,15 @@ folder, plus the shared modules of ``fmus/`` it imports (:func:`shared_modules`)
 relative imports work unchanged), and a short pythonfmu script that
 imports the slave class from it.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+    from cosim import interrupt
+
+    interrupt.install(_EARLY_SIGINT)
+
 import argparse
 import math
 import shutil
@@ -207,12 +216,16 @@ def compile_contract(table, target):
     return target
 
 
-def install_contract(fmu, identifier, contract=Contract(), edit_model_description=None):
+def install_contract(fmu, identifier, contract=Contract(), edit_model_description=None, target=None):
     """Put the contract layer in front of ``binaries/linux64/<id>.so`` (renamed
-    to ``<id><contract.inner_suffix>``), compiled for this FMU's modelDescription."""
+    to ``<id><contract.inner_suffix>``), compiled for this FMU's
+    modelDescription; write the result to ``target`` (default: over ``fmu``),
+    whole or not at all."""
+    from cosim.files import atomic_path
+
     original = f"binaries/linux64/{identifier}.so"
     renamed = f"binaries/linux64/{identifier}{contract.inner_suffix}"
-    rebuilt = fmu.with_name(fmu.name + ".tmp")
+    target = fmu if target is None else Path(target)
     with tempfile.TemporaryDirectory(prefix="contract_") as tmp:
         with zipfile.ZipFile(fmu) as old:
             description = old.read("modelDescription.xml")
@@ -221,7 +234,7 @@ def install_contract(fmu, identifier, contract=Contract(), edit_model_descriptio
             (Path(tmp) / "modelDescription.xml").write_bytes(description)
             library = compile_contract(contract_table(Path(tmp) / "modelDescription.xml", contract),
                                        Path(tmp) / "contract.so")
-            try:
+            with atomic_path(target, needed=fmu.stat().st_size) as rebuilt:
                 with zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as new:
                     for item in old.infolist():
                         if item.filename == "modelDescription.xml":
@@ -230,9 +243,7 @@ def install_contract(fmu, identifier, contract=Contract(), edit_model_descriptio
                         name = renamed if item.filename == original else item.filename
                         new.writestr(name, old.read(item.filename))
                     new.write(library, original)
-                rebuilt.replace(fmu)
-            finally:
-                rebuilt.unlink(missing_ok=True)
+    return target
 
 
 def build_one(component, out_dir, contract=True, names=None):
@@ -246,15 +257,22 @@ def build_one(component, out_dir, contract=True, names=None):
                          f"library (see ENTRY_SCRIPT); pythonfmu {pythonfmu.__version__} is installed: check its "
                          "findClass and instance constructor, then update ENTRY_SCRIPT and PYTHONFMU_VERSION")
 
+    from cosim.files import copy_file
+
     identifier, package = names or COMPONENTS[component]
     with tempfile.TemporaryDirectory(prefix=f"stage_{component}_") as tmp:
         where = Path(tmp)
         script = stage(component, identifier, package, where)
-        fmu = Path(FmuBuilder.build_FMU(script, dest=out_dir,
-                                        project_files=[where / package, where / "requirements.txt",
-                                                       where / build_python.RECORD]))
+        # pythonfmu writes its archive in place: build it in the staging
+        # folder, and only a complete FMU reaches out_dir (cosim/files.py).
+        built = Path(FmuBuilder.build_FMU(script, dest=where / "built",
+                                          project_files=[where / package, where / "requirements.txt",
+                                                         where / build_python.RECORD]))
+        fmu = Path(out_dir) / built.name
         if contract:
-            install_contract(fmu, identifier)
+            install_contract(built, identifier, target=fmu)
+        else:
+            copy_file(built, fmu)
         # pythonfmu imports the script to read the class; forget it so that a
         # later build in this process does not see this one's package.
         for name in [m for m in sys.modules if m == package or m.startswith(package + ".")
@@ -287,7 +305,9 @@ def update_readme(component, fmu_path):
     _, tail = rest.split(VARIABLES_END, 1)
     new = f"{head}{VARIABLES_BEGIN}\n{variables_table(fmu_path)}\n{VARIABLES_END}{tail}"
     if new != text:
-        readme.write_text(new)
+        from cosim.files import write_text
+
+        write_text(readme, new)
 
 
 def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, readmes=True):
@@ -373,12 +393,23 @@ def main(argv=None):
         parser.error(f"unknown component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}")
     from cosim.results import OutputError, output_folder
 
+    from cosim.files import WriteError
+
     try:
         output_folder(args.out)  # before anything is built
     except OutputError as error:
         parser.error(str(error))
-    build_all(args.out, tuple(args.components) or tuple(COMPONENTS), readmes=not args.no_readme)
+    try:
+        build_all(args.out, tuple(args.components) or tuple(COMPONENTS), readmes=not args.no_readme)
+    except WriteError as error:  # every file is renamed into place when complete: nothing half-written is left
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted: the FMUs and SSPs built so far are complete; run the same command again for the rest",
+              file=sys.stderr)
+        return 130
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(interrupt.run_main(main))

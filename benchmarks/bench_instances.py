@@ -19,6 +19,11 @@ Prints, and stores in ``benchmarks/results.json`` under ``runs.<label>.instances
 
 ``bench_cosim.py`` runs the first two parts too.  Nothing here is a test.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import gc
 import json
@@ -34,6 +39,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install(_EARLY_SIGINT)
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 sys.path.insert(0, str(ROOT / "tests"))
 
 from cosim.loading import extracted as _extracted
@@ -64,20 +75,23 @@ def instantiation_costs(repeats=15):
 
         fresh, reset = [], []
         slave = None
-        for _ in range(repeats + 1):  # the first: imports, not counted
-            start = time.perf_counter()
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
-            slave.instantiate()
-            initialize(slave)
-            fresh.append(time.perf_counter() - start)
-            slave.terminate()
-            start = time.perf_counter()
-            slave.reset()
-            initialize(slave)
-            reset.append(time.perf_counter() - start)
-            slave.terminate()
-            slave.fmi2FreeInstance(slave.component)  # not freeInstance(): it would unload the library
+        # FMU calls outside the master: Ctrl-C waits for the end of a cycle (cosim/interrupt.py)
+        with interrupt.deferred():
+            for _ in range(repeats + 1):  # the first: imports, not counted
+                start = time.perf_counter()
+                slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+                slave.instantiate()
+                initialize(slave)
+                fresh.append(time.perf_counter() - start)
+                slave.terminate()
+                start = time.perf_counter()
+                slave.reset()
+                initialize(slave)
+                reset.append(time.perf_counter() - start)
+                slave.terminate()
+                slave.fmi2FreeInstance(slave.component)  # not freeInstance(): it would unload the library
+                interrupt.check()
         costs[path.name] = dict(fresh_s=statistics.median(fresh[1:]), reset_s=statistics.median(reset[1:]))
     return costs
 
@@ -191,7 +205,7 @@ def report(f):
 def store(figures, label, out=RESULTS):
     stored = json.loads(out.read_text()) if out.exists() else {}
     stored.setdefault("runs", {}).setdefault(label, {})["instances"] = figures
-    out.write_text(json.dumps(stored, indent=1) + "\n")
+    write_text(out, json.dumps(stored, indent=1) + "\n")
 
 
 def main(argv=None):
@@ -215,4 +229,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(interrupt.run_main(main))

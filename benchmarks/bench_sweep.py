@@ -16,6 +16,11 @@ in ``benchmarks/results.json`` under ``sweeps.<label>``:
 minutes) shortens every run alike; the figures scale with it (see the
 projection printed for the whole case).  Nothing here is a test.
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import json
 import os
@@ -29,6 +34,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install(_EARLY_SIGINT)
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 VARY = ["--vary", "plant.m_l=uniform:0.3:0.7"]
@@ -106,7 +117,7 @@ def main(argv=None):
     report(figures, args.runs)
     stored = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     stored.setdefault("sweeps", {})[args.label] = figures
-    RESULTS.write_text(json.dumps(stored, indent=1) + "\n")
+    write_text(RESULTS, json.dumps(stored, indent=1) + "\n")
     print(f"wrote {RESULTS} (sweeps.{args.label})")
     return 0
 
@@ -132,4 +143,4 @@ def report(f, runs):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(interrupt.run_main(main))

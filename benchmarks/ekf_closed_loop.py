@@ -10,12 +10,23 @@ bound of the case held in every seed.  In-process (``cosim.inprocess``, the
 same numbers as the FMUs to 1e-12): some 440 runs, ~10 minutes.  Figures,
 not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).
 """
+if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
+    import signal as _signal
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
 import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
+    from cosim import interrupt as _interrupt
+
+    _interrupt.install(_EARLY_SIGINT)
+from cosim import interrupt  # noqa: E402
+from cosim.files import write_text  # noqa: E402,F401
 
 import numpy as np  # noqa: E402
 
@@ -73,6 +84,14 @@ def main():
                         help="the EKF's q_kappa (> 0: the swing gain estimated; default 0, the FMU's default)")
     parser.add_argument("--case3", type=int, default=0, help="only case 3 (spatial), seeds 1..N, CDKFs and 3D EKF")
     args = parser.parse_args()
+    for option, value in (("--seeds", args.seeds), ("--robust-seeds", args.robust_seeds)):
+        if value < 1:
+            parser.error(f"{option} must be at least 1, got {value}")
+    if args.case3 < 0:
+        parser.error(f"--case3 must be at least 0 (0: cases 1 and 2), got {args.case3}")
+    for option, value in (("--tau-M", args.tau_M), ("--q-kappa", args.q_kappa)):
+        if not (math.isfinite(value) and value >= 0):
+            parser.error(f"{option} must be a finite number >= 0, got {value!r}")
     if args.case3:
         print(f"case 3, seeds 1-{args.case3}: mean / worst")
         for estimator in ("cdkf", "ekf"):
@@ -109,4 +128,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(interrupt.run_main(main))

@@ -33,6 +33,33 @@ def number_of_steps(start_time, stop_time, step_size):
     return n_steps
 
 
+def available_memory():
+    """Bytes the kernel says a new allocation can get (MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def result_size_problem(rows, columns, available=None):
+    """Why a result array of ``rows`` x ``columns`` doubles cannot be held
+    in memory, or None.  The masters keep a run's results in one array
+    allocated before the first step (so that a failed run still returns
+    every row it completed), so a run too long for the memory is refused
+    before it starts rather than killed by the kernel half-way."""
+    needed = 8 * rows * columns
+    available = available_memory() if available is None else available
+    if available is None or needed <= available:
+        return None
+    return (f"the results of {rows} communication points x {columns} columns would need "
+            f"{needed / 2**30:.4g} GiB of memory; {available / 2**30:.4g} GiB are available: "
+            "shorten --stop-time (or record fewer outputs)")
+
+
 def connection_problems(variables, paths, connections):
     """``variables``: instance -> {name: fmpy ModelVariable}; ``paths``:
     instance -> the FMU file (for the messages)."""
@@ -91,4 +118,26 @@ def parameter_problems(variables, paths, parameters, types=None):
                 problems.append(f"{instance}.{name}: is a {v.type}, which is not supported")
             elif v.type in ("Integer", "Enumeration") and float(value) != int(value):
                 problems.append(f"{instance}.{name}: is an Integer, got {value!r}")
+            elif v.type in ("Integer", "Enumeration"):
+                problem = _integer_problem(int(value), v)
+                if problem:
+                    problems.append(f"{instance}.{name} = {value!r}: {problem}")
     return problems
+
+
+#: FMI 2.0's Integer is a 32-bit int: a larger value would wrap on its way in
+INT32 = (-2**31, 2**31 - 1)
+
+
+def _integer_problem(value, variable):
+    """Why an Integer value cannot be set: outside 32 bits (it would wrap,
+    silently: 4294967296 arrives as 0) or outside the variable's declared
+    min/max; None if it fits."""
+    if not INT32[0] <= value <= INT32[1]:
+        return f"an FMI Integer is 32-bit, from {INT32[0]} to {INT32[1]}"
+    low = None if variable.min is None else int(float(variable.min))
+    high = None if variable.max is None else int(float(variable.max))
+    if (low is not None and value < low) or (high is not None and value > high):
+        return (f"outside its declared range, [{low if low is not None else INT32[0]}, "
+                f"{high if high is not None else INT32[1]}]")
+    return None

@@ -270,7 +270,7 @@ class ComponentSlave(Fmi2Slave):
 
     # -- modelDescription ---------------------------------------------------------
     def to_xml(self, model_options=dict()):
-        """pythonfmu's XML plus units, ``min`` and ``InitialUnknowns``."""
+        """pythonfmu's XML plus units, ``min``, ``max`` and ``InitialUnknowns``."""
         root = super().to_xml(model_options)
         # What the contract layer and _get_fmu_state provide (see above).
         co_simulation = root.find("CoSimulation")
@@ -293,8 +293,10 @@ class ComponentSlave(Fmi2Slave):
             typed = variable[0]
             if port.unit:
                 typed.set("unit", port.unit)
-            if port.min is not None:
-                typed.set("min", str(int(port.min)) if port.type == "Integer" else repr(float(port.min)))
+            for attribute in ("min", "max"):
+                bound = getattr(port, attribute)
+                if bound is not None:
+                    typed.set(attribute, str(int(bound)) if port.type == "Integer" else repr(float(bound)))
         structure = root.find("ModelStructure")
         for unknown in structure.iter("Unknown"):
             self._set_dependencies(unknown, ports, index_of)
