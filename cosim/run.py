@@ -39,7 +39,9 @@ from cosim.ssp import SSPError  # noqa: E402
 from cosim.results import OutputError, format_metrics, metrics, output_folder, read_csv, write_csv  # noqa: E402
 from cosim.system import FMU_DIR, ROOT, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
 
-MASTERS = ("fmpy", "libcosim", "ecos")
+#: fmpy: our master over the FMUs; python: the same system over the pure
+#: models (cosim/runner.py, the FMUs' numbers without FMI); the engines from SSPs
+MASTERS = ("fmpy", "python", "libcosim", "ecos")
 
 
 def parse_value(text):
@@ -163,6 +165,11 @@ def simulate(args, case, fmus, connections):
     if args.master == "fmpy":
         order = get_system(case.system).order
         return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(
+            stop_time, parameters, record=parse_record(args.record))
+    if args.master == "python":
+        from cosim.runner import Runner
+
+        return Runner(fmus, connections, get_system(case.system).order, STEP_SIZE, args.algorithm).run(
             stop_time, parameters, record=parse_record(args.record))
     from cosim.loading import Component
 
@@ -293,15 +300,16 @@ def _main(args, reached):
         parse_set(args.set)  # report a malformed --set before any work
         if args.record is not None:
             parse_record(args.record)
-            if not args.no_plot or args.master != "fmpy" or args.compare_estimators:
+            if not args.no_plot or args.master not in ("fmpy", "python") or args.compare_estimators:
                 raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
-                                         "the fmpy master and no --compare-estimators")
+                                         "the fmpy or python master and no --compare-estimators")
         if args.compare_estimators and args.estimator not in (None, next(iter(system.estimators))):
             raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
         if args.stop_time is not None:
             number_of_steps(0.0, args.stop_time, STEP_SIZE)
-        if args.master != "fmpy" and args.algorithm != "gauss-seidel":
-            raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
+        if args.master not in ("fmpy", "python") and args.algorithm != "gauss-seidel":
+            raise ConfigurationError(f"--algorithm applies to the fmpy and python masters; {args.master} always "
+                                     "steps Jacobi")
         out = output_folder(args.out)  # before any FMU is built or loaded
         fmu_dir = Path(args.fmus).resolve()
         compared = [name for name in system.estimators if name != "truth"] if args.compare_estimators else [estimator]
@@ -328,7 +336,8 @@ def _main(args, reached):
                            {system.estimators[estimator].description: (result.columns, result.data)})
     if not report(result, csv_path):
         return 1
-    how = args.algorithm if args.master == "fmpy" else f"{args.master}, jacobi"
+    how = (args.algorithm if args.master == "fmpy" else f"python master, {args.algorithm}" if args.master == "python"
+           else f"{args.master}, jacobi")
     swapped = [f"{name}={path.name}" for name, path in fmus.items()
                if path != fmu_dir / system.fmu_files(estimator, args.plant)[name]]
     label = system.estimators[estimator].description if not swapped else ", ".join(swapped)

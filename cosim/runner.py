@@ -121,6 +121,13 @@ class Runner:
                     observe(k, models)
         except _Failure as failure:
             error = str(failure)
+        except KeyboardInterrupt:
+            # No FMU to protect here: Ctrl-C stops the run where it is, with
+            # every completed communication point (cosim/interrupt.py).
+            from cosim.interrupt import Interrupted
+
+            raise Interrupted(Result(columns, data[:rows], None, time.perf_counter() - wall_start,
+                                     self.messages)) from None
         return Result(columns, data[:rows], error, time.perf_counter() - wall_start, self.messages)
 
     # -- the parts of a run --------------------------------------------------------------

@@ -29,6 +29,8 @@ class Port(NamedTuple):
     #: outputs: the inputs they depend on directly.  Ours change only in a
     #: step or at initialization, never when an input is set: ``()``.
     depends_on: Optional[Tuple[str, ...]] = None
+    #: the largest value the model is valid for (FMI's inclusive ``max``)
+    max: Optional[float] = None
 
     @property
     def variability(self):
@@ -42,6 +44,6 @@ def parameter_ports(declarations):
     """The FMI parameters of a component's :class:`~fmus.checks.Parameter`
     table: the same names, defaults, units, bounds and meanings the model checks."""
     return tuple(Port(p.name, "parameter", float(p.default) if p.type == "Real" else p.default, p.unit,
-                      p.description, type=p.type, min=p.min) for p in declarations)
+                      p.description, type=p.type, min=p.min, max=p.max) for p in declarations)
 
 

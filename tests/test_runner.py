@@ -77,3 +77,35 @@ def test_the_pure_parts_of_cosim_load_no_fmi_library():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("case_name", ["case1", "case4", "case5"])
+def test_run_py_master_python_writes_the_fmpy_masters_csv_bytes(fmu_dir, tmp_path, case_name):
+    import subprocess
+    import sys
+
+    from helpers import RUN
+
+    outputs = {}
+    for master in ("fmpy", "python"):
+        done = subprocess.run([*RUN, case_name, "--stop-time", "2", "--no-plot", "--fmus", str(fmu_dir),
+                               "--master", master, "--out", str(tmp_path / master)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        outputs[master] = sorted((p.name, p.read_bytes()) for p in (tmp_path / master).glob("*.csv"))
+    assert outputs["python"] == outputs["fmpy"] and outputs["fmpy"]
+
+
+def test_run_py_master_python_refuses_a_foreign_fmu_by_name(fmu_dir, tmp_path):
+    import shutil
+    import subprocess
+
+    from helpers import RUN
+
+    foreign = tmp_path / "TheirFilter.fmu"
+    shutil.copy(fmu_dir / "CableAngleCDKF.fmu", foreign)  # a valid FMU, but no component of ours by that name
+    done = subprocess.run([*RUN, "case1", "--stop-time", "1", "--no-plot", "--fmus", str(fmu_dir), "--master", "python",
+                           "--swap", f"estimator={foreign}", "--out", str(tmp_path / "out")], capture_output=True,
+                          text=True)
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    assert "TheirFilter" in done.stderr and "--master fmpy" in done.stderr
+    assert "Traceback" not in done.stderr

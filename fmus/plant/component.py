@@ -3,7 +3,7 @@ with its cable, its drag in the wind and its swing-angle sensor."""
 import math
 
 from ..air import AIR_PARAMETERS, Drag
-from ..cable import CABLE_PARAMETERS, CablePlant, hover_thrust
+from ..cable import CABLE_PARAMETERS, INITIAL_RANGES, CablePlant, check_initial_values, hover_thrust
 from ..checks import ModelInputError
 from ..ports import Port, parameter_ports
 from ..sensors import NOISE_SEED, CableAngleSensor, noise_parameter
@@ -17,8 +17,10 @@ _PAYLOAD = (("x_l", "m", "payload position along x"), ("z_l", "m", "payload alti
             ("vx_l", "m/s", "payload velocity along x"), ("vz_l", "m/s", "payload vertical velocity"),
             ("cable_distance", "m", "distance between quad and payload (l while taut)"))
 
+_INITIAL_UNITS = {f"{name}_0": unit for name, unit in zip(STATE_NAMES, _STATE_UNITS)}
 PORTS = parameter_ports(PARAMETERS) + tuple(
-    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}")
+    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}", min=INITIAL_RANGES[unit][0],
+         max=INITIAL_RANGES[unit][1])
     for name, unit, meaning in zip(STATE_NAMES, _STATE_UNITS, _STATE_MEANING)
 ) + parameter_ports((noise_parameter("phi_l"), NOISE_SEED)) + (
     Port("u1", "input", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N",
@@ -49,6 +51,7 @@ class QuadPayloadPlant(CablePlant):
         self.model = PlanarPlant(**{q.name: p[q.name] for q in PARAMETERS + CABLE_PARAMETERS if q.name in p})
         self.initial_state = tuple(float(p.get(f"{name}_0", 0.0)) for name in STATE_NAMES)
         check_state(self.initial_state)
+        check_initial_values({name: p.get(name, 0.0) for name in _INITIAL_UNITS}, _INITIAL_UNITS)
         self.sensor = CableAngleSensor(p.get("phi_l_noise_std", 0.1), p.get("noise_seed", 0))
         self.drag = Drag(**{q.name: p[q.name] for q in AIR_PARAMETERS if q.name in p})
 

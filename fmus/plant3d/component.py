@@ -7,7 +7,7 @@ planar controller and estimator connect to it unchanged.
 import math
 
 from ..air import AIR_PARAMETERS, Drag
-from ..cable import CABLE_PARAMETERS, TAUT, CablePlant, hover_thrust
+from ..cable import CABLE_PARAMETERS, INITIAL_RANGES, TAUT, CablePlant, check_initial_values, hover_thrust
 from ..checks import ModelInputError, Parameter, check_parameters
 from ..ports import Port, parameter_ports
 from ..sensors import NOISE_SEED, CableAngleSensor, noise_parameter
@@ -45,8 +45,10 @@ ROTOR_PARAMETERS = (
     Parameter("f_max", 8.0, "N", "largest thrust of one rotor (rotor mode)", "> 0"),
 )
 
+_INITIAL_UNITS = {f"{name}_0": unit for _, name, unit, _ in STATES}
 PORTS = parameter_ports(PARAMETERS) + tuple(
-    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}") for name, unit, meaning in
+    Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}", min=INITIAL_RANGES[unit][0],
+         max=INITIAL_RANGES[unit][1]) for name, unit, meaning in
     ((n, u, m) for _, n, u, m in STATES)
 ) + parameter_ports((noise_parameter("phi_l"), noise_parameter("theta_l"), NOISE_SEED) + ROTOR_PARAMETERS) + (
     Port("u1", "input", _HOVER, "N", "total thrust along the body z axis (force mode)"),
@@ -87,6 +89,7 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
 class QuadPayloadPlant3D(CablePlant):
     description = "Spatial (8-DOF) quadcopter with a cable-suspended payload (Euler-Lagrange model)"
     PORTS = PORTS
+    POSITION = ("x_Q", "y_Q", "z_Q")
 
     def __init__(self, **p):
         self.model = SpatialPlant(**{q.name: p[q.name] for q in PARAMETERS + CABLE_PARAMETERS if q.name in p})
@@ -96,6 +99,7 @@ class QuadPayloadPlant3D(CablePlant):
         self.input_mode, self.L, self.k_Q, self.f_max = (rotor[n] for n in ("input_mode", "L", "k_Q", "f_max"))
         self.initial_state = tuple(float(p.get(f"{name}_0", 0.0)) for name in _NAMES)
         check_state(self.initial_state)
+        check_initial_values({name: p.get(name, 0.0) for name in _INITIAL_UNITS}, _INITIAL_UNITS)
         self.phi_sensor = CableAngleSensor(p.get("phi_l_noise_std", 0.1), p.get("noise_seed", 0))
         self.theta_sensor = CableAngleSensor(p.get("theta_l_noise_std", 0.1), p.get("noise_seed", 0), channel=1,
                                              name="theta_l_noise_std")
