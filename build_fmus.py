@@ -152,11 +152,13 @@ class Contract(NamedTuple):
 
 
 #: The closed loop's container (cosim/container.py) is C, returns its own
-#: statuses and cannot save its state; it steps its FMUs at 0.01 s and takes
-#: any whole number of those steps per call (a fraction of one it would hold
-#: the outputs over, silently).
+#: statuses and cannot save its state.  It steps its FMUs at 0.01 s, any
+#: number of those steps per call, and holds its outputs between them like a
+#: sampled system: a call shorter than 0.01 s, or ending between two of its
+#: steps, returns the outputs of its last step (fmuCheck steps at 1/500 of the
+#: stop time, 0.002 s by default, and must be able to run it).
 CONTAINER_CONTRACT = Contract(inner_suffix="_container.so", runs_python=False, errors_from_log=False,
-                              can_save_state=False, max_step=math.inf, step_quantum=STEP_SIZE)
+                              can_save_state=False, max_step=math.inf)
 
 
 def _c_string(text):

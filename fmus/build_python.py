@@ -43,6 +43,10 @@ def record():
     if os.path.isfile(libpython):
         lines.append(f"libpython {os.path.realpath(libpython)}")
     lines.append(f"soname {soname}")
+    # The prefix of the standard library that libpython belongs to: without
+    # it, an embedded interpreter finds its home from "python3" on PATH, which
+    # in a host's plain environment is the system's Python, not this one.
+    lines.append(f"home {os.path.realpath(sys.base_prefix)}")
     folders = [os.path.dirname(os.path.dirname(os.path.realpath(numpy.__file__)))]
     folders += [os.path.realpath(p) for p in site.getsitepackages()]
     for folder in dict.fromkeys(folders):

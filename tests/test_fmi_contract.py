@@ -390,7 +390,7 @@ def test_finding_2_a_fixed_parameter_set_after_initialization_is_refused_and_unc
                                          (-0.005, 0.01), (0.02, 0.01), (math.nan, 0.01), (0.0, 10.0), (0.0, 1e6)])
 def test_finding_3_a_step_that_is_not_the_next_one_is_refused(unzipped, fmu, t_offset, h):
     if fmu == CLOSED_LOOP_FMU and h in (10.0, 1e6):
-        pytest.skip("the container takes any whole number of its 0.01 s steps (tested below)")
+        pytest.skip("the container takes any number of its 0.01 s steps in one call (tested below)")
     path, where = unzipped[fmu]
     raw = Raw(path, where)
     try:
@@ -424,26 +424,33 @@ def test_a_shorter_step_is_taken(unzipped, h):
         raw.free()
 
 
-def test_the_container_takes_whole_multiples_of_its_step_only(unzipped):
+def test_the_container_holds_its_outputs_between_its_steps(unzipped):
+    """The container steps its FMUs at 0.01 s: five calls of 0.002 s give,
+    at t = 0.01 s, the outputs of one 0.01 s call, held in between; one call of
+    0.03 s gives those of three (fmuCheck steps at 0.002 s by default)."""
     path, where = unzipped[CLOSED_LOOP_FMU]
-    outputs = []
-    for h, n in ((0.01, 6), (0.03, 2)):
+
+    def run(steps):
         raw = Raw(path, where)
         try:
             raw.drive_to(INITIALIZATION)
             assert raw.legal("exit") == OK
-            t = 0.0
-            for _ in range(n):
-                assert raw.call("fmi2DoStep", t, h, 1) == OK
+            t, seen = 0.0, []
+            for h in steps:
+                assert raw.call("fmi2DoStep", t, h, 1) == OK, raw.messages[-1:]
                 t += h
-            values = (ctypes.c_double * 1)()
-            assert raw.call("fmi2GetReal", (ctypes.c_uint * 1)(raw.real_output.valueReference), 1, values) == OK
-            outputs.append(values[0])
-            assert raw.call("fmi2DoStep", t, 0.015, 1) == ERROR
-            assert "not a whole multiple of this FMU's step, 0.01 s" in raw.messages[-1][1]
+                values = (ctypes.c_double * 1)()
+                assert raw.call("fmi2GetReal", (ctypes.c_uint * 1)(raw.real_output.valueReference), 1, values) == OK
+                seen.append(values[0])
+            return seen
         finally:
             raw.free()
-    assert outputs[0] == outputs[1]
+
+    fine, coarse, once = run([0.002] * 10), run([0.01] * 3), run([0.03])
+    assert fine[4] == coarse[0] and fine[9] == coarse[1]
+    assert fine[:4] == [fine[0]] * 4 and fine[5:9] == [fine[5]] * 4  # held between its steps
+    assert fine[0] != fine[4] != fine[9]
+    assert once[0] == coarse[2]
 
 
 @pytest.mark.parametrize("fmu", FMUS)
@@ -684,13 +691,13 @@ def script_host(tmp_path_factory):
     return compile_c(C_SOURCES / "script_host.c", tmp_path_factory.mktemp("script_host") / "script_host")
 
 
-def run_script(script_host, binary, lines, tmp_path, name):
+def run_script(script_host, binary, lines, tmp_path, name, env=None):
     import subprocess
 
     path = tmp_path / f"{name}.script"
     path.write_text("\n".join(lines) + "\n")
-    done = subprocess.run([str(script_host), str(binary), str(path)], capture_output=True, text=True, env={},
-                          timeout=600)
+    done = subprocess.run([str(script_host), str(binary), str(path)], capture_output=True, text=True,
+                          env={} if env is None else env, timeout=600)
     assert done.returncode == 0, f"exit status {done.returncode}\n{done.stderr[-3000:]}"
     return done
 
@@ -725,3 +732,25 @@ def test_every_function_from_every_state_in_a_c_host_with_an_empty_environment(u
             wrong.append(f"{function} in {state}: {got}, expected {want}")
     assert k == len(statuses)
     assert not wrong, "\n".join(wrong)
+
+
+#: A host's plain environment: a PATH on which "python3" may be the system's
+#: Python, another standard library than the libpython the FMU loads.
+PLAIN_PATH = {"PATH": "/usr/bin:/bin"}
+
+
+@pytest.mark.parametrize("fmu", FMUS)
+def test_every_fmu_runs_in_a_c_host_whose_path_finds_another_python(unzipped, fmu, script_host, tmp_path):
+    """fmuCheck and fmusim under ``env -i PATH=/usr/bin:/bin`` failed with
+    "No module named '_struct'": the embedded interpreter took its home from
+    the system's python3 on PATH.  The FMU gives Python its build's home."""
+    import shutil
+
+    system_python = shutil.which("python3", path=PLAIN_PATH["PATH"])
+    path, where = unzipped[fmu]
+    script = Script(path, where)
+    lines = [*script.lines, "new 0 1", *script.drive_to(STEP_COMPLETE), script.exercise("fmi2GetReal", STEP_COMPLETE)[0],
+             "call 0 fmi2Terminate", "free 0"]
+    done = run_script(script_host, script.binary, lines, tmp_path, Path(fmu).stem, env=PLAIN_PATH)
+    statuses = [line.split()[-1] for line in done.stdout.splitlines() if line.startswith("status ")]
+    assert "new 0 ok" in done.stdout and statuses == ["OK"] * 6, (system_python, done.stdout, done.stderr[-2000:])

@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <wchar.h>
 
 #include "python_loader.h"
 
@@ -153,6 +154,33 @@ static int load_libpython(const char *file, Text *why) {
     return 1;
 }
 
+/*
+ * The libpython that built the FMU, loaded into a host without Python, finds
+ * its standard library from its home; unless told, Python derives the home
+ * from "python3" on PATH, which in a host's plain environment
+ * (PATH=/usr/bin:/bin) is the system's Python: another standard library,
+ * whose extension modules are not this libpython's ("No module named
+ * '_struct'").  So, unless the user set PYTHONHOME, the home recorded at
+ * build time (resources/build_python.txt, line "home PREFIX") is given to
+ * Python before pythonfmu initializes it.  Py_SetPythonHome is deprecated
+ * since 3.11 but present through 3.13, the versions the FMUs run on; without
+ * it Python's own search stands.
+ */
+typedef wchar_t *decode_fn(const char *, size_t *);
+typedef void set_home_fn(const wchar_t *);
+
+static void use_build_home(const char *resources) {
+    static char home[4096];
+    const char *given = getenv("PYTHONHOME");
+    if ((given && *given) || !recorded(resources, "home", home, sizeof home)) return;
+    int (*initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    decode_fn *decode = (decode_fn *)dlsym(RTLD_DEFAULT, "Py_DecodeLocale");
+    set_home_fn *set_home = (set_home_fn *)dlsym(RTLD_DEFAULT, "Py_SetPythonHome");
+    if (!initialized || initialized() || !decode || !set_home) return;
+    wchar_t *wide = decode(home, NULL); /* kept for the process's life, as Python requires */
+    if (wide) set_home(wide);
+}
+
 static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
 
 /* 1 if the Python C API is (now) global in the process; else 0 with the message in `message`. */
@@ -177,7 +205,10 @@ int have_python(const char *resource_location, Text *message) {
     if (have_resources) recorded(resources, "version", version, sizeof version);
     if (have_resources && recorded(resources, "libpython", file, sizeof file)) {
         append(&looked, "; %s, the libpython that built the FMU", file);
-        if ((ok = load_libpython(file, &looked))) goto done;
+        if ((ok = load_libpython(file, &looked))) {
+            use_build_home(resources);
+            goto done;
+        }
     } else {
         append(&looked, "; no libpython recorded in %s/%s", have_resources ? resources : "(no resources)", BUILD_RECORD);
     }
