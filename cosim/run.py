@@ -237,6 +237,11 @@ def main(argv=None):
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
                         help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
                              "no metrics: they need every output)")
+    parser.add_argument("--animate", action="store_true",
+                        help="also write <out>/<case>.mp4 (.gif without imageio-ffmpeg): the flight, to scale")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="the animation's playback speed: flight seconds per video second (default: 1, real time)")
+    parser.add_argument("--fps", type=float, default=25.0, help="the animation's frames per second (default: 25)")
     args = parser.parse_args(argv)
 
     try:
@@ -250,6 +255,10 @@ def main(argv=None):
             if not args.no_plot or args.master != "fmpy" or args.compare_estimators:
                 raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
                                          "the fmpy master and no --compare-estimators")
+        if args.animate:
+            from cosim.animate import check_options
+
+            check_options(args)
         if args.compare_estimators and args.estimator not in (None, next(iter(system.estimators))):
             raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
         if args.stop_time is not None:
@@ -307,6 +316,10 @@ def main(argv=None):
         figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, case.title, runs)
         for figure in figures:
             print(f"wrote {figure}")
+    if args.animate:
+        from cosim.animate import animate_case
+
+        print(animate_case(out / csv_path.stem, result, case.title, args.fps, args.speed))
     return 0
 
 
