@@ -1,0 +1,40 @@
+"""The example notebooks run from top to bottom (nbclient, a Jupyter
+kernel of this interpreter), and what they show is the command line's."""
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from helpers import RUN
+
+nbclient = pytest.importorskip("nbclient", reason="the test extra installs nbclient and ipykernel")
+nbformat = pytest.importorskip("nbformat", reason="the test extra installs nbformat")
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def execute(notebook, cwd, monkeypatch):
+    # the kernel imports this checkout's cosim, as the tests do
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))
+    nb = nbformat.read(notebook, as_version=4)
+    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
+                            resources={"metadata": {"path": str(cwd)}}).execute()
+    return nb
+
+
+def test_quickstart_compares_the_cdkf_and_the_ekf_as_run_py_does(tmp_path, monkeypatch):
+    nb = execute(ROOT / "examples" / "quickstart.ipynb", tmp_path, monkeypatch)
+    outputs = [out for cell in nb.cells if cell.cell_type == "code" for out in cell.outputs]
+    assert not [out for out in outputs if out.output_type == "error"]
+    images = [out for out in outputs if "image/png" in out.get("data", {})]
+    assert len(images) == 2, "the case's figure and the estimators' figure"
+    text = "".join(out.get("text", "") for out in outputs if out.output_type == "stream")
+    assert "every bound holds: True True" in text
+    # the notebook's CSVs are the command line's, byte for byte (the
+    # notebook uses the default build folder, as run.py does here)
+    cli = tmp_path / "cli"
+    for extra, name in (([], "case1.csv"), (["--estimator", "ekf"], "case1_ekf.csv")):
+        done = subprocess.run([*RUN, "case1", "--no-plot", "--out", str(cli), *extra], capture_output=True,
+                              text=True, cwd=ROOT)
+        assert done.returncode == 0, done.stderr
+        assert (tmp_path / name).read_bytes() == (cli / name).read_bytes(), name
