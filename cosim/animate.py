@@ -18,13 +18,12 @@ ffmpeg binary that imageio-ffmpeg ships (the ``animate`` extra); without it,
 Pillow's GIF writer (Pillow comes with matplotlib).  No system binary is used.
 """
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import ConfigurationError
+from cosim.files import written_whole
 
 #: The planar plant has no geometry of its own: the quad is drawn with the
 #: arm length of the spatial plant's rotor mode (fmus/plant3d/component.py, L).
@@ -257,15 +256,8 @@ def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0):
         raise ConfigurationError("cannot animate a run without a time column")
     rows = frame_rows(np.asarray(data)[:, columns.index("time")], fps, speed)
     scene = Scene(columns, data, title)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    os.close(fd)
     try:
-        (_write_mp4 if suffix == ".mp4" else _write_gif)(scene, rows, tmp, fps)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        written_whole(path, lambda tmp: (_write_mp4 if suffix == ".mp4" else _write_gif)(scene, rows, tmp, fps))
     finally:
         scene.close()
     return path, how

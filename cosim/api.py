@@ -15,14 +15,13 @@ needed); ``"libcosim"`` and ``"ecos"`` the SSP in those engines.
 """
 import argparse
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import NamedTuple, Optional
 
 import numpy as np
 
 from cosim.errors import ConfigurationError
+from cosim.files import written_whole
 
 MASTERS = ("fmpy", "python", "libcosim", "ecos")
 
@@ -107,7 +106,7 @@ class Simulation:
         from cosim.results import write_csv
 
         path = Path(path)
-        return _written_whole(path, lambda tmp: write_csv(tmp, self.result.columns, self.result.data))
+        return written_whole(path, lambda tmp: write_csv(tmp, self.result.columns, self.result.data))
 
     def to_pandas(self):
         """The run as a pandas DataFrame (pandas is optional: ``pip install pandas``)."""
@@ -143,7 +142,7 @@ class Simulation:
         else:
             figure = {"plot_case": plots.case_figure, "plot_cable": plots.cable_figure}[kind](self.case.title, runs)
         if path is not None:
-            _written_whole(Path(path), lambda tmp: figure.savefig(tmp, dpi=110, format=Path(path).suffix[1:] or None))
+            written_whole(Path(path), lambda tmp: figure.savefig(tmp, dpi=110, format=Path(path).suffix[1:] or None))
         return figure
 
     def animate(self, path, fps=None, speed=1.0):
@@ -153,19 +152,6 @@ class Simulation:
 
         return animate(self.result.columns, self.result.data, path, self.case.title,
                        DEFAULT_FPS if fps is None else fps, speed)[0]
-
-
-def _written_whole(path, write):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def _set_items(values):
@@ -226,7 +212,6 @@ def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time
     ``master``: one of :data:`MASTERS`.
     """
     from cosim.cases import get_case
-    from cosim.results import OutputError
     from cosim.system import FMU_DIR, STEP_SIZE, get_system
 
     # run.py's own checks and wiring (fmpy is loaded here, not by ``import cosim``)

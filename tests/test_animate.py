@@ -58,6 +58,7 @@ def test_case4_mp4_has_a_frame_per_tenth_second_and_shows_the_csvs_payload(tmp_p
     video = out / "case4.mp4"
     assert f"wrote {video} (H.264 MP4" in stdout
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "a temporary file was left behind"
+    assert video.stat().st_mode == (out / "case4.csv").stat().st_mode
     frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(video))
     assert frames == expected_frames() == 31
     assert seconds == pytest.approx(frames / FPS, abs=0.11)  # real time: 3 s of flight in 3 s of video

@@ -34,6 +34,9 @@ def test_simulate_writes_run_pys_bytes_for_every_case(tmp_path, fmu_dir, case):
         sim = cosim.simulate(case, stop_time=STOP, fmus=fmu_dir, master=master)
         path = sim.to_csv(tmp_path / master / f"{case}.csv")
         assert path.read_bytes() == expected, master
+        # written through a temporary file, yet with the mode of any new file (run.py's)
+        assert path.stat().st_mode == (tmp_path / "cli" / f"{case}.csv").stat().st_mode
+        assert [p.name for p in path.parent.iterdir()] == [path.name]
     assert len(sim.data) == int(round(STOP / 0.01)) + 1
     # the metrics printed by run.py, line for line
     for line in format_metrics(sim.metrics()).splitlines()[1:]:
