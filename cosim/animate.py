@@ -133,7 +133,8 @@ class Scene:
         self.load = np.stack([c["plant.x_l"], c["plant.y_l"] if self.spatial else zeros, c["plant.z_l"]])
         reach = float(np.nanmax(np.linalg.norm(self.quad - self.load, axis=0)))
         # half the side of the window: the whole cable and the quad with room to swing
-        self.half = max(1.5 * reach + ARM_LENGTH, 0.75)
+        self.half = max(1.75 * reach + ARM_LENGTH, 0.75)
+        self.reach = reach
 
         # a view: (horizontal axis index, the body axis that shows as the bar, label)
         views = [(0, body_x, "x")] + ([(1, body_y, "y")] if self.spatial else [])
@@ -189,9 +190,11 @@ class Scene:
             return np.full(len(self.t), (lo + hi) / 2)
         centres = np.empty(len(self.t))
         centre = float(self.quad[axis, 0])
+        # the quad this far from the centre keeps the whole cable, the payload and the bar in view
+        keep = self.half - self.reach - ARM_LENGTH
         for k, x in enumerate(self.quad[axis]):
-            if abs(x - centre) > 0.45 * self.half:
-                centre = float(x + math.copysign(0.4 * self.half, x - centre))
+            if abs(x - centre) > keep:
+                centre = float(x + math.copysign(keep, x - centre))  # the quad at the trailing edge
             centres[k] = centre
         return centres
 
@@ -285,8 +288,11 @@ def _write_mp4(scene, rows, target, fps):
 def _write_gif(scene, rows, target, fps):
     from PIL import Image
 
-    # a GIF holds one palette per frame; Pillow quantizes each RGB frame
-    images = [Image.fromarray(scene.render(int(k))[:, :, :3]).quantize(colors=64) for k in rows]
+    # a GIF holds a palette of 256 colours per frame: the fast octree finds
+    # one in a third of the time of Pillow's default median cut, and the
+    # frames (flat colours, antialiased edges) need no dithering
+    images = [Image.fromarray(scene.render(int(k))[:, :, :3]).quantize(
+        colors=64, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE) for k in rows]
     images[0].save(target, format="GIF", save_all=True, append_images=images[1:],
                    duration=round(1000.0 / fps), loop=0)
 

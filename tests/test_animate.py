@@ -84,6 +84,9 @@ def test_case4_mp4_has_a_frame_per_tenth_second_and_shows_the_csvs_payload(tmp_p
         # the bar is tilted by the pitch and as long as the arm span
         dx, dz = quad[:, 1] - quad[:, 0]
         assert math.atan2(-dz, dx) == pytest.approx(col["plant.theta"][k], abs=1e-9)
+        # the payload, the quad and the cable in view
+        for (lo, hi), x in ((view["ax"].get_xlim(), col["plant.x_l"][k]), (view["ax"].get_ylim(), col["plant.z_l"][k])):
+            assert lo < x < hi
         trace = view["trace"].get_data()
         np.testing.assert_array_equal(trace[0], col["plant.x_l"][:k + 1])
         np.testing.assert_array_equal(trace[1], col["plant.z_l"][:k + 1])
