@@ -1,6 +1,6 @@
 """An animation of a run: ``python cosim/run.py case4 --animate``.
 
-The quad is a bar of its arm length, tilted by its pitch, with an arrow along
+The quad is a bar of its arm length, tilted by its attitude, with an arrow along
 its thrust (the body z axis); the cable runs from the quad to the payload,
 solid while taut and dashed while slack (``plant.cable_slack``); the payload
 leaves a trace; a time stamp; the wind at the quad (``wind.wind_x``,
@@ -13,9 +13,11 @@ before each frame's time, no interpolation), so what is drawn is what the CSV
 holds.  Playback is real time by default: frame ``i`` shows the flight at
 ``t0 + i * speed / fps``.
 
-Encoders, both from PyPI: H.264 MP4 through matplotlib's FFMpegWriter and the
-ffmpeg binary that imageio-ffmpeg ships (the ``animate`` extra); without it,
-Pillow's GIF writer (Pillow comes with matplotlib).  No system binary is used.
+Encoders, both from PyPI: H.264 MP4 through imageio-ffmpeg's pipe to the
+ffmpeg binary it ships (the ``animate`` extra; the frames go in as the
+canvas's bytes, where matplotlib's FFMpegWriter would redraw the whole figure
+for each); without it, Pillow's GIF writer (Pillow comes with matplotlib).
+No system binary is used.
 """
 import math
 from pathlib import Path
@@ -24,10 +26,11 @@ import numpy as np
 
 from cosim.errors import ConfigurationError
 from cosim.files import written_whole
+from fmus.plant3d.component import ROTOR_PARAMETERS
 
 #: The planar plant has no geometry of its own: the quad is drawn with the
-#: arm length of the spatial plant's rotor mode (fmus/plant3d/component.py, L).
-ARM_LENGTH = 0.2
+#: arm length of the spatial plant's rotor mode (its parameter L).
+ARM_LENGTH = next(p.default for p in ROTOR_PARAMETERS if p.name == "L")
 #: The thrust arrow's length; it shows the direction, not the magnitude.
 THRUST_ARROW = 0.3
 #: The wind arrow: its length in axes fractions per m/s.
@@ -97,7 +100,7 @@ class Scene:
     ``quad``, ``thrust``, ``taut``, ``slack``, ``payload``, ``trace``), so
     that a test reads back what a frame shows.  They are animated artists
     (blitting): :meth:`render` redraws the axes, ticks and legend only when
-    the camera moves, about ten times faster per frame than a full draw."""
+    the camera moves, about seven times faster per frame than a full draw."""
 
     def __init__(self, columns, data, title=""):
         import matplotlib
