@@ -1,0 +1,42 @@
+"""Every relative link of the Markdown pages (README.md, docs/, the
+components' and the benchmarks' READMEs) reaches a file, and every anchor a
+heading of its page (GitHub's anchors: the heading in lower case, spaces to
+hyphens, other punctuation dropped)."""
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "fmus").glob("*/README.md")),
+         ROOT / "benchmarks" / "README.md"]
+
+
+def prose(page):
+    """The page without its code blocks (a ``](x)`` in code is no link)."""
+    return re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+
+
+def anchors(page):
+    headings = re.findall(r"^#+\s+(.*?)\s*$", prose(page), re.M)
+    return {re.sub(r"[^\w\- ]", "", h.lower()).replace(" ", "-") for h in headings}
+
+
+def test_the_anchors_are_githubs():
+    page = ROOT / "README.md"
+    assert "tools-that-do-not-run-python" in anchors(page)
+    assert "the-model-and-where-the-paper-is-wrong-or-silent" in anchors(page)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page):
+    links = [t for t in re.findall(r"\]\(([^)\s]+)\)", prose(page)) if not re.match(r"[a-z]+:", t)]
+    broken = []
+    for target in links:
+        path, _, anchor = target.partition("#")
+        dest = (page.parent / path).resolve() if path else page
+        if not dest.exists():
+            broken.append(f"{target}: no such file")
+        elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+            broken.append(f"{target}: no heading with that anchor")
+    assert not broken, broken
