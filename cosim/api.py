@@ -14,6 +14,7 @@ in the CSV of a failed ``run.py``.
 needed); ``"libcosim"`` and ``"ecos"`` the SSP in those engines.
 """
 import argparse
+import builtins
 import math
 from pathlib import Path
 from typing import NamedTuple, Optional
@@ -250,14 +251,14 @@ def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time
             paths = dict(system.fmu_paths(fmu_dir, args.estimator, args.plant), **swaps)
             connections = system.wiring(None, args.estimator, args.plant)
         else:
-            run.ensure_fmus(fmu_dir, system, sorted(set_of(system.fmu_files(args.estimator, args.plant).values())))
+            run.ensure_fmus(fmu_dir, system, sorted(builtins.set(system.fmu_files(args.estimator, args.plant).values())))
             swaps = run.parse_swap(args.swap, list(system.fmus))
             paths = dict(system.fmu_paths(fmu_dir, args.estimator, args.plant), **swaps)
             connections = run.system_connections(fmu_dir, system, args.estimator, args.plant)
 
         def one(case_run):
             if master == "python":
-                return _run_python(args, case_run, system, paths, connections)
+                return _run_python(args, case_run, system, paths, connections, swaps)
             return run.simulate(args, case_run, paths, connections)
 
         result = one(case_def)
@@ -275,18 +276,17 @@ def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time
                       args.record is not None, rerun)
 
 
-set_of = set  # the builtin, which simulate()'s keyword ``set`` hides there
 
-
-def _run_python(args, case, system, fmus, connections):
+def _run_python(args, case, system, fmus, connections, swapped):
     """run.py's simulate() over the pure models: the case's parameters (of a
-    swapped instance only those its component has), then ``set``."""
+    swapped instance only those its component has, as run.py's
+    case_parameters() leaves out the others), then ``set``."""
     from cosim.run import merge, parse_record, parse_set
     from cosim.runner import Runner
     from cosim.system import STEP_SIZE
 
     runner = Runner(fmus, connections, system.order, STEP_SIZE, args.algorithm)
-    parameters = {name: {k: v for k, v in values.items() if k in runner.variables.get(name, {})}
+    parameters = {name: {k: v for k, v in values.items() if name not in swapped or k in runner.variables[name]}
                   for name, values in case.parameters.items()}
     stop_time = case.stop_time if args.stop_time is None else args.stop_time
     return runner.run(stop_time, merge(parameters, parse_set(args.set)), record=parse_record(args.record))

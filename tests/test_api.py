@@ -181,3 +181,14 @@ def test_import_cosim_loads_no_fmi_library_until_simulate_runs():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_swap_with_either_master_is_run_pys_swap(tmp_path, fmu_dir):
+    eso = fmu_dir / "CableAngleESO.fmu"
+    done = run_py(fmu_dir, tmp_path, "case5", "--swap", f"estimator={eso}")
+    assert done.returncode == 0, done.stderr
+    for master in ("fmpy", "python"):
+        sim = cosim.simulate("case5", stop_time=STOP, fmus=fmu_dir, swap={"estimator": eso}, master=master)
+        assert sim.to_csv(tmp_path / master / "case5.csv").read_bytes() == (tmp_path / "case5.csv").read_bytes()
+    default = cosim.simulate("case5", stop_time=STOP, fmus=fmu_dir, master="python")
+    assert not np.array_equal(default.data, sim.data), "the swap changed the run"
