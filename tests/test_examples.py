@@ -37,4 +37,4 @@ def test_quickstart_compares_the_cdkf_and_the_ekf_as_run_py_does(tmp_path, monke
         done = subprocess.run([*RUN, "case1", "--no-plot", "--out", str(cli), *extra], capture_output=True,
                               text=True, cwd=ROOT)
         assert done.returncode == 0, done.stderr
-        assert (tmp_path / name).read_bytes() == (cli / name).read_bytes(), name
+        assert (tmp_path / "results" / name).read_bytes() == (cli / name).read_bytes(), name
