@@ -165,3 +165,13 @@ def _remove(tmp):
         os.unlink(tmp)
     except FileNotFoundError:
         pass
+
+
+def written_whole(path, write):
+    """Call ``write(temporary_path)`` for a writer that opens the file itself
+    (ffmpeg, Pillow, savefig), then make it ``path``; returns ``path``.  The
+    temporary name keeps the target's suffix, by which such writers choose
+    the format."""
+    with atomic_path(path) as tmp:
+        write(str(tmp))
+    return Path(path)
