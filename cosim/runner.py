@@ -13,6 +13,8 @@ at the cost of the models alone: ``run.py --master python``.
 It runs only the project's own components: an FMU from elsewhere has no
 Python class to run (swap it in with the fmpy master).
 """
+import math
+import operator
 import time
 from pathlib import Path
 
@@ -102,20 +104,41 @@ class Runner:
             models, inputs = self._initialize(parameters, start_time, current, wires)
             data[0, 1:] = [current[c] for c in columns[1:]]
             rows = 1
-            h = self.step_size
+            h, jacobi = self.step_size, self.algorithm == "jacobi"
+            # The loop below is the runner's hot path: each instance's parts
+            # looked up once, its steps inline (a method call per instance and
+            # step cost as much as the lookups it saves).
+            plan = [(name, models[name], inputs[name], wires[name], self._outputs[name],
+                     self.classes[name].ports("real input names")) for name in self.order]
+            keys = columns[1:]
+            row = operator.itemgetter(*keys) if len(keys) > 1 else (lambda values: (values[keys[0]],))
+            isfinite = math.isfinite
             for k in range(n_steps):
                 t = start_time + k * h
-                if self.algorithm == "jacobi":
+                if jacobi:
                     snapshot = dict(current)
-                    for name in self.order:
-                        self._write(name, inputs[name], wires[name], snapshot)
-                    for name in self.order:
-                        self._step(name, models, t, h, inputs[name], current)
-                else:
-                    for name in self.order:
-                        self._write(name, inputs[name], wires[name], current)
-                        self._step(name, models, t, h, inputs[name], current)
-                data[k + 1, 1:] = [current[c] for c in columns[1:]]
+                    for _, _, ins, wire, _, _ in plan:
+                        for port, source in wire:
+                            ins[port] = snapshot[source]
+                for name, model, ins, wire, outs, reals in plan:
+                    if not jacobi:
+                        for port, source in wire:
+                            ins[port] = current[source]
+                    if before is not None:
+                        before(name, models, current)
+                    for port in reals:
+                        if not isfinite(ins[port]):
+                            self._step(name, models, t, h, ins, current)  # reports the bad input
+                    try:
+                        outputs = model.step(t, h, dict(ins))
+                    except ModelInputError as failure:
+                        self._fail(name, f"at t = {t:.6g} s", f"{failure} (step from t = {t:.6g} s)")
+                    finally:
+                        if "_messages" in model.__dict__:
+                            self._collect(name, model)
+                    for key, port, cast in outs:
+                        current[key] = cast(outputs[port])
+                data[k + 1, 1:] = row(current)
                 rows = k + 2
                 if observe is not None:
                     observe(k, models)
