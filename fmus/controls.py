@@ -46,14 +46,17 @@ for bit).  Derivation, alternatives measured, tuning:
 """
 import math
 
+from .cable import GRAVITY_RANGE, LENGTH_RANGE, MASS_RANGE, PAYLOAD_RANGE
 from .checks import Parameter
 
 #: What both controllers assume of the system (each adds its inertias).
 MODEL = (
-    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0"),
-    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0"),
-    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0"),
-    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0"),
+    # the plants' valid ranges (fmus/plant/README.md, "Valid ranges"): a model
+    # the controller assumes outside them is no plant these components simulate
+    Parameter("m_Q", 1.0, "kg", "quadcopter mass assumed by the controller", "> 0", range=MASS_RANGE),
+    Parameter("m_l", 0.5, "kg", "payload mass assumed by the controller", ">= 0", range=PAYLOAD_RANGE),
+    Parameter("l", 0.75, "m", "cable length assumed by the controller", "> 0", range=LENGTH_RANGE),
+    Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0", range=GRAVITY_RANGE),
 )
 
 #: The commanded trajectory of both controllers (:mod:`fmus.trajectories`; the 3D one adds y and yaw).

@@ -118,6 +118,8 @@ def test_ecos_leaves_no_temporary_folder(fmu_dir, tmp_path):
     ("case1", "estimator.l=1e-12", "estimator", "l", 1e-12, "m", LENGTH_RANGE),
     ("case1", "estimator.g=1000", "estimator", "g", 1000.0, "m/s2", (0.1, 100.0)),
     ("case5", "wind.mean_speed=500", "wind", "mean_speed", 500.0, "m/s", (0.0, 100.0)),
+    ("case1", "controller.m_Q=5000", "controller", "m_Q", 5000.0, "kg", (0.01, 1000.0)),
+    ("case3", "controller.I_xx=1e-9", "controller", "I_xx", 1e-9, "kg.m2", (1e-6, 1000.0)),
 ])
 def test_other_components_refuse_values_outside_their_range(fmu_dir, tmp_path, case, setting, who, name, value,
                                                             unit, valid):

@@ -52,6 +52,7 @@ third-order filter of bandwidth ``omega_ref``, evaluated in closed form.
 import math
 
 from .. import controls
+from ..cable import INERTIA_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 from ..trajectories import ShapedReference
 
@@ -69,8 +70,9 @@ class Reference(ShapedReference):
 #: The controller's parameters, declared once for the model and its FMU.
 PARAMETERS = controls.MODEL + (
     # model knowledge beyond controls.MODEL (the paper's values; I_yy is ours)
-    Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0"),
-    Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0"),
+    Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0", range=INERTIA_RANGE),
+    Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0",
+              range=(0.0, INERTIA_RANGE[1])),
     # outer loop
     Parameter("kp_x", 1.0, "1/s2", "position gain along x", "> 0"),
     Parameter("kd_x", 2.0, "1/s", "velocity gain along x", "> 0"),

@@ -58,6 +58,7 @@ Only the standard library is needed (the FMU imports nothing else from here).
 import math
 
 from .. import controls
+from ..cable import INERTIA_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 from ..trajectories import ShapedReference
 
@@ -171,10 +172,11 @@ def desired_attitude(F, psi_d, theta_max):
 #: The controller's parameters, declared once for the model and its FMU.
 PARAMETERS = controls.MODEL + (
     # model knowledge (the planar controller's; I_xx, I_zz the spatial plant's)
-    Parameter("I_xx", 0.01, "kg.m2", "roll inertia assumed by the controller", "> 0"),
-    Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0"),
-    Parameter("I_zz", 0.03, "kg.m2", "yaw inertia assumed by the controller", "> 0"),
-    Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0"),
+    Parameter("I_xx", 0.01, "kg.m2", "roll inertia assumed by the controller", "> 0", range=INERTIA_RANGE),
+    Parameter("I_yy", 0.02, "kg.m2", "pitch inertia assumed by the controller", "> 0", range=INERTIA_RANGE),
+    Parameter("I_zz", 0.03, "kg.m2", "yaw inertia assumed by the controller", "> 0", range=INERTIA_RANGE),
+    Parameter("I_l", 0.0, "kg.m2", "payload inertia assumed by the controller", ">= 0",
+              range=(0.0, INERTIA_RANGE[1])),
     # outer loop (y: the x gains)
     Parameter("kp_x", 1.0, "1/s2", "position gain along x", "> 0"),
     Parameter("kd_x", 2.0, "1/s", "velocity gain along x", "> 0"),
