@@ -754,3 +754,19 @@ def test_every_fmu_runs_in_a_c_host_whose_path_finds_another_python(unzipped, fm
     done = run_script(script_host, script.binary, lines, tmp_path, Path(fmu).stem, env=PLAIN_PATH)
     statuses = [line.split()[-1] for line in done.stdout.splitlines() if line.startswith("status ")]
     assert "new 0 ok" in done.stdout and statuses == ["OK"] * 6, (system_python, done.stdout, done.stderr[-2000:])
+
+
+def test_the_containers_chatter_reaches_the_host_as_information(unzipped):
+    """The container logs "Solver configure...." with status error while it
+    succeeds; fmuCheck counted those as the FMU's warnings and errors.  A
+    message logged during a call that returns fmi2OK reaches the host with
+    status OK; an error of a failed call keeps its status."""
+    raw = Raw(*unzipped[CLOSED_LOOP_FMU], logging_on=True)
+    try:
+        raw.drive_to(STEP_COMPLETE)
+        assert any("Solver configure" in m for _, m in raw.messages), raw.messages
+        assert all(status == OK for status, _ in raw.messages), raw.messages
+        assert raw.call("fmi2DoStep", raw.t, -1.0, 1) == ERROR
+        assert raw.messages[-1][0] == ERROR
+    finally:
+        raw.free()

@@ -130,6 +130,13 @@ typedef struct Saved {
     fmi2FMUstate inner;
 } Saved;
 
+/* A message of the inner library, held until its call returns (the container's). */
+#define HELD_MESSAGES 64
+typedef struct {
+    fmi2Status status;
+    char *category, *text;
+} Held;
+
 typedef struct {
     void *lib;
     fmi2Component inner;
@@ -144,6 +151,8 @@ typedef struct {
     int category_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];
     int filtered;                 /* categories chosen by fmi2SetDebugLogging */
     Saved *saved;                 /* the FMU states this instance handed out */
+    Held held[HELD_MESSAGES];     /* the inner library's messages of the current call */
+    int n_held;
 #define INNER_FUNCTIONS(F)                                                                               \
     F(FreeInstance) F(SetupExperiment) F(EnterInitializationMode) F(ExitInitializationMode) F(Terminate) \
     F(Reset) F(GetReal) F(GetInteger) F(GetBoolean) F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) \
@@ -206,12 +215,36 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName, 
     /* pythonfmu hands over finished text as the format string. */
     log_text(&s->host, instanceName, status, category, message);
 #else
+    /* Held until the call returns (pass_on_held): a message logged during a
+       call that succeeds is information, whatever status it was logged with. */
+    (void)instanceName;
     char text[4096];
     va_list ap;
     va_start(ap, message);
     vsnprintf(text, sizeof text, message, ap);
     va_end(ap);
-    log_text(&s->host, instanceName, status, category, text);
+    if (s->n_held < HELD_MESSAGES && (s->held[s->n_held].text = strdup(text))) {
+        s->held[s->n_held].status = status;
+        s->held[s->n_held].category = strdup(category ? category : "");
+        s->n_held++;
+    }
+#endif
+}
+
+/* The messages the inner library logged during a call, passed on with the
+   call's outcome: fmi2OK if it returned fmi2OK, else their own status. */
+static void pass_on_held(Instance *s, fmi2Status outcome) {
+#if !CONTRACT_RUNS_PYTHON
+    for (int i = 0; i < s->n_held; i++) {
+        Held *m = &s->held[i];
+        log_text(&s->host, s->name, outcome == fmi2OK ? fmi2OK : m->status, m->category, m->text);
+        free(m->text);
+        free(m->category);
+    }
+    s->n_held = 0;
+#else
+    (void)s;
+    (void)outcome;
 #endif
 }
 
@@ -253,9 +286,12 @@ static int allowed(Instance *s, int mask, const char *function) {
 
 /* The status of a forwarded call: fmi2Error if an error was logged during
    it (see the top of this file); the error and fatal states follow it. */
+static void pass_on_held(Instance *s, fmi2Status outcome);
+
 static fmi2Status judged(Instance *s, fmi2Status status) {
     if (s->error_logged && status < fmi2Error) status = fmi2Error;
     s->error_logged = 0;
+    pass_on_held(s, status);
     if (status == fmi2Fatal) s->state = FATAL_STATE;
     else if (status == fmi2Error) enter_error(s);
     return status;
@@ -399,6 +435,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     /* Logging on inside: this layer filters (see the top of this file). */
     if (instantiate)
         s->inner = instantiate(s->name, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, fmi2True);
+    pass_on_held(s, s->inner ? fmi2OK : fmi2Error);
     if (!s->inner) {
         if (!s->error_logged) log_to_host(functions, name, "fmi2Instantiate: the inner library refused to instantiate");
         /* The inner library stays loaded (pythonfmu's must: python_loader.c). */
@@ -418,6 +455,7 @@ void fmi2FreeInstance(fmi2Component c) {
     if (!s) return;
     while (s->saved) free_saved(s, s->saved);
     if (s->FreeInstance) s->FreeInstance(s->inner);
+    pass_on_held(s, fmi2OK);
     /* The inner library is never dlclose'd: the next fmi2Instantiate gets the same handle. */
     free((void *)s->name);
     free(s);
