@@ -18,9 +18,7 @@ variable and its value, and the master stops with it.
 """
 import copy
 import ctypes
-import io
 import math
-import pickle
 import sys
 import traceback
 from typing import NamedTuple, Optional, Tuple
@@ -32,6 +30,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from .checks import ModelInputError
 from .component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
+from .fmu_state import state_from_bytes, state_to_bytes
 from .ports import UNITS, Port, parameter_ports  # noqa: F401  (Port and parameter_ports: the adapters' vocabulary)
 
 
@@ -41,6 +40,9 @@ from .ports import UNITS, Port, parameter_ports  # noqa: F401  (Port and paramet
 #: stay the instance's own; everything else the slave and its model own is
 #: the FMU state.
 _NOT_STATE = frozenset({"vars", "log_queue"})
+
+#: What of pythonfmu a slave's state holds (its default experiment, enums).
+_LIBRARY_MODULES = ("pythonfmu.default_experiment", "pythonfmu.enums")
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
@@ -254,17 +256,13 @@ class ComponentSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_to_bytes(state):
-        try:
-            return pickle.dumps(state, protocol=4)
-        except Exception:  # a static method cannot log: the contract layer sees empty bytes and says so
-            return b""
+        # a static method cannot log: the contract layer sees empty bytes and says so
+        return state_to_bytes(state)
 
     @staticmethod
     def _fmu_state_from_bytes(data):
-        try:
-            return _StateUnpickler(io.BytesIO(data)).load()
-        except Exception:  # _set_fmu_state then reports "not an FMU state of this FMU"
-            return None
+        # None: _set_fmu_state then reports "not an FMU state of this FMU"
+        return state_from_bytes(data, _LIBRARY_MODULES)
 
     # -- modelDescription ---------------------------------------------------------
     def to_xml(self, model_options=dict()):
@@ -311,34 +309,6 @@ class ComponentSlave(Fmi2Slave):
         depends = ports[name].depends_on
         if depends is not None:
             unknown.set("dependencies", " ".join(str(index_of[d]) for d in depends))
-
-
-def _public_getattr(owner, name, *default):
-    """getattr without the dunder and private names through which an object
-    reaches modules and globals it was not given."""
-    if not isinstance(name, str) or name.startswith("_"):
-        raise pickle.UnpicklingError(f"attribute {name!r} is not part of an FMU state")
-    return getattr(owner, name, *default)
-
-
-class _StateUnpickler(pickle.Unpickler):
-    """Unpickles a serialized FMU state, and nothing that could run code.
-
-    The bytes come back from the host; a state holds only builtins, numpy
-    arrays and generators, and the classes of this FMU's own package."""
-
-    _PACKAGE = __name__.rsplit(".", 1)[0]
-    _BUILTINS = frozenset({"set", "frozenset", "complex", "slice", "range", "bytearray", "object"})
-
-    def find_class(self, module, name):
-        if module == "builtins" and name == "getattr":
-            return _public_getattr  # how pickle rebuilds bound methods and enum members
-        top = module.split(".", 1)[0]
-        if (top == "numpy" or module == self._PACKAGE or module.startswith(self._PACKAGE + ".")
-                or module in ("collections", "copyreg", "uuid", "enum", "pythonfmu.default_experiment",
-                              "pythonfmu.enums") or (module == "builtins" and name in self._BUILTINS)):
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"{module}.{name} is not part of an FMU state")
 
 
 def slave_of(component):
