@@ -10,6 +10,7 @@ import tempfile
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
 
 from cosim.errors import ConfigurationError
 
@@ -83,8 +84,11 @@ class Component:
             raise ConfigurationError(f"{name}: cannot read {self.path}: {error}") from None
         if self.md.coSimulation is None:
             raise ConfigurationError(f"{name}: {self.path} is not a co-simulation FMU")
+        #: FMI 3.0 (fmpy's FMU3Slave, fmi3* calls) or 2.0
+        self.fmi3 = self.md.fmiVersion.startswith("3")
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        # Arrays (FMI 3.0) are not wired or recorded: the systems connect scalars.
+        self.outputs = [v for v in self.md.modelVariables if v.causality == "output" and not _dimensions(v)]
         self.slave = None
         self.unzipdir = None
         #: the instance ended its last run terminated, so fmi2Reset may reuse it
@@ -99,6 +103,8 @@ class Component:
             return
         self.close()
         self.unzipdir = extracted(self.path)
+        if self.fmi3:
+            return self._load3(log)
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=self.name)
@@ -116,6 +122,26 @@ class Component:
             pass
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
 
+    def _load3(self, log):
+        self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        _finalize_pythonfmu_early(self.slave.dll)
+        _LOGGERS[id(self)] = log
+        # FMI 3.0's logger has no instance name, and fmpy instantiates with a
+        # NULL instanceEnvironment: each instance gets a callback of its own.
+        key, name = id(self), self.name.encode()
+
+        def log_message(_env, status, category, message):
+            _dispatch_log(key, name, status, category, message)
+        self.slave.instantiate(loggingOn=True, logMessage=log_message)
+
+    def enter_initialization(self, start_time, stop_time):
+        if self.fmi3:
+            self.slave.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+        else:
+            self.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+            self.slave.enterInitializationMode()
+
     def set(self, names_values):
         """Set variables by name; values are grouped by FMI type."""
         groups = {}
@@ -125,7 +151,13 @@ class Component:
             groups[v.type][0].append(v.valueReference)
             groups[v.type][1].append(value)
         for kind, (vrs, values) in groups.items():
-            if kind == "Real":
+            if kind == "Float64":
+                self.slave.setFloat64(vrs, [float(x) for x in values])
+            elif kind in ("Int32", "Int64"):
+                getattr(self.slave, f"set{kind}")(vrs, [int(x) for x in values])
+            elif kind == "Boolean" and self.fmi3:
+                self.slave.setBoolean(vrs, [bool(x) for x in values])
+            elif kind == "Real":
                 self.slave.setReal(vrs, [float(x) for x in values])
             elif kind in ("Integer", "Enumeration"):
                 self.slave.setInteger(vrs, [int(x) for x in values])
@@ -146,8 +178,15 @@ class Component:
             try:
                 # fmi2FreeInstance only: fmpy's freeInstance() would also
                 # unload the library (see extracted).
-                self.slave.fmi2FreeInstance(self.slave.component)
+                if self.fmi3:
+                    self.slave.fmi3FreeInstance(self.slave.component)
+                else:
+                    self.slave.fmi2FreeInstance(self.slave.component)
             except Exception:
                 pass
             self.slave = None
         self.unzipdir = None
+
+
+def _dimensions(variable):
+    return getattr(variable, "dimensions", None) or []

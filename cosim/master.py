@@ -1,4 +1,4 @@
-"""A fixed-step co-simulation master for FMI 2.0 co-simulation FMUs, on fmpy.
+"""A fixed-step co-simulation master for FMI 2.0 and FMI 3.0 co-simulation FMUs, on fmpy.
 
 Usage::
 
@@ -27,7 +27,7 @@ from fmpy.fmi1 import FMICallException
 
 from cosim import validate
 from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
-from cosim.exchange import Exchange, by_kind
+from cosim.exchange import FMI2, FMI3, Exchange, by_kind
 from cosim.loading import Component
 from cosim.results import Result  # noqa: F401  (part of the master's API)
 
@@ -176,8 +176,7 @@ class Master:
     def _enter_initialization(self, name, parameters, start_time, stop_time, where):
         where.instance = name
         comp = self.components[name]
-        comp.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
-        comp.slave.enterInitializationMode()
+        comp.enter_initialization(start_time, stop_time)
         comp.set(parameters.get(name, {}).items())
         return comp
 
@@ -268,5 +267,7 @@ class _Plan:
         self.components, self.h = components, master.step_size
 
     def exchange(self, name, clock, timings=None):
-        return Exchange(name, self.components[name].slave, self.current, self.slots, self.layout[name],
-                        by_kind(self.inputs[name], key=lambda vs: vs[0]), clock, self.h, timings)
+        component = self.components[name]
+        return Exchange(name, component.slave, self.current, self.slots, self.layout[name],
+                        by_kind(self.inputs[name], key=lambda vs: vs[0]), clock, self.h, timings,
+                        FMI3 if component.fmi3 else FMI2)

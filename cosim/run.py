@@ -19,7 +19,7 @@ from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
 from cosim.results import OutputError, format_metrics, metrics, output_folder, read_csv, write_csv  # noqa: E402
-from cosim.system import FMU_DIR, ROOT, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
+from cosim.system import FMU3_DIR, FMU_DIR, ROOT, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
 
 MASTERS = ("fmpy", "libcosim", "ecos")
 
@@ -79,13 +79,15 @@ def ensure_fmus(fmu_dir, system, files):
     needed = [fmu_dir / name for name in files] + [fmu_dir.parent / system.ssp]
     missing = sorted({path.name for path in needed if not path.exists()})
     outdated = None if missing else stale(fmu_dir.parent / system.ssp, system)
-    if (missing or outdated) and fmu_dir == FMU_DIR:
+    if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
         why = f"{', '.join(missing)} missing" if missing else outdated
         print(f"building the FMUs ({why}): python build_fmus.py", file=sys.stderr)
         sys.path.insert(0, str(ROOT))
         import build_fmus
 
         build_fmus.build_all(fmu_dir.parent, quiet=True)
+        if fmu_dir == FMU3_DIR:
+            build_fmus.build_all3(fmu_dir.parent, quiet=True)
     elif missing:
         raise ConfigurationError(
             f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")
@@ -233,6 +235,9 @@ def main(argv=None):
                         help="run the case with each of the system's estimators in the loop; compare them")
     parser.add_argument("--master", choices=MASTERS, default="fmpy",
                         help="the co-simulation engine (default: the project's fmpy master)")
+    parser.add_argument("--fmi", choices=("2", "3"), default="2",
+                        help="run the FMI 2.0 FMUs (build/fmus, the default) or the FMI 3.0 ones (build/fmus3; "
+                             "with --fmus, that folder's); --swap may mix both")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
                         help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
@@ -256,8 +261,12 @@ def main(argv=None):
             number_of_steps(0.0, args.stop_time, STEP_SIZE)
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
+        if args.fmi == "3" and args.master != "fmpy":
+            raise ConfigurationError(f"--fmi 3 runs on the fmpy master; {args.master} is run with the FMI 2.0 FMUs")
         out = output_folder(args.out)  # before any FMU is built or loaded
         fmu_dir = Path(args.fmus).resolve()
+        if args.fmi == "3" and fmu_dir == FMU_DIR:
+            fmu_dir = FMU3_DIR
         compared = [name for name in system.estimators if name != "truth"] if args.compare_estimators else [estimator]
         files = set()
         for name in compared:

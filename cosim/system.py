@@ -16,6 +16,8 @@ from fmus.component import STEP_SIZE  # noqa: F401  (one definition, the compone
 ROOT = Path(__file__).resolve().parent.parent
 BUILD_DIR = ROOT / "build"
 FMU_DIR = BUILD_DIR / "fmus"
+#: the same FMUs as FMI 3.0 co-simulation FMUs (build_fmus.py --fmi 3)
+FMU3_DIR = BUILD_DIR / "fmus3"
 
 
 class Variant(NamedTuple):

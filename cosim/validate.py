@@ -33,6 +33,17 @@ def number_of_steps(start_time, stop_time, step_size):
     return n_steps
 
 
+#: FMI 3.0's types as the FMI 2.0 type that carries the same values: a system
+#: may connect an FMI 2.0 FMU's Real to an FMI 3.0 FMU's Float64.
+_AS_FMI2 = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+            "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer"}
+
+
+def value_type(variable):
+    """The variable's type in FMI 2.0's terms (Real, Integer, Boolean, ...)."""
+    return _AS_FMI2.get(variable.type, variable.type)
+
+
 def connection_problems(variables, paths, connections):
     """``variables``: instance -> {name: fmpy ModelVariable}; ``paths``:
     instance -> the FMU file (for the messages)."""
@@ -61,8 +72,10 @@ def connection_problems(variables, paths, connections):
             problems.append(f"{target}: connected twice (from {targets[target]} and {source})")
         a, b = ends
         if a is not None and b is not None:
-            if a.type != b.type:
+            if value_type(a) != value_type(b):
                 problems.append(f"{source} -> {target}: type {a.type} does not match {b.type}")
+            elif _shape(a) != _shape(b):
+                problems.append(f"{source} -> {target}: shape {_shape(a)} does not match {_shape(b)}")
             if a.unit and b.unit and a.unit != b.unit:
                 problems.append(f"{source} -> {target}: unit {a.unit} does not match {b.unit}")
     return problems
@@ -87,8 +100,15 @@ def parameter_problems(variables, paths, parameters, types=None):
                                 "and inputs can be set")
             elif v.variability == "constant":
                 problems.append(f"{instance}.{name}: is a constant")
-            elif types is not None and v.type not in types:
+            elif types is not None and value_type(v) not in types:
                 problems.append(f"{instance}.{name}: is a {v.type}, which is not supported")
-            elif v.type in ("Integer", "Enumeration") and float(value) != int(value):
+            elif _shape(v):
+                problems.append(f"{instance}.{name}: is an array; only scalars can be set")
+            elif value_type(v) in ("Integer", "Enumeration") and float(value) != int(value):
                 problems.append(f"{instance}.{name}: is an Integer, got {value!r}")
     return problems
+
+
+def _shape(variable):
+    """An FMI 3.0 array's dimensions (their start sizes); () for a scalar."""
+    return tuple(getattr(d, "start", None) for d in (getattr(variable, "dimensions", None) or []))
