@@ -100,7 +100,8 @@ def shared_modules(component, always=ALWAYS_SHARED, exclude=BUILD_ONLY):
     return sorted(needed)
 
 
-def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWAYS_SHARED, exclude=BUILD_ONLY):
+def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWAYS_SHARED, exclude=BUILD_ONLY,
+          script_name=None):
     """Lay out the FMU's resources in ``where``; return the script path."""
     top = where / package
     (top / component).mkdir(parents=True)
@@ -110,7 +111,7 @@ def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWA
     for source in (FMUS / component).glob("*.py"):
         if source.name not in exclude:
             shutil.copy2(source, top / component / source.name)
-    script = where / f"{identifier}.py"
+    script = where / f"{script_name or identifier}.py"
     script.write_text(entry.format(identifier=identifier, package=package, component=component))
     (where / "requirements.txt").write_text(RUNTIME_REQUIREMENTS)
     (where / build_python.RECORD).write_text(build_python.record())
@@ -311,7 +312,10 @@ def build_one3(component, out_dir, contract=True, names=None):
     package = package3(package)
     with tempfile.TemporaryDirectory(prefix=f"stage3_{component}_") as tmp:
         where = Path(tmp)
-        script = stage(component, identifier, package, where, ENTRY_SCRIPT3, ALWAYS_SHARED3, BUILD_ONLY3)
+        # The script is imported as a top-level module named as its file: not
+        # the FMI 2.0 FMU's (the identifier), which the same process may have imported.
+        script = stage(component, identifier, package, where, ENTRY_SCRIPT3, ALWAYS_SHARED3, BUILD_ONLY3,
+                       script_name=f"{identifier}_fmi3")
         fmu = Path(Fmu3Builder.build_FMU(script, dest=out_dir,
                                          project_files=[where / package, where / "requirements.txt",
                                                         where / build_python.RECORD]))
@@ -319,7 +323,7 @@ def build_one3(component, out_dir, contract=True, names=None):
         if contract:
             install_contract3(fmu, identifier)
         for name in [m for m in sys.modules if m == package or m.startswith(package + ".")
-                     or m == identifier]:
+                     or m == f"{identifier}_fmi3"]:
             del sys.modules[name]
     return fmu
 
