@@ -139,9 +139,9 @@ def test_the_fmi3_plant_refuses_a_bad_parameter_with_an_error_naming_it(fmu3_dir
     try:
         slave.enterInitializationMode(startTime=0.0)
         slave.setFloat64([vr["m_l"]], [-0.3])
+        # pythonfmu3 returns fmi3OK from it whatever the slave logged: the contract layer makes it fmi3Error
         with pytest.raises(FMICallException) as error:
             slave.exitInitializationMode()
-            slave.doStep(0.0, H)
         assert error.value.status == 3  # fmi3Error
     finally:
         slave.fmi3FreeInstance(slave.component)
