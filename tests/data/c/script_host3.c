@@ -1,0 +1,289 @@
+/*
+ * The FMI 3.0 twin of script_host.c: a C host that calls an FMI 3.0 FMU's
+ * functions as a script says, one line per call, and prints each returned
+ * status (tests/test_fmi3_contract.py), in a process without Python.
+ *
+ *     script_host3 BINARY.so SCRIPT
+ *
+ * SCRIPT starts with "fmu RESOURCE_PATH TOKEN", then one command per line
+ * (I: an instance slot 0-7, S: an FMU state slot 0-7):
+ *
+ *   new I LOGGING                  fmi3InstantiateCoSimulation (prints "new I ok|null")
+ *   free I                         fmi3FreeInstance
+ *   call I FUNCTION [ARGS]         one FMI function, printing "status NAME"
+ *     fmi3EnterInitializationMode T0 | fmi3ExitInitializationMode | fmi3Terminate | fmi3Reset |
+ *     fmi3EnterStepMode | fmi3EnterEventMode | fmi3EnterConfigurationMode | fmi3ExitConfigurationMode
+ *     fmi3SetDebugLogging ON
+ *     fmi3DoStep T H
+ *     fmi3GetFloat64 N VR... (prints the values as %a) | fmi3SetFloat64 N VR... VALUE...
+ *     fmi3GetInt32 / fmi3GetBoolean N VR... | fmi3SetInt32 / fmi3SetBoolean N VR... VALUE...
+ *     fmi3GetFloat32 N VR... (a type these FMUs have no variable of)
+ *     fmi3GetFMUState S | fmi3SetFMUState S | fmi3FreeFMUState S
+ *     fmi3SerializedFMUStateSize S | fmi3SerializeFMUState S (into the buffer)
+ *     fmi3DeserializeFMUState S (from the buffer)
+ *     fmi3GetDirectionalDerivative | fmi3GetOutputDerivatives | fmi3UpdateDiscreteStates
+ *
+ * Messages go to stderr; the host exits 0 at the end of the script.
+ * Compiled with pythonfmu3's FMI 3.0 headers (fmpy's are of an FMI 3.0 alpha).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3FunctionTypes.h"
+
+#define SLOTS 8
+
+static void *lib;
+static fmi3Instance instances[SLOTS];
+static fmi3FMUState states[SLOTS][SLOTS];
+static fmi3Byte *buffer;
+static size_t buffer_size;
+
+static void die(const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "host: ");
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+    exit(3);
+}
+
+static const char *status_name(fmi3Status s) {
+    static const char *names[] = {"OK", "Warning", "Discard", "Error", "Fatal"};
+    return (unsigned)s < 5 ? names[s] : "?";
+}
+
+static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
+    fprintf(stderr, "log [%s] %s %s: %s\n", env ? (const char *)env : "?", status_name(status),
+            category ? category : "", message ? message : "");
+}
+
+static void *fn(const char *name) {
+    void *f = dlsym(lib, name);
+    if (!f) die("%s: %s", name, dlerror());
+    return f;
+}
+
+static char *next_token(FILE *in) {
+    static char buf[8192];
+    return fscanf(in, "%8191s", buf) == 1 ? buf : NULL;
+}
+
+static char *token(FILE *in, const char *what) {
+    char *t = next_token(in);
+    if (!t) die("script: expected %s, got end of file", what);
+    return t;
+}
+
+static double real_token(FILE *in, const char *what) {
+    char *t = token(in, what), *end;
+    double v = strtod(t, &end);
+    if (*end) die("script: %s: %s is not a number", what, t);
+    return v;
+}
+
+static long int_token(FILE *in, const char *what) {
+    char *t = token(in, what), *end;
+    long v = strtol(t, &end, 10);
+    if (*end) die("script: %s: %s is not an integer", what, t);
+    return v;
+}
+
+static char *copy(const char *s) {
+    char *c = strdup(s);
+    if (!c) die("out of memory");
+    return c;
+}
+
+static void *allocate(size_t n, size_t size) {
+    void *p = calloc(n ? n : 1, size);
+    if (!p) die("out of memory");
+    return p;
+}
+
+static long slot(FILE *in, const char *what) {
+    long i = int_token(in, what);
+    if (i < 0 || i >= SLOTS) die("script: %s %ld out of range", what, i);
+    return i;
+}
+
+static size_t count(FILE *in) {
+    long n = int_token(in, "count");
+    if (n < 0 || n > 4096) die("script: count %ld out of range", n);
+    return (size_t)n;
+}
+
+static fmi3ValueReference *references(FILE *in, size_t n) {
+    fmi3ValueReference *vr = (fmi3ValueReference *)allocate(n, sizeof *vr);
+    for (size_t i = 0; i < n; i++) vr[i] = (fmi3ValueReference)strtoul(token(in, "value reference"), NULL, 10);
+    return vr;
+}
+
+static fmi3Status call(FILE *in, long i, const char *name) {
+    fmi3Instance c = instances[i];
+    if (!strcmp(name, "fmi3EnterInitializationMode"))
+        return ((fmi3EnterInitializationModeTYPE *)fn(name))(c, fmi3False, 0.0, real_token(in, "t0"), fmi3False, 0.0);
+    if (!strcmp(name, "fmi3ExitInitializationMode") || !strcmp(name, "fmi3Terminate") || !strcmp(name, "fmi3Reset") ||
+        !strcmp(name, "fmi3EnterStepMode") || !strcmp(name, "fmi3EnterEventMode") ||
+        !strcmp(name, "fmi3EnterConfigurationMode") || !strcmp(name, "fmi3ExitConfigurationMode"))
+        return ((fmi3TerminateTYPE *)fn(name))(c);
+    if (!strcmp(name, "fmi3SetDebugLogging"))
+        return ((fmi3SetDebugLoggingTYPE *)fn(name))(c, int_token(in, "on") != 0, 0, NULL);
+    if (!strcmp(name, "fmi3DoStep")) {
+        double t = real_token(in, "t"), h = real_token(in, "h"), last = 0.0;
+        fmi3Boolean event, stop, early;
+        return ((fmi3DoStepTYPE *)fn(name))(c, t, h, fmi3True, &event, &stop, &early, &last);
+    }
+    if (!strcmp(name, "fmi3GetFloat64") || !strcmp(name, "fmi3GetFloat32")) {
+        size_t n = count(in);
+        fmi3ValueReference *vr = references(in, n);
+        fmi3Float64 *v = (fmi3Float64 *)allocate(n, sizeof *v);
+        fmi3Status s = !strcmp(name, "fmi3GetFloat64") ? ((fmi3GetFloat64TYPE *)fn(name))(c, vr, n, v, n)
+                                                      : ((fmi3GetFloat32TYPE *)fn(name))(c, vr, n, (fmi3Float32 *)v, n);
+        printf("values");
+        for (size_t k = 0; k < n; k++) printf(" %a", v[k]);
+        printf("\n");
+        free(vr);
+        free(v);
+        return s;
+    }
+    if (!strcmp(name, "fmi3SetFloat64")) {
+        size_t n = count(in);
+        fmi3ValueReference *vr = references(in, n);
+        fmi3Float64 *v = (fmi3Float64 *)allocate(n, sizeof *v);
+        for (size_t k = 0; k < n; k++) v[k] = real_token(in, "value");
+        fmi3Status s = ((fmi3SetFloat64TYPE *)fn(name))(c, vr, n, v, n);
+        free(vr);
+        free(v);
+        return s;
+    }
+    if (!strcmp(name, "fmi3GetInt32")) {
+        size_t n = count(in);
+        fmi3ValueReference *vr = references(in, n);
+        fmi3Int32 *v = (fmi3Int32 *)allocate(n, sizeof *v);
+        fmi3Status s = ((fmi3GetInt32TYPE *)fn(name))(c, vr, n, v, n);
+        printf("values");
+        for (size_t k = 0; k < n; k++) printf(" %d", v[k]);
+        printf("\n");
+        free(vr);
+        free(v);
+        return s;
+    }
+    if (!strcmp(name, "fmi3SetInt32")) {
+        size_t n = count(in);
+        fmi3ValueReference *vr = references(in, n);
+        fmi3Int32 *v = (fmi3Int32 *)allocate(n, sizeof *v);
+        for (size_t k = 0; k < n; k++) v[k] = (fmi3Int32)int_token(in, "value");
+        fmi3Status s = ((fmi3SetInt32TYPE *)fn(name))(c, vr, n, v, n);
+        free(vr);
+        free(v);
+        return s;
+    }
+    if (!strcmp(name, "fmi3GetBoolean")) {
+        size_t n = count(in);
+        fmi3ValueReference *vr = references(in, n);
+        fmi3Boolean *v = (fmi3Boolean *)allocate(n, sizeof *v);
+        fmi3Status s = ((fmi3GetBooleanTYPE *)fn(name))(c, vr, n, v, n);
+        printf("values");
+        for (size_t k = 0; k < n; k++) printf(" %d", v[k] ? 1 : 0);
+        printf("\n");
+        free(vr);
+        free(v);
+        return s;
+    }
+    if (!strcmp(name, "fmi3SetBoolean")) {
+        size_t n = count(in);
+        fmi3ValueReference *vr = references(in, n);
+        fmi3Boolean *v = (fmi3Boolean *)allocate(n, sizeof *v);
+        for (size_t k = 0; k < n; k++) v[k] = int_token(in, "value") != 0;
+        fmi3Status s = ((fmi3SetBooleanTYPE *)fn(name))(c, vr, n, v, n);
+        free(vr);
+        free(v);
+        return s;
+    }
+    if (!strcmp(name, "fmi3GetFMUState") || !strcmp(name, "fmi3FreeFMUState")) {
+        long k = slot(in, "state");
+        return ((fmi3GetFMUStateTYPE *)fn(name))(c, &states[i][k]);
+    }
+    if (!strcmp(name, "fmi3SetFMUState")) {
+        long k = slot(in, "state");
+        return ((fmi3SetFMUStateTYPE *)fn(name))(c, states[i][k]);
+    }
+    if (!strcmp(name, "fmi3SerializedFMUStateSize")) {
+        long k = slot(in, "state");
+        size_t size = 0;
+        fmi3Status s = ((fmi3SerializedFMUStateSizeTYPE *)fn(name))(c, states[i][k], &size);
+        printf("size %zu\n", size);
+        return s;
+    }
+    if (!strcmp(name, "fmi3SerializeFMUState")) {
+        long k = slot(in, "state");
+        size_t size = 0;
+        fmi3Status s = ((fmi3SerializedFMUStateSizeTYPE *)fn("fmi3SerializedFMUStateSize"))(c, states[i][k], &size);
+        if (s > fmi3Warning) return s;
+        free(buffer);
+        buffer = (fmi3Byte *)allocate(size, 1);
+        buffer_size = size;
+        return ((fmi3SerializeFMUStateTYPE *)fn(name))(c, states[i][k], buffer, size);
+    }
+    if (!strcmp(name, "fmi3DeserializeFMUState")) {
+        long k = slot(in, "state");
+        return ((fmi3DeserializeFMUStateTYPE *)fn(name))(c, buffer, buffer_size, &states[i][k]);
+    }
+    if (!strcmp(name, "fmi3GetDirectionalDerivative"))
+        return ((fmi3GetDirectionalDerivativeTYPE *)fn(name))(c, NULL, 0, NULL, 0, NULL, 0, NULL, 0);
+    if (!strcmp(name, "fmi3GetOutputDerivatives"))
+        return ((fmi3GetOutputDerivativesTYPE *)fn(name))(c, NULL, 0, NULL, NULL, 0);
+    if (!strcmp(name, "fmi3UpdateDiscreteStates")) {
+        fmi3Boolean a, b, d, e, f;
+        fmi3Float64 t;
+        return ((fmi3UpdateDiscreteStatesTYPE *)fn(name))(c, &a, &b, &d, &e, &f, &t);
+    }
+    die("script: unknown function %s", name);
+    return fmi3Fatal;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 3) die("usage: script_host3 BINARY.so SCRIPT");
+    FILE *in = fopen(argv[2], "r");
+    if (!in) die("cannot open %s", argv[2]);
+    if (strcmp(token(in, "fmu"), "fmu")) die("script: must start with 'fmu RESOURCE_PATH TOKEN'");
+    char *resources = copy(token(in, "resource path")), *instantiation_token = copy(token(in, "token"));
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) die("cannot load %s: %s", argv[1], dlerror());
+    fmi3InstantiateCoSimulationTYPE *instantiate = (fmi3InstantiateCoSimulationTYPE *)fn("fmi3InstantiateCoSimulation");
+    fmi3FreeInstanceTYPE *free_instance = (fmi3FreeInstanceTYPE *)fn("fmi3FreeInstance");
+    for (char *command; (command = next_token(in));) {
+        if (!strcmp(command, "new")) {
+            long i = slot(in, "instance");
+            fmi3Boolean logging = int_token(in, "logging") != 0;
+            instances[i] = instantiate("script", instantiation_token, resources, fmi3False, logging, fmi3False,
+                                       fmi3False, NULL, 0, (fmi3InstanceEnvironment) "script", logger, NULL);
+            printf("new %ld %s\n", i, instances[i] ? "ok" : "null");
+        } else if (!strcmp(command, "free")) {
+            long i = slot(in, "instance");
+            free_instance(instances[i]);
+            instances[i] = NULL;
+            memset(states[i], 0, sizeof states[i]);
+            printf("freed %ld\n", i);
+        } else if (!strcmp(command, "call")) {
+            long i = slot(in, "instance");
+            char *name = copy(token(in, "function"));
+            fmi3Status s = call(in, i, name);
+            printf("status %s %s\n", name, status_name(s));
+            free(name);
+        } else {
+            die("script: unknown command %s", command);
+        }
+        fflush(stdout);
+    }
+    free(buffer);
+    free(resources);
+    free(instantiation_token);
+    return 0;
+}
