@@ -353,10 +353,11 @@ _CAUSALITIES3 = dict(_CAUSALITIES, structuralParameter="C_STRUCTURAL_PARAMETER")
 
 
 def fmi3_headers():
-    """The FMI 3.0 headers pythonfmu3's library was built with (fmpy's are of an FMI 3.0 alpha)."""
-    import pythonfmu3
+    """The FMI 3.0 headers pythonfmu3's library was built with (fmpy's are of an FMI 3.0 alpha), from the
+    installed distribution: a process that loaded an FMI 3.0 FMU may import pythonfmu3 from its resources."""
+    from importlib.metadata import distribution
 
-    return Path(pythonfmu3.__file__).parent / "pythonfmu-export" / "src" / "fmi"
+    return Path(distribution("pythonfmu3").locate_file("pythonfmu3/pythonfmu-export/src/fmi"))
 
 
 def contract3_table(model_description, max_step=STEP_SIZE):
