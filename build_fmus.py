@@ -437,7 +437,29 @@ def build_all3(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False):
         built[component] = build_one3(component, out_dir, contract)
         if not quiet:
             print(f"built {_shown(built[component])}")
+    ssp = write_fmi3_ssp(out_dir, Path(out))
+    if ssp is not None and not quiet:
+        print(f"wrote {_shown(ssp)}")
     return built
+
+
+#: The planar system with its FMI 3.0 FMUs (SSP 1.0: an FMI 3.0 Float64 connector is an ssc:Real).
+FMI3_SSP = "QuadPayload3.ssp"
+
+
+def write_fmi3_ssp(fmu3_dir, where):
+    """``<where>/QuadPayload3.ssp``: the planar system and its cases over the FMI 3.0 FMUs, if they are built."""
+    sys.path.insert(0, str(ROOT))
+    from cosim.cases import CASES
+    from cosim.ssp import write_ssp
+    from cosim.system import PLANAR
+
+    fmus = {name: Path(fmu3_dir) / file for name, file in PLANAR.fmus.items()}
+    if not all(path.exists() for path in fmus.values()):
+        return None
+    cases = {name: case for name, case in CASES.items() if case.system == PLANAR.name}
+    return Path(write_ssp(Path(where) / FMI3_SSP, fmus, PLANAR.connections, cases,
+                          description=PLANAR.description + " (FMI 3.0 FMUs)"))
 
 
 def variables_table(fmu_path):

@@ -237,7 +237,7 @@ def main(argv=None):
                         help="the co-simulation engine (default: the project's fmpy master)")
     parser.add_argument("--fmi", choices=("2", "3"), default="2",
                         help="run the FMI 2.0 FMUs (build/fmus, the default) or the FMI 3.0 ones (build/fmus3; "
-                             "with --fmus, that folder's); --swap may mix both")
+                             "with --fmus, that folder's; the fmpy master or ecos); --swap may mix both")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
                         help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
@@ -261,8 +261,9 @@ def main(argv=None):
             number_of_steps(0.0, args.stop_time, STEP_SIZE)
         if args.master != "fmpy" and args.algorithm != "gauss-seidel":
             raise ConfigurationError(f"--algorithm applies to the fmpy master; {args.master} always steps Jacobi")
-        if args.fmi == "3" and args.master != "fmpy":
-            raise ConfigurationError(f"--fmi 3 runs on the fmpy master; {args.master} is run with the FMI 2.0 FMUs")
+        if args.fmi == "3" and args.master == "libcosim":
+            raise ConfigurationError("--fmi 3: libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only; "
+                                     "use the fmpy master or ecos")
         out = output_folder(args.out)  # before any FMU is built or loaded
         fmu_dir = Path(args.fmus).resolve()
         if args.fmi == "3" and fmu_dir == FMU_DIR:

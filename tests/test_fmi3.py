@@ -239,3 +239,37 @@ def test_build_fmus_fmi_option_builds_only_what_it_is_asked(tmp_path):
     assert [p.name for p in (tmp_path / "fmus3").iterdir()] == ["WindField.fmu"]
     assert not (tmp_path / "fmus").exists() or not any((tmp_path / "fmus").iterdir())
     shutil.rmtree(tmp_path)
+
+
+# -- other engines ------------------------------------------------------------------------------
+
+def _need_ecos():
+    import importlib.util
+
+    if importlib.util.find_spec("ecospy") is None:
+        pytest.skip("ecos is not available here: ecospy is not installed")
+    from cosim.engines import import_ecospy
+
+    import_ecospy()  # installed, then it must load: the engines extra brings its libtbb
+
+def test_ecos_runs_the_fmi3_fmus_to_the_fmi2_csv_bytes(fmu_dir, tmp_path):
+    _need_ecos()
+    _same_csvs(fmu_dir, tmp_path, ["case1", "--no-plot", "--master", "ecos", "--stop-time", "2"])
+
+
+def test_the_fmi3_ssp_runs_in_ecos_as_the_fmi2_one(fmu_dir):
+    """build/QuadPayload3.ssp (the FMI 3.0 FMUs) against build/QuadPayload.ssp."""
+    _need_ecos()
+    from cosim.engines import run_ecos
+
+    fmi2 = run_ecos(fmu_dir.parent / "QuadPayload.ssp", 1.0, "case1", H)
+    fmi3 = run_ecos(fmu_dir.parent / build_fmus.FMI3_SSP, 1.0, "case1", H)
+    assert fmi2[0] == fmi3[0]
+    assert np.array_equal(fmi2[1], fmi3[1])
+
+
+def test_libcosim_is_refused_for_fmi3_with_a_message(fmu_dir, tmp_path):
+    done = run_cli("case1", "--no-plot", "--fmi", "3", "--master", "libcosim", "--fmus", str(fmu_dir.parent / "fmus3"),
+                   "--out", str(tmp_path))
+    assert done.returncode == 2
+    assert "libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only" in done.stderr

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.ssp import fmu_model_descriptions
+from cosim.validate import value_type
 
 from .common import EcosError, _check_finite, _steps
 
@@ -55,9 +56,10 @@ def _run_ecos_here(ssp_path, stop_time, parameter_set, step_size):
             if v.causality != "output":
                 continue
             columns.append(f"{instance}.{v.name}")
-            if v.type not in ("Real", "Integer", "Boolean"):
+            kind = value_type(v)  # an FMI 3.0 Float64 is read as a Real (ecos runs FMI 3.0 FMUs too)
+            if kind not in ("Real", "Integer", "Boolean"):
                 raise EcosError(f"{columns[-1]}: cannot record a {v.type} output")
-            readers.append((v.type, f"{instance}::{v.name}"))  # ecos names a variable instance::variable
+            readers.append((kind, f"{instance}::{v.name}"))  # ecos names a variable instance::variable
 
     EcosLib.set_log_level("warn")
     try:

@@ -68,7 +68,7 @@ def _units(descriptions):
     for instance, md in descriptions.items():
         defined = {u.name: u.baseUnit for u in md.unitDefinitions if u.baseUnit is not None}
         for v in md.modelVariables:
-            if v.type != "Real" or not v.unit or v.causality not in _KINDS or v.unit not in defined:
+            if validate.value_type(v) != "Real" or not v.unit or v.causality not in _KINDS or v.unit not in defined:
                 continue
             b = defined[v.unit]
             base = tuple(getattr(b, e) for e in _BASE_UNIT_EXPONENTS) + (b.factor, b.offset)
@@ -89,11 +89,12 @@ def _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, 
         for v in md.modelVariables:
             if v.causality not in _KINDS:
                 continue
-            if v.type not in _TYPES:
+            kind = validate.value_type(v)  # an FMI 3.0 Float64 is an SSP 1.0 Real
+            if kind not in _TYPES:
                 raise SSPError(f"{instance}.{v.name}: {v.type} connectors are not supported")
             connector = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=_KINDS[v.causality])
-            typed = etree.SubElement(connector, _q("ssc", v.type))
-            if v.type == "Real" and v.unit:  # SSP has a unit only on Real
+            typed = etree.SubElement(connector, _q("ssc", kind))
+            if kind == "Real" and v.unit:  # SSP has a unit only on Real
                 typed.set("unit", v.unit)
         bindings = etree.SubElement(component, _q("ssd", "ParameterBindings"))
         variables = {v.name: v for v in md.modelVariables}
@@ -109,13 +110,14 @@ def _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, 
             parameters = etree.SubElement(parameter_set, _q("ssv", "Parameters"))
             for name, value in cases[case_name].parameters.get(instance, {}).items():
                 v = variables[name]
+                kind = validate.value_type(v)
                 try:
-                    text = _format_value(v.type, value)
+                    text = _format_value(kind, value)
                 except (SSPError, TypeError, ValueError) as error:
                     raise SSPError(f"{case_name}: {instance}.{name}: {error}") from None
                 parameter = etree.SubElement(parameters, _q("ssv", "Parameter"), name=name)
-                typed = etree.SubElement(parameter, _q("ssv", v.type), value=text)
-                if v.type == "Real" and v.unit:
+                typed = etree.SubElement(parameter, _q("ssv", kind), value=text)
+                if kind == "Real" and v.unit:
                     typed.set("unit", v.unit)
     links = etree.SubElement(system, _q("ssd", "Connections"))
     for source, target in connections:
