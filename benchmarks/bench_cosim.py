@@ -14,7 +14,10 @@ Runs case 2 (100 s simulated, 10,000 communication steps of 0.01 s) at least
       temporary folder from the modelDescriptions of ours: the same variables
       (names, types, Boolean included, causalities), the same contract layer in
       front of pythonfmu's library, a do_step that does nothing.  Called exactly
-      as (a) calls ours, it is the floor of the FMI stack itself.
+      as (a) calls ours, it is the floor of the FMI stack itself;
+  (f) the same master as (a) over the FMI 3.0 FMUs of the same components
+      (build/fmus3: pythonfmu3 and the FMI 3.0 contract layer), same run:
+      what FMI 3.0 costs per step beside FMI 2.0 ((f) - (a)) / 10,000.
 
 and prints the median wall time and real-time factor of each, the cost of the
 FMI layer per communication step ((a) - (b)) / 10,000 beside (e) per step,
@@ -63,7 +66,7 @@ sys.path.insert(0, str(ROOT))
 from cosim.cases import get_case  # noqa: E402
 from cosim.validate import number_of_steps  # noqa: E402
 from cosim.results import OutputError, output_file  # noqa: E402
-from cosim.system import BUILD_DIR, FMU_DIR, PLANAR, STEP_SIZE  # noqa: E402
+from cosim.system import BUILD_DIR, FMU3_DIR, FMU_DIR, PLANAR, STEP_SIZE  # noqa: E402
 
 CASE = "case2"
 RESULTS = Path(__file__).resolve().parent / "results.json"
@@ -440,6 +443,11 @@ def main(argv=None):
         import build_fmus
 
         build_fmus.build_all(BUILD_DIR, quiet=True, readmes=False)  # the FMUs go to BUILD_DIR/fmus
+    if not all(p.exists() for p in fmu_paths(FMU3_DIR).values()):
+        print("building the FMI 3.0 FMUs (build/fmus3)", file=sys.stderr)
+        import build_fmus
+
+        build_fmus.build_all3(BUILD_DIR, quiet=True)
 
     figures = dict(label=args.label, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"),
                    machine=dict(cpus=os.cpu_count(), python=platform.python_version(), platform=platform.platform(),
@@ -456,6 +464,8 @@ def main(argv=None):
         "a": ("fmpy master, three FMUs (Gauss-Seidel, loading included)", lambda: timed(run_master, fmu_paths(), stop)),
         "b": ("pure models in-process", lambda: timed(run_pure, stop)),
         "e": ("fmpy master, three trivial pythonfmu FMUs", lambda: timed(run_master, trivial, stop)),
+        "f": ("fmpy master, the three FMI 3.0 FMUs (build/fmus3, loading included)",
+              lambda: timed(run_master, fmu_paths(FMU3_DIR), stop)),
     }
     workers = {}
     for key, engine in (("c", "libcosim"), ("d", "ecos")):
@@ -471,12 +481,12 @@ def main(argv=None):
     # The first run of each in this process: unzipping (once per process and
     # file), importing the FMUs' code.  Recorded, not counted in the medians.
     cold = {}
-    for key in ("a", "e"):
+    for key in ("a", "e", "f"):
         cold[key] = variants[key][1]()["wall"]
     variants["b"][1]()
 
     samples = {key: [] for key in variants}
-    order = [k for k in "abcde" if k in variants]
+    order = [k for k in "abcdef" if k in variants]
     for round_ in range(args.repeats):
         for key in order:
             run = variants[key][1]()
@@ -493,12 +503,15 @@ def main(argv=None):
                           rtf=stop / median(walls), others_cpus=median(s["others"] for s in samples[key]))
     table["a"]["cold_first_run_s"] = cold["a"]
     table["e"]["cold_first_run_s"] = cold["e"]
+    table["f"]["cold_first_run_s"] = cold["f"]
     figures["variants"] = table
 
     a, b, e = (table[k]["median_s"] for k in "abe")
     per_step = dict(fmi_layer_us=(a - b) / steps * 1e6, floor_e_us=e / steps * 1e6,
                     a_us=a / steps * 1e6, b_us=b / steps * 1e6)
     per_step["ratio"] = per_step["fmi_layer_us"] / per_step["floor_e_us"]
+    per_step["fmi3_f_us"] = table["f"]["median_s"] / steps * 1e6
+    per_step["fmi3_minus_fmi2_us"] = per_step["fmi3_f_us"] - per_step["a_us"]
     figures["per_step"] = per_step
 
     # Unzipping the three FMUs, which (a) does once per process and file and
@@ -627,6 +640,9 @@ def report(f):
           f"unzipping the three FMUs {f['unzip_three_fmus_s'] * 1e3:.1f} ms")
     print(f"per step: (a) {p['a_us']:.1f} us, (b) {p['b_us']:.1f} us, FMI layer (a)-(b) {p['fmi_layer_us']:.1f} us, "
           f"floor (e) {p['floor_e_us']:.1f} us, ratio {p['ratio']:.2f}")
+    if "fmi3_f_us" in p:
+        print(f"FMI 3.0 per step: (f) {p['fmi3_f_us']:.1f} us beside FMI 2.0 (a) {p['a_us']:.1f} us: "
+              f"{p['fmi3_minus_fmi2_us']:+.1f} us ({p['fmi3_f_us'] / p['a_us'] - 1:+.1%})")
     if "engines_child_process_path" in f:
         print("engines through the child-process path: " + ", ".join(
             f"({k}) {v['median_s']:.3f} s" for k, v in f["engines_child_process_path"].items()))
@@ -672,10 +688,12 @@ def compare(path, labels):
         return " / ".join(f"{v['median_s']:.2f}" for v in path.values()) or "not run"
 
     rows = [("commit", lambda r: r["commit"] or "?"), ("date", lambda r: r["date"])]
-    rows += [(f"({key}) median s (RTF)", lambda r, key=key: variant(r, key)) for key in "abcde"]
+    rows += [(f"({key}) median s (RTF)", lambda r, key=key: variant(r, key)) for key in "abcdef"]
     rows += [
         ("(a) - (b) per step, us", lambda r: f"{r['per_step']['fmi_layer_us']:.1f}"),
         ("(e) per step, us", lambda r: f"{r['per_step']['floor_e_us']:.1f}"),
+        ("(f) - (a) per step, us: FMI 3.0 beside 2.0",
+         lambda r: f"{r['per_step']['fmi3_minus_fmi2_us']:+.1f}" if "fmi3_minus_fmi2_us" in r["per_step"] else "n/a"),
         ("ratio ((a) - (b)) / (e), target <= 1.5", lambda r: f"{r['per_step']['ratio']:.3f}"),
         ("(a) faster than the faster engine, target >= 1.5", speedup),
         ("engines, child-process path: (c) / (d) s", children),
