@@ -70,8 +70,12 @@ IDENTIFIERS = {c: identifier for c, (identifier, _) in build_fmus.COMPONENTS.ite
 H = 0.01
 
 
-def expected_status(function, state):
+def expected_status(function, state, came_from=STEP_MODE):
+    """``came_from``: in the error state, the state the first error left; an
+    instance that failed before its initialization has no values to show."""
     if state not in ALLOWED[function]:
+        return ERROR
+    if function in GETTERS and state == ERROR_STATE and came_from == INSTANTIATED:
         return ERROR
     if function in NOT_PROVIDED:
         return ERROR
@@ -405,6 +409,89 @@ def test_instantiation_refuses_what_the_fmu_does_not_provide(unzipped):
     me.restype = ctypes.c_void_p
     assert me(b"x", md.guid.encode(), resources, False, False, None, log) is None
     assert "co-simulation FMU only" in messages[-1]
+
+
+RANDOM_CALLS = 3000
+
+
+class Predicted:
+    """The state the table says an instance is in after each call."""
+
+    def __init__(self):
+        self.state, self.came_from = INSTANTIATED, None
+
+    def after(self, function, status):
+        if status == ERROR:
+            if self.state != ERROR_STATE:
+                self.came_from, self.state = self.state, ERROR_STATE
+            return
+        self.state = {"fmi3EnterInitializationMode": INITIALIZATION, "fmi3ExitInitializationMode": STEP_MODE,
+                      "fmi3Terminate": TERMINATED, "fmi3Reset": INSTANTIATED}.get(function, self.state)
+
+
+def _outputs(raw):
+    outputs = [v.valueReference for v in raw.md.modelVariables if v.causality == "output" and v.type == "Float64"]
+    status, values = raw.get("Float64", outputs)
+    assert status == OK, raw.messages[-2:]
+    return np.array(values).tobytes()
+
+
+@pytest.mark.parametrize("component", COMPONENTS)
+def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_reference_run(unzipped, component):
+    """3,000 calls, legal and illegal mixed (seeded).  Every status is the
+    table's; fmi3SetFMUState is left out (it may jump to any saved state), and
+    every output after a legal step is that of a clean instance that only
+    stepped, at the same time since the last fmi3Reset."""
+    path, where = unzipped[component]
+    rng = np.random.default_rng(20261216)
+    functions = [f for f in ALLOWED if f != "fmi3SetFMUState"]
+    reference = Raw(path, where)
+    try:
+        reference.drive_to(INITIALIZATION)
+        assert reference.legal("exit") == OK
+        ref_outputs = [_outputs(reference)]
+        for _ in range(60):
+            assert reference.legal("step") == OK
+            ref_outputs.append(_outputs(reference))
+    finally:
+        reference.free()
+    # three calls in four are drawn from those the table allows in the state
+    # the instance should be in, so that runs reach every state; the fourth
+    # from all of them (one illegal call sends an instance to the error state)
+    legal = {state: [f for f in functions if expected_status(f, state) == OK] for state in STATES}
+    raw = Raw(path, where)
+    predicted = Predicted()
+    steps, wrong, history, visited, compared = 0, [], [], set(), 0
+    try:
+        for call in range(1, RANDOM_CALLS + 1):
+            pool = legal[predicted.state] if rng.random() < 0.75 else functions
+            function = pool[rng.integers(len(pool))]
+            if function == "fmi3DoStep" and steps >= 60:
+                function = "fmi3Reset"
+            state = predicted.state
+            visited.add(state)
+            status = raw.exercise(function, state)
+            want = expected_status(function, state, predicted.came_from)
+            if status != want:
+                wrong.append(f"call {call}: {function} in {state}: {status}, expected {want}; "
+                             f"the calls before: {history[-8:]}; messages: {raw.messages[-4:]}")
+                break
+            history.append((function, state, status))
+            predicted.after(function, status)
+            if function == "fmi3DoStep" and status == OK:
+                raw.t += H
+                steps += 1
+                compared += 1
+                if _outputs(raw) != ref_outputs[steps]:
+                    wrong.append(f"call {call}: outputs after step {steps} differ from the reference run")
+                    break
+            if function == "fmi3Reset" and status == OK:
+                raw.t, steps = 0.0, 0
+    finally:
+        raw.free()
+    assert not wrong, wrong
+    assert visited == set(STATES), f"the calls reached only {sorted(visited)}"
+    assert compared >= 60, f"only {compared} steps compared with the reference run"
 
 
 # -- the same in a C host with an empty environment ------------------------------------------
