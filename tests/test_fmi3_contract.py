@@ -466,6 +466,8 @@ def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_refer
         for call in range(1, RANDOM_CALLS + 1):
             pool = legal[predicted.state] if rng.random() < 0.75 else functions
             function = pool[rng.integers(len(pool))]
+            if predicted.state == STEP_MODE and rng.random() < 0.5:
+                function = "fmi3DoStep"  # runs of steps, to compare with the reference run
             if function == "fmi3DoStep" and steps >= 60:
                 function = "fmi3Reset"
             state = predicted.state
