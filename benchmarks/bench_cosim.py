@@ -445,9 +445,9 @@ def main(argv=None):
         build_fmus.build_all(BUILD_DIR, quiet=True, readmes=False)  # the FMUs go to BUILD_DIR/fmus
     if not all(p.exists() for p in fmu_paths(FMU3_DIR).values()):
         print("building the FMI 3.0 FMUs (build/fmus3)", file=sys.stderr)
-        import build_fmus
+        import build_fmus3
 
-        build_fmus.build_all3(BUILD_DIR, quiet=True)
+        build_fmus3.build_all3(BUILD_DIR, quiet=True)
 
     figures = dict(label=args.label, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"),
                    machine=dict(cpus=os.cpu_count(), python=platform.python_version(), platform=platform.platform(),

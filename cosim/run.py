@@ -87,7 +87,9 @@ def ensure_fmus(fmu_dir, system, files):
 
         build_fmus.build_all(fmu_dir.parent, quiet=True)
         if fmu_dir == FMU3_DIR:
-            build_fmus.build_all3(fmu_dir.parent, quiet=True)
+            import build_fmus3
+
+            build_fmus3.build_all3(fmu_dir.parent, quiet=True)
     elif missing:
         raise ConfigurationError(
             f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")

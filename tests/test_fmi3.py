@@ -14,6 +14,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 import build_fmus
+import build_fmus3
 from cosim.master import ConfigurationError, Master
 from helpers import run_cli
 
@@ -263,7 +264,7 @@ def test_the_fmi3_ssp_runs_in_ecos_as_the_fmi2_one(fmu_dir):
     from cosim.engines import run_ecos
 
     fmi2 = run_ecos(fmu_dir.parent / "QuadPayload.ssp", 1.0, "case1", H)
-    fmi3 = run_ecos(fmu_dir.parent / build_fmus.FMI3_SSP, 1.0, "case1", H)
+    fmi3 = run_ecos(fmu_dir.parent / build_fmus3.FMI3_SSP, 1.0, "case1", H)
     assert fmi2[0] == fmi3[0]
     assert np.array_equal(fmi2[1], fmi3[1])
 

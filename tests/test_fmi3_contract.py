@@ -27,6 +27,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 import build_fmus
+import build_fmus3
 from helpers import GCC
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
@@ -504,7 +505,7 @@ def script_host3(tmp_path_factory):
         pytest.skip("no gcc")
     target = tmp_path_factory.mktemp("script_host3") / "script_host3"
     source = build_fmus.ROOT / "tests" / "data" / "c" / "script_host3.c"
-    done = subprocess.run([GCC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(build_fmus.fmi3_headers()),
+    done = subprocess.run([GCC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(build_fmus3.fmi3_headers()),
                            str(source), "-o", str(target), "-ldl"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return target
