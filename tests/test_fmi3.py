@@ -88,14 +88,17 @@ def test_fmpy_simulate_fmu_runs_each_fmi3_fmu_as_its_fmi2_twin(fmu_dir, fmu3_dir
         assert np.array_equal(runs[0][name], runs[1][name], equal_nan=True), name
 
 
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("case", ["case1", "case2", "case3", "case4", "case5", "case6"])
-def test_every_case_through_the_fmi3_fmus_gives_the_fmi2_csv_bytes(fmu_dir, tmp_path, case):
-    _same_csvs(fmu_dir, tmp_path, [case, "--no-plot"])
+def test_every_case_through_the_fmi3_fmus_gives_the_fmi2_csv_bytes(fmu_dir, tmp_path, case, algorithm):
+    _same_csvs(fmu_dir, tmp_path, [case, "--no-plot", "--algorithm", algorithm])
 
 
-@pytest.mark.parametrize("case", ["case1", "case4"])
-def test_the_jacobi_master_too(fmu_dir, tmp_path, case):
-    _same_csvs(fmu_dir, tmp_path, [case, "--no-plot", "--algorithm", "jacobi"])
+@pytest.mark.parametrize("variant", [["--estimator", "ekf"], ["--estimator", "eso"], ["--estimator", "truth"],
+                                     ["--plant", "3d"]], ids=["ekf", "eso", "truth", "plant-3d"])
+def test_the_variants_too(fmu_dir, tmp_path, variant):
+    """The estimators and the plant the cases do not put in the loop by default."""
+    _same_csvs(fmu_dir, tmp_path, ["case1", "--no-plot", "--stop-time", "5", *variant])
 
 
 def _same_csvs(fmu_dir, tmp_path, args, fmi3_args=("--fmi", "3")):
