@@ -277,3 +277,23 @@ def test_libcosim_is_refused_for_fmi3_with_a_message(fmu_dir, tmp_path):
                    "--out", str(tmp_path))
     assert done.returncode == 2
     assert "libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only" in done.stderr
+
+
+def test_instantiating_again_and_again_does_not_grow_sys_path(fmu3_dir, tmp_path):
+    """pythonfmu3 puts the resources folder in front of sys.path on every
+    instantiation; the adapter drops the duplicates (fmi3_slave._forget_duplicate_resources)."""
+    import sys
+
+    path = fmu3_dir / "CableAngleESO.fmu"
+    md = read_model_description(str(path))
+    unzipped = extract(str(path), unzipdir=str(tmp_path / "eso"))
+    lengths = []
+    for _ in range(5):
+        slave = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName="again")
+        slave.instantiate()
+        slave.fmi3FreeInstance(slave.component)
+        lengths.append(len(sys.path))
+    resources = str(tmp_path / "eso" / "resources")
+    assert sum(1 for entry in sys.path if entry.rstrip("/") == resources) == 1
+    assert lengths == lengths[:1] * 5
