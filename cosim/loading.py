@@ -10,15 +10,16 @@ import tempfile
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
 
 from cosim.archives import check_archive
 from cosim.errors import ConfigurationError, CosimError
 
 #: fmpy's name of this machine's binaries folder (binaries/<platform>)
 try:
-    from fmpy import platform as _PLATFORM
-except ImportError:  # pragma: no cover - every fmpy has it
-    _PLATFORM = "linux64"
+    from fmpy import platform as _PLATFORM, platform_tuple as _PLATFORM_FMI3
+except ImportError:  # pragma: no cover - every fmpy has them
+    _PLATFORM, _PLATFORM_FMI3 = "linux64", "x86_64-linux"
 
 
 class LoadError(CosimError):
@@ -97,9 +98,12 @@ class Component:
             raise ConfigurationError(f"{name}: cannot read {self.path}: {error}") from None
         if self.md.coSimulation is None:
             raise ConfigurationError(f"{name}: {self.path} is not a co-simulation FMU")
+        #: FMI 3.0 (fmpy's FMU3Slave, fmi3* calls) or 2.0
+        self.fmi3 = self.md.fmiVersion.startswith("3")
         self._check_binary()
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        # Arrays (FMI 3.0) are not wired or recorded: the systems connect scalars.
+        self.outputs = [v for v in self.md.modelVariables if v.causality == "output" and not _dimensions(v)]
         self.slave = None
         self.unzipdir = None
         #: the instance ended its last run terminated, so fmi2Reset may reuse it
@@ -111,7 +115,9 @@ class Component:
 
         from fmpy import sharedLibraryExtension
 
-        wanted = f"binaries/{_PLATFORM}/{self.md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+        # FMI 3.0 names the platform folder by architecture and system (x86_64-linux)
+        platform = _PLATFORM_FMI3 if self.fmi3 else _PLATFORM
+        wanted = f"binaries/{platform}/{self.md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
         with zipfile.ZipFile(self.path) as archive:
             names = archive.namelist()
         if wanted not in names:
@@ -128,6 +134,8 @@ class Component:
             return
         self.close()
         self.unzipdir = extracted(self.path)
+        if self.fmi3:
+            return self._load3(log)
         try:
             self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                    modelIdentifier=self.md.coSimulation.modelIdentifier,
@@ -152,6 +160,26 @@ class Component:
             self.slave = None
             raise LoadError(f"fmi2Instantiate of {self.path} returned NULL") from None
 
+    def _load3(self, log):
+        self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        _finalize_pythonfmu_early(self.slave.dll)
+        _LOGGERS[id(self)] = log
+        # FMI 3.0's logger has no instance name, and fmpy instantiates with a
+        # NULL instanceEnvironment: each instance gets a callback of its own.
+        key, name = id(self), self.name.encode()
+
+        def log_message(_env, status, category, message):
+            _dispatch_log(key, name, status, category, message)
+        self.slave.instantiate(loggingOn=True, logMessage=log_message)
+
+    def enter_initialization(self, start_time, stop_time):
+        if self.fmi3:
+            self.slave.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+        else:
+            self.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+            self.slave.enterInitializationMode()
+
     def set(self, names_values):
         """Set variables by name; values are grouped by FMI type."""
         groups = {}
@@ -161,7 +189,13 @@ class Component:
             groups[v.type][0].append(v.valueReference)
             groups[v.type][1].append(value)
         for kind, (vrs, values) in groups.items():
-            if kind == "Real":
+            if kind == "Float64":
+                self.slave.setFloat64(vrs, [float(x) for x in values])
+            elif kind in ("Int32", "Int64"):
+                getattr(self.slave, f"set{kind}")(vrs, [int(x) for x in values])
+            elif kind == "Boolean" and self.fmi3:
+                self.slave.setBoolean(vrs, [bool(x) for x in values])
+            elif kind == "Real":
                 self.slave.setReal(vrs, [float(x) for x in values])
             elif kind in ("Integer", "Enumeration"):
                 self.slave.setInteger(vrs, [int(x) for x in values])
@@ -182,8 +216,15 @@ class Component:
             try:
                 # fmi2FreeInstance only: fmpy's freeInstance() would also
                 # unload the library (see extracted).
-                self.slave.fmi2FreeInstance(self.slave.component)
+                if self.fmi3:
+                    self.slave.fmi3FreeInstance(self.slave.component)
+                else:
+                    self.slave.fmi2FreeInstance(self.slave.component)
             except Exception:
                 pass
             self.slave = None
         self.unzipdir = None
+
+
+def _dimensions(variable):
+    return getattr(variable, "dimensions", None) or []
