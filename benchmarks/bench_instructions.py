@@ -11,10 +11,13 @@ without start-up, imports and loading, for
   (b) the same system over the pure models (``cosim.inprocess.run_inprocess``);
 
 and the FMI layer's (a) - (b), and the ratios of this tree to the baseline.
-Python's string hashing is randomized per process, and dict and set layouts
-with it, which moves these counts by up to 20 % from one process to the next:
-each count is taken under several fixed ``PYTHONHASHSEED`` values and the
-median printed.  Wall-clock figures: benchmarks/bench_cosim.py.
+Python's string hashing and the addresses of objects are randomized per
+process, and dict and set layouts with them, which moved these counts by up
+to 20 % from one process to the next: each run has address randomization off
+(``setarch -R``) and a fixed ``PYTHONHASHSEED``, the median over several seeds
+is printed, and the two lengths are far apart (default 100 and 1100 steps),
+so that what start-up still varies (0.7 % of a 100-step run) is divided by
+1000 steps.  Wall-clock figures: benchmarks/bench_cosim.py.
 """
 import argparse
 import os
@@ -58,7 +61,8 @@ def count(root, variant, steps, where, hash_seed):
     program = Path(where) / "program.py"
     program.write_text(PROGRAM)
     env = dict(os.environ, PYTHONHASHSEED=str(hash_seed))
-    done = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
+    fixed = ["setarch", os.uname().machine, "-R"] if shutil.which("setarch") else []
+    done = subprocess.run([*fixed, "valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
                            str(program), str(root), variant, str(steps)], capture_output=True, text=True, env=env)
     found = re.search(r"Collected : (\d+)", done.stderr)
     if done.returncode != 0 or not found:
@@ -74,8 +78,8 @@ def per_step(root, variant, n1, n2, where, hash_seeds):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", help="a checkout of another commit, its FMUs built (python build_fmus.py there)")
-    parser.add_argument("--steps", nargs=2, type=int, default=(100, 400), metavar=("N1", "N2"),
-                        help="the two run lengths, in steps (default 100 400)")
+    parser.add_argument("--steps", nargs=2, type=int, default=(100, 1100), metavar=("N1", "N2"),
+                        help="the two run lengths, in steps (default 100 1100)")
     parser.add_argument("--hash-seeds", type=int, default=3, help="PYTHONHASHSEED values 0..N-1 (default 3)")
     args = parser.parse_args(argv)
     n1, n2 = args.steps
