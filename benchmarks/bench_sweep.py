@@ -64,7 +64,7 @@ def alone(runs, stop_time, reuse):
     """The same runs one after another through the master, in this process."""
     from cosim.cases import get_case
     from cosim.master import Master
-    from cosim.sweep import Sweep, Vary, _nested
+    from cosim.sweeps.spec import Sweep, Vary, nested
     from cosim.run import merge
     from cosim.system import PLANAR
 
@@ -75,7 +75,7 @@ def alone(runs, stop_time, reuse):
     Master(fmus, PLANAR.connections, PLANAR.order).run(stop_time, case.parameters)  # imports, unzipping
     start = time.perf_counter()
     for index in range(runs):
-        parameters = merge(case.parameters, _nested(plan.values(index)))
+        parameters = merge(case.parameters, nested(plan.values(index)))
         (master or Master(fmus, PLANAR.connections, PLANAR.order)).run(stop_time, parameters)
     if master is not None:
         master.close()

@@ -239,7 +239,7 @@ def _variant_names(kind):
 def add_run_options(parser):
     """The options that say what one run is: ``--set``, ``--swap``,
     ``--estimator``, ``--plant``, ``--algorithm``, ``--fmus``, ``--stop-time``
-    (shared with cosim/sweep.py)."""
+    (shared with the sweep, cosim/sweeps/cli.py)."""
     parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.NAME=VALUE",
                         help="override a parameter, e.g. --set plant.m_l=0.3 (repeatable)")
     parser.add_argument("--swap", action="append", default=[], metavar="INSTANCE=FMU",

@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import sweep as sweep_module
 from cosim.cases import GENERIC_METRICS, evaluate
 from cosim.results import read_csv
+from cosim.sweeps import cli as sweep_cli
+from cosim.sweeps import execution as sweep_execution
 
 ROOT = Path(__file__).resolve().parent.parent
 SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]
@@ -265,9 +266,9 @@ def test_a_bad_specification_exits_2_before_any_worker_starts(fmu_dir, tmp_path,
     def no_cluster(*_):
         raise AssertionError("a cluster was started")
 
-    monkeypatch.setattr(sweep_module, "start_client", no_cluster)
+    monkeypatch.setattr(sweep_execution, "start_client", no_cluster)
     out = tmp_path / "out"
-    status = sweep_module.main(["case1", *args, "--fmus", str(fmu_dir), "--out", str(out), "--no-progress"])
+    status = sweep_cli.main(["case1", *args, "--fmus", str(fmu_dir), "--out", str(out), "--no-progress"])
     captured = capsys.readouterr()
     assert status == 2
     assert captured.err.count("error:") == 1 and words in captured.err, captured.err
@@ -276,13 +277,13 @@ def test_a_bad_specification_exits_2_before_any_worker_starts(fmu_dir, tmp_path,
 
 
 def test_an_unknown_case_exits_2(fmu_dir, tmp_path, capsys):
-    assert sweep_module.main(["case9", "--fmus", str(fmu_dir), "--out", str(tmp_path / "o")]) == 2
+    assert sweep_cli.main(["case9", "--fmus", str(fmu_dir), "--out", str(tmp_path / "o")]) == 2
     assert "unknown case 'case9'" in capsys.readouterr().err
 
 
 def test_a_malformed_scheduler_address_exits_2_with_one_message(fmu_dir, tmp_path, capsys):
-    status = sweep_module.main(["case1", "--runs", "2", "--stop-time", "0.1", "--scheduler", "nonsense",
-                                "--fmus", str(fmu_dir), "--out", str(tmp_path / "o"), "--no-progress"])
+    status = sweep_cli.main(["case1", "--runs", "2", "--stop-time", "0.1", "--scheduler", "nonsense",
+                             "--fmus", str(fmu_dir), "--out", str(tmp_path / "o"), "--no-progress"])
     err = capsys.readouterr().err
     assert status == 2 and "Traceback" not in err
     assert err.strip().startswith("error: --scheduler nonsense: cannot connect (missing port number"), err

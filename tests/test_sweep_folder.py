@@ -14,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim import sweep as sweep_module
+from cosim.sweeps import execution as sweep_execution
+from cosim.sweeps import spec as sweep_spec
+from cosim.sweeps import worker as sweep_worker
 from helpers import DATA, build_test_fmu
 from test_sweep import ENV, ROOT, SWEEP, SPEC, N_RUNS, sweep, table
 
@@ -170,8 +172,8 @@ def test_a_server_that_is_not_a_scheduler_times_out_with_a_message(fmu_dir, tmp_
 
 def test_the_connect_timeout_has_a_documented_default():
     parser_help = subprocess.run([*SWEEP, "--help"], capture_output=True, text=True, env=ENV).stdout
-    assert f"(default {sweep_module.CONNECT_TIMEOUT:g} s)" in " ".join(parser_help.split())
-    assert sweep_module.CONNECT_TIMEOUT == 30.0
+    assert f"(default {sweep_execution.CONNECT_TIMEOUT:g} s)" in " ".join(parser_help.split())
+    assert sweep_execution.CONNECT_TIMEOUT == 30.0
 
 
 def test_a_run_that_kills_its_worker_is_a_failed_row_and_the_rest_complete(fmu_dir, tmp_path):
@@ -196,12 +198,12 @@ def test_a_workers_fmu_folder_is_private_and_not_a_predictable_name(tmp_path, mo
     import tempfile
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    monkeypatch.setattr(sweep_module, "_FILES", {})
-    monkeypatch.setattr(sweep_module, "_WORKER_FOLDER", [])
+    monkeypatch.setattr(sweep_worker, "_FILES", {})
+    monkeypatch.setattr(sweep_worker, "_WORKER_FOLDER", [])
     victim = tmp_path / "victim"
     victim.mkdir()
     (tmp_path / f"cosim_sweep_{os.getpid()}").symlink_to(victim)
-    path = sweep_module._fmu_file("ab" * 32, b"fmu bytes")
+    path = sweep_worker._fmu_file("ab" * 32, b"fmu bytes")
     assert path.read_bytes() == b"fmu bytes"
     assert path.parent.parent == tmp_path and path.parent.name != f"cosim_sweep_{os.getpid()}"
     assert (path.parent.stat().st_mode & 0o777) == 0o700
@@ -211,9 +213,9 @@ def test_a_workers_fmu_folder_is_private_and_not_a_predictable_name(tmp_path, mo
 def test_a_runs_grid_point_comes_from_its_index():
     """A 10^7-point grid: a run's values cost microseconds, not the grid's
     list, and equal the list's points."""
-    grid = sweep_module.parse_vary("plant.phi_l_0=grid:-0.5:0.5:10000000")
-    small = sweep_module.parse_vary("plant.m_l=grid:0.3:0.7:5")
-    runs = sweep_module.Sweep([grid, small], 0, 1, [])
+    grid = sweep_spec.parse_vary("plant.phi_l_0=grid:-0.5:0.5:10000000")
+    small = sweep_spec.parse_vary("plant.m_l=grid:0.3:0.7:5")
+    runs = sweep_spec.Sweep([grid, small], 0, 1, [])
     started = time.perf_counter()
     values = [runs.values(i) for i in (0, 7, 49_999_999)]
     assert time.perf_counter() - started < 0.05

@@ -1,0 +1,106 @@
+"""Monte Carlo and parameter sweeps over a case, on Dask distributed:
+``python cosim/sweep.py case1 --runs 1000 --vary plant.m_l=uniform:0.3:0.7``.
+
+Each run is the case through the project's master with some parameters
+varied: ``--vary INSTANCE.NAME=SPEC`` with SPEC one of ``uniform:a:b``,
+``normal:mean:std``, ``choice:v1,v2,...`` (random, drawn per run) and
+``grid:a:b:n`` (grids combine as a full factorial; each grid point gets
+``--runs`` random runs, default 1 with grids).  Unless varied explicitly,
+every Integer parameter named ``noise_seed`` gets its own value per run,
+derived from ``--seed`` and the run's index, so that the sweep is one
+reproducible object.  ``--set``, ``--swap``, ``--estimator``, ``--plant``,
+``--algorithm``, ``--stop-time`` and ``--fmus`` mean what they mean in run.py.
+
+Writes into ``--out`` (default ``results/sweep-<case>/``): ``runs.csv`` (one
+row per run, in index order: the varied values, the seeds, every metric of
+the case, whether each bound holds, the wall time and the error of a failed
+run), ``sweep.png``, ``sweep.json`` (the sweep's definition, for
+``--resume``), ``journal.jsonl`` (each result as it arrived) and, with
+``--save-series``, ``series.h5`` (each run's recorded outputs).  Prints the
+share of runs that meet every bound and each bound, and the worst run of
+each metric with the ``python cosim/run.py`` command that reproduces it.
+
+Runs go to a local cluster of ``--workers`` processes (default: the CPUs) or
+to an existing cluster (``--scheduler tcp://host:8786``).  The FMU files reach
+the workers as bytes through the cluster, cached per worker process by their
+SHA-256; each worker process loads each FMU once and resets its instances
+between runs (the master's ``reuse_instances``).  Exit status: 0 when every
+run was done (failed runs included), 1 when interrupted or when a file could
+not be written (runs.csv and the journal then hold whole rows of the runs
+done), 2 for a bad sweep specification or a folder this command may not use
+(another sweep's, a sweep without --resume or --overwrite, a --resume that
+is not the sweep's), before anything in the folder is touched.  See the
+README's "Exit statuses".
+"""
+import argparse
+import sys
+import time
+
+from cosim.files import WriteError
+from cosim.master import ConfigurationError
+from cosim.results import OutputError
+from cosim.run import add_run_options
+from cosim.ssp import SSPError
+from cosim.sweeps.execution import CONNECT_TIMEOUT, execute
+from cosim.sweeps.plan import plan
+from cosim.sweeps.report import plot, summarize
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("case", help="a case of cosim/cases.py")
+    parser.add_argument("--runs", type=int, default=None,
+                        help="random runs (per grid point, with grids); default 1 with grids")
+    parser.add_argument("--vary", action="append", default=[], metavar="INSTANCE.NAME=SPEC",
+                        help="uniform:a:b, normal:mean:std, choice:v1,v2,... or grid:a:b:n (repeatable)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the draws and of the runs' noise seeds (default 0)")
+    add_run_options(parser)
+    parser.add_argument("--out", default=None, help="output folder (default: results/sweep-<case>)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes of the local cluster (default: the CPUs)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="use an existing Dask cluster, e.g. tcp://head-node:8786")
+    parser.add_argument("--save-series", action="store_true", help="keep each run's recorded outputs in series.h5")
+    parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
+                        help="with --save-series: the outputs to keep (default: every output)")
+    parser.add_argument("--resume", action="store_true",
+                        help="do only the runs missing from --out (the same command: checked against its sweep.json)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="start again in an --out that holds a sweep (otherwise refused)")
+    parser.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT, metavar="SECONDS",
+                        help=f"how long to wait for --scheduler to answer (default {CONNECT_TIMEOUT:g} s)")
+    parser.add_argument("--no-plot", action="store_true", help="no sweep.png")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    """The command: its exit status (0, 1 or 2, as the module's docstring says)."""
+    args = parse_args(argv)
+    try:
+        p = plan(args)
+    except (ConfigurationError, SSPError, KeyError, OutputError) as error:
+        print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    try:
+        complete = execute(args, p)
+    except ConfigurationError as error:
+        print(f"error: {error.args[0]}", file=sys.stderr)
+        return 2
+    except WriteError as error:  # a full disk: runs.csv and the journal hold whole rows of the runs done
+        print(f"error: {error}; {p.out / 'runs.csv'} holds the runs completed before it, and the same "
+              "command with --resume does the rest once there is room", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: {p.out / 'runs.csv'} holds the completed runs; the same command with --resume "
+              "does the rest", file=sys.stderr)
+        return 1
+    print(summarize(args, p))
+    print(f"wall time {time.perf_counter() - start:.1f} s")
+    if not args.no_plot:
+        try:
+            print(f"wrote {plot(p)}")
+        except WriteError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 1
+    return 0 if complete else 1

@@ -1,0 +1,112 @@
+"""What the sweep prints and draws from runs.csv: the share of runs that
+meet each bound, the worst run of each metric with the run.py command that
+reproduces it, and sweep.png."""
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from cosim.files import atomic_path
+from cosim.run import add_run_options
+from cosim.sweeps.plan import Plan
+from cosim.sweeps.store import cell_text, read_table
+
+
+def summarize(args, p: Plan):
+    """The lines the sweep prints at its end, from runs.csv."""
+    header, rows = read_table(p.out / "runs.csv")
+    sweep, metrics = p.sweep, p.metrics
+    lines = [f"{p.case.title}: {len(rows)} of {sweep.size} runs in {p.out / 'runs.csv'}"]
+    if not rows:
+        return "\n".join(lines)
+    failed = sum(1 for r in rows if r[-1])
+    all_ok = sum(1 for r in rows if r[header.index("all ok")] == "true")
+    lines.append(f"meet every bound: {all_ok}/{len(rows)} ({100 * all_ok / len(rows):.1f} %); failed runs: {failed}")
+    for metric in metrics:
+        column = header.index(metric.label)
+        values = np.array([float(r[column]) for r in rows])
+        if metric.bound is not None:
+            ok = sum(1 for r in rows if r[header.index(f"ok: {metric.label}")] == "true")
+            lines.append(f"  {metric.label} {metric.bound_text} {metric.unit}: {ok}/{len(rows)} "
+                         f"({100 * ok / len(rows):.1f} %)")
+        finite = np.isfinite(values)
+        if not finite.any():
+            continue
+        worst = (np.nanargmin if metric.op == ">=" and metric.bound is not None else np.nanargmax)(
+            np.where(finite, values, np.nan))
+        index = int(rows[worst][0])
+        lines.append(f"  worst {metric.label}: {float(values[worst])!r} {metric.unit} (run {index}): "
+                     f"{reproduce_command(args, sweep.values(index))}")
+    return "\n".join(lines)
+
+
+def plot(p: Plan):
+    """sweep.png from runs.csv: each metric's histogram, and against each varied value; its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    header, rows = read_table(p.out / "runs.csv")
+    sweep, metrics = p.sweep, p.metrics
+    varied = [v.target for v in sweep.varies] or sweep.seed_targets[:1]
+    columns = {name: np.array([float(r[header.index(name)]) for r in rows]) for name in [m.label for m in metrics] + varied}
+    fig, axes = plt.subplots(len(metrics), 1 + len(varied), figsize=(4 * (1 + len(varied)), 2.6 * len(metrics)),
+                             squeeze=False)
+    for i, metric in enumerate(metrics):
+        values = columns[metric.label]
+        finite = values[np.isfinite(values)]
+        ax = axes[i, 0]
+        if len(finite):
+            ax.hist(finite, bins=min(50, max(5, len(finite) // 5)), color="tab:blue")
+        if metric.bound is not None:
+            ax.axvline(metric.bound, color="tab:red", linestyle="--", label=f"bound {metric.bound_text}")
+            ax.legend(fontsize=7)
+        ax.set_xlabel(f"{metric.label} ({metric.unit})" if metric.unit else metric.label, fontsize=8)
+        ax.set_ylabel("runs", fontsize=8)
+        for j, name in enumerate(varied, start=1):
+            ax = axes[i, j]
+            ax.plot(columns[name], values, ".", markersize=3)
+            if metric.bound is not None:
+                ax.axhline(metric.bound, color="tab:red", linestyle="--")
+            ax.set_xlabel(name, fontsize=8)
+            ax.set_ylabel(metric.label, fontsize=8)
+    fig.suptitle(f"{p.case.title}: {len(rows)} runs", fontsize=10)
+    fig.tight_layout()
+    path = p.out / "sweep.png"
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
+    finally:
+        plt.close(fig)
+    return path
+
+
+def reproduce_command(args, values):
+    """The run.py command line of one run of the sweep."""
+    parts = ["python", "cosim/run.py", args.case]
+    for item in args.set:
+        parts += ["--set", item]
+    for target, value in values.items():
+        parts += ["--set", f"{target}={cell_text(value)}"]
+    if args.stop_time is not None:
+        parts += ["--stop-time", repr(args.stop_time)]
+    if args.estimator:
+        parts += ["--estimator", args.estimator]
+    if args.plant:
+        parts += ["--plant", args.plant]
+    if args.algorithm != "gauss-seidel":
+        parts += ["--algorithm", args.algorithm]
+    for item in args.swap:
+        parts += ["--swap", item]
+    if Path(args.fmus).resolve() != Path(add_run_defaults()["fmus"]).resolve():
+        parts += ["--fmus", args.fmus]
+    return " ".join(parts)
+
+
+def add_run_defaults():
+    """run.py's defaults, to leave out of the command the options left at them."""
+    parser = argparse.ArgumentParser()
+    add_run_options(parser)
+    return vars(parser.parse_args([]))
+
