@@ -64,9 +64,10 @@ def test_errors_are_the_scripts(command, args):
     ours = call(QUADPAYLOAD, command, *args)
     script = call([sys.executable, *SCRIPTS[command]], *args)
     assert ours.returncode == script.returncode == 2
-    # argparse's own errors start with the program's name
-    assert ours.stderr.replace(f"quadpayload {command}", "PROG") == \
-        script.stderr.replace(Path(SCRIPTS[command][0]).name, "PROG")
+    # argparse's own errors start with the program's name, and its usage
+    # lines wrap at another column when the name is longer: compare the words
+    assert ours.stderr.replace(f"quadpayload {command}", "PROG").split() == \
+        script.stderr.replace(Path(SCRIPTS[command][0]).name, "PROG").split()
     assert ours.stderr.strip()
 
 
