@@ -126,13 +126,15 @@ class Runner:
                             ins[port] = current[source]
                     if before is not None:
                         before(name, models, current)
-                    for port in reals:
-                        if not isfinite(ins[port]):
-                            self._step(name, models, t, h, ins, current)  # reports the bad input
                     try:
+                        for port in reals:
+                            if not isfinite(ins[port]):
+                                check_input_values(self.classes[name], ins, t)  # raises, naming the input
                         outputs = model.step(t, h, dict(ins))
                     except ModelInputError as failure:
-                        self._fail(name, f"at t = {t:.6g} s", f"{failure} (step from t = {t:.6g} s)")
+                        text = str(failure)  # an input's message already says where the step starts
+                        self._fail(name, f"at t = {t:.6g} s",
+                                   text if text.startswith("input ") else f"{text} (step from t = {t:.6g} s)")
                     finally:
                         if "_messages" in model.__dict__:
                             self._collect(name, model)
@@ -192,20 +194,6 @@ class Runner:
     def _write(self, name, inputs, wires, values):
         for port, source in wires:
             inputs[port] = values[source]
-
-    def _step(self, name, models, t, h, inputs, current):
-        model = models[name]
-        if self._before is not None:
-            self._before(name, models, current)
-        try:
-            check_input_values(self.classes[name], inputs, t)
-            outputs = model.step(t, h, dict(inputs))
-        except ModelInputError as error:
-            text = str(error)
-            self._fail(name, f"at t = {t:.6g} s", text if text.startswith("input ") else f"{text} (step from t = {t:.6g} s)")
-        finally:
-            self._collect(name, model)
-        self._read(name, outputs, current)
 
     def _read(self, name, outputs, current):
         for key, port, cast in self._outputs[name]:

@@ -109,3 +109,15 @@ def test_run_py_master_python_refuses_a_foreign_fmu_by_name(fmu_dir, tmp_path):
     assert done.returncode == 2, (done.returncode, done.stderr)
     assert "TheirFilter" in done.stderr and "--master fmpy" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_a_non_finite_input_stops_the_runner_with_the_fmus_message(fmu_dir):
+    """A NaN set on an unconnected input (the plant's wind): the runner
+    stops in the first step with the FMU's message, after the same rows."""
+    fmus = PLANAR.fmu_paths(fmu_dir)
+    parameters = {"plant": {"wind_x": float("nan")}}
+    fmu_run = Master(fmus, PLANAR.wiring(), PLANAR.order).run(1.0, parameters)
+    model_run = Runner(fmus, PLANAR.wiring(), PLANAR.order).run(1.0, parameters)
+    assert fmu_run.error and "input wind_x must be finite" in fmu_run.error
+    assert model_run.error == fmu_run.error
+    assert np.array_equal(model_run.data, fmu_run.data) and len(fmu_run.data) == 1
