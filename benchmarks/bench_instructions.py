@@ -9,8 +9,12 @@ without start-up, imports and loading, for
 
   (a) the fmpy master over the three FMUs (``cosim.master.Master``);
   (b) the same system over the pure models (``cosim.inprocess.run_inprocess``);
+  (e) the same master over three trivial pythonfmu FMUs with our FMUs'
+      variables and a do_step that does nothing (built once per tree, as
+      benchmarks/bench_cosim.py builds them): the floor of the FMI stack;
 
-and the FMI layer's (a) - (b), and the ratios of this tree to the baseline.
+and the FMI layer's (a) - (b), its ratio to the floor ((a) - (b)) / (e), and
+the ratios of this tree to the baseline.
 Python's string hashing and the addresses of objects are randomized per
 process, and dict and set layouts with them, which moved these counts by up
 to 20 % from one process to the next: each run has address randomization off
@@ -35,14 +39,16 @@ ROOT = Path(__file__).resolve().parent.parent
 #: what each timed process runs: ``root variant steps``
 PROGRAM = '''
 import sys
-root, variant, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
-sys.path.insert(0, root)
+root, variant, n, trivial = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]
+from pathlib import Path
 from cosim.cases import get_case
 from cosim.system import PLANAR
 case = get_case("case2")
-if variant == "a":
+if variant in ("a", "e"):
     from cosim.master import Master
-    result = Master(PLANAR.fmu_paths(root + "/build/fmus"), PLANAR.wiring(), PLANAR.order).run(n * 0.01, case.parameters)
+    fmus = (PLANAR.fmu_paths(root + "/build/fmus") if variant == "a" else
+            {name: Path(trivial) / ("Trivial" + file) for name, file in PLANAR.fmus.items()})
+    result = Master(fmus, PLANAR.wiring(), PLANAR.order).run(n * 0.01, case.parameters)
     assert result.error is None, result.error
 else:
     from cosim.inprocess import run_inprocess
@@ -56,23 +62,44 @@ def python_binary():
     return str(candidate if candidate.is_file() else Path(sys.executable).resolve())
 
 
-def count(root, variant, steps, where, hash_seed):
+def tree_environment(root, **variables):
+    """The environment of a process that imports ``root``'s code (the tree
+    measured need not be the installed one): PYTHONPATH comes before the
+    installed packages."""
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(Path(root) / "benchmarks")]), **variables)
+
+
+def count(root, variant, steps, where, hash_seed, trivial):
     out = Path(where) / f"cg_{variant}_{steps}_{os.getpid()}"
     program = Path(where) / "program.py"
     program.write_text(PROGRAM)
-    env = dict(os.environ, PYTHONHASHSEED=str(hash_seed))
+    env = tree_environment(root, PYTHONHASHSEED=str(hash_seed))
     fixed = ["setarch", os.uname().machine, "-R"] if shutil.which("setarch") else []
     done = subprocess.run([*fixed, "valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
-                           str(program), str(root), variant, str(steps)], capture_output=True, text=True, env=env)
+                           str(program), str(root), variant, str(steps), str(trivial)], capture_output=True, text=True, env=env)
     found = re.search(r"Collected : (\d+)", done.stderr)
     if done.returncode != 0 or not found:
         raise SystemExit(f"callgrind failed on {root} ({variant}, {steps} steps):\n{done.stderr[-2000:]}")
     return int(found.group(1))
 
 
-def per_step(root, variant, n1, n2, where, hash_seeds):
-    return statistics.median((count(root, variant, n2, where, seed) - count(root, variant, n1, where, seed)) / (n2 - n1)
-                             for seed in hash_seeds)
+def per_step(root, variant, n1, n2, where, hash_seeds, trivial=""):
+    return statistics.median((count(root, variant, n2, where, seed, trivial)
+                              - count(root, variant, n1, where, seed, trivial)) / (n2 - n1) for seed in hash_seeds)
+
+
+def build_trivial(root, where):
+    """The trivial FMUs of (e) for this tree's FMUs and contract layer, built
+    by this tree's own bench_cosim in a child process (the tree need not be
+    the installed one)."""
+    out = Path(where) / f"trivial_{abs(hash(str(root)))}"
+    out.mkdir()
+    code = "import sys, bench_cosim; bench_cosim.build_trivial_fmus(sys.argv[1])"
+    done = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True,
+                          env=tree_environment(root))
+    if done.returncode != 0:
+        raise SystemExit(f"building the trivial FMUs of {root} failed:\n{done.stderr[-2000:]}")
+    return out
 
 
 def main(argv=None):
@@ -99,13 +126,14 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="bench_instructions_") as where:
         for label, root in trees.items():
             seeds = range(args.hash_seeds)
-            a, b = per_step(root, "a", n1, n2, where, seeds), per_step(root, "b", n1, n2, where, seeds)
-            figures[label] = (a, b, a - b)
+            trivial = build_trivial(root, where)
+            a, b, e = (per_step(root, variant, n1, n2, where, seeds, trivial) for variant in "abe")
+            figures[label] = (a, b, a - b, e, (a - b) / e)
     print(f"instructions per step of case 2 (callgrind, ({n2} steps) - ({n1} steps), median over "
           f"PYTHONHASHSEED 0..{args.hash_seeds - 1})")
-    print(f"{'':12}{'(a) master':>14}{'(b) models':>14}{'(a)-(b) FMI':>14}")
-    for label, (a, b, fmi) in figures.items():
-        print(f"{label:12}{a:14,.0f}{b:14,.0f}{fmi:14,.0f}")
+    print(f"{'':12}{'(a) master':>14}{'(b) models':>14}{'(a)-(b) FMI':>14}{'(e) floor':>14}{'(a-b)/(e)':>14}")
+    for label, (a, b, fmi, e, ratio) in figures.items():
+        print(f"{label:12}{a:14,.0f}{b:14,.0f}{fmi:14,.0f}{e:14,.0f}{ratio:14.3f}")
     if "baseline" in figures:
         ratios = [x / y for x, y in zip(figures["this tree"], figures["baseline"])]
         print(f"{'ratio':12}" + "".join(f"{r:14.3f}" for r in ratios))

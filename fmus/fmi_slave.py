@@ -31,6 +31,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from .checks import ModelInputError
+from . import exchange
 from .component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
 from .fmu_state import state_from_bytes, state_to_bytes
 from .ports import UNITS, Port
@@ -41,7 +42,9 @@ from .ports import UNITS, Port
 #: and the variables' getters and setters close over the instance, so both
 #: stay the instance's own; everything else the slave and its model own is
 #: the FMU state.
-_NOT_STATE = frozenset({"vars", "log_queue"})
+#: ``_exchange`` is the contract layer's C memory of this instance (its
+#: values are copied into the attributes before a state is saved).
+_NOT_STATE = frozenset({"vars", "log_queue", "_exchange"})
 
 #: What of pythonfmu a slave's state holds (its default experiment, enums).
 _LIBRARY_MODULES = ("pythonfmu.default_experiment", "pythonfmu.enums")
@@ -114,6 +117,7 @@ class ComponentSlave(Fmi2Slave):
                        for kind, cls in _TYPES.items()}
         self._error = None
         self.model = None
+        self._exchange = None
 
     # -- FMI calls ----------------------------------------------------------------
     # No exception may leave these methods: pythonfmu turns one into fmi2Fatal
@@ -141,19 +145,37 @@ class ComponentSlave(Fmi2Slave):
             self._fail(f"internal error during initialization: {error!r}\n{traceback.format_exc()}")
         finally:
             self._pass_on_messages()
+            self._attach()
+
+    def _attach(self):
+        """From here on the inputs and outputs live in the contract layer's
+        exchange (fmus/exchange.py), if there is one."""
+        try:
+            self._exchange = exchange.attach(self.resources, type(self).__name__, [
+                (v.name, type(v).__name__, v.causality.name, vr) for vr, v in self.vars.items()])
+            if self._exchange is not None:
+                self._exchange.store(self.__dict__)
+        except Exception as error:
+            self._exchange = None
+            self.log(f"internal error attaching to the contract layer: {error!r}", Fmi2Status.error)
 
     def do_step(self, current_time, step_size):
         if self._error is not None:
             self.log(f"cannot step: {self._error}", Fmi2Status.error)
             return False
-        inputs = self._inputs_now()
+        shared = self._exchange if self._exchange is not None and self._exchange.attached else None
+        inputs = self._inputs_now() if shared is None else shared.inputs()
         try:
             check_input_values(self.COMPONENT, inputs, current_time)
         except ModelInputError as error:
             self.log(str(error), Fmi2Status.error)
             return False
         try:
-            self._publish(self.model.step(current_time, step_size, inputs))
+            outputs = self.model.step(current_time, step_size, inputs)
+            if shared is None:
+                self._publish(outputs)
+            else:
+                shared.publish(outputs)
         except ModelInputError as error:
             self._fail(f"{error} (step from t = {current_time:.6g} s)")
             return False
@@ -183,9 +205,14 @@ class ComponentSlave(Fmi2Slave):
         (ecos 0.7.2 does) still sees that the results are not valid."""
         self._error = message
         self.log(message, Fmi2Status.error)
+        shared = self._exchange if self._exchange is not None and self._exchange.attached else None
+        if shared is not None:
+            shared.load(self.__dict__)
         for port in self.PORTS:
             if port.causality == "output" and port.type == "Real":
                 setattr(self, port.name, math.nan)
+        if shared is not None:
+            shared.store(self.__dict__)
 
     # -- values and FMU state ---------------------------------------------------
     # The contract layer (fmus/native/contract.c) lets through only known value
@@ -244,8 +271,11 @@ class ComponentSlave(Fmi2Slave):
         """The whole state: every attribute of the slave and, through them,
         of its model (integrator, cable mode, filter, noise generators, command
         filters, estimates), copied so that later steps do not change it."""
-        return self._guarded("fmi2GetFMUstate", lambda: copy.deepcopy(
-            {k: v for k, v in self.__dict__.items() if k not in _NOT_STATE}), None)
+        def save():
+            if self._exchange is not None and self._exchange.attached:
+                self._exchange.load(self.__dict__)
+            return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in _NOT_STATE})
+        return self._guarded("fmi2GetFMUstate", save, None)
 
     def _set_fmu_state(self, state):
         def restore():
@@ -254,6 +284,9 @@ class ComponentSlave(Fmi2Slave):
             for name in [k for k in self.__dict__ if k not in _NOT_STATE and k not in state]:
                 del self.__dict__[name]  # made after the state was saved (the model, at initialization)
             self.__dict__.update(copy.deepcopy(state))
+            if self._exchange is not None:
+                # the layer detaches if the state is from before initialization ended
+                self._exchange.store(self.__dict__)
         self._guarded("fmi2SetFMUstate", restore, None)
 
     @staticmethod

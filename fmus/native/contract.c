@@ -29,6 +29,9 @@
  *   - moves to the error state whenever it returns fmi2Error, from which
  *     only getters (for diagnosis), FMU state functions, fmi2Reset and
  *     fmi2FreeInstance are accepted;
+ *   - holds the inputs and outputs of a Python component in C once its
+ *     slave has attached to them (see "The exchange" below), so that the
+ *     host's fmi2Set* and fmi2Get* of a step do not enter Python at all;
  *   - wraps the inner FMU state with its own (the state machine's state and
  *     clock), keeps the list of the states it handed out so that a pointer it
  *     did not make is refused rather than followed, and frames serialized
@@ -60,6 +63,7 @@ typedef struct {
     Causality causality;
     Variability variability;
     const char *name;
+    int slot; /* its place in the exchange's block (see below); -1: not exchanged */
 } ContractVariable;
 
 /* CONTRACT_IDENTIFIER, CONTRACT_GUID, CONTRACT_INNER_SUFFIX, CONTRACT_RUNS_PYTHON, CONTRACT_ERRORS_FROM_LOG,
@@ -137,9 +141,28 @@ typedef struct {
     char *category, *text;
 } Held;
 
+/* The exchange: once the Python slave of a component has attached
+   (fmus/fmi_slave.py, at the end of its initialization), the values of its
+   inputs and outputs live here.  A set of an input writes its block, a get of
+   an input or output reads it, without a call into Python; the slave's
+   do_step reads the inputs from the blocks and writes the outputs into them,
+   and its FMU-state, error and reset paths keep them and its own attributes
+   equal.  Slots are assigned in table order by build_fmus.contract_table;
+   Integers and Booleans share the int blocks (both are C ints in FMI 2.0).
+   `attached` is 0 until the slave attaches and again after fmi2Reset or the
+   restoring of a state from before initialization ended: the slave reads it
+   before every step, so both sides always agree on where the values are. */
+#define AT_LEAST_1(n) ((n) > 0 ? (n) : 1)
+typedef struct {
+    int attached;
+    double real_in[AT_LEAST_1(CONTRACT_N_REAL_IN)], real_out[AT_LEAST_1(CONTRACT_N_REAL_OUT)];
+    int int_in[AT_LEAST_1(CONTRACT_N_INT_IN)], int_out[AT_LEAST_1(CONTRACT_N_INT_OUT)];
+} Exchange;
+
 typedef struct {
     void *lib;
     fmi2Component inner;
+    Exchange exchange;
     const char *name;
     fmi2CallbackFunctions host; /* the importer's callbacks */
     fmi2CallbackFunctions mine; /* what the inner library gets */
@@ -374,6 +397,10 @@ static int settable(Instance *s, const char *function, VariableType type, const 
     return 1;
 }
 
+/* The instance whose fmi2ExitInitializationMode is running on this thread:
+   the only one its slave can attach to. */
+static __thread Instance *initializing;
+
 /* -- instantiation -------------------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -506,7 +533,10 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     BEGIN(MASK_ExitInitializationMode, "fmi2ExitInitializationMode")
-    fmi2Status status = judged(s, s->ExitInitializationMode(s->inner));
+    initializing = s;
+    fmi2Status status = s->ExitInitializationMode(s->inner);
+    initializing = NULL;
+    status = judged(s, status);
     if (status <= fmi2Warning) {
         s->state = STEP_COMPLETE;
         s->next_time = s->start_time;
@@ -523,6 +553,7 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(MASK_Reset, "fmi2Reset")
+    s->exchange.attached = 0; /* the slave is back to its attributes, set before initialization */
     fmi2Status status = judged(s, s->Reset(s->inner));
     if (status <= fmi2Warning) {
         s->state = INSTANTIATED;
@@ -542,12 +573,49 @@ static int has_values(Instance *s, const char *function) {
     return 0;
 }
 
+/* With the exchange attached, exchanged variables are read and written in
+   their blocks; the others (parameters) are forwarded one by one. */
+#define EXCHANGED(Name, T, type, block, store)                                                                \
+    static fmi2Status exchanged_get##Name(Instance *s, const fmi2ValueReference vr[], size_t n, T value[]) {  \
+        fmi2Status worst = fmi2OK;                                                                          \
+        for (size_t i = 0; i < n; i++) {                                                                    \
+            const ContractVariable *v = find_variable(type, vr[i]);                                         \
+            if (v->slot >= 0) {                                                                             \
+                value[i] = v->causality == C_INPUT ? s->exchange.block##_in[v->slot] : s->exchange.block##_out[v->slot]; \
+                continue;                                                                                   \
+            }                                                                                               \
+            fmi2Status status = judged(s, s->Get##Name(s->inner, &vr[i], 1, &value[i]));                     \
+            if (status > worst) worst = status;                                                             \
+            if (status >= fmi2Error) return status;                                                         \
+        }                                                                                                   \
+        return worst;                                                                                       \
+    }                                                                                                       \
+    static fmi2Status exchanged_set##Name(Instance *s, const fmi2ValueReference vr[], size_t n, const T value[]) { \
+        fmi2Status worst = fmi2OK;                                                                          \
+        for (size_t i = 0; i < n; i++) {                                                                    \
+            const ContractVariable *v = find_variable(type, vr[i]);                                         \
+            if (v->slot >= 0 && v->causality == C_INPUT) {                                                  \
+                s->exchange.block##_in[v->slot] = store;                                                    \
+                continue;                                                                                   \
+            }                                                                                               \
+            fmi2Status status = judged(s, s->Set##Name(s->inner, &vr[i], 1, &value[i]));                     \
+            if (status > worst) worst = status;                                                             \
+            if (status >= fmi2Error) return status;                                                         \
+        }                                                                                                   \
+        return worst;                                                                                       \
+    }
+
+EXCHANGED(Real, fmi2Real, T_REAL, real, value[i])
+EXCHANGED(Integer, fmi2Integer, T_INTEGER, int, value[i])
+EXCHANGED(Boolean, fmi2Boolean, T_BOOLEAN, int, value[i] ? fmi2True : fmi2False)
+
 #define GETTER(Name, T, type)                                                                         \
     fmi2Status fmi2Get##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, T value[]) { \
         BEGIN(MASK_Get, "fmi2Get" #Name)                                                              \
         if (!has_values(s, "fmi2Get" #Name)) return fmi2Error;                                       \
         if (!known(s, "fmi2Get" #Name, type, vr, nvr, value)) return fmi2Error;                      \
         if (nvr == 0) return fmi2OK;                                                                  \
+        if (s->exchange.attached) return exchanged_get##Name(s, vr, nvr, value);                      \
         return judged(s, s->Get##Name(s->inner, vr, nvr, value));                                     \
     }
 
@@ -557,16 +625,54 @@ static int has_values(Instance *s, const char *function) {
         if (!known(s, "fmi2Set" #Name, type, vr, nvr, value)) return fmi2Error;                            \
         if (!settable(s, "fmi2Set" #Name, type, vr, nvr)) return fmi2Error;                                \
         if (nvr == 0) return fmi2OK;                                                                        \
+        if (s->exchange.attached) return exchanged_set##Name(s, vr, nvr, value);                            \
         return judged(s, s->Set##Name(s->inner, vr, nvr, value));                                           \
     }
 
 GETTER(Real, fmi2Real, T_REAL)
 GETTER(Integer, fmi2Integer, T_INTEGER)
 GETTER(Boolean, fmi2Boolean, T_BOOLEAN)
-GETTER(String, fmi2String, T_STRING)
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    BEGIN(MASK_Get, "fmi2GetString")
+    if (!has_values(s, "fmi2GetString")) return fmi2Error;
+    if (!known(s, "fmi2GetString", T_STRING, vr, nvr, value)) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    return judged(s, s->GetString(s->inner, vr, nvr, value)); /* Strings are never exchanged */
+}
+
 SETTER(Real, fmi2Real, T_REAL)
 SETTER(Integer, fmi2Integer, T_INTEGER)
 SETTER(Boolean, fmi2Boolean, T_BOOLEAN)
+
+/* -- the exchange, from the Python slave's side (fmus/fmi_slave.py, through ctypes) ----------- */
+
+/* The exchange of the instance being initialized, attached from now on;
+   NULL outside fmi2ExitInitializationMode (or in a layer without Python). */
+void *quadpayload_exchange_attach(void) {
+    if (!CONTRACT_RUNS_PYTHON || !initializing) return NULL;
+    initializing->exchange.attached = 1;
+    return &initializing->exchange;
+}
+
+/* Where a block of an exchange is: 0 real inputs, 1 real outputs, 2 int inputs, 3 int outputs. */
+void *quadpayload_exchange_block(void *exchange, int block) {
+    Exchange *e = (Exchange *)exchange;
+    switch (block) {
+    case 0: return e->real_in;
+    case 1: return e->real_out;
+    case 2: return e->int_in;
+    case 3: return e->int_out;
+    default: return NULL;
+    }
+}
+
+/* The slot of a variable (type 0 Real, 1 Integer, 2 Boolean), -1 if it has none. */
+int quadpayload_exchange_slot(int type, unsigned vr) {
+    if (type < T_REAL || type > T_BOOLEAN) return -1;
+    const ContractVariable *v = find_variable((VariableType)type, vr);
+    return v ? v->slot : -1;
+}
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     BEGIN(MASK_Set, "fmi2SetString")
@@ -743,6 +849,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
                               "fmi2DeSerializeFMUstate)");
     fmi2Status status = judged(s, s->SetFMUstate(s->inner, saved->inner));
     if (status <= fmi2Warning) {
+        /* A state from before the end of initialization: inputs are set in the slave's attributes again. */
+        if (saved->state & (INSTANTIATED | INITIALIZATION_MODE)) s->exchange.attached = 0;
         s->state = saved->state;
         s->start_time = saved->start_time;
         s->next_time = saved->next_time;
