@@ -27,6 +27,7 @@ bound) with: ``taut_f(y)``, ``tension(y, dy)``, ``slack_f(z)``,
 ``join(z, V_Q, V_l)`` and the masses ``m_Q``, ``m_l`` and length ``l``.
 """
 import math
+import operator
 from typing import NamedTuple
 
 from .checks import ModelInputError, Parameter, check_parameters, check_range
@@ -74,6 +75,8 @@ def check_initial_values(values, units):
 #: TENSION_LIMIT times the payload's weight is a numerical blow-up, not a
 #: load any cable carries.
 POSITION_LIMIT = 10_000.0  # m
+#: below this fraction of a limit a state is inside it, whatever the rounding
+_NEAR = 1.0 - 1e-9
 TENSION_LIMIT = 1000.0  # payload weights
 
 
@@ -411,6 +414,10 @@ class CablePlant(Component):
     #: the outputs that place the quad (for check_validity)
     POSITION = ("x_Q", "z_Q")
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._position = staticmethod(operator.itemgetter(*cls.POSITION))
+
     def start_cable(self, state, sys, t, state_outputs):
         """At the start time: the cable's mode from the initial ``state``
         (slack if the taut tension would be negative), then the outputs
@@ -424,7 +431,8 @@ class CablePlant(Component):
     def cable_outputs(self, result, events, t, outputs):
         t_min, slack, tension = result
         self.tension_min = t_min  # the smallest taut tension within the step (not a port)
-        outputs["cable_tension"], outputs["cable_slack"] = tension, slack
+        outputs["cable_tension"] = tension
+        outputs["cable_slack"] = slack
         for event in events:
             if event.kind == "slack":
                 self.note(f"t = {event.t:.9g} s: the cable went slack")
@@ -436,5 +444,8 @@ class CablePlant(Component):
         if self.model.cable_model == RIGID:
             self.warn_on_onset("slack", slack, f"t = {t:.6g} s: cable tension {t_min:.4g} N <= 0: the rigid rod "
                                "pushes here, where a cable would go slack (cable_model = 1 models that)")
-        check_validity(t, tuple(outputs[name] for name in self.POSITION), tension, self.model.m_l, self.model.g)
+        position, m_l, g = self._position(outputs), self.model.m_l, self.model.g
+        # check_validity only near its limits (it runs every step: one C call here)
+        if math.hypot(*position) > _NEAR * POSITION_LIMIT or tension > _NEAR * TENSION_LIMIT * m_l * g:
+            check_validity(t, position, tension, m_l, g)
         return outputs

@@ -29,6 +29,7 @@ The FMU is built from this class by one generic adapter
 one runner (``cosim/runner.py``).
 """
 import math
+import operator
 
 from .checks import ModelInputError
 
@@ -103,16 +104,23 @@ class FilterComponent(Component):
         self.filter = self.MODEL(**parameters)
         self._output_names = tuple(p.name for p in self.ports("output"))
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        names = tuple(cls.FILTER_INPUTS)
+        # on the class, not the instance: an FMU state pickles the instance
+        cls._filter_inputs = staticmethod(operator.itemgetter(*names) if len(names) > 1 else
+                                          lambda inputs, name=names[0] if names else None: (inputs[name],))
+
     @staticmethod
     def output_values(f):
         raise NotImplementedError
 
     def start(self, t, inputs):
-        self.filter.start(t, *(inputs[name] for name in self.FILTER_INPUTS))
+        self.filter.start(t, *self._filter_inputs(inputs))
         return self._outputs()
 
     def step(self, t, dt, inputs):
-        self.filter.advance(t, dt, *(inputs[name] for name in self.FILTER_INPUTS))
+        self.filter.advance(t, dt, *self._filter_inputs(inputs))
         return self._outputs()
 
     def _outputs(self):

@@ -67,7 +67,10 @@ class Exchange:
     causality, value reference)`` of every variable)."""
 
     def __init__(self, library, address, ports):
-        self.library, self._attached = library, ctypes.c_int.from_address(address)
+        #: the layer's flag (``.value``): whether it answers from the blocks (it
+        #: detaches on fmi2Reset and on restoring a state from before
+        #: initialization ended)
+        self.library, self.flag = library, ctypes.c_int.from_address(address)
         slotted = {}
         for name, kind, causality, vr in ports:
             if kind in _TYPE_CODES and causality in ("input", "output"):
@@ -89,17 +92,16 @@ class Exchange:
 
     @property
     def attached(self):
-        """Whether the layer answers from the blocks (it detaches on fmi2Reset
-        and on restoring a state from before initialization ended)."""
-        return self._attached.value != 0
+        return self.flag.value != 0
 
     def inputs(self):
-        """The inputs by name, as the component takes them."""
-        values = dict(zip(self.real_in.names, self.real_in.read()))
+        """The inputs by name, as the component takes them, and the Real ones' values."""
+        reals = self.real_in.read()
+        values = dict(zip(self.real_in.names, reals))
         if self.int_in.n:
             values.update((name, bool(v) if name in self._booleans else v)
                           for name, v in zip(self.int_in.names, self.int_in.read()))
-        return values
+        return values, reals
 
     def publish(self, outputs):
         """Write the outputs (a mapping with every output) into their blocks."""

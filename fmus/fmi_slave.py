@@ -163,15 +163,21 @@ class ComponentSlave(Fmi2Slave):
         if self._error is not None:
             self.log(f"cannot step: {self._error}", Fmi2Status.error)
             return False
-        shared = self._exchange if self._exchange is not None and self._exchange.attached else None
-        inputs = self._inputs_now() if shared is None else shared.inputs()
+        shared = self._exchange
+        if shared is not None and shared.flag.value:
+            inputs, reals = shared.inputs()
+        else:
+            shared, inputs = None, self._inputs_now()
+            reals = [inputs[name] for name in self.COMPONENT.ports("real input names")]
+        if not all(map(math.isfinite, reals)):
+            try:
+                check_input_values(self.COMPONENT, inputs, current_time)
+            except ModelInputError as error:
+                self.log(str(error), Fmi2Status.error)
+                return False
+        model = self.model
         try:
-            check_input_values(self.COMPONENT, inputs, current_time)
-        except ModelInputError as error:
-            self.log(str(error), Fmi2Status.error)
-            return False
-        try:
-            outputs = self.model.step(current_time, step_size, inputs)
+            outputs = model.step(current_time, step_size, inputs)
             if shared is None:
                 self._publish(outputs)
             else:
@@ -184,7 +190,8 @@ class ComponentSlave(Fmi2Slave):
                        f"{traceback.format_exc()}")
             return False
         finally:
-            self._pass_on_messages()
+            if model is not None and "_messages" in model.__dict__:
+                self._pass_on_messages()
         return True
 
     def _inputs_now(self):

@@ -12,6 +12,10 @@ def noise_parameter(angle):
     return Parameter(f"{angle}_noise_std", 0.1, "rad", f"standard deviation of the {angle} sensor noise", ">= 0")
 
 
+#: draws taken from the generator at once
+DRAWS_PER_CALL = 64
+
+
 class CableAngleSensor:
     """The swing-angle sensor: true angle plus zero-mean Gaussian noise.
 
@@ -31,6 +35,14 @@ class CableAngleSensor:
         # plant's second swing angle) draw from independent streams of the seed.
         seed = int(noise_seed) if channel == 0 else [int(noise_seed), int(channel)]
         self._normal = numpy.random.Generator(numpy.random.PCG64(seed)).standard_normal
+        self._draws = []  # the next draws, last first
 
     def measure(self, phi_l):
-        return phi_l + self.noise_std * float(self._normal())
+        draws = self._draws
+        if not draws:
+            # A block of draws is the same sequence as one draw per call (numpy's
+            # Generator fills arrays value by value); one call to numpy per
+            # step cost more than the rest of the sensor.
+            draws[:] = self._normal(DRAWS_PER_CALL).tolist()
+            draws.reverse()
+        return phi_l + self.noise_std * draws.pop()

@@ -13,6 +13,7 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
+from fmus import sensors
 from fmus.checks import ModelInputError
 from fmus.plant.model import STATE_NAMES, SUBSTEPS, PlanarPlant
 from fmus.sensors import CableAngleSensor
@@ -468,6 +469,16 @@ def test_sensor_is_reproducible_by_seed():
     np.testing.assert_array_equal(m1, m2)
     assert np.abs(m1 - m3).min() > 0.0
     assert np.abs(m1 - angles).max() > 0.0  # noise is actually added
+
+
+def test_sensor_draws_numpys_sequence_one_value_per_measurement():
+    """The sensor draws its noise in blocks: the measurements are those of one
+    scalar draw of numpy's PCG64 Generator per call, across block ends."""
+    generator = np.random.Generator(np.random.PCG64(11))
+    sensor = CableAngleSensor(0.2, 11)
+    n = 3 * sensors.DRAWS_PER_CALL + 5
+    expected = [0.1 + 0.2 * float(generator.standard_normal()) for _ in range(n)]
+    assert [sensor.measure(0.1) for _ in range(n)] == expected
 
 
 def test_sensor_noise_statistics():

@@ -1,4 +1,6 @@
 """The payload controller as a component (:mod:`fmus.component`)."""
+import operator
+
 from ..cable import hover_thrust
 from ..component import Component
 from ..ports import Port, parameter_ports
@@ -21,6 +23,10 @@ PORTS = parameter_ports(model.PARAMETERS) + tuple(
 )
 
 
+#: the control law's measurement tuple from the inputs by name
+_measurements = operator.itemgetter(*INPUT_NAMES)
+
+
 class PayloadController(Component):
     description = "Passivity-based position and swing control with a backstepping pitch loop"
     PORTS = PORTS
@@ -31,10 +37,10 @@ class PayloadController(Component):
         self.controller = self.MODEL(**parameters)
 
     def start(self, t, inputs):
-        return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES)))
+        return self._outputs(self.controller.start(t, _measurements(inputs)))
 
     def step(self, t, dt, inputs):
-        return self._outputs(self.controller.control(t + dt, tuple(inputs[name] for name in INPUT_NAMES)))
+        return self._outputs(self.controller.control(t + dt, _measurements(inputs)))
 
     def _outputs(self, commands):
         u1, tau_y, theta_d = commands

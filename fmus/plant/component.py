@@ -16,6 +16,7 @@ _STATE_MEANING = ("quad position along x", "quad altitude (z up)", "cable swing 
 _PAYLOAD = (("x_l", "m", "payload position along x"), ("z_l", "m", "payload altitude"),
             ("vx_l", "m/s", "payload velocity along x"), ("vz_l", "m/s", "payload vertical velocity"),
             ("cable_distance", "m", "distance between quad and payload (l while taut)"))
+_STATE_AND_PAYLOAD = STATE_NAMES + tuple(name for name, _, _ in _PAYLOAD)
 
 _INITIAL_UNITS = {f"{name}_0": unit for name, unit in zip(STATE_NAMES, _STATE_UNITS)}
 PORTS = parameter_ports(PARAMETERS) + tuple(
@@ -57,7 +58,7 @@ class QuadPayloadPlant(CablePlant):
 
     def _forces(self, inputs):
         """The drag on quad and payload in the wind held over the step (None without drag)."""
-        return self.drag.forces((inputs["wind_x"], inputs["wind_z"]))
+        return self.drag.forces((inputs["wind_x"], inputs["wind_z"])) if self.drag.active else None
 
     def start(self, t, inputs):
         state = self.initial_state
@@ -73,10 +74,10 @@ class QuadPayloadPlant(CablePlant):
 
     def _state_outputs(self, sys, t):
         state, payload = self.model.outputs(self.motion, sys.phi_ref)
-        if not all(map(math.isfinite, state + payload)):
+        values = state + payload
+        if not all(map(math.isfinite, values)):
             raise ModelInputError(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(STATE_NAMES, state))}")
-        outputs = dict(zip(STATE_NAMES, state))
-        outputs.update(zip(("x_l", "z_l", "vx_l", "vz_l", "cable_distance"), payload))
-        self.phi_ref = outputs["phi_l"]
-        outputs["phi_l_meas"] = self.sensor.measure(self.phi_ref)
+        outputs = dict(zip(_STATE_AND_PAYLOAD, values))
+        self.phi_ref = phi_l = state[2]
+        outputs["phi_l_meas"] = self.sensor.measure(phi_l)
         return outputs
