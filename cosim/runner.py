@@ -29,6 +29,7 @@ from fmus.registry import component_class
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+_CAST_NAMES = {float: "float", int: "int", bool: "bool", str: "str"}
 
 
 class _Failure(Exception):
@@ -105,45 +106,16 @@ class Runner:
             data[0, 1:] = [current[c] for c in columns[1:]]
             rows = 1
             h, jacobi = self.step_size, self.algorithm == "jacobi"
-            # The loop below is the runner's hot path: each instance's parts
-            # looked up once, its steps inline (a method call per instance and
-            # step cost as much as the lookups it saves).
-            plan = [(name, models[name], inputs[name], wires[name], self._outputs[name],
-                     self.classes[name].ports("real input names")) for name in self.order]
-            keys = columns[1:]
-            row = operator.itemgetter(*keys) if len(keys) > 1 else (lambda values: (values[keys[0]],))
-            isfinite = math.isfinite
-            for k in range(n_steps):
-                t = start_time + k * h
-                if jacobi:
-                    snapshot = dict(current)
-                    for _, _, ins, wire, _, _ in plan:
-                        for port, source in wire:
-                            ins[port] = snapshot[source]
-                for name, model, ins, wire, outs, reals in plan:
-                    if not jacobi:
-                        for port, source in wire:
-                            ins[port] = current[source]
-                    if before is not None:
-                        before(name, models, current)
-                    try:
-                        for port in reals:
-                            if not isfinite(ins[port]):
-                                check_input_values(self.classes[name], ins, t)  # raises, naming the input
-                        outputs = model.step(t, h, dict(ins))
-                    except ModelInputError as failure:
-                        text = str(failure)  # an input's message already says where the step starts
-                        self._fail(name, f"at t = {t:.6g} s",
-                                   text if text.startswith("input ") else f"{text} (step from t = {t:.6g} s)")
-                    finally:
-                        if "_messages" in model.__dict__:
-                            self._collect(name, model)
-                    for key, port, cast in outs:
-                        current[key] = cast(outputs[port])
-                data[k + 1, 1:] = row(current)
-                rows = k + 2
-                if observe is not None:
-                    observe(k, models)
+            progress = [rows]  # the rows written, kept up to date for a failure or Ctrl-C
+            try:
+                if before is None:
+                    self._compiled(models, inputs, wires, columns[1:], jacobi, observe is not None)(
+                        n_steps, start_time, h, data, current, models, observe, progress)
+                else:
+                    self._hooked_loop(models, inputs, wires, columns[1:], jacobi, n_steps, start_time, h, data,
+                                      current, observe, before, progress)
+            finally:
+                rows = progress[0]
         except _Failure as failure:
             error = str(failure)
         except KeyboardInterrupt:
@@ -154,6 +126,96 @@ class Runner:
             raise Interrupted(Result(columns, data[:rows], None, time.perf_counter() - wall_start,
                                      self.messages)) from None
         return Result(columns, data[:rows], error, time.perf_counter() - wall_start, self.messages)
+
+    def _hooked_loop(self, models, inputs, wires, keys, jacobi, n_steps, start_time, h, data, current, observe,
+                     before, progress):
+        """The loop with a ``before`` hook (which sees every value by
+        ``instance.port`` before each instance steps): values in one dict."""
+        plan = [(name, models[name], inputs[name], wires[name], self._outputs[name],
+                 self.classes[name].ports("real input names")) for name in self.order]
+        row = operator.itemgetter(*keys) if len(keys) > 1 else (lambda values: (values[keys[0]],))
+        isfinite = math.isfinite
+        for k in range(n_steps):
+            t = start_time + k * h
+            if jacobi:
+                snapshot = dict(current)
+                for _, _, ins, wire, _, _ in plan:
+                    for port, source in wire:
+                        ins[port] = snapshot[source]
+            for name, model, ins, wire, outs, reals in plan:
+                if not jacobi:
+                    for port, source in wire:
+                        ins[port] = current[source]
+                before(name, models, current)
+                try:
+                    for port in reals:
+                        if not isfinite(ins[port]):
+                            check_input_values(self.classes[name], ins, t)  # raises, naming the input
+                    outputs = model.step(t, h, dict(ins))
+                except ModelInputError as failure:
+                    self._step_failed(name, t, failure)
+                finally:
+                    if "_messages" in model.__dict__:
+                        self._collect(name, model)
+                for key, port, cast in outs:
+                    current[key] = cast(outputs[port])
+            data[k + 1, 1:] = row(current)
+            progress[0] = k + 2
+            if observe is not None:
+                observe(k, models)
+
+    def _compiled(self, models, inputs, wires, keys, jacobi, observing):
+        """The loop over the communication steps, generated for this system:
+        every output a local variable, every instance's inputs a dict literal
+        of them, its step a bound method.  The runner's cost per step is then
+        little more than the components' own (a loop over tables of ports
+        cost as much as the plant); the numbers are those of
+        :meth:`_hooked_loop`, which does the same in dicts."""
+        variables = {key: f"v{j}" for j, key in enumerate(k for name in self.order for k, _, _ in self._outputs[name])}
+        env = {"isfinite": math.isfinite, "ModelInputError": ModelInputError, "check": check_input_values,
+               "failed": self._step_failed, "collect": self._collect}
+        body = []
+        for i, name in enumerate(self.order):
+            cls, wired = self.classes[name], dict(wires[name])
+            env[f"step{i}"], env[f"d{i}"], env[f"cls{i}"], env[f"model{i}"] = (
+                models[name].step, models[name].__dict__, cls, models[name])
+            entries = []
+            for j, port in enumerate(cls.ports("input")):
+                if port.name in wired:
+                    entries.append((port, variables[wired[port.name]]))
+                else:  # not connected: its start or given value, held
+                    env[f"c{i}_{j}"] = inputs[name][port.name]
+                    entries.append((port, f"c{i}_{j}"))
+            literal = "{" + ", ".join(f"{p.name!r}: {value}" for p, value in entries) + "}"
+            reals = [value for p, value in entries if p.type == "Real"]
+            finite = " and ".join(f"isfinite({value})" for value in reals) or "True"
+            outputs = [f"{variables[key]} = {_CAST_NAMES[cast]}(o[{port!r}])" for key, port, cast in self._outputs[name]]
+            body.append((i, name, literal, finite, outputs))
+        lines = ["def loop(n_steps, start_time, h, data, current, models, observe, progress):"]
+        lines += [f"    {name} = env[{name!r}]" for name in env]
+        lines += [f"    {variable} = current[{key!r}]" for key, variable in variables.items()]
+        lines += ["    for k in range(n_steps):", "        t = start_time + k * h"]
+        if jacobi:  # every input from the previous communication point
+            lines += [f"        in{i} = {literal}" for i, _, literal, _, _ in body]
+        for i, name, literal, finite, outputs in body:
+            lines += [f"        ins = {'in' + str(i) if jacobi else literal}",
+                      "        try:",
+                      f"            if not ({finite}):",
+                      f"                check(cls{i}, ins, t)  # raises, naming the input",
+                      f"            o = step{i}(t, h, ins)",
+                      "        except ModelInputError as failure:",
+                      f"            failed({name!r}, t, failure)",
+                      "        finally:",
+                      f"            if '_messages' in d{i}:",
+                      f"                collect({name!r}, model{i})"]
+            lines += [f"        {line}" for line in outputs]
+        row = ", ".join(variables[key] for key in keys)
+        lines += [f"        data[k + 1, 1:] = ({row},)", "        progress[0] = k + 2"]
+        if observing:
+            lines += ["        observe(k, models)"]
+        namespace = {"env": env}
+        exec(compile("\n".join(lines) + "\n", "<cosim.runner loop>", "exec"), namespace)  # our own template
+        return namespace["loop"]
 
     # -- the parts of a run --------------------------------------------------------------
     def _initialize(self, parameters, t0, current, wires):
@@ -203,6 +265,10 @@ class Runner:
         if model is not None:
             self.messages += [f"{name}: {'warning' if level == WARNING else 'ok'}: {text}"
                               for level, text in model.messages()]
+
+    def _step_failed(self, name, t, failure):
+        text = str(failure)  # an input's message already says where the step starts
+        self._fail(name, f"at t = {t:.6g} s", text if text.startswith("input ") else f"{text} (step from t = {t:.6g} s)")
 
     def _fail(self, name, when, detail):
         self.messages.append(f"{name}: error: {detail}")

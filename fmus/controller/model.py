@@ -136,8 +136,9 @@ class PayloadController:
             raise ModelInputError("control() called before start()")
         if t < self.t:
             raise ModelInputError(f"time went backwards: {t!r} s after {self.t!r} s")
-        for name, value in zip(INPUT_NAMES, meas):
-            require_finite(name, value)
+        if not all(map(math.isfinite, meas)):  # then name the first that is not
+            for name, value in zip(INPUT_NAMES, meas):
+                require_finite(name, value)
         dt = t - self.t
         if dt > 0.0:
             self.theta_c, self.theta_c_dot = controls.advance_command_filter(

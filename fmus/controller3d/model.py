@@ -277,8 +277,9 @@ class PayloadController3D:
     def _check(meas):
         if len(meas) != len(INPUT_NAMES):
             raise ModelInputError(f"the measurements are {INPUT_NAMES}, got {len(meas)} values")
-        for name, value in zip(INPUT_NAMES, meas):
-            require_finite(name, value)
+        if not all(map(math.isfinite, meas)):  # then name the first that is not
+            for name, value in zip(INPUT_NAMES, meas):
+                require_finite(name, value)
 
     def _compute(self, t, meas):
         (x, y, z, vx, vy, vz, phi, theta, psi, phi_dot, theta_dot, psi_dot,
