@@ -180,17 +180,22 @@ def _rk4_source(n, constant=()):
 _RK4 = {}
 
 
-def rk4(f, y, h, k1, constant=()):
-    """One classical RK4 step of ``y' = f(y)`` from ``y`` with ``k1 = f(y)``;
-    ``constant``: the indices of states whose derivative is constant (see
-    :func:`_rk4_source`)."""
-    key = (len(y), constant)
+def rk4_function(n, constant=()):
+    """``step(f, y, h, k1)``: one classical RK4 step of ``y' = f(y)`` for ``n``
+    states from ``y`` with ``k1 = f(y)``; ``constant``: the indices of states
+    whose derivative is constant (see :func:`_rk4_source`)."""
+    key = (n, constant)
     step = _RK4.get(key)
     if step is None:
         namespace = {}
         exec(_rk4_source(*key), namespace)  # a fixed template, no outside input
         step = _RK4[key] = namespace[f"rk4_{key[0]}"]
-    return step(f, y, h, k1)
+    return step
+
+
+def rk4(f, y, h, k1, constant=()):
+    """One classical RK4 step (see :func:`rk4_function`)."""
+    return rk4_function(len(y), constant)(f, y, h, k1)
 
 
 def integrate(f, tension, y, dt, substeps, constant=()):
@@ -288,7 +293,10 @@ class Motion:
             return t_min, t_min <= 0.0, end
         h = dt / substeps
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
-        k = sys.taut_f(y) if mode == TAUT else None
+        # looked up once: the taut substeps below are the plant's hot path
+        taut_f, tension = sys.taut_f, sys.tension
+        taut_rk4 = rk4_function(len(y), sys.constant_rates) if mode == TAUT else None
+        k = taut_f(y) if mode == TAUT else None
         T_next = None  # the tension at the end of the last taut substep, the next one's start
         for i in range(substeps):
             t, rem = t0 + i * h, h
@@ -296,16 +304,19 @@ class Motion:
                 if len(events) - count > MAX_EVENTS:
                     raise ModelInputError(f"more than {MAX_EVENTS} cable events in the step from t = {t0:.6g} s")
                 if mode == TAUT:
-                    T = sys.tension(y, k) if T_next is None else T_next
+                    T = tension(y, k) if T_next is None else T_next
                     T_next = None
                     if T < 0.0:  # the cable would push: it goes slack here
                         y, mode, self.armed, slack_seen = sys.to_slack(y), SLACK, False, True
                         events.append(CableEvent(t, "slack", 0.0, 0.0))
                         continue
-                    t_min = min(t_min, T)
-                    y1 = rk4(sys.taut_f, y, rem, k, sys.constant_rates)
-                    k1 = sys.taut_f(y1)
-                    T1 = sys.tension(y1, k1)
+                    if T < t_min:
+                        t_min = T
+                    if taut_rk4 is None:  # the step began slack
+                        taut_rk4 = rk4_function(len(y), sys.constant_rates)
+                    y1 = taut_rk4(taut_f, y, rem, k)
+                    k1 = taut_f(y1)
+                    T1 = tension(y1, k1)
                     if T1 >= 0.0:
                         y, k, rem, T_next = y1, k1, 0.0, T1
                         continue
