@@ -89,25 +89,37 @@ class Exchange:
             blocks.append(_Block(library, address, block, [by_slot[i] for i in range(len(by_slot))],
                                  "d" if block in (_REAL_IN, _REAL_OUT) else "i"))
         self.real_in, self.real_out, self.int_in, self.int_out = blocks
+        self.inputs, self.publish = self._fast_paths()
 
     @property
     def attached(self):
         return self.flag.value != 0
 
-    def inputs(self):
-        """The inputs by name, as the component takes them, and the Real ones' values."""
-        reals = self.real_in.read()
-        values = dict(zip(self.real_in.names, reals))
-        if self.int_in.n:
-            values.update((name, bool(v) if name in self._booleans else v)
-                          for name, v in zip(self.int_in.names, self.int_in.read()))
-        return values, reals
+    def _fast_paths(self):
+        """``inputs()`` and ``publish(outputs)``, once per step each: closures
+        over one block's struct and buffer when the component has only Real
+        inputs and outputs (all of ours but the plants' Boolean outputs)."""
+        real_in, real_out, int_in, int_out = self.real_in, self.real_out, self.int_in, self.int_out
+        unpack, in_buffer, in_names = real_in.format.unpack_from, real_in.buffer, real_in.names
+        pack, out_buffer, pick = real_out.format.pack_into, real_out.buffer, real_out.pick
+        booleans = self._booleans
 
-    def publish(self, outputs):
-        """Write the outputs (a mapping with every output) into their blocks."""
-        self.real_out.write(outputs)
-        if self.int_out.n:
-            self.int_out.format.pack_into(self.int_out.buffer, 0, *map(int, self.int_out.pick(outputs)))
+        def inputs():
+            """The inputs by name, as the component takes them, and the Real ones' values."""
+            reals = unpack(in_buffer)
+            values = dict(zip(in_names, reals))
+            if int_in.n:
+                values.update((name, bool(v) if name in booleans else v)
+                              for name, v in zip(int_in.names, int_in.read()))
+            return values, reals
+
+        def publish(outputs):
+            """Write the outputs (a mapping with every output) into their blocks."""
+            if real_out.n:
+                pack(out_buffer, 0, *pick(outputs))
+            if int_out.n:
+                int_out.format.pack_into(int_out.buffer, 0, *map(int, int_out.pick(outputs)))
+        return inputs, publish
 
     def store(self, attributes):
         """The blocks from the slave's attributes (after initialization, a

@@ -1,0 +1,102 @@
+"""The plants' fixed-step integration: the classical RK4 substep, generated
+per state size, and the location of an event inside a substep.
+
+scipy's ``solve_ivp`` is not used inside a step: each call costs tens of
+microseconds of setup for a 8- or 16-state system stepped 10,000 times, and
+importing scipy at FMU run time is what makes native FMI hosts crash at exit
+(the tests check the accuracy against ``solve_ivp``).
+"""
+import math
+
+_RK4 = {}
+
+
+def _rk4_source(n, constant=()):
+    """Python source of :func:`rk4_function`'s step unrolled for ``n`` states: per state the
+    same operations as the loops it replaces, at half their cost in a
+    CPython interpreter (no per-element iteration).  A state in ``constant``
+    has a derivative that is constant over the step (the planar pitch rate
+    under a held torque): it advances as ``y + h k1``, exactly the RK4 result
+    but without the weights' rounding, as the planar plant always did."""
+    y = [f"y{i}" for i in range(n)]
+    k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
+
+    def stage(h, j):
+        return "(" + ", ".join(f"{a} + {h} * {b}" for a, b in zip(y, k(j))) + ",)"
+
+    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
+             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
+    lines = [f"def rk4_{n}(f, y, h, k1):",
+             f"    {', '.join(y)}, = y",
+             f"    {', '.join(k(1))}, = k1",
+             "    h2 = 0.5 * h",
+             f"    {', '.join(k(2))}, = f({stage('h2', 1)})",
+             f"    {', '.join(k(3))}, = f({stage('h2', 2)})",
+             f"    {', '.join(k(4))}, = f({stage('h', 3)})",
+             "    h6 = h / 6.0",
+             "    return (" + ", ".join(final) + ",)"]
+    return "\n".join(lines) + "\n"
+
+
+def rk4_function(n, constant=()):
+    """``step(f, y, h, k1)``: one classical RK4 step of ``y' = f(y)`` for ``n``
+    states from ``y`` with ``k1 = f(y)``; ``constant``: the indices of states
+    whose derivative is constant (see :func:`_rk4_source`)."""
+    key = (n, constant)
+    step = _RK4.get(key)
+    if step is None:
+        namespace = {}
+        exec(_rk4_source(*key), namespace)  # a fixed template, no outside input
+        step = _RK4[key] = namespace[f"rk4_{key[0]}"]
+    return step
+
+
+def rk4(f, y, h, k1, constant=()):
+    """One classical RK4 step (see :func:`rk4_function`)."""
+    return rk4_function(len(y), constant)(f, y, h, k1)
+
+
+def integrate(f, tension, y, dt, substeps, constant=()):
+    """``substeps`` RK4 substeps over ``dt``; the tension hook is evaluated at
+    every substep boundary from the stage-1 derivative (so it costs nothing).
+
+    Returns ``(y, smallest tension at the boundaries, tension at the end)``."""
+    h = dt / substeps
+    k = f(y)
+    t_min = math.inf
+    for _ in range(substeps):
+        t = tension(y, k)
+        if t < t_min:
+            t_min = t
+        y = rk4(f, y, h, k, constant)
+        k = f(y)
+    end = tension(y, k)
+    return y, min(t_min, end), end
+
+
+def locate(G, before, b, gb_value, tol):
+    """The event in ``(0, b]``: ``G(s) -> (value, data)``, ``before(value)``
+    true at ``s = 0`` and false at ``b``.  Illinois regula falsi on ``[a, b]``;
+    returns ``(a, data at a)``, the last point before the event, within
+    ``tol`` of it."""
+    a, (ga, data_a) = 0.0, G(0.0)
+    gb = gb_value
+    side = 0
+    for _ in range(200):
+        if b - a <= tol:
+            break
+        c = b - gb * (b - a) / (gb - ga) if gb != ga else 0.5 * (a + b)
+        if not a < c < b:
+            c = 0.5 * (a + b)
+        gc, data_c = G(c)
+        if before(gc):
+            a, ga, data_a = c, gc, data_c
+            if side == -1:
+                gb *= 0.5
+            side = -1
+        else:
+            b, gb = c, gc
+            if side == 1:
+                ga *= 0.5
+            side = 1
+    return a, data_a
