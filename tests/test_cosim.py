@@ -153,6 +153,8 @@ def check_case_figure(runs):
     (["case9"], ["unknown case", "case1", "case2"]),
     (["case1", "--set", "plantx.m_l=1"], ["plantx"]),
     (["case1", "--set", "plant.mass=1"], ["plant.mass", "no such variable"]),
+    # the spatial EKF's prior has the planar filters' names since issue 19; the old ones are no variables
+    (["case3", "--estimator", "ekf", "--set", "estimator.P_angle_0=0.5"], ["estimator.P_angle_0", "no such variable"]),
     (["case1", "--set", "plant.x_Q=1"], ["plant.x_Q", "output"]),
     (["case1", "--set", "plant.m_l=heavy"], ["plant.m_l=heavy", "not a number"]),
 ])

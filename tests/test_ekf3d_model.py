@@ -12,8 +12,9 @@ from filterpy.kalman import ExtendedKalmanFilter
 from scipy.integrate import solve_ivp
 
 from fmus.checks import ModelInputError
+from fmus.ekf.model import PARAMETERS as PLANAR_PARAMETERS
 from fmus.ekf.model import swing_gain
-from fmus.ekf3d.model import CableAngleEKF3D, rk4_step, step_and_jacobian, swing_accelerations, thrust_axis
+from fmus.ekf3d.model import PARAMETERS, CableAngleEKF3D, rk4_step, step_and_jacobian, swing_accelerations, thrust_axis
 from fmus.plant3d.model import SpatialPlant
 
 
@@ -76,10 +77,11 @@ def test_filter_matches_filterpy_extended_kalman_filter():
     Joseph form) to 1e-12 after every step."""
     rng = np.random.default_rng(4)
     q_w, r_v, dt, m_Q, l = 0.05, 0.01, 0.01, 1.2, 0.9
-    f = CableAngleEKF3D(m_Q=m_Q, l=l, q_w=q_w, r_v=r_v, P_angle_0=0.5, P_rate_0=2.0)
+    f = CableAngleEKF3D(m_Q=m_Q, l=l, q_w=q_w, r_v=r_v, phi_l_hat_0=0.1, theta_l_dot_hat_0=-0.2,
+                        P_phi_l_0=0.5, P_theta_l_0=0.3, P_phi_l_dot_0=2.0, P_theta_l_dot_0=1.5)
     ref = ExtendedKalmanFilter(dim_x=4, dim_z=2)
-    ref.x = np.zeros((4, 1))
-    ref.P = np.diag([0.5, 0.5, 2.0, 2.0])
+    ref.x = np.array([[0.1], [0.0], [0.0], [-0.2]])  # (phi_l, theta_l, phi_l_dot, theta_l_dot)
+    ref.P = np.diag([0.5, 0.3, 2.0, 1.5])
     ref.R = r_v * np.eye(2)
     Q2 = Q_continuous_white_noise(2, dt, q_w)
     ref.Q = np.zeros((4, 4))
@@ -109,10 +111,31 @@ def test_filter_matches_filterpy_extended_kalman_filter():
 
 
 @pytest.mark.parametrize("name,value", [("l", 0.0), ("m_Q", -1.0), ("r_v", 0.0), ("q_w", -1e-4),
-                                        ("P_angle_0", -1.0), ("l", math.nan)])
+                                        ("P_phi_l_0", -1.0), ("P_theta_l_dot_0", -1e-9),
+                                        ("theta_l_hat_0", math.inf), ("l", math.nan)])
 def test_invalid_parameter_is_rejected_by_name(name, value):
     with pytest.raises(ModelInputError, match=rf"^{name} must .*got {value!r}$"):
         CableAngleEKF3D(**{name: value})
+
+
+def test_prior_has_the_planar_filters_names_per_axis():
+    """The planar EKF's prior (and r_v, q_w) under the same names, the lateral
+    axis's under theta_l's; the old names are refused by name."""
+    planar = {p.name: p for p in PLANAR_PARAMETERS}
+    spatial = {p.name: p for p in PARAMETERS}
+    for name in ("r_v", "q_w", "phi_l_hat_0", "phi_l_dot_hat_0", "P_phi_l_0", "P_phi_l_dot_0"):
+        assert (spatial[name].default, spatial[name].unit, spatial[name].bound) == \
+            (planar[name].default, planar[name].unit, planar[name].bound)
+        lateral = spatial.get(name.replace("phi_l", "theta_l"))
+        assert (lateral.default, lateral.unit, lateral.bound) == (planar[name].default, planar[name].unit,
+                                                                  planar[name].bound)
+    f = CableAngleEKF3D(phi_l_hat_0=0.1, phi_l_dot_hat_0=0.2, theta_l_hat_0=0.3, theta_l_dot_hat_0=0.4,
+                        P_phi_l_0=1.5, P_phi_l_dot_0=2.5, P_theta_l_0=3.5, P_theta_l_dot_0=4.5)
+    assert f.estimates == (0.1, 0.2, 0.3, 0.4) and f.variances == (1.5, 2.5, 3.5, 4.5)
+    assert f.P == [[1.5, 0, 0, 0], [0, 3.5, 0, 0], [0, 0, 2.5, 0], [0, 0, 0, 4.5]]
+    for old in ("P_angle_0", "P_rate_0"):
+        with pytest.raises(ModelInputError, match=rf"^unknown filter parameter\(s\): {old};"):
+            CableAngleEKF3D(**{old: 0.5})
 
 
 @pytest.mark.parametrize("name", ["phi_l_meas", "theta_l_meas", "u1", "phi", "theta", "psi"])

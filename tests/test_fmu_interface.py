@@ -215,7 +215,8 @@ def test_ports_are_the_cdkfs_plus_theta_and_u1(fmu_dir):
     assert ports("CableAngleEKF.fmu", "input") == {"phi_l_meas": "rad", "theta": "rad", "u1": "N"}
 
 
-@pytest.mark.parametrize("name,value", [("l", 0.0), ("m_Q", -1.0), ("r_v", 0.0), ("q_w", -1e-4)])
+@pytest.mark.parametrize("name,value", [("l", 0.0), ("m_Q", -1.0), ("r_v", 0.0), ("q_w", -1e-4),
+                                        ("P_theta_l_0", -1.0), ("phi_l_dot_hat_0", math.nan)])
 def test_bad_3d_ekf_parameter_gives_fmi2Error_naming_it(fmu_dir, tmp_path, name, value):
     ekf3d = Instance(fmu_dir / "CableAngleEKF3D.fmu", tmp_path)
     try:

@@ -41,6 +41,7 @@ this ~4 us (benchmarks/bench_ekf.py).
 import math
 
 from .. import swing_kalman
+from ..swing_kalman import process_noise  # shared with the spatial EKF
 from ..cable import INERTIA_RANGE, LENGTH_RANGE, MASS_RANGE, PAYLOAD_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
@@ -64,11 +65,6 @@ def swing_gain(m_Q, m_l, l, I_l):
     """``k`` in ``phi_l_ddot = -k u1 sin(phi_l - theta)``."""
     mll = m_l * l
     return mll / ((m_Q + m_l) * (m_l * l * l + I_l) - mll * mll)
-
-
-def process_noise(q_w, dt):
-    """``(Q00, Q01, Q11)``: white swing acceleration of density ``q_w`` over ``dt``."""
-    return q_w * dt ** 3 / 3.0, q_w * dt * dt / 2.0, q_w * dt
 
 
 def rk4_step(k, x0, x1, u1, theta_a, theta_b, dt, with_k=False):

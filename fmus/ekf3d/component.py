@@ -1,5 +1,6 @@
 """The spatial swing EKF as a component (:mod:`fmus.component`): both angles from both
 measurements, the thrust and the attitude."""
+from .. import swing_kalman
 from ..cable import MASS_PARAMETERS, hover_thrust
 from ..component import FilterComponent
 from ..ports import Port, parameter_ports
@@ -12,22 +13,14 @@ _INPUTS = (("phi_l_meas", "rad", "measured longitudinal swing angle"),
            ("theta_l_meas", "rad", "measured lateral swing angle"),
            ("u1", "N", "thrust command held over the step (from the controller)"),
            ("phi", "rad", "quad roll"), ("theta", "rad", "quad pitch"), ("psi", "rad", "quad yaw"))
-_OUTPUTS = (("phi_l_hat", "rad", "estimated longitudinal swing angle"),
-            ("phi_l_dot_hat", "rad/s", "estimated longitudinal swing rate"),
-            ("theta_l_hat", "rad", "estimated lateral swing angle"),
-            ("theta_l_dot_hat", "rad/s", "estimated lateral swing rate"),
-            ("P_phi_l", "rad2", "posterior variance of phi_l"),
-            ("P_phi_l_dot", "rad2/s2", "posterior variance of phi_l_dot"),
-            ("P_theta_l", "rad2", "posterior variance of theta_l"),
-            ("P_theta_l_dot", "rad2/s2", "posterior variance of theta_l_dot"),
-            ("phi_l_ddot_hat", "rad/s2", "longitudinal swing acceleration of the filter model"),
-            ("theta_l_ddot_hat", "rad/s2", "lateral swing acceleration of the filter model"))
+_AXES = tuple(swing_kalman.axis_outputs(angle, swing) for angle, swing in model.SWING_AXES)
+#: both axes' estimates, then their variances, then their accelerations
+_OUTPUTS = tuple(axis[kind] for kinds in (("angle", "rate"), ("variance", "rate_variance"), ("acceleration",))
+                 for axis in _AXES for kind in kinds)
 
 PORTS = parameter_ports(model.PARAMETERS) + tuple(
     Port(name, "input", _HOVER_THRUST if name == "u1" else 0.0, unit, meaning) for name, unit, meaning in _INPUTS
 ) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _OUTPUTS)
-
-
 
 
 class CableAngleEKF3D(FilterComponent):

@@ -18,12 +18,16 @@ as in the plane, where (``theta_l = 0``, roll and yaw 0) it is the planar
 filter's ``phi_l_ddot = -k u1 sin(phi_l - theta)``.  The tests check it
 against the spatial plant's own accelerations.
 
-The filter.  State ``(phi_l, theta_l, phi_l_dot, theta_l_dot)``.  Over a step
-the thrust is held and the Euler angles are linear between their values at
-both ends; the prediction is one RK4 step, its Jacobian ``F`` by complex-step
-differentiation of that step (exact to rounding: four evaluations of the step
-in complex arithmetic, no finite-difference error), ``P <- F P F^T + Q`` with
-white acceleration noise ``q_w`` on each angle (filterpy's
+The filter.  State ``(phi_l, theta_l, phi_l_dot, theta_l_dot)``, the two
+swing axes of :class:`fmus.swing_kalman.SwingAxesGaussian` as one block (the
+Jacobian couples them), each with the planar filter's prior under its own
+name (``phi_l_hat_0``, ``P_phi_l_0``..., ``theta_l_hat_0``, ``P_theta_l_0``...).
+Over a step the thrust is held and the Euler angles are linear between their
+values at both ends; the prediction is one RK4 step, its Jacobian ``F`` by
+complex-step differentiation of that step (exact to rounding: four
+evaluations of the step in complex arithmetic, no finite-difference error),
+``P <- F P F^T + Q`` with the planar filter's white acceleration noise ``q_w``
+on each angle (:func:`fmus.swing_kalman.process_noise`, filterpy's
 ``Q_continuous_white_noise`` per angle).  Then the two measured angles, whose
 noises are independent, update one after the other (``H = e_i``, variance
 ``r_v`` each; for a diagonal R the same as one joint update).  Plain Python
@@ -32,19 +36,22 @@ floats and the standard library (cmath), as every FMU's run time.
 import cmath
 import math
 
+from .. import swing_kalman
 from ..cable import LENGTH_RANGE, MASS_RANGE
 from ..checks import ModelInputError, Parameter, check_parameters, require_finite
 
-#: The filter's parameters, declared once for the model and its FMU.
+#: The swing axes, in the state's order: (phi_l, theta_l, phi_l_dot, theta_l_dot).
+SWING_AXES = (("phi_l", "longitudinal swing"), ("theta_l", "lateral swing"))
+
+#: The filter's parameters, declared once for the model and its FMU: the
+#: planar filter's names, each axis's prior under its own angle's name.
 PARAMETERS = (
     Parameter("m_Q", 1.0, "kg", "quadcopter mass of the filter model", "> 0", range=MASS_RANGE),
     Parameter("l", 0.75, "m", "cable length of the filter model (a point-mass payload)", "> 0", range=LENGTH_RANGE),
     Parameter("q_w", 3e-4, "rad2/s3",
               "spectral density of the process noise on each swing acceleration (rad^2/s^4 per Hz)", ">= 0"),
-    Parameter("r_v", 0.01, "rad2", "variance of each swing-angle measurement's noise", "> 0"),
-    Parameter("P_angle_0", 1.0, "rad2", "prior variance of each swing angle (prior mean 0)", ">= 0"),
-    Parameter("P_rate_0", 1.0, "rad2/s2", "prior variance of each swing rate (prior mean 0)", ">= 0"),
-)
+    swing_kalman.R_V._replace(description="variance of each swing-angle measurement's noise"),
+) + sum((swing_kalman.axis_parameters(angle, swing) for angle, swing in SWING_AXES), ())
 INPUT_NAMES = ("phi_l_meas", "theta_l_meas", "u1", "phi", "theta", "psi")
 
 
@@ -100,23 +107,16 @@ def step_and_jacobian(x, ku, b3_stages, dt):
     return x_new, [[columns[j][i] for j in range(4)] for i in range(4)]
 
 
-class CableAngleEKF3D:
+class CableAngleEKF3D(swing_kalman.SwingAxesGaussian):
     """Both swing angles and rates: :meth:`start` once, then :meth:`advance`."""
+    AXES = tuple(angle for angle, _ in SWING_AXES)
 
     def __init__(self, **parameters):
         p = check_parameters(PARAMETERS, parameters, "filter parameter")
+        super().__init__(p)
         self.k = 1.0 / (p["m_Q"] * p["l"])
-        self.q_w, self.r_v = p["q_w"], p["r_v"]
-        self.x = [0.0, 0.0, 0.0, 0.0]
-        a, r = float(p["P_angle_0"]), float(p["P_rate_0"])
-        self.P = [[a, 0.0, 0.0, 0.0], [0.0, a, 0.0, 0.0], [0.0, 0.0, r, 0.0], [0.0, 0.0, 0.0, r]]
         self.attitude = None
         self.u1 = 0.0
-
-    def _Q(self, dt):
-        q = self.q_w
-        q00, q01, q11 = q * dt ** 3 / 3.0, q * dt * dt / 2.0, q * dt
-        return [[q00, 0.0, q01, 0.0], [0.0, q00, 0.0, q01], [q01, 0.0, q11, 0.0], [0.0, q01, 0.0, q11]]
 
     def predict(self, dt, u1, attitude):
         """Propagate over ``dt`` with ``u1`` held and the Euler angles going
@@ -126,24 +126,12 @@ class CableAngleEKF3D:
         stages = (thrust_axis(*a), thrust_axis(*mid), thrust_axis(*attitude))
         x_new, F = step_and_jacobian(tuple(self.x), self.k * u1, stages, dt)
         self.x = list(x_new)
-        P, Q = self.P, self._Q(dt)
-        FP = [[sum(F[i][k] * P[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
-        P = [[sum(FP[i][k] * F[j][k] for k in range(4)) + Q[i][j] for j in range(4)] for i in range(4)]
-        self.P = [[P[i][j] if i <= j else P[j][i] for j in range(4)] for i in range(4)]  # exactly symmetric
+        self.propagate_covariance(F, self.process_noise(dt))
         self.attitude, self.u1 = tuple(attitude), u1
 
     def update(self, phi_l_meas, theta_l_meas):
         """The two angle measurements, one after the other (``H = e_0``, then ``e_1``)."""
-        for i, y in ((0, phi_l_meas), (1, theta_l_meas)):
-            P, r = self.P, self.r_v
-            Pi = [P[k][i] for k in range(4)]
-            s = Pi[i] + r
-            K = [v / s for v in Pi]
-            innovation = y - self.x[i]
-            self.x = [self.x[k] + K[k] * innovation for k in range(4)]
-            # (I - K H) P with the optimal gain: P - P_i P_i^T / s (filterpy's
-            # Joseph form gives the same to rounding)
-            self.P = [[P[j][k] - Pi[j] * Pi[k] / s for k in range(4)] for j in range(4)]
+        self.sequential_update((phi_l_meas, theta_l_meas))
 
     def _check(self, values):
         for name, value in zip(INPUT_NAMES, values):
