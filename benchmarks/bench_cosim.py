@@ -54,6 +54,7 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
     _EARLY_SIGINT = []
     _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 import argparse
+import importlib.util
 import json
 import os
 import platform
@@ -66,7 +67,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
@@ -419,7 +419,9 @@ def git_commit():
         return None
 
 
-def main(argv=None):
+def parse_arguments(argv):
+    """The options; the hidden ones (``--worker``, ``--memory-probe``,
+    ``--trace``) are how this script runs its own child processes."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed runs of each variant (default 5)")
     parser.add_argument("--label", default="latest", help="key of this run in results.json (default: latest)")
@@ -436,6 +438,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
+    return parser, args
+
+
+def main(argv=None):
+    parser, args = parse_arguments(argv)
     if args.worker:
         return worker(args.worker[0], int(args.worker[1]))
     if args.memory_probe:
@@ -448,9 +455,56 @@ def main(argv=None):
         output_file(args.out)  # before minutes of runs, not after
     except OutputError as error:
         parser.error(str(error))
+    return benchmark(args)
 
+
+def benchmark(args):
+    """Every measurement, printed, then stored under ``args.label``."""
     stop = get_case(CASE).stop_time
     steps = number_of_steps(0.0, stop, STEP_SIZE)
+    build_missing_fmus()
+    figures = dict(label=args.label, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"),
+                   machine=dict(cpus=os.cpu_count(), python=platform.python_version(), platform=platform.platform(),
+                                load_average_before=os.getloadavg()),
+                   case=CASE, simulated_s=stop, steps=steps, repeats=args.repeats)
+    scratch = tempfile.TemporaryDirectory(prefix="bench_cosim_")
+    tmp = Path(scratch.name)
+
+    print(f"building the trivial FMUs of (e) in {tmp} ...", flush=True)
+    trivial, shimmed = build_trivial_fmus(tmp)
+    figures["trivial_fmus_have_contract_layer"] = shimmed
+
+    variants, workers = make_variants(stop, trivial, tmp)
+    table = time_variants(variants, stop, steps, args.repeats)
+    figures["variants"] = table
+    figures["per_step"] = per_step_costs(table, steps)
+    figures["unzip_three_fmus_s"] = time_unzipping(tmp, args.repeats)
+    if args.engine_children:
+        figures["engines_child_process_path"] = time_engine_children(workers, stop, args.repeats)
+    for w in workers.values():
+        w.close()
+    figures["run_py_process"] = time_run_py(tmp / "run_out", args.repeats)
+    print("timed the whole run.py process", flush=True)
+    figures["memory_a"] = probe(stop)
+    print("measured the peak memory", flush=True)
+    figures["instances"] = time_instances(args.repeats)
+    print("timed the instantiations", flush=True)
+    if not args.skip_growth:
+        figures["growth"] = time_growth(args.repeats)
+        figures["record_subsets"] = time_record_subsets(stop, steps)
+        print("timed the record subsets", flush=True)
+    if args.profile:
+        figures["profile"] = profile_all(stop, trivial)
+    figures["machine"]["load_average_after"] = os.getloadavg()
+    figures["targets"] = targets(figures)
+    report(figures)
+    store(Path(args.out), args.label, figures)
+    scratch.cleanup()
+    return 0
+
+
+def build_missing_fmus():
+    """Build the FMUs and SSPs the variants run if any is missing (FMI 2.0 and 3.0)."""
     missing = [p for p in list(fmu_paths().values()) + [BUILD_DIR / PLANAR.ssp, BUILD_DIR / f"{CASE}.ssp"] if not p.exists()]
     if missing:
         print(f"building the FMUs ({', '.join(p.name for p in missing)} missing)", file=sys.stderr)
@@ -463,17 +517,10 @@ def main(argv=None):
 
         build_fmus3.build_all3(BUILD_DIR, quiet=True)
 
-    figures = dict(label=args.label, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"),
-                   machine=dict(cpus=os.cpu_count(), python=platform.python_version(), platform=platform.platform(),
-                                load_average_before=os.getloadavg()),
-                   case=CASE, simulated_s=stop, steps=steps, repeats=args.repeats)
-    scratch = tempfile.TemporaryDirectory(prefix="bench_cosim_")
-    tmp = Path(scratch.name)
 
-    print(f"building the trivial FMUs of (e) in {tmp} ...", flush=True)
-    trivial, shimmed = build_trivial_fmus(tmp)
-    figures["trivial_fmus_have_contract_layer"] = shimmed
-
+def make_variants(stop, trivial, log_dir):
+    """``({key: (what, run)}, {key: engine worker})``: (a), (b), (e), (f) in this
+    process, (c) and (d) in their warm workers when the engine is available."""
     variants = {
         "a": ("fmpy master, three FMUs (Gauss-Seidel, loading included)", lambda: timed(run_master, fmu_paths(), stop)),
         "b": ("pure models in-process", lambda: timed(run_pure, stop)),
@@ -483,7 +530,7 @@ def main(argv=None):
     }
     workers = {}
     for key, engine in (("c", "libcosim"), ("d", "ecos")):
-        w = Worker(engine, tmp)
+        w = Worker(engine, log_dir)
         if w.error:
             print(f"{engine} is not available: {w.error}", file=sys.stderr)
             w.close()
@@ -491,7 +538,12 @@ def main(argv=None):
         workers[key] = w
         variants[key] = (f"{engine} ({'case2.ssp' if engine == 'libcosim' else 'QuadPayload.ssp, set case2'}, "
                          "in a warm worker process)", (lambda w=w: w.run(stop)))
+    return variants, workers
 
+
+def time_variants(variants, stop, steps, repeats):
+    """Every variant ``repeats`` times, round-robin (one of each per round),
+    after one cold run of each; their medians, spreads and RTFs by key."""
     # The first run of each in this process: unzipping (once per process and
     # file), importing the FMUs' code.  Recorded, not counted in the medians.
     cold = {}
@@ -501,12 +553,12 @@ def main(argv=None):
 
     samples = {key: [] for key in variants}
     order = [k for k in "abcdef" if k in variants]
-    for round_ in range(args.repeats):
+    for round_ in range(repeats):
         for key in order:
             run = variants[key][1]()
             assert run["rows"] == steps + 1, (key, run)
             samples[key].append(run)
-        print(f"round {round_ + 1}/{args.repeats}: " +
+        print(f"round {round_ + 1}/{repeats}: " +
               "  ".join(f"({k}) {samples[k][-1]['wall']:.3f} s" for k in order), flush=True)
 
     table = {}
@@ -515,130 +567,155 @@ def main(argv=None):
         table[key] = dict(what=variants[key][0], median_s=median(walls), min_s=min(walls), max_s=max(walls),
                           median_cpu_s=median(s["cpu"] for s in samples[key]), walls_s=walls,
                           rtf=stop / median(walls), others_cpus=median(s["others"] for s in samples[key]))
-    table["a"]["cold_first_run_s"] = cold["a"]
-    table["e"]["cold_first_run_s"] = cold["e"]
-    table["f"]["cold_first_run_s"] = cold["f"]
-    figures["variants"] = table
+    for key in ("a", "e", "f"):
+        table[key]["cold_first_run_s"] = cold[key]
+    return table
 
+
+def per_step_costs(table, steps):
+    """The costs per communication step (us): (a), (b), the FMI layer (a) - (b)
+    beside the floor (e), and FMI 3.0's (f) beside (a)."""
     a, b, e = (table[k]["median_s"] for k in "abe")
     per_step = dict(fmi_layer_us=(a - b) / steps * 1e6, floor_e_us=e / steps * 1e6,
                     a_us=a / steps * 1e6, b_us=b / steps * 1e6)
     per_step["ratio"] = per_step["fmi_layer_us"] / per_step["floor_e_us"]
     per_step["fmi3_f_us"] = table["f"]["median_s"] / steps * 1e6
     per_step["fmi3_minus_fmi2_us"] = per_step["fmi3_f_us"] - per_step["a_us"]
-    figures["per_step"] = per_step
+    return per_step
 
-    # Unzipping the three FMUs, which (a) does once per process and file and
-    # libcosim and ecos do on every run.
+
+def time_unzipping(tmp, repeats):
+    """Unzipping the three FMUs, which (a) does once per process and file and
+    libcosim and ecos do on every run: the median (s)."""
     from fmpy import extract
 
     unzip = []
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         start = time.perf_counter()
         for path in fmu_paths().values():
             extract(str(path), unzipdir=tempfile.mkdtemp(dir=tmp))
         unzip.append(time.perf_counter() - start)
-    figures["unzip_three_fmus_s"] = median(unzip)
+    return median(unzip)
 
-    if args.engine_children:
-        from cosim.engines import run_ecos, run_libcosim
 
-        children = {}
-        for key, call in (("c", lambda: run_libcosim(BUILD_DIR / f"{CASE}.ssp", stop)),
-                          ("d", lambda: run_ecos(BUILD_DIR / PLANAR.ssp, stop, CASE))):
-            if key not in workers:
-                continue
-            walls = []
-            for _ in range(args.repeats):
-                start = time.perf_counter()
-                call()
-                walls.append(time.perf_counter() - start)
-            children[key] = dict(median_s=median(walls), walls_s=walls)
-        figures["engines_child_process_path"] = children
-    for w in workers.values():
-        w.close()
+def time_engine_children(workers, stop, repeats):
+    """The engines that have a worker, through their default child-process path."""
+    from cosim.engines import run_ecos, run_libcosim
 
-    # The whole command, as a user runs it.
+    children = {}
+    for key, call in (("c", lambda: run_libcosim(BUILD_DIR / f"{CASE}.ssp", stop)),
+                      ("d", lambda: run_ecos(BUILD_DIR / PLANAR.ssp, stop, CASE))):
+        if key not in workers:
+            continue
+        walls = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            call()
+            walls.append(time.perf_counter() - start)
+        children[key] = dict(median_s=median(walls), walls_s=walls)
+    return children
+
+
+def time_run_py(out, repeats):
+    """The whole command, as a user runs it, and whether its CSV is results/'s."""
     process = []
-    out = tmp / "run_out"
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         start = time.perf_counter()
         subprocess.run([sys.executable, str(ROOT / "cosim" / "run.py"), CASE, "--no-plot", "--out", str(out)],
                        check=True, capture_output=True, text=True, cwd=ROOT)
         process.append(time.perf_counter() - start)
     reference = ROOT / "results" / f"{CASE}.csv"
-    figures["run_py_process"] = dict(
+    return dict(
         command=f"python cosim/run.py {CASE} --no-plot", median_s=median(process), walls_s=process,
         csv_identical_to_results=reference.exists() and (out / f"{CASE}.csv").read_bytes() == reference.read_bytes())
-    print("timed the whole run.py process", flush=True)
 
-    figures["memory_a"] = probe(stop)
-    print("measured the peak memory", flush=True)
 
-    from bench_instances import instantiation_costs, per_run_saving
+def time_instances(repeats):
+    """bench_instances.py's first two parts."""
+    instances = bench_instances()
+    return dict(instantiation=instances.instantiation_costs(repeats), per_run=instances.per_run_saving())
 
-    figures["instances"] = dict(instantiation=instantiation_costs(args.repeats), per_run=per_run_saving())
-    print("timed the instantiations", flush=True)
 
-    if not args.skip_growth:
-        growth = []
-        for simulated in (10.0, 100.0, 1000.0):
-            n = 3 if simulated > 100 else args.repeats
-            walls = [timed(run_master, fmu_paths(), simulated)["wall"] for _ in range(n)]
-            memory = probe(simulated, trace=True)
-            growth.append(dict(simulated_s=simulated, steps=number_of_steps(0.0, simulated, STEP_SIZE), median_s=median(walls),
-                               us_per_step=median(walls) / simulated * STEP_SIZE * 1e6,
-                               tracemalloc_peak_bytes=memory["tracemalloc_peak_bytes"],
-                               result_array_bytes=memory["result_array_bytes"],
-                               peak_beyond_result_bytes=memory["tracemalloc_peak_bytes"] - memory["result_array_bytes"],
-                               peak_rss_kib=memory["peak_rss_kib"]))
-            print(f"growth: {simulated:g} s simulated", flush=True)
-        figures["growth"] = growth
+def bench_instances():
+    """benchmarks/bench_instances.py, loaded by its file: ``quadpayload bench``
+    loads this script by its path, and benchmarks/ is then not on sys.path."""
+    module = sys.modules.get("bench_instances")
+    if module is None:
+        spec = importlib.util.spec_from_file_location("bench_instances", Path(__file__).with_name("bench_instances.py"))
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["bench_instances"] = module
+        spec.loader.exec_module(module)
+    return module
 
-        from cosim.master import Master
 
-        probe_master = Master(fmu_paths(), PLANAR.connections, PLANAR.order, STEP_SIZE)
-        all_outputs = [f"{name}.{v.name}" for name in PLANAR.order for v in probe_master.components[name].outputs]
-        recorded = []
-        for count in (1, 4, 8, 16, len(all_outputs)):
-            subset = all_outputs[:count]
-            walls = [timed(run_master, fmu_paths(), stop, record=subset)["wall"] for _ in range(3)]
-            recorded.append(dict(recorded=count, first=subset[-1], median_s=median(walls),
-                                 us_per_step=median(walls) / steps * 1e6))
-        figures["record_subsets"] = recorded
-        print("timed the record subsets", flush=True)
+def time_growth(repeats):
+    """(a) over 10, 100 and 1000 s simulated: wall time per step and memory."""
+    growth = []
+    for simulated in (10.0, 100.0, 1000.0):
+        n = 3 if simulated > 100 else repeats
+        walls = [timed(run_master, fmu_paths(), simulated)["wall"] for _ in range(n)]
+        memory = probe(simulated, trace=True)
+        growth.append(dict(simulated_s=simulated, steps=number_of_steps(0.0, simulated, STEP_SIZE), median_s=median(walls),
+                           us_per_step=median(walls) / simulated * STEP_SIZE * 1e6,
+                           tracemalloc_peak_bytes=memory["tracemalloc_peak_bytes"],
+                           result_array_bytes=memory["result_array_bytes"],
+                           peak_beyond_result_bytes=memory["tracemalloc_peak_bytes"] - memory["result_array_bytes"],
+                           peak_rss_kib=memory["peak_rss_kib"]))
+        print(f"growth: {simulated:g} s simulated", flush=True)
+    return growth
 
-    if args.profile:
-        figures["profile"] = dict(
-            instrumented_a=op_breakdown(fmu_paths(), stop), instrumented_e=op_breakdown(trivial, stop),
-            do_step_alone_a=step_alone(stop))
-        try:
-            figures["profile"]["pyinstrument"] = {"a": profile("(a) the fmpy master", run_master, fmu_paths(), stop),
-                                                  "b": profile("(b) the pure models", run_pure, stop)}
-        except ImportError:
-            print("pyinstrument is not installed (pip install pyinstrument): no sampling profile", file=sys.stderr)
-        report_profile(figures["profile"])
 
-    figures["machine"]["load_average_after"] = os.getloadavg()
+def time_record_subsets(stop, steps):
+    """(a) recording the first 1, 4, 8, 16 and all outputs."""
+    from cosim.master import Master
+
+    probe_master = Master(fmu_paths(), PLANAR.connections, PLANAR.order, STEP_SIZE)
+    all_outputs = [f"{name}.{v.name}" for name in PLANAR.order for v in probe_master.components[name].outputs]
+    recorded = []
+    for count in (1, 4, 8, 16, len(all_outputs)):
+        subset = all_outputs[:count]
+        walls = [timed(run_master, fmu_paths(), stop, record=subset)["wall"] for _ in range(3)]
+        recorded.append(dict(recorded=count, first=subset[-1], median_s=median(walls),
+                             us_per_step=median(walls) / steps * 1e6))
+    return recorded
+
+
+def profile_all(stop, trivial):
+    """``--profile``: the instrumented loops of (a) and (e), our FMUs stepped
+    alone, and pyinstrument's profiles of (a) and (b) if it is installed."""
+    figures = dict(instrumented_a=op_breakdown(fmu_paths(), stop), instrumented_e=op_breakdown(trivial, stop),
+                   do_step_alone_a=step_alone(stop))
+    try:
+        figures["pyinstrument"] = {"a": profile("(a) the fmpy master", run_master, fmu_paths(), stop),
+                                   "b": profile("(b) the pure models", run_pure, stop)}
+    except ImportError:
+        print("pyinstrument is not installed (pip install pyinstrument): no sampling profile", file=sys.stderr)
+    report_profile(figures)
+    return figures
+
+
+def targets(figures):
+    """Each target: ``[figure, met]`` (``None``: no engine to compare with)."""
+    table, per_step, stop = figures["variants"], figures["per_step"], figures["simulated_s"]
+    a = table["a"]["median_s"]
     fastest_engine = min((table[k]["median_s"] for k in "cd" if k in table), default=None)
-    figures["targets"] = {
+    process_s = figures["run_py_process"]["median_s"]
+    return {
         "fmi_layer_ratio <= 1.5": [round(per_step["ratio"], 3), per_step["ratio"] <= TARGETS["fmi_layer_ratio"]],
         "speedup of (a) over the faster engine >= 1.5": (
             [round(fastest_engine / a, 3), fastest_engine / a >= TARGETS["speedup_vs_engines"]]
             if fastest_engine else None),
         "rtf of (a) >= 100": [round(stop / a, 1), stop / a >= TARGETS["rtf"]],
-        "run.py process <= 1.25 s": [round(figures["run_py_process"]["median_s"], 3),
-                                     figures["run_py_process"]["median_s"] <= TARGETS["process_s"]],
+        "run.py process <= 1.25 s": [round(process_s, 3), process_s <= TARGETS["process_s"]],
     }
-    report(figures)
 
-    out_file = Path(args.out)
+
+def store(out_file, label, figures):
+    """``figures`` as ``runs[label]`` of the results file, the other labels kept."""
     stored = json.loads(out_file.read_text()) if out_file.exists() else {}
-    stored.setdefault("runs", {})[args.label] = figures
+    stored.setdefault("runs", {})[label] = figures
     write_text(out_file, json.dumps(stored, indent=1) + "\n")
-    print(f"\nwrote {out_file} (label {args.label!r})")
-    scratch.cleanup()
-    return 0
+    print(f"\nwrote {out_file} (label {label!r})")
 
 
 def report(f):
@@ -667,9 +744,7 @@ def report(f):
     print(f"memory of (a) in a fresh process: {m['rss_before_run_kib'] / 1024:.1f} MiB after the imports, "
           f"peak {m['peak_rss_kib'] / 1024:.1f} MiB")
     if "instances" in f:
-        from bench_instances import report as report_instances
-
-        report_instances(f["instances"])
+        bench_instances().report(f["instances"])
     if "growth" in f:
         print("growth:  simulated s   wall s   us/step   tracemalloc peak   of it the result array")
         for g in f["growth"]:
