@@ -8,8 +8,14 @@ this folder on ``sys.path``).
 * :func:`compile_c`, :func:`host_plan`, :func:`parse_runs`: the C test hosts
   of ``tests/data/c`` (compiled with gcc) and their plan files and output;
 * :func:`assert_lines` and :func:`assert_png_of`: what a figure shows, through
-  matplotlib's objects.
+  matplotlib's objects;
+* :data:`RUN`, :func:`run_cli`, :func:`run_case`: ``cosim/run.py`` as a user
+  runs it, :data:`SWEEP`, :data:`CHECKOUT_ENV` (a child that imports this
+  checkout); :func:`csv_columns`, :func:`columns_of`, :func:`by_name`: a
+  result's columns by name; :func:`rms`.
 """
+import math
+import os
 import re
 import shutil
 import subprocess
@@ -29,7 +35,11 @@ FMI2_ERROR, FMI2_WARNING = 3, 1
 
 # -- the command line and test-only FMUs ------------------------------------------------
 DATA = Path(__file__).resolve().parent / "data"
-RUN = [sys.executable, str(Path(__file__).resolve().parent.parent / "cosim" / "run.py")]
+ROOT = Path(__file__).resolve().parent.parent
+RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
+SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]
+#: the environment of a child process that must import this checkout, whatever the installed package is
+CHECKOUT_ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
 
 
 # -- C hosts (tests/data/c) --------------------------------------------------------------
@@ -49,6 +59,16 @@ def compile_c(source, target, shared=False):
 
 def real_outputs(md):
     return [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+
+def input_waves(k, md):
+    """``{value reference: value}`` of every Real (FMI 3.0: Float64) input at
+    step ``k``: its start plus a wave of its own."""
+    values = {}
+    for i, v in enumerate(x for x in md.modelVariables if x.causality == "input" and x.type in ("Real", "Float64")):
+        start = float(v.start or 0.0)
+        values[v.valueReference] = start + (0.2 + 0.1 * abs(start)) * math.sin(0.37 * k + i)
+    return values
 
 
 def host_plan(instance, md, unzipdir, parameters, inputs, rows, runs=2, steps=1000, probe=None):
@@ -82,8 +102,16 @@ def parse_runs(stdout):
     return {r: np.array(rows) for r, rows in runs.items()}
 
 
-def run_cli(*args, cwd=None):
-    return subprocess.run([*RUN, *args], capture_output=True, text=True, cwd=cwd)
+def run_cli(*args, cwd=None, env=None):
+    return subprocess.run([*RUN, *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env)
+
+
+def run_case(*args, fmu_dir, out, env=None):
+    """``python cosim/run.py ARGS --fmus FMU_DIR --out OUT``, which must exit 0
+    (its stderr is the failure's message)."""
+    done = run_cli(*args, "--fmus", fmu_dir, "--out", out, env=env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
 
 
 def build_test_fmu(script, out, *project_files):
@@ -93,10 +121,25 @@ def build_test_fmu(script, out, *project_files):
     return out / f"{Path(script).stem}.fmu"
 
 
+def by_name(columns, data):
+    """``{column name: column}`` of a result's ``(columns, data)``."""
+    return {name: data[:, i] for i, name in enumerate(columns)}
+
+
 def columns_of(result):
-    return {name: result.data[:, i] for i, name in enumerate(result.columns)}
+    """``{column name: column}`` of a master's or runner's result."""
+    return by_name(result.columns, result.data)
 
 
+def csv_columns(path):
+    """``{column name: column}`` of a result CSV."""
+    from cosim.results import read_csv
+
+    return by_name(*read_csv(path))
+
+
+def rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
 
 
 # -- a case's bounds -------------------------------------------------------------------

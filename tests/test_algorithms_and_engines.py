@@ -3,7 +3,6 @@ run.py, and the estimator comparison."""
 import importlib.util
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,10 +12,9 @@ from cosim.cases import CASES
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
-from helpers import assert_lines, assert_meets_case, assert_png_of
+from helpers import RUN, assert_lines, assert_meets_case, assert_png_of
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
 
 #: Measured max |Gauss-Seidel - Jacobi| over the whole case (x_Q in m; phi_l,
 #: theta in rad): case 1 0.104 / 0.057 / 0.074, case 2 0.031 / 0.0027 / 0.006.

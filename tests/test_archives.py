@@ -2,7 +2,6 @@
 engine unpacks them; FMUs that cannot run here, or whose fmi2Instantiate
 fails, end in one message; runs too long for the memory, and --out names
 too long for the file system, are refused before they start."""
-import os
 import stat
 import subprocess
 import zipfile
@@ -11,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from cosim.archives import ArchiveError, archive_problems, check_archive
-from helpers import DATA, RUN, build_test_fmu
+from helpers import CHECKOUT_ENV, DATA, RUN, build_test_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -144,6 +143,6 @@ def test_an_out_name_too_long_for_the_file_system_is_the_usual_message(fmu_dir, 
                     [*RUN[:1], str(ROOT / "cosim" / "sweep.py"), "case1", "--runs", "2", "--stop-time", "0.1",
                      "--fmus", str(fmu_dir)]):
         done = subprocess.run([*command, "--out", str(long)], capture_output=True, text=True,
-                              env=dict(os.environ, PYTHONPATH=str(ROOT)))
+                              env=CHECKOUT_ENV)
         assert done.returncode == 2
         assert done.stderr.strip() == f"error: --out {long}: cannot be used (file name too long)"

@@ -1,8 +1,5 @@
 """Case 3 through the built FMUs and the real master, and its figures."""
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,9 +10,8 @@ from cosim.results import read_csv
 from cosim.system import SPATIAL
 from fmus.plant3d.model import STATE_NAMES
 from cosim.inprocess import run_spatial_arrays as run_case3_inprocess
-from helpers import assert_lines, assert_meets_case, assert_png_of
+from helpers import assert_lines, assert_meets_case, assert_png_of, by_name, csv_columns, run_case
 
-ROOT = Path(__file__).resolve().parent.parent
 #: the 3D plant FMU's names for the model's rate states
 FMU_NAME = {"x_Q_dot": "vx_Q", "y_Q_dot": "vy_Q", "z_Q_dot": "vz_Q"}
 
@@ -25,11 +21,8 @@ def case3_runs(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("case3")
     runs = {}
     for estimator, suffix in (("cdkf", ""), ("truth", "_truth")):
-        done = subprocess.run([sys.executable, str(ROOT / "cosim" / "run.py"), "case3", "--estimator", estimator,
-                               "--fmus", str(fmu_dir), "--out", str(out)], capture_output=True, text=True)
-        assert done.returncode == 0, done.stderr
-        columns, data = read_csv(out / f"case3{suffix}.csv")
-        runs[estimator] = {name: data[:, i] for i, name in enumerate(columns)}
+        run_case("case3", "--estimator", estimator, fmu_dir=fmu_dir, out=out)
+        runs[estimator] = csv_columns(out / f"case3{suffix}.csv")
     runs["out"] = out
     return runs
 
@@ -59,8 +52,8 @@ def test_case3_figures(case3_runs):
         deg = 180.0 / math.pi
         panels = [[], [], [], []]
         lines_3d = []
-        for label, (columns, data) in runs.items():
-            c = {name: data[:, i] for i, name in enumerate(columns)}
+        for label, run in runs.items():
+            c = by_name(*run)
             t, tag = c["time"], f" ({label})"
             panels[0] += [("phi_l (longitudinal)" + tag, t, deg * c["plant.phi_l"]),
                           ("theta_l (lateral)" + tag, t, deg * c["plant.theta_l"])]

@@ -1,9 +1,6 @@
 """Cases 4 and 6, whose cable goes slack, through the built FMUs and run.py;
 their figures."""
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,29 +10,20 @@ from cosim.inprocess import run_inprocess
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
-from helpers import assert_lines, assert_png_of
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _run(fmu_dir, out, case, *options):
-    done = subprocess.run([sys.executable, str(ROOT / "cosim" / "run.py"), case, "--fmus", str(fmu_dir),
-                           "--out", str(out), *options], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return done
+from helpers import assert_lines, assert_png_of, by_name, run_case
 
 
 @pytest.fixture(scope="module")
 def runs(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("case4")
-    _run(fmu_dir, out, "case4")
-    _run(fmu_dir, out, "case6", "--no-plot")
+    run_case("case4", fmu_dir=fmu_dir, out=out)
+    run_case("case6", "--no-plot", fmu_dir=fmu_dir, out=out)
     return out
 
 
 def _columns(path):
     columns, data = read_csv(path)
-    return {name: data[:, i] for i, name in enumerate(columns)}, (columns, data)
+    return by_name(columns, data), (columns, data)
 
 
 @pytest.mark.parametrize("case", ["case4", "case6"])
@@ -85,7 +73,7 @@ def test_case4_fmus_give_the_pure_models_numbers(fmu_dir):
 
 
 def test_case4_reruns_byte_for_byte(runs, fmu_dir, tmp_path):
-    _run(fmu_dir, tmp_path, "case4", "--no-plot")
+    run_case("case4", "--no-plot", fmu_dir=fmu_dir, out=tmp_path)
     for name in ("case4.csv", "case4_rigid.csv"):
         assert (tmp_path / name).read_bytes() == (runs / name).read_bytes()
 
@@ -104,8 +92,8 @@ def test_case4_figures(runs):
     try:
         deg = 180.0 / math.pi
         panels = [[], [], [], [], []]
-        for label, (columns, d) in data.items():
-            c = {name: d[:, i] for i, name in enumerate(columns)}
+        for label, run in data.items():
+            c = by_name(*run)
             t, tag = c["time"], f" ({label})"
             panels[0].append(("phi_l" + tag, t, deg * c["plant.phi_l"]))
             panels[1].append(("tension" + tag, t, c["plant.cable_tension"]))

@@ -10,7 +10,7 @@ from cosim.cases import get_case
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR_WIND
-from helpers import DATA, build_test_fmu, columns_of, run_cli
+from helpers import DATA, build_test_fmu, columns_of, csv_columns, run_cli
 from helpers import FMI2_ERROR, Instance
 
 CASE5 = get_case("case5")
@@ -48,8 +48,7 @@ def test_set_reaches_the_wind(fmu_dir, tmp_path):
     done = _cli(fmu_dir, tmp_path, "--stop-time", "1", "--set", "wind.mean_speed=2",
                 "--set", "wind.turbulence_level=0")
     assert done.returncode == 0, done.stderr
-    columns, data = read_csv(tmp_path / "case5.csv")
-    c = {name: data[:, i] for i, name in enumerate(columns)}
+    c = csv_columns(tmp_path / "case5.csv")
     np.testing.assert_allclose(c["wind.wind_x"], -2.0, rtol=0, atol=1e-15)
     assert np.all(c["wind.wind_z"] == 0.0)
 
@@ -75,8 +74,7 @@ def test_another_wind_fmu_swapped_in(fmu_dir, tmp_path):
     gust = build_test_fmu(DATA / "gust_wind" / "GustWind.py", tmp_path)
     done = _cli(fmu_dir, tmp_path / "out", "--swap", f"wind={gust}", "--stop-time", "8")
     assert done.returncode == 0, done.stderr
-    columns, data = read_csv(tmp_path / "out" / "case5.csv")
-    c = {name: data[:, i] for i, name in enumerate(columns)}
+    c = csv_columns(tmp_path / "out" / "case5.csv")
     assert c["wind.wind_x"].min() == pytest.approx(-8.0, abs=1e-3)
     assert "GustWind.fmu" in done.stdout
 

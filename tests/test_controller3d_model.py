@@ -23,7 +23,7 @@ from fmus.plant3d import equations
 from fmus.plant3d.model import STATE_NAMES, SpatialPlant, from_planar, to_planar
 from fmus.sensors import CableAngleSensor
 from cosim.inprocess import CASE3_PLANT, meas3, run_spatial, run_spatial_arrays as run_case3_inprocess
-from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia
+from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia, rms
 
 DEG = math.pi / 180.0
 S = {name: i for i, name in enumerate(STATE_NAMES)}
@@ -32,10 +32,6 @@ OUT_OF_PLANE = ("y_Q", "theta_l", "phi", "psi", "y_Q_dot", "theta_l_dot", "phi_d
 PLANT_KEYS = ("m_Q", "m_l", "l", "g", "I_xx", "I_yy", "I_zz", "I_l")
 MODELS = [{}, {"m_Q": 1.2, "m_l": 0.3, "l": 0.9, "g": 9.78, "I_xx": 0.015, "I_yy": 0.025, "I_zz": 0.04,
                "I_l": 0.01}]
-
-
-def rms(a):
-    return float(np.sqrt(np.mean(np.square(a))))
 
 
 def planar_meas_to_3d(m):

@@ -24,17 +24,13 @@ from fmus.checks import ModelInputError  # noqa: E402
 from fmus.controller.model import DEFAULTS, PayloadController, Reference  # noqa: E402
 from fmus.plant.model import PlanarPlant  # noqa: E402
 from fmus.trajectories import shaped_ramp, shaped_step  # noqa: E402
-from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia  # noqa: E402
+from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia, rms  # noqa: E402
 
 COL = {name: i for i, name in enumerate(COLUMNS)}
 DEG = math.pi / 180.0
 CASE1 = (30.0, {"plant": {"phi_l_0": math.radians(30.0)}})
 CASE2 = (100.0, {"controller": {"vx_cruise": 3.0, "t_hover": 50.0}})
 REST = (0.0,) * 8  # meas at rest at the origin, zero swing
-
-
-def rms(a):
-    return float(np.sqrt(np.mean(np.square(a))))
 
 
 def window(out, t0, t1=math.inf):

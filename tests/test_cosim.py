@@ -16,7 +16,8 @@ from cosim.inprocess import COLUMNS, run_inprocess
 from cosim.master import ConfigurationError, Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
-from helpers import DATA, build_test_fmu, columns_of, run_cli, assert_lines, assert_meets_case, assert_png_of, bad_value_pattern
+from helpers import (DATA, build_test_fmu, columns_of, csv_columns, run_case, run_cli, assert_lines, assert_meets_case,
+                     assert_png_of, bad_value_pattern)
 
 ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
@@ -25,15 +26,9 @@ def case_runs(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
     runs = {}
     for case in ("case1", "case2"):
-        done = run_cli(case, "--out", str(out), "--fmus", str(fmu_dir), "--no-plot")
-        assert done.returncode == 0, done.stderr
-        columns, data = read_csv(out / f"{case}.csv")
-        runs[case] = {name: data[:, i] for i, name in enumerate(columns)}
+        run_case(case, "--no-plot", fmu_dir=fmu_dir, out=out)
+        runs[case] = csv_columns(out / f"{case}.csv")
     return runs
-
-
-def rms(values):
-    return math.sqrt(float(np.mean(np.square(values))))
 
 
 def test_case1_meets_the_papers_goal(case_runs):
@@ -94,8 +89,7 @@ def test_set_overrides_a_parameter(fmu_dir, tmp_path):
     done = run_cli("case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot",
                    "--stop-time", "2", "--set", "plant.phi_l_0=0.1", "--set", "plant.phi_l_noise_std=0")
     assert done.returncode == 0, done.stderr
-    columns, data = read_csv(tmp_path / "case1.csv")
-    c = {name: data[:, i] for i, name in enumerate(columns)}
+    c = csv_columns(tmp_path / "case1.csv")
     assert c["plant.phi_l"][0] == 0.1
     np.testing.assert_array_equal(c["plant.phi_l_meas"], c["plant.phi_l"])
 

@@ -2,7 +2,6 @@
 independent references: fmpy's FMI 3.0 validation, and the FMI 2.0 FMUs of
 the same components (their modelDescriptions, their outputs, the bytes of
 their runs' CSVs)."""
-import math
 import shutil
 
 import numpy as np
@@ -16,7 +15,7 @@ from fmpy.validation import validate_fmu
 import build_fmus
 import build_fmus3
 from cosim.master import ConfigurationError, Master
-from helpers import run_cli
+from helpers import input_waves, run_cli
 
 COMPONENTS = list(build_fmus.COMPONENTS)
 IDENTIFIERS = {c: identifier for c, (identifier, _) in build_fmus.COMPONENTS.items()}
@@ -155,12 +154,7 @@ def test_the_fmi3_plant_refuses_a_bad_parameter_with_an_error_naming_it(fmu3_dir
 
 # -- FMU state, against the FMI 2.0 FMU's uninterrupted run ---------------------------------
 
-def inputs_at(k, md):
-    values = {}
-    for i, v in enumerate(x for x in md.modelVariables if x.causality == "input" and x.type in ("Real", "Float64")):
-        start = float(v.start or 0.0)
-        values[v.valueReference] = start + (0.2 + 0.1 * abs(start)) * math.sin(0.37 * k + i)
-    return values
+inputs_at = input_waves
 
 
 class Run:

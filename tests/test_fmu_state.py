@@ -5,7 +5,6 @@ from a restored state repeats the original run to the bit.
 Each run drives the FMU's Real inputs with signals that change every step
 (the plant's thrust goes negative for a while, so that its cable goes slack
 and snaps taut between the two points), with the sensor and wind noise on."""
-import math
 
 import numpy as np
 import pytest
@@ -13,17 +12,16 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 import build_fmus
+from helpers import input_waves, real_outputs
 
 COMPONENTS = list(build_fmus.COMPONENTS)
 T1_STEPS, T2_STEPS, H = 10, 60, 0.01
 
 
 def inputs_at(k, md):
-    """Input values for step k: each input its start plus a wave of its own."""
-    values = {}
-    for i, v in enumerate(x for x in md.modelVariables if x.causality == "input" and x.type == "Real"):
-        start = float(v.start or 0.0)
-        values[v.valueReference] = start + (0.2 + 0.1 * abs(start)) * math.sin(0.37 * k + i)
+    """Input values for step k: each input its start plus a wave of its own
+    (:func:`helpers.input_waves`), and a plant's thrust pushing down for a while."""
+    values = input_waves(k, md)
     if md.coSimulation.modelIdentifier.startswith("QuadPayloadPlant"):
         thrust = next(v.valueReference for v in md.modelVariables if v.name in ("u1", "f_z") and v.causality == "input")
         if 15 <= k < 25:
@@ -37,7 +35,7 @@ class Run:
         self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName="state")
         self.slave.instantiate(loggingOn=False)
-        self.outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.outputs = [v.valueReference for v in real_outputs(md)]
         self.booleans = [v.valueReference for v in md.modelVariables
                          if v.causality == "output" and v.type == "Boolean"]
 
@@ -169,7 +167,7 @@ def test_state_round_trips_in_a_c_host_with_an_empty_environment(built, componen
     host = compile_c(C_SOURCES / "script_host.c", tmp_path / "script_host")
     path, unzipped, md = built[component]
     script = Script(path, unzipped)
-    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    outputs = [v.valueReference for v in real_outputs(md)]
     read = f"call {{i}} fmi2GetReal {len(outputs)} {' '.join(map(str, outputs))}"
 
     def steps(i, first, last):

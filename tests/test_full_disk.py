@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim.files import WriteError, append_line, atomic_open, write_text
-from helpers import RUN
+from helpers import CHECKOUT_ENV, RUN, SWEEP
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -100,10 +100,6 @@ def test_append_line_on_a_full_disk_leaves_whole_lines(tiny_disk):
     assert path.read_text() == "first\n"
 
 
-SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]
-ENV = dict(os.environ, PYTHONPATH=str(ROOT))
-
-
 def test_a_sweep_on_a_full_disk_keeps_whole_rows_and_resumes(fmu_dir, tiny_disk, tmp_path):
     """--save-series fills the disk at the first run: one message, exit 1,
     whole rows in runs.csv and the journal, no series.h5 under its name; the
@@ -111,7 +107,7 @@ def test_a_sweep_on_a_full_disk_keeps_whole_rows_and_resumes(fmu_dir, tiny_disk,
     that never met a full disk (wall times aside)."""
     spec = ["case1", "--runs", "6", "--stop-time", "1", "--vary", "plant.m_l=uniform:0.3:0.7", "--workers", "1",
             "--save-series", "--no-progress", "--no-plot", "--fmus", str(fmu_dir)]
-    done = subprocess.run([*SWEEP, *spec, "--out", str(tiny_disk)], capture_output=True, text=True, env=ENV, cwd=ROOT,
+    done = subprocess.run([*SWEEP, *spec, "--out", str(tiny_disk)], capture_output=True, text=True, env=CHECKOUT_ENV, cwd=ROOT,
                           timeout=300)
     assert done.returncode == 1, done.stderr[-3000:]
     assert "Traceback" not in done.stderr
@@ -122,11 +118,11 @@ def test_a_sweep_on_a_full_disk_keeps_whole_rows_and_resumes(fmu_dir, tiny_disk,
     # room again: the folder moves to a big disk, and the sweep is resumed there
     roomy = tmp_path / "roomy"
     subprocess.run(["cp", "-a", str(tiny_disk), str(roomy)], check=True)
-    resumed = subprocess.run([*SWEEP, *spec, "--out", str(roomy), "--resume"], capture_output=True, text=True, env=ENV,
+    resumed = subprocess.run([*SWEEP, *spec, "--out", str(roomy), "--resume"], capture_output=True, text=True, env=CHECKOUT_ENV,
                              cwd=ROOT, timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     fresh = tmp_path / "fresh"
-    whole = subprocess.run([*SWEEP, *spec, "--out", str(fresh)], capture_output=True, text=True, env=ENV, cwd=ROOT,
+    whole = subprocess.run([*SWEEP, *spec, "--out", str(fresh)], capture_output=True, text=True, env=CHECKOUT_ENV, cwd=ROOT,
                            timeout=300)
     assert whole.returncode == 0, whole.stderr[-3000:]
 
@@ -148,7 +144,7 @@ def test_a_sweep_on_a_full_disk_keeps_whole_rows_and_resumes(fmu_dir, tiny_disk,
 def test_a_sweep_figure_that_does_not_fit_is_one_message(fmu_dir, tiny_disk):
     done = subprocess.run([*SWEEP, "case1", "--runs", "20", "--stop-time", "0.5", "--vary", "plant.m_l=uniform:0.3:0.7",
                            "--workers", "1", "--no-progress", "--fmus", str(fmu_dir), "--out", str(tiny_disk)],
-                          capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=300)
+                          capture_output=True, text=True, env=CHECKOUT_ENV, cwd=ROOT, timeout=300)
     assert done.returncode == 1, done.stderr[-3000:]
     assert "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith(

@@ -5,7 +5,6 @@ fault), writes the CSV of every completed point and exits with status 130.
 Each test sends SIGINT to a child process, as a terminal's Ctrl-C does, at
 times spread from the imports to deep into the run, and checks what the
 process left against an uninterrupted run of the same case."""
-import os
 import re
 import signal
 import subprocess
@@ -17,22 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import RUN
+from helpers import CHECKOUT_ENV, RUN
 
 ROOT = Path(__file__).resolve().parent.parent
 INTERRUPTED = re.compile(r"interrupted (at t = (?P<t>[0-9.e+-]+) s|before the first communication point)")
 
 
-def _env():
-    # The children import this checkout, whatever the installed package is.
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [env.get("PYTHONPATH")] if p])
-    return env
-
-
 def interrupt_after(command, delay, **kwargs):
     """Start ``command``, send SIGINT after ``delay`` s, return the finished process."""
-    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=CHECKOUT_ENV,
                              **kwargs)
     time.sleep(delay)
     child.send_signal(signal.SIGINT)
@@ -45,7 +37,7 @@ def reference(fmu_dir, tmp_path_factory):
     """Case 1's first 20 s, uninterrupted: the lines an interrupted run must begin with."""
     out = tmp_path_factory.mktemp("reference")
     done = subprocess.run([*RUN, "case1", "--stop-time", "20", "--no-plot", "--out", str(out), "--fmus", str(fmu_dir)],
-                          capture_output=True, text=True, env=_env())
+                          capture_output=True, text=True, env=CHECKOUT_ENV)
     assert done.returncode == 0, done.stderr
     return (out / "case1.csv").read_text().splitlines()
 
@@ -96,7 +88,7 @@ def test_ctrl_c_in_an_engine_keeps_its_completed_steps(fmu_dir, tmp_path, master
     1e-9, ecos's to 1e-6: the README's agreement)."""
     jacobi = tmp_path / "jacobi"
     done = subprocess.run([*RUN, "case1", "--stop-time", "20", "--no-plot", "--algorithm", "jacobi", "--out",
-                           str(jacobi), "--fmus", str(fmu_dir)], capture_output=True, text=True, env=_env())
+                           str(jacobi), "--fmus", str(fmu_dir)], capture_output=True, text=True, env=CHECKOUT_ENV)
     assert done.returncode == 0, done.stderr
     expected = np.loadtxt(jacobi / "case1.csv", delimiter=",", skiprows=1)
     out = tmp_path / master

@@ -39,10 +39,9 @@ from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR, STEP_SIZE
 from fmus.plant.model import PlanarPlant
-from helpers import C_SOURCES, GCC, compile_c, host_plan, parse_runs, real_outputs
+from helpers import C_SOURCES, GCC, RUN, compile_c, host_plan, parse_runs, real_outputs
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
 
 pytestmark = pytest.mark.skipif(GCC is None, reason="gcc is not installed: these tests compile C hosts and a C FMU")
 

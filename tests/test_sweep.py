@@ -22,20 +22,19 @@ from cosim.cases import GENERIC_METRICS, evaluate
 from cosim.results import read_csv
 from cosim.sweeps import cli as sweep_cli
 from cosim.sweeps import execution as sweep_execution
+from helpers import CHECKOUT_ENV, SWEEP, run_case
 
 ROOT = Path(__file__).resolve().parent.parent
-SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]
 #: 2 grid points x 5 random runs; m_l drawn, the cable length chosen, noise seeds derived
 SPEC = ["case1", "--runs", "5", "--stop-time", "0.5", "--seed", "7", "--vary", "plant.m_l=uniform:0.3:0.7",
         "--vary", "plant.l=choice:0.5,0.75,1.0", "--vary", "plant.phi_l_0=grid:0.2:0.5:2"]
 N_RUNS = 10
 #: the children (workers, scheduler) import this checkout, not the installed copy
-ENV = dict(os.environ, PYTHONPATH=str(ROOT))
 
 
 def sweep(*args, fmu_dir, out, timeout=300, **popen):
     return subprocess.run([*SWEEP, *map(str, args), "--fmus", str(fmu_dir), "--out", str(out), "--no-progress"],
-                          capture_output=True, text=True, timeout=timeout, env=ENV, cwd=ROOT, **popen)
+                          capture_output=True, text=True, timeout=timeout, env=CHECKOUT_ENV, cwd=ROOT, **popen)
 
 
 def table(out):
@@ -87,9 +86,7 @@ def test_the_rows_are_the_runs_done_one_by_one_through_run_py(reference, fmu_dir
         argv = shlex.split(command)
         assert argv[:2] == ["python", "cosim/run.py"]
         run_out = tmp_path / f"run{k}"
-        done = subprocess.run([sys.executable, str(ROOT / "cosim" / "run.py"), *argv[2:], "--fmus", str(fmu_dir),
-                               "--out", str(run_out), "--no-plot"], capture_output=True, text=True, env=ENV)
-        assert done.returncode == 0, done.stderr
+        run_case(*argv[2:], "--no-plot", fmu_dir=fmu_dir, out=run_out, env=CHECKOUT_ENV)
         columns, data = read_csv(run_out / "case1.csv")
         values = {a.split("=")[0]: a.split("=")[1] for a in argv[argv.index("case1") + 1:] if "=" in a}
         row = next(r for r in rows if all(r[header.index(name)] == text for name, text in values.items()))
@@ -111,7 +108,7 @@ def cluster(tmp_path_factory):
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
     processes = [subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
                                    "--scheduler-file", str(scheduler_file)],
-                                  env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+                                  env=CHECKOUT_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         for _ in range(300):
             if scheduler_file.exists() and scheduler_file.stat().st_size:
@@ -122,7 +119,7 @@ def cluster(tmp_path_factory):
             processes.append(subprocess.Popen(
                 [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--host", "127.0.0.1",
                  "--dashboard-address", ":0", "--local-directory", str(where / f"worker{i}")],
-                env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                env=CHECKOUT_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
         with Client(address, timeout="60s") as client:
@@ -162,7 +159,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing(cluster, fmu_dir, tmp_path):
     address, processes = cluster
     out = tmp_path / "killed"
     sweeping = subprocess.Popen([*SWEEP, *LONG, "--scheduler", address, "--fmus", str(fmu_dir), "--out", str(out),
-                                 "--no-progress", "--no-plot"], env=ENV, cwd=ROOT,
+                                 "--no-progress", "--no-plot"], env=CHECKOUT_ENV, cwd=ROOT,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "journal.jsonl"
     for _ in range(600):
@@ -201,7 +198,7 @@ def test_an_interrupted_sweep_leaves_a_valid_table_and_resumes_to_the_same_one(u
     --resume does only the rest and ends with the uninterrupted table."""
     out = tmp_path / "interrupted"
     sweeping = subprocess.Popen([*SWEEP, *LONGER, "--workers", "1", "--fmus", str(fmu_dir), "--out", str(out),
-                                 "--no-progress", "--no-plot"], env=ENV, cwd=ROOT,
+                                 "--no-progress", "--no-plot"], env=CHECKOUT_ENV, cwd=ROOT,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     journal = out / "journal.jsonl"
     for _ in range(600):

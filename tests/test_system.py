@@ -3,7 +3,6 @@ variants, the SSP's staleness check, and cases' metrics as data."""
 import math
 import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -13,9 +12,9 @@ import pytest
 from cosim.cases import CASES, GENERIC_METRICS, Metric, evaluate
 from cosim.ssp import read_connections, stale, write_ssp
 from cosim.system import PLANAR, SPATIAL, SYSTEMS
+from helpers import RUN
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
 
 
 def test_every_case_names_a_system_whose_fmus_the_build_makes():
