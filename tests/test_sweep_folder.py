@@ -18,7 +18,8 @@ from cosim.sweeps import execution as sweep_execution
 from cosim.sweeps import spec as sweep_spec
 from cosim.sweeps import worker as sweep_worker
 from helpers import DATA, build_test_fmu
-from test_sweep import ENV, ROOT, SWEEP, SPEC, N_RUNS, sweep, table
+from helpers import CHECKOUT_ENV, SWEEP
+from test_sweep import ROOT, SPEC, N_RUNS, sweep, table
 
 #: the sweep of test_sweep.py, shortened
 SHORT = [*SPEC[:4], "0.1", *SPEC[5:]]
@@ -51,7 +52,7 @@ def test_a_second_sweep_on_the_same_folder_is_refused_at_once(fmu_dir, tmp_path)
     # long enough to be running when the second starts; stopped with Ctrl-C after it
     first = subprocess.Popen([*SWEEP, "case1", "--runs", "400", "--stop-time", "30", "--vary",
                               "plant.m_l=uniform:0.3:0.7", "--workers", "1", "--fmus", str(fmu_dir), "--out",
-                              str(out), "--no-progress", "--no-plot"], env=ENV, cwd=ROOT,
+                              str(out), "--no-progress", "--no-plot"], env=CHECKOUT_ENV, cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for _ in range(600):
@@ -171,7 +172,7 @@ def test_a_server_that_is_not_a_scheduler_times_out_with_a_message(fmu_dir, tmp_
 
 
 def test_the_connect_timeout_has_a_documented_default():
-    parser_help = subprocess.run([*SWEEP, "--help"], capture_output=True, text=True, env=ENV).stdout
+    parser_help = subprocess.run([*SWEEP, "--help"], capture_output=True, text=True, env=CHECKOUT_ENV).stdout
     assert f"(default {sweep_execution.CONNECT_TIMEOUT:g} s)" in " ".join(parser_help.split())
     assert sweep_execution.CONNECT_TIMEOUT == 30.0
 
