@@ -202,7 +202,7 @@ class Motion:
         h = dt / substeps
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
         # looked up once: the taut substeps below are the plant's hot path
-        taut_f, tension = sys.taut_f, sys.tension
+        taut_f, tension, substep = sys.taut_f, sys.tension, getattr(sys, "taut_substep", None)
         taut_rk4 = rk4_function(len(y), sys.constant_rates) if mode == TAUT else None
         k = taut_f(y) if mode == TAUT else None
         T_next = None  # the tension at the end of the last taut substep, the next one's start
@@ -220,11 +220,14 @@ class Motion:
                         continue
                     if T < t_min:
                         t_min = T
-                    if taut_rk4 is None:  # the step began slack
-                        taut_rk4 = rk4_function(len(y), sys.constant_rates)
-                    y1 = taut_rk4(taut_f, y, rem, k)
-                    k1 = taut_f(y1)
-                    T1 = tension(y1, k1)
+                    if substep is not None:  # the same three calls as one (fmus/integration.py, Dynamics)
+                        y1, k1, T1 = substep(y, rem, k)
+                    else:
+                        if taut_rk4 is None:  # the step began slack
+                            taut_rk4 = rk4_function(len(y), sys.constant_rates)
+                        y1 = taut_rk4(taut_f, y, rem, k)
+                        k1 = taut_f(y1)
+                        T1 = tension(y1, k1)
                     if T1 >= 0.0:
                         y, k, rem, T_next = y1, k1, 0.0, T1
                         continue

@@ -6,7 +6,10 @@ microseconds of setup for a 8- or 16-state system stepped 10,000 times, and
 importing scipy at FMU run time is what makes native FMI hosts crash at exit
 (the tests check the accuracy against ``solve_ivp``).
 """
+import io
 import math
+import tokenize
+from typing import NamedTuple, Tuple
 
 _RK4 = {}
 
@@ -100,3 +103,84 @@ def locate(G, before, b, gb_value, tol):
                 ga *= 0.5
             side = 1
     return a, data_a
+
+
+class Dynamics(NamedTuple):
+    """A system's derivative as source, once: ``lines`` compute, from the
+    state's names and the ``constants`` (held over a step), the expressions
+    of ``derivative``, one per state.  :func:`derivative_function` makes
+    ``f(self, y)`` of it and :func:`fused_substep_function` one whole RK4
+    substep with the derivative written into it, for the hot path: the same
+    operations in the same order, so the same numbers, without the calls
+    and tuples between the stages."""
+    state: Tuple[str, ...]
+    constants: Tuple[str, ...]
+    lines: Tuple[str, ...]
+    derivative: Tuple[str, ...]
+
+
+def _renamed(text, names, suffix):
+    """``text`` with each identifier in ``names`` given ``suffix``."""
+    out = []
+    for token in tokenize.generate_tokens(io.StringIO(text).readline):
+        if token.type == tokenize.NAME and token.string in names:
+            out.append((token.type, token.string + suffix))
+        else:
+            out.append((token.type, token.string))
+    return tokenize.untokenize(out).strip()
+
+
+def _locals(dynamics):
+    """The names the lines assign, besides the state's."""
+    assigned = set()
+    for line in dynamics.lines:
+        target = line.split("=", 1)[0]
+        assigned.update(name.strip() for name in target.split(","))
+    return (assigned | set(dynamics.state)) - set(dynamics.constants)
+
+
+def _evaluation(dynamics, state_expressions, suffix):
+    """Lines that evaluate the derivative at ``state_expressions`` into
+    ``k<suffix>_<i>``; the lines' own names carry ``suffix``."""
+    names = _locals(dynamics)
+    lines = [f"{', '.join(n + suffix for n in dynamics.state)}, = {', '.join(state_expressions)},"]
+    lines += [_renamed(line, names, suffix) for line in dynamics.lines]
+    lines.append(", ".join(f"k{suffix}_{i}" for i in range(len(dynamics.state))) + ", = "
+                 + ", ".join(_renamed(d, names, suffix) for d in dynamics.derivative) + ",")
+    return lines
+
+
+def _compiled(source, name, namespace):
+    space = dict(namespace)
+    exec(compile(source, f"<{name}>", "exec"), space)  # our own templates, no outside input
+    return space[name]
+
+
+def derivative_function(dynamics, prelude, namespace):
+    """``f(self, y)``: the derivative at ``y``; ``prelude``: lines that bind
+    the constants from ``self``."""
+    body = [*prelude, f"{', '.join(dynamics.state)}, = y", *dynamics.lines,
+            f"return ({', '.join(dynamics.derivative)},)"]
+    return _compiled("def f(self, y):\n" + "".join(f"    {line}\n" for line in body), "f", namespace)
+
+
+def fused_substep_function(dynamics, constant, prelude, tension, namespace):
+    """``substep(self, y, h, k1) -> (y1, k1 at y1, tension at y1)``: what
+    ``rk4_function(n, constant)(f, y, h, k1)``, then ``f(y1)`` and the
+    tension give, as one function.  ``tension`` is an expression in the
+    names of the last evaluation (the state's and the lines', at ``y1``)."""
+    n = len(dynamics.state)
+    y = [f"y{i}" for i in range(n)]
+    k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
+    stage = lambda h, j: [f"{a} + {h} * {b}" for a, b in zip(y, k(j))]  # noqa: E731 (as _rk4_source)
+    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
+             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
+    body = [*prelude, f"{', '.join(y)}, = y", f"{', '.join(k(1))}, = k1", "h2 = 0.5 * h"]
+    body += _evaluation(dynamics, stage("h2", 1), "2") + _evaluation(dynamics, stage("h2", 2), "3")
+    body += _evaluation(dynamics, stage("h", 3), "4")
+    body += ["h6 = h / 6.0", f"{', '.join(f'Y{i}' for i in range(n))}, = {', '.join(final)},"]
+    body += _evaluation(dynamics, [f"Y{i}" for i in range(n)], "5")
+    body += [f"return ({', '.join(f'Y{i}' for i in range(n))},), ({', '.join(k(5))},), "
+             f"{_renamed(tension, _locals(dynamics), '5')}"]
+    source = "def substep(self, y, h, k1):\n" + "".join(f"    {line}\n" for line in body)
+    return _compiled(source, "substep", namespace)

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from fmus import sensors
 from fmus.checks import ModelInputError
-from fmus.plant.model import STATE_NAMES, SUBSTEPS, PlanarPlant
+from fmus.plant.model import DEFAULTS, STATE_NAMES, SUBSTEPS, PlanarPlant, PlanarSystem
 from fmus.sensors import CableAngleSensor
 from helpers import bad_value_pattern, rigid_if_inertia
 
@@ -502,3 +502,22 @@ def test_sensor_rejects_bad_settings(kwargs):
     name = "phi_l_noise_std" if key == "noise_std" else key  # the sensor's FMU parameter
     with pytest.raises(ModelInputError, match=bad_value_pattern(name, value)):
         CableAngleSensor(**kwargs)
+
+
+def test_the_fused_substep_is_the_rk4_substep_and_its_tension_to_the_bit():
+    """PlanarSystem.taut_substep (the derivative written into one RK4 substep,
+    fmus/integration.py) against the generic unrolled RK4 over taut_f, then
+    taut_f and tension at its end: equal to the last bit over random states,
+    inputs and substep lengths; absent with external forces."""
+    from fmus.integration import rk4_function
+
+    plant, r = PlanarPlant(**DEFAULTS), np.random.default_rng(5)
+    step = rk4_function(8, PlanarSystem.constant_rates)
+    for _ in range(500):
+        sys = plant.system(float(r.uniform(-5.0, 30.0)), float(r.uniform(-1.0, 1.0)))
+        y = tuple(float(v) for v in r.uniform(-2.0, 2.0, 8))
+        h, k = float(r.choice([0.01 / 3, 1e-3, 1e-6])), sys.taut_f(y)
+        y1 = step(sys.taut_f, y, h, k)
+        k1 = sys.taut_f(y1)
+        assert sys.taut_substep(y, h, k) == (y1, k1, sys.tension(y1, k1))
+    assert plant.system(13.0, 0.0, forces=lambda *a: ((0.0, 0.0), (0.0, 0.0))).taut_substep is None

@@ -31,6 +31,7 @@ from math import cos, sin
 from .. import cable
 from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, INERTIA_RANGE, MASS_PARAMETERS, TAUT, unwrap
 from ..checks import Parameter, defaults, require_finite
+from ..integration import Dynamics, derivative_function, fused_substep_function
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
 #: The slack phase's state: the quad's coordinates and the payload's own position, then their rates.
@@ -71,17 +72,12 @@ class PlanarSystem:
         self._k = (plant._phi_gain * u1, u1, plant.mll, plant.M, plant.M * plant.g)
         if forces is not None:
             self.taut_f, self.tension, self.slack_f = self._taut_forced, self._tension_forced, self._slack_forced
+            self.taut_substep = None
 
     # -- taut -----------------------------------------------------------------
-    def taut_f(self, y):
-        _, _, phi, th, vx, vz, pd, om = y
-        gain, u1, mll, M, Mg = self._k
-        s, c = sin(phi), cos(phi)
-        phi_ddot = gain * sin(phi - th)
-        pd2 = pd * pd
-        x_ddot = (u1 * sin(th) - mll * s * pd2 + mll * c * phi_ddot) / M
-        z_ddot = (u1 * cos(th) - Mg - mll * c * pd2 - mll * s * phi_ddot) / M
-        return (vx, vz, pd, om, x_ddot, z_ddot, phi_ddot, self.at)
+    #: the taut derivative (generated from TAUT_DYNAMICS: see below the class), and a
+    #: whole RK4 substep with its tension (None with external forces)
+    taut_f = taut_substep = None
 
     def tension(self, y, dy):
         """``T = m_l (x_ddot sin(phi) + (z_ddot + g) cos(phi) + l phi_dot^2)``,
@@ -149,6 +145,26 @@ class PlanarSystem:
     @staticmethod
     def join(z, V_Q, V_l):
         return tuple(z[:5]) + (V_Q[0], V_Q[1], z[7], V_l[0], V_l[1])
+
+
+#: The unforced taut dynamics, written once: ``phi_ddot`` in closed form
+#: (module docstring), then ``x_ddot`` and ``z_ddot`` from the first two
+#: equations; ``gain = -m_l l / (M J - (m_l l)^2) u1``, ``at = tau_y / I_yy``.
+TAUT_DYNAMICS = Dynamics(
+    state=("x", "z", "phi", "th", "vx", "vz", "pd", "om"),
+    constants=("gain", "u1", "mll", "M", "Mg", "at"),
+    lines=("s, c = sin(phi), cos(phi)",
+           "phi_ddot = gain * sin(phi - th)",
+           "pd2 = pd * pd",
+           "x_ddot = (u1 * sin(th) - mll * s * pd2 + mll * c * phi_ddot) / M",
+           "z_ddot = (u1 * cos(th) - Mg - mll * c * pd2 - mll * s * phi_ddot) / M"),
+    derivative=("vx", "vz", "pd", "om", "x_ddot", "z_ddot", "phi_ddot", "at"))
+_PRELUDE = ("gain, u1, mll, M, Mg = self._k", "at = self.at")
+PlanarSystem.taut_f = derivative_function(TAUT_DYNAMICS, _PRELUDE, {"sin": sin, "cos": cos})
+# The substep's tension is PlanarSystem.tension at its end, from the same sin and cos of phi.
+PlanarSystem.taut_substep = fused_substep_function(
+    TAUT_DYNAMICS, PlanarSystem.constant_rates, _PRELUDE + ("p = self.plant", "m_l, g, l = p.m_l, p.g, p.l"),
+    "m_l * (x_ddot * s + (z_ddot + g) * c + l * pd * pd)", {"sin": sin, "cos": cos})
 
 
 class PlanarPlant(cable.CablePlantModel):
