@@ -340,7 +340,6 @@ def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, rea
 
 def write_closed_loop(fmu_dir):
     """The planar system's three FMUs as one FMU (cosim/container.py), if they are built."""
-    sys.path.insert(0, str(ROOT))
     from cosim.system import PLANAR
 
     if not all((Path(fmu_dir) / file).exists() for file in PLANAR.fmus.values()):
@@ -364,7 +363,6 @@ def write_system_ssps(fmu_dir, where):
     """For each system whose FMUs are built: its SSP with every one of its
     cases as a named parameter set, and one archive per case, because
     libcosim applies the first set it finds and cannot choose one by name."""
-    sys.path.insert(0, str(ROOT))
     from cosim.cases import CASES
     from cosim.ssp import write_ssp
     from cosim.system import SYSTEMS

@@ -201,7 +201,6 @@ FMI3_SSP = "QuadPayload3.ssp"
 
 def write_fmi3_ssp(fmu3_dir, where):
     """``<where>/QuadPayload3.ssp``: the planar system and its cases over the FMI 3.0 FMUs, if they are built."""
-    sys.path.insert(0, str(ROOT))
     from cosim.cases import CASES
     from cosim.ssp import write_ssp
     from cosim.system import PLANAR

@@ -38,14 +38,18 @@ import tracemalloc
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
+    from cosim.checkout import require
+except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
+    sys.exit(2)
+require(Path(__file__).resolve().parent.parent)
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
     _interrupt.install(_EARLY_SIGINT)
 from cosim import interrupt  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
-sys.path.insert(0, str(ROOT / "tests"))
 
 from cosim.loading import extracted as _extracted
 from cosim.master import Master  # noqa: E402
@@ -139,11 +143,27 @@ def master_cycles(cycles):
                 tracemalloc_bytes_per_cycle_second_half=(traced[1] - traced[0]) / (cycles - half))
 
 
+def _test_module(name):
+    """``tests/<name>.py``, imported by its path (as ``name``, so that the
+    tests' own ``from helpers import ...`` finds it), without sys.path."""
+    import importlib.util
+
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
 def c_host_cycles(cycles, where):
     """Each FMU of the C host tests, ``cycles`` times in one C process."""
     from fmpy import extract, read_model_description
-    from helpers import C_SOURCES, compile_c, host_plan
-    from test_native import EMPTY_ENVIRONMENT, SCENARIOS
+
+    helpers = _test_module("helpers")  # the C host's tests' own helpers, not a package anyone installs
+    C_SOURCES, compile_c, host_plan = helpers.C_SOURCES, helpers.compile_c, helpers.host_plan
+    test_native = _test_module("test_native")
+    EMPTY_ENVIRONMENT, SCENARIOS = test_native.EMPTY_ENVIRONMENT, test_native.SCENARIOS
 
     if shutil.which("gcc") is None:
         return "gcc is not installed"

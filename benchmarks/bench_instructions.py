@@ -36,7 +36,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PROGRAM = '''
 import sys
 root, variant, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
-sys.path.insert(0, root)
 from cosim.cases import get_case
 from cosim.system import PLANAR
 case = get_case("case2")
@@ -58,12 +57,13 @@ def python_binary():
 
 def count(root, variant, steps, where, hash_seed):
     out = Path(where) / f"cg_{variant}_{steps}_{os.getpid()}"
-    program = Path(where) / "program.py"
-    program.write_text(PROGRAM)
     env = dict(os.environ, PYTHONHASHSEED=str(hash_seed))
     fixed = ["setarch", os.uname().machine, "-R"] if shutil.which("setarch") else []
+    # ``python -c`` in the checkout measured: its folder is the first on the
+    # program's sys.path, so it imports that checkout's packages, whatever is installed
     done = subprocess.run([*fixed, "valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
-                           str(program), str(root), variant, str(steps)], capture_output=True, text=True, env=env)
+                           "-c", PROGRAM, str(root), variant, str(steps)], capture_output=True,
+                          text=True, env=env, cwd=root)
     found = re.search(r"Collected : (\d+)", done.stderr)
     if done.returncode != 0 or not found:
         raise SystemExit(f"callgrind failed on {root} ({variant}, {steps} steps):\n{done.stderr[-2000:]}")

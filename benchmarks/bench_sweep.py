@@ -33,7 +33,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
+    from cosim.checkout import require
+except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
+    sys.exit(2)
+require(Path(__file__).resolve().parent.parent)
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 
@@ -51,8 +56,7 @@ def sweep(runs, workers, stop_time, out):
                "--stop-time", repr(stop_time), "--workers", str(workers), "--out", str(out), "--no-plot",
                "--no-progress", "--seed", "1"]
     start = time.perf_counter()
-    done = subprocess.run(["/usr/bin/time", "-f", "maxrss %M", *command], capture_output=True, text=True, cwd=ROOT,
-                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    done = subprocess.run(["/usr/bin/time", "-f", "maxrss %M", *command], capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"the sweep failed:\n{done.stderr[-3000:]}")

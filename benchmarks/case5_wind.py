@@ -12,15 +12,25 @@ hover in a 5 m/s crosswind) over wind seeds 0-9, with the 3D EKF, the CDKFs,
 the estimate off and the same reference.  In-process (``cosim.inprocess``,
 the FMUs' numbers to 1e-12), ~1 s a run.  Figures, not a test
 (``tests/test_disturbance.py`` asserts a few seeds).
+
+Every metric row of every run is stored in ``benchmarks/cases.json``
+(under ``case5`` or ``case7``, written whole), from which
+``python benchmarks/cases_report.py`` generates docs/cases.md's tables.
 """
 import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
+    from cosim.checkout import require
+except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
+    sys.exit(2)
+require(Path(__file__).resolve().parent.parent)
 
 import numpy as np  # noqa: E402
 
+from cases_results import store  # noqa: E402
 from cosim.cases import get_case  # noqa: E402
 from cosim.inprocess import COLUMNS, run_inprocess, run_spatial  # noqa: E402
 from cosim.results import metrics  # noqa: E402
@@ -95,6 +105,11 @@ def run7(seed, estimator="ekf", controller=None, true_force=False, turbulence=Tr
     return metrics(case, columns, data)
 
 
+def rows_json(rows):
+    """Metric rows as JSON: ``[label, value (None for nan), unit, bound, ok]``."""
+    return [[label, None if value != value else float(value), unit, bound, ok] for label, value, unit, bound, ok in rows]
+
+
 def table(label, runs):
     """Print one configuration: per metric, the median (range) over the runs and the failures."""
     print(f"\n{label} ({len(runs)} run{'s' if len(runs) > 1 else ''})")
@@ -106,25 +121,32 @@ def table(label, runs):
         print(f"  {name:<34} {spread:>30} {unit:<6} {bound:<8} {'' if not bound else f'{fails} fail'}")
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="wind seeds 0..N-1 (default 20)")
     parser.add_argument("--only", choices=list(CONFIGURATIONS), action="append", metavar="CONFIGURATION",
                         help="only these configurations (repeatable)")
     parser.add_argument("--case7", action="store_true", help="case 7 instead, wind seeds 0..N-1 (default 10)")
-    args = parser.parse_args()
+    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    args = parser.parse_args(argv)
+    stored = {}
     if args.case7:
-        seeds = args.seeds if "--seeds" in sys.argv else 10
-        for label, configuration in CASE7_CONFIGURATIONS.items():
-            table(f"{label}, steady wind", [run7(0, *configuration, turbulence=False)])
-            table(f"{label}, seeds 0-{seeds - 1}", [run7(s, *configuration) for s in range(seeds)])
-            sys.stdout.flush()
-        return
-    for label in args.only or CONFIGURATIONS:
-        configuration = CONFIGURATIONS[label]
-        table(f"{label}, steady wind", [run(0, *configuration, turbulence=False)])
-        table(f"{label}, seeds 0-{args.seeds - 1}", [run(s, *configuration) for s in range(args.seeds)])
+        seeds = args.seeds if "--seeds" in (sys.argv if argv is None else argv) else 10
+        chosen, one = CASE7_CONFIGURATIONS, run7
+    else:
+        seeds = args.seeds
+        chosen = {label: CONFIGURATIONS[label] for label in (args.only or CONFIGURATIONS)}
+        one = run
+    for label, configuration in chosen.items():
+        steady = one(0, *configuration, turbulence=False)
+        turbulent = [one(s, *configuration) for s in range(seeds)]
+        table(f"{label}, steady wind", [steady])
+        table(f"{label}, seeds 0-{seeds - 1}", turbulent)
         sys.stdout.flush()
+        stored[label] = dict(steady=rows_json(steady), seeds=[rows_json(r) for r in turbulent])
+    if not args.no_store:
+        key = "case7" if args.case7 else "case5"
+        print(f"wrote {store(key, dict(seeds=seeds, configurations=stored), merge=bool(args.only))}")
 
 
 if __name__ == "__main__":

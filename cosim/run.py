@@ -17,8 +17,14 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
 import sys
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if __package__ in (None, ""):  # run as a script: the project as installed (pip install -e .), this checkout's
+    try:
+        from cosim.checkout import require
+    except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+        print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first",
+              file=sys.stderr)
+        sys.exit(2)
+    require(Path(__file__).resolve().parent.parent)
 
 if __name__ == "__main__":
     from cosim import interrupt
@@ -37,7 +43,7 @@ from cosim.cases import CASES, get_case  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
 from cosim.results import OutputError, format_metrics, metrics, output_folder, read_csv, write_csv  # noqa: E402
-from cosim.system import FMU3_DIR, FMU_DIR, ROOT, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
+from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
 
 #: fmpy: our master over the FMUs; python: the same system over the pure
 #: models (cosim/runner.py, the FMUs' numbers without FMI); the engines from SSPs
@@ -102,8 +108,7 @@ def ensure_fmus(fmu_dir, system, files):
     if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
         why = f"{', '.join(missing)} missing" if missing else outdated
         print(f"building the FMUs ({why}): python build_fmus.py", file=sys.stderr)
-        sys.path.insert(0, str(ROOT))
-        import build_fmus
+        import build_fmus  # installed with the package (pyproject.toml's py-modules)
 
         build_fmus.build_all(fmu_dir.parent, quiet=True)
         if fmu_dir == FMU3_DIR:

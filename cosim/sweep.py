@@ -8,8 +8,14 @@ README gives.
 import sys
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if __package__ in (None, ""):  # run as a script: the project as installed (pip install -e .), this checkout's
+    try:
+        from cosim.checkout import require
+    except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+        print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first",
+              file=sys.stderr)
+        sys.exit(2)
+    require(Path(__file__).resolve().parent.parent)
 
 from cosim.sweeps.cli import main  # noqa: E402
 

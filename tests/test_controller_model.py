@@ -7,8 +7,6 @@ closed forms.  Fixed seeds throughout.
 """
 import functools
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
@@ -16,8 +14,6 @@ from scipy import signal
 from scipy.integrate import quad, solve_ivp
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from cosim.inprocess import COLUMNS, run_inprocess  # noqa: E402
 from fmus.checks import ModelInputError  # noqa: E402

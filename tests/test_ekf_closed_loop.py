@@ -3,14 +3,11 @@ seeds of ``benchmarks/ekf_closed_loop.py``, which prints all of them): the
 residual swing and the swing-rate error with the paper's 0.1 rad sensor noise,
 every bound of both cases, and plants whose cable and payload differ from the
 estimator's and controller's."""
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from ekf_closed_loop import evaluate  # noqa: E402
+from ekf_closed_loop import evaluate  # benchmarks/, on pytest's pythonpath (pyproject.toml)
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])

@@ -142,7 +142,6 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
         "new = set(m.split('.')[0] for m in sys.modules) - before - set(sys.stdlib_module_names)\n"
         "new = {m for m in new if not m.startswith('_')}  # compiled helpers of packages (numpy's _cython_*)\n"
         "print(' '.join(sorted(new)))\n")
-    sys.path.insert(0, str(ROOT))
     from build_fmus import COMPONENTS
 
     fmus = sorted(str(p) for p in fmu_dir.glob("*.fmu"))

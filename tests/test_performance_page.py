@@ -6,9 +6,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-import report  # noqa: E402
+import report  # benchmarks/, on pytest's pythonpath (pyproject.toml)
 
 
 def test_the_page_is_what_the_results_give():

@@ -5,16 +5,13 @@ The references are computed independently of the project's model code (see
 ``make_references.py``); here the *built* FMUs are run through fmpy and
 compared with them, as with the Modelica Reference-FMUs.
 """
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import make_references as refs  # noqa: E402
+import make_references as refs  # tests/, on pytest's pythonpath (pyproject.toml)
 
 #: Tolerances: the FMU against its reference (the READMEs), and a regenerated
 #: reference against the checked-in CSV.

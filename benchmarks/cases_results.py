@@ -1,0 +1,39 @@
+"""benchmarks/cases.json: the figures of the benchmarks behind docs/cases.md
+(``case5_wind.py``, ``case5_wind.py --case7``, ``envelope.py``), one key each,
+with the commit and the date they were measured at; written whole
+(cosim/files.py), never by hand: ``cases_report.py`` makes the page's tables
+from it."""
+import json
+import subprocess
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES_RESULTS = ROOT / "benchmarks" / "cases.json"
+
+
+def git_commit():
+    try:
+        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
+                              text=True).stdout.strip() or None
+    except OSError:
+        return None
+
+
+def load(path=CASES_RESULTS):
+    return json.loads(Path(path).read_text()) if Path(path).exists() else {}
+
+
+def store(key, entry, merge=False, path=CASES_RESULTS):
+    """Store ``entry`` under ``key`` (with the commit and the date); ``merge``:
+    its ``configurations`` join those already stored (a run with ``--only``).
+    Returns the path written."""
+    from cosim.files import write_text
+
+    results = load(path)
+    if merge and key in results:
+        configurations = dict(results[key].get("configurations", {}), **entry.get("configurations", {}))
+        entry = dict(entry, configurations=configurations)
+    results[key] = dict(entry, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"))
+    write_text(Path(path), json.dumps(results, indent=1, sort_keys=True) + "\n")
+    return path
