@@ -9,13 +9,27 @@
 Prints per wind speed and sweep: the runs that meet every bound, the worst
 final position error, peak altitude error and swing about the trailing
 angle (90-100 s), and the runs whose tilt command reached its 30 deg limit
-(the thrust never nears its 30 N); writes ``envelope.png`` beside ``ON``.
+(the thrust never nears its 30 N); writes ``envelope.png`` beside ``ON``,
+and stores the figures per wind speed, with each sweep's definition (its
+sweep.json), in ``benchmarks/cases.json`` under ``envelope``, from which
+``python benchmarks/cases_report.py`` generates docs/cases.md's table.
 """
 import argparse
 import csv
+import json
 import math
+import sys
 from collections import defaultdict
 from pathlib import Path
+
+try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
+    from cosim.checkout import require
+except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
+    sys.exit(2)
+require(Path(__file__).resolve().parent.parent)
+
+from cases_results import store  # noqa: E402
 
 TILT_LIMIT = math.degrees(math.radians(30.0))  # the controller's default theta_max, deg
 COLUMNS = {"x": "|x_Q - 150 m| at end", "z": "peak |z_Q|", "swing": "RMS swing about trail, 90-100 s",
@@ -40,11 +54,12 @@ def summary(runs):
             "tilt_limited": sum(r["tilt"] >= TILT_LIMIT - 1e-9 for r in runs)}
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("on", type=Path)
     parser.add_argument("off", type=Path)
-    args = parser.parse_args()
+    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    args = parser.parse_args(argv)
     sweeps = {"tau_d on": by_speed(args.on), "tau_d off": by_speed(args.off)}
     print(f"{'wind':>5}  " + "  ".join(f"{label:^58}" for label in sweeps))
     print(f"{'m/s':>5}  " + "  ".join(f"{'all ok':>6} {'x end':>7} {'peak z':>7} {'swing':>6} {'swing':>6} "
@@ -84,6 +99,11 @@ def main():
     out = args.on.parent / "envelope.png"
     fig.savefig(out, dpi=110)
     print(f"wrote {out}")
+    if not args.no_store:
+        definitions = {label: json.loads((path.parent / "sweep.json").read_text())
+                       for label, path in (("tau_d on", args.on), ("tau_d off", args.off))}
+        stored = {label: [dict(speed=v, **m) for v, m in t.items()] for label, t in table.items()}
+        print(f"wrote {store('envelope', dict(sweeps=stored, definitions=definitions))}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,82 @@
+"""docs/cases.md's measured tables are generated from benchmarks/cases.json
+(benchmarks/cases_report.py), not typed by hand; the results file holds what
+the benchmarks measured, run by run."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cases_report  # benchmarks/, on pytest's pythonpath (pyproject.toml)
+
+ROOT = Path(__file__).resolve().parent.parent
+MAIN5 = "case 5 (EKF, tau_d = 0.05 s, tau_trail = 10 s)"
+
+
+@pytest.fixture(scope="module")
+def results():
+    return json.loads(cases_report.CASES_RESULTS.read_text())
+
+
+def test_the_page_is_what_the_results_give():
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "cases_report.py"), "--check"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+
+
+def test_a_figure_typed_by_hand_is_caught(results):
+    page = cases_report.PAGE.read_text()
+    rows = results["case5"]["configurations"][MAIN5]["seeds"]
+    worst = max(run[3][1] for run in rows)  # |x_Q - 150 m| at end, the worst seed
+    assert rows[0][3][0] == "|x_Q - 150 m| at end"
+    shown = f"({cases_report.number(worst)})"
+    assert shown in page
+    edited = page.replace(shown, f"({cases_report.number(worst * 0.5)})", 1)
+    assert edited != page
+    assert cases_report.render(edited, results) == page
+
+
+def test_a_missing_marker_is_named():
+    page = cases_report.PAGE.read_text().replace(cases_report.END.format(name="case7"), "")
+    with pytest.raises(SystemExit, match="markers of table case7"):
+        cases_report.render(page, {})
+
+
+def test_the_cells_are_the_median_worst_and_failures_of_the_stored_runs():
+    """A made-up results file against cells worked out by hand."""
+    def run(x_end, rate):
+        return [["|x_Q - 150 m| at end", x_end, "m", "<= 0.2", x_end <= 0.2],
+                ["RMS swing-rate estimation error", rate, "rad/s", "<= 0.25", rate <= 0.25],
+                ["trailing angle, 30-50 s", 4.0, "deg", "", None]]
+    seeds = [run(0.1, 0.03), run(0.3, 0.05), run(0.02, 0.04)]
+    configuration = dict(steady=run(0.0021, 0.030), seeds=seeds)
+    results = {"case5": dict(seeds=3, commit="abc", date="today", configurations={
+        MAIN5: configuration, "tau_d = 0, tau_trail = 0 (the paper's law)": configuration,
+        "reference: true force, true swing": configuration})}
+    lines = cases_report.wind_table(results, "case5").splitlines()
+    assert lines[2] == "| bound | steady wind | seeds 0-2 | fail | the paper's law, seeds 0-2 | reference, seeds 0-2 |"
+    assert lines[4] == "| \\|x_Q - 150 m\\| at end <= 0.2 m | 0.0021 | 0.10 (0.30) | 1/3 | 0.10 (0.30), 1 fail | 0.10 (0.30), 1 fail |"
+    # the reference feeds the true swing back: no estimator in its loop
+    assert lines[5] == "| RMS swing-rate estimation error <= 0.25 rad/s | 0.030 | 0.040 (0.050) | 0/3 | 0.040 (0.050) |  |"
+    assert len(lines) == 6  # the metric without a bound has no row
+
+
+@pytest.mark.parametrize("value, text", [(0.00019, "0.00019"), (0.0021, "0.0021"), (0.03, "0.030"), (8.58, "8.58"),
+                                         (17.7, "17.7"), (1.8849, "1.88"), (0, "0"), (2e-5, "0.000020")])
+def test_numbers(value, text):
+    assert cases_report.number(value) == text
+
+
+def test_the_envelope_is_what_its_runs_give(results):
+    """Each stored wind speed's figures are what the rows of its runs say
+    (the counts add up, the worst is among the stored bounds' range)."""
+    entry = results["envelope"]
+    for label in ("tau_d on", "tau_d off"):
+        sweeps = entry["sweeps"][label]
+        assert [s["speed"] for s in sweeps] == list(np.arange(11.0))
+        assert all(0 <= s["ok"] <= s["n"] == 10 and 0 <= s["tilt_limited"] <= s["n"] for s in sweeps)
+    assert entry["definitions"]["tau_d off"]["set"] == ["controller.tau_d=0", "controller.tau_trail=0"]
+    assert entry["definitions"]["tau_d on"]["set"] == []
+    assert entry["definitions"]["tau_d on"]["vary"] == ["wind.mean_speed=grid:0:10:11"]
