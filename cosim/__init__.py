@@ -2,21 +2,23 @@
 
 ``import cosim`` loads no FMI library: the pure parts (cases, systems,
 metrics, the runner over the pure models) work without fmpy; ``Master``
-(fmpy) and ``simulate`` (:mod:`cosim.api`) are loaded when first asked for.
+(fmpy), ``simulate`` and ``sweep`` (:mod:`cosim.api`) are loaded when first
+asked for.  ``cosim.sweep`` is the function even once the script's module
+``cosim/sweep.py`` is imported (that module is callable: see it).
 """
 from .cases import CASES, get_case
 from .errors import ConfigurationError, CosimError
 from .results import Result
 
 __all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner", "simulate",
-           "Simulation"]
+           "Simulation", "sweep", "SweepResult"]
 
 
 def __getattr__(name):
     if name == "Master":
         from .master import Master
         return Master
-    if name in ("simulate", "Simulation"):  # the API runs run.py's functions, which load fmpy
+    if name in ("simulate", "Simulation", "sweep", "SweepResult"):  # the API loads fmpy when it runs
         from . import api
         return getattr(api, name)
     if name == "Runner":

@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 COMMANDS = {
     "build": ("build the FMUs into build/fmus and the systems' SSPs into build/ (build_fmus.py)", "build_fmus"),
     "run": ("run one of the paper's cases; CSV, figures, metrics, --animate (cosim/run.py)", "cosim.run"),
-    "sweep": ("Monte Carlo and parameter sweeps over a case on Dask (cosim/sweep.py)", "cosim.sweep"),
+    "sweep": ("Monte Carlo and parameter sweeps over a case on Dask (cosim/sweep.py)", "cosim.sweeps.cli"),
     "bench": ("time the co-simulation: bench [cosim|sweep|instances] (benchmarks/bench_*.py)", None),
 }
 BENCHES = ("cosim", "sweep", "instances")

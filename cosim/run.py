@@ -33,197 +33,17 @@ if __name__ == "__main__":
 
 import argparse  # noqa: E402
 
-import numpy as np  # noqa: E402
-
 from cosim import interrupt  # noqa: E402,F811
-from cosim.archives import check_archive  # noqa: E402
-from cosim.validate import result_size_problem  # noqa: E402
 from cosim.files import WriteError  # noqa: E402
-from cosim.cases import CASES, get_case  # noqa: E402
-from cosim.master import ALGORITHMS, ConfigurationError, Master, number_of_steps  # noqa: E402
+from cosim.cases import CASES  # noqa: E402
+from cosim.master import ALGORITHMS, ConfigurationError  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
-from cosim.results import OutputError, format_metrics, metrics, output_folder, read_csv, write_csv  # noqa: E402
-from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, SYSTEMS, get_system  # noqa: E402
-
-#: fmpy: our master over the FMUs; python: the same system over the pure
-#: models (cosim/runner.py, the FMUs' numbers without FMI); the engines from SSPs
-MASTERS = ("fmpy", "python", "libcosim", "ecos")
-
-
-def parse_value(text):
-    """A --set value: an integer, a real (nan and inf included) or true/false."""
-    text = text.strip()
-    if text.lower() in ("true", "false"):
-        return text.lower() == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    raise ValueError(text)
-
-
-def parse_set(items):
-    """``["plant.m_l=0.3", ...]`` -> ``{"plant": {"m_l": 0.3}}``."""
-    out = {}
-    for item in items:
-        target, eq, text = item.partition("=")
-        instance, dot, name = target.partition(".")
-        if not eq or not dot or not instance or not name:
-            raise ConfigurationError(f"--set {item!r}: expected instance.name=value, e.g. plant.m_l=0.3")
-        try:
-            value = parse_value(text)
-        except ValueError:
-            raise ConfigurationError(f"--set {item!r}: {text!r} is not a number or true/false") from None
-        out.setdefault(instance, {})[name] = value
-    return out
-
-
-def parse_record(text):
-    """``"plant.x_Q,plant.phi_l"`` -> ``["plant.x_Q", "plant.phi_l"]``; None: every output."""
-    if text is None:
-        return None
-    names = list(dict.fromkeys(name.strip() for name in text.split(",") if name.strip()))
-    if not names:
-        raise ConfigurationError("--record: name at least one output, e.g. --record plant.x_Q,plant.phi_l")
-    return names
-
-
-def merge(base, override):
-    merged = {k: dict(v) for k, v in base.items()}
-    for instance, values in override.items():
-        merged.setdefault(instance, {}).update(values)
-    return merged
-
-
-def ensure_fmus(fmu_dir, system, files):
-    """Build the FMUs and the SSPs if they are missing from the default build
-    folder, or if the system's SSP no longer matches the system description
-    in cosim/system.py; in any other folder, refuse with a message."""
-    from cosim.ssp import stale
-
-    needed = [fmu_dir / name for name in files] + [fmu_dir.parent / system.ssp]
-    missing = sorted({path.name for path in needed if not path.exists()})
-    outdated = None if missing else stale(fmu_dir.parent / system.ssp, system)
-    if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
-        why = f"{', '.join(missing)} missing" if missing else outdated
-        print(f"building the FMUs ({why}): python build_fmus.py", file=sys.stderr)
-        import build_fmus  # installed with the package (pyproject.toml's py-modules)
-
-        build_fmus.build_all(fmu_dir.parent, quiet=True)
-        if fmu_dir == FMU3_DIR:
-            import build_fmus3
-
-            build_fmus3.build_all3(fmu_dir.parent, quiet=True)
-    elif missing:
-        raise ConfigurationError(
-            f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")
-    elif outdated:
-        raise ConfigurationError(f"{outdated}: run python build_fmus.py --out {fmu_dir.parent}")
-
-
-def system_connections(fmu_dir, system, estimator=None, plant=None):
-    """The wiring, read from the system's SSD (the one source of the
-    connections), which build_fmus.py writes into the build folder, with the
-    chosen variants applied."""
-    from cosim.ssp import read_connections
-
-    check_archive(fmu_dir.parent / system.ssp)  # and the FMUs among its resources
-    connections, _ = read_connections(fmu_dir.parent / system.ssp)
-    return system.wiring(connections, estimator, plant)
-
-
-def parse_swap(items, instances):
-    """``["estimator=Other.fmu"]`` -> ``{"estimator": Path("Other.fmu")}``."""
-    out = {}
-    for item in items:
-        instance, eq, path = item.partition("=")
-        if not eq or not instance or not path:
-            raise ConfigurationError(f"--swap {item!r}: expected instance=path/to/Other.fmu")
-        if instance not in instances:
-            raise ConfigurationError(f"--swap {item!r}: no instance {instance!r} (instances: {', '.join(instances)})")
-        if not Path(path).is_file():
-            raise ConfigurationError(f"--swap {item!r}: no file {path}")
-        check_archive(path, f"--swap {item}")  # before any engine unpacks it (cosim/archives.py)
-        out[instance] = Path(path).resolve()
-    return out
-
-
-def case_parameters(case, fmus, swapped):
-    """The case's parameter values; of a swapped instance only those its
-    replacement has (the others were meant for the FMU the case names, and
-    are left out with a note; --set values are checked as always)."""
-    from fmpy import read_model_description
-
-    parameters = {instance: dict(values) for instance, values in case.parameters.items()}
-    for instance in sorted(set(swapped) & set(parameters)):
-        names = {v.name for v in read_model_description(str(fmus[instance])).modelVariables}
-        left_out = sorted(set(parameters[instance]) - names)
-        if left_out:
-            print(f"note: {fmus[instance].name} in {instance}'s place has no {', '.join(left_out)}: "
-                  f"the case's values for them are left out", file=sys.stderr)
-        parameters[instance] = {k: v for k, v in parameters[instance].items() if k in names}
-    return parameters
-
-
-def simulate(args, case, fmus, connections):
-    """Run the case with the chosen master; return a Result."""
-    stop_time = case.stop_time if args.stop_time is None else args.stop_time
-    swapped = [item.partition("=")[0] for item in args.swap]
-    parameters = merge(case_parameters(case, fmus, swapped), parse_set(args.set))
-    if args.master == "fmpy":
-        order = get_system(case.system).order
-        return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(
-            stop_time, parameters, record=parse_record(args.record))
-    if args.master == "python":
-        from cosim.runner import Runner
-
-        return Runner(fmus, connections, get_system(case.system).order, STEP_SIZE, args.algorithm).run(
-            stop_time, parameters, record=parse_record(args.record))
-    from cosim.loading import Component
-
-    # What the fmpy master checks first: a safe archive, a library for this
-    # machine, and room in memory for the results the engine preallocates.
-    outputs = sum(len(Component(name, path).outputs) for name, path in fmus.items())
-    problem = result_size_problem(number_of_steps(0.0, stop_time, STEP_SIZE) + 1, 1 + outputs)
-    if problem:
-        raise ConfigurationError(problem)
-    return run_engine(args, case, fmus, connections, parameters, stop_time)
-
-
-def run_engine(args, case, fmus, connections, parameters, stop_time):
-    """Run the case in libcosim or ecos, from an SSP of exactly this system."""
-    import tempfile
-    import time
-
-    from cosim.engines import EngineError, run_ecos, run_libcosim
-    from cosim.master import Result
-    from cosim.ssp import write_ssp
-
-    with tempfile.TemporaryDirectory(prefix="cosim_ssp_") as tmp:
-        # An SSP of exactly this run (FMUs after --swap, the wiring of
-        # --estimator, the parameters after --set); build/QuadPayload.ssp holds
-        # the defaults only.
-        ssp = write_ssp(Path(tmp) / f"{args.case}.ssp", fmus, connections,
-                        {args.case: case._replace(stop_time=stop_time, parameters=parameters)})
-        start = time.perf_counter()
-        try:
-            if args.master == "libcosim":
-                columns, data = run_libcosim(ssp, stop_time, STEP_SIZE)
-            else:
-                columns, data = run_ecos(ssp, stop_time, args.case, STEP_SIZE)
-            error = None
-        except EngineError as failure:
-            columns = failure.columns or ["time"]
-            data = failure.data if failure.data is not None else np.empty((0, len(columns)))
-            error = None if failure.interrupted else str(failure)
-            if failure.interrupted:
-                interrupt.take()
-                raise interrupt.Interrupted(Result(columns, data, None, time.perf_counter() - start, []))
-    result = Result(columns, data, error, time.perf_counter() - start, [])
-    if error is None and interrupt.take():  # Ctrl-C as the engine finished: the run is complete
-        raise interrupt.Interrupted(result)
-    return result
+from cosim.results import OutputError, format_metrics, metrics, read_csv, write_csv  # noqa: E402
+from cosim.system import FMU_DIR, SYSTEMS  # noqa: E402
+# The work is the API's (cosim/api.py: the checks, the build, the wiring, the
+# run); these names stay importable from here for the tools built on run.py.
+from cosim.api import (MASTERS, case_parameters, configure, ensure_fmus, merge, parse_record,  # noqa: E402,F401
+                       parse_set, parse_swap, parse_value, run_case, run_engine, system_connections)
 
 
 def report(result, csv_path):
@@ -310,45 +130,12 @@ def main(argv=None):
 
 def _main(args, reached):
     try:
-        case = get_case(args.case)
-        system = get_system(case.system)
-        chosen = system.variant(args.estimator, args.plant)
-        estimator = chosen[0][1]
-        parse_set(args.set)  # report a malformed --set before any work
-        if args.record is not None:
-            parse_record(args.record)
-            if not args.no_plot or args.master not in ("fmpy", "python") or args.compare_estimators:
-                raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
-                                         "the fmpy or python master and no --compare-estimators")
-        if args.animate:
-            from cosim.animate import check_options
-
-            check_options(args)
-        if args.compare_estimators and args.estimator not in (None, next(iter(system.estimators))):
-            raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
-        if args.stop_time is not None:
-            number_of_steps(0.0, args.stop_time, STEP_SIZE)
-        if args.master not in ("fmpy", "python") and args.algorithm != "gauss-seidel":
-            raise ConfigurationError(f"--algorithm applies to the fmpy and python masters; {args.master} always "
-                                     "steps Jacobi")
-        if args.fmi == "3" and args.master == "libcosim":
-            raise ConfigurationError("--fmi 3: libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only; "
-                                     "use the fmpy master or ecos")
-        out = output_folder(args.out)  # before any FMU is built or loaded
-        fmu_dir = Path(args.fmus).resolve()
-        if args.fmi == "3" and fmu_dir == FMU_DIR:
-            fmu_dir = FMU3_DIR
-        compared = [name for name in system.estimators if name != "truth"] if args.compare_estimators else [estimator]
-        files = set()
-        for name in compared:
-            files.update(system.fmu_files(name, args.plant).values())
-        ensure_fmus(fmu_dir, system, sorted(files))
-        swaps = parse_swap(args.swap, list(system.fmus))
+        setup = configure(args, command_line=True)  # every option checked, the FMUs built: cosim/api.py
+        case, system, estimator, out, fmu_dir = setup.case, setup.system, setup.estimator, setup.out, setup.fmu_dir
         if args.compare_estimators:
-            return compare_estimators(args, case, system, compared, swaps, fmu_dir, out, reached)
-        fmus = dict(system.fmu_paths(fmu_dir, estimator, args.plant), **swaps)
-        result, stopped = simulate_or_stop(args, case, fmus, system_connections(fmu_dir, system, estimator, args.plant),
-                                           reached)
+            return compare_estimators(args, setup, reached)
+        fmus = setup.fmus()
+        result, stopped = simulate_or_stop(lambda: setup.run(), reached)
     except (ConfigurationError, SSPError, KeyError, OutputError) as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
@@ -374,8 +161,8 @@ def _main(args, reached):
     # The case's overlays: the same run with some parameters changed (the rigid rod).
     overlays = {}
     for name, changes in case.overlays:
-        overlay, stopped = simulate_or_stop(args, case._replace(parameters=merge(case.parameters, changes)), fmus,
-                                            system_connections(fmu_dir, system, estimator, args.plant), reached)
+        changed = case._replace(parameters=merge(case.parameters, changes))
+        overlay, stopped = simulate_or_stop(lambda: setup.run(case=changed), reached)
         path = out / f"{args.case}_{name}{_suffix(estimator, default)}.csv"
         if stopped:
             report(overlay, path)
@@ -414,10 +201,10 @@ def run_title(case, args):
     return f"{case.title}; run with {', '.join(item.strip() for item in args.set)}"
 
 
-def simulate_or_stop(args, case, fmus, connections, reached):
-    """:func:`simulate`, and whether Ctrl-C cut the run short: ``(result, stopped)``."""
+def simulate_or_stop(run, reached):
+    """``run()`` (a run of the case: a Result), and whether Ctrl-C cut it short: ``(result, stopped)``."""
     try:
-        result, stopped = simulate(args, case, fmus, connections), False
+        result, stopped = run(), False
     except interrupt.Interrupted as stop:
         result, stopped = stop.result, True
     if len(result.data):
@@ -444,14 +231,13 @@ def _suffix(estimator, default):
     return "" if estimator == default else f"_{estimator}"
 
 
-def compare_estimators(args, case, system, estimators, swaps, fmu_dir, out, reached):
+def compare_estimators(args, setup, reached):
     """The case with each of the system's estimators in the loop in turn."""
+    case, system, out = setup.case, setup.system, setup.out
     runs = {}
     default = next(iter(system.estimators))
-    for name in estimators:
-        fmus = dict(system.fmu_paths(fmu_dir, name, args.plant), **swaps)
-        result, stopped = simulate_or_stop(args, case, fmus, system_connections(fmu_dir, system, name, args.plant),
-                                           reached)
+    for name in setup.compared:
+        result, stopped = simulate_or_stop(lambda: setup.run(name), reached)
         csv_path = out / f"{args.case}{_suffix(name, default)}.csv"
         if stopped:
             report(result, csv_path)

@@ -34,16 +34,11 @@ README's "Exit statuses".
 """
 import argparse
 import sys
-import time
 
 from cosim.files import WriteError
 from cosim.master import ConfigurationError
-from cosim.results import OutputError
 from cosim.run import add_run_options
-from cosim.ssp import SSPError
-from cosim.sweeps.execution import CONNECT_TIMEOUT, execute
-from cosim.sweeps.plan import plan
-from cosim.sweeps.report import plot, summarize
+from cosim.sweeps.execution import CONNECT_TIMEOUT
 
 
 def parse_args(argv):
@@ -74,33 +69,35 @@ def parse_args(argv):
 
 
 def main(argv=None):
-    """The command: its exit status (0, 1 or 2, as the module's docstring says)."""
+    """The command: its exit status (0, 1 or 2, as the module's docstring says).
+    The sweep is :func:`cosim.sweep` (cosim/api.py); here are the options,
+    the messages and the exit statuses."""
+    from cosim.api import run_sweep
+
     args = parse_args(argv)
     try:
-        p = plan(args)
-    except (ConfigurationError, SSPError, KeyError, OutputError) as error:
+        result = run_sweep(args)
+    except ConfigurationError as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2
-    start = time.perf_counter()
-    try:
-        complete = execute(args, p)
-    except ConfigurationError as error:
-        print(f"error: {error.args[0]}", file=sys.stderr)
-        return 2
     except WriteError as error:  # a full disk: runs.csv and the journal hold whole rows of the runs done
-        print(f"error: {error}; {p.out / 'runs.csv'} holds the runs completed before it, and the same "
+        if getattr(error, "folder", None) is None:  # not the sweep's own files (building the FMUs)
+            raise
+        print(f"error: {error}; {error.folder / 'runs.csv'} holds the runs completed before it, and the same "
               "command with --resume does the rest once there is room", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {p.out / 'runs.csv'} holds the completed runs; the same command with --resume "
+    except KeyboardInterrupt as error:
+        if getattr(error, "folder", None) is None:  # before the sweep started
+            raise
+        print(f"\ninterrupted: {error.folder / 'runs.csv'} holds the completed runs; the same command with --resume "
               "does the rest", file=sys.stderr)
         return 1
-    print(summarize(args, p))
-    print(f"wall time {time.perf_counter() - start:.1f} s")
+    print(result.summary)
+    print(f"wall time {result.wall_time:.1f} s")
     if not args.no_plot:
         try:
-            print(f"wrote {plot(p)}")
+            print(f"wrote {result.plot()}")
         except WriteError as error:
             print(f"error: {error}", file=sys.stderr)
             return 1
-    return 0 if complete else 1
+    return 0 if result.complete else 1

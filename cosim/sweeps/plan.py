@@ -9,7 +9,7 @@ from typing import Dict, NamedTuple, Optional, Sequence, Tuple
 from cosim.cases import GENERIC_METRICS, Case, get_case
 from cosim.master import ConfigurationError, Master, number_of_steps
 from cosim.results import output_folder
-from cosim.run import ensure_fmus, merge, parse_record, parse_set, parse_swap, system_connections
+from cosim.api import ensure_fmus, merge, parse_record, parse_set, parse_swap, system_connections
 from cosim.sweeps.spec import SEED_PARAMETER, Sweep, nested, parse_vary
 from cosim.system import STEP_SIZE, System, get_system
 
