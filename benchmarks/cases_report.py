@@ -15,9 +15,16 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
+try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
+    from cosim.checkout import require
+except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
+    sys.exit(2)
+require(Path(__file__).resolve().parent.parent)
 
-from cases_results import CASES_RESULTS, load
+import numpy as np  # noqa: E402
+
+from cases_results import CASES_RESULTS, load  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "cases.md"
