@@ -1,4 +1,4 @@
-"""docs/cases.md's measured tables are generated from benchmarks/cases.json
+"""docs/cases.md's and docs/master.md's measured tables are generated from benchmarks/cases.json
 (benchmarks/cases_report.py), not typed by hand; the results file holds what
 the benchmarks measured, run by run."""
 import json
@@ -42,6 +42,9 @@ def test_a_missing_marker_is_named():
     page = cases_report.PAGE.read_text().replace(cases_report.END.format(name="case7"), "")
     with pytest.raises(SystemExit, match="markers of table case7"):
         cases_report.render(page, {})
+    page = cases_report.MASTER_PAGE.read_text().replace(cases_report.BEGIN.format(name="estimators"), "")
+    with pytest.raises(SystemExit, match="markers of table estimators"):
+        cases_report.render(page, {}, cases_report.MASTER_PAGE)
 
 
 def test_the_cells_are_the_median_worst_and_failures_of_the_stored_runs():
@@ -80,3 +83,22 @@ def test_the_envelope_is_what_its_runs_give(results):
     assert entry["definitions"]["tau_d off"]["set"] == ["controller.tau_d=0", "controller.tau_trail=0"]
     assert entry["definitions"]["tau_d on"]["set"] == []
     assert entry["definitions"]["tau_d on"]["vary"] == ["wind.mean_speed=grid:0:10:11"]
+
+
+def test_the_stored_estimator_runs_are_what_the_pure_models_give_now(results):
+    """estimators.py ran the FMUs; the pure models give the same numbers to
+    the bit (tests/test_runner.py), so the file is this tree's, not typed."""
+    import cosim
+
+    entry = results["estimators"]
+    assert entry["order"] == ["cdkf", "eso", "ekf"] and sorted(entry["runs"]) == ["case1", "case2"]
+    for estimator in entry["order"]:
+        sim = cosim.simulate("case1", estimator=estimator, master="python")
+        assert [[r.label, r.value, r.unit, r.bound, r.ok] for r in sim.metrics()] == entry["runs"]["case1"][estimator]
+
+
+def test_a_stored_wind_seed_is_what_the_benchmark_gives_now(results):
+    import case5_wind  # benchmarks/
+
+    stored = results["case5"]["configurations"][MAIN5]["seeds"][3]
+    assert case5_wind.rows_json(case5_wind.run(3)) == stored

@@ -1,0 +1,51 @@
+"""Each estimator in the loop of cases 1 and 2, default seed:
+``python benchmarks/estimators.py``.
+
+Runs ``cosim.simulate(case, estimator=...)`` for the CDKF, the ESO and the
+EKF through the FMUs (``--master``, default ``fmpy``; ``python``: the pure
+models, the FMUs' numbers to the bit, as ``tests/test_runner.py`` shows), prints
+each run's metrics and stores them in ``benchmarks/cases.json`` under
+``estimators``, from which ``python benchmarks/cases_report.py`` writes
+docs/master.md's table (``python cosim/run.py case1 --compare-estimators``
+prints the same figures).  A few seconds.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
+    from cosim.checkout import require
+except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
+    sys.exit(2)
+require(Path(__file__).resolve().parent.parent)
+
+import cosim  # noqa: E402
+from cases_results import store  # noqa: E402
+
+CASES = ("case1", "case2")
+ESTIMATORS = ("cdkf", "eso", "ekf")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--master", choices=("fmpy", "python"), default="fmpy",
+                        help="the FMUs through the fmpy master (default) or the pure models")
+    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    args = parser.parse_args(argv)
+    runs = {}
+    for case in CASES:
+        for estimator in ESTIMATORS:
+            sim = cosim.simulate(case, estimator=estimator, master=args.master)
+            if sim.error:
+                raise SystemExit(f"{case} with the {estimator}: {sim.error}")
+            rows = [[row.label, float(row.value), row.unit, row.bound, row.ok] for row in sim.metrics()]
+            runs.setdefault(case, {})[estimator] = rows
+            print(f"{case} {estimator}: " + ", ".join(f"{label} {value:.4g} {unit}" for label, value, unit, _, _ in rows))
+    if not args.no_store:
+        print(f"wrote {store('estimators', dict(master=args.master, order=list(ESTIMATORS), runs=runs))}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
