@@ -1,8 +1,11 @@
-"""Run a case from Python: ``cosim.simulate("case1", estimator="ekf")``.
+"""Run a case from Python: ``cosim.simulate("case1", estimator="ekf")``, and
+sweep one: ``cosim.sweep("case1", vary={"plant.m_l": "uniform:0.3:0.7"}, runs=100)``.
 
-:func:`simulate` runs one case exactly as ``python cosim/run.py`` does: the
-same checks, in the same order, with the same messages, and the same
-functions of ``cosim/run.py`` to wire, parameterize and run it, so that
+The work of ``python cosim/run.py`` is here: :func:`configure` checks a
+run's options in the order run.py checks them, with the messages it prints,
+builds the FMUs if they are missing and reads the swapped ones; its
+:class:`Setup` wires and runs the case (:func:`run_case`).  :func:`simulate`
+is those two, and run.py a command line over them, so that
 :meth:`Simulation.to_csv` writes the bytes ``run.py`` writes.  A
 configuration error raises :class:`cosim.errors.ConfigurationError` with the
 message the command line prints after ``error:``; an FMU that fails is in
@@ -12,6 +15,12 @@ in the CSV of a failed ``run.py``.
 ``master="python"`` runs the same system over the pure models
 (:class:`cosim.runner.Runner`: the FMUs' numbers to the bit, no FMU build
 needed); ``"libcosim"`` and ``"ecos"`` the SSP in those engines.
+
+:func:`sweep` runs a sweep as ``python cosim/sweep.py`` does (the command
+line is :func:`run_sweep` with its parsed options) and returns a
+:class:`SweepResult`: runs.csv's table, the folder, the summary.
+
+Nothing here loads fmpy at import: ``import cosim`` stays free of it.
 """
 import argparse
 import builtins

@@ -7,6 +7,10 @@ beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
 (the CSV then holds every step up to the failure) or a file could not be
 written, 2 for a configuration error, 130 if interrupted (Ctrl-C: the CSV
 holds every completed communication point); see the README's "Exit statuses".
+
+A command line over the API (cosim/api.py: ``configure`` checks the options
+and builds the FMUs, ``Setup.run`` runs the case, as ``cosim.simulate``
+does): here are the options, what is printed and written, the exit statuses.
 """
 if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
     import signal as _signal
