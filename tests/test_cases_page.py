@@ -1,4 +1,4 @@
-"""docs/cases.md's and docs/master.md's measured tables are generated from benchmarks/cases.json
+"""docs/cases.md's, docs/master.md's and docs/cable.md's measured tables are generated from benchmarks/cases.json
 (benchmarks/cases_report.py), not typed by hand; the results file holds what
 the benchmarks measured, run by run."""
 import json
@@ -102,3 +102,25 @@ def test_a_stored_wind_seed_is_what_the_benchmark_gives_now(results):
 
     stored = results["case5"]["configurations"][MAIN5]["seeds"][3]
     assert case5_wind.rows_json(case5_wind.run(3)) == stored
+
+
+def test_the_slack_intervals_and_jerks_are_read_as_the_outputs_say():
+    import cable  # benchmarks/
+
+    assert cable.intervals([False, True, True, False, True]) == [(1, 2), (4, 4)]
+    assert cable.intervals([True, False]) == [(0, 0)] and cable.intervals([False, False]) == []
+
+
+def test_the_stored_cable_figures_are_what_the_pure_models_give_now(results):
+    """cable.py ran the FMUs; the pure models give the same numbers to the bit."""
+    import cable  # benchmarks/
+    import cosim
+
+    sim = cosim.simulate("case4", master="python")
+    stored = results["cable"]["runs"]["case4"]
+    assert cable.figures(sim) == stored["cable"]
+    assert cable.figures(sim.overlays()["rigid"]) == stored["rod"]
+    # what the table says of it: one slack interval from the release, one jerk at its end
+    assert len(stored["cable"]["slack"]) == 1 and stored["cable"]["slack"][0]["start_s"] == 0.0
+    assert [j["end_s"] for j in stored["cable"]["jerks"]] == [stored["cable"]["slack"][0]["end_s"]]
+    assert stored["rod"]["jerks"] == [] and stored["rod"]["min_tension_n"] < 0 < stored["cable"]["min_tension_n"] + 1e-12
