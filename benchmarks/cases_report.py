@@ -3,7 +3,8 @@ benchmarks/cases.json: ``python benchmarks/cases_report.py`` rewrites each
 table between the pages' markers from the figures the benchmarks stored
 there (case 5 and case 7 over wind seeds: ``case5_wind.py [--case7]``; case
 5's envelope: ``envelope.py``; each estimator in the loop of cases 1 and 2:
-``estimators.py``; the cable against the rod in cases 4 and 6: ``cable.py``
+``estimators.py``; cases 1, 2 and 3 over noise seeds, the EKF on other
+plants: ``ekf_closed_loop.py [--case3 20]``; the cable against the rod in cases 4 and 6: ``cable.py``
 into docs/cable.md), so no figure is typed by hand; ``--check`` exits 1 if a
 page differs from what the results give (tests/test_cases_page.py runs it).
 
@@ -205,11 +206,105 @@ def cable_table(results):
     return "\n".join(lines)
 
 
+def _held(figures):
+    return "yes" if not figures["failed"] else "no: seeds " + ", ".join(str(seed) for seed, _ in figures["failed"])
+
+
+def _mean_worst(mean, worst, decimals):
+    return f"{mean:.{decimals}f} / {worst:.{decimals}f}"
+
+
+def _entry(results, key, command):
+    if key not in results:
+        raise SystemExit(f"{CASES_RESULTS.name} holds no {key!r}: run {command}")
+    return results[key]
+
+
+def ekf_seeds_table(results):
+    """Cases 1 and 2 over noise seeds with the CDKF and the EKF (ekf_closed_loop.py)."""
+    entry = _entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
+    columns = [(case, estimator) for case in ("case1", "case2") for estimator in ("cdkf", "ekf")]
+    runs = [entry["nominal"][case][estimator] for case, estimator in columns]
+    lines = [f"Measured at commit {entry['commit']}, {entry['date']}; noise seeds 1-{entry['seeds']}:", "",
+             "| mean / worst seed | " + " | ".join(f"{c[:-1]} {c[-1]}, {e.upper()}" for c, e in columns) + " |",
+             "|---|" + "---|" * len(columns),
+             "| RMS swing-rate error (rad/s) | " + " | ".join(_mean_worst(r["rate_mean"], r["rate_worst"], 3)
+                                                         for r in runs) + " |",
+             "| residual swing (deg RMS; case 1: last 10 s, case 2: the worse of 30-50 s and 90-100 s) | "
+             + " | ".join(_mean_worst(r["swing_mean"], r["swing_worst"], 2) for r in runs) + " |",
+             "| every bound of the case held | " + " | ".join(_held(r) for r in runs) + " |"]
+    return "\n".join(lines)
+
+
+def ekf_plants_table(results):
+    """The EKF on plants whose cable and payload differ from its model's (ekf_closed_loop.py)."""
+    entry = _entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
+    masses = sorted({p["m_l"] for p in entry["plants"]})
+    by = {(p["case"], p["l"], p["m_l"]): p for p in entry["plants"]}
+    lines = [f"The EKF (its model and the controller's nominal: l = 0.75 m, m_l = 0.5 kg; the controller's mass "
+             f"estimate on, tau_M = {entry['tau_M']:g} s) on other plants, seeds 1-{entry['robust_seeds']}: "
+             "residual swing, mean / worst seed (deg), and whether every bound held in every seed:", "",
+             "| plant | " + " | ".join(f"m_l = {m:g} kg" for m in masses) + " |", "|---|" + "---|" * len(masses)]
+    for case in ("case1", "case2"):
+        for length in sorted({p["l"] for p in entry["plants"]}):
+            cells = []
+            for m in masses:
+                p = by[(case, length, m)]
+                cells.append(_mean_worst(p["swing_mean"], p["swing_worst"], 2) + ("" if not p["failed"] else
+                                                                                   f", {_held(p)}"))
+            lines.append(f"| {case[:-1]} {case[-1]}, l = {length:g} m | " + " | ".join(cells) + " |")
+    held = all(not p["failed"] for p in entry["plants"])
+    lines += ["", ("Every bound held on every plant in every seed." if held else
+                   "Not every bound held: the seeds are in the cells.") + " " + _worst_plant(entry)]
+    for key in sorted(k for k in results if k.startswith("ekf_closed_loop_q_kappa_")):
+        other = results[key]
+        nominal = other["nominal"]
+        held = all(not p["failed"] for p in other["plants"])
+        lines.append("")
+        lines.append(f"With `--set estimator.q_kappa={other['q_kappa']:g}` (`python benchmarks/ekf_closed_loop.py "
+                     f"--q-kappa {other['q_kappa']:g}`, commit {other['commit']}): the EKF's rate error "
+                     f"{_mean_worst(nominal['case1']['ekf']['rate_mean'], nominal['case1']['ekf']['rate_worst'], 3)}"
+                     f" rad/s in case 1 and "
+                     f"{_mean_worst(nominal['case2']['ekf']['rate_mean'], nominal['case2']['ekf']['rate_worst'], 3)}"
+                     f" in case 2, its residual swing "
+                     f"{_mean_worst(nominal['case1']['ekf']['swing_mean'], nominal['case1']['ekf']['swing_worst'], 2)}"
+                     f" and "
+                     f"{_mean_worst(nominal['case2']['ekf']['swing_mean'], nominal['case2']['ekf']['swing_worst'], 2)}"
+                     f" deg; on the other plants " + ("every bound held in every seed" if held else
+                                                      "not every bound held") + "; t" + _worst_plant(other)[1:])
+    return "\n".join(lines)
+
+
+def _worst_plant(entry):
+    worst = max(entry["plants"], key=lambda p: p["swing_worst"])
+    return (f"The worst residual swing on the other plants: {worst['swing_worst']:.2f} deg, "
+            f"{worst['case'][:-1]} {worst['case'][-1]} at l = {worst['l']:g} m, m_l = {worst['m_l']:g} kg.")
+
+
+def ekf_case3_table(results):
+    """Case 3 over noise seeds with the CDKFs and the 3D EKF (ekf_closed_loop.py --case3)."""
+    entry = _entry(results, "ekf_closed_loop_case3", "python benchmarks/ekf_closed_loop.py --case3 20")
+    rows = (("RMS phi_l, last 10 s", "deg", 2), ("RMS theta_l, last 10 s", "deg", 2),
+            ("RMS phi_l_dot estimation error", "rad/s", 3), ("RMS theta_l_dot estimation error", "rad/s", 3))
+    est = entry["estimators"]
+    lines = [f"Measured at commit {entry['commit']}, {entry['date']}; case 3, noise seeds 1-{entry['seeds']}:", "",
+             "| mean / worst seed | CDKFs | 3D EKF |", "|---|---|---|"]
+    for label, unit, decimals in rows:
+        lines.append(f"| {label} ({unit}) | " + " | ".join(_mean_worst(est[e][label]["mean"], est[e][label]["worst"],
+                                                                      decimals) for e in ("cdkf", "ekf")) + " |")
+    lines.append("| every bound of case 3 held | " + " | ".join("yes" if est[e]["held"] else "no"
+                                                               for e in ("cdkf", "ekf")) + " |")
+    return "\n".join(lines)
+
+
 #: table -> (its page, what makes it from the results)
 TABLES = {"case5": (PAGE, lambda results: wind_table(results, "case5")),
           "case7": (PAGE, lambda results: wind_table(results, "case7")),
           "envelope": (PAGE, envelope_table),
           "estimators": (MASTER_PAGE, estimators_table),
+          "ekf seeds": (MASTER_PAGE, ekf_seeds_table),
+          "ekf plants": (MASTER_PAGE, ekf_plants_table),
+          "ekf case3": (MASTER_PAGE, ekf_case3_table),
           "cable": (CABLE_PAGE, cable_table)}
 
 

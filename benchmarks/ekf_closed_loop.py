@@ -8,7 +8,11 @@ estimation error and the residual swing (case 1: last 10 s; case 2: the worse
 of 30-50 s and 90-100 s), mean and worst over the seeds, and whether every
 bound of the case held in every seed.  In-process (``cosim.inprocess``, the
 same numbers as the FMUs to 1e-12): some 440 runs, ~10 minutes.  Figures,
-not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).
+not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).  The
+figures are stored in ``benchmarks/cases.json`` (``ekf_closed_loop``, with
+``--q-kappa`` ``ekf_closed_loop_q_kappa_<value>``, with ``--case3``
+``ekf_closed_loop_case3``), from which ``cases_report.py`` writes
+docs/master.md's table.
 """
 if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
     import signal as _signal
@@ -38,6 +42,7 @@ import numpy as np  # noqa: E402
 from cosim.cases import get_case  # noqa: E402
 from cosim.inprocess import run_planar, run_spatial  # noqa: E402
 from cosim.results import metrics  # noqa: E402
+from cases_results import store  # noqa: E402
 
 SWING = {"case1": ("RMS swing, last 10 s",), "case2": ("RMS swing, 30-50 s", "RMS swing, 90-100 s")}
 RATE = "RMS swing-rate estimation error"
@@ -80,7 +85,12 @@ def case3_summary(estimator, seeds):
     return table, held
 
 
-def main():
+def _figures(r_mean, r_max, s_mean, s_max, failed):
+    return dict(rate_mean=float(r_mean), rate_worst=float(r_max), swing_mean=float(s_mean), swing_worst=float(s_max),
+                failed=[[seed, labels] for seed, labels in failed])
+
+
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="noise seeds 1..N (default 20)")
     parser.add_argument("--robust-seeds", type=int, default=20, help="seeds 1..N on the other plants (default 20)")
@@ -88,7 +98,8 @@ def main():
     parser.add_argument("--q-kappa", type=float, default=0.0,
                         help="the EKF's q_kappa (> 0: the swing gain estimated; default 0, the FMU's default)")
     parser.add_argument("--case3", type=int, default=0, help="only case 3 (spatial), seeds 1..N, CDKFs and 3D EKF")
-    args = parser.parse_args()
+    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    args = parser.parse_args(argv)
     for option, value in (("--seeds", args.seeds), ("--robust-seeds", args.robust_seeds)):
         if value < 1:
             parser.error(f"{option} must be at least 1, got {value}")
@@ -99,20 +110,27 @@ def main():
             parser.error(f"{option} must be a finite number >= 0, got {value!r}")
     if args.case3:
         print(f"case 3, seeds 1-{args.case3}: mean / worst")
+        stored = {}
         for estimator in ("cdkf", "ekf"):
             table, held = case3_summary(estimator, range(1, args.case3 + 1))
             print(f"{estimator}: " + "; ".join(f"{label} {v.mean():.3f} / {v.max():.3f}" for label, v in table.items())
                   + f"; bounds {'all held' if held else 'NOT all held'}", flush=True)
+            stored[estimator] = dict(held=held, **{label: dict(mean=float(v.mean()), worst=float(v.max()))
+                                                   for label, v in table.items()})
+        if not args.no_store:
+            print(f"wrote {store('ekf_closed_loop_case3', dict(seeds=args.case3, estimators=stored))}")
         return
     seeds = range(1, args.seeds + 1)
     ekf_settings = {"q_kappa": args.q_kappa} if args.q_kappa else None
     header = f"{'configuration':<44} {'rate err mean/worst (rad/s)':>28} {'swing mean/worst (deg)':>24}  bounds"
     print(f"seeds 1-{args.seeds}, measurement noise 0.1 rad std, EKF q_kappa = {args.q_kappa:g}")
     print(header)
+    nominal, plants = {}, []
     for case_name in ("case1", "case2"):
         for estimator in ("cdkf", "ekf"):
             r_mean, r_max, s_mean, s_max, failed = summary(case_name, estimator, seeds,
                                                            filter_settings=ekf_settings if estimator == "ekf" else None)
+            nominal.setdefault(case_name, {})[estimator] = _figures(r_mean, r_max, s_mean, s_max, failed)
             print(f"{case_name + ', ' + estimator:<44} {r_mean:13.4f} / {r_max:.4f}   {s_mean:11.3f} / {s_max:.3f}  "
                   f"{'all held' if not failed else failed}", flush=True)
     print(f"\nthe EKF on other plants (estimator and controller nominal, controller tau_M = {args.tau_M:g} s), "
@@ -126,10 +144,16 @@ def main():
                     case_name, "ekf", range(1, args.robust_seeds + 1), dict(l=l, m_l=m_l), dict(tau_M=args.tau_M),
                     ekf_settings)
                 worst = max(worst, s_max)
+                plants.append(dict(case=case_name, l=l, m_l=m_l, **_figures(r_mean, r_max, s_mean, s_max, failed)))
                 label = f"{case_name}, plant l = {l:g} m, m_l = {m_l:g} kg"
                 print(f"{label:<44} {r_mean:13.4f} / {r_max:.4f}   {s_mean:11.3f} / {s_max:.3f}  "
                       f"{'all held' if not failed else failed}", flush=True)
     print(f"worst residual swing on the other plants: {worst:.3f} deg")
+    if not args.no_store:
+        key = "ekf_closed_loop" if not args.q_kappa else f"ekf_closed_loop_q_kappa_{args.q_kappa:g}"
+        entry = dict(seeds=args.seeds, robust_seeds=args.robust_seeds, tau_M=args.tau_M, q_kappa=args.q_kappa,
+                     nominal=nominal, plants=plants)
+        print(f"wrote {store(key, entry)}")
 
 
 if __name__ == "__main__":

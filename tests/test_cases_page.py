@@ -124,3 +124,14 @@ def test_the_stored_cable_figures_are_what_the_pure_models_give_now(results):
     assert len(stored["cable"]["slack"]) == 1 and stored["cable"]["slack"][0]["start_s"] == 0.0
     assert [j["end_s"] for j in stored["cable"]["jerks"]] == [stored["cable"]["slack"][0]["end_s"]]
     assert stored["rod"]["jerks"] == [] and stored["rod"]["min_tension_n"] < 0 < stored["cable"]["min_tension_n"] + 1e-12
+
+
+def test_the_stored_ekf_figures_are_what_the_benchmark_gives_now(results):
+    """Case 1 with the EKF over the stored seeds: the same mean and worst, to the bit."""
+    import ekf_closed_loop  # benchmarks/
+
+    entry = results["ekf_closed_loop"]
+    assert entry["q_kappa"] == 0 and entry["seeds"] == 20
+    figures = ekf_closed_loop._figures(*ekf_closed_loop.summary("case1", "ekf", range(1, entry["seeds"] + 1)))
+    assert figures == entry["nominal"]["case1"]["ekf"]
+    assert len(entry["plants"]) == 18  # 3 cables x 3 payloads x 2 cases
