@@ -4,6 +4,7 @@ with the commit and the date they were measured at; written whole
 (cosim/files.py), never by hand: ``cases_report.py`` makes the page's tables
 from it."""
 import json
+import re
 import subprocess
 import time
 from pathlib import Path
@@ -35,5 +36,15 @@ def store(key, entry, merge=False, path=CASES_RESULTS):
         configurations = dict(results[key].get("configurations", {}), **entry.get("configurations", {}))
         entry = dict(entry, configurations=configurations)
     results[key] = dict(entry, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M:%S"))
-    write_text(Path(path), json.dumps(results, indent=1, sort_keys=True) + "\n")
+    write_text(Path(path), dumps(results))
     return path
+
+
+def dumps(results):
+    """The file's text: indented, but each innermost list (a metric row) on
+    one line (a JSON string holds no raw newline, so only indentation goes)."""
+    text = json.dumps(results, indent=1, sort_keys=True)
+    text = re.sub(r"\[([^\[\]{}]*)\]", lambda m: "[" + re.sub(r"\n\s*", "", m.group(1)) + "]", text)
+    if json.loads(text) != results:  # never: a safeguard for the regular expression
+        raise AssertionError("cases.json would not read back as the figures")
+    return text + "\n"

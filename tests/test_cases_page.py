@@ -135,3 +135,13 @@ def test_the_stored_ekf_figures_are_what_the_benchmark_gives_now(results):
     figures = ekf_closed_loop._figures(*ekf_closed_loop.summary("case1", "ekf", range(1, entry["seeds"] + 1)))
     assert figures == entry["nominal"]["case1"]["ekf"]
     assert len(entry["plants"]) == 18  # 3 cables x 3 payloads x 2 cases
+
+
+def test_the_results_file_reads_back_as_written():
+    import cases_results  # benchmarks/
+
+    figures = {"b": [["a [1]  b", 1.5, None, True], []], "a": {"x": ["p  q", 2], "y": "z"}}
+    text = cases_results.dumps(figures)
+    assert json.loads(text) == figures
+    assert '"x": ["p  q",2]' in text  # a row on one line, its text as it was
+    assert cases_results.dumps(cases_results.load()) == cases_report.CASES_RESULTS.read_text()
