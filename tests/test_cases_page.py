@@ -57,12 +57,16 @@ def test_the_cells_are_the_median_worst_and_failures_of_the_stored_runs():
     configuration = dict(steady=run(0.0021, 0.030), seeds=seeds)
     results = {"case5": dict(seeds=3, commit="abc", date="today", configurations={
         MAIN5: configuration, "tau_d = 0, tau_trail = 0 (the paper's law)": configuration,
-        "reference: true force, true swing": configuration})}
+        "reference: true force, true swing": configuration,
+        "CDKF": dict(steady=run(0.25, 0.030), seeds=seeds)})}
     lines = cases_report.wind_table(results, "case5").splitlines()
-    assert lines[2] == "| bound | steady wind | seeds 0-2 | fail | the paper's law, seeds 0-2 | reference, seeds 0-2 |"
-    assert lines[4] == "| \\|x_Q - 150 m\\| at end <= 0.2 m | 0.0021 | 0.10 (0.30) | 1/3 | 0.10 (0.30), 1 fail | 0.10 (0.30), 1 fail |"
+    assert lines[2] == ("| bound | steady wind | seeds 0-2 | fail | the paper's law, seeds 0-2 | reference, seeds 0-2 "
+                        "| CDKF, steady wind | CDKF, seeds 0-2 |")
+    assert lines[4] == ("| \\|x_Q - 150 m\\| at end <= 0.2 m | 0.0021 | 0.10 (0.30) | 1/3 | 0.10 (0.30), 1 fail "
+                        "| 0.10 (0.30), 1 fail | 0.25, fails | 0.10 (0.30), 1 fail |")
     # the reference feeds the true swing back: no estimator in its loop
-    assert lines[5] == "| RMS swing-rate estimation error <= 0.25 rad/s | 0.030 | 0.040 (0.050) | 0/3 | 0.040 (0.050) |  |"
+    assert lines[5] == ("| RMS swing-rate estimation error <= 0.25 rad/s | 0.030 | 0.040 (0.050) | 0/3 | 0.040 (0.050) |  "
+                        "| 0.030 | 0.040 (0.050) |")
     assert len(lines) == 6  # the metric without a bound has no row
 
 
