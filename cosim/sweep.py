@@ -3,15 +3,34 @@
 
 The script of the ``cosim.sweeps`` package, whose cli.py describes the
 command (``--help``); it stays here, by the other commands, for the path the
-README gives.
+README gives.  The sweep itself is ``cosim.sweep(case, vary=...)``
+(cosim/api.py), and this module, once imported, is that function too:
+importing ``cosim.sweep`` binds the package's attribute ``sweep`` to this
+module, so the module is callable and calls it.
 """
 import sys
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if __package__ in (None, ""):  # run as a script: the project as installed (pip install -e .), this checkout's
+    try:
+        from cosim.checkout import require
+    except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
+        print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first",
+              file=sys.stderr)
+        sys.exit(2)
+    require(Path(__file__).resolve().parent.parent)
 
 from cosim.sweeps.cli import main  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(main())
+else:
+    import types
+
+    class _Sweep(types.ModuleType):
+        def __call__(self, *args, **kwargs):
+            from cosim.api import sweep
+
+            return sweep(*args, **kwargs)
+
+    sys.modules[__name__].__class__ = _Sweep
