@@ -17,7 +17,6 @@ ROOT = Path(__file__).resolve().parent.parent
 #: build_fmus.py's ENTRY_SCRIPT and the slaves): the one sys.path that is edited
 FMU_BOOKKEEPING = {"fmus/fmi_slave.py", "fmus/fmi3_slave.py", "fmus/build_python.py"}
 #: being changed on another branch (issue 20's benchmark half); drop it from here once merged
-ELSEWHERE = {"benchmarks/bench_cosim.py"}
 SCRIPTS = ["cosim/run.py", "cosim/sweep.py", "benchmarks/bench_ekf.py", "benchmarks/case5_wind.py",
            "benchmarks/envelope.py", "benchmarks/report.py", "benchmarks/cases_report.py"]
 NOT_INSTALLED = 2
@@ -51,7 +50,7 @@ def test_no_module_edits_sys_path():
     found = {}
     for path in _sources():
         name = path.relative_to(ROOT).as_posix()
-        if name in FMU_BOOKKEEPING | ELSEWHERE or name.startswith("build/"):
+        if name in FMU_BOOKKEEPING or name.startswith("build/"):
             continue
         lines = _edits_sys_path(ast.parse(path.read_text(), str(path)))
         if lines:
