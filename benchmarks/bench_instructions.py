@@ -24,6 +24,7 @@ so that what start-up still varies (0.7 % of a 100-step run) is divided by
 1000 steps.  Wall-clock figures: benchmarks/bench_cosim.py.
 """
 import argparse
+import json
 import os
 import re
 import statistics
@@ -32,6 +33,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -84,8 +86,26 @@ def count(root, variant, steps, where, hash_seed, trivial):
 
 
 def per_step(root, variant, n1, n2, where, hash_seeds, trivial=""):
-    return statistics.median((count(root, variant, n2, where, seed, trivial)
-                              - count(root, variant, n1, where, seed, trivial)) / (n2 - n1) for seed in hash_seeds)
+    """The instructions of one step, one figure per hash seed."""
+    return [(count(root, variant, n2, where, seed, trivial) - count(root, variant, n1, where, seed, trivial)) / (n2 - n1)
+            for seed in hash_seeds]
+
+
+def commit_of(root):
+    """The commit a tree is at, "-dirty" if it has changes."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True).stdout.strip()
+    return (git("rev-parse", "--short", "HEAD") or "unknown") + ("-dirty" if git("status", "--porcelain") else "")
+
+
+def store(path, label, record):
+    """``record`` under ``instructions.<label>`` in the results file, the
+    other figures kept; written whole (cosim/files.py)."""
+    from cosim.files import write_text
+
+    results = json.loads(Path(path).read_text()) if Path(path).exists() else {}
+    results.setdefault("instructions", {})[label] = record
+    write_text(path, json.dumps(results, indent=1) + "\n")
 
 
 def build_trivial(root, where):
@@ -108,12 +128,23 @@ def main(argv=None):
     parser.add_argument("--steps", nargs=2, type=int, default=(100, 1100), metavar=("N1", "N2"),
                         help="the two run lengths, in steps (default 100 1100)")
     parser.add_argument("--hash-seeds", type=int, default=3, help="PYTHONHASHSEED values 0..N-1 (default 3)")
+    parser.add_argument("--label", help="store the figures under instructions.LABEL in the results file "
+                        "(docs/performance.md's table is generated from them: benchmarks/report.py)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"),
+                        help="results file (default: benchmarks/results.json)")
     args = parser.parse_args(argv)
     n1, n2 = args.steps
     if args.hash_seeds < 1:
         parser.error(f"--hash-seeds must be >= 1, got {args.hash_seeds}")
     if not 0 < n1 < n2:
         parser.error(f"--steps needs 0 < N1 < N2, got {n1} {n2}")
+    if args.label:
+        from cosim.results import OutputError, output_file
+
+        try:
+            output_file(args.out)  # before minutes of runs, not after
+        except OutputError as error:
+            parser.error(str(error))
     if shutil.which("valgrind") is None:
         parser.error("valgrind is not installed (Debian: apt-get install valgrind)")
     trees = {"this tree": ROOT}
@@ -122,12 +153,13 @@ def main(argv=None):
         if not (baseline / "build" / "fmus").is_dir():
             parser.error(f"{baseline}/build/fmus is missing: run python build_fmus.py in {baseline}")
         trees["baseline"] = baseline
-    figures = {}
+    figures, per_seed = {}, {}
     with tempfile.TemporaryDirectory(prefix="bench_instructions_") as where:
         for label, root in trees.items():
             seeds = range(args.hash_seeds)
             trivial = build_trivial(root, where)
-            a, b, e = (per_step(root, variant, n1, n2, where, seeds, trivial) for variant in "abe")
+            per_seed[label] = {variant: per_step(root, variant, n1, n2, where, seeds, trivial) for variant in "abe"}
+            a, b, e = (statistics.median(per_seed[label][variant]) for variant in "abe")
             figures[label] = (a, b, a - b, e, (a - b) / e)
     print(f"instructions per step of case 2 (callgrind, ({n2} steps) - ({n1} steps), median over "
           f"PYTHONHASHSEED 0..{args.hash_seeds - 1})")
@@ -137,6 +169,13 @@ def main(argv=None):
     if "baseline" in figures:
         ratios = [x / y for x, y in zip(figures["this tree"], figures["baseline"])]
         print(f"{'ratio':12}" + "".join(f"{r:14.3f}" for r in ratios))
+    if args.label:
+        keys = ("a", "b", "fmi_layer", "e", "ratio")
+        store(args.out, args.label, {
+            "date": time.strftime("%Y-%m-%d %H:%M:%S"), "steps": [n1, n2], "hash_seeds": args.hash_seeds,
+            "trees": {label: {"commit": commit_of(trees[label]), **dict(zip(keys, values)),
+                              "per_seed": per_seed[label]} for label, values in figures.items()}})
+        print(f"stored under instructions.{args.label} in {args.out}")
 
 
 if __name__ == "__main__":
