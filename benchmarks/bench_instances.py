@@ -38,12 +38,7 @@ import tracemalloc
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
-    from cosim.checkout import require
-except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
-    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
-    sys.exit(2)
-require(Path(__file__).resolve().parent.parent)
+import _project  # noqa: E402,F401 (the installed project is this checkout's)
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
 

@@ -22,12 +22,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-try:  # the project as installed (pip install -e .), this checkout's: cosim/checkout.py
-    from cosim.checkout import require
-except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
-    print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first", file=sys.stderr)
-    sys.exit(2)
-require(Path(__file__).resolve().parent.parent)
+import _project  # noqa: E402,F401 (the installed project is this checkout's)
 
 from cases_results import store  # noqa: E402
 

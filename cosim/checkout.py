@@ -3,16 +3,11 @@ benchmarks/bench_ekf.py``, ...) import the project's packages as installed
 (``pip install -e .``), never by editing ``sys.path``; :func:`require` makes
 sure the installed ones are this checkout's, and says so in one line if not.
 
-Each script opens with::
-
-    try:
-        from cosim.checkout import require
-    except ModuleNotFoundError as error:  # not installed at all
-        sys.exit(f"error: {error}: run pip install -e . in {ROOT} first")
-    require(ROOT)
-
-(the message for a checkout where nothing is installed has to be the
-script's own: this module cannot be imported there).
+A script runs :func:`guard` before anything of the project: the scripts in
+cosim/ as ``import checkout; checkout.guard(__file__)`` (run by path, their
+folder is the first on ``sys.path``), the benchmarks by importing
+benchmarks/_project.py, which loads this file by its path.  Either way this
+module is this checkout's own file, importable where nothing is installed.
 """
 import sys
 from pathlib import Path
@@ -39,6 +34,19 @@ def problem(root):
         return None
     return (f"this checkout is {root}, but the package cosim is imported from {where}: "
             f"run pip install -e . in {root} first")
+
+
+def guard(script):
+    """Exit with one line (status :data:`EXIT_NOT_INSTALLED`) unless the
+    project is installed and is the checkout of ``script`` (a file in one of
+    its top folders)."""
+    root = Path(script).resolve().parent.parent
+    try:
+        import cosim  # noqa: F401
+    except ModuleNotFoundError as error:  # nothing installed: one line, not a traceback
+        print(f"error: {error}: run pip install -e . in {root} first", file=sys.stderr)
+        raise SystemExit(EXIT_NOT_INSTALLED) from None
+    require(root)
 
 
 def require(root):

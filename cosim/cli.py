@@ -42,10 +42,18 @@ def _bench(argv):
     if not script.is_file():
         raise SystemExit(f"quadpayload bench: {script} is missing: the benchmarks are in the repository's "
                          "checkout (pip install -e . from it), not in an installed package")
-    spec = importlib.util.spec_from_file_location(f"bench_{which}", script)
+    # the scripts import benchmarks/_project.py by name (run by path, their folder
+    # is the first on sys.path; loaded from here it is not): load it first
+    if "_project" not in sys.modules:
+        sys.modules["_project"] = _module("_project", ROOT / "benchmarks" / "_project.py")
+    return f"bench {which}", _module(f"bench_{which}", script).main, rest
+
+
+def _module(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return f"bench {which}", module.main, rest
+    return module
 
 
 def main(argv=None):

@@ -21,14 +21,10 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
 import sys
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script: the project as installed (pip install -e .), this checkout's
-    try:
-        from cosim.checkout import require
-    except ModuleNotFoundError as _error:  # nothing installed: one line, not a traceback
-        print(f"error: {_error}: run pip install -e . in {Path(__file__).resolve().parent.parent} first",
-              file=sys.stderr)
-        sys.exit(2)
-    require(Path(__file__).resolve().parent.parent)
+if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
+    import checkout
+
+    checkout.guard(__file__)
 
 if __name__ == "__main__":
     from cosim import interrupt
