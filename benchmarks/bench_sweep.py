@@ -64,7 +64,7 @@ def alone(runs, stop_time, reuse):
     from cosim.cases import get_case
     from cosim.master import Master
     from cosim.sweeps.spec import Sweep, Vary, nested
-    from cosim.api import merge
+    from cosim.options import merge
     from cosim.system import PLANAR
 
     case = get_case("case1")

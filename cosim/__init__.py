@@ -2,7 +2,7 @@
 
 ``import cosim`` loads no FMI library: the pure parts (cases, systems,
 metrics, the runner over the pure models) work without fmpy; ``Master``
-(fmpy), ``simulate`` and ``sweep`` (:mod:`cosim.api`) are loaded when first
+(fmpy), ``simulate`` (:mod:`cosim.api`) and ``sweep`` (:mod:`cosim.sweeps.api`) are loaded when first
 asked for.  ``cosim.sweep`` is the function even once the script's module
 ``cosim/sweep.py`` is imported (that module is callable: see it).
 """
@@ -18,9 +18,12 @@ def __getattr__(name):
     if name == "Master":
         from .master import Master
         return Master
-    if name in ("simulate", "Simulation", "sweep", "SweepResult"):  # the API loads fmpy when it runs
+    if name in ("simulate", "Simulation"):  # the API loads fmpy when it runs
         from . import api
         return getattr(api, name)
+    if name in ("sweep", "SweepResult"):
+        from .sweeps import api as sweeps_api
+        return getattr(sweeps_api, name)
     if name == "Runner":
         from .runner import Runner
         return Runner

@@ -25,7 +25,7 @@ else:
 
     class _Sweep(types.ModuleType):
         def __call__(self, *args, **kwargs):
-            from cosim.api import sweep
+            from cosim.sweeps.api import sweep
 
             return sweep(*args, **kwargs)
 

@@ -135,7 +135,7 @@ def test_to_pandas(swept):
 
 def test_cosim_sweep_is_the_function_also_once_the_script_is_imported():
     code = ("import sys, cosim\n"
-            "assert cosim.sweep.__module__ == 'cosim.api' and 'fmpy' not in sys.modules\n"
+            "assert cosim.sweep.__module__ == 'cosim.sweeps.api' and 'fmpy' not in sys.modules\n"
             "import cosim.sweep\n"
             "assert callable(cosim.sweep) and cosim.sweep.main is not None\n"
             "try:\n"

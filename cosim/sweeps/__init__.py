@@ -9,6 +9,7 @@ One module per concern, each importing only those before it:
 - ``plan``: the command line checked before any worker starts, and sweep.json;
 - ``execution``: the Dask client, the batches, the worker deaths and Ctrl-C;
 - ``report``: the summary printed at the end and sweep.png;
+- ``api``: ``cosim.sweep()``, what the command line runs;
 - ``cli``: the command line and its exit statuses.
 
 Nothing is re-exported here: import a name from the module that defines it

@@ -72,7 +72,7 @@ def main(argv=None):
     """The command: its exit status (0, 1 or 2, as the module's docstring says).
     The sweep is :func:`cosim.sweep` (cosim/api.py); here are the options,
     the messages and the exit statuses."""
-    from cosim.api import run_sweep
+    from cosim.sweeps.api import run_sweep
 
     args = parse_args(argv)
     try:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from cosim.files import write_text
 from cosim.master import ConfigurationError
-from cosim.api import merge
+from cosim.options import merge
 from cosim.sweeps.plan import Plan, definition
 from cosim.sweeps.spec import nested
 from cosim.sweeps.store import SWEEP_FILES, Series, SweepLock, Table, check_folder, header_of, row_cells

@@ -6,7 +6,7 @@ from typing import NamedTuple, Tuple
 import numpy as np
 
 from cosim.master import ConfigurationError
-from cosim.api import parse_value
+from cosim.options import parse_value
 
 SEED_PARAMETER = "noise_seed"
 DISTRIBUTIONS = ("uniform", "normal", "choice", "grid")
