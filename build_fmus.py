@@ -128,6 +128,7 @@ def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWA
 
 
 #: The contract layer's sources (fmus/native/contract.c: why and what).
+#: (Both layers include contract_common.h, what they share.)
 CONTRACT_SOURCES = ("contract.c", "python_loader.c")
 _TYPES = {"Real": "T_REAL", "Integer": "T_INTEGER", "Boolean": "T_BOOLEAN", "String": "T_STRING"}
 _CAUSALITIES = {"parameter": "C_PARAMETER", "calculatedParameter": "C_CALCULATED_PARAMETER", "input": "C_INPUT",

@@ -39,7 +39,8 @@
  *     byte reaches the inner library.
  *
  * The Python-specific part (a libpython in hosts without Python, pythonfmu's
- * shutdown order) is in python_loader.c.
+ * shutdown order) is in python_loader.c; what this layer shares with the
+ * FMI 3.0 one (contract3.c), in contract_common.h.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -70,14 +71,6 @@ typedef struct {
    CONTRACT_CAN_SAVE_STATE, CONTRACT_MAX_STEP, CONTRACT_STEP_QUANTUM,
    CONTRACT_VARIABLES (sorted by type, then value reference), CONTRACT_CATEGORIES. */
 #include "contract_table.h"
-
-#define N_VARIABLES (sizeof CONTRACT_VARIABLES / sizeof CONTRACT_VARIABLES[0])
-#define N_CATEGORIES (sizeof CONTRACT_CATEGORIES / sizeof CONTRACT_CATEGORIES[0])
-
-/* A communication point is where the previous step ended if it is within
-   this much (relative, with 1 s as the smallest scale) of it: hosts that
-   count time as k h and hosts that add h up differ by rounding only. */
-#define TIME_TOLERANCE 1e-9
 
 typedef enum {
     INSTANTIATED = 1 << 0,
@@ -126,14 +119,6 @@ static const char *state_name(int state) {
 
 #define STATE_MAGIC 0x51504653u /* "QPFS" */
 
-typedef struct Saved {
-    unsigned magic;
-    struct Saved *next;
-    int state, started;
-    double start_time, next_time;
-    fmi2FMUstate inner;
-} Saved;
-
 /* A message of the inner library, held until its call returns (the container's). */
 #define HELD_MESSAGES 64
 typedef struct {
@@ -159,32 +144,39 @@ typedef struct {
     int int_in[AT_LEAST_1(CONTRACT_N_INT_IN)], int_out[AT_LEAST_1(CONTRACT_N_INT_OUT)];
 } Exchange;
 
-typedef struct {
-    void *lib;
-    fmi2Component inner;
-    Exchange exchange;
-    const char *name;
-    fmi2CallbackFunctions host; /* the importer's callbacks */
-    fmi2CallbackFunctions mine; /* what the inner library gets */
-    int error_logged;
-    int state;
-    int came_from;                /* the state the last fmi2Error left */
-    double start_time, next_time; /* the experiment's start; where the next step must begin */
-    int logging_on, errors_on;    /* what reaches the host's logger */
-    int category_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];
-    int filtered;                 /* categories chosen by fmi2SetDebugLogging */
-    Saved *saved;                 /* the FMU states this instance handed out */
-    Held held[HELD_MESSAGES];     /* the inner library's messages of the current call */
-    int n_held;
+/* What contract_common.h needs (see its top). */
+typedef fmi2Status Status;
+typedef fmi2Component InnerInstance;
+typedef fmi2FMUstate InnerState;
+#define STATUS_OK fmi2OK
+#define STATUS_WARNING fmi2Warning
+#define STATUS_ERROR fmi2Error
+#define STATUS_FATAL fmi2Fatal
+#define EXIT_INITIALIZATION "fmi2ExitInitializationMode"
+#define STATE_WORD "FMUstate"
+#define CONTRACT_ID CONTRACT_GUID
+#define CONTRACT_ID_WORD "GUID"
+#define SERIAL_MAGIC "QPFMU2S1"
+#define INSTANCE_ARG c
+#define FREE_INNER_STATE(s, p) \
+    do { if ((s)->FreeFMUstate) (s)->FreeFMUstate((s)->inner, (p)); } while (0)
 #define INNER_FUNCTIONS(F)                                                                               \
     F(FreeInstance) F(SetupExperiment) F(EnterInitializationMode) F(ExitInitializationMode) F(Terminate) \
     F(Reset) F(GetReal) F(GetInteger) F(GetBoolean) F(GetString) F(SetReal) F(SetInteger) F(SetBoolean) \
     F(SetString) F(GetFMUstate) F(SetFMUstate) F(FreeFMUstate) F(SerializedFMUstateSize)                \
     F(SerializeFMUstate) F(DeSerializeFMUstate) F(DoStep)
 #define DECLARE(name) fmi2##name##TYPE *name;
+/* Instance: its common part in contract_common.h, then these. */
+#define INSTANCE_FIELDS                                                                            \
+    Exchange exchange;                                                                             \
+    const char *name;                                                                              \
+    fmi2CallbackFunctions host; /* the importer's callbacks */                                     \
+    fmi2CallbackFunctions mine; /* what the inner library gets */                                  \
+    Held held[HELD_MESSAGES];   /* the inner library's messages of the current call */             \
+    int n_held;                                                                                    \
     INNER_FUNCTIONS(DECLARE)
+#include "contract_common.h"
 #undef DECLARE
-} Instance;
 
 /* -- logging ------------------------------------------------------------------------------ */
 
@@ -204,20 +196,6 @@ static void log_text(const fmi2CallbackFunctions *host, fmi2String instanceName,
     host->logger(host->componentEnvironment, instanceName ? instanceName : "", status, category ? category : "",
                  text);
     free(text);
-}
-
-static int category_index(const char *category) {
-    for (size_t i = 0; category && i < N_CATEGORIES; i++)
-        if (!strcmp(CONTRACT_CATEGORIES[i], category)) return (int)i;
-    return -1;
-}
-
-static int reaches_host(const Instance *s, fmi2Status status, const char *category) {
-    if (status >= fmi2Error) return s->errors_on;
-    if (!s->logging_on) return 0;
-    if (!s->filtered) return 1;
-    int i = category_index(category);
-    return i >= 0 && s->category_on[i];
 }
 
 static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status,
@@ -271,60 +249,9 @@ static void pass_on_held(Instance *s, fmi2Status outcome) {
 #endif
 }
 
-static void say(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void say(Instance *s, const char *fmt, ...) {
-    char text[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
-    if (reaches_host(s, fmi2Error, "logStatusError")) log_text(&s->host, s->name, fmi2Error, "logStatusError", text);
+static void host_log(Instance *s, fmi2Status status, const char *category, const char *text) {
+    log_text(&s->host, s->name, status, category, text);
 }
-
-/* -- the state machine ---------------------------------------------------------------------- */
-
-static void enter_error(Instance *s) {
-    if (s->state == FATAL_STATE || s->state == ERROR_STATE) return;
-    s->came_from = s->state;
-    s->state = ERROR_STATE;
-}
-
-static fmi2Status refuse(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static fmi2Status refuse(Instance *s, const char *fmt, ...) {
-    char text[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
-    say(s, "%s", text);
-    enter_error(s);
-    return fmi2Error;
-}
-
-static int allowed(Instance *s, int mask, const char *function) {
-    if (s->state & mask) return 1;
-    refuse(s, "%s: not allowed in state %s", function, state_name(s->state));
-    return 0;
-}
-
-/* The status of a forwarded call: fmi2Error if an error was logged during
-   it (see the top of this file); the error and fatal states follow it. */
-static void pass_on_held(Instance *s, fmi2Status outcome);
-
-static fmi2Status judged(Instance *s, fmi2Status status) {
-    if (s->error_logged && status < fmi2Error) status = fmi2Error;
-    s->error_logged = 0;
-    pass_on_held(s, status);
-    if (status == fmi2Fatal) s->state = FATAL_STATE;
-    else if (status == fmi2Error) enter_error(s);
-    return status;
-}
-
-#define BEGIN(mask, function)              \
-    Instance *s = (Instance *)c;           \
-    if (!s) return fmi2Error;              \
-    if (!allowed(s, mask, function)) return fmi2Error; \
-    s->error_logged = 0;
 
 /* -- variables ------------------------------------------------------------------------------ */
 
@@ -371,31 +298,7 @@ static int known(Instance *s, const char *function, VariableType type, const fmi
     return 1;
 }
 
-/* What FMI 2.0 lets a host set (section 4.2.4, fmi2SetXXX, footnotes 1-3): in
-   instantiated and initialization mode, parameters and inputs (ours have
-   initial = exact); in step complete, inputs and tunable parameters only;
-   never an output, a local, a calculated parameter or the time. */
-static int settable(Instance *s, const char *function, VariableType type, const fmi2ValueReference vr[], size_t n) {
-    for (size_t i = 0; i < n; i++) {
-        const ContractVariable *v = find_variable(type, vr[i]);
-        const char *why = NULL;
-        if (v->causality == C_INPUT) continue;
-        if (v->causality == C_PARAMETER && v->variability == V_TUNABLE) continue;
-        if (v->causality == C_PARAMETER && v->variability == V_FIXED) {
-            if (s->state & (INSTANTIATED | INITIALIZATION_MODE)) continue;
-            why = "a fixed parameter can be set only before fmi2ExitInitializationMode";
-        } else {
-            why = v->causality == C_OUTPUT ? "it is an output" :
-                  v->causality == C_INDEPENDENT ? "it is the independent variable" :
-                  v->causality == C_CALCULATED_PARAMETER ? "it is a calculated parameter" :
-                  v->variability == V_CONSTANT ? "it is a constant" : "it is a local variable";
-        }
-        refuse(s, "%s: '%s' (value reference %u) cannot be set in state %s: %s", function, v->name, (unsigned)vr[i],
-               state_name(s->state), why);
-        return 0;
-    }
-    return 1;
-}
+static const ContractVariable *variable_of(VariableType type, unsigned vr) { return find_variable(type, vr); }
 
 /* The instance whose fmi2ExitInitializationMode is running on this thread:
    the only one its slave can attach to. */
@@ -475,8 +378,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     return s;
 }
 
-static void free_saved(Instance *s, Saved *saved);
-
 void fmi2FreeInstance(fmi2Component c) {
     Instance *s = (Instance *)c;
     if (!s) return;
@@ -491,23 +392,7 @@ void fmi2FreeInstance(fmi2Component c) {
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
     BEGIN(MASK_SetDebugLogging, "fmi2SetDebugLogging")
-    if (nCategories > 0 && !categories) return refuse(s, "fmi2SetDebugLogging: categories is NULL for %zu names", nCategories);
-    for (size_t i = 0; i < nCategories; i++)
-        if (category_index(categories[i]) < 0)
-            return refuse(s, "fmi2SetDebugLogging: unknown log category '%s'", categories[i] ? categories[i] : "(NULL)");
-    if (nCategories == 0) {
-        s->logging_on = s->errors_on = loggingOn ? 1 : 0;
-        s->filtered = 0;
-        return fmi2OK;
-    }
-    if (!s->filtered) memset(s->category_on, 0, sizeof s->category_on);
-    s->filtered = 1;
-    s->logging_on = 1;
-    for (size_t i = 0; i < nCategories; i++) {
-        s->category_on[category_index(categories[i])] = loggingOn ? 1 : 0;
-        if (!strcmp(categories[i], "logStatusError") || !strcmp(categories[i], "logAll")) s->errors_on = loggingOn ? 1 : 0;
-    }
-    return fmi2OK;
+    return set_debug_logging(s, "fmi2SetDebugLogging", loggingOn, nCategories, categories);
 }
 
 /* -- initialization, termination ------------------------------------------------------------ */
@@ -515,9 +400,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     BEGIN(MASK_SetupExperiment, "fmi2SetupExperiment")
-    if (!isfinite(startTime)) return refuse(s, "fmi2SetupExperiment: startTime must be finite, got %g", startTime);
-    if (stopTimeDefined && !(stopTime >= startTime))
-        return refuse(s, "fmi2SetupExperiment: stopTime %.17g is before startTime %.17g", stopTime, startTime);
+    if (!experiment_ok(s, "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime)) return fmi2Error;
     fmi2Status status = judged(s, s->SetupExperiment(s->inner, toleranceDefined, tolerance, startTime, stopTimeDefined,
                                                      stopTime));
     if (status <= fmi2Warning) s->start_time = startTime;
@@ -563,15 +446,6 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* -- getters and setters -------------------------------------------------------------------- */
-
-/* In the error state values are for diagnosis; an instance that failed
-   before its initialization has none (the standard does not allow getters
-   in the instantiated state, where nothing has been computed). */
-static int has_values(Instance *s, const char *function) {
-    if (s->state != ERROR_STATE || s->came_from != INSTANTIATED) return 1;
-    refuse(s, "%s: no values: the instance failed before its initialization", function);
-    return 0;
-}
 
 /* With the exchange attached, exchanged variables are read and written in
    their blocks; the others (parameters) are forwarded one by one. */
@@ -688,20 +562,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     BEGIN(MASK_DoStep, "fmi2DoStep")
-    if (!isfinite(h) || !(h > 0.0))
-        return refuse(s, "fmi2DoStep: communicationStepSize must be finite and > 0, got %g s", h);
-    if (h > CONTRACT_MAX_STEP * (1.0 + TIME_TOLERANCE))
-        return refuse(s, "fmi2DoStep: communicationStepSize %g s is longer than the largest step this FMU takes, "
-                      "%g s (the model is discretized for it: take several steps)", h, (double)CONTRACT_MAX_STEP);
-    if (CONTRACT_STEP_QUANTUM > 0.0) {
-        double k = h / CONTRACT_STEP_QUANTUM;
-        if (fabs(k - nearbyint(k)) > TIME_TOLERANCE * fmax(1.0, k) || nearbyint(k) < 1.0)
-            return refuse(s, "fmi2DoStep: communicationStepSize %g s is not a whole multiple of this FMU's step, %g s",
-                          h, (double)CONTRACT_STEP_QUANTUM);
-    }
-    if (!isfinite(t) || fabs(t - s->next_time) > TIME_TOLERANCE * fmax(1.0, fabs(s->next_time)))
-        return refuse(s, "fmi2DoStep: currentCommunicationPoint %.17g s is not where the previous step ended, "
-                      "%.17g s", t, s->next_time);
+    if (!step_ok(s, "fmi2DoStep", t, h)) return fmi2Error;
     fmi2Status status = judged(s, s->DoStep(s->inner, t, h, noSetFMUStatePriorToCurrentPoint));
     if (status <= fmi2Warning) {
         s->next_time = t + h;
@@ -777,33 +638,6 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 /* -- FMU state ------------------------------------------------------------------------------ */
 
-static Saved *ours(Instance *s, fmi2FMUstate state) {
-    for (Saved *p = s->saved; p; p = p->next)
-        if ((void *)p == (void *)state && p->magic == STATE_MAGIC) return p;
-    return NULL;
-}
-
-static void free_saved(Instance *s, Saved *saved) {
-    Saved **link = &s->saved;
-    while (*link && *link != saved) link = &(*link)->next;
-    if (*link) *link = saved->next;
-    if (saved->inner && s->FreeFMUstate) {
-        s->FreeFMUstate(s->inner, &saved->inner);
-        s->error_logged = 0;
-    }
-    saved->magic = 0;
-    free(saved);
-}
-
-static Saved *new_saved(Instance *s) {
-    Saved *saved = (Saved *)calloc(1, sizeof(Saved));
-    if (!saved) return NULL;
-    saved->magic = STATE_MAGIC;
-    saved->next = s->saved;
-    s->saved = saved;
-    return saved;
-}
-
 #if CONTRACT_CAN_SAVE_STATE
 #define BEGIN_STATE(function)                             \
     BEGIN(MASK_FMUstate, function)
@@ -816,13 +650,8 @@ static Saved *new_saved(Instance *s) {
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     BEGIN_STATE("fmi2GetFMUstate")
     if (!state) return refuse(s, "fmi2GetFMUstate: the FMUstate pointer is NULL");
-    Saved *saved = NULL;
-    if (*state) {
-        if (!(saved = ours(s, *state)))
-            return refuse(s, "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this instance");
-    } else if (!(saved = new_saved(s))) {
-        return refuse(s, "fmi2GetFMUstate: out of memory");
-    }
+    Saved *saved = claim(s, "fmi2GetFMUstate", *state);
+    if (!saved) return fmi2Error;
     int was = s->state;
     fmi2FMUstate inner = NULL;
     fmi2Status status = judged(s, s->GetFMUstate(s->inner, &inner));
@@ -830,15 +659,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
         if (!*state) free_saved(s, saved);
         return status;
     }
-    if (saved->inner) {
-        s->FreeFMUstate(s->inner, &saved->inner);
-        s->error_logged = 0;
-    }
-    saved->inner = inner;
-    saved->state = was;
-    saved->start_time = s->start_time;
-    saved->next_time = s->next_time;
-    *state = saved;
+    keep(s, saved, inner, was, s->start_time, s->next_time, state);
     return status;
 }
 
@@ -868,21 +689,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     return fmi2OK;
 }
 
-/* A serialized state: this header, then the inner library's bytes. */
-#define SERIAL_MAGIC "QPFMU2S1"
-typedef struct {
-    char magic[8];
-    char guid[64];
-    int32_t state, reserved;
-    double start_time, next_time;
-    uint64_t length, checksum;
-} Header;
-
-static uint64_t fnv1a(const unsigned char *bytes, size_t n) {
-    uint64_t h = 1469598103934665603ull;
-    for (size_t i = 0; i < n; i++) h = (h ^ bytes[i]) * 1099511628211ull;
-    return h;
-}
+/* A serialized state: a Header (contract_common.h), then the inner library's bytes. */
 
 static fmi2Status inner_size(Instance *s, Saved *saved, size_t *size) {
     *size = 0;
@@ -915,52 +722,22 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
                       sizeof(Header) + n);
     status = judged(s, s->SerializeFMUstate(s->inner, saved->inner, bytes + sizeof(Header), n));
     if (status > fmi2Warning) return status;
-    Header header;
-    memset(&header, 0, sizeof header);
-    memcpy(header.magic, SERIAL_MAGIC, 8);
-    strncpy(header.guid, CONTRACT_GUID, sizeof header.guid - 1);
-    header.state = saved->state;
-    header.start_time = saved->start_time;
-    header.next_time = saved->next_time;
-    header.length = n;
-    header.checksum = fnv1a((const unsigned char *)bytes + sizeof(Header), n);
-    memcpy(bytes, &header, sizeof header);
+    write_header(bytes, saved, n);
     return status;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
     BEGIN_STATE("fmi2DeSerializeFMUstate")
     Header header;
-    if (!bytes || !state || size < sizeof header)
-        return refuse(s, "fmi2DeSerializeFMUstate: %zu bytes are not a serialized state of this FMU", size);
-    memcpy(&header, bytes, sizeof header);
-    if (memcmp(header.magic, SERIAL_MAGIC, 8) || strncmp(header.guid, CONTRACT_GUID, sizeof header.guid))
-        return refuse(s, "fmi2DeSerializeFMUstate: not a serialized state of this FMU (GUID %s)", CONTRACT_GUID);
-    if (header.length != size - sizeof header ||
-        header.checksum != fnv1a((const unsigned char *)bytes + sizeof header, size - sizeof header) ||
-        !(header.state & ANY_BUT_FATAL) || (header.state & (header.state - 1)))
-        return refuse(s, "fmi2DeSerializeFMUstate: the serialized state is truncated or corrupt");
-    Saved *saved = NULL;
-    if (*state) {
-        if (!(saved = ours(s, *state)))
-            return refuse(s, "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of this instance");
-    } else if (!(saved = new_saved(s))) {
-        return refuse(s, "fmi2DeSerializeFMUstate: out of memory");
-    }
+    if (!read_header(s, "fmi2DeSerializeFMUstate", bytes, size, state, &header)) return fmi2Error;
+    Saved *saved = claim(s, "fmi2DeSerializeFMUstate", *state);
+    if (!saved) return fmi2Error;
     fmi2FMUstate inner = NULL;
     fmi2Status status = judged(s, s->DeSerializeFMUstate(s->inner, bytes + sizeof header, (size_t)header.length, &inner));
     if (status > fmi2Warning) {
         if (!*state) free_saved(s, saved);
         return status;
     }
-    if (saved->inner) {
-        s->FreeFMUstate(s->inner, &saved->inner);
-        s->error_logged = 0;
-    }
-    saved->inner = inner;
-    saved->state = header.state;
-    saved->start_time = header.start_time;
-    saved->next_time = header.next_time;
-    *state = saved;
+    keep(s, saved, inner, header.state, header.start_time, header.next_time, state);
     return status;
 }

@@ -42,6 +42,8 @@
  *     refuses pointers it did not hand out, and frames serialized states with
  *     a checked header (magic, instantiation token, length, checksum).
  *
+ * contract_common.h: what this layer shares with contract.c (logging,
+ * refusals, the checks of sets and steps, FMU states and their framing).
  * python_loader.c: the libpython search in hosts without Python, and the
  * shutdown order (pythonfmu3's finalizePythonInterpreter, like pythonfmu's,
  * must run before its library's static destructors).
@@ -77,10 +79,6 @@ typedef struct {
 /* CONTRACT_IDENTIFIER, CONTRACT_TOKEN, CONTRACT_INNER_SUFFIX, CONTRACT_MAX_STEP, CONTRACT_TIME_VR,
    CONTRACT_VARIABLES (sorted by value reference), CONTRACT_CATEGORIES. */
 #include "contract_table.h"
-
-#define N_VARIABLES (sizeof CONTRACT_VARIABLES / sizeof CONTRACT_VARIABLES[0])
-#define N_CATEGORIES (sizeof CONTRACT_CATEGORIES / sizeof CONTRACT_CATEGORIES[0])
-#define TIME_TOLERANCE 1e-9 /* as contract.c: k h and a sum of h differ by rounding only */
 
 typedef enum {
     INSTANTIATED = 1 << 0,
@@ -122,49 +120,36 @@ static const char *state_name(int state) {
 
 #define STATE_MAGIC 0x51503353u /* "QP3S" */
 
-typedef struct Saved {
-    unsigned magic;
-    struct Saved *next;
-    int state;
-    double start_time, next_time;
-    fmi3FMUState inner;
-} Saved;
-
-typedef struct {
-    void *lib;
-    fmi3Instance inner;
-    fmi3InstanceEnvironment env; /* the host's */
-    fmi3LogMessageCallback logger;
-    int error_logged;
-    int state, came_from;
-    double start_time, next_time;
-    int logging_on, errors_on, filtered;
-    int category_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];
-    Saved *saved;
+/* What contract_common.h needs (see its top). */
+typedef fmi3Status Status;
+typedef fmi3Instance InnerInstance;
+typedef fmi3FMUState InnerState;
+#define STATUS_OK fmi3OK
+#define STATUS_WARNING fmi3Warning
+#define STATUS_ERROR fmi3Error
+#define STATUS_FATAL fmi3Fatal
+#define EXIT_INITIALIZATION "fmi3ExitInitializationMode"
+#define STATE_WORD "FMUState"
+#define CONTRACT_ID CONTRACT_TOKEN
+#define CONTRACT_ID_WORD "instantiation token"
+#define SERIAL_MAGIC "QPFMU3S1"
+#define INSTANCE_ARG instance
+#define FREE_INNER_STATE(s, p) \
+    do { if ((s)->FreeFMUState) (s)->FreeFMUState((s)->inner, (p)); } while (0)
 #define INNER_FUNCTIONS(F)                                                                                    \
     F(FreeInstance) F(EnterInitializationMode) F(ExitInitializationMode) F(Terminate) F(Reset) F(GetFloat64) \
     F(GetInt32) F(GetBoolean) F(SetFloat64) F(SetInt32) F(SetBoolean) F(GetFMUState) F(SetFMUState)          \
     F(FreeFMUState) F(SerializedFMUStateSize) F(SerializeFMUState) F(DeserializeFMUState) F(DoStep)
 #define DECLARE(name) fmi3##name##TYPE *name;
+/* Instance: its common part in contract_common.h, then these. */
+#define INSTANCE_FIELDS                                       \
+    fmi3InstanceEnvironment env; /* the host's */             \
+    fmi3LogMessageCallback logger;                            \
     INNER_FUNCTIONS(DECLARE)
+#include "contract_common.h"
 #undef DECLARE
-} Instance;
 
 /* -- logging ------------------------------------------------------------------------------ */
-
-static int category_index(const char *category) {
-    for (size_t i = 0; category && i < N_CATEGORIES; i++)
-        if (!strcmp(CONTRACT_CATEGORIES[i], category)) return (int)i;
-    return -1;
-}
-
-static int reaches_host(const Instance *s, fmi3Status status, const char *category) {
-    if (status >= fmi3Error) return s->errors_on;
-    if (!s->logging_on) return 0;
-    if (!s->filtered) return 1;
-    int i = category_index(category);
-    return i >= 0 && s->category_on[i];
-}
 
 static void inner_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     Instance *s = (Instance *)env;
@@ -174,55 +159,15 @@ static void inner_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3Str
         s->logger(s->env, status, category ? category : "", message);
 }
 
-static void say(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void say(Instance *s, const char *fmt, ...) {
-    char text[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
-    if (s->logger && reaches_host(s, fmi3Error, "logStatusError")) s->logger(s->env, fmi3Error, "logStatusError", text);
+static void host_log(Instance *s, fmi3Status status, const char *category, const char *text) {
+    if (s->logger) s->logger(s->env, status, category, text);
 }
 
-/* -- the state machine ---------------------------------------------------------------------- */
-
-static void enter_error(Instance *s) {
-    if (s->state == FATAL_STATE || s->state == ERROR_STATE) return;
-    s->came_from = s->state;
-    s->state = ERROR_STATE;
+/* pythonfmu3's messages reach the host as they are logged. */
+static void pass_on_held(Instance *s, fmi3Status outcome) {
+    (void)s;
+    (void)outcome;
 }
-
-static fmi3Status refuse(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static fmi3Status refuse(Instance *s, const char *fmt, ...) {
-    char text[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
-    say(s, "%s", text);
-    enter_error(s);
-    return fmi3Error;
-}
-
-static int allowed(Instance *s, int mask, const char *function) {
-    if (s->state & mask) return 1;
-    refuse(s, "%s: not allowed in state %s", function, state_name(s->state));
-    return 0;
-}
-
-static fmi3Status judged(Instance *s, fmi3Status status) {
-    if (s->error_logged && status < fmi3Error) status = fmi3Error;
-    s->error_logged = 0;
-    if (status == fmi3Fatal) s->state = FATAL_STATE;
-    else if (status == fmi3Error) enter_error(s);
-    return status;
-}
-
-#define BEGIN(mask, function)                              \
-    Instance *s = (Instance *)instance;                    \
-    if (!s) return fmi3Error;                              \
-    if (!allowed(s, mask, function)) return fmi3Error;     \
-    s->error_logged = 0;
 
 /* -- variables ------------------------------------------------------------------------------ */
 
@@ -265,31 +210,9 @@ static int known(Instance *s, const char *function, VariableType type, const fmi
     return 1;
 }
 
-/* What FMI 3.0 lets a host set (section 2.4.7.4, and the state machine's
-   table): in instantiated and initialization mode, variables with a start
-   value that are not constant (ours: parameters and inputs); in step mode,
-   inputs and tunable parameters; never an output, a local, a calculated
-   parameter or the independent variable. */
-static int settable(Instance *s, const char *function, const fmi3ValueReference vr[], size_t n) {
-    for (size_t i = 0; i < n; i++) {
-        const ContractVariable *v = find_variable(vr[i]);
-        const char *why = NULL;
-        if (v->causality == C_INPUT) continue;
-        if (v->causality == C_PARAMETER && v->variability == V_TUNABLE) continue;
-        if (v->causality == C_PARAMETER && v->variability == V_FIXED) {
-            if (s->state & (INSTANTIATED | INITIALIZATION_MODE)) continue;
-            why = "a fixed parameter can be set only before fmi3ExitInitializationMode";
-        } else {
-            why = v->causality == C_OUTPUT ? "it is an output" :
-                  v->causality == C_INDEPENDENT ? "it is the independent variable" :
-                  v->causality == C_CALCULATED_PARAMETER ? "it is a calculated parameter" :
-                  v->variability == V_CONSTANT ? "it is a constant" : "it is a local variable";
-        }
-        refuse(s, "%s: '%s' (value reference %u) cannot be set in state %s: %s", function, v->name, (unsigned)vr[i],
-               state_name(s->state), why);
-        return 0;
-    }
-    return 1;
+static const ContractVariable *variable_of(VariableType type, unsigned vr) {
+    (void)type; /* value references are unique over all types */
+    return find_variable(vr);
 }
 
 /* -- instantiation -------------------------------------------------------------------------- */
@@ -392,8 +315,6 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     return NULL;
 }
 
-static void free_saved(Instance *s, Saved *saved);
-
 void fmi3FreeInstance(fmi3Instance instance) {
     Instance *s = (Instance *)instance;
     if (!s) return;
@@ -405,24 +326,7 @@ void fmi3FreeInstance(fmi3Instance instance) {
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
     BEGIN(MASK_SetDebugLogging, "fmi3SetDebugLogging")
-    if (nCategories > 0 && !categories)
-        return refuse(s, "fmi3SetDebugLogging: categories is NULL for %zu names", nCategories);
-    for (size_t i = 0; i < nCategories; i++)
-        if (category_index(categories[i]) < 0)
-            return refuse(s, "fmi3SetDebugLogging: unknown log category '%s'", categories[i] ? categories[i] : "(NULL)");
-    if (nCategories == 0) {
-        s->logging_on = s->errors_on = loggingOn ? 1 : 0;
-        s->filtered = 0;
-        return fmi3OK;
-    }
-    if (!s->filtered) memset(s->category_on, 0, sizeof s->category_on);
-    s->filtered = 1;
-    s->logging_on = 1;
-    for (size_t i = 0; i < nCategories; i++) {
-        s->category_on[category_index(categories[i])] = loggingOn ? 1 : 0;
-        if (!strcmp(categories[i], "logStatusError") || !strcmp(categories[i], "logAll")) s->errors_on = loggingOn ? 1 : 0;
-    }
-    return fmi3OK;
+    return set_debug_logging(s, "fmi3SetDebugLogging", loggingOn, nCategories, categories);
 }
 
 /* -- initialization, termination ------------------------------------------------------------ */
@@ -430,9 +334,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     BEGIN(MASK_EnterInitializationMode, "fmi3EnterInitializationMode")
-    if (!isfinite(startTime)) return refuse(s, "fmi3EnterInitializationMode: startTime must be finite, got %g", startTime);
-    if (stopTimeDefined && !(stopTime >= startTime))
-        return refuse(s, "fmi3EnterInitializationMode: stopTime %.17g is before startTime %.17g", stopTime, startTime);
+    if (!experiment_ok(s, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime)) return fmi3Error;
     fmi3Status status = judged(s, s->EnterInitializationMode(s->inner, toleranceDefined, tolerance, startTime,
                                                              stopTimeDefined, stopTime));
     if (status > fmi3Warning) return status;
@@ -473,12 +375,6 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 
 /* -- getters and setters -------------------------------------------------------------------- */
 
-static int has_values(Instance *s, const char *function) {
-    if (s->state != ERROR_STATE || s->came_from != INSTANTIATED) return 1;
-    refuse(s, "%s: no values: the instance failed before its initialization", function);
-    return 0;
-}
-
 #define GETTER(Name, T, type)                                                                                    \
     fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[],      \
                              size_t nValues) {                                                                   \
@@ -494,7 +390,7 @@ static int has_values(Instance *s, const char *function) {
                              size_t nValues) {                                                                   \
         BEGIN(MASK_Set, "fmi3Set" #Name)                                                                         \
         if (!known(s, "fmi3Set" #Name, type, vr, nvr, values, nValues)) return fmi3Error;                        \
-        if (!settable(s, "fmi3Set" #Name, vr, nvr)) return fmi3Error;                                            \
+        if (!settable(s, "fmi3Set" #Name, type, vr, nvr)) return fmi3Error;                                            \
         if (nvr == 0) return fmi3OK;                                                                             \
         return judged(s, s->Set##Name(s->inner, vr, nvr, values, nValues));                                     \
     }
@@ -559,14 +455,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3B
                       "must not be NULL");
     *eventHandlingNeeded = *terminateSimulation = *earlyReturn = fmi3False;
     *lastSuccessfulTime = s->next_time;
-    if (!isfinite(h) || !(h > 0.0))
-        return refuse(s, "fmi3DoStep: communicationStepSize must be finite and > 0, got %g s", h);
-    if (h > CONTRACT_MAX_STEP * (1.0 + TIME_TOLERANCE))
-        return refuse(s, "fmi3DoStep: communicationStepSize %g s is longer than the largest step this FMU takes, "
-                      "%g s (the model is discretized for it: take several steps)", h, (double)CONTRACT_MAX_STEP);
-    if (!isfinite(t) || fabs(t - s->next_time) > TIME_TOLERANCE * fmax(1.0, fabs(s->next_time)))
-        return refuse(s, "fmi3DoStep: currentCommunicationPoint %.17g s is not where the previous step ended, "
-                      "%.17g s", t, s->next_time);
+    if (!step_ok(s, "fmi3DoStep", t, h)) return fmi3Error;
     fmi3Boolean event = fmi3False, stop = fmi3False, early = fmi3False;
     fmi3Float64 reached = t;
     fmi3Status status = judged(s, s->DoStep(s->inner, t, h, noSetFMUStatePriorToCurrentPoint, &event, &stop, &early,
@@ -748,57 +637,11 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n) {
 
 /* -- FMU state ------------------------------------------------------------------------------ */
 
-static Saved *ours(Instance *s, fmi3FMUState state) {
-    for (Saved *p = s->saved; p; p = p->next)
-        if ((void *)p == (void *)state && p->magic == STATE_MAGIC) return p;
-    return NULL;
-}
-
-static void free_saved(Instance *s, Saved *saved) {
-    Saved **link = &s->saved;
-    while (*link && *link != saved) link = &(*link)->next;
-    if (*link) *link = saved->next;
-    if (saved->inner && s->FreeFMUState) {
-        s->FreeFMUState(s->inner, &saved->inner);
-        s->error_logged = 0;
-    }
-    saved->magic = 0;
-    free(saved);
-}
-
-static Saved *new_saved(Instance *s) {
-    Saved *saved = (Saved *)calloc(1, sizeof(Saved));
-    if (!saved) return NULL;
-    saved->magic = STATE_MAGIC;
-    saved->next = s->saved;
-    s->saved = saved;
-    return saved;
-}
-
-static fmi3Status keep(Instance *s, Saved *saved, fmi3FMUState inner, int state, double start, double next,
-                       fmi3FMUState *out) {
-    if (saved->inner) {
-        s->FreeFMUState(s->inner, &saved->inner);
-        s->error_logged = 0;
-    }
-    saved->inner = inner;
-    saved->state = state;
-    saved->start_time = start;
-    saved->next_time = next;
-    *out = saved;
-    return fmi3OK;
-}
-
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state) {
     BEGIN(MASK_FMUState, "fmi3GetFMUState")
     if (!state) return refuse(s, "fmi3GetFMUState: the FMUState pointer is NULL");
-    Saved *saved = NULL;
-    if (*state) {
-        if (!(saved = ours(s, *state)))
-            return refuse(s, "fmi3GetFMUState: *FMUState is neither NULL nor a state of this instance");
-    } else if (!(saved = new_saved(s))) {
-        return refuse(s, "fmi3GetFMUState: out of memory");
-    }
+    Saved *saved = claim(s, "fmi3GetFMUState", *state);
+    if (!saved) return fmi3Error;
     int was = s->state;
     fmi3FMUState inner = NULL;
     fmi3Status status = judged(s, s->GetFMUState(s->inner, &inner));
@@ -835,20 +678,7 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
     return fmi3OK;
 }
 
-#define SERIAL_MAGIC "QPFMU3S1"
-typedef struct {
-    char magic[8];
-    char token[64];
-    int32_t state, reserved;
-    double start_time, next_time;
-    uint64_t length, checksum;
-} Header;
-
-static uint64_t fnv1a(const unsigned char *bytes, size_t n) {
-    uint64_t h = 1469598103934665603ull;
-    for (size_t i = 0; i < n; i++) h = (h ^ bytes[i]) * 1099511628211ull;
-    return h;
-}
+/* A serialized state: a Header (contract_common.h), then the inner library's bytes. */
 
 static fmi3Status inner_size(Instance *s, Saved *saved, size_t *size) {
     *size = 0;
@@ -882,38 +712,16 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state, fmi3
                       sizeof(Header) + n);
     status = judged(s, s->SerializeFMUState(s->inner, saved->inner, bytes + sizeof(Header), n));
     if (status > fmi3Warning) return status;
-    Header header;
-    memset(&header, 0, sizeof header);
-    memcpy(header.magic, SERIAL_MAGIC, 8);
-    strncpy(header.token, CONTRACT_TOKEN, sizeof header.token - 1);
-    header.state = saved->state;
-    header.start_time = saved->start_time;
-    header.next_time = saved->next_time;
-    header.length = n;
-    header.checksum = fnv1a(bytes + sizeof(Header), n);
-    memcpy(bytes, &header, sizeof header);
+    write_header(bytes, saved, n);
     return status;
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte bytes[], size_t size, fmi3FMUState *state) {
     BEGIN(MASK_FMUState, "fmi3DeserializeFMUState")
     Header header;
-    if (!bytes || !state || size < sizeof header)
-        return refuse(s, "fmi3DeserializeFMUState: %zu bytes are not a serialized state of this FMU", size);
-    memcpy(&header, bytes, sizeof header);
-    if (memcmp(header.magic, SERIAL_MAGIC, 8) || strncmp(header.token, CONTRACT_TOKEN, sizeof header.token))
-        return refuse(s, "fmi3DeserializeFMUState: not a serialized state of this FMU (instantiation token %s)",
-                      CONTRACT_TOKEN);
-    if (header.length != size - sizeof header || header.checksum != fnv1a(bytes + sizeof header, size - sizeof header) ||
-        !(header.state & ANY_BUT_FATAL) || (header.state & (header.state - 1)))
-        return refuse(s, "fmi3DeserializeFMUState: the serialized state is truncated or corrupt");
-    Saved *saved = NULL;
-    if (*state) {
-        if (!(saved = ours(s, *state)))
-            return refuse(s, "fmi3DeserializeFMUState: *FMUState is neither NULL nor a state of this instance");
-    } else if (!(saved = new_saved(s))) {
-        return refuse(s, "fmi3DeserializeFMUState: out of memory");
-    }
+    if (!read_header(s, "fmi3DeserializeFMUState", bytes, size, state, &header)) return fmi3Error;
+    Saved *saved = claim(s, "fmi3DeserializeFMUState", *state);
+    if (!saved) return fmi3Error;
     fmi3FMUState inner = NULL;
     fmi3Status status = judged(s, s->DeserializeFMUState(s->inner, bytes + sizeof header, (size_t)header.length, &inner));
     if (status > fmi3Warning || !inner) {
