@@ -17,12 +17,9 @@ A step returns its status (pythonfmu3, unlike pythonfmu, passes a
 and returns normally, and the contract layer (fmus/native/contract3.c),
 which always sees the slave's log, makes the call return fmi3Error.
 """
-import copy
 import ctypes
 import math
-import sys
 import traceback
-from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu3 import Boolean, Fmi3Slave, Float64, Int32
 from pythonfmu3.default_experiment import DefaultExperiment
@@ -30,9 +27,9 @@ from pythonfmu3.enums import Fmi3Causality, Fmi3Status, Fmi3Variability
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
 from .checks import ModelInputError
-from .component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
+from .component import STEP_SIZE, check_input_values
 from .fmu_state import state_from_bytes, state_to_bytes
-from .ports import UNITS
+from .slave_common import SlaveCommon, bound_text, drop_duplicate_path_entry
 
 #: What of a slave an FMU state must not carry: pythonfmu3's C++ holds
 #: ``log_queue`` (the list it drains after each call), and the variables'
@@ -62,14 +59,18 @@ def _format_start(port):
     return str(int(port.start))
 
 
-class ComponentSlave3(Fmi3Slave):
+class ComponentSlave3(SlaveCommon, Fmi3Slave):
     """The pythonfmu3 slave of a component.  A component's FMI 3.0 FMU class
-    is ``slave3_of(ComponentClass)``; nothing here knows any physics."""
+    is ``slave3_of(ComponentClass)``; nothing here knows any physics.  What it
+    shares with the FMI 2.0 adapter is in :class:`fmus.slave_common.SlaveCommon`."""
 
     COMPONENT = None
     PORTS = ()
     author = "quadpayload-fmi contributors"
     license = "MIT"
+    _PREFIX, _STATE_WORD = "fmi3", "FMUState"
+    _OK, _WARNING, _ERROR = Fmi3Status.ok, Fmi3Status.warning, Fmi3Status.error
+    _NOT_STATE = _NOT_STATE
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -88,15 +89,7 @@ class ComponentSlave3(Fmi3Slave):
         self.register_variable(Float64(TIME, causality=Fmi3Causality.independent,
                                        variability=Fmi3Variability.continuous,
                                        description="simulation time"))
-        self._parameter_names = tuple(p.name for p in self.PORTS if p.causality == "parameter")
-        self._input_names = tuple(p.name for p in self.PORTS if p.causality == "input")
-        # value reference -> attribute, per FMI type: the contract layer
-        # (fmus/native/contract3.c) lets only known references of the right
-        # type through, so one dict lookup per value is all a getter needs.
-        self._names = {name: {vr: v.name for vr, v in self.vars.items() if type(v) is cls}
-                       for name, cls in TYPES.values()}
-        self._error = None
-        self.model = None
+        self._index_ports(TYPES.values())  # value reference -> attribute, per FMI type (fmus/native/contract3.c)
 
     # -- FMI calls ----------------------------------------------------------------
     # No exception may leave these methods (see the top of this file).
@@ -107,22 +100,7 @@ class ComponentSlave3(Fmi3Slave):
     def exit_initialization_mode(self):
         # pythonfmu3 does not pass fmi3EnterInitializationMode's startTime on;
         # the contract layer sets it as the value of `time` (contract3.c).
-        self._error = None
-        component = self.COMPONENT
-        try:
-            values = {name: getattr(self, name) for name in self._parameter_names}
-            check_parameter_values(component, values)
-        except ModelInputError as error:
-            return self._fail(str(error))
-        try:
-            self.model = component(**values)
-            self._publish(self.model.start(self.time, self._inputs_now()))
-        except ModelInputError as error:
-            self._fail(f"invalid parameter or initial value: {error}")
-        except Exception as error:  # a bug: say so rather than crash the host
-            self._fail(f"internal error during initialization: {error!r}\n{traceback.format_exc()}")
-        finally:
-            self._pass_on_messages()
+        self._initialize(self.time)
 
     def do_step(self, current_time, step_size):
         if self._error is not None:
@@ -154,45 +132,9 @@ class ComponentSlave3(Fmi3Slave):
     def terminate(self):
         pass
 
-    def _inputs_now(self):
-        return {name: getattr(self, name) for name in self._input_names}
-
-    def _publish(self, outputs):
-        self.__dict__.update(outputs)
-
-    def _pass_on_messages(self):
-        if self.model is not None:
-            for level, text in self.model.messages():
-                self.log(text, Fmi3Status.warning if level == WARNING else Fmi3Status.ok)
-
-    def _fail(self, message):
-        """Log an error and refuse to step from now on; the Real outputs
-        become NaN, so that a host that ignores statuses still sees it."""
-        self._error = message
-        self.log(message, Fmi3Status.error)
-        for port in self.PORTS:
-            if port.causality == "output" and port.type == "Real":
-                setattr(self, port.name, math.nan)
-
-    # -- values and FMU state -----------------------------------------------------
+    # -- values and FMU state (the accessors, _get_fmu_state and _set_fmu_state: SlaveCommon) --
     # pythonfmu3 reads exactly nValues items from what a getter returns
     # (PyList_GetItem, unchecked): a getter always returns one per reference.
-
-    def _get(self, kind, vrs, convert, fallback):
-        try:
-            names, values = self._names[kind], self.__dict__
-            return [convert(values[names[vr]]) for vr in vrs]
-        except Exception as error:
-            self.log(f"internal error in fmi3Get{kind}: {error!r}", Fmi3Status.error)
-            return [fallback] * len(vrs)
-
-    def _set(self, kind, vrs, values):
-        try:
-            names, attributes = self._names[kind], self.__dict__
-            for vr, value in zip(vrs, values):
-                attributes[names[vr]] = value
-        except Exception as error:
-            self.log(f"internal error in fmi3Set{kind}: {error!r}", Fmi3Status.error)
 
     def get_float64(self, vrs):
         return self._get("Float64", vrs, float, math.nan)
@@ -236,25 +178,6 @@ class ComponentSlave3(Fmi3Slave):
     def set_string(self, vrs, values):
         self._no_such_type("String", vrs)
 
-    def _get_fmu_state(self):
-        """The whole state: every attribute of the slave and, through them,
-        of its model, copied so that later steps do not change it."""
-        try:
-            return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in _NOT_STATE})
-        except Exception as error:
-            self.log(f"internal error in fmi3GetFMUState: {error!r}", Fmi3Status.error)
-            return None
-
-    def _set_fmu_state(self, state):
-        try:
-            if not isinstance(state, dict):
-                raise ValueError("not an FMU state of this FMU")
-            for name in [k for k in self.__dict__ if k not in _NOT_STATE and k not in state]:
-                del self.__dict__[name]  # made after the state was saved (the model, at initialization)
-            self.__dict__.update(copy.deepcopy(state))
-        except Exception as error:
-            self.log(f"internal error in fmi3SetFMUState: {error!r}", Fmi3Status.error)
-
     @staticmethod
     def _fmu_state_to_bytes(state):
         return state_to_bytes(state)  # empty if it fails: the contract layer says so
@@ -270,17 +193,9 @@ class ComponentSlave3(Fmi3Slave):
         capabilities the contract layer and the FMU state give."""
         root = super().to_xml(model_options)
         co_simulation = root.find("CoSimulation")
-        co_simulation.set("canGetAndSetFMUState", "true")
-        co_simulation.set("canSerializeFMUState", "true")
-        co_simulation.set("canHandleVariableCommunicationStepSize", "true")
+        self._add_capabilities(co_simulation)
         co_simulation.set("needsExecutionTool", "true")  # a Python with numpy (as the FMI 2.0 FMUs)
-        used = sorted({p.unit for p in self.PORTS if p.unit and p.type == "Real"})
-        if used:
-            units = Element("UnitDefinitions")
-            for name in used:
-                unit = SubElement(units, "Unit", name=name)
-                SubElement(unit, "BaseUnit", UNITS[name])
-            root.insert(list(root).index(co_simulation) + 1, units)
+        self._add_units(root)
         ports = {p.name: p for p in self.PORTS}
         vr_of = {}
         for variable in root.find("ModelVariables"):
@@ -292,7 +207,7 @@ class ComponentSlave3(Fmi3Slave):
             if "start" in variable.attrib:
                 variable.set("start", _format_start(port))
             if port.min is not None:
-                variable.set("min", str(int(port.min)) if port.type == "Integer" else repr(float(port.min)))
+                variable.set("min", bound_text(port, port.min))
         for output in root.find("ModelStructure").iter("Output"):
             port = next(p for p in self.PORTS if vr_of[p.name] == output.get("valueReference"))
             if port.depends_on is not None:
@@ -305,12 +220,8 @@ def _forget_duplicate_resources(resources):
     of sys.path on every fmi3Instantiate*, as a new string it keeps a
     reference to: if the folder is there already, drop the new entry and
     that reference, so that nothing grows with the number of instances."""
-    path = sys.path
-    if (resources and len(path) > 1 and path[0] == resources and path[0] in path[1:]):
-        inserted = path.pop(0)
-        # Held by this frame, getrefcount's argument and pythonfmu3's leak only.
-        if sys.getrefcount(inserted) == 3:
-            ctypes.pythonapi.Py_DecRef(ctypes.py_object(inserted))
+    if resources:
+        drop_duplicate_path_entry(resources)
 
 
 def slave3_of(component):

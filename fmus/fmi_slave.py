@@ -18,13 +18,11 @@ contract layer the build puts in front of pythonfmu's library
 for any call during which the model logged an error.  The message names the
 variable and its value, and the master stops with it.
 """
-import copy
 import ctypes
 import math
-import sys
 import traceback
 from typing import Tuple
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import SubElement
 
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
@@ -32,9 +30,10 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from .checks import ModelInputError
 from . import exchange
-from .component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
+from .component import STEP_SIZE, check_input_values
 from .fmu_state import state_from_bytes, state_to_bytes
-from .ports import UNITS, Port
+from .ports import Port
+from .slave_common import SlaveCommon, bound_text, drop_duplicate_path_entry
 
 
 #: Attributes of a pythonfmu slave that an FMU state must not carry:
@@ -71,26 +70,23 @@ def pythonfmu_entry(namespace, local_namespace, slave_class):
     # findClass releases one reference to the module's dict that it does not
     # own: take one without keeping anything (a list of references would grow).
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
-    # The instance's constructor has just put the resources folder in front of
-    # sys.path, as a new string it keeps a reference to: if the folder is
-    # there already, drop the new entry and that reference.
-    path = sys.path
-    if len(path) > 1 and isinstance(path[0], str) and path[0] in path[1:]:
-        inserted = path.pop(0)
-        # Held by this frame, getrefcount's argument and pythonfmu's leak only.
-        if sys.getrefcount(inserted) == 3:
-            ctypes.pythonapi.Py_DecRef(ctypes.py_object(inserted))
+    # The instance's constructor has just put the resources folder in front of sys.path.
+    drop_duplicate_path_entry()
 
 
-class ComponentSlave(Fmi2Slave):
+class ComponentSlave(SlaveCommon, Fmi2Slave):
     """The one generic adapter: the pythonfmu slave of a component
     (:mod:`fmus.component`).  A component's FMU class is
-    ``slave_of(ComponentClass)``; nothing here knows any physics."""
+    ``slave_of(ComponentClass)``; nothing here knows any physics.  What it
+    shares with the FMI 3.0 adapter is in :class:`fmus.slave_common.SlaveCommon`."""
 
     COMPONENT = None  # the fmus.component.Component subclass this slave runs
     PORTS: Tuple[Port, ...] = ()
     author = "quadpayload-fmi contributors"
     license = "MIT"
+    _PREFIX, _STATE_WORD = "fmi2", "FMUstate"
+    _OK, _WARNING, _ERROR = Fmi2Status.ok, Fmi2Status.warning, Fmi2Status.error
+    _NOT_STATE = _NOT_STATE
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -107,16 +103,7 @@ class ComponentSlave(Fmi2Slave):
             self.register_variable(_TYPES[port.type](
                 port.name, causality=_CAUSALITY[port.causality],
                 variability=variability, description=port.description))
-        self._parameter_names = tuple(p.name for p in self.PORTS if p.causality == "parameter")
-        self._input_names = tuple(p.name for p in self.PORTS if p.causality == "input")
-        # value reference -> attribute, per type: the contract layer
-        # (fmus/native/contract.c) lets only known references of the right
-        # type through, so one dict lookup per value is all a getter needs
-        # (pythonfmu's own getters look the variable up and call a closure).
-        self._names = {kind: {vr: v.name for vr, v in self.vars.items() if type(v) is cls}
-                       for kind, cls in _TYPES.items()}
-        self._error = None
-        self.model = None
+        self._index_ports(_TYPES.items())  # value reference -> attribute, per type (fmus/native/contract.c)
         self._exchange = None
 
     # -- FMI calls ----------------------------------------------------------------
@@ -129,23 +116,7 @@ class ComponentSlave(Fmi2Slave):
         self.start_time = start_time
 
     def exit_initialization_mode(self):
-        self._error = None
-        component = self.COMPONENT
-        try:
-            values = {name: getattr(self, name) for name in self._parameter_names}
-            check_parameter_values(component, values)
-        except ModelInputError as error:
-            return self._fail(str(error))
-        try:
-            self.model = component(**values)
-            self._publish(self.model.start(self.start_time, self._inputs_now()))
-        except ModelInputError as error:
-            self._fail(f"invalid parameter or initial value: {error}")
-        except Exception as error:  # a bug: say so rather than crash the host
-            self._fail(f"internal error during initialization: {error!r}\n{traceback.format_exc()}")
-        finally:
-            self._pass_on_messages()
-            self._attach()
+        self._initialize(self.start_time)
 
     def _attach(self):
         """From here on the inputs and outputs live in the contract layer's
@@ -194,61 +165,8 @@ class ComponentSlave(Fmi2Slave):
                 self._pass_on_messages()
         return True
 
-    def _inputs_now(self):
-        return {name: getattr(self, name) for name in self._input_names}
-
-    def _publish(self, outputs):
-        self.__dict__.update(outputs)
-
-    def _pass_on_messages(self):
-        if self.model is not None:
-            for level, text in self.model.messages():
-                self.log(text, Fmi2Status.warning if level == WARNING else Fmi2Status.ok)
-
-    def _fail(self, message):
-        """Log an error and refuse to step from now on.  With the contract
-        layer (see fmus/native/contract.c) the FMI call returns fmi2Error.  The
-        Real outputs become NaN, so that a host that ignores status codes
-        (ecos 0.7.2 does) still sees that the results are not valid."""
-        self._error = message
-        self.log(message, Fmi2Status.error)
-        shared = self._exchange if self._exchange is not None and self._exchange.attached else None
-        if shared is not None:
-            shared.load(self.__dict__)
-        for port in self.PORTS:
-            if port.causality == "output" and port.type == "Real":
-                setattr(self, port.name, math.nan)
-        if shared is not None:
-            shared.store(self.__dict__)
-
-    # -- values and FMU state ---------------------------------------------------
-    # The contract layer (fmus/native/contract.c) lets through only known value
-    # references of the right type, so pythonfmu's accessors cannot raise on a
-    # bad one; these wrappers make sure that nothing else they meet can raise
-    # into pythonfmu either (which would become fmi2Fatal, see above).
-
-    def _guarded(self, what, call, fallback):
-        try:
-            return call()
-        except Exception as error:
-            self.log(f"internal error in {what}: {error!r}", Fmi2Status.error)
-            return fallback
-
-    def _get(self, kind, vrs, convert, fallback):
-        try:
-            names, values = self._names[kind], self.__dict__
-            return [convert(values[names[vr]]) for vr in vrs]
-        except Exception as error:
-            self.log(f"internal error in fmi2Get{kind}: {error!r}", Fmi2Status.error)
-            return [fallback] * len(vrs)
-
-    def _set(self, kind, vrs, values):
-        try:
-            names, attributes = self._names[kind], self.__dict__
-            for vr, value in zip(vrs, values):
-                attributes[names[vr]] = value
-        except Exception as error:
-            self.log(f"internal error in fmi2Set{kind}: {error!r}", Fmi2Status.error)
+    # -- values and FMU state (the accessors, _get_fmu_state and _set_fmu_state: SlaveCommon) --
+    # pythonfmu turns an exception they raise into fmi2Fatal (see above).
 
     def get_real(self, vrs):
         return self._get("Real", vrs, float, math.nan)
@@ -274,28 +192,6 @@ class ComponentSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self._guarded("fmi2SetString", lambda: super(ComponentSlave, self).set_string(vrs, values), None)
 
-    def _get_fmu_state(self):
-        """The whole state: every attribute of the slave and, through them,
-        of its model (integrator, cable mode, filter, noise generators, command
-        filters, estimates), copied so that later steps do not change it."""
-        def save():
-            if self._exchange is not None and self._exchange.attached:
-                self._exchange.load(self.__dict__)
-            return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in _NOT_STATE})
-        return self._guarded("fmi2GetFMUstate", save, None)
-
-    def _set_fmu_state(self, state):
-        def restore():
-            if not isinstance(state, dict):
-                raise ValueError("not an FMU state of this FMU")
-            for name in [k for k in self.__dict__ if k not in _NOT_STATE and k not in state]:
-                del self.__dict__[name]  # made after the state was saved (the model, at initialization)
-            self.__dict__.update(copy.deepcopy(state))
-            if self._exchange is not None:
-                # the layer detaches if the state is from before initialization ended
-                self._exchange.store(self.__dict__)
-        self._guarded("fmi2SetFMUstate", restore, None)
-
     @staticmethod
     def _fmu_state_to_bytes(state):
         # a static method cannot log: the contract layer sees empty bytes and says so
@@ -310,20 +206,9 @@ class ComponentSlave(Fmi2Slave):
     def to_xml(self, model_options=dict()):
         """pythonfmu's XML plus units, ``min``, ``max`` and ``InitialUnknowns``."""
         root = super().to_xml(model_options)
-        # What the contract layer and _get_fmu_state provide (see above).
-        co_simulation = root.find("CoSimulation")
-        co_simulation.set("canGetAndSetFMUstate", "true")
-        co_simulation.set("canSerializeFMUstate", "true")
-        co_simulation.set("canHandleVariableCommunicationStepSize", "true")
+        self._add_capabilities(root.find("CoSimulation"))
         ports = {p.name: p for p in self.PORTS}
-        used = sorted({p.unit for p in self.PORTS if p.unit})
-        if used:
-            units = Element("UnitDefinitions")
-            for name in used:
-                unit = SubElement(units, "Unit", name=name)
-                SubElement(unit, "BaseUnit", UNITS[name])
-            position = list(root).index(root.find("CoSimulation")) + 1
-            root.insert(position, units)
+        self._add_units(root)
         index_of = {}
         for index, variable in enumerate(root.find("ModelVariables"), start=1):
             port = ports[variable.get("name")]
@@ -334,7 +219,7 @@ class ComponentSlave(Fmi2Slave):
             for attribute in ("min", "max"):
                 bound = getattr(port, attribute)
                 if bound is not None:
-                    typed.set(attribute, str(int(bound)) if port.type == "Integer" else repr(float(bound)))
+                    typed.set(attribute, bound_text(port, bound))
         structure = root.find("ModelStructure")
         for unknown in structure.iter("Unknown"):
             self._set_dependencies(unknown, ports, index_of)
