@@ -1,6 +1,8 @@
 /*
- * What the two test hosts (host.c, cosim_host.c) share: preloading libpython,
- * loading an FMU's binary, a printing logger, and a status check.
+ * What the FMI 2.0 test hosts (host.c, cosim_host.c, script_host.c) share:
+ * preloading libpython, loading an FMU's binary, a printing logger, a status
+ * check and the plan files' value lists; with what every host shares,
+ * whatever its FMI version (host_common.h).
  *
  * Header-only on purpose: each host is one gcc command,
  *     gcc -O2 -Wall -I <fmpy>/c-code host.c -o host -ldl
@@ -8,13 +10,7 @@
 #ifndef FMI_HOST_H
 #define FMI_HOST_H
 
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
+#include "host_common.h"
 #include "fmi2Functions.h"
 
 /* The FMI functions a co-simulation host needs. */
@@ -33,16 +29,6 @@ typedef struct {
     fmi2DoStepTYPE *DoStep;
 } FmuLib;
 
-static void die(const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    fprintf(stderr, "host: ");
-    vfprintf(stderr, fmt, ap);
-    fprintf(stderr, "\n");
-    va_end(ap);
-    exit(3);
-}
-
 /* A plain pythonfmu FMU's native library calls the Python C API but does not
  * link libpython: its symbols must be global in the process before the FMU
  * is loaded.  (Our FMUs load a libpython themselves, so the tests run without
@@ -52,12 +38,6 @@ static void preload_libpython(const char *path) {
     if (!path || !*path) path = getenv("FMU_HOST_LIBPYTHON");
     if (!path || !*path) return;
     if (!dlopen(path, RTLD_NOW | RTLD_GLOBAL)) die("cannot load libpython %s: %s", path, dlerror());
-}
-
-static void *symbol(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) die("%s: %s", name, dlerror());
-    return f;
 }
 
 /* Load binaries/linux64/<id>.so.  It is never dlclose'd: pythonfmu's library
@@ -98,45 +78,6 @@ static void check(fmi2Status status, const char *who, const char *call) {
         fprintf(stderr, "host: %s: %s returned fmi2%s\n", who, call, status_name(status));
         exit(4);
     }
-}
-
-/* Whitespace-separated tokens of a plan file. */
-static char *next_token(FILE *in) {
-    static char buf[8192];
-    if (fscanf(in, "%8191s", buf) != 1) return NULL;
-    return buf;
-}
-
-static char *token(FILE *in, const char *what) {
-    char *t = next_token(in);
-    if (!t) die("plan: expected %s, got end of file", what);
-    return t;
-}
-
-static double real_token(FILE *in, const char *what) {
-    char *t = token(in, what), *end;
-    double v = strtod(t, &end);  /* strtod reads %.17g text back exactly */
-    if (*end) die("plan: %s: %s is not a number", what, t);
-    return v;
-}
-
-static long int_token(FILE *in, const char *what) {
-    char *t = token(in, what), *end;
-    long v = strtol(t, &end, 10);
-    if (*end) die("plan: %s: %s is not an integer", what, t);
-    return v;
-}
-
-static char *copy(const char *s) {
-    char *c = strdup(s);
-    if (!c) die("out of memory");
-    return c;
-}
-
-static void *allocate(size_t n, size_t size) {
-    void *p = calloc(n ? n : 1, size);
-    if (!p) die("out of memory");
-    return p;
 }
 
 /* The plan files' value lists: "outputs N vr...", "real N (vr value)...",

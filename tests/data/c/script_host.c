@@ -36,33 +36,30 @@ static void (*const unused[])(void) __attribute__((unused)) = {
     (void (*)(void))load_fmu, (void (*)(void))check, (void (*)(void))read_vrs, (void (*)(void))read_reals,
     (void (*)(void))read_integers, (void (*)(void))preload_libpython};
 
-#define SLOTS 8
+typedef fmi2Component ScriptInstance;
+typedef fmi2FMUstate ScriptState;
+typedef fmi2Status ScriptStatus;
+typedef fmi2ValueReference ScriptValueReference;
+typedef fmi2Byte ScriptByte;
+#define HOST_NAME "script_host"
+#define SCRIPT_HEAD "fmu URI GUID"
+#define RESOURCES_WHAT "resource URI"
+#define ID_WHAT "GUID"
+#include "script_common.h"
 
-static void *lib;
-static fmi2Component instances[SLOTS];
-static fmi2FMUstate states[SLOTS][SLOTS];
-static fmi2Byte *buffer;
-static size_t buffer_size;
+static fmi2InstantiateTYPE *instantiate;
+static fmi2FreeInstanceTYPE *free_instance_function;
 
-static void *fn(const char *name) { return symbol(lib, name); }
-
-static long slot(FILE *in, const char *what) {
-    long i = int_token(in, what);
-    if (i < 0 || i >= SLOTS) die("script: %s %ld out of range", what, i);
-    return i;
+static void loaded(void) {
+    instantiate = (fmi2InstantiateTYPE *)fn("fmi2Instantiate");
+    free_instance_function = (fmi2FreeInstanceTYPE *)fn("fmi2FreeInstance");
 }
 
-static size_t count(FILE *in) {
-    long n = int_token(in, "count");
-    if (n < 0 || n > 4096) die("script: count %ld out of range", n);
-    return (size_t)n;
+static fmi2Component instantiate_instance(const char *resources, const char *id, long logging) {
+    return instantiate("script", fmi2CoSimulation, id, resources, &CALLBACKS, fmi2False, (fmi2Boolean)logging);
 }
 
-static fmi2ValueReference *references(FILE *in, size_t n) {
-    fmi2ValueReference *vr = (fmi2ValueReference *)allocate(n, sizeof *vr);
-    for (size_t i = 0; i < n; i++) vr[i] = (fmi2ValueReference)strtoul(token(in, "value reference"), NULL, 10);
-    return vr;
-}
+static void free_instance(fmi2Component instance) { free_instance_function(instance); }
 
 static fmi2Status call(FILE *in, long i, const char *name) {
     fmi2Component c = instances[i];
@@ -82,9 +79,7 @@ static fmi2Status call(FILE *in, long i, const char *name) {
         fmi2ValueReference *vr = references(in, n);
         fmi2Real *v = (fmi2Real *)allocate(n, sizeof *v);
         fmi2Status s = ((fmi2GetRealTYPE *)fn(name))(c, vr, n, v);
-        printf("values");
-        for (size_t k = 0; k < n; k++) printf(" %a", v[k]);
-        printf("\n");
+        PRINT_VALUES("%a", v, n, );
         free(vr);
         free(v);
         return s;
@@ -104,9 +99,7 @@ static fmi2Status call(FILE *in, long i, const char *name) {
         fmi2ValueReference *vr = references(in, n);
         fmi2Integer *v = (fmi2Integer *)allocate(n, sizeof *v);
         fmi2Status s = ((fmi2GetIntegerTYPE *)fn(name))(c, vr, n, v);
-        printf("values");
-        for (size_t k = 0; k < n; k++) printf(" %d", v[k]);
-        printf("\n");
+        PRINT_VALUES("%d", v, n, );
         free(vr);
         free(v);
         return s;
@@ -161,10 +154,7 @@ static fmi2Status call(FILE *in, long i, const char *name) {
         size_t size = 0;
         fmi2Status s = ((fmi2SerializedFMUstateSizeTYPE *)fn("fmi2SerializedFMUstateSize"))(c, states[i][k], &size);
         if (s > fmi2Warning) return s;
-        free(buffer);
-        buffer = (fmi2Byte *)allocate(size, 1);
-        buffer_size = size;
-        return ((fmi2SerializeFMUstateTYPE *)fn(name))(c, states[i][k], buffer, size);
+        return ((fmi2SerializeFMUstateTYPE *)fn(name))(c, states[i][k], fresh_buffer(size), size);
     }
     if (!strcmp(name, "fmi2DeSerializeFMUstate")) {
         long k = slot(in, "state");
@@ -193,41 +183,4 @@ static fmi2Status call(FILE *in, long i, const char *name) {
     return fmi2Fatal;
 }
 
-int main(int argc, char **argv) {
-    if (argc != 3) die("usage: script_host BINARY.so SCRIPT");
-    FILE *in = fopen(argv[2], "r");
-    if (!in) die("cannot open %s", argv[2]);
-    if (strcmp(token(in, "fmu"), "fmu")) die("script: must start with 'fmu URI GUID'");
-    char *uri = copy(token(in, "resource URI")), *guid = copy(token(in, "GUID"));
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) die("cannot load %s: %s", argv[1], dlerror());
-    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)fn("fmi2Instantiate");
-    fmi2FreeInstanceTYPE *free_instance = (fmi2FreeInstanceTYPE *)fn("fmi2FreeInstance");
-    for (char *command; (command = next_token(in));) {
-        if (!strcmp(command, "new")) {
-            long i = slot(in, "instance");
-            fmi2Boolean logging = (fmi2Boolean)int_token(in, "logging");
-            instances[i] = instantiate("script", fmi2CoSimulation, guid, uri, &CALLBACKS, fmi2False, logging);
-            printf("new %ld %s\n", i, instances[i] ? "ok" : "null");
-        } else if (!strcmp(command, "free")) {
-            long i = slot(in, "instance");
-            free_instance(instances[i]);
-            instances[i] = NULL;
-            memset(states[i], 0, sizeof states[i]);
-            printf("freed %ld\n", i);
-        } else if (!strcmp(command, "call")) {
-            long i = slot(in, "instance");
-            char *name = copy(token(in, "function"));
-            fmi2Status s = call(in, i, name);
-            printf("status %s %s\n", name, status_name(s));
-            free(name);
-        } else {
-            die("script: unknown command %s", command);
-        }
-        fflush(stdout);
-    }
-    free(buffer);
-    free(uri);
-    free(guid);
-    return 0;
-}
+int main(int argc, char **argv) { return run_script(argc, argv); }

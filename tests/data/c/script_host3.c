@@ -26,32 +26,19 @@
  * Messages go to stderr; the host exits 0 at the end of the script.
  * Compiled with pythonfmu3's FMI 3.0 headers (fmpy's are of an FMI 3.0 alpha).
  */
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
 #include "fmi3FunctionTypes.h"
 
-#define SLOTS 8
-
-static void *lib;
-static fmi3Instance instances[SLOTS];
-static fmi3FMUState states[SLOTS][SLOTS];
-static fmi3Byte *buffer;
-static size_t buffer_size;
-
-static void die(const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    fprintf(stderr, "host: ");
-    vfprintf(stderr, fmt, ap);
-    fprintf(stderr, "\n");
-    va_end(ap);
-    exit(3);
-}
+typedef fmi3Instance ScriptInstance;
+typedef fmi3FMUState ScriptState;
+typedef fmi3Status ScriptStatus;
+typedef fmi3ValueReference ScriptValueReference;
+typedef fmi3Byte ScriptByte;
+#define HOST_INPUT "script"
+#define HOST_NAME "script_host3"
+#define SCRIPT_HEAD "fmu RESOURCE_PATH TOKEN"
+#define RESOURCES_WHAT "resource path"
+#define ID_WHAT "token"
+#include "script_common.h"
 
 static const char *status_name(fmi3Status s) {
     static const char *names[] = {"OK", "Warning", "Discard", "Error", "Fatal"};
@@ -63,66 +50,20 @@ static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
             category ? category : "", message ? message : "");
 }
 
-static void *fn(const char *name) {
-    void *f = dlsym(lib, name);
-    if (!f) die("%s: %s", name, dlerror());
-    return f;
+static fmi3InstantiateCoSimulationTYPE *instantiate;
+static fmi3FreeInstanceTYPE *free_instance_function;
+
+static void loaded(void) {
+    instantiate = (fmi3InstantiateCoSimulationTYPE *)fn("fmi3InstantiateCoSimulation");
+    free_instance_function = (fmi3FreeInstanceTYPE *)fn("fmi3FreeInstance");
 }
 
-static char *next_token(FILE *in) {
-    static char buf[8192];
-    return fscanf(in, "%8191s", buf) == 1 ? buf : NULL;
+static fmi3Instance instantiate_instance(const char *resources, const char *id, long logging) {
+    return instantiate("script", id, resources, fmi3False, logging != 0, fmi3False, fmi3False, NULL, 0,
+                       (fmi3InstanceEnvironment) "script", logger, NULL);
 }
 
-static char *token(FILE *in, const char *what) {
-    char *t = next_token(in);
-    if (!t) die("script: expected %s, got end of file", what);
-    return t;
-}
-
-static double real_token(FILE *in, const char *what) {
-    char *t = token(in, what), *end;
-    double v = strtod(t, &end);
-    if (*end) die("script: %s: %s is not a number", what, t);
-    return v;
-}
-
-static long int_token(FILE *in, const char *what) {
-    char *t = token(in, what), *end;
-    long v = strtol(t, &end, 10);
-    if (*end) die("script: %s: %s is not an integer", what, t);
-    return v;
-}
-
-static char *copy(const char *s) {
-    char *c = strdup(s);
-    if (!c) die("out of memory");
-    return c;
-}
-
-static void *allocate(size_t n, size_t size) {
-    void *p = calloc(n ? n : 1, size);
-    if (!p) die("out of memory");
-    return p;
-}
-
-static long slot(FILE *in, const char *what) {
-    long i = int_token(in, what);
-    if (i < 0 || i >= SLOTS) die("script: %s %ld out of range", what, i);
-    return i;
-}
-
-static size_t count(FILE *in) {
-    long n = int_token(in, "count");
-    if (n < 0 || n > 4096) die("script: count %ld out of range", n);
-    return (size_t)n;
-}
-
-static fmi3ValueReference *references(FILE *in, size_t n) {
-    fmi3ValueReference *vr = (fmi3ValueReference *)allocate(n, sizeof *vr);
-    for (size_t i = 0; i < n; i++) vr[i] = (fmi3ValueReference)strtoul(token(in, "value reference"), NULL, 10);
-    return vr;
-}
+static void free_instance(fmi3Instance instance) { free_instance_function(instance); }
 
 static fmi3Status call(FILE *in, long i, const char *name) {
     fmi3Instance c = instances[i];
@@ -145,9 +86,7 @@ static fmi3Status call(FILE *in, long i, const char *name) {
         fmi3Float64 *v = (fmi3Float64 *)allocate(n, sizeof *v);
         fmi3Status s = !strcmp(name, "fmi3GetFloat64") ? ((fmi3GetFloat64TYPE *)fn(name))(c, vr, n, v, n)
                                                       : ((fmi3GetFloat32TYPE *)fn(name))(c, vr, n, (fmi3Float32 *)v, n);
-        printf("values");
-        for (size_t k = 0; k < n; k++) printf(" %a", v[k]);
-        printf("\n");
+        PRINT_VALUES("%a", v, n, );
         free(vr);
         free(v);
         return s;
@@ -167,9 +106,7 @@ static fmi3Status call(FILE *in, long i, const char *name) {
         fmi3ValueReference *vr = references(in, n);
         fmi3Int32 *v = (fmi3Int32 *)allocate(n, sizeof *v);
         fmi3Status s = ((fmi3GetInt32TYPE *)fn(name))(c, vr, n, v, n);
-        printf("values");
-        for (size_t k = 0; k < n; k++) printf(" %d", v[k]);
-        printf("\n");
+        PRINT_VALUES("%d", v, n, );
         free(vr);
         free(v);
         return s;
@@ -189,9 +126,7 @@ static fmi3Status call(FILE *in, long i, const char *name) {
         fmi3ValueReference *vr = references(in, n);
         fmi3Boolean *v = (fmi3Boolean *)allocate(n, sizeof *v);
         fmi3Status s = ((fmi3GetBooleanTYPE *)fn(name))(c, vr, n, v, n);
-        printf("values");
-        for (size_t k = 0; k < n; k++) printf(" %d", v[k] ? 1 : 0);
-        printf("\n");
+        PRINT_VALUES("%d", v, n, !!);
         free(vr);
         free(v);
         return s;
@@ -226,10 +161,7 @@ static fmi3Status call(FILE *in, long i, const char *name) {
         size_t size = 0;
         fmi3Status s = ((fmi3SerializedFMUStateSizeTYPE *)fn("fmi3SerializedFMUStateSize"))(c, states[i][k], &size);
         if (s > fmi3Warning) return s;
-        free(buffer);
-        buffer = (fmi3Byte *)allocate(size, 1);
-        buffer_size = size;
-        return ((fmi3SerializeFMUStateTYPE *)fn(name))(c, states[i][k], buffer, size);
+        return ((fmi3SerializeFMUStateTYPE *)fn(name))(c, states[i][k], fresh_buffer(size), size);
     }
     if (!strcmp(name, "fmi3DeserializeFMUState")) {
         long k = slot(in, "state");
@@ -248,42 +180,4 @@ static fmi3Status call(FILE *in, long i, const char *name) {
     return fmi3Fatal;
 }
 
-int main(int argc, char **argv) {
-    if (argc != 3) die("usage: script_host3 BINARY.so SCRIPT");
-    FILE *in = fopen(argv[2], "r");
-    if (!in) die("cannot open %s", argv[2]);
-    if (strcmp(token(in, "fmu"), "fmu")) die("script: must start with 'fmu RESOURCE_PATH TOKEN'");
-    char *resources = copy(token(in, "resource path")), *instantiation_token = copy(token(in, "token"));
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) die("cannot load %s: %s", argv[1], dlerror());
-    fmi3InstantiateCoSimulationTYPE *instantiate = (fmi3InstantiateCoSimulationTYPE *)fn("fmi3InstantiateCoSimulation");
-    fmi3FreeInstanceTYPE *free_instance = (fmi3FreeInstanceTYPE *)fn("fmi3FreeInstance");
-    for (char *command; (command = next_token(in));) {
-        if (!strcmp(command, "new")) {
-            long i = slot(in, "instance");
-            fmi3Boolean logging = int_token(in, "logging") != 0;
-            instances[i] = instantiate("script", instantiation_token, resources, fmi3False, logging, fmi3False,
-                                       fmi3False, NULL, 0, (fmi3InstanceEnvironment) "script", logger, NULL);
-            printf("new %ld %s\n", i, instances[i] ? "ok" : "null");
-        } else if (!strcmp(command, "free")) {
-            long i = slot(in, "instance");
-            free_instance(instances[i]);
-            instances[i] = NULL;
-            memset(states[i], 0, sizeof states[i]);
-            printf("freed %ld\n", i);
-        } else if (!strcmp(command, "call")) {
-            long i = slot(in, "instance");
-            char *name = copy(token(in, "function"));
-            fmi3Status s = call(in, i, name);
-            printf("status %s %s\n", name, status_name(s));
-            free(name);
-        } else {
-            die("script: unknown command %s", command);
-        }
-        fflush(stdout);
-    }
-    free(buffer);
-    free(resources);
-    free(instantiation_token);
-    return 0;
-}
+int main(int argc, char **argv) { return run_script(argc, argv); }
