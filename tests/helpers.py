@@ -8,7 +8,12 @@ this folder on ``sys.path``).
 * :func:`compile_c`, :func:`host_plan`, :func:`parse_runs`: the C test hosts
   of ``tests/data/c`` (compiled with gcc) and their plan files and output;
 * :func:`assert_lines` and :func:`assert_png_of`: what a figure shows, through
-  matplotlib's objects.
+  matplotlib's objects;
+* :class:`StateTable`, :class:`Predicted`, :class:`RawCalls`: what the FMI 2.0
+  and FMI 3.0 contract tests (test_fmi_contract.py, test_fmi3_contract.py)
+  share: the statuses, the states both standards name alike, the table's
+  verdict, the state it predicts after each call, and driving an instance
+  called through its C functions to a state.
 """
 import re
 import shutil
@@ -135,6 +140,17 @@ def bad_value_pattern(name, value, anchored=True):
 LOGGING_ON = True
 
 
+def keeping_callbacks(messages, allocate=calloc, release=free):
+    """fmi2 callbacks whose logger appends (status, message) to ``messages``
+    (keep a reference to them as long as the instance lives)."""
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, category, message: messages.append((status, message.decode())))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(allocate)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(release)
+    return callbacks
+
+
 class Instance:
     """A bare fmpy slave with a logger that keeps the messages."""
 
@@ -142,12 +158,7 @@ class Instance:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages = []
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode())))
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._callbacks = callbacks
+        callbacks = self._callbacks = keeping_callbacks(self.messages)
         unzipped = extract(str(path), unzipdir=str(tmp_path / f"unzip_{len(list(tmp_path.iterdir()))}"))
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="under_test")
@@ -197,3 +208,73 @@ def rigid_if_inertia(p):
     """The slack cable needs a point-mass payload: with ``I_l > 0`` the tests
     of the taut equations use the rigid rod (the same equations)."""
     return dict(p, cable_model=0) if p.get("I_l", 0.0) > 0 else p
+
+
+# -- the FMI contract tests (test_fmi_contract.py, test_fmi3_contract.py) ------------------
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4  # fmi2Status and fmi3Status alike
+#: What the C script hosts print for each status.
+STATUS_NAMES = {"OK": OK, "Warning": WARNING, "Discard": DISCARD, "Error": ERROR, "Fatal": FATAL}
+#: The states FMI 2.0 and FMI 3.0 name alike (stepComplete and stepMode are each test's own).
+INSTANTIATED, INITIALIZATION, TERMINATED, ERROR_STATE = "instantiated", "initializationMode", "terminated", "error"
+
+
+class StateTable:
+    """A standard's table of the states in which each function may be called
+    (``allowed``: function -> states), and what it makes of a call."""
+
+    def __init__(self, allowed, getters, not_provided):
+        self.allowed, self.getters, self.not_provided = allowed, getters, not_provided
+
+    def status(self, function, state, came_from):
+        """``came_from``: in the error state, the state the first error left.
+        An instance that failed before its initialization has no values to
+        show: its getters return the error status (the standard's "usable for
+        debugging only" presumes there is something to debug; nothing is
+        computed before initialization, which is why getters are not allowed
+        in instantiated)."""
+        if state not in self.allowed[function]:
+            return ERROR
+        if function in self.getters and state == ERROR_STATE and came_from == INSTANTIATED:
+            return ERROR
+        if function in self.not_provided:
+            return ERROR
+        return OK
+
+
+class Predicted:
+    """The state a table's state machine is in after each call, as the
+    reference for random calls: an error sends it to the error state (and
+    remembers the state it left), a successful call of one of
+    ``transitions`` (function -> state) to that state."""
+
+    def __init__(self, transitions):
+        self.transitions = transitions
+        self.state = self.came_from = INSTANTIATED
+
+    def after(self, function, status):
+        if status == ERROR:
+            if self.state != ERROR_STATE:
+                self.came_from, self.state = self.state, ERROR_STATE
+            return
+        self.state = self.transitions.get(function, self.state)
+
+
+class RawCalls:
+    """What the contract tests' ``Raw`` (one instance called through its C
+    functions, fmpy's ctypes prototypes without fmpy's checks) share: the
+    calls, freeing, and driving to a state with the legal steps ``DRIVE``
+    says (state -> steps for ``legal``; the last of "bad step" is refused)."""
+
+    PREFIX = None  # "fmi2" or "fmi3"
+    DRIVE = {}
+
+    def call(self, name, *args):
+        return self.f[name](self.c, *args)
+
+    def free(self):
+        self.f[f"{self.PREFIX}FreeInstance"](self.c)
+
+    def drive_to(self, state):
+        for step in self.DRIVE[state]:
+            status = self.legal(step)
+            assert status == (ERROR if step == "bad step" else OK), (step, status, self.messages)

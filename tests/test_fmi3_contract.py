@@ -28,11 +28,10 @@ from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 import build_fmus
 import build_fmus3
-from helpers import GCC
+from helpers import (ERROR, ERROR_STATE, GCC, INITIALIZATION, INSTANTIATED, OK, TERMINATED, Predicted, RawCalls,
+                     StateTable)
 
-OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-INSTANTIATED, INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE = (
-    "instantiated", "initializationMode", "stepMode", "terminated", "error")
+STEP_MODE = "stepMode"
 STATES = (INSTANTIATED, INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE)
 _ALL = set(STATES)
 _GETTERS = {INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE}
@@ -71,16 +70,12 @@ IDENTIFIERS = {c: identifier for c, (identifier, _) in build_fmus.COMPONENTS.ite
 H = 0.01
 
 
+TABLE = StateTable(ALLOWED, GETTERS, NOT_PROVIDED)
+
+
 def expected_status(function, state, came_from=STEP_MODE):
-    """``came_from``: in the error state, the state the first error left; an
-    instance that failed before its initialization has no values to show."""
-    if state not in ALLOWED[function]:
-        return ERROR
-    if function in GETTERS and state == ERROR_STATE and came_from == INSTANTIATED:
-        return ERROR
-    if function in NOT_PROVIDED:
-        return ERROR
-    return OK
+    """The table's status (helpers.StateTable.status)."""
+    return TABLE.status(function, state, came_from)
 
 
 @pytest.fixture(scope="module")
@@ -91,9 +86,14 @@ def unzipped(fmu_dir, tmp_path_factory):
             for c, i in IDENTIFIERS.items()}
 
 
-class Raw:
+class Raw(RawCalls):
     """One FMI 3.0 instance called through its C functions (fmpy's ctypes
     prototypes, without fmpy's checks), every status returned as it is."""
+
+    PREFIX = "fmi3"
+    DRIVE = {INSTANTIATED: [], INITIALIZATION: ["enter"], STEP_MODE: ["enter", "exit", "step"],
+             TERMINATED: ["enter", "exit", "step", "terminate"],
+             ERROR_STATE: ["enter", "exit", "step", "bad step"]}
 
     def __init__(self, path, unzipped, logging_on=True):
         self.md = read_model_description(str(path))
@@ -113,20 +113,7 @@ class Raw:
                         for t in ("Int32", "Boolean")}
         self.vr = {v.name: v.valueReference for v in variables}
 
-    def call(self, name, *args):
-        return self.f[name](self.c, *args)
-
-    def free(self):
-        self.f["fmi3FreeInstance"](self.c)
-
-    def drive_to(self, state):
-        steps = {INSTANTIATED: [], INITIALIZATION: ["enter"], STEP_MODE: ["enter", "exit", "step"],
-                 TERMINATED: ["enter", "exit", "step", "terminate"],
-                 ERROR_STATE: ["enter", "exit", "step", "bad step"]}[state]
-        for step in steps:
-            status = self.legal(step)
-            assert status == (ERROR if step == "bad step" else OK), (step, status, self.messages)
-
+    # drive_to: helpers.RawCalls, with DRIVE
     def legal(self, step):
         if step == "enter":
             return self.call("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
@@ -415,19 +402,9 @@ def test_instantiation_refuses_what_the_fmu_does_not_provide(unzipped):
 RANDOM_CALLS = 3000
 
 
-class Predicted:
-    """The state the table says an instance is in after each call."""
-
-    def __init__(self):
-        self.state, self.came_from = INSTANTIATED, None
-
-    def after(self, function, status):
-        if status == ERROR:
-            if self.state != ERROR_STATE:
-                self.came_from, self.state = self.state, ERROR_STATE
-            return
-        self.state = {"fmi3EnterInitializationMode": INITIALIZATION, "fmi3ExitInitializationMode": STEP_MODE,
-                      "fmi3Terminate": TERMINATED, "fmi3Reset": INSTANTIATED}.get(function, self.state)
+#: The state the table says an instance is in after each call (helpers.Predicted).
+TRANSITIONS = {"fmi3EnterInitializationMode": INITIALIZATION, "fmi3ExitInitializationMode": STEP_MODE,
+               "fmi3Terminate": TERMINATED, "fmi3Reset": INSTANTIATED}
 
 
 def _outputs(raw):
@@ -461,7 +438,7 @@ def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_refer
     # from all of them (one illegal call sends an instance to the error state)
     legal = {state: [f for f in functions if expected_status(f, state) == OK] for state in STATES}
     raw = Raw(path, where)
-    predicted = Predicted()
+    predicted = Predicted(TRANSITIONS)
     steps, wrong, history, visited, compared = 0, [], [], set(), 0
     try:
         for call in range(1, RANDOM_CALLS + 1):

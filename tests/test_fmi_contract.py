@@ -20,15 +20,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import FMU2Slave
 
 import build_fmus
 from cosim.container import CLOSED_LOOP_FMU
+from helpers import (ERROR, ERROR_STATE, INITIALIZATION, INSTANTIATED, OK, STATUS_NAMES, TERMINATED, Predicted,
+                     RawCalls, StateTable, keeping_callbacks)
 
-OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-INSTANTIATED, INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR_STATE = (
-    "instantiated", "initializationMode", "stepComplete", "terminated", "error")
+STEP_COMPLETE = "stepComplete"
 STATES = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR_STATE)
 _ALL = set(STATES)
 _GETTERS = {INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR_STATE}
@@ -72,38 +71,35 @@ FMUS = [f"{identifier}.fmu" for identifier, _ in build_fmus.COMPONENTS.values()]
 GETTERS = {"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"}
 
 
+TABLE = StateTable(ALLOWED, GETTERS, NOT_PROVIDED)
+
+
 def expected_status(fmu, function, state, came_from=STEP_COMPLETE):
-    """``came_from``: in the error state, the state the first error left.  An
-    instance that failed before its initialization has no values to show:
-    its getters return fmi2Error (the standard's "usable for debugging only"
-    presumes there is something to debug; nothing is computed before
-    initialization, which is why getters are not allowed in instantiated)."""
-    if state not in ALLOWED[function]:
+    """The table's status (helpers.StateTable.status); the container cannot save its state."""
+    status = TABLE.status(function, state, came_from)
+    if status == OK and function in FMU_STATE_FUNCTIONS and not Raw.can_save_state(fmu):
         return ERROR
-    if function in GETTERS and state == ERROR_STATE and came_from == INSTANTIATED:
-        return ERROR
-    if function in NOT_PROVIDED:
-        return ERROR
-    if function in FMU_STATE_FUNCTIONS and not Raw.can_save_state(fmu):
-        return ERROR
-    return OK
+    return status
 
 
-class Raw:
+class Raw(RawCalls):
     """One FMU instance called through its C functions (fmpy's ctypes
     prototypes, without fmpy's checks), every status returned as it is."""
 
+    PREFIX = "fmi2"
+    DRIVE = {
+        INSTANTIATED: [],
+        INITIALIZATION: ["setup", "enter"],
+        STEP_COMPLETE: ["setup", "enter", "exit", "step"],
+        TERMINATED: ["setup", "enter", "exit", "step", "terminate"],
+        ERROR_STATE: ["setup", "enter", "exit", "step", "bad step"],
+    }
     _descriptions = {}
 
     def __init__(self, path, unzipped, logging_on=True):
         self.md = Raw.description(path)
         self.messages = []
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, category, message: self.messages.append((status, message.decode())))
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_free)
-        self._callbacks = callbacks
+        callbacks = self._callbacks = keeping_callbacks(self.messages, _calloc, _free)
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="contract")
         self.slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
@@ -126,25 +122,7 @@ class Raw:
     def can_save_state(fmu):
         return fmu != CLOSED_LOOP_FMU
 
-    def call(self, name, *args):
-        return self.f[name](self.c, *args)
-
-    def free(self):
-        self.f["fmi2FreeInstance"](self.c)
-
-    # -- the states --------------------------------------------------------------------
-    def drive_to(self, state):
-        steps = {
-            INSTANTIATED: [],
-            INITIALIZATION: ["setup", "enter"],
-            STEP_COMPLETE: ["setup", "enter", "exit", "step"],
-            TERMINATED: ["setup", "enter", "exit", "step", "terminate"],
-            ERROR_STATE: ["setup", "enter", "exit", "step", "bad step"],
-        }[state]
-        for step in steps:
-            status = self.legal(step)
-            assert status == (ERROR if step == "bad step" else OK), (step, status, self.messages)
-
+    # -- the states (drive_to: helpers.RawCalls, with DRIVE) ----------------------------------
     def legal(self, step):
         if step == "setup":
             return self.call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
@@ -539,21 +517,9 @@ def test_corrupt_serialized_state_is_refused_before_the_model_sees_it(unzipped, 
 RANDOM_CALLS = 10_000
 
 
-class Predicted:
-    """The state machine of the table above, as the reference for random calls."""
-
-    def __init__(self):
-        self.state = self.came_from = INSTANTIATED
-
-    def after(self, function, status):
-        if status == ERROR:
-            if self.state != ERROR_STATE:
-                self.came_from, self.state = self.state, ERROR_STATE
-            return
-        self.state = {
-            "fmi2EnterInitializationMode": INITIALIZATION, "fmi2ExitInitializationMode": STEP_COMPLETE,
-            "fmi2Terminate": TERMINATED, "fmi2Reset": INSTANTIATED,
-        }.get(function, self.state)
+#: The state machine of the table above, as the reference for random calls (helpers.Predicted).
+TRANSITIONS = {"fmi2EnterInitializationMode": INITIALIZATION, "fmi2ExitInitializationMode": STEP_COMPLETE,
+               "fmi2Terminate": TERMINATED, "fmi2Reset": INSTANTIATED}
 
 
 @pytest.mark.parametrize("fmu", FMUS)
@@ -580,7 +546,7 @@ def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_refer
                                      "fmi2ExitInitializationMode") else 1.0 for f in functions])
     weights /= weights.sum()
     raw = Raw(path, where)
-    predicted = Predicted()
+    predicted = Predicted(TRANSITIONS)
     steps, wrong, calls, history = 0, [], 0, []
     try:
         while calls < RANDOM_CALLS:
@@ -677,9 +643,6 @@ class Script:
         if function in kinds:
             return [f"call 0 {function} {kinds[function]}"]
         return [f"call 0 {function}"]
-
-
-STATUS_NAMES = {"OK": OK, "Warning": WARNING, "Discard": DISCARD, "Error": ERROR, "Fatal": FATAL}
 
 
 @pytest.fixture(scope="module")
