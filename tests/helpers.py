@@ -278,3 +278,56 @@ class RawCalls:
         for step in self.DRIVE[state]:
             status = self.legal(step)
             assert status == (ERROR if step == "bad step" else OK), (step, status, self.messages)
+
+
+def reference_run(raw, outputs, steps=60):
+    """The outputs (``outputs(raw)``) of a clean instance that only steps:
+    after initialization and after each of ``steps`` legal steps."""
+    try:
+        raw.drive_to(INITIALIZATION)
+        assert raw.legal("exit") == OK
+        seen = [outputs(raw)]
+        for _ in range(steps):
+            assert raw.legal("step") == OK
+            seen.append(outputs(raw))
+    finally:
+        raw.free()
+    return seen
+
+
+def random_calls(raw, predicted, expected, pick, calls, reference, outputs, h=0.01):
+    """``calls`` calls on ``raw``, each function drawn by ``pick(state,
+    steps)`` (a step past the reference run's end becomes a reset); every
+    status must be ``expected(function, state, came_from)``, every output
+    after a legal step the reference run's at the same time since the last
+    reset.  Returns (what was wrong, the states visited, the steps compared);
+    stops at the first wrong call.  Frees ``raw``."""
+    prefix = raw.PREFIX
+    steps, wrong, history, visited, compared = 0, [], [], set(), 0
+    try:
+        for call in range(1, calls + 1):
+            function = pick(predicted.state, steps)
+            if function == f"{prefix}DoStep" and steps >= len(reference) - 1:
+                function = f"{prefix}Reset"
+            state = predicted.state
+            visited.add(state)
+            status = raw.exercise(function, state)
+            want = expected(function, state, predicted.came_from)
+            if status != want:
+                wrong.append(f"call {call}: {function} in {state}: {status}, expected {want}; "
+                             f"the calls before: {history[-8:]}; messages: {raw.messages[-4:]}")
+                break
+            history.append((function, state, status))
+            predicted.after(function, status)
+            if function == f"{prefix}DoStep" and status == OK:
+                raw.t += h
+                steps += 1
+                compared += 1
+                if outputs(raw) != reference[steps]:
+                    wrong.append(f"call {call}: outputs after step {steps} differ from the reference run")
+                    break
+            if function == f"{prefix}Reset" and status == OK:
+                raw.t, steps = 0.0, 0
+    finally:
+        raw.free()
+    return wrong, visited, compared

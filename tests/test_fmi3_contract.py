@@ -29,7 +29,7 @@ from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 import build_fmus
 import build_fmus3
 from helpers import (ERROR, ERROR_STATE, GCC, INITIALIZATION, INSTANTIATED, OK, TERMINATED, Predicted, RawCalls,
-                     StateTable)
+                     StateTable, random_calls, reference_run)
 
 STEP_MODE = "stepMode"
 STATES = (INSTANTIATED, INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE)
@@ -423,52 +423,21 @@ def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_refer
     path, where = unzipped[component]
     rng = np.random.default_rng(20261216)
     functions = [f for f in ALLOWED if f != "fmi3SetFMUState"]
-    reference = Raw(path, where)
-    try:
-        reference.drive_to(INITIALIZATION)
-        assert reference.legal("exit") == OK
-        ref_outputs = [_outputs(reference)]
-        for _ in range(60):
-            assert reference.legal("step") == OK
-            ref_outputs.append(_outputs(reference))
-    finally:
-        reference.free()
+    ref_outputs = reference_run(Raw(path, where), _outputs)
     # three calls in four are drawn from those the table allows in the state
     # the instance should be in, so that runs reach every state; the fourth
     # from all of them (one illegal call sends an instance to the error state)
     legal = {state: [f for f in functions if expected_status(f, state) == OK] for state in STATES}
-    raw = Raw(path, where)
-    predicted = Predicted(TRANSITIONS)
-    steps, wrong, history, visited, compared = 0, [], [], set(), 0
-    try:
-        for call in range(1, RANDOM_CALLS + 1):
-            pool = legal[predicted.state] if rng.random() < 0.75 else functions
-            function = pool[rng.integers(len(pool))]
-            if predicted.state == STEP_MODE and rng.random() < 0.5:
-                function = "fmi3DoStep"  # runs of steps, to compare with the reference run
-            if function == "fmi3DoStep" and steps >= 60:
-                function = "fmi3Reset"
-            state = predicted.state
-            visited.add(state)
-            status = raw.exercise(function, state)
-            want = expected_status(function, state, predicted.came_from)
-            if status != want:
-                wrong.append(f"call {call}: {function} in {state}: {status}, expected {want}; "
-                             f"the calls before: {history[-8:]}; messages: {raw.messages[-4:]}")
-                break
-            history.append((function, state, status))
-            predicted.after(function, status)
-            if function == "fmi3DoStep" and status == OK:
-                raw.t += H
-                steps += 1
-                compared += 1
-                if _outputs(raw) != ref_outputs[steps]:
-                    wrong.append(f"call {call}: outputs after step {steps} differ from the reference run")
-                    break
-            if function == "fmi3Reset" and status == OK:
-                raw.t, steps = 0.0, 0
-    finally:
-        raw.free()
+
+    def pick(state, steps):
+        pool = legal[state] if rng.random() < 0.75 else functions
+        function = pool[rng.integers(len(pool))]
+        if state == STEP_MODE and rng.random() < 0.5:
+            function = "fmi3DoStep"  # runs of steps, to compare with the reference run
+        return function
+
+    wrong, visited, compared = random_calls(Raw(path, where), Predicted(TRANSITIONS), expected_status, pick,
+                                            RANDOM_CALLS, ref_outputs, _outputs, h=H)
     assert not wrong, wrong
     assert visited == set(STATES), f"the calls reached only {sorted(visited)}"
     assert compared >= 60, f"only {compared} steps compared with the reference run"

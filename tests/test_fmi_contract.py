@@ -25,7 +25,7 @@ from fmpy.fmi2 import FMU2Slave
 import build_fmus
 from cosim.container import CLOSED_LOOP_FMU
 from helpers import (ERROR, ERROR_STATE, INITIALIZATION, INSTANTIATED, OK, STATUS_NAMES, TERMINATED, Predicted,
-                     RawCalls, StateTable, keeping_callbacks)
+                     RawCalls, StateTable, keeping_callbacks, random_calls, reference_run)
 
 STEP_COMPLETE = "stepComplete"
 STATES = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR_STATE)
@@ -531,49 +531,18 @@ def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_refer
     path, where = unzipped[fmu]
     rng = np.random.default_rng(20261216)
     functions = [f for f in ALLOWED if f != "fmi2SetFMUstate"]
-    reference = Raw(path, where)
-    try:
-        reference.drive_to(INITIALIZATION)
-        assert reference.legal("exit") == OK
-        ref_outputs = [_outputs(reference)]
-        for _ in range(60):
-            assert reference.legal("step") == OK
-            ref_outputs.append(_outputs(reference))
-    finally:
-        reference.free()
+    ref_outputs = reference_run(Raw(path, where), _outputs)
     # legal calls weigh more, so that runs reach every state
     weights = np.array([6.0 if f in ("fmi2DoStep", "fmi2Reset", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
                                      "fmi2ExitInitializationMode") else 1.0 for f in functions])
     weights /= weights.sum()
-    raw = Raw(path, where)
-    predicted = Predicted(TRANSITIONS)
-    steps, wrong, calls, history = 0, [], 0, []
-    try:
-        while calls < RANDOM_CALLS:
-            function = functions[rng.choice(len(functions), p=weights)]
-            if function == "fmi2DoStep" and steps >= 60:
-                function = "fmi2Reset"
-            state = predicted.state
-            status = raw.exercise(function, state)
-            calls += 1
-            want = expected_status(fmu, function, state, predicted.came_from)
-            if status != want:
-                wrong.append(f"call {calls}: {function} in {state}: {status}, expected {want}; "
-                             f"the calls before: {history[-8:]}; messages: {raw.messages[-4:]}")
-                break
-            history.append((function, state, status))
-            predicted.after(function, status)
-            if function == "fmi2DoStep" and status == OK:
-                raw.t += 0.01
-                steps += 1
-                got = _outputs(raw)
-                if got != ref_outputs[steps]:
-                    wrong.append(f"call {calls}: outputs after step {steps} differ from the reference run")
-                    break
-            if function == "fmi2Reset" and status == OK:
-                raw.t, steps = 0.0, 0
-    finally:
-        raw.free()
+
+    def pick(state, steps):
+        return functions[rng.choice(len(functions), p=weights)]
+
+    wrong, _, _ = random_calls(Raw(path, where), Predicted(TRANSITIONS),
+                               lambda function, state, came_from: expected_status(fmu, function, state, came_from),
+                               pick, RANDOM_CALLS, ref_outputs, _outputs, h=0.01)
     assert not wrong, wrong
 
 
