@@ -409,9 +409,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     BEGIN(MASK_EnterInitializationMode, "fmi2EnterInitializationMode")
-    fmi2Status status = judged(s, s->EnterInitializationMode(s->inner));
-    if (status <= fmi2Warning) s->state = INITIALIZATION_MODE;
-    return status;
+    return moved(s, judged(s, s->EnterInitializationMode(s->inner)), INITIALIZATION_MODE);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
@@ -419,30 +417,18 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     initializing = s;
     fmi2Status status = s->ExitInitializationMode(s->inner);
     initializing = NULL;
-    status = judged(s, status);
-    if (status <= fmi2Warning) {
-        s->state = STEP_COMPLETE;
-        s->next_time = s->start_time;
-    }
-    return status;
+    return started(s, judged(s, status), STEP_COMPLETE);
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     BEGIN(MASK_Terminate, "fmi2Terminate")
-    fmi2Status status = judged(s, s->Terminate(s->inner));
-    if (status <= fmi2Warning) s->state = TERMINATED;
-    return status;
+    return moved(s, judged(s, s->Terminate(s->inner)), TERMINATED);
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(MASK_Reset, "fmi2Reset")
     s->exchange.attached = 0; /* the slave is back to its attributes, set before initialization */
-    fmi2Status status = judged(s, s->Reset(s->inner));
-    if (status <= fmi2Warning) {
-        s->state = INSTANTIATED;
-        s->start_time = s->next_time = 0.0;
-    }
-    return status;
+    return was_reset(s, judged(s, s->Reset(s->inner)));
 }
 
 /* -- getters and setters -------------------------------------------------------------------- */
@@ -672,21 +658,14 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     if (status <= fmi2Warning) {
         /* A state from before the end of initialization: inputs are set in the slave's attributes again. */
         if (saved->state & (INSTANTIATED | INITIALIZATION_MODE)) s->exchange.attached = 0;
-        s->state = saved->state;
-        s->start_time = saved->start_time;
-        s->next_time = saved->next_time;
+        restore(s, saved);
     }
     return status;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     BEGIN_STATE("fmi2FreeFMUstate")
-    if (!state || !*state) return fmi2OK;
-    Saved *saved = ours(s, *state);
-    if (!saved) return refuse(s, "fmi2FreeFMUstate: not a state of this instance");
-    free_saved(s, saved);
-    *state = NULL;
-    return fmi2OK;
+    return free_state(s, "fmi2FreeFMUstate", state);
 }
 
 /* A serialized state: a Header (contract_common.h), then the inner library's bytes. */

@@ -348,29 +348,17 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     BEGIN(MASK_ExitInitializationMode, "fmi3ExitInitializationMode")
-    fmi3Status status = judged(s, s->ExitInitializationMode(s->inner));
-    if (status <= fmi3Warning) {
-        s->state = STEP_MODE;
-        s->next_time = s->start_time;
-    }
-    return status;
+    return started(s, judged(s, s->ExitInitializationMode(s->inner)), STEP_MODE);
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     BEGIN(MASK_Terminate, "fmi3Terminate")
-    fmi3Status status = judged(s, s->Terminate(s->inner));
-    if (status <= fmi3Warning) s->state = TERMINATED;
-    return status;
+    return moved(s, judged(s, s->Terminate(s->inner)), TERMINATED);
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
     BEGIN(MASK_Reset, "fmi3Reset")
-    fmi3Status status = judged(s, s->Reset(s->inner));
-    if (status <= fmi3Warning) {
-        s->state = INSTANTIATED;
-        s->start_time = s->next_time = 0.0;
-    }
-    return status;
+    return was_reset(s, judged(s, s->Reset(s->inner)));
 }
 
 /* -- getters and setters -------------------------------------------------------------------- */
@@ -660,22 +648,13 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state) {
         return refuse(s, "fmi3SetFMUState: not a state of this instance (get one with fmi3GetFMUState or "
                       "fmi3DeserializeFMUState)");
     fmi3Status status = judged(s, s->SetFMUState(s->inner, saved->inner));
-    if (status <= fmi3Warning) {
-        s->state = saved->state;
-        s->start_time = saved->start_time;
-        s->next_time = saved->next_time;
-    }
+    if (status <= fmi3Warning) restore(s, saved);
     return status;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
     BEGIN(MASK_FMUState, "fmi3FreeFMUState")
-    if (!state || !*state) return fmi3OK;
-    Saved *saved = ours(s, *state);
-    if (!saved) return refuse(s, "fmi3FreeFMUState: not a state of this instance");
-    free_saved(s, saved);
-    *state = NULL;
-    return fmi3OK;
+    return free_state(s, "fmi3FreeFMUState", state);
 }
 
 /* A serialized state: a Header (contract_common.h), then the inner library's bytes. */

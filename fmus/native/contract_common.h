@@ -195,6 +195,30 @@ static int step_ok(Instance *s, const char *function, double t, double h) {
     return 1;
 }
 
+/* The outcome of a forwarded call that, if it succeeds, moves the state machine to `to`. */
+static Status moved(Instance *s, Status status, int to) {
+    if (status <= STATUS_WARNING) s->state = to;
+    return status;
+}
+
+/* fmiXExitInitializationMode's outcome: on success, stepping from the start time. */
+static Status started(Instance *s, Status status, int stepping) {
+    if (status <= STATUS_WARNING) {
+        s->state = stepping;
+        s->next_time = s->start_time;
+    }
+    return status;
+}
+
+/* fmiXReset's outcome: on success, instantiated again, the clock at 0. */
+static Status was_reset(Instance *s, Status status) {
+    if (status <= STATUS_WARNING) {
+        s->state = INSTANTIATED;
+        s->start_time = s->next_time = 0.0;
+    }
+    return status;
+}
+
 /* -- variables ------------------------------------------------------------------------------ */
 
 /* In the error state values are for diagnosis; an instance that failed
@@ -291,6 +315,23 @@ static void keep(Instance *s, Saved *saved, InnerState inner, int state, double 
     saved->start_time = start;
     saved->next_time = next;
     *out = saved;
+}
+
+/* The state machine's state and clock as `saved` holds them (the inner library has restored its own). */
+static void restore(Instance *s, const Saved *saved) {
+    s->state = saved->state;
+    s->start_time = saved->start_time;
+    s->next_time = saved->next_time;
+}
+
+/* fmiXFreeFMUstate, once the state allows it. */
+static Status free_state(Instance *s, const char *function, void **state) {
+    if (!state || !*state) return STATUS_OK;
+    Saved *saved = ours(s, *state);
+    if (!saved) return refuse(s, "%s: not a state of this instance", function);
+    free_saved(s, saved);
+    *state = NULL;
+    return STATUS_OK;
 }
 
 /* A serialized state: this header, then the inner library's bytes. */
