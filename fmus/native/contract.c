@@ -381,8 +381,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     Instance *s = (Instance *)c;
     if (!s) return;
-    while (s->saved) free_saved(s, s->saved);
-    if (s->FreeInstance) s->FreeInstance(s->inner);
+    free_inner(s);
     pass_on_held(s, fmi2OK);
     /* The inner library is never dlclose'd: the next fmi2Instantiate gets the same handle. */
     free((void *)s->name);

@@ -318,8 +318,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 void fmi3FreeInstance(fmi3Instance instance) {
     Instance *s = (Instance *)instance;
     if (!s) return;
-    while (s->saved) free_saved(s, s->saved);
-    if (s->FreeInstance) s->FreeInstance(s->inner);
+    free_inner(s);
     free(s);
 }
 

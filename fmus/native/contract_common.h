@@ -89,13 +89,10 @@ static int reaches_host(const Instance *s, Status status, const char *category) 
     return i >= 0 && s->category_on[i];
 }
 
-static void say(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void say(Instance *s, const char *fmt, ...) {
+/* The layer's own error message, to the host if its logging lets errors through. */
+static void vsay(Instance *s, const char *fmt, va_list ap) {
     char text[1024];
-    va_list ap;
-    va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
     if (reaches_host(s, STATUS_ERROR, "logStatusError")) host_log(s, STATUS_ERROR, "logStatusError", text);
 }
 
@@ -109,12 +106,10 @@ static void enter_error(Instance *s) {
 
 static Status refuse(Instance *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 static Status refuse(Instance *s, const char *fmt, ...) {
-    char text[1024];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
+    vsay(s, fmt, ap);
     va_end(ap);
-    say(s, "%s", text);
     enter_error(s);
     return STATUS_ERROR;
 }
@@ -279,6 +274,12 @@ static void free_saved(Instance *s, Saved *saved) {
     }
     saved->magic = 0;
     free(saved);
+}
+
+/* fmiXFreeInstance: every state the instance handed out, then the inner instance. */
+static void free_inner(Instance *s) {
+    while (s->saved) free_saved(s, s->saved);
+    if (s->FreeInstance) s->FreeInstance(s->inner);
 }
 
 static Saved *new_saved(Instance *s) {

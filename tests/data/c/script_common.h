@@ -64,6 +64,33 @@ static ScriptValueReference *references(FILE *in, size_t n) {
         printf("\n");                                                        \
     } while (0)
 
+/* A getter's command "N VR...": `call` (an expression of vr, n and v) fills
+   the n values of type T, printed with `format` (after `as`); the status is returned. */
+#define SCRIPT_GET(T, call, format, as)                                     \
+    do {                                                                    \
+        size_t n = count(in);                                               \
+        ScriptValueReference *vr = references(in, n);                       \
+        T *v = (T *)allocate(n, sizeof *v);                                 \
+        ScriptStatus s = call;                                              \
+        PRINT_VALUES(format, v, n, as);                                     \
+        free(vr);                                                           \
+        free(v);                                                            \
+        return s;                                                           \
+    } while (0)
+
+/* A setter's command "N VR... VALUE...": each value is `read` (an expression of in), then `call`. */
+#define SCRIPT_SET(T, read, call)                                           \
+    do {                                                                    \
+        size_t n = count(in);                                               \
+        ScriptValueReference *vr = references(in, n);                       \
+        T *v = (T *)allocate(n, sizeof *v);                                 \
+        for (size_t k = 0; k < n; k++) v[k] = read;                         \
+        ScriptStatus s = call;                                              \
+        free(vr);                                                           \
+        free(v);                                                            \
+        return s;                                                           \
+    } while (0)
+
 /* The buffer for a serialized state of `size` bytes. */
 static ScriptByte *fresh_buffer(size_t size) {
     free(buffer);

@@ -74,46 +74,13 @@ static fmi2Status call(FILE *in, long i, const char *name) {
         double t = real_token(in, "t"), h = real_token(in, "h");
         return ((fmi2DoStepTYPE *)fn(name))(c, t, h, fmi2True);
     }
-    if (!strcmp(name, "fmi2GetReal")) {
-        size_t n = count(in);
-        fmi2ValueReference *vr = references(in, n);
-        fmi2Real *v = (fmi2Real *)allocate(n, sizeof *v);
-        fmi2Status s = ((fmi2GetRealTYPE *)fn(name))(c, vr, n, v);
-        PRINT_VALUES("%a", v, n, );
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi2SetReal")) {
-        size_t n = count(in);
-        fmi2ValueReference *vr = references(in, n);
-        fmi2Real *v = (fmi2Real *)allocate(n, sizeof *v);
-        for (size_t k = 0; k < n; k++) v[k] = real_token(in, "value");
-        fmi2Status s = ((fmi2SetRealTYPE *)fn(name))(c, vr, n, v);
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi2GetInteger") || !strcmp(name, "fmi2GetBoolean")) {
-        size_t n = count(in);
-        fmi2ValueReference *vr = references(in, n);
-        fmi2Integer *v = (fmi2Integer *)allocate(n, sizeof *v);
-        fmi2Status s = ((fmi2GetIntegerTYPE *)fn(name))(c, vr, n, v);
-        PRINT_VALUES("%d", v, n, );
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi2SetInteger") || !strcmp(name, "fmi2SetBoolean")) {
-        size_t n = count(in);
-        fmi2ValueReference *vr = references(in, n);
-        fmi2Integer *v = (fmi2Integer *)allocate(n, sizeof *v);
-        for (size_t k = 0; k < n; k++) v[k] = (fmi2Integer)int_token(in, "value");
-        fmi2Status s = ((fmi2SetIntegerTYPE *)fn(name))(c, vr, n, v);
-        free(vr);
-        free(v);
-        return s;
-    }
+    if (!strcmp(name, "fmi2GetReal")) SCRIPT_GET(fmi2Real, ((fmi2GetRealTYPE *)fn(name))(c, vr, n, v), "%a", );
+    if (!strcmp(name, "fmi2SetReal"))
+        SCRIPT_SET(fmi2Real, real_token(in, "value"), ((fmi2SetRealTYPE *)fn(name))(c, vr, n, v));
+    if (!strcmp(name, "fmi2GetInteger") || !strcmp(name, "fmi2GetBoolean"))
+        SCRIPT_GET(fmi2Integer, ((fmi2GetIntegerTYPE *)fn(name))(c, vr, n, v), "%d", );
+    if (!strcmp(name, "fmi2SetInteger") || !strcmp(name, "fmi2SetBoolean"))
+        SCRIPT_SET(fmi2Integer, (fmi2Integer)int_token(in, "value"), ((fmi2SetIntegerTYPE *)fn(name))(c, vr, n, v));
     if (!strcmp(name, "fmi2GetString")) {
         size_t n = count(in);
         fmi2ValueReference *vr = references(in, n);

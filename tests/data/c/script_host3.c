@@ -80,67 +80,20 @@ static fmi3Status call(FILE *in, long i, const char *name) {
         fmi3Boolean event, stop, early;
         return ((fmi3DoStepTYPE *)fn(name))(c, t, h, fmi3True, &event, &stop, &early, &last);
     }
-    if (!strcmp(name, "fmi3GetFloat64") || !strcmp(name, "fmi3GetFloat32")) {
-        size_t n = count(in);
-        fmi3ValueReference *vr = references(in, n);
-        fmi3Float64 *v = (fmi3Float64 *)allocate(n, sizeof *v);
-        fmi3Status s = !strcmp(name, "fmi3GetFloat64") ? ((fmi3GetFloat64TYPE *)fn(name))(c, vr, n, v, n)
-                                                      : ((fmi3GetFloat32TYPE *)fn(name))(c, vr, n, (fmi3Float32 *)v, n);
-        PRINT_VALUES("%a", v, n, );
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi3SetFloat64")) {
-        size_t n = count(in);
-        fmi3ValueReference *vr = references(in, n);
-        fmi3Float64 *v = (fmi3Float64 *)allocate(n, sizeof *v);
-        for (size_t k = 0; k < n; k++) v[k] = real_token(in, "value");
-        fmi3Status s = ((fmi3SetFloat64TYPE *)fn(name))(c, vr, n, v, n);
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi3GetInt32")) {
-        size_t n = count(in);
-        fmi3ValueReference *vr = references(in, n);
-        fmi3Int32 *v = (fmi3Int32 *)allocate(n, sizeof *v);
-        fmi3Status s = ((fmi3GetInt32TYPE *)fn(name))(c, vr, n, v, n);
-        PRINT_VALUES("%d", v, n, );
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi3SetInt32")) {
-        size_t n = count(in);
-        fmi3ValueReference *vr = references(in, n);
-        fmi3Int32 *v = (fmi3Int32 *)allocate(n, sizeof *v);
-        for (size_t k = 0; k < n; k++) v[k] = (fmi3Int32)int_token(in, "value");
-        fmi3Status s = ((fmi3SetInt32TYPE *)fn(name))(c, vr, n, v, n);
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi3GetBoolean")) {
-        size_t n = count(in);
-        fmi3ValueReference *vr = references(in, n);
-        fmi3Boolean *v = (fmi3Boolean *)allocate(n, sizeof *v);
-        fmi3Status s = ((fmi3GetBooleanTYPE *)fn(name))(c, vr, n, v, n);
-        PRINT_VALUES("%d", v, n, !!);
-        free(vr);
-        free(v);
-        return s;
-    }
-    if (!strcmp(name, "fmi3SetBoolean")) {
-        size_t n = count(in);
-        fmi3ValueReference *vr = references(in, n);
-        fmi3Boolean *v = (fmi3Boolean *)allocate(n, sizeof *v);
-        for (size_t k = 0; k < n; k++) v[k] = int_token(in, "value") != 0;
-        fmi3Status s = ((fmi3SetBooleanTYPE *)fn(name))(c, vr, n, v, n);
-        free(vr);
-        free(v);
-        return s;
-    }
+    if (!strcmp(name, "fmi3GetFloat64") || !strcmp(name, "fmi3GetFloat32"))
+        SCRIPT_GET(fmi3Float64, !strcmp(name, "fmi3GetFloat64")
+                                    ? ((fmi3GetFloat64TYPE *)fn(name))(c, vr, n, v, n)
+                                    : ((fmi3GetFloat32TYPE *)fn(name))(c, vr, n, (fmi3Float32 *)v, n),
+                   "%a", );
+    if (!strcmp(name, "fmi3SetFloat64"))
+        SCRIPT_SET(fmi3Float64, real_token(in, "value"), ((fmi3SetFloat64TYPE *)fn(name))(c, vr, n, v, n));
+    if (!strcmp(name, "fmi3GetInt32")) SCRIPT_GET(fmi3Int32, ((fmi3GetInt32TYPE *)fn(name))(c, vr, n, v, n), "%d", );
+    if (!strcmp(name, "fmi3SetInt32"))
+        SCRIPT_SET(fmi3Int32, (fmi3Int32)int_token(in, "value"), ((fmi3SetInt32TYPE *)fn(name))(c, vr, n, v, n));
+    if (!strcmp(name, "fmi3GetBoolean"))
+        SCRIPT_GET(fmi3Boolean, ((fmi3GetBooleanTYPE *)fn(name))(c, vr, n, v, n), "%d", !!);
+    if (!strcmp(name, "fmi3SetBoolean"))
+        SCRIPT_SET(fmi3Boolean, int_token(in, "value") != 0, ((fmi3SetBooleanTYPE *)fn(name))(c, vr, n, v, n));
     if (!strcmp(name, "fmi3GetFMUState") || !strcmp(name, "fmi3FreeFMUState")) {
         long k = slot(in, "state");
         return ((fmi3GetFMUStateTYPE *)fn(name))(c, &states[i][k]);
