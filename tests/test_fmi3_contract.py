@@ -28,11 +28,10 @@ from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 import build_fmus
 import build_fmus3
-from helpers import GCC
+from helpers import (ERROR, ERROR_STATE, GCC, INITIALIZATION, INSTANTIATED, OK, TERMINATED, Predicted, RawCalls,
+                     StateTable, random_calls, reference_run)
 
-OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-INSTANTIATED, INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE = (
-    "instantiated", "initializationMode", "stepMode", "terminated", "error")
+STEP_MODE = "stepMode"
 STATES = (INSTANTIATED, INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE)
 _ALL = set(STATES)
 _GETTERS = {INITIALIZATION, STEP_MODE, TERMINATED, ERROR_STATE}
@@ -71,16 +70,12 @@ IDENTIFIERS = {c: identifier for c, (identifier, _) in build_fmus.COMPONENTS.ite
 H = 0.01
 
 
+TABLE = StateTable(ALLOWED, GETTERS, NOT_PROVIDED)
+
+
 def expected_status(function, state, came_from=STEP_MODE):
-    """``came_from``: in the error state, the state the first error left; an
-    instance that failed before its initialization has no values to show."""
-    if state not in ALLOWED[function]:
-        return ERROR
-    if function in GETTERS and state == ERROR_STATE and came_from == INSTANTIATED:
-        return ERROR
-    if function in NOT_PROVIDED:
-        return ERROR
-    return OK
+    """The table's status (helpers.StateTable.status)."""
+    return TABLE.status(function, state, came_from)
 
 
 @pytest.fixture(scope="module")
@@ -91,9 +86,14 @@ def unzipped(fmu_dir, tmp_path_factory):
             for c, i in IDENTIFIERS.items()}
 
 
-class Raw:
+class Raw(RawCalls):
     """One FMI 3.0 instance called through its C functions (fmpy's ctypes
     prototypes, without fmpy's checks), every status returned as it is."""
+
+    PREFIX = "fmi3"
+    DRIVE = {INSTANTIATED: [], INITIALIZATION: ["enter"], STEP_MODE: ["enter", "exit", "step"],
+             TERMINATED: ["enter", "exit", "step", "terminate"],
+             ERROR_STATE: ["enter", "exit", "step", "bad step"]}
 
     def __init__(self, path, unzipped, logging_on=True):
         self.md = read_model_description(str(path))
@@ -113,20 +113,7 @@ class Raw:
                         for t in ("Int32", "Boolean")}
         self.vr = {v.name: v.valueReference for v in variables}
 
-    def call(self, name, *args):
-        return self.f[name](self.c, *args)
-
-    def free(self):
-        self.f["fmi3FreeInstance"](self.c)
-
-    def drive_to(self, state):
-        steps = {INSTANTIATED: [], INITIALIZATION: ["enter"], STEP_MODE: ["enter", "exit", "step"],
-                 TERMINATED: ["enter", "exit", "step", "terminate"],
-                 ERROR_STATE: ["enter", "exit", "step", "bad step"]}[state]
-        for step in steps:
-            status = self.legal(step)
-            assert status == (ERROR if step == "bad step" else OK), (step, status, self.messages)
-
+    # drive_to: helpers.RawCalls, with DRIVE
     def legal(self, step):
         if step == "enter":
             return self.call("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
@@ -415,19 +402,9 @@ def test_instantiation_refuses_what_the_fmu_does_not_provide(unzipped):
 RANDOM_CALLS = 3000
 
 
-class Predicted:
-    """The state the table says an instance is in after each call."""
-
-    def __init__(self):
-        self.state, self.came_from = INSTANTIATED, None
-
-    def after(self, function, status):
-        if status == ERROR:
-            if self.state != ERROR_STATE:
-                self.came_from, self.state = self.state, ERROR_STATE
-            return
-        self.state = {"fmi3EnterInitializationMode": INITIALIZATION, "fmi3ExitInitializationMode": STEP_MODE,
-                      "fmi3Terminate": TERMINATED, "fmi3Reset": INSTANTIATED}.get(function, self.state)
+#: The state the table says an instance is in after each call (helpers.Predicted).
+TRANSITIONS = {"fmi3EnterInitializationMode": INITIALIZATION, "fmi3ExitInitializationMode": STEP_MODE,
+               "fmi3Terminate": TERMINATED, "fmi3Reset": INSTANTIATED}
 
 
 def _outputs(raw):
@@ -446,52 +423,21 @@ def test_random_call_sequences_keep_the_table_and_the_legal_steps_give_the_refer
     path, where = unzipped[component]
     rng = np.random.default_rng(20261216)
     functions = [f for f in ALLOWED if f != "fmi3SetFMUState"]
-    reference = Raw(path, where)
-    try:
-        reference.drive_to(INITIALIZATION)
-        assert reference.legal("exit") == OK
-        ref_outputs = [_outputs(reference)]
-        for _ in range(60):
-            assert reference.legal("step") == OK
-            ref_outputs.append(_outputs(reference))
-    finally:
-        reference.free()
+    ref_outputs = reference_run(Raw(path, where), _outputs)
     # three calls in four are drawn from those the table allows in the state
     # the instance should be in, so that runs reach every state; the fourth
     # from all of them (one illegal call sends an instance to the error state)
     legal = {state: [f for f in functions if expected_status(f, state) == OK] for state in STATES}
-    raw = Raw(path, where)
-    predicted = Predicted()
-    steps, wrong, history, visited, compared = 0, [], [], set(), 0
-    try:
-        for call in range(1, RANDOM_CALLS + 1):
-            pool = legal[predicted.state] if rng.random() < 0.75 else functions
-            function = pool[rng.integers(len(pool))]
-            if predicted.state == STEP_MODE and rng.random() < 0.5:
-                function = "fmi3DoStep"  # runs of steps, to compare with the reference run
-            if function == "fmi3DoStep" and steps >= 60:
-                function = "fmi3Reset"
-            state = predicted.state
-            visited.add(state)
-            status = raw.exercise(function, state)
-            want = expected_status(function, state, predicted.came_from)
-            if status != want:
-                wrong.append(f"call {call}: {function} in {state}: {status}, expected {want}; "
-                             f"the calls before: {history[-8:]}; messages: {raw.messages[-4:]}")
-                break
-            history.append((function, state, status))
-            predicted.after(function, status)
-            if function == "fmi3DoStep" and status == OK:
-                raw.t += H
-                steps += 1
-                compared += 1
-                if _outputs(raw) != ref_outputs[steps]:
-                    wrong.append(f"call {call}: outputs after step {steps} differ from the reference run")
-                    break
-            if function == "fmi3Reset" and status == OK:
-                raw.t, steps = 0.0, 0
-    finally:
-        raw.free()
+
+    def pick(state, steps):
+        pool = legal[state] if rng.random() < 0.75 else functions
+        function = pool[rng.integers(len(pool))]
+        if state == STEP_MODE and rng.random() < 0.5:
+            function = "fmi3DoStep"  # runs of steps, to compare with the reference run
+        return function
+
+    wrong, visited, compared = random_calls(Raw(path, where), Predicted(TRANSITIONS), expected_status, pick,
+                                            RANDOM_CALLS, ref_outputs, _outputs, h=H)
     assert not wrong, wrong
     assert visited == set(STATES), f"the calls reached only {sorted(visited)}"
     assert compared >= 60, f"only {compared} steps compared with the reference run"
