@@ -66,6 +66,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import _project  # noqa: E402,F401 (the installed project is this checkout's)
+from common import git_commit  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
     from cosim import interrupt as _interrupt
@@ -409,14 +412,6 @@ def step_alone(stop_time):
 
 def median(values):
     return statistics.median(values)
-
-
-def git_commit():
-    try:
-        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
-                              text=True).stdout.strip() or None
-    except OSError:
-        return None
 
 
 def parse_arguments(argv):

@@ -15,7 +15,6 @@ import argparse
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import _project  # noqa: E402,F401 (the installed project is this checkout's)
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)

@@ -36,6 +36,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import _project  # noqa: E402,F401 (the installed project is this checkout's)
+from common import git_commit  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 
 #: what each timed process runs: ``root variant steps``
@@ -89,13 +92,6 @@ def per_step(root, variant, n1, n2, where, hash_seeds, trivial=""):
     """The instructions of one step, one figure per hash seed."""
     return [(count(root, variant, n2, where, seed, trivial) - count(root, variant, n1, where, seed, trivial)) / (n2 - n1)
             for seed in hash_seeds]
-
-
-def commit_of(root):
-    """The commit a tree is at, "-dirty" if it has changes."""
-    def git(*args):
-        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True).stdout.strip()
-    return (git("rev-parse", "--short", "HEAD") or "unknown") + ("-dirty" if git("status", "--porcelain") else "")
 
 
 def store(path, label, record):
@@ -173,7 +169,7 @@ def main(argv=None):
         keys = ("a", "b", "fmi_layer", "e", "ratio")
         store(args.out, args.label, {
             "date": time.strftime("%Y-%m-%d %H:%M:%S"), "steps": [n1, n2], "hash_seeds": args.hash_seeds,
-            "trees": {label: {"commit": commit_of(trees[label]), **dict(zip(keys, values)),
+            "trees": {label: {"commit": git_commit(trees[label]), **dict(zip(keys, values)),
                               "per_seed": per_seed[label]} for label, values in figures.items()}})
         print(f"stored under instructions.{args.label} in {args.out}")
 

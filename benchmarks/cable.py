@@ -12,9 +12,7 @@ metrics and the final position error.  Prints them and stores them in ``benchmar
 under ``cable``, from which ``python benchmarks/cases_report.py`` writes
 docs/cable.md's table.  A few seconds.
 """
-import argparse
 import sys
-from pathlib import Path
 
 import _project  # noqa: E402,F401 (the installed project is this checkout's)
 
@@ -22,6 +20,7 @@ import numpy as np  # noqa: E402
 
 import cosim  # noqa: E402
 from cases_results import store  # noqa: E402
+from common import case_figures_parser  # noqa: E402
 
 CASES = ("case4", "case6")
 
@@ -63,10 +62,7 @@ def figures(sim):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--master", choices=("fmpy", "python"), default="fmpy",
-                        help="the FMUs through the fmpy master (default) or the pure models")
-    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    parser = case_figures_parser(__doc__.splitlines()[0])
     args = parser.parse_args(argv)
     runs = {}
     for case in CASES:

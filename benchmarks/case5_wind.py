@@ -19,7 +19,6 @@ Every metric row of every run is stored in ``benchmarks/cases.json``
 """
 import argparse
 import sys
-from pathlib import Path
 
 import _project  # noqa: E402,F401 (the installed project is this checkout's)
 

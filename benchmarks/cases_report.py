@@ -23,6 +23,7 @@ import _project  # noqa: E402,F401 (the installed project is this checkout's)
 import numpy as np  # noqa: E402
 
 from cases_results import CASES_RESULTS, load  # noqa: E402
+from common import update_pages  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "cases.md"
@@ -330,22 +331,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if the page is not what the results give")
     args = parser.parse_args(argv)
-    results = load()
-    status = 0
-    for page in (PAGE, MASTER_PAGE, CABLE_PAGE):
-        text = page.read_text()
-        new = render(text, results, page)
-        if args.check:
-            if new != text:
-                print(f"{page} differs from what {CASES_RESULTS} gives: run python benchmarks/cases_report.py",
-                      file=sys.stderr)
-                status = 1
-        elif new != text:
-            from cosim.files import write_text  # files written whole (cosim/files.py)
-
-            write_text(page, new)
-            print(f"wrote {page}")
-    return status
+    pages = [(page, lambda text, results, page=page: render(text, results, page))
+             for page in (PAGE, MASTER_PAGE, CABLE_PAGE)]
+    return update_pages(pages, load(), CASES_RESULTS, "benchmarks/cases_report.py", args.check)
 
 
 if __name__ == "__main__":

@@ -5,20 +5,13 @@ with the commit and the date they were measured at; written whole
 from it."""
 import json
 import re
-import subprocess
 import time
 from pathlib import Path
 
+from common import git_commit
+
 ROOT = Path(__file__).resolve().parent.parent
 CASES_RESULTS = ROOT / "benchmarks" / "cases.json"
-
-
-def git_commit():
-    try:
-        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
-                              text=True).stdout.strip() or None
-    except OSError:
-        return None
 
 
 def load(path=CASES_RESULTS):

@@ -22,7 +22,6 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
 import argparse
 import math
 import sys
-from pathlib import Path
 
 import _project  # noqa: E402,F401 (the installed project is this checkout's)
 if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)

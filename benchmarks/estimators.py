@@ -9,24 +9,20 @@ each run's metrics and stores them in ``benchmarks/cases.json`` under
 docs/master.md's table (``python cosim/run.py case1 --compare-estimators``
 prints the same figures).  A few seconds.
 """
-import argparse
 import sys
-from pathlib import Path
 
 import _project  # noqa: E402,F401 (the installed project is this checkout's)
 
 import cosim  # noqa: E402
 from cases_results import store  # noqa: E402
+from common import case_figures_parser  # noqa: E402
 
 CASES = ("case1", "case2")
 ESTIMATORS = ("cdkf", "eso", "ekf")
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--master", choices=("fmpy", "python"), default="fmpy",
-                        help="the FMUs through the fmpy master (default) or the pure models")
-    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    parser = case_figures_parser(__doc__.splitlines()[0])
     args = parser.parse_args(argv)
     runs = {}
     for case in CASES:

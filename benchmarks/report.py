@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import _project  # noqa: E402,F401 (the installed project is this checkout's)
+from common import update_pages  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results.json"
@@ -168,21 +169,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if the page is not what the results give")
     args = parser.parse_args(argv)
-    results = json.loads(RESULTS.read_text())
-    status = 0
-    for page, make in ((PAGE, render), (SWEEPS_PAGE, render_sweeps)):
-        text = page.read_text()
-        new = make(text, results)
-        if args.check:
-            if new != text:
-                print(f"{page} differs from what {RESULTS} gives: run python benchmarks/report.py", file=sys.stderr)
-                status = 1
-        elif new != text:
-            from cosim.files import write_text  # files written whole (cosim/files.py)
-
-            write_text(page, new)
-            print(f"wrote {page}")
-    return status
+    return update_pages(((PAGE, render), (SWEEPS_PAGE, render_sweeps)), json.loads(RESULTS.read_text()), RESULTS,
+                        "benchmarks/report.py", args.check)
 
 
 if __name__ == "__main__":

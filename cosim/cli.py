@@ -35,6 +35,10 @@ def usage():
     return "\n".join(lines)
 
 
+#: the modules of benchmarks/ that the bench_*.py scripts import by name
+BENCH_HELPERS = ("_project", "common")
+
+
 def _bench(argv):
     which = argv[0] if argv and argv[0] in BENCHES else "cosim"
     rest = argv[1:] if argv and argv[0] in BENCHES else argv
@@ -42,10 +46,11 @@ def _bench(argv):
     if not script.is_file():
         raise SystemExit(f"quadpayload bench: {script} is missing: the benchmarks are in the repository's "
                          "checkout (pip install -e . from it), not in an installed package")
-    # the scripts import benchmarks/_project.py by name (run by path, their folder
-    # is the first on sys.path; loaded from here it is not): load it first
-    if "_project" not in sys.modules:
-        sys.modules["_project"] = _module("_project", ROOT / "benchmarks" / "_project.py")
+    # the scripts import their helper modules by name (run by path, their folder
+    # is the first on sys.path; loaded from here it is not): load those first
+    for helper in BENCH_HELPERS:
+        if helper not in sys.modules:
+            sys.modules[helper] = _module(helper, ROOT / "benchmarks" / f"{helper}.py")
     return f"bench {which}", _module(f"bench_{which}", script).main, rest
 
 

@@ -19,7 +19,6 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
     _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 
 import sys
-from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
     import checkout

@@ -9,7 +9,6 @@ importing ``cosim.sweep`` binds the package's attribute ``sweep`` to this
 module, so the module is callable and calls it.
 """
 import sys
-from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
     import checkout

@@ -1,0 +1,47 @@
+"""What the benchmark scripts share: the commit a tree is at, the options of
+the scripts that store case figures, and rewriting (or checking) the docs
+pages generated from the results files."""
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def git_commit(root=ROOT):
+    """``git describe --always --dirty`` of the tree at ``root`` (None without git)."""
+    try:
+        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=root, capture_output=True,
+                              text=True).stdout.strip() or None
+    except OSError:
+        return None
+
+
+def case_figures_parser(description):
+    """The options of a script that runs cases and stores their figures in benchmarks/cases.json."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--master", choices=("fmpy", "python"), default="fmpy",
+                        help="the FMUs through the fmpy master (default) or the pure models")
+    parser.add_argument("--no-store", action="store_true", help="print only: leave benchmarks/cases.json as it is")
+    return parser
+
+
+def update_pages(pages, results, source, script, check):
+    """Each ``(page, render)`` rewritten from ``results`` (``render(text,
+    results)``), written whole; with ``check``, nothing written and 1 if a
+    page is not what the results give."""
+    status = 0
+    for page, render in pages:
+        text = page.read_text()
+        new = render(text, results)
+        if check:
+            if new != text:
+                print(f"{page} differs from what {source} gives: run python {script}", file=sys.stderr)
+                status = 1
+        elif new != text:
+            from cosim.files import write_text  # files written whole (cosim/files.py)
+
+            write_text(page, new)
+            print(f"wrote {page}")
+    return status
