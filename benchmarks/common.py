@@ -2,6 +2,8 @@
 the scripts that store case figures, and rewriting (or checking) the docs
 pages generated from the results files."""
 import argparse
+import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -29,12 +31,13 @@ def case_figures_parser(description):
 
 def update_pages(pages, results, source, script, check):
     """Each ``(page, render)`` rewritten from ``results`` (``render(text,
-    results)``), written whole; with ``check``, nothing written and 1 if a
-    page is not what the results give."""
+    results)``) and its inline figures from their files
+    (:func:`render_values`), written whole; with ``check``, nothing written
+    and 1 if a page is not what the results give."""
     status = 0
     for page, render in pages:
         text = page.read_text()
-        new = render(text, results)
+        new = render_values(render(text, results))
         if check:
             if new != text:
                 print(f"{page} differs from what {source} gives: run python {script}", file=sys.stderr)
@@ -45,3 +48,32 @@ def update_pages(pages, results, source, script, check):
             write_text(page, new)
             print(f"wrote {page}")
     return status
+
+
+#: A figure in a docs page's prose, from a results file:
+#: ``<!-- value FILE PATH FORMAT -->text<!-- /value -->``, PATH the keys
+#: separated by "/", FORMAT a format spec, optionally after a scale
+#: ("ms:.1f": seconds shown in ms; "us:", "pct:" likewise).
+VALUE = re.compile(r"<!-- value (\S+) (\S+) (\S+) -->(.*?)<!-- /value -->", re.S)
+_SCALES = {"ms": 1e3, "us": 1e6, "pct": 1e2}
+
+
+def render_values(text, folder=ROOT / "benchmarks"):
+    """``text`` with every inline figure rewritten from its results file."""
+    files = {}
+
+    def value(match):
+        name, path, spec = match.group(1), match.group(2), match.group(3)
+        if name not in files:
+            files[name] = json.loads((Path(folder) / name).read_text())
+        data = files[name]
+        for key in path.split("/"):
+            try:
+                data = data[int(key)] if isinstance(data, list) else data[key]
+            except (KeyError, IndexError, ValueError):
+                raise SystemExit(f"{name} has no {path} (no {key!r}): the figure {match.group(0)!r}") from None
+        scale, _, fmt = spec.rpartition(":") if spec.split(":")[0] in _SCALES else ("", "", spec)
+        shown = format(data * _SCALES[scale] if scale else data, fmt)
+        return f"<!-- value {name} {path} {spec} -->{shown}<!-- /value -->"
+
+    return VALUE.sub(value, text)

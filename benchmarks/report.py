@@ -169,8 +169,11 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if the page is not what the results give")
     args = parser.parse_args(argv)
-    return update_pages(((PAGE, render), (SWEEPS_PAGE, render_sweeps)), json.loads(RESULTS.read_text()), RESULTS,
-                        "benchmarks/report.py", args.check)
+    pages = [(PAGE, render), (SWEEPS_PAGE, render_sweeps)]
+    # and every other page's inline figures (benchmarks/common.py, VALUE)
+    pages += [(page, lambda text, results: text) for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+              if page not in (PAGE, SWEEPS_PAGE)]
+    return update_pages(pages, json.loads(RESULTS.read_text()), RESULTS, "benchmarks/report.py", args.check)
 
 
 if __name__ == "__main__":

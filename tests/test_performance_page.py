@@ -37,3 +37,29 @@ def test_a_sweep_figure_typed_by_hand_is_caught():
     assert f"speedup of 2 workers is {run['speedup_2_workers']:.2f}" in page
     edited = page.replace(shown, f"| {wall * 0.5:.1f} s |", 1)
     assert edited != page and report.render_sweeps(edited, results) == page
+
+
+def test_an_inline_figure_typed_by_hand_is_caught():
+    """The prose figures marked ``<!-- value FILE PATH FORMAT -->`` (docs/fmi3.md,
+    docs/master.md) come from the results file: one edited by hand is
+    rewritten to what the file gives, and report.py --check fails on it."""
+    import common
+
+    page = (ROOT / "docs" / "fmi3.md").read_text()
+    results = json.loads(report.RESULTS.read_text())
+    shown = f"{results['runs']['fmi3']['per_step']['a_us']:.1f}"
+    marked = f"<!-- value results.json runs/fmi3/per_step/a_us .1f -->{shown}<!-- /value -->"
+    assert marked in page
+    edited = page.replace(marked, marked.replace(f"-->{shown}<", "-->999.9<"))
+    assert edited != page and common.render_values(edited) == page
+    assert common.render_values("<!-- value results.json runs/latest/instances/per_run/fresh_s ms:.1f -->"
+                                "?<!-- /value -->").endswith(
+        f"-->{1000 * results['runs']['latest']['instances']['per_run']['fresh_s']:.1f}<!-- /value -->")
+
+
+def test_an_inline_figure_with_no_such_result_says_which():
+    import common
+    import pytest
+
+    with pytest.raises(SystemExit, match="results.json has no runs/nothing/here"):
+        common.render_values("<!-- value results.json runs/nothing/here .1f -->1<!-- /value -->")
