@@ -622,7 +622,9 @@ def time_run_py(out, repeats):
     reference = ROOT / "results" / f"{CASE}.csv"
     return dict(
         command=f"python cosim/run.py {CASE} --no-plot", median_s=median(process), walls_s=process,
-        csv_identical_to_results=reference.exists() and (out / f"{CASE}.csv").read_bytes() == reference.read_bytes())
+        # None: no results/ CSV to compare with (a fresh checkout has none)
+        csv_identical_to_results=(out / f"{CASE}.csv").read_bytes() == reference.read_bytes() if reference.exists()
+        else None)
 
 
 def time_instances(repeats):
@@ -734,7 +736,8 @@ def report(f):
             f"({k}) {v['median_s']:.3f} s" for k, v in f["engines_child_process_path"].items()))
     r = f["run_py_process"]
     print(f"{r['command']} as a process: median {r['median_s']:.3f} s "
-          f"(CSV identical to results/{CASE}.csv: {'yes' if r['csv_identical_to_results'] else 'no'})")
+          f"(CSV identical to results/{CASE}.csv: "
+          f"{ {True: 'yes', False: 'no', None: 'no such file to compare with'}[r['csv_identical_to_results']]})")
     m = f["memory_a"]
     print(f"memory of (a) in a fresh process: {m['rss_before_run_kib'] / 1024:.1f} MiB after the imports, "
           f"peak {m['peak_rss_kib'] / 1024:.1f} MiB")

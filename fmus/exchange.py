@@ -50,7 +50,10 @@ class _Block:
         self.names, self.n = tuple(names), len(names)
         self.format = struct.Struct(f"={self.n}{code}")
         kind = ctypes.c_double if code == "d" else ctypes.c_int
-        self.buffer = (kind * max(self.n, 1)).from_address(library.quadpayload_exchange_block(address, block))
+        array = (kind * max(self.n, 1)).from_address(library.quadpayload_exchange_block(address, block))
+        # a memoryview made once: struct reads and writes it without asking
+        # ctypes for a new buffer (and its format string) on every call
+        self.array, self.buffer = array, memoryview(array).cast("B")
         self.pick = itemgetter(*self.names) if self.n > 1 else (lambda values: (values[self.names[0]],))
 
     def read(self):
