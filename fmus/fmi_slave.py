@@ -21,6 +21,7 @@ variable and its value, and the master stops with it.
 import ctypes
 import math
 import traceback
+import threading
 from typing import Tuple
 from xml.etree.ElementTree import SubElement
 
@@ -72,6 +73,32 @@ def pythonfmu_entry(namespace, local_namespace, slave_class):
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
     # The instance's constructor has just put the resources folder in front of sys.path.
     drop_duplicate_path_entry()
+
+
+#: not empty on a thread whose Python thread state is kept (see _keep_thread_state):
+#: per thread, not per thread id, which a new thread may reuse
+_THREAD = threading.local()
+
+
+def _keep_thread_state():
+    """Keep the calling thread's Python thread state for the next calls.
+
+    pythonfmu enters Python with PyGILState_Ensure and leaves with
+    PyGILState_Release.  On a host's thread that has no thread state of its
+    own (libcosim steps the FMUs from its worker threads) each call makes one
+    and deletes it again, with its frame stack: a new 16 KiB mapping, its
+    page faults and its unmapping at every fmi2DoStep.  That made libcosim
+    run case 2 at half the speed (benchmarks/bench_cosim.py, (c)).  One more
+    PyGILState_Ensure on the thread, never released, keeps its state: later
+    calls only count up and down.  A Python thread (the fmpy master's, a
+    Dask worker's) has a state of its own, which this leaves as it is but for
+    the count.  What stays is one thread state per host thread that ever
+    stepped an FMU (libcosim's default runs each in a child process)."""
+    _THREAD.kept = True
+    try:
+        ctypes.pythonapi.PyGILState_Ensure()
+    except AttributeError:  # libpython's symbols not visible to ctypes: calls stay as they were
+        pass
 
 
 class ComponentSlave(SlaveCommon, Fmi2Slave):
@@ -131,6 +158,8 @@ class ComponentSlave(SlaveCommon, Fmi2Slave):
             self.log(f"internal error attaching to the contract layer: {error!r}", Fmi2Status.error)
 
     def do_step(self, current_time, step_size):
+        if not _THREAD.__dict__:
+            _keep_thread_state()
         if self._error is not None:
             self.log(f"cannot step: {self._error}", Fmi2Status.error)
             return False
