@@ -175,6 +175,8 @@ class Master:
         Returns the number of rows recorded; ``where`` follows along; a
         Ctrl-C (``sigint.pending``) ends the loop at the next step."""
         h, current, keep = self.step_size, plan.current, plan.keep
+        # a view made once; fancy indexing and one assignment cost a third of np.take(out=) per row
+        rows = data[:, 1:]
         steps = [(x.write, x.step, x.read) for x in (exchanges[name] for name in self.order)]
         where.rows = 1
         if self.algorithm == "jacobi":  # every input from the previous communication point
@@ -189,7 +191,7 @@ class Master:
                 for _, _, read_outputs in steps:
                     read_outputs()
                 where.rows = k + 2
-                np.take(current, keep, out=data[k + 1, 1:])
+                rows[k + 1] = current[keep]
         else:
             for k in range(n_steps):
                 if sigint.pending:
@@ -200,7 +202,7 @@ class Master:
                     do_step()
                     read_outputs()
                 where.rows = k + 2
-                np.take(current, keep, out=data[k + 1, 1:])
+                rows[k + 1] = current[keep]
         return where.rows
 
     def _enter_initialization(self, name, parameters, start_time, stop_time, where):
