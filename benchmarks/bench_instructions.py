@@ -175,4 +175,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from cosim import interrupt  # Ctrl-C: one line and status 130 (the figures are stored at the end only)
+
+    sys.exit(interrupt.run_main(main, message="interrupted: nothing stored"))

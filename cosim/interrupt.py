@@ -76,7 +76,12 @@ def install(early=()):
 def run_main(main, *args, message="interrupted"):
     """``main(*args)`` with Ctrl-C as exit status 130 and one line
     (``message``), never a traceback; SIGINT is ignored from then on,
-    because the interpreter's exit frees the FMUs (Python code again)."""
+    because the interpreter's exit frees the FMUs (Python code again).  A
+    file that could not be written (a full disk: :class:`cosim.files.WriteError`,
+    nothing half-written left) is one ``error:`` line and status 1, as
+    docs/errors.md says."""
+    from cosim.files import WriteError
+
     install()
     _STATE.depth -= 1
     try:
@@ -87,6 +92,9 @@ def run_main(main, *args, message="interrupted"):
     except KeyboardInterrupt:
         print(message, file=sys.stderr)
         status = EXIT_INTERRUPTED
+    except WriteError as error:
+        print(f"error: {error}", file=sys.stderr)
+        status = 1
     finally:
         if _main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -29,7 +29,6 @@ from fmus.registry import component_class
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
-_CAST_NAMES = {float: "float", int: "int", bool: "bool", str: "str"}
 
 
 class _Failure(Exception):
@@ -189,7 +188,7 @@ class Runner:
             literal = "{" + ", ".join(f"{p.name!r}: {value}" for p, value in entries) + "}"
             reals = [value for p, value in entries if p.type == "Real"]
             finite = " and ".join(f"isfinite({value})" for value in reals) or "True"
-            outputs = [f"{variables[key]} = {_CAST_NAMES[cast]}(o[{port!r}])" for key, port, cast in self._outputs[name]]
+            outputs = [f"{variables[key]} = {cast.__name__}(o[{port!r}])" for key, port, cast in self._outputs[name]]
             body.append((i, name, literal, finite, outputs))
         lines = ["def loop(n_steps, start_time, h, data, current, models, observe, progress):"]
         lines += [f"    {name} = env[{name!r}]" for name in env]

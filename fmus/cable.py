@@ -203,7 +203,7 @@ class Motion:
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
         # looked up once: the taut substeps below are the plant's hot path
         taut_f, tension, substep = sys.taut_f, sys.tension, getattr(sys, "taut_substep", None)
-        taut_rk4 = rk4_function(len(y), sys.constant_rates) if mode == TAUT else None
+        taut_rk4 = None  # the generic RK4 step, resolved where a system has no fused substep
         k = taut_f(y) if mode == TAUT else None
         if substep is not None and mode == TAUT:
             # Taut throughout, the usual step: the loop below without its event
@@ -240,7 +240,7 @@ class Motion:
                     if substep is not None:  # the same three calls as one (fmus/integration.py, Dynamics)
                         y1, k1, T1 = substep(y, rem, k)
                     else:
-                        if taut_rk4 is None:  # the step began slack
+                        if taut_rk4 is None:
                             taut_rk4 = rk4_function(len(y), sys.constant_rates)
                         y1 = taut_rk4(taut_f, y, rem, k)
                         k1 = taut_f(y1)

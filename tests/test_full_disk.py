@@ -151,3 +151,17 @@ def test_a_sweep_figure_that_does_not_fit_is_one_message(fmu_dir, tiny_disk):
         f"error: cannot write {tiny_disk / 'sweep.png'}: no space left on device")
     assert not (tiny_disk / "sweep.png").exists() and leftovers(tiny_disk) == []
     assert len((tiny_disk / "runs.csv").read_text().splitlines()) == 21
+
+
+def test_a_script_main_that_cannot_write_says_so_in_one_line(capsys):
+    """The scripts' entry (cosim.interrupt.run_main: the benchmarks) turns a
+    file that could not be written into one error line and status 1."""
+    from cosim import interrupt
+    from cosim.files import WriteError
+
+    def main():
+        raise WriteError("cannot write /x/r.json: no space left on device (470 bytes needed, 0 bytes free in /x)")
+
+    assert interrupt.run_main(main) == 1
+    assert capsys.readouterr().err == ("error: cannot write /x/r.json: no space left on device "
+                                       "(470 bytes needed, 0 bytes free in /x)\n")

@@ -67,9 +67,7 @@ class QuadPayloadPlant(CablePlant):
         return self.start_cable(state, sys, t, lambda: self._state_outputs(sys, t))
 
     def step(self, t, dt, inputs):
-        drag = self.drag
-        forces = drag.forces((inputs["wind_x"], inputs["wind_z"])) if drag.active else None
-        sys = self.model.system(inputs["u1"], inputs["tau_y"], forces, phi_ref=self.phi_ref)
+        sys = self.model.system(inputs["u1"], inputs["tau_y"], self._forces(inputs), phi_ref=self.phi_ref)
         events = []
         result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
         return self.cable_outputs(result, events, t + dt, self._state_outputs(sys, t + dt))
