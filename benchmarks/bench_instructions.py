@@ -21,7 +21,8 @@ to 20 % from one process to the next: each run has address randomization off
 (``setarch -R``) and a fixed ``PYTHONHASHSEED``, the median over several seeds
 is printed, and the two lengths are far apart (default 100 and 1100 steps),
 so that what start-up still varies (0.7 % of a 100-step run) is divided by
-1000 steps.  Wall-clock figures: benchmarks/bench_cosim.py.
+1000 steps; numpy runs one BLAS thread (``OPENBLAS_NUM_THREADS=1``), since the
+spinning of idle ones was counted too.  Wall-clock figures: benchmarks/bench_cosim.py.
 """
 import argparse
 import json
@@ -78,7 +79,9 @@ def count(root, variant, steps, where, hash_seed, trivial):
     out = Path(where) / f"cg_{variant}_{steps}_{os.getpid()}"
     program = Path(where) / "program.py"
     program.write_text(PROGRAM)
-    env = tree_environment(root, PYTHONHASHSEED=str(hash_seed))
+    # One BLAS thread: numpy's idle OpenBLAS threads spin, and callgrind
+    # counted their spinning (it moved a step's count by a few thousand).
+    env = tree_environment(root, PYTHONHASHSEED=str(hash_seed), OPENBLAS_NUM_THREADS="1")
     fixed = ["setarch", os.uname().machine, "-R"] if shutil.which("setarch") else []
     done = subprocess.run([*fixed, "valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),
                            str(program), str(root), variant, str(steps), str(trivial)], capture_output=True, text=True, env=env)

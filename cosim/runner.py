@@ -15,6 +15,7 @@ Python class to run (swap it in with the fmpy master).
 """
 import math
 import operator
+import struct
 import time
 from pathlib import Path
 
@@ -169,10 +170,20 @@ class Runner:
         of them, its step a bound method.  The runner's cost per step is then
         little more than the components' own (a loop over tables of ports
         cost as much as the plant); the numbers are those of
-        :meth:`_hooked_loop`, which does the same in dicts."""
+        :meth:`_hooked_loop`, which does the same in dicts.
+
+        Measured in instructions per step (callgrind) the loop's own work was
+        mostly three things, each done here the cheaper way: reading the
+        outputs one subscript at a time (one ``itemgetter`` call instead),
+        casting every output (only the ones that feed an input are cast: the
+        recorded row is packed as C doubles, which converts as FMI does), and
+        assigning the row through numpy's sequence path (``struct.pack_into``
+        into the array's buffer, a quarter of the cost)."""
         variables = {key: f"v{j}" for j, key in enumerate(k for name in self.order for k, _, _ in self._outputs[name])}
+        casts = {f"{name}.{p.name}": _CAST[p.type].__name__ for name in self.order for p in self.classes[name].ports("output")}
+        fed = {source for name in self.order for _, source in wires[name]}
         env = {"isfinite": math.isfinite, "ModelInputError": ModelInputError, "check": check_input_values,
-               "failed": self._step_failed, "collect": self._collect}
+               "failed": self._step_failed, "collect": self._collect, "pack": struct.Struct(f"{len(keys)}d").pack_into}
         body = []
         for i, name in enumerate(self.order):
             cls, wired = self.classes[name], dict(wires[name])
@@ -186,32 +197,42 @@ class Runner:
                     env[f"c{i}_{j}"] = inputs[name][port.name]
                     entries.append((port, f"c{i}_{j}"))
             literal = "{" + ", ".join(f"{p.name!r}: {value}" for p, value in entries) + "}"
+            # One call for all Real inputs: a sum of finite floats is finite
+            # unless it overflows, and then check() looks at each one.
             reals = [value for p, value in entries if p.type == "Real"]
-            finite = " and ".join(f"isfinite({value})" for value in reals) or "True"
-            outputs = [f"{variables[key]} = {cast.__name__}(o[{port!r}])" for key, port, cast in self._outputs[name]]
+            finite = f"isfinite({' + '.join(reals)})" if reals else "True"
+            outs = self._outputs[name]
+            if outs:
+                env[f"get{i}"] = operator.itemgetter(*(port for _, port, _ in outs))
+            names = [variables[key] for key, _, _ in outs]
+            outputs = ([f"{', '.join(names)}, = get{i}(o)" if len(outs) > 1 else f"{names[0]} = get{i}(o)"]
+                       if outs else [])
+            outputs += [f"{variables[key]} = {casts[key]}({variables[key]})" for key, _, _ in outs if key in fed]
             body.append((i, name, literal, finite, outputs))
         lines = ["def loop(n_steps, start_time, h, data, current, models, observe, progress):"]
         lines += [f"    {name} = env[{name!r}]" for name in env]
         lines += [f"    {variable} = current[{key!r}]" for key, variable in variables.items()]
-        lines += ["    for k in range(n_steps):", "        t = start_time + k * h"]
+        lines += ["    buffer = memoryview(data).cast('B')", f"    row_bytes = {8 * (len(keys) + 1)}",
+                  "    try:", "        for k in range(n_steps):", "            t = start_time + k * h"]
         if jacobi:  # every input from the previous communication point
-            lines += [f"        in{i} = {literal}" for i, _, literal, _, _ in body]
+            lines += [f"            in{i} = {literal}" for i, _, literal, _, _ in body]
         for i, name, literal, finite, outputs in body:
-            lines += [f"        ins = {'in' + str(i) if jacobi else literal}",
-                      "        try:",
-                      f"            if not ({finite}):",
-                      f"                check(cls{i}, ins, t)  # raises, naming the input",
-                      f"            o = step{i}(t, h, ins)",
-                      "        except ModelInputError as failure:",
-                      f"            failed({name!r}, t, failure)",
-                      "        finally:",
-                      f"            if '_messages' in d{i}:",
-                      f"                collect({name!r}, model{i})"]
-            lines += [f"        {line}" for line in outputs]
+            lines += [f"            ins = {'in' + str(i) if jacobi else literal}",
+                      "            try:",
+                      f"                if not {finite}:",
+                      f"                    check(cls{i}, ins, t)  # raises, naming the input",
+                      f"                o = step{i}(t, h, ins)",
+                      "            except ModelInputError as failure:",
+                      f"                failed({name!r}, t, failure)",
+                      "            finally:",
+                      f"                if '_messages' in d{i}:",
+                      f"                    collect({name!r}, model{i})"]
+            lines += [f"            {line}" for line in outputs]
         row = ", ".join(variables[key] for key in keys)
-        lines += [f"        data[k + 1, 1:] = ({row},)", "        progress[0] = k + 2"]
+        lines += [f"            pack(buffer, (k + 1) * row_bytes + 8, {row})", "            progress[0] = k + 2"]
         if observing:
-            lines += ["        observe(k, models)"]
+            lines += ["            observe(k, models)"]
+        lines += ["    finally:", "        buffer.release()"]
         namespace = {"env": env}
         exec(compile("\n".join(lines) + "\n", "<cosim.runner loop>", "exec"), namespace)  # our own template
         return namespace["loop"]

@@ -201,27 +201,20 @@ class Motion:
             return t_min, t_min <= 0.0, end
         h = dt / substeps
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
+        if mode == TAUT:
+            # Taut throughout, the usual step: the loop below without its event
+            # machinery, as one generated function (fmus/integration.py).  At the
+            # first negative tension the step is taken again by the loop, from
+            # the same start: the same substeps to the bit.
+            whole = getattr(sys, "taut_step", None)
+            done = whole(y, h, substeps) if whole is not None else None
+            if done is not None:
+                self.y, t_min, T = done
+                return t_min, False, T
         # looked up once: the taut substeps below are the plant's hot path
         taut_f, tension, substep = sys.taut_f, sys.tension, getattr(sys, "taut_substep", None)
         taut_rk4 = None  # the generic RK4 step, resolved where a system has no fused substep
         k = taut_f(y) if mode == TAUT else None
-        if substep is not None and mode == TAUT:
-            # Taut throughout, the usual step: the loop below without its event
-            # machinery.  At the first negative tension the step is taken again
-            # by the loop, from the same start: the same substeps to the bit.
-            T = tension(y, k)
-            if T >= 0.0:
-                ys, ks, t_min = y, k, T
-                for _ in range(substeps):
-                    ys, ks, T = substep(ys, h, ks)
-                    if not T >= 0.0:  # (NaN too, as below)
-                        break
-                    if T < t_min:
-                        t_min = T
-                else:
-                    self.y = ys
-                    return t_min, False, T
-            t_min = math.inf
         T_next = None  # the tension at the end of the last taut substep, the next one's start
         for i in range(substeps):
             t, rem = t0 + i * h, h

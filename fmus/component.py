@@ -29,7 +29,6 @@ The FMU is built from this class by one generic adapter
 one runner (``cosim/runner.py``).
 """
 import math
-import operator
 
 from .checks import ModelInputError
 
@@ -102,29 +101,34 @@ class FilterComponent(Component):
 
     def __init__(self, **parameters):
         self.filter = self.MODEL(**parameters)
-        self._output_names = tuple(p.name for p in self.ports("output"))
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        names = tuple(cls.FILTER_INPUTS)
-        # on the class, not the instance: an FMU state pickles the instance
-        cls._filter_inputs = staticmethod(operator.itemgetter(*names) if len(names) > 1 else
-                                          lambda inputs, name=names[0] if names else None: (inputs[name],))
+        if cls.MODEL is not None:
+            cls.start, cls.step = _filter_methods(cls)
 
     @staticmethod
     def output_values(f):
         raise NotImplementedError
 
-    def start(self, t, inputs):
-        self.filter.start(t, *self._filter_inputs(inputs))
-        return self._outputs()
 
-    def step(self, t, dt, inputs):
-        self.filter.advance(t, dt, *self._filter_inputs(inputs))
-        return self._outputs()
-
-    def _outputs(self):
-        return dict(zip(self._output_names, self.output_values(self.filter)))
+def _filter_methods(cls):
+    """A filter component's ``start`` and ``step``, written for its ports:
+    the inputs read by name into the filter's call, the outputs a dict
+    literal.  A swing filter's own arithmetic is small, and the generic
+    version of these two (an ``itemgetter``, a starred call, ``dict(zip())``)
+    cost half as many instructions again as the filter (callgrind, case 2)."""
+    inputs = ", ".join(f"inputs[{name!r}]" for name in cls.FILTER_INPUTS)
+    names = [p.name for p in cls.ports("output")]
+    values = ", ".join(f"v{i}" for i in range(len(names)))
+    literal = "{" + ", ".join(f"{name!r}: v{i}" for i, name in enumerate(names)) + "}"
+    source = "".join(f"def {name}(self, {arguments}inputs):\n    f = self.filter\n    f.{call}({head}{inputs})\n"
+                     f"    {values}, = self.output_values(f)\n    return {literal}\n"
+                     for name, arguments, call, head in (("start", "t, ", "start", "t, "),
+                                                         ("step", "t, dt, ", "advance", "t, dt, ")))
+    space = {}
+    exec(compile(source, f"<{cls.__name__} methods>", "exec"), space)  # our own template over declared names
+    return space["start"], space["step"]
 
 
 def check_parameter_values(component, values):

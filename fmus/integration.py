@@ -119,15 +119,23 @@ class Dynamics(NamedTuple):
     derivative: Tuple[str, ...]
 
 
-def _renamed(text, names, suffix):
-    """``text`` with each identifier in ``names`` given ``suffix``."""
+def _substituted(text, mapping):
+    """``text`` with each identifier in ``mapping`` replaced by its value."""
     out = []
     for token in tokenize.generate_tokens(io.StringIO(text).readline):
-        if token.type == tokenize.NAME and token.string in names:
-            out.append((token.type, token.string + suffix))
-        else:
-            out.append((token.type, token.string))
+        out.append((token.type, mapping.get(token.string, token.string) if token.type == tokenize.NAME
+                    else token.string))
     return tokenize.untokenize(out).strip()
+
+
+def _renamed(text, names, suffix):
+    """``text`` with each identifier in ``names`` given ``suffix``."""
+    return _substituted(text, {name: name + suffix for name in names})
+
+
+def _identifiers(text):
+    return {token.string for token in tokenize.generate_tokens(io.StringIO(text).readline)
+            if token.type == tokenize.NAME}
 
 
 def _locals(dynamics):
@@ -139,15 +147,51 @@ def _locals(dynamics):
     return (assigned | set(dynamics.state)) - set(dynamics.constants)
 
 
-def _evaluation(dynamics, state_expressions, suffix):
-    """Lines that evaluate the derivative at ``state_expressions`` into
+class _StraightLine:
+    """Straight-line code built one assignment at a time, where an
+    assignment of a bare name is not emitted but substituted into what
+    follows, and an assignment nothing reads is dropped (:meth:`lines`).
+    Why not the obvious tuple assignments: in the plant's substep they and
+    the positions no equation reads cost a tenth of its instructions; the
+    arithmetic that remains is the same, in the same order."""
+
+    def __init__(self):
+        self.alias, self.statements = {}, []
+
+    def resolve(self, text):
+        return _substituted(text, self.alias)
+
+    def assign(self, targets, expression):
+        """``targets`` (names, several for a tuple assignment) = ``expression``
+        (in names as given, resolved through earlier aliases)."""
+        expression = self.resolve(expression)
+        if len(targets) == 1 and expression.isidentifier():
+            self.alias[targets[0]] = expression
+        else:
+            self.statements.append((tuple(targets), expression))
+
+    def lines(self, result):
+        """The statements that ``result`` (an expression) needs, then its return."""
+        result = self.resolve(result)
+        live, kept = _identifiers(result), []
+        for targets, expression in reversed(self.statements):
+            if live.intersection(targets):
+                kept.append(f"{', '.join(targets)} = {expression}")
+                live |= _identifiers(expression)
+        return kept[::-1] + [f"return {result}"]
+
+
+def _evaluation(code, dynamics, state_expressions, suffix):
+    """Evaluate the derivative at ``state_expressions`` into
     ``k<suffix>_<i>``; the lines' own names carry ``suffix``."""
     names = _locals(dynamics)
-    lines = [f"{', '.join(n + suffix for n in dynamics.state)}, = {', '.join(state_expressions)},"]
-    lines += [_renamed(line, names, suffix) for line in dynamics.lines]
-    lines.append(", ".join(f"k{suffix}_{i}" for i in range(len(dynamics.state))) + ", = "
-                 + ", ".join(_renamed(d, names, suffix) for d in dynamics.derivative) + ",")
-    return lines
+    for name, expression in zip(dynamics.state, state_expressions):
+        code.assign([name + suffix], expression)
+    for line in dynamics.lines:
+        target, expression = line.split("=", 1)
+        code.assign([_renamed(t.strip(), names, suffix) for t in target.split(",")], _renamed(expression, names, suffix))
+    for i, d in enumerate(dynamics.derivative):
+        code.assign([f"k{suffix}_{i}"], _renamed(d, names, suffix))
 
 
 def _compiled(source, name, namespace):
@@ -164,23 +208,74 @@ def derivative_function(dynamics, prelude, namespace):
     return _compiled("def f(self, y):\n" + "".join(f"    {line}\n" for line in body), "f", namespace)
 
 
+def _substep(code, dynamics, constant):
+    """Into ``code``: one RK4 substep from the state ``y<i>`` with its
+    derivative ``k1_<i>`` (``h``, ``h2 = h/2``, ``h6 = h/6`` given): the
+    stages, the new state ``Y<i>`` and the derivative there, ``k5_<i>``."""
+    n = len(dynamics.state)
+    y = [f"y{i}" for i in range(n)]
+    k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
+    stage = lambda h, j: [f"{a} + {h} * {b}" for a, b in zip(y, k(j))]  # noqa: E731 (as _rk4_source)
+    _evaluation(code, dynamics, stage("h2", 1), "2")
+    _evaluation(code, dynamics, stage("h2", 2), "3")
+    _evaluation(code, dynamics, stage("h", 3), "4")
+    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
+             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
+    for i, expression in enumerate(final):
+        code.assign([f"Y{i}"], expression)
+    _evaluation(code, dynamics, [f"Y{i}" for i in range(n)], "5")
+
+
 def fused_substep_function(dynamics, constant, prelude, tension, namespace):
     """``substep(self, y, h, k1) -> (y1, k1 at y1, tension at y1)``: what
     ``rk4_function(n, constant)(f, y, h, k1)``, then ``f(y1)`` and the
     tension give, as one function.  ``tension`` is an expression in the
     names of the last evaluation (the state's and the lines', at ``y1``)."""
     n = len(dynamics.state)
-    y = [f"y{i}" for i in range(n)]
-    k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
-    stage = lambda h, j: [f"{a} + {h} * {b}" for a, b in zip(y, k(j))]  # noqa: E731 (as _rk4_source)
-    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
-             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
-    body = [*prelude, f"{', '.join(y)}, = y", f"{', '.join(k(1))}, = k1", "h2 = 0.5 * h"]
-    body += _evaluation(dynamics, stage("h2", 1), "2") + _evaluation(dynamics, stage("h2", 2), "3")
-    body += _evaluation(dynamics, stage("h", 3), "4")
-    body += ["h6 = h / 6.0", f"{', '.join(f'Y{i}' for i in range(n))}, = {', '.join(final)},"]
-    body += _evaluation(dynamics, [f"Y{i}" for i in range(n)], "5")
-    body += [f"return ({', '.join(f'Y{i}' for i in range(n))},), ({', '.join(k(5))},), "
-             f"{_renamed(tension, _locals(dynamics), '5')}"]
+    code = _StraightLine()
+    code.assign([f"y{i}" for i in range(n)], "y")
+    code.assign([f"k1_{i}" for i in range(n)], "k1")
+    code.assign(["h2"], "0.5 * h")
+    code.assign(["h6"], "h / 6.0")
+    _substep(code, dynamics, constant)
+    result = (f"({', '.join(f'Y{i}' for i in range(n))},), ({', '.join(f'k5_{i}' for i in range(n))},), "
+              f"{_renamed(tension, _locals(dynamics), '5')}")
+    body = [*prelude, *code.lines(result)]
     source = "def substep(self, y, h, k1):\n" + "".join(f"    {line}\n" for line in body)
     return _compiled(source, "substep", namespace)
+
+
+def fused_step_function(dynamics, constant, prelude, tension, namespace):
+    """``step(self, y, h, n) -> (y after n substeps of h, smallest tension,
+    tension at the end)``, or None as soon as a tension (the start's
+    included) is not >= 0: the derivative and tension at ``y``, then ``n``
+    times what :func:`fused_substep_function`'s substep does, in one
+    function (no calls, tuples or unpacking between the substeps: the
+    plant's usual communication step, taut throughout).  The same
+    operations in the same order, so the same numbers."""
+    n = len(dynamics.state)
+    names, carried = _locals(dynamics), [f"y{i}" for i in range(n)] + [f"k1_{i}" for i in range(n)]
+    start = _StraightLine()
+    start.assign([f"y{i}" for i in range(n)], "y")
+    for name, value in zip(dynamics.state, (f"y{i}" for i in range(n))):
+        start.assign([name + "1"], value)
+    for line in dynamics.lines:
+        target, expression = line.split("=", 1)
+        start.assign([_renamed(t.strip(), names, "1") for t in target.split(",")], _renamed(expression, names, "1"))
+    start_k = [start.resolve(_renamed(d, names, "1")) for d in dynamics.derivative]
+    head = start.lines(f"({', '.join(start_k)}, {_renamed(tension, names, '1')})")[:-1] + [
+        f"k1_{i} = {value}" for i, value in enumerate(start_k)] + [
+        f"T = {start.resolve(_renamed(tension, names, '1'))}",
+        "if not T >= 0.0:", "    return None", "t_min = T", "h2 = 0.5 * h", "h6 = h / 6.0"]
+    loop = _StraightLine()
+    _substep(loop, dynamics, constant)
+    carry = [f"Y{i}" for i in range(n)] + [f"k5_{i}" for i in range(n)]
+    tension_end = _renamed(tension, names, "5")
+    body = loop.lines(f"({', '.join(carry)}, {tension_end})")[:-1] + [
+        f"T = {loop.resolve(tension_end)}",
+        "if not T >= 0.0:  # (NaN too)", "    return None", "if T < t_min:", "    t_min = T"]
+    body += [f"{target} = {loop.resolve(value)}" for target, value in zip(carried, carry)]
+    lines = [*prelude, *head, "for _ in range(n):", *(f"    {line}" for line in body),
+             f"return ({', '.join(f'y{i}' for i in range(n))},), t_min, T"]
+    source = "def step(self, y, h, n):\n" + "".join(f"    {line}\n" for line in lines)
+    return _compiled(source, "step", namespace)

@@ -12,25 +12,28 @@ approaches the hover point without overshoot, and its peak acceleration is
 import math
 
 
-def shaped_step(t, w):
-    """Unit step through ``w^3/(s+w)^3``: value, first and second derivative."""
+def _shaped(t, w):
+    """The unit step through ``w^3/(s+w)^3`` (value, first and second
+    derivative), then the unit ramp's value, from one exponential (the
+    reference evaluates both at every communication point)."""
     if t <= 0.0:
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0
     wt = w * t
     e = math.exp(-wt)
     return (1.0 - e * (1.0 + wt + 0.5 * wt * wt),
             0.5 * w * wt * wt * e,
-            w * w * e * (wt - 0.5 * wt * wt))
+            w * w * e * (wt - 0.5 * wt * wt),
+            t - 3.0 / w + e * (3.0 / w + 2.0 * t + 0.5 * w * t * t))
+
+
+def shaped_step(t, w):
+    """Unit step through ``w^3/(s+w)^3``: value, first and second derivative."""
+    return _shaped(t, w)[:3]
 
 
 def shaped_ramp(t, w):
     """Unit ramp through the same filter: value and two derivatives."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    wt = w * t
-    e = math.exp(-wt)
-    value = t - 3.0 / w + e * (3.0 / w + 2.0 * t + 0.5 * w * t * t)
-    step, step_dot, _ = shaped_step(t, w)
+    step, step_dot, _, value = _shaped(t, w)
     return value, step, step_dot
 
 
@@ -49,13 +52,14 @@ class ShapedReference:
 
     def __call__(self, t):
         tau = t - self.t0
-        s, sd, sdd = shaped_step(tau, self.w)
+        s, sd, sdd, ramp = _shaped(tau, self.w)
         out = []
         for p0, dp in zip(self.start, self.delta):
             out += [p0 + dp * s, dp * sd, dp * sdd]
-        if self.vx != 0.0:
-            r1 = shaped_ramp(tau, self.w)
-            r2 = shaped_ramp(tau - self.t_hover, self.w)
-            for i in range(3):
-                out[i] += self.vx * (r1[i] - r2[i])
+        if self.vx != 0.0:  # the cruise: the ramp from t0 less the ramp from t0 + t_hover
+            s2, sd2, _, ramp2 = _shaped(tau - self.t_hover, self.w)
+            vx = self.vx
+            out[0] += vx * (ramp - ramp2)
+            out[1] += vx * (s - s2)
+            out[2] += vx * (sd - sd2)
         return tuple(out)

@@ -228,6 +228,30 @@ def test_shaped_derivatives_match_finite_differences(w):
             assert d2 == pytest.approx((d1p - d1m) / (2 * h), abs=1e-8 * max(1.0, w))
 
 
+def test_the_reference_is_the_shaped_step_plus_the_cruise_to_the_bit():
+    """ShapedReference (one exponential per shaped signal) against the step
+    and the two ramps composed from shaped_step and shaped_ramp as the
+    module describes them: equal to the last bit on both sides of t0 and of
+    the hover time, planar and spatial, with and without a cruise."""
+    from fmus.trajectories import ShapedReference
+
+    r = np.random.default_rng(3)
+    for axes, vx in ((2, 3.0), (3, 1.5), (2, 0.0)):
+        start, target = r.uniform(-2.0, 2.0, axes), r.uniform(-2.0, 2.0, axes)
+        w, t0, t_hover = 0.8, 0.3, 4.0
+        reference = ShapedReference(start, target, vx, t_hover, w, t0=t0)
+        for t in np.concatenate([np.linspace(0.0, 12.0, 301), [t0, t0 + t_hover]]):
+            tau = float(t) - t0
+            s = shaped_step(tau, w)
+            expected = [c for p0, p1 in zip(start, target) for c in (p0 + (p1 - p0) * s[0], (p1 - p0) * s[1],
+                                                                      (p1 - p0) * s[2])]
+            if vx:
+                r1, r2 = shaped_ramp(tau, w), shaped_ramp(tau - t_hover, w)
+                for i in range(3):
+                    expected[i] += vx * (r1[i] - r2[i])
+            assert reference(float(t)) == tuple(expected)
+
+
 @pytest.mark.parametrize("w", [0.5, 1.0, 3.0])
 def test_shaped_step_and_ramp_match_the_filter(w):
     """Value of step and ramp equals scipy's simulation of w^3/(s+w)^3; zero

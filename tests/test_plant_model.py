@@ -521,3 +521,32 @@ def test_the_fused_substep_is_the_rk4_substep_and_its_tension_to_the_bit():
         k1 = sys.taut_f(y1)
         assert sys.taut_substep(y, h, k) == (y1, k1, sys.tension(y1, k1))
     assert plant.system(13.0, 0.0, forces=lambda *a: ((0.0, 0.0), (0.0, 0.0))).taut_substep is None
+
+
+def test_the_fused_step_is_its_substeps_to_the_bit_and_refuses_a_negative_tension():
+    """PlanarSystem.taut_step (a whole step of fused substeps, the plant's
+    usual step) against taut_f, tension and the generic RK4 step, substep by
+    substep: the same state, smallest tension and end tension to the last
+    bit where every tension is >= 0, and None where one is not (the start's
+    included), over random states, inputs and substep counts; absent with
+    external forces."""
+    from fmus.integration import rk4_function
+
+    plant, r = PlanarPlant(**DEFAULTS), np.random.default_rng(11)
+    rk4_step = rk4_function(8, PlanarSystem.constant_rates)
+    refused = []
+    for _ in range(600):
+        sys = plant.system(float(r.uniform(-5.0, 30.0)), float(r.uniform(-1.0, 1.0)))
+        start = y = tuple(float(v) for v in r.uniform(-2.0, 2.0, 8))
+        h, n = float(r.choice([0.01 / 3, 1e-3, 0.05])), int(r.integers(1, 5))
+        k = sys.taut_f(y)
+        tensions = [sys.tension(y, k)]
+        for _ in range(n):
+            y = rk4_step(sys.taut_f, y, h, k)
+            k = sys.taut_f(y)
+            tensions.append(sys.tension(y, k))
+        taut = all(T >= 0.0 for T in tensions)
+        refused.append(not taut)
+        assert sys.taut_step(start, h, n) == ((y, min(tensions), tensions[-1]) if taut else None)
+    assert 0.1 < np.mean(refused) < 0.9  # both outcomes were tried
+    assert plant.system(13.0, 0.0, forces=lambda *a: ((0.0, 0.0), (0.0, 0.0))).taut_step is None

@@ -67,7 +67,7 @@ class QuadPayloadPlant(CablePlant):
         return self.start_cable(state, sys, t, lambda: self._state_outputs(sys, t))
 
     def step(self, t, dt, inputs):
-        sys = self.model.system(inputs["u1"], inputs["tau_y"], self._forces(inputs), phi_ref=self.phi_ref)
+        sys = self.model.system(inputs["u1"], inputs["tau_y"], self._forces(inputs), self.phi_ref)
         events = []
         result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
         return self.cable_outputs(result, events, t + dt, self._state_outputs(sys, t + dt))
@@ -75,7 +75,8 @@ class QuadPayloadPlant(CablePlant):
     def _state_outputs(self, sys, t):
         state, payload = self.model.outputs(self.motion, sys.phi_ref)
         values = state + payload
-        if not all(map(math.isfinite, values)):
+        # one sum first: finite floats sum to a finite one unless it overflows
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
             raise ModelInputError(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(STATE_NAMES, state))}")
         outputs = dict(zip(_STATE_AND_PAYLOAD, values))
         self.phi_ref = phi_l = state[2]

@@ -31,7 +31,7 @@ from math import cos, sin
 from .. import cable
 from ..cable import CABLE_PARAMETERS, I_L_PARAMETER, INERTIA_RANGE, MASS_PARAMETERS, TAUT, unwrap
 from ..checks import Parameter, defaults, require_finite
-from ..integration import Dynamics, derivative_function, fused_substep_function
+from ..integration import Dynamics, derivative_function, fused_step_function, fused_substep_function
 
 STATE_NAMES = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
 #: The slack phase's state: the quad's coordinates and the payload's own position, then their rates.
@@ -72,12 +72,13 @@ class PlanarSystem:
         self._k = (plant._phi_gain * u1, u1, plant.mll, plant.M, plant.M * plant.g)
         if forces is not None:
             self.taut_f, self.tension, self.slack_f = self._taut_forced, self._tension_forced, self._slack_forced
-            self.taut_substep = None
+            self.taut_substep = self.taut_step = None
 
     # -- taut -----------------------------------------------------------------
-    #: the taut derivative (generated from TAUT_DYNAMICS: see below the class), and a
-    #: whole RK4 substep with its tension (None with external forces)
-    taut_f = taut_substep = None
+    #: the taut derivative (generated from TAUT_DYNAMICS: see below the class), a
+    #: whole RK4 substep with its tension, and a whole step of substeps (both None
+    #: with external forces)
+    taut_f = taut_substep = taut_step = None
 
     def tension(self, y, dy):
         """``T = m_l (x_ddot sin(phi) + (z_ddot + g) cos(phi) + l phi_dot^2)``,
@@ -162,9 +163,10 @@ TAUT_DYNAMICS = Dynamics(
 _PRELUDE = ("gain, u1, mll, M, Mg = self._k", "at = self.at")
 PlanarSystem.taut_f = derivative_function(TAUT_DYNAMICS, _PRELUDE, {"sin": sin, "cos": cos})
 # The substep's tension is PlanarSystem.tension at its end, from the same sin and cos of phi.
-PlanarSystem.taut_substep = fused_substep_function(
-    TAUT_DYNAMICS, PlanarSystem.constant_rates, _PRELUDE + ("p = self.plant", "m_l, g, l = p.m_l, p.g, p.l"),
-    "m_l * (x_ddot * s + (z_ddot + g) * c + l * pd * pd)", {"sin": sin, "cos": cos})
+_TENSION = (_PRELUDE + ("p = self.plant", "m_l, g, l = p.m_l, p.g, p.l"),
+            "m_l * (x_ddot * s + (z_ddot + g) * c + l * pd * pd)", {"sin": sin, "cos": cos})
+PlanarSystem.taut_substep = fused_substep_function(TAUT_DYNAMICS, PlanarSystem.constant_rates, *_TENSION)
+PlanarSystem.taut_step = fused_step_function(TAUT_DYNAMICS, PlanarSystem.constant_rates, *_TENSION)
 
 
 class PlanarPlant(cable.CablePlantModel):
