@@ -80,6 +80,7 @@ POSITION_LIMIT = 10_000.0  # m
 #: below this fraction of a limit a state is inside it, whatever the rounding
 _NEAR = 1.0 - 1e-9
 TENSION_LIMIT = 1000.0  # payload weights
+_POSITION_NEAR = _NEAR * POSITION_LIMIT
 
 
 def check_validity(t, position, tension, m_l, g):
@@ -200,7 +201,6 @@ class Motion:
             self.y, t_min, end = integrate(sys.taut_f, sys.tension, y, dt, substeps, sys.constant_rates)
             return t_min, t_min <= 0.0, end
         h = dt / substeps
-        t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
         if mode == TAUT:
             # Taut throughout, the usual step: the loop below without its event
             # machinery, as one generated function (fmus/integration.py).  At the
@@ -211,6 +211,7 @@ class Motion:
             if done is not None:
                 self.y, t_min, T = done
                 return t_min, False, T
+        t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
         # looked up once: the taut substeps below are the plant's hot path
         taut_f, tension, substep = sys.taut_f, sys.tension, getattr(sys, "taut_substep", None)
         taut_rk4 = None  # the generic RK4 step, resolved where a system has no fused substep
@@ -355,6 +356,8 @@ class CablePlant(Component):
         (slack if the taut tension would be negative), then the outputs
         (``state_outputs()``: the state's, in that mode) and the cable's."""
         events = []
+        # the validity check's thresholds (cable_outputs), once
+        self._tension_near = _NEAR * TENSION_LIMIT * self.model.m_l * self.model.g
         self.motion.settle(sys, t, events)
         tension = 0.0 if self.motion.mode == SLACK else sys.tension(state, sys.taut_f(state))
         return self.cable_outputs((tension, self.motion.mode == SLACK or tension <= 0.0, tension), events, t,
@@ -376,8 +379,8 @@ class CablePlant(Component):
         if self.model.cable_model == RIGID:
             self.warn_on_onset("slack", slack, f"t = {t:.6g} s: cable tension {t_min:.4g} N <= 0: the rigid rod "
                                "pushes here, where a cable would go slack (cable_model = 1 models that)")
-        position, m_l, g = self._position(outputs), self.model.m_l, self.model.g
+        position = self._position(outputs)
         # check_validity only near its limits (it runs every step: one C call here)
-        if math.hypot(*position) > _NEAR * POSITION_LIMIT or tension > _NEAR * TENSION_LIMIT * m_l * g:
-            check_validity(t, position, tension, m_l, g)
+        if math.hypot(*position) > _POSITION_NEAR or tension > self._tension_near:
+            check_validity(t, position, tension, self.model.m_l, self.model.g)
         return outputs

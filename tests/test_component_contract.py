@@ -64,3 +64,23 @@ def test_every_fmu_adapter_is_the_generic_one_bound_to_its_component():
         body = [line for line in inspect.getsource(importlib.import_module(f"fmus.{folder}.fmu")).splitlines()
                 if line.strip() and not line.startswith(("from ", "import ", '"""', "#"))]
         assert body == [f"{identifier} = slave_of({identifier})"], body
+
+
+def test_the_planar_plant_outputs_each_state_under_its_own_name():
+    """Started from distinct initial values, each state output is its own
+    initial value (the component writes its outputs out by name, in
+    STATE_NAMES' order), the payload sits a cable length below the quad
+    along the swing angle, and a noiseless sensor reads the swing angle."""
+    import math
+
+    from fmus.plant.model import STATE_NAMES
+
+    cls = component_class("QuadPayloadPlant")
+    initial = dict(zip(STATE_NAMES, (0.11, 0.22, 0.33, 0.044, 0.55, 0.66, 0.077, 0.088)))
+    parameters = dict(cls.defaults(), phi_l_noise_std=0.0, **{f"{name}_0": value for name, value in initial.items()})
+    outputs = cls(**parameters).start(0.0, cls.start_inputs())
+    assert {name: outputs[name] for name in STATE_NAMES} == initial
+    l, phi = parameters["l"], initial["phi_l"]
+    assert (outputs["x_l"], outputs["z_l"], outputs["cable_distance"]) == (
+        initial["x_Q"] - l * math.sin(phi), initial["z_Q"] - l * math.cos(phi), l)
+    assert outputs["phi_l_meas"] == phi

@@ -16,7 +16,6 @@ _STATE_MEANING = ("quad position along x", "quad altitude (z up)", "cable swing 
 _PAYLOAD = (("x_l", "m", "payload position along x"), ("z_l", "m", "payload altitude"),
             ("vx_l", "m/s", "payload velocity along x"), ("vz_l", "m/s", "payload vertical velocity"),
             ("cable_distance", "m", "distance between quad and payload (l while taut)"))
-_STATE_AND_PAYLOAD = STATE_NAMES + tuple(name for name, _, _ in _PAYLOAD)
 
 _INITIAL_UNITS = {f"{name}_0": unit for name, unit in zip(STATE_NAMES, _STATE_UNITS)}
 PORTS = parameter_ports(PARAMETERS) + tuple(
@@ -78,7 +77,10 @@ class QuadPayloadPlant(CablePlant):
         # one sum first: finite floats sum to a finite one unless it overflows
         if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
             raise ModelInputError(f"t = {t:.6g} s: the state is no longer finite: {dict(zip(STATE_NAMES, state))}")
-        outputs = dict(zip(_STATE_AND_PAYLOAD, values))
-        self.phi_ref = phi_l = state[2]
-        outputs["phi_l_meas"] = self.sensor.measure(phi_l)
-        return outputs
+        # a dict display, not dict(zip()): half the cost, every step (the order is STATE_NAMES', tested)
+        x_Q, z_Q, phi_l, theta, vx_Q, vz_Q, phi_l_dot, omega_y = state
+        x_l, z_l, vx_l, vz_l, cable_distance = payload
+        self.phi_ref = phi_l
+        return {"x_Q": x_Q, "z_Q": z_Q, "phi_l": phi_l, "theta": theta, "vx_Q": vx_Q, "vz_Q": vz_Q,
+                "phi_l_dot": phi_l_dot, "omega_y": omega_y, "x_l": x_l, "z_l": z_l, "vx_l": vx_l, "vz_l": vz_l,
+                "cable_distance": cable_distance, "phi_l_meas": self.sensor.measure(phi_l)}
