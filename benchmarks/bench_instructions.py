@@ -15,14 +15,16 @@ without start-up, imports and loading, for
 
 and the FMI layer's (a) - (b), its ratio to the floor ((a) - (b)) / (e), and
 the ratios of this tree to the baseline.
-Python's string hashing and the addresses of objects are randomized per
-process, and dict and set layouts with them, which moved these counts by up
-to 20 % from one process to the next: each run has address randomization off
-(``setarch -R``) and a fixed ``PYTHONHASHSEED``, the median over several seeds
-is printed, and the two lengths are far apart (default 100 and 1100 steps),
-so that what start-up still varies (0.7 % of a 100-step run) is divided by
-1000 steps; numpy runs one BLAS thread (``OPENBLAS_NUM_THREADS=1``), since the
-spinning of idle ones was counted too.  Wall-clock figures: benchmarks/bench_cosim.py.
+What moved these counts from one process to the next, and what each run
+does about it: numpy's idle OpenBLAS threads spin, and callgrind counts their
+spinning (up to ~15 % of a step's count, differently in every process): numpy
+runs one BLAS thread (``OPENBLAS_NUM_THREADS=1``); Python's string hashing and
+the addresses of objects are randomized per process, and dict and set layouts
+with them: address randomization is off (``setarch -R``), ``PYTHONHASHSEED``
+fixed, and the median over several seeds printed (with one BLAS thread the
+seeds moved a step's count by under 0.2 %); start-up varies too (0.7 % of a
+100-step run): the two lengths are far apart (default 100 and 1100 steps), so
+that it is divided by 1000 steps.  Wall-clock figures: benchmarks/bench_cosim.py.
 """
 import argparse
 import json
@@ -79,8 +81,7 @@ def count(root, variant, steps, where, hash_seed, trivial):
     out = Path(where) / f"cg_{variant}_{steps}_{os.getpid()}"
     program = Path(where) / "program.py"
     program.write_text(PROGRAM)
-    # One BLAS thread: numpy's idle OpenBLAS threads spin, and callgrind
-    # counted their spinning (it moved a step's count by a few thousand).
+    # one BLAS thread: see the module's docstring
     env = tree_environment(root, PYTHONHASHSEED=str(hash_seed), OPENBLAS_NUM_THREADS="1")
     fixed = ["setarch", os.uname().machine, "-R"] if shutil.which("setarch") else []
     done = subprocess.run([*fixed, "valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", python_binary(),

@@ -137,7 +137,7 @@ def instructions_table(results, label):
         spread = "; ".join(f"{name} " + ", ".join(
             f"({v}) {min(t['per_seed'][v]):,.0f} to {max(t['per_seed'][v]):,.0f}" for v in "ab")
             for name, t in trees.items())
-        lines += ["", f"From one hash seed to another the counts move (the layout of dicts and sets): {spread}."]
+        lines += ["", f"From one hash seed to another the counts move: {spread}."]
     return "\n".join(lines)
 
 
