@@ -104,8 +104,14 @@ class FilterComponent(Component):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        if cls.MODEL is not None:
-            cls.start, cls.step = _filter_methods(cls)
+        if cls.MODEL is None:
+            return
+        # written for this class's ports, unless it (or a class between) wrote its own
+        for name, method in zip(("start", "step"), _filter_methods(cls)):
+            inherited = getattr(cls, name)
+            if name not in cls.__dict__ and (inherited is getattr(Component, name) or
+                                             getattr(inherited, "generated", False)):
+                setattr(cls, name, method)
 
     @staticmethod
     def output_values(f):
@@ -128,6 +134,8 @@ def _filter_methods(cls):
                                                          ("step", "t, dt, ", "advance", "t, dt, ")))
     space = {}
     exec(compile(source, f"<{cls.__name__} methods>", "exec"), space)  # our own template over declared names
+    for name in ("start", "step"):
+        space[name].generated = True
     return space["start"], space["step"]
 
 

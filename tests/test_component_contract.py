@@ -84,3 +84,38 @@ def test_the_planar_plant_outputs_each_state_under_its_own_name():
     assert (outputs["x_l"], outputs["z_l"], outputs["cable_distance"]) == (
         initial["x_Q"] - l * math.sin(phi), initial["z_Q"] - l * math.cos(phi), l)
     assert outputs["phi_l_meas"] == phi
+
+
+def test_a_filter_component_keeps_the_start_and_step_a_subclass_writes():
+    """A filter component's start/step are generated for its ports, but a
+    subclass that writes its own keeps them (and so do its subclasses),
+    while a subclass that only changes the declarations gets them generated
+    for its own ports."""
+    from fmus.component import FilterComponent
+
+    cdkf = component_class("CableAngleCDKF")
+
+    class Scaled(cdkf):
+        def step(self, t, dt, inputs):
+            outputs = super().step(t, dt, inputs)
+            return dict(outputs, phi_l_hat=2.0 * outputs["phi_l_hat"])
+
+    class ScaledAgain(Scaled):
+        pass
+
+    class Renamed(FilterComponent):
+        PORTS = tuple(p for p in cdkf.PORTS if p.causality != "input") + tuple(
+            p._replace(name="angle") for p in cdkf.PORTS if p.name == "phi_l_meas")
+        MODEL, FILTER_INPUTS, output_values = cdkf.MODEL, ("angle",), staticmethod(cdkf.output_values)
+
+    inputs = {"phi_l_meas": 0.2}
+    reference = cdkf(**cdkf.defaults())
+    reference.start(0.0, inputs)
+    expected = reference.step(0.0, 0.01, inputs)
+    for cls, scale in ((Scaled, 2.0), (ScaledAgain, 2.0)):
+        model = cls(**cls.defaults())
+        model.start(0.0, inputs)
+        assert model.step(0.0, 0.01, inputs)["phi_l_hat"] == scale * expected["phi_l_hat"]
+    renamed = Renamed(**Renamed.defaults())
+    renamed.start(0.0, {"angle": 0.2})
+    assert renamed.step(0.0, 0.01, {"angle": 0.2}) == expected
