@@ -22,7 +22,7 @@ runs one BLAS thread (``OPENBLAS_NUM_THREADS=1``); Python's string hashing and
 the addresses of objects are randomized per process, and dict and set layouts
 with them: address randomization is off (``setarch -R``), ``PYTHONHASHSEED``
 fixed, and the median over several seeds printed (with one BLAS thread the
-seeds moved a step's count by under 0.2 %); start-up varies too (0.7 % of a
+seeds moved a step's count by about 0.2 %); start-up varies too (0.7 % of a
 100-step run): the two lengths are far apart (default 100 and 1100 steps), so
 that it is divided by 1000 steps.  Wall-clock figures: benchmarks/bench_cosim.py.
 """

@@ -175,10 +175,11 @@ class Runner:
         Measured in instructions per step (callgrind) the loop's own work was
         mostly three things, each done here the cheaper way: reading the
         outputs one subscript at a time (one ``itemgetter`` call instead),
-        casting every output (only the ones that feed an input are cast: the
-        recorded row is packed as C doubles, which converts as FMI does), and
-        assigning the row through numpy's sequence path (``struct.pack_into``
-        into the array's buffer, a quarter of the cost)."""
+        casting every output (a Real only where it feeds an input: the
+        recorded row is packed as C doubles, which converts a Real as FMI
+        does; Integers and Booleans always), and assigning the row through
+        numpy's sequence path (``struct.pack_into`` into the array's buffer,
+        a quarter of the cost)."""
         variables = {key: f"v{j}" for j, key in enumerate(k for name in self.order for k, _, _ in self._outputs[name])}
         casts = {f"{name}.{p.name}": _CAST[p.type].__name__ for name in self.order for p in self.classes[name].ports("output")}
         fed = {source for name in self.order for _, source in wires[name]}
@@ -207,7 +208,8 @@ class Runner:
             names = [variables[key] for key, _, _ in outs]
             outputs = ([f"{', '.join(names)}, = get{i}(o)" if len(outs) > 1 else f"{names[0]} = get{i}(o)"]
                        if outs else [])
-            outputs += [f"{variables[key]} = {casts[key]}({variables[key]})" for key, _, _ in outs if key in fed]
+            outputs += [f"{variables[key]} = {casts[key]}({variables[key]})" for key, _, _ in outs
+                        if key in fed or casts[key] != "float"]
             body.append((i, name, literal, finite, outputs))
         lines = ["def loop(n_steps, start_time, h, data, current, models, observe, progress):"]
         lines += [f"    {name} = env[{name!r}]" for name in env]

@@ -212,7 +212,7 @@ class Motion:
                 self.y, t_min, T = done
                 return t_min, False, T
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
-        # looked up once: the taut substeps below are the plant's hot path
+        # looked up once: a step with an event (or refused above) takes many substeps
         taut_f, tension, substep = sys.taut_f, sys.tension, getattr(sys, "taut_substep", None)
         taut_rk4 = None  # the generic RK4 step, resolved where a system has no fused substep
         k = taut_f(y) if mode == TAUT else None

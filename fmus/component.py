@@ -109,9 +109,20 @@ class FilterComponent(Component):
         # written for this class's ports, unless it (or a class between) wrote its own
         for name, method in zip(("start", "step"), _filter_methods(cls)):
             inherited = getattr(cls, name)
-            if name not in cls.__dict__ and (inherited is getattr(Component, name) or
+            if name not in cls.__dict__ and (inherited is getattr(FilterComponent, name) or
                                              getattr(inherited, "generated", False)):
                 setattr(cls, name, method)
+
+    # What the generated start/step do, for a subclass's super() call.
+    def start(self, t, inputs):
+        f = self.filter
+        f.start(t, *(inputs[name] for name in self.FILTER_INPUTS))
+        return dict(zip((p.name for p in self.ports("output")), self.output_values(f)))
+
+    def step(self, t, dt, inputs):
+        f = self.filter
+        f.advance(t, dt, *(inputs[name] for name in self.FILTER_INPUTS))
+        return dict(zip((p.name for p in self.ports("output")), self.output_values(f)))
 
     @staticmethod
     def output_values(f):
@@ -128,8 +139,9 @@ def _filter_methods(cls):
     names = [p.name for p in cls.ports("output")]
     values = ", ".join(f"v{i}" for i in range(len(names)))
     literal = "{" + ", ".join(f"{name!r}: v{i}" for i, name in enumerate(names)) + "}"
+    unpack = f"{values}, = " if names else ""
     source = "".join(f"def {name}(self, {arguments}inputs):\n    f = self.filter\n    f.{call}({head}{inputs})\n"
-                     f"    {values}, = self.output_values(f)\n    return {literal}\n"
+                     f"    {unpack}self.output_values(f)\n    return {literal}\n"
                      for name, arguments, call, head in (("start", "t, ", "start", "t, "),
                                                          ("step", "t, dt, ", "advance", "t, dt, ")))
     space = {}

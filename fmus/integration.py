@@ -139,12 +139,18 @@ def _identifiers(text):
 
 
 def _locals(dynamics):
-    """The names the lines assign, besides the state's."""
-    assigned = set()
+    """The names the lines assign, besides the state's.  Each once, and none
+    of them a state's: the generated functions substitute and drop
+    assignments by name (a ``Dynamics`` that reassigns one is refused)."""
+    assigned = []
     for line in dynamics.lines:
         target = line.split("=", 1)[0]
-        assigned.update(name.strip() for name in target.split(","))
-    return (assigned | set(dynamics.state)) - set(dynamics.constants)
+        assigned += [name.strip() for name in target.split(",")]
+    again = sorted({name for name in assigned if assigned.count(name) > 1 or name in dynamics.state})
+    if again:
+        raise ValueError(f"the dynamics' lines assign {', '.join(again)} more than once (a state's name counts as "
+                         "assigned): write each name once")
+    return (set(assigned) | set(dynamics.state)) - set(dynamics.constants)
 
 
 class _StraightLine:
@@ -156,14 +162,17 @@ class _StraightLine:
     arithmetic that remains is the same, in the same order."""
 
     def __init__(self):
-        self.alias, self.statements = {}, []
+        self.alias, self.statements, self.assigned = {}, [], set()
 
     def resolve(self, text):
         return _substituted(text, self.alias)
 
     def assign(self, targets, expression):
         """``targets`` (names, several for a tuple assignment) = ``expression``
-        (in names as given, resolved through earlier aliases)."""
+        (in names as given, resolved through earlier aliases).  Each name is
+        assigned once: the substitution and the dead-code pass rely on it."""
+        assert not self.assigned.intersection(targets), targets  # _locals refuses such dynamics
+        self.assigned.update(targets)
         expression = self.resolve(expression)
         if len(targets) == 1 and expression.isidentifier():
             self.alias[targets[0]] = expression

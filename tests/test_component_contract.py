@@ -108,11 +108,19 @@ def test_a_filter_component_keeps_the_start_and_step_a_subclass_writes():
             p._replace(name="angle") for p in cdkf.PORTS if p.name == "phi_l_meas")
         MODEL, FILTER_INPUTS, output_values = cdkf.MODEL, ("angle",), staticmethod(cdkf.output_values)
 
+    class Direct(FilterComponent):  # its own step over FilterComponent's, through super()
+        PORTS, MODEL, FILTER_INPUTS, output_values = (cdkf.PORTS, cdkf.MODEL, cdkf.FILTER_INPUTS,
+                                                      staticmethod(cdkf.output_values))
+
+        def step(self, t, dt, inputs):
+            outputs = super().step(t, dt, inputs)
+            return dict(outputs, phi_l_hat=2.0 * outputs["phi_l_hat"])
+
     inputs = {"phi_l_meas": 0.2}
     reference = cdkf(**cdkf.defaults())
     reference.start(0.0, inputs)
     expected = reference.step(0.0, 0.01, inputs)
-    for cls, scale in ((Scaled, 2.0), (ScaledAgain, 2.0)):
+    for cls, scale in ((Scaled, 2.0), (ScaledAgain, 2.0), (Direct, 2.0)):
         model = cls(**cls.defaults())
         model.start(0.0, inputs)
         assert model.step(0.0, 0.01, inputs)["phi_l_hat"] == scale * expected["phi_l_hat"]

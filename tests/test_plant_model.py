@@ -7,6 +7,7 @@ at tight tolerances for the integrator; conservation laws; symmetry; and
 closed forms from the paper.
 """
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -523,6 +524,18 @@ def test_the_fused_substep_is_the_rk4_substep_and_its_tension_to_the_bit():
     assert plant.system(13.0, 0.0, forces=lambda *a: ((0.0, 0.0), (0.0, 0.0))).taut_substep is None
 
 
+def test_generated_dynamics_refuse_a_name_assigned_twice():
+    """The fused functions substitute names and drop dead assignments, which
+    is right only if each name is assigned once: dynamics whose lines assign
+    one twice are refused when the function is generated, naming it."""
+    from fmus.integration import Dynamics, fused_step_function, fused_substep_function
+
+    twice = Dynamics(state=("x", "v"), constants=(), lines=("a = x", "a = a * 2.0"), derivative=("v", "a"))
+    for make in (fused_substep_function, fused_step_function):
+        with pytest.raises(ValueError, match="assign a more than once"):
+            make(twice, (), (), "a", {})
+
+
 def test_the_fused_step_is_its_substeps_to_the_bit_and_refuses_a_negative_tension():
     """PlanarSystem.taut_step (a whole step of fused substeps, the plant's
     usual step) against taut_f, tension and the generic RK4 step, substep by
@@ -547,6 +560,10 @@ def test_the_fused_step_is_its_substeps_to_the_bit_and_refuses_a_negative_tensio
             tensions.append(sys.tension(y, k))
         taut = all(T >= 0.0 for T in tensions)
         refused.append(not taut)
-        assert sys.taut_step(start, h, n) == ((y, min(tensions), tensions[-1]) if taut else None)
+        got = sys.taut_step(start, h, n)
+        if not taut:
+            assert got is None
+        else:  # the bytes, so that -0.0 against 0.0 would show
+            assert struct.pack('10d', *got[0], *got[1:]) == struct.pack('10d', *y, min(tensions), tensions[-1])
     assert 0.1 < np.mean(refused) < 0.9  # both outcomes were tried
     assert plant.system(13.0, 0.0, forces=lambda *a: ((0.0, 0.0), (0.0, 0.0))).taut_step is None

@@ -121,3 +121,34 @@ def test_a_non_finite_input_stops_the_runner_with_the_fmus_message(fmu_dir):
     assert fmu_run.error and "input wind_x must be finite" in fmu_run.error
     assert model_run.error == fmu_run.error
     assert np.array_equal(model_run.data, fmu_run.data) and len(fmu_run.data) == 1
+
+
+def test_outputs_reach_the_record_as_fmi_types_them(fmu_dir):
+    """A prototype that returns an int for a Real output and 2.5 for a
+    Boolean one: the recorded columns hold what FMI would pass (the float,
+    and true as 1.0), with the hook loop and with the generated one, and
+    the controller gets the Real as a float."""
+    from fmus.registry import component_class
+
+    plant = component_class("QuadPayloadPlant")
+
+    class Loose(plant):
+        def step(self, t, dt, inputs):
+            outputs = super().step(t, dt, inputs)
+            return dict(outputs, cable_slack=2.5, x_Q=int(round(outputs["x_Q"])))
+
+    seen = []
+
+    class Watching(component_class("PayloadController")):
+        def step(self, t, dt, inputs):
+            seen.append(type(inputs["x_Q"]))
+            return super().step(t, dt, inputs)
+
+    fmus = PLANAR.fmu_paths(fmu_dir)
+    runner = Runner(fmus, PLANAR.wiring(), PLANAR.order, classes={"plant": Loose, "controller": Watching})
+    for before in (None, lambda name, models, values: None):
+        result = runner.run(0.05, before=before)
+        assert result.error is None
+        assert list(result.column("plant.cable_slack")[1:]) == [1.0] * 5
+        assert list(result.column("plant.x_Q")[1:]) == [0.0] * 5
+    assert seen and set(seen) == {float}
