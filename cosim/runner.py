@@ -133,7 +133,8 @@ class Runner:
         ``instance.port`` before each instance steps): values in one dict."""
         plan = [(name, models[name], inputs[name], wires[name], self._outputs[name],
                  self.classes[name].ports("real input names")) for name in self.order]
-        row = operator.itemgetter(*keys) if len(keys) > 1 else (lambda values: (values[keys[0]],))
+        row = (operator.itemgetter(*keys) if len(keys) > 1 else
+               (lambda values: (values[keys[0]],)) if keys else (lambda values: ()))  # record=[]: the time alone
         isfinite = math.isfinite
         for k in range(n_steps):
             t = start_time + k * h
