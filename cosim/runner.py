@@ -182,7 +182,6 @@ class Runner:
         numpy's sequence path (``struct.pack_into`` into the array's buffer,
         a quarter of the cost)."""
         variables = {key: f"v{j}" for j, key in enumerate(k for name in self.order for k, _, _ in self._outputs[name])}
-        casts = {f"{name}.{p.name}": _CAST[p.type].__name__ for name in self.order for p in self.classes[name].ports("output")}
         fed = {source for name in self.order for _, source in wires[name]}
         env = {"isfinite": math.isfinite, "ModelInputError": ModelInputError, "check": check_input_values,
                "failed": self._step_failed, "collect": self._collect, "pack": struct.Struct(f"{len(keys)}d").pack_into}
@@ -209,8 +208,8 @@ class Runner:
             names = [variables[key] for key, _, _ in outs]
             outputs = ([f"{', '.join(names)}, = get{i}(o)" if len(outs) > 1 else f"{names[0]} = get{i}(o)"]
                        if outs else [])
-            outputs += [f"{variables[key]} = {casts[key]}({variables[key]})" for key, _, _ in outs
-                        if key in fed or casts[key] != "float"]
+            outputs += [f"{variables[key]} = {cast.__name__}({variables[key]})" for key, _, cast in outs
+                        if key in fed or cast is not float]
             body.append((i, name, literal, finite, outputs))
         lines = ["def loop(n_steps, start_time, h, data, current, models, observe, progress):"]
         lines += [f"    {name} = env[{name!r}]" for name in env]

@@ -266,14 +266,10 @@ def fused_step_function(dynamics, constant, prelude, tension, namespace):
     names, carried = _locals(dynamics), [f"y{i}" for i in range(n)] + [f"k1_{i}" for i in range(n)]
     start = _StraightLine()
     start.assign([f"y{i}" for i in range(n)], "y")
-    for name, value in zip(dynamics.state, (f"y{i}" for i in range(n))):
-        start.assign([name + "1"], value)
-    for line in dynamics.lines:
-        target, expression = line.split("=", 1)
-        start.assign([_renamed(t.strip(), names, "1") for t in target.split(",")], _renamed(expression, names, "1"))
-    start_k = [start.resolve(_renamed(d, names, "1")) for d in dynamics.derivative]
+    _evaluation(start, dynamics, [f"y{i}" for i in range(n)], "1")
+    start_k = [start.resolve(f"k1_{i}") for i in range(n)]
     head = start.lines(f"({', '.join(start_k)}, {_renamed(tension, names, '1')})")[:-1] + [
-        f"k1_{i} = {value}" for i, value in enumerate(start_k)] + [
+        f"k1_{i} = {value}" for i, value in enumerate(start_k) if value != f"k1_{i}"] + [
         f"T = {start.resolve(_renamed(tension, names, '1'))}",
         "if not T >= 0.0:", "    return None", "t_min = T", "h2 = 0.5 * h", "h6 = h / 6.0"]
     loop = _StraightLine()
