@@ -46,8 +46,14 @@ from cosim.api import (MASTERS, case_parameters, configure, ensure_fmus, merge, 
 
 
 def report(result, csv_path):
-    """Write the CSV and the FMUs' warnings; return False if the run failed."""
-    write_csv(csv_path, result.columns, result.data)
+    """Write the CSV and the FMUs' warnings; return False if the run failed.
+    A Ctrl-C while the CSV is written takes effect once it is whole: the
+    rows are complete, and a file cut off would lose all of them."""
+    with interrupt.deferred():
+        write_csv(csv_path, result.columns, result.data)
+    if interrupt.take():
+        print(f"wrote {csv_path}")
+        raise KeyboardInterrupt
     for message in result.warnings:
         print(message, file=sys.stderr)
     if result.error:
@@ -122,7 +128,7 @@ def main(argv=None):
         print(f"error: {error}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:  # Ctrl-C outside a run (cosim/interrupt.py): what was written stays
-        where = f"t = {reached[-1]:g} s" if reached else "before the first communication point"
+        where = f"at t = {reached[-1]:g} s" if reached else "before the first communication point"
         print(f"interrupted {where}", file=sys.stderr)
         return interrupt.EXIT_INTERRUPTED
 

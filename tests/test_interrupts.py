@@ -161,3 +161,26 @@ def test_ctrl_c_in_a_benchmark_stores_nothing_and_exits_130(fmu_dir, tmp_path, c
     assert "Traceback" not in stderr and "fatal" not in stderr.lower(), stderr
     assert stderr.strip().splitlines()[-1] == "interrupted"
     assert out.read_text() == '{"runs": {}}\n'
+
+
+def test_ctrl_c_while_the_csv_is_written_leaves_it_whole_then_stops(tmp_path, monkeypatch, capsys):
+    """A Ctrl-C that arrives while run.py writes a finished run's CSV: the
+    file is written whole (every row the run completed), its name printed,
+    and then the command stops (KeyboardInterrupt, status 130 in main)."""
+    import os
+
+    import cosim.run as run
+    from cosim.results import Result, write_csv
+
+    data = np.column_stack([0.01 * np.arange(2000), np.sin(np.arange(2000.0))])
+
+    def write_interrupted(path, columns, values):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C once the write has begun
+        write_csv(path, columns, values)
+
+    monkeypatch.setattr(run, "write_csv", write_interrupted)
+    csv = tmp_path / "case.csv"
+    with pytest.raises(KeyboardInterrupt):
+        run.report(Result(["time", "x"], data, None, 0.0, []), csv)
+    np.testing.assert_array_equal(np.loadtxt(csv, delimiter=",", skiprows=1), data)
+    assert f"wrote {csv}" in capsys.readouterr().out
