@@ -150,6 +150,8 @@ def main(argv=None):
     trees = {"this tree": ROOT}
     if args.baseline:
         baseline = Path(args.baseline).resolve()
+        if not (baseline / "cosim").is_dir():
+            parser.error(f"--baseline {args.baseline}: not a checkout of this project (no cosim/ folder in {baseline})")
         if not (baseline / "build" / "fmus").is_dir():
             parser.error(f"{baseline}/build/fmus is missing: run python build_fmus.py in {baseline}")
         trees["baseline"] = baseline

@@ -85,3 +85,17 @@ def test_the_console_script_is_declared():
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
     module, _, function = scripts["quadpayload"].partition(":")
     assert getattr(__import__(module, fromlist=[function]), function) is cosim.cli.main
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--baseline", "/nonexistent"], "--baseline /nonexistent: not a checkout of this project"),
+    (["--baseline", str(ROOT / "docs")], "not a checkout of this project"),
+    (["--steps", "100", "50"], "--steps needs 0 < N1 < N2, got 100 50"),
+    (["--hash-seeds", "0"], "--hash-seeds must be >= 1, got 0"),
+])
+def test_bench_instructions_refuses_bad_options_in_one_line(args, message):
+    """Before any callgrind run: status 2, one error line naming the option, no traceback."""
+    done = call([sys.executable, ROOT / "benchmarks" / "bench_instructions.py"], *args)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    errors = [line for line in done.stderr.splitlines() if "error:" in line]
+    assert len(errors) == 1 and message in errors[0], done.stderr
