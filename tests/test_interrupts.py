@@ -179,8 +179,15 @@ def test_ctrl_c_while_the_csv_is_written_leaves_it_whole_then_stops(tmp_path, mo
         write_csv(path, columns, values)
 
     monkeypatch.setattr(run, "write_csv", write_interrupted)
+    # as in a command that has not taken SIGINT yet (a test before this one may
+    # have run a main through run_main, which leaves SIGINT ignored)
+    monkeypatch.setattr(run.interrupt, "_STATE", run.interrupt._State())
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     csv = tmp_path / "case.csv"
-    with pytest.raises(KeyboardInterrupt):
-        run.report(Result(["time", "x"], data, None, 0.0, []), csv)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run.report(Result(["time", "x"], data, None, 0.0, []), csv)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     np.testing.assert_array_equal(np.loadtxt(csv, delimiter=",", skiprows=1), data)
     assert f"wrote {csv}" in capsys.readouterr().out
