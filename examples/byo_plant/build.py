@@ -1,0 +1,46 @@
+"""Derive the equations (derive.py) and build RigidCablePlant.fmu with pythonfmu.
+
+    python examples/byo_plant/build.py [--out FOLDER]
+"""
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # derive.py beside this script, when run from anywhere
+
+import derive  # noqa: E402
+
+
+def build(out):
+    """Derive rod_equations.py afresh and build the FMU into folder ``out``;
+    return the FMU's path.
+
+    Raises
+    ------
+    RuntimeError
+        If ``pythonfmu build`` fails (with its message).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as staging:
+        staging = Path(staging)
+        shutil.copy(HERE / "RigidCablePlant.py", staging)
+        (staging / "rod_equations.py").write_text(derive.source())
+        done = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(staging / "RigidCablePlant.py"),
+                               "-d", str(out), str(staging / "rod_equations.py")], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"pythonfmu build failed:\n{done.stdout}{done.stderr}")
+    return out / "RigidCablePlant.fmu"
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default=".", help="folder of the FMU (default: the current folder)")
+    try:
+        print(f"wrote {build(parser.parse_args().out)}")
+    except RuntimeError as error:
+        sys.exit(f"error: {error}")
