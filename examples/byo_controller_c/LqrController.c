@@ -63,8 +63,10 @@ static fmi2Status error(Controller *c, const char *fmt, ...) {
     va_start(args, fmt);
     vsnprintf(text, sizeof text, fmt, args);
     va_end(args);
+    /* The text is the message itself, without arguments: a host that does not
+     * format it (fmpy's Python logger) shows it whole.  It holds no '%'. */
     if (c->callbacks.logger)
-        c->callbacks.logger(c->callbacks.componentEnvironment, c->name, fmi2Error, "logStatusError", "%s", text);
+        c->callbacks.logger(c->callbacks.componentEnvironment, c->name, fmi2Error, "logStatusError", text);
     return fmi2Error;
 }
 
@@ -105,7 +107,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (problem) {
         if (functions && functions->logger)
             functions->logger(functions->componentEnvironment, instanceName ? instanceName : "LqrController",
-                              fmi2Error, "logStatusError", "%s", problem);
+                              fmi2Error, "logStatusError", problem);
         return NULL;
     }
     Controller *c = calloc(1, sizeof *c);

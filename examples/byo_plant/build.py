@@ -3,6 +3,7 @@
     python examples/byo_plant/build.py [--out FOLDER]
 """
 import argparse
+import importlib.util
 import shutil
 import subprocess
 import sys
@@ -10,9 +11,14 @@ import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))  # derive.py beside this script, when run from anywhere
 
-import derive  # noqa: E402
+
+def _derive():
+    """derive.py beside this script, loaded by its path (so that this script runs from anywhere)."""
+    spec = importlib.util.spec_from_file_location("byo_plant_derive", HERE / "derive.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def build(out):
@@ -29,7 +35,7 @@ def build(out):
     with tempfile.TemporaryDirectory() as staging:
         staging = Path(staging)
         shutil.copy(HERE / "RigidCablePlant.py", staging)
-        (staging / "rod_equations.py").write_text(derive.source())
+        (staging / "rod_equations.py").write_text(_derive().source())
         done = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(staging / "RigidCablePlant.py"),
                                "-d", str(out), str(staging / "rod_equations.py")], capture_output=True, text=True)
         if done.returncode != 0:
