@@ -33,7 +33,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from cosim.system import PLANAR, STEP_SIZE
-from helpers import CHECKOUT_ENV, GCC, assert_meets_case, csv_columns, keeping_callbacks, run_case
+from helpers import CHECKOUT_ENV, GCC, RUN, assert_meets_case, csv_columns, keeping_callbacks, run_case
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -103,8 +103,8 @@ def rod(derived_equations, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def plant(tmp_path_factory):
-    return example("byo_plant", "build").build(tmp_path_factory.mktemp("byo_plant"))
+def plant(derived_equations, tmp_path_factory):
+    return example("byo_plant", "build").build(tmp_path_factory.mktemp("byo_plant"), derived_equations)
 
 
 def swapped_run(case, fmu_dir, out, *options):
@@ -341,3 +341,21 @@ def test_the_plant_flies_the_case(fmu_dir, plant, tmp_path, case):
     run = swapped_run(case, fmu_dir, tmp_path, "--swap", f"plant={plant}")
     assert "plant.cable_slack" not in run
     assert_meets_case(case, run)
+
+
+# -- bad values: one line that names them ---------------------------------------------------------
+
+@pytest.mark.parametrize("role, fixture, setting, message", [
+    ("controller", "c_controller", "g=0", "parameter g must be > 0, got 0"),
+    ("controller", "python_controller", "I_yy=-1", "parameter I_yy must be > 0, got -1.0"),
+    ("estimator", "fmi3_estimator", "sigma_v=0", "parameter sigma_v must be > 0 and finite, got 0.0"),
+    ("plant", "plant", "l=-1", "parameter l must be > 0, got -1.0"),
+], ids=["c-controller", "python-controller", "fmi3-estimator", "plant"])
+def test_a_bad_parameter_is_refused_in_one_line_naming_it(fmu_dir, tmp_path, request, role, fixture, setting,
+                                                          message):
+    fmu = request.getfixturevalue(fixture)
+    done = subprocess.run([*RUN, "case1", "--swap", f"{role}={fmu}", "--set", f"{role}.{setting}", "--no-plot",
+                           "--fmus", str(fmu_dir), "--out", str(tmp_path)], capture_output=True, text=True,
+                          env=CHECKOUT_ENV)
+    assert done.returncode != 0
+    assert f"error: {role} failed during initialization: {message}\n" in done.stderr, done.stderr

@@ -26,6 +26,7 @@ values 0: the controller then holds hover at the origin.
 import math
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
 
 #: name, start value, meaning
 PARAMETERS = (
@@ -66,7 +67,7 @@ class PdSwingController(Fmi2Slave):
         for name, rule, ok in (("m_Q", "> 0", self.m_Q > 0), ("m_l", ">= 0", self.m_l >= 0), ("g", "> 0", self.g > 0),
                                ("I_yy", "> 0", self.I_yy > 0)):
             if not (ok and math.isfinite(getattr(self, name))):
-                raise ValueError(f"parameter {name} must be {rule}, got {getattr(self, name)!r}")
+                self.refuse(f"parameter {name} must be {rule}, got {getattr(self, name)!r}")
         self.control()
 
     def do_step(self, current_time, step_size):
@@ -77,10 +78,16 @@ class PdSwingController(Fmi2Slave):
         """The commands from the inputs at the end of the step (held by the plant over the next)."""
         for name in MEASUREMENTS + TRAJECTORY:
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"input {name} must be finite, got {getattr(self, name)!r}")
+                self.refuse(f"input {name} must be finite, got {getattr(self, name)!r}")
         a_x = (self.ax_d + self.kp_x * (self.x_d - self.x_Q) + self.kd_x * (self.vx_d - self.vx_Q)
                - self.k_swing * self.phi_l_dot)
         a_z = self.az_d + self.kp_z * (self.z_d - self.z_Q) + self.kd_z * (self.vz_d - self.vz_Q)
         theta_d = math.atan2(a_x, self.g + a_z)
         self.u1 = (self.m_Q + self.m_l) * math.hypot(a_x, self.g + a_z)
         self.tau_y = self.I_yy * (self.k_theta * (theta_d - self.theta) - self.k_omega * self.omega_y)
+
+    def refuse(self, message):
+        """Log ``message`` as an error and raise it: the host shows the log, and
+        pythonfmu turns the exception into the call's error status."""
+        self.log(message, Fmi2Status.error)
+        raise ValueError(message)

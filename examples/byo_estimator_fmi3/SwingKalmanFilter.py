@@ -20,7 +20,7 @@ as the step starts); the covariance update is Joseph's form.
 import math
 
 import numpy as np
-from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64
+from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64
 from pythonfmu3.unit import Unit
 
 #: name, start value, unit, meaning
@@ -63,7 +63,7 @@ class SwingKalmanFilter(Fmi3Slave):
         for name, _, _, _ in PARAMETERS:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"parameter {name} must be > 0 and finite, got {value!r}")
+                self.refuse(f"parameter {name} must be > 0 and finite, got {value!r}")
         z = self._measurement()
         self.x = np.array([z, 0.0])
         self.P = np.diag([self.sigma_v ** 2, self.sigma_rate0 ** 2])
@@ -71,7 +71,7 @@ class SwingKalmanFilter(Fmi3Slave):
 
     def do_step(self, current_time, step_size):
         if not step_size > 0:
-            raise ValueError(f"the step size must be > 0, got {step_size!r}")
+            self.refuse(f"the step size must be > 0, got {step_size!r}")
         h = step_size
         F = np.array([[1.0, h], [0.0, 1.0]])
         G = np.array([[0.5 * h * h], [h]])
@@ -90,9 +90,15 @@ class SwingKalmanFilter(Fmi3Slave):
 
     def _measurement(self):
         if not math.isfinite(self.phi_l_meas):
-            raise ValueError(f"input phi_l_meas must be finite, got {self.phi_l_meas!r}")
+            self.refuse(f"input phi_l_meas must be finite, got {self.phi_l_meas!r}")
         return float(self.phi_l_meas)
 
     def _publish(self):
         self.phi_l_hat, self.phi_l_dot_hat = float(self.x[0]), float(self.x[1])
         self.P_phi_l, self.P_phi_l_dot = float(self.P[0, 0]), float(self.P[1, 1])
+
+    def refuse(self, message):
+        """Log ``message`` as an error and raise it: the host shows the log, and
+        pythonfmu3 turns the exception into the call's error status."""
+        self.log(message, Fmi3Status.error)
+        raise ValueError(message)

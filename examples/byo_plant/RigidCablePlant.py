@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
 
 from rod_equations import derivative
 
@@ -70,23 +71,23 @@ class RigidCablePlant(Fmi2Slave):
         for name, _, rule, _ in PHYSICAL:
             value = getattr(self, name)
             if not (math.isfinite(value) and (value > 0 if rule == "> 0" else value >= 0)):
-                raise ValueError(f"parameter {name} must be {rule}, got {value!r}")
+                self.refuse(f"parameter {name} must be {rule}, got {value!r}")
         if self.substeps < 1:
-            raise ValueError(f"parameter substeps must be >= 1, got {self.substeps!r}")
+            self.refuse(f"parameter substeps must be >= 1, got {self.substeps!r}")
         if self.noise_seed < 0:
-            raise ValueError(f"parameter noise_seed must be >= 0, got {self.noise_seed!r}")
+            self.refuse(f"parameter noise_seed must be >= 0, got {self.noise_seed!r}")
         self.state = tuple(float(getattr(self, f"{name}_0")) for name in STATE)
         if not all(map(math.isfinite, self.state)):
-            raise ValueError(f"the initial state must be finite, got {dict(zip(STATE, self.state))}")
+            self.refuse(f"the initial state must be finite, got {dict(zip(STATE, self.state))}")
         self.noise = np.random.default_rng(self.noise_seed)
         self._publish()
 
     def do_step(self, current_time, step_size):
         if not step_size > 0:
-            raise ValueError(f"the step size must be > 0, got {step_size!r}")
+            self.refuse(f"the step size must be > 0, got {step_size!r}")
         u1, tau_y = float(self.u1), float(self.tau_y)
         if not (math.isfinite(u1) and math.isfinite(tau_y)):
-            raise ValueError(f"inputs u1 and tau_y must be finite, got {u1!r} and {tau_y!r}")
+            self.refuse(f"inputs u1 and tau_y must be finite, got {u1!r} and {tau_y!r}")
         p = (self.m_Q, self.m_l, self.l, self.g, self.I_yy, self.I_l)
 
         def f(y):
@@ -101,7 +102,7 @@ class RigidCablePlant(Fmi2Slave):
             k4 = f([a + h * b for a, b in zip(y, k3)])
             y = tuple(a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
         if not all(map(math.isfinite, y)):
-            raise ValueError(f"t = {current_time + step_size:.6g} s: the state is no longer finite")
+            self.refuse(f"t = {current_time + step_size:.6g} s: the state is no longer finite")
         self.state = y
         self._publish()
         return True
@@ -113,3 +114,9 @@ class RigidCablePlant(Fmi2Slave):
         self.phi_l_meas = self.phi_l + noise
         self.x_l = self.x_Q - self.l * math.sin(self.phi_l)
         self.z_l = self.z_Q - self.l * math.cos(self.phi_l)
+
+    def refuse(self, message):
+        """Log ``message`` as an error and raise it: the host shows the log, and
+        pythonfmu turns the exception into the call's error status."""
+        self.log(message, Fmi2Status.error)
+        raise ValueError(message)

@@ -21,8 +21,9 @@ def _derive():
     return module
 
 
-def build(out):
-    """Derive rod_equations.py afresh and build the FMU into folder ``out``;
+def build(out, equations=None):
+    """Derive rod_equations.py afresh (or take its text, ``equations``, as
+    derive.py's ``source()`` gave it) and build the FMU into folder ``out``;
     return the FMU's path.
 
     Raises
@@ -35,7 +36,7 @@ def build(out):
     with tempfile.TemporaryDirectory() as staging:
         staging = Path(staging)
         shutil.copy(HERE / "RigidCablePlant.py", staging)
-        (staging / "rod_equations.py").write_text(_derive().source())
+        (staging / "rod_equations.py").write_text(_derive().source() if equations is None else equations)
         done = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(staging / "RigidCablePlant.py"),
                                "-d", str(out), str(staging / "rod_equations.py")], capture_output=True, text=True)
         if done.returncode != 0:
