@@ -334,6 +334,11 @@ def test_the_plant_agrees_with_ours_in_case1(fmu_dir, plant, tmp_path):
     assert max(deviation.values()) <= 1e-6, deviation
     # the run is not a trivial one: the swing starts at 30 deg and the quad moves
     assert np.max(np.abs(ours["plant.x_Q"])) > 0.1
+    # With our plant's integration (RK4 in 3 substeps) what is left is rounding:
+    # the equations are the same, the 1e-9 above is our RK4's truncation error.
+    same_steps = swapped_run("case1", fmu_dir, tmp_path / "byo3", "--swap", f"plant={plant}", *no_noise,
+                             "--set", "plant.substeps=3")
+    assert max(float(np.max(np.abs(same_steps[f"plant.{name}"] - ours[f"plant.{name}"]))) for name in STATE) <= 1e-12
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
