@@ -6,7 +6,7 @@ planar system (examples/byo_*; docs/byo.md):
   law against the formula, and through ``run.py --swap`` in cases 1 and 2;
 - ``byo_controller_python``: a PD law with swing damping in plain pythonfmu,
   taking the commanded trajectory, in cases 1 and 2;
-- ``byo_estimator_fmi3``: a Kalman filter as an FMI 3.0 FMU (pythonfmu3) among
+- ``byo_estimator_fmi3``: a Kalman filter (the pendulum about hover) as an FMI 3.0 FMU (pythonfmu3) among
   the FMI 2.0 FMUs, against filterpy's ``KalmanFilter`` on the run's own
   measurements, in cases 1 and 2;
 - ``byo_plant``: a rigid-cable plant with its own equations (derived by sympy
@@ -31,6 +31,7 @@ from filterpy.kalman import KalmanFilter
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
+from scipy.linalg import expm
 
 from cosim.system import PLANAR, STEP_SIZE
 from helpers import CHECKOUT_ENV, GCC, RUN, assert_meets_case, csv_columns, keeping_callbacks, run_case
@@ -263,10 +264,11 @@ def test_the_python_controller_flies_case2(fmu_dir, python_controller, tmp_path)
 
 # -- the FMI 3.0 estimator among FMI 2.0 FMUs -----------------------------------------------------
 
-def kalman_reference(measurements, h, sigma_v=0.1, sigma_a=3.0, sigma_rate0=1.0):
-    """filterpy's KalmanFilter with the example's model, started as it starts."""
+def kalman_reference(measurements, h, sigma_v=0.1, sigma_a=3.0, sigma_rate0=1.0, m_Q=1.0, m_l=0.5, l=0.75, g=9.81):
+    """filterpy's KalmanFilter with the example's model (its transition from
+    scipy's expm of the linear pendulum), started as the example starts."""
     kf = KalmanFilter(dim_x=2, dim_z=1)
-    kf.F = np.array([[1.0, h], [0.0, 1.0]])
+    kf.F = expm(np.array([[0.0, 1.0], [-(m_Q + m_l) * g / (m_Q * l), 0.0]]) * h)
     G = np.array([[0.5 * h * h], [h]])
     kf.Q = sigma_a ** 2 * (G @ G.T)
     kf.H = np.array([[1.0, 0.0]])
@@ -347,6 +349,21 @@ def test_the_plant_flies_the_case(fmu_dir, plant, tmp_path, case):
     assert "plant.cable_slack" not in run
     assert_meets_case(case, run)
 
+
+
+# -- every role from outside at once --------------------------------------------------------------
+
+@needs_gcc
+def test_every_role_from_outside_at_once_reruns_byte_identical(fmu_dir, c_controller, fmi3_estimator, plant, tmp_path):
+    """Plant, estimator (FMI 3.0) and controller (C) all swapped: case 1 meets
+    its bounds, and a second run writes the same bytes (the sensor noise is seeded)."""
+    swaps = ("--swap", f"plant={plant}", "--swap", f"estimator={fmi3_estimator}", "--swap",
+             f"controller={c_controller}")
+    run = swapped_run("case1", fmu_dir, tmp_path / "first", *swaps)
+    swapped_run("case1", fmu_dir, tmp_path / "second", *swaps)
+    assert (tmp_path / "first" / "case1.csv").read_bytes() == (tmp_path / "second" / "case1.csv").read_bytes()
+    assert np.std(run["plant.phi_l_meas"] - run["plant.phi_l"]) == pytest.approx(0.1, rel=0.05)  # the noise is on
+    assert_meets_case("case1", run)
 
 # -- bad values: one line that names them ---------------------------------------------------------
 

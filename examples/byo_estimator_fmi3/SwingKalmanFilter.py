@@ -1,16 +1,20 @@
 """A swing-angle estimator as an FMI 3.0 co-simulation FMU, written with
-plain pythonfmu3: a discrete Kalman filter with a constant-rate model.
+plain pythonfmu3: a discrete Kalman filter whose model is the payload's
+pendulum linearized about hover.
 
-Build it with ``pythonfmu3 build -f SwingKalmanFilter.py`` and swap it in with
+Build it with ``python -m pythonfmu3 build -f SwingKalmanFilter.py`` and swap it in with
 ``python cosim/run.py case1 --swap estimator=SwingKalmanFilter.fmu``.
 
-The state is ``x = (phi_l, phi_l_dot)``; over a step ``h`` the rate is
-constant but for a random swing acceleration held over the step, of standard
-deviation ``sigma_a`` (the piecewise white-noise acceleration model), and
-the sensor adds white noise of standard deviation ``sigma_v``::
+The state is ``x = (phi_l, phi_l_dot)``.  About hover the swing is the
+pendulum ``phi_l_ddot = -omega^2 phi_l`` with ``omega^2 = (m_Q + m_l) g /
+(m_Q l)`` (the paper's eq. 16 with ``u1 = (m_Q + m_l) g``, ``sin x = x`` and
+the pitch left out: the filter sees the swing alone), plus a random swing
+acceleration held over each step, of standard deviation ``sigma_a``, for
+what that model leaves out; the sensor adds white noise of standard
+deviation ``sigma_v``.  Over a step ``h``::
 
-    F = [[1, h], [0, 1]]     Q = sigma_a^2 G G',  G = (h^2 / 2, h)
-    H = [1, 0]               R = sigma_v^2
+    F = [[cos(omega h), sin(omega h) / omega], [-omega sin(omega h), cos(omega h)]]
+    Q = sigma_a^2 G G',  G = (h^2 / 2, h)          H = [1, 0],  R = sigma_v^2
 
 Leaving initialization, the filter starts at the first measurement,
 ``x = (phi_l_meas, 0)``, ``P = diag(sigma_v^2, sigma_rate0^2)``.  Each step
@@ -25,8 +29,12 @@ from pythonfmu3.unit import Unit
 
 #: name, start value, unit, meaning
 PARAMETERS = (
+    ("m_Q", 1.0, "kg", "quadcopter mass"),
+    ("m_l", 0.5, "kg", "payload mass"),
+    ("l", 0.75, "m", "cable length"),
+    ("g", 9.81, "m/s2", "gravitational acceleration"),
     ("sigma_v", 0.1, "rad", "standard deviation of the measurement noise"),
-    ("sigma_a", 3.0, "rad/s2", "standard deviation of the swing acceleration held over a step"),
+    ("sigma_a", 3.0, "rad/s2", "standard deviation of the unmodelled swing acceleration held over a step"),
     ("sigma_rate0", 1.0, "rad/s", "standard deviation of the initial swing-rate estimate"),
 )
 H = np.array([[1.0, 0.0]])
@@ -36,9 +44,9 @@ class SwingKalmanFilter(Fmi3Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.author = "quadpayload-fmi examples"
-        self.description = "Discrete Kalman filter of the payload swing angle and rate, constant-rate model (pythonfmu3)"
+        self.description = "Discrete Kalman filter of the payload swing angle and rate, pendulum about hover (pythonfmu3)"
         self.register_units([Unit("rad", rad=1), Unit("rad/s", rad=1, s=-1), Unit("rad/s2", rad=1, s=-2),
-                             Unit("s", s=1)])
+                             Unit("s", s=1), Unit("kg", kg=1), Unit("m", m=1), Unit("m/s2", m=1, s=-2)])
         self.time = 0.0
         self.register_variable(Float64("time", causality=Fmi3Causality.independent,
                                        variability=Fmi3Variability.continuous, unit="s"))
@@ -73,7 +81,9 @@ class SwingKalmanFilter(Fmi3Slave):
         if not step_size > 0:
             self.refuse(f"the step size must be > 0, got {step_size!r}")
         h = step_size
-        F = np.array([[1.0, h], [0.0, 1.0]])
+        omega = math.sqrt((self.m_Q + self.m_l) * self.g / (self.m_Q * self.l))
+        cos_wh, sin_wh = math.cos(omega * h), math.sin(omega * h)
+        F = np.array([[cos_wh, sin_wh / omega], [-omega * sin_wh, cos_wh]])
         G = np.array([[0.5 * h * h], [h]])
         # predict over the step
         self.x = F @ self.x
