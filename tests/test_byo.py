@@ -2,17 +2,20 @@
 planar system (examples/byo_*; docs/byo.md):
 
 - ``byo_controller_c``: a discrete LQR about hover in plain C (gcc, no
-  Python), against scipy's Riccati solution and the Riccati recursion, its
-  law against the formula, and through ``run.py --swap`` in cases 1 and 2;
+  Python): its gains against the Riccati recursion, its linear model against
+  the derived plant's Jacobian, its law against the formula, and through
+  ``run.py --swap`` in cases 1 and 2;
 - ``byo_controller_python``: a PD law with swing damping in plain pythonfmu,
   taking the commanded trajectory, in cases 1 and 2;
-- ``byo_estimator_fmi3``: a Kalman filter (the pendulum about hover) as an FMI 3.0 FMU (pythonfmu3) among
-  the FMI 2.0 FMUs, against filterpy's ``KalmanFilter`` on the run's own
-  measurements, in cases 1 and 2;
+- ``byo_estimator_fmi3``: a Kalman filter (the pendulum about hover) as an
+  FMI 3.0 FMU (pythonfmu3) among the FMI 2.0 FMUs, against filterpy's
+  ``KalmanFilter`` on the run's own measurements, in cases 1 and 2;
 - ``byo_plant``: a rigid-cable plant with its own equations (derived by sympy
-  at test time), against the paper's swing equation and the linear model the
-  LQR uses, agreeing with the project's plant to 1e-6 in case 1 (rigid cable,
-  no sensor noise), in cases 1 and 2.
+  at test time), against the paper's swing equation and a free fall,
+  agreeing with the project's plant to 1e-6 in case 1 (rigid cable, no
+  sensor noise), in cases 1 and 2;
+- all three roles from outside at once, rerun byte-identical; a bad
+  parameter of each refused in one line naming it.
 
 Each FMU is built once per test session from examples/.  Case 2 needs the
 commanded trajectory as a component of its own for a controller other than

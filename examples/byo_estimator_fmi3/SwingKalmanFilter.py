@@ -44,7 +44,8 @@ class SwingKalmanFilter(Fmi3Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.author = "quadpayload-fmi examples"
-        self.description = "Discrete Kalman filter of the payload swing angle and rate, pendulum about hover (pythonfmu3)"
+        self.description = ("Discrete Kalman filter of the payload swing angle and rate, pendulum about hover "
+                            "(pythonfmu3)")
         self.register_units([Unit("rad", rad=1), Unit("rad/s", rad=1, s=-1), Unit("rad/s2", rad=1, s=-2),
                              Unit("s", s=1), Unit("kg", kg=1), Unit("m", m=1), Unit("m/s2", m=1, s=-2)])
         self.time = 0.0
