@@ -24,8 +24,11 @@ no ``trajectory`` instance.
 """
 import importlib.util
 import math
+import re
+import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +127,24 @@ def test_the_c_controller_passes_fmpy_validation(c_controller):
     assert validate_fmu(str(c_controller)) == []
     names = {v.name for v in read_model_description(str(c_controller)).modelVariables}
     assert {"u1", "tau_y", *TRAJECTORY} <= names
+
+
+@needs_gcc
+def test_the_c_controller_has_no_python_inside(c_controller):
+    """The archive holds the model description, the sources and one shared
+    library, which needs the C library alone (no libpython)."""
+    with zipfile.ZipFile(c_controller) as archive:
+        names = sorted(archive.namelist())
+        binary = archive.read("binaries/linux64/LqrController.so")
+    assert names == ["binaries/linux64/LqrController.so", "modelDescription.xml", "sources/LqrController.c",
+                     "sources/lqr_gains.h"]
+    if shutil.which("readelf") is None:
+        pytest.skip("readelf is not installed: it lists the libraries the binary needs")
+    so = c_controller.parent / "LqrController.so"  # the binary build.py zipped
+    assert so.read_bytes() == binary
+    dynamic = subprocess.run(["readelf", "-d", str(so)], capture_output=True, text=True, check=True).stdout
+    needed = set(re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", dynamic))
+    assert needed and needed <= {"libc.so.6", "libm.so.6"}, needed
 
 
 def discretized(A, B, h):
