@@ -3,10 +3,16 @@
 The quad is a bar of its arm length, tilted by its attitude, with an arrow along
 its thrust (the body z axis); the cable runs from the quad to the payload,
 solid while taut and dashed while slack (``plant.cable_slack``); the payload
-leaves a trace; a time stamp; the wind at the quad (``wind.wind_x``,
-``wind.wind_z``) as an arrow in a corner.  Planar runs are drawn in the x-z
-plane, spatial runs (case 3) as two side views, x-z and y-z.  Every length is
-to scale (equal axes, metres); angles never appear.
+leaves a trace; a time stamp; the wind at the quad as an arrow in a corner of
+each view, drawn from the wind's components in that view's plane (``wind_x``
+and ``wind_z`` in the x-z view, ``wind_y`` and ``wind_z`` in the y-z view),
+labelled with the speed of the whole wind vector the plant flies through
+(a planar plant: its plane's x and z).  Planar runs are drawn in
+the x-z plane, spatial runs (case 3) as two side views, x-z and y-z.  Every
+length is to scale (equal axes, metres); angles never appear.  The columns
+are read as the figures read them (:class:`cosim.plots.Columns`): the
+plant's positions and attitude are needed, the slack flag and the wind are
+drawn where the run recorded them.
 
 The frames are taken from the recorded rows themselves (the last row at or
 before each frame's time, no interpolation), so what is drawn is what the CSV
@@ -17,13 +23,15 @@ Encoders, both from PyPI: H.264 MP4 through imageio-ffmpeg's pipe to the
 ffmpeg binary it ships (the ``animate`` extra; the frames go in as the
 canvas's bytes, where matplotlib's FFMpegWriter would redraw the whole figure
 for each); without it, Pillow's GIF writer (Pillow comes with matplotlib).
-No system binary is used.
+No system binary is used.  A progress bar (tqdm, where installed) counts
+the frames on a terminal.
 """
 import math
 from pathlib import Path
 
 import numpy as np
 
+from cosim import progress
 from cosim.errors import ConfigurationError
 from cosim.files import written_whole
 from fmus.plant3d.component import ROTOR_PARAMETERS
@@ -80,11 +88,26 @@ def frame_rows(t, fps=DEFAULT_FPS, speed=1.0):
 
 
 def check_options(args):
-    """run.py's ``--animate`` with the options it cannot go with (before any run)."""
+    """run.py's ``--animate`` with the options it cannot go with, and its
+    file's suffix (before any run)."""
     if args.record is not None or args.compare_estimators:
         raise ConfigurationError("--animate draws one run from every output: not with --record or "
                                  "--compare-estimators")
     check_playback(args.fps, args.speed)
+    if isinstance(args.animate, str):
+        if Path(args.animate).suffix.lower() not in (".gif", ".mp4"):
+            raise ConfigurationError(f"--animate {args.animate}: the file's name must end in .gif or .mp4 "
+                                     "(or give --animate alone for <case>.mp4)")
+        encoder(args.animate)  # an MP4 without imageio-ffmpeg: said now, not after the run
+
+
+def animation_path(out, stem, choice):
+    """The file run.py's ``--animate`` writes: ``<out>/<stem>`` with the best
+    encoder's suffix for a bare ``--animate`` (``choice`` True), else
+    ``choice`` (a relative path is in ``out``)."""
+    if choice is True or choice is None:
+        return Path(out) / stem
+    return Path(out) / choice
 
 
 def check_playback(fps, speed):
@@ -102,7 +125,7 @@ class Scene:
     (blitting): :meth:`render` redraws the axes, ticks and legend only when
     the camera moves, about seven times faster per frame than a full draw."""
 
-    def __init__(self, columns, data, title=""):
+    def __init__(self, columns, data, title="", dpi=DPI):
         import matplotlib
 
         matplotlib.use("Agg")
@@ -117,12 +140,21 @@ class Scene:
         data = np.asarray(data, dtype=float)
         if len(data) == 0:
             raise ConfigurationError("nothing to animate: the run has no rows")
-        self.c = c = {name: data[:, j] for j, name in enumerate(columns)}
-        self.t = c["time"]
+        from cosim.plots import Columns
+
+        self.columns = c = Columns(columns, data)
+        self.t = c.t
         n = len(self.t)
         zeros = np.zeros(n)
-        self.slack_flag = c["plant.cable_slack"] > 0.5 if "plant.cable_slack" in c else np.zeros(n, dtype=bool)
-        self.wind = (c["wind.wind_x"], c["wind.wind_z"]) if "wind.wind_x" in c else None
+        slack = c.get("plant.cable_slack")
+        self.slack_flag = slack > 0.5 if slack is not None else np.zeros(n, dtype=bool)
+        # the wind vector the plant flies through, where the run has a wind: a
+        # planar plant feels only its plane's x and z (a missing component is zero)
+        self.wind = None
+        if any(f"wind.wind_{a}" in c for a in "xyz"):
+            self.wind = np.stack([c.get(f"wind.wind_{a}") if f"wind.wind_{a}" in c and (a != "y" or self.spatial)
+                                  else zeros for a in "xyz"])
+        c = {name: c.get(name) for name in columns}
         phi = c["plant.phi"] if self.spatial else zeros
         theta = c["plant.theta"]
         psi = c["plant.psi"] if self.spatial else zeros
@@ -142,7 +174,7 @@ class Scene:
         # a view: (horizontal axis index, the body axis that shows as the bar, label)
         views = [(0, body_x, "x")] + ([(1, body_y, "y")] if self.spatial else [])
         size = 6.4
-        self.fig, axes = plt.subplots(1, len(views), figsize=(size * len(views), size), dpi=DPI,
+        self.fig, axes = plt.subplots(1, len(views), figsize=(size * len(views), size), dpi=dpi,
                                       squeeze=False)
         self.views, self.animated = [], []
         for ax, (h, bar_axis, name) in zip(axes[0], views):
@@ -165,17 +197,21 @@ class Scene:
         first = self.views[0]["ax"]
         self.stamp = first.text(0.02, 0.97, "", transform=first.transAxes, va="top", family="monospace")
         self.animated.append(self.stamp)
-        self.wind_arrow = self.wind_text = None
         if self.wind is not None:
             from matplotlib.patches import FancyArrowPatch
 
-            # in the axes' fractions: a velocity has no place on the metres' scale
-            self.wind_arrow = first.add_patch(FancyArrowPatch(WIND_ORIGIN, WIND_ORIGIN, transform=first.transAxes,
-                                                              arrowstyle="-|>", mutation_scale=12, color="C9",
-                                                              lw=2, label="wind"))
-            self.wind_text = first.text(WIND_ORIGIN[0], WIND_ORIGIN[1] - 0.16, "", transform=first.transAxes,
-                                        ha="center", va="top", fontsize=8)
-            self.animated += [self.wind_arrow, self.wind_text]
+            for view in self.views:
+                ax = view["ax"]
+                # in the axes' fractions: a velocity has no place on the metres' scale
+                view["wind"] = ax.add_patch(FancyArrowPatch(WIND_ORIGIN, WIND_ORIGIN, transform=ax.transAxes,
+                                                            arrowstyle="-|>", mutation_scale=12, color="C9", lw=2,
+                                                            label="wind"))
+                view["wind_text"] = ax.text(WIND_ORIGIN[0], WIND_ORIGIN[1] - 0.16, "", transform=ax.transAxes,
+                                            ha="center", va="top", fontsize=8)
+                self.animated += [view["wind"], view["wind_text"]]
+        # the first view's, by their former names
+        self.wind_arrow = self.views[0].get("wind")
+        self.wind_text = self.views[0].get("wind_text")
         for artist in self.animated:
             artist.set_animated(True)
         self.fig.suptitle(title, fontsize=9)
@@ -221,10 +257,15 @@ class Scene:
             ax.set_ylim(cz - self.half, cz + self.half)
         self.stamp.set_text(f"t = {self.t[k]:6.2f} s" + ("  cable slack" if slack else ""))
         if self.wind is not None:
-            wx, wz = self.wind[0][k], self.wind[1][k]
+            wind = self.wind[:, k]
             x0, z0 = WIND_ORIGIN
-            self.wind_arrow.set_positions(WIND_ORIGIN, (x0 + WIND_SCALE * wx, z0 + WIND_SCALE * wz))
-            self.wind_text.set_text(f"wind {math.hypot(wx, wz):.1f} m/s")
+            for view in self.views:
+                # the components in the view's plane; the speed of the whole vector
+                wh, wz = wind[view["h"]], wind[2]
+                view["wind"].set_positions(WIND_ORIGIN, (x0 + WIND_SCALE * wh, z0 + WIND_SCALE * wz))
+                speed = f"wind {float(np.linalg.norm(wind)):.1f} m/s"
+                view["wind_text"].set_text(speed + (f"\n{math.hypot(wh, wz):.1f} m/s in this view"
+                                                    if self.spatial else ""))
 
     def render(self, k):
         """Row ``k`` as an RGBA image (height x width x 4, uint8)."""
@@ -246,11 +287,28 @@ class Scene:
         plt.close(self.fig)
 
 
-def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0):
-    """Write the animation of a run (``columns``, ``data`` as in its CSV) to
-    ``path`` (.mp4 or .gif; a path without either suffix gets the best
-    available encoder's); return ``(path, encoder description)``.  The file
-    is written whole: into a temporary file beside it, then renamed."""
+def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0, dpi=DPI):
+    """Write the animation of a run to a file.
+
+    Parameters
+    ----------
+    columns, data
+        The run, as in its CSV.
+    path : path-like
+        The file: its suffix, .mp4 or .gif, picks the encoder; a path with
+        neither gets the best available encoder's (MP4, else GIF).
+    title : str
+    fps, speed : float
+        Frames per video second; flight seconds per video second.
+    dpi : float
+        Pixels per inch of the frames (a view is 6.4 in square).
+
+    Returns
+    -------
+    (pathlib.Path, str)
+        The file written and the encoder's description.  The file is written
+        whole: into a temporary file beside it, then renamed.
+    """
     path = Path(path)
     if path.suffix.lower() not in (".mp4", ".gif"):
         suffix, how = encoder()
@@ -261,18 +319,23 @@ def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0):
     if "time" not in columns:
         raise ConfigurationError("cannot animate a run without a time column")
     rows = frame_rows(np.asarray(data)[:, columns.index("time")], fps, speed)
-    scene = Scene(columns, data, title)
+    scene = Scene(columns, data, title, dpi)
     try:
-        written_whole(path, lambda tmp: (_write_mp4 if suffix == ".mp4" else _write_gif)(scene, rows, tmp, fps))
+        # the frames take about a minute for a 100 s case: a bar on a terminal counts them
+        with progress.bar(total=len(rows), desc=f"animating {path.name}", unit="frame") as frames:
+            written_whole(path, lambda tmp: (_write_mp4 if suffix == ".mp4" else _write_gif)(
+                scene, rows, tmp, fps, frames))
     finally:
         scene.close()
     return path, how
 
 
-def _write_mp4(scene, rows, target, fps):
+def _write_mp4(scene, rows, target, fps, frames_done):
     import imageio_ffmpeg
 
-    first = scene.render(int(rows[0]))
+    # H.264 in yuv420p needs an even width and height: an odd last pixel row or column is left out
+    even = lambda image: np.ascontiguousarray(image[:image.shape[0] // 2 * 2, :image.shape[1] // 2 * 2])  # noqa: E731
+    first = even(scene.render(int(rows[0])))
     height, width = first.shape[:2]
     # imageio-ffmpeg's own pipe to the ffmpeg it ships: the frames go in as
     # the canvas's bytes (matplotlib's FFMpegWriter would redraw the whole
@@ -282,27 +345,34 @@ def _write_mp4(scene, rows, target, fps):
     frames.send(None)
     try:
         frames.send(first)
+        frames_done.update()
         for k in rows[1:]:
-            frames.send(scene.render(int(k)))
+            frames.send(even(scene.render(int(k))))
+            frames_done.update()
     finally:
         frames.close()
 
 
-def _write_gif(scene, rows, target, fps):
+def _write_gif(scene, rows, target, fps, frames_done):
     from PIL import Image
 
     # a GIF holds a palette of 256 colours per frame: the fast octree finds
     # one in a third of the time of Pillow's default median cut, and the
     # frames (flat colours, antialiased edges) need no dithering
-    images = [Image.fromarray(scene.render(int(k))[:, :, :3]).quantize(
-        colors=64, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE) for k in rows]
+    images = []
+    for k in rows:
+        images.append(Image.fromarray(scene.render(int(k))[:, :, :3]).quantize(
+            colors=64, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE))
+        frames_done.update()
     images[0].save(target, format="GIF", save_all=True, append_images=images[1:],
                    duration=round(1000.0 / fps), loop=0)
 
 
 def animate_case(stem, result, title, fps=DEFAULT_FPS, speed=1.0):
-    """run.py's ``--animate``: the run to ``<stem>.mp4`` (or ``.gif``); returns
+    """run.py's ``--animate``: the run to ``stem`` (a path ending in .mp4 or
+    .gif), or to ``<stem>.mp4`` (``.gif`` without imageio-ffmpeg); returns
     the line run.py prints."""
+    Path(stem).parent.mkdir(parents=True, exist_ok=True)  # --animate movies/case1.gif: in <out>/movies
     path, how = animate(result.columns, result.data, Path(stem), title, fps, speed)
     return f"wrote {path} ({how}; {len(frame_rows(result.data[:, 0], fps, speed))} frames at {fps:g} fps, " \
            f"{speed:g}x real time)"

@@ -25,7 +25,7 @@ import time
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from cosim import interrupt, validate
+from cosim import interrupt, progress, validate
 from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
 from cosim.exchange import FMI2, FMI3, Exchange, by_kind
 from cosim.loading import Component, LoadError
@@ -33,6 +33,10 @@ from cosim.results import Result  # noqa: F401  (part of the master's API)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+#: the progress bar of a run moves once per this many communication steps
+#: (some 40 ms of a run's wall time) and shows once a run has lasted PROGRESS_DELAY seconds
+PROGRESS_STEPS = 1000
+PROGRESS_DELAY = 3.0
 
 
 def number_of_steps(start_time, stop_time, step_size):
@@ -179,30 +183,39 @@ class Master:
         rows = data[:, 1:]
         steps = [(x.write, x.step, x.read) for x in (exchanges[name] for name in self.order)]
         where.rows = 1
-        if self.algorithm == "jacobi":  # every input from the previous communication point
-            for k in range(n_steps):
+        jacobi = self.algorithm == "jacobi"
+        # A bar on a terminal for a run that lasts (cosim/progress.py), moved
+        # once per PROGRESS_STEPS steps: the steps themselves stay as they were.
+        with progress.bar(total=n_steps, desc="simulating", unit="step", delay=PROGRESS_DELAY) as bar:
+            for first in range(0, n_steps, PROGRESS_STEPS):
+                last = min(first + PROGRESS_STEPS, n_steps)
+                if jacobi:  # every input from the previous communication point
+                    for k in range(first, last):
+                        if sigint.pending:
+                            break
+                        where.t = clock.value = start_time + k * h
+                        for write_inputs, _, _ in steps:
+                            write_inputs()
+                        for _, do_step, _ in steps:
+                            do_step()
+                        for _, _, read_outputs in steps:
+                            read_outputs()
+                        where.rows = k + 2
+                        rows[k + 1] = current[keep]
+                else:
+                    for k in range(first, last):
+                        if sigint.pending:
+                            break
+                        where.t = clock.value = start_time + k * h
+                        for write_inputs, do_step, read_outputs in steps:
+                            write_inputs()
+                            do_step()
+                            read_outputs()
+                        where.rows = k + 2
+                        rows[k + 1] = current[keep]
+                bar.update(where.rows - 1 - bar.n)
                 if sigint.pending:
                     break
-                where.t = clock.value = start_time + k * h
-                for write_inputs, _, _ in steps:
-                    write_inputs()
-                for _, do_step, _ in steps:
-                    do_step()
-                for _, _, read_outputs in steps:
-                    read_outputs()
-                where.rows = k + 2
-                rows[k + 1] = current[keep]
-        else:
-            for k in range(n_steps):
-                if sigint.pending:
-                    break
-                where.t = clock.value = start_time + k * h
-                for write_inputs, do_step, read_outputs in steps:
-                    write_inputs()
-                    do_step()
-                    read_outputs()
-                where.rows = k + 2
-                rows[k + 1] = current[keep]
         return where.rows
 
     def _enter_initialization(self, name, parameters, start_time, stop_time, where):

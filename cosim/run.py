@@ -34,7 +34,7 @@ import argparse  # noqa: E402
 
 from cosim import interrupt  # noqa: E402,F811
 from cosim.files import WriteError  # noqa: E402
-from cosim.cases import CASES  # noqa: E402
+from cosim.cases import CASES, GENERIC_METRICS  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
 from cosim.results import OutputError, format_metrics, metrics, read_csv, write_csv  # noqa: E402
@@ -115,8 +115,10 @@ def main(argv=None):
     parser.add_argument("--record", metavar="INSTANCE.VARIABLE,...",
                         help="record only these outputs, e.g. plant.x_Q,plant.phi_l (with --no-plot; "
                              "no metrics: they need every output)")
-    parser.add_argument("--animate", action="store_true",
-                        help="also write <out>/<case>.mp4 (.gif without imageio-ffmpeg): the flight, to scale")
+    parser.add_argument("--animate", nargs="?", const=True, default=None, metavar="FILE.gif|FILE.mp4",
+                        help="also write the flight, to scale, as an animation: alone, <out>/<case>.mp4 (.gif "
+                             "without imageio-ffmpeg); with a file name, that file (in --out if relative), its "
+                             "suffix choosing GIF or MP4")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="the animation's playback speed: flight seconds per video second (default: 1, real time)")
     parser.add_argument("--fps", type=float, default=25.0, help="the animation's frames per second (default: 25)")
@@ -188,14 +190,22 @@ def _main(args, reached):
             if path.exists():
                 runs[system.estimators[mode].description] = read_csv(path)
         runs.update(overlays)
-        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs)
+        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs,
+                                                                 judged_by(case, args))
         for figure in figures:
             print(f"wrote {figure}")
     if args.animate:
-        from cosim.animate import animate_case
+        from cosim.animate import animate_case, animation_path
 
-        print(animate_case(out / csv_path.stem, result, case.title, args.fps, args.speed))
+        print(animate_case(animation_path(out, csv_path.stem, args.animate), result, case.title, args.fps,
+                           args.speed))
     return 0
+
+
+def judged_by(case, args):
+    """The metrics whose bounds the figures draw: the case's for a whole
+    case run, the generic ones for a run stopped early (``--stop-time``)."""
+    return case.metrics if args.stop_time is None else GENERIC_METRICS
 
 
 def run_title(case, args):
@@ -227,7 +237,7 @@ def interrupted(args, case, system, result, csv_path, out, title, runs):
     if not args.no_plot and args.record is None and all(len(data) > 1 for _, data in runs.values()):
         import cosim.plots
 
-        for figure in getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs):
+        for figure in getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs, GENERIC_METRICS):
             print(f"wrote {figure}")
     return interrupt.EXIT_INTERRUPTED
 
@@ -265,7 +275,7 @@ def compare_estimators(args, setup, reached):
         from cosim.plots import plot_estimators
 
         figure = plot_estimators(out / f"{args.case}_estimators.png", run_title(case, args),
-                                 {label: (r.columns, r.data) for label, r in runs.items()})
+                                 {label: (r.columns, r.data) for label, r in runs.items()}, judged_by(case, args))
         print(f"wrote {figure}")
     return 0
 

@@ -117,10 +117,14 @@ class Simulation:
         runs.update((label, (run.columns, run.data)) for label, run in (also or {}).items())
         runs.update((name, (run.columns, run.data)) for name, run in self.overlays().items())
         kind = self.case.plot or self.system.plot
+        from cosim.cases import GENERIC_METRICS
+
+        judged = self.case.metrics if self._whole else GENERIC_METRICS  # the bounds the figure draws
         if kind == "plot_case3d":
-            figure = plots.case3d_figures(self.case.title, runs)[1]
+            figure = plots.case3d_figures(self.case.title, runs, judged)[1]
         else:
-            figure = {"plot_case": plots.case_figure, "plot_cable": plots.cable_figure}[kind](self.case.title, runs)
+            figure = {"plot_case": plots.case_figure, "plot_cable": plots.cable_figure}[kind](
+                self.case.title, runs, metrics=judged)
         if path is not None:
             written_whole(Path(path), lambda tmp: figure.savefig(tmp, dpi=110, format=Path(path).suffix[1:] or None))
         return figure

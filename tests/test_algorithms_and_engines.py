@@ -93,11 +93,12 @@ def test_compare_estimators_writes_both_runs_a_table_and_a_figure(fmu_dir, tmp_p
     for label, run in (("CDKF", c), ("ESO", e)):
         t, error = run["time"], run["estimator.phi_l_dot_hat"] - run["plant.phi_l_dot"]
         panels[0].append((f"swing angle, {label} in the loop", t, deg * run["plant.phi_l"]))
-        panels[1] += [(f"actual ({label} run)", t, deg * run["plant.phi_l_dot"]),
-                      (f"{label} estimate", t, deg * run["estimator.phi_l_dot_hat"])]
-        panels[2].append((f"{label}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, deg * error))
+        # rates in rad/s, the unit of the rate metric the table prints
+        panels[1] += [(f"actual ({label} run)", t, run["plant.phi_l_dot"]),
+                      (f"{label} estimate", t, run["estimator.phi_l_dot_hat"])]
+        panels[2].append((f"{label}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, error))
     assert len(fig.axes) == 3
-    for ax, expected, ylabel in zip(fig.axes, panels, ["phi_l (deg)", "swing rate (deg/s)", "rate error (deg/s)"]):
+    for ax, expected, ylabel in zip(fig.axes, panels, ["phi_l (deg)", "swing rate (rad/s)", "rate error (rad/s)"]):
         assert_lines(ax, expected)
         assert ax.get_ylabel() == ylabel
     assert [text.get_text() for text in fig.texts] == ["the title: CDKF, ESO"]

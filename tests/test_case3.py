@@ -50,9 +50,9 @@ def test_case3_figures(case3_runs):
     path, history = case3d_figures("the title", runs)
     try:
         deg = 180.0 / math.pi
-        panels = [[], [], [], []]
+        panels = [[], [], [], [], []]
         lines_3d = []
-        for label, run in runs.items():
+        for i, (label, run) in enumerate(runs.items()):
             c = by_name(*run)
             t, tag = c["time"], f" ({label})"
             panels[0] += [("phi_l (longitudinal)" + tag, t, deg * c["plant.phi_l"]),
@@ -60,15 +60,26 @@ def test_case3_figures(case3_runs):
             panels[1] += [("roll phi" + tag, t, deg * c["plant.phi"]),
                           ("pitch theta" + tag, t, deg * c["plant.theta"])]
             panels[2] += [("x_Q" + tag, t, c["plant.x_Q"]), ("y_Q" + tag, t, c["plant.y_Q"])]
-            panels[3] += [("phi_l_dot" + tag, t, deg * c["plant.phi_l_dot"]),
-                          ("CDKF estimate" + tag, t, deg * c["estimator.phi_l_dot_hat"]),
-                          ("theta_l_dot" + tag, t, deg * c["plant.theta_l_dot"]),
-                          ("CDKF estimate" + tag, t, deg * c["estimator_lat.phi_l_dot_hat"])]
+            # rates in rad/s, the unit of the rate metrics
+            panels[3] += [("phi_l_dot" + tag, t, c["plant.phi_l_dot"]),
+                          ("CDKF estimate" + tag, t, c["estimator.phi_l_dot_hat"]),
+                          ("theta_l_dot" + tag, t, c["plant.theta_l_dot"]),
+                          ("CDKF estimate" + tag, t, c["estimator_lat.phi_l_dot_hat"])]
+            for what, estimate, actual in (("phi_l_dot", "estimator.phi_l_dot_hat", "plant.phi_l_dot"),
+                                           ("theta_l_dot", "estimator_lat.phi_l_dot_hat", "plant.theta_l_dot")):
+                error = c[estimate] - c[actual]
+                panels[4].append((f"{what} error{tag}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, error))
             lines_3d += [("quad" + tag, c["plant.x_Q"], c["plant.y_Q"], c["plant.z_Q"]),
                          ("payload" + tag, c["plant.x_l"], c["plant.y_l"], c["plant.z_l"])]
-        assert len(history.axes) == 4
+            if i == 0:  # the cable every 5 s, of the first run
+                for n, mark in enumerate(np.arange(0.0, t[-1] + 1e-9, 5.0)):
+                    k = int(np.flatnonzero(np.abs(t - mark) < 1e-9)[0])
+                    lines_3d.append(("cable every 5 s" if n == 0 else "_cable",
+                                     *([c[f"plant.{a}_Q"][k], c[f"plant.{a}_l"][k]] for a in "xyz")))
+        assert len(history.axes) == 5
         for ax, expected, ylabel in zip(history.axes, panels, ["swing angles (deg)", "roll, pitch (deg)",
-                                                               "position (m)", "swing rates (deg/s)"]):
+                                                               "position (m)", "swing rates (rad/s)",
+                                                               "rate errors (rad/s)"]):
             assert_lines(ax, expected)
             assert ax.get_ylabel() == ylabel
             assert [text.get_text() for text in ax.get_legend().get_texts()] == [e[0] for e in expected]

@@ -91,15 +91,24 @@ def test_case4_figures(runs):
     zoom = cable_figure("the title", data, (0.0, 3.0))
     try:
         deg = 180.0 / math.pi
-        panels = [[], [], [], [], []]
-        for label, run in data.items():
+        panels = [[] for _ in range(8)]
+        for i, (label, run) in enumerate(data.items()):
             c = by_name(*run)
             t, tag = c["time"], f" ({label})"
             panels[0].append(("phi_l" + tag, t, deg * c["plant.phi_l"]))
             panels[1].append(("tension" + tag, t, c["plant.cable_tension"]))
             panels[2].append(("|X_Q - X_l|" + tag, t, c["plant.cable_distance"]))
             panels[3] += [("x_Q" + tag, t, c["plant.x_Q"]), ("z_Q" + tag, t, c["plant.z_Q"])]
-            panels[4].append(("theta" + tag, t, deg * c["plant.theta"]))
+            panels[4] += [("vx_Q" + tag, t, c["plant.vx_Q"]), ("vz_Q" + tag, t, c["plant.vz_Q"])]
+            panels[5] += [("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]),
+                          ("z_Q - z_d" + tag, t, c["plant.z_Q"] - c["controller.z_d"])]
+            panels[6].append(("theta" + tag, t, deg * c["plant.theta"]))
+            error = c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]
+            panels[7].append((f"rate error{tag}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, error))
+            if i == 0:  # the commands, once: both runs have the same
+                panels[3] += [("commanded x_d", t, c["controller.x_d"]), ("commanded z_d", t, c["controller.z_d"])]
+                panels[4] += [("commanded vx_d (from x_d)", t, np.gradient(c["controller.x_d"], t)),
+                              ("commanded vz_d (from z_d)", t, np.gradient(c["controller.z_d"], t))]
         c, _ = _columns(runs / "case4.csv")
         intervals = slack_intervals(c["time"], c["plant.cable_slack"])
         assert intervals and intervals[0][0] == 0.0
@@ -107,7 +116,8 @@ def test_case4_figures(runs):
         assert all(any(a < t <= b + 1e-9 for a, b in intervals) for t in flagged)
         for ax, expected, ylabel in zip(fig.axes, panels, ["swing phi_l (deg)", "cable tension (N)",
                                                            "quad-payload distance (m)", "position (m)",
-                                                           "pitch (deg)"]):
+                                                           "speed (m/s)", "tracking error (m)", "pitch (deg)",
+                                                           "rate error (rad/s)"]):
             assert_lines(ax, expected)
             assert ax.get_ylabel() == ylabel
             shaded = [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches]

@@ -116,7 +116,7 @@ def check_case_figure(runs):
     fig = case_figure("the title", runs)
     pyplot.close(fig)
     deg = 180.0 / math.pi
-    panels = [[], [], [], [], [], []]
+    panels = [[] for _ in range(8)]
     for i, (label, (columns, data)) in enumerate(runs.items()):
         c = {name: data[:, j] for j, name in enumerate(columns)}
         t, tag = c["time"], f" ({label})"
@@ -128,13 +128,19 @@ def check_case_figure(runs):
         panels[1].append(("z_Q" + tag, t, c["plant.z_Q"]))
         panels[2].append(("phi_l" + tag, t, deg * c["plant.phi_l"]))
         panels[3] += [("theta" + tag, t, deg * c["plant.theta"]), ("theta_d" + tag, t, deg * c["controller.theta_d"])]
-        panels[4] += [("actual" + tag, t, deg * c["plant.phi_l_dot"]),
-                      ("CDKF estimate" + tag, t, deg * c["estimator.phi_l_dot_hat"])]
-        panels[5].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]))
-    ylabels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)",
-               "x_Q - x_d (m)"]
-    figures = ["Fig. 2 / 7", "Fig. 3 / 8", "Fig. 4 / 9", "Fig. 5 / 10", "Fig. 6 / 11", "tracking error"]
-    assert len(fig.axes) == 6
+        # rates in rad/s, the unit of the swing-rate metric
+        panels[4] += [("CDKF estimate" + tag, t, c["estimator.phi_l_dot_hat"]), ("actual" + tag, t, c["plant.phi_l_dot"])]
+        error = c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]
+        panels[5].append((f"CDKF - actual{tag}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, error))
+        panels[6].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]))
+        panels[7].append(("vx_Q" + tag, t, c["plant.vx_Q"]))
+        if i == 0:
+            panels[7].append(("commanded vx_d (from x_d)", t, np.gradient(c["controller.x_d"], t)))
+    ylabels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (rad/s)",
+               "rate error (rad/s)", "x_Q - x_d (m)", "vx_Q (m/s)"]
+    figures = ["Fig. 2 / 7", "Fig. 3 / 8", "Fig. 4 / 9", "Fig. 5 / 10", "Fig. 6 / 11", "estimation error",
+               "tracking error", "speed"]
+    assert len(fig.axes) == 8
     for ax, expected, ylabel, paper in zip(fig.axes, panels, ylabels, figures):
         assert_lines(ax, expected)
         assert ax.get_ylabel() == ylabel and paper in ax.get_title(loc="left")

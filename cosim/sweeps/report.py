@@ -40,8 +40,54 @@ def summarize(args, p: Plan):
     return "\n".join(lines)
 
 
+def _unit_label(name, unit):
+    return f"{name} ({unit})" if unit else name
+
+
+def parameter_unit(p: Plan, target):
+    """The unit of a varied parameter ``instance.name`` as its FMU declares
+    it ('' if it declares none, or the FMU cannot be read)."""
+    from fmpy import read_model_description
+
+    instance, _, name = target.partition(".")
+    try:
+        md = read_model_description(str(p.fmus[instance]))
+    except Exception:  # a label without its unit beats no figure
+        return ""
+    for v in md.modelVariables:
+        if v.name == name:
+            return v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
+    return ""
+
+
 def plot(p: Plan):
-    """sweep.png from runs.csv: each metric's histogram, and against each varied value; its path."""
+    """Write :func:`sweep_figure` to sweep.png in the sweep's folder; return its path."""
+    import matplotlib.pyplot as plt
+
+    fig = sweep_figure(p)
+    path = p.out / "sweep.png"
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
+    finally:
+        plt.close(fig)
+    return path
+
+
+def sweep_figure(p: Plan):
+    """The sweep's figure from runs.csv: each metric's histogram, and each
+    metric against each varied value, every axis labelled with its unit, the
+    bound drawn as a dashed line.
+
+    Parameters
+    ----------
+    p : cosim.sweeps.plan.Plan
+        The sweep, its folder holding runs.csv.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,36 +96,34 @@ def plot(p: Plan):
     header, rows = read_table(p.out / "runs.csv")
     sweep, metrics = p.sweep, p.metrics
     varied = [v.target for v in sweep.varies] or sweep.seed_targets[:1]
+    units = {name: parameter_unit(p, name) for name in varied}
     columns = {name: np.array([float(r[header.index(name)]) for r in rows]) for name in [m.label for m in metrics] + varied}
-    fig, axes = plt.subplots(len(metrics), 1 + len(varied), figsize=(4 * (1 + len(varied)), 2.6 * len(metrics)),
-                             squeeze=False)
+    # constrained layout keeps the suptitle clear of the first row's axes
+    fig, axes = plt.subplots(len(metrics), 1 + len(varied), figsize=(4 * (1 + len(varied)), 2.6 * len(metrics) + 0.6),
+                             squeeze=False, layout="constrained")
     for i, metric in enumerate(metrics):
         values = columns[metric.label]
         finite = values[np.isfinite(values)]
+        label = _unit_label(metric.label, metric.unit)
         ax = axes[i, 0]
         if len(finite):
             ax.hist(finite, bins=min(50, max(5, len(finite) // 5)), color="tab:blue")
         if metric.bound is not None:
-            ax.axvline(metric.bound, color="tab:red", linestyle="--", label=f"bound {metric.bound_text}")
+            ax.axvline(metric.bound, color="tab:red", linestyle="--",
+                       label=f"bound {metric.bound_text} {metric.unit}".rstrip())
             ax.legend(fontsize=7)
-        ax.set_xlabel(f"{metric.label} ({metric.unit})" if metric.unit else metric.label, fontsize=8)
+        ax.set_xlabel(label, fontsize=8)
         ax.set_ylabel("runs", fontsize=8)
         for j, name in enumerate(varied, start=1):
             ax = axes[i, j]
             ax.plot(columns[name], values, ".", markersize=3)
             if metric.bound is not None:
-                ax.axhline(metric.bound, color="tab:red", linestyle="--")
-            ax.set_xlabel(name, fontsize=8)
-            ax.set_ylabel(metric.label, fontsize=8)
+                ax.axhline(metric.bound, color="tab:red", linestyle="--",
+                           label=f"bound {metric.bound_text} {metric.unit}".rstrip())
+            ax.set_xlabel(_unit_label(name, units[name]), fontsize=8)
+            ax.set_ylabel(label, fontsize=8)
     fig.suptitle(f"{p.case.title}: {len(rows)} runs", fontsize=10)
-    fig.tight_layout()
-    path = p.out / "sweep.png"
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90, format="png")
-    finally:
-        plt.close(fig)
-    return path
+    return fig
 
 
 def reproduce_command(args, values):
