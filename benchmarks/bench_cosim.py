@@ -74,7 +74,7 @@ if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interr
     from cosim import interrupt as _interrupt
 
     _interrupt.install(_EARLY_SIGINT)
-from cosim import interrupt  # noqa: E402
+from cosim import interrupt, progress  # noqa: E402
 from cosim.files import write_text  # noqa: E402,F401
 
 from cosim.cases import get_case  # noqa: E402
@@ -465,31 +465,54 @@ def benchmark(args):
     scratch = tempfile.TemporaryDirectory(prefix="bench_cosim_")
     tmp = Path(scratch.name)
 
-    print(f"building the trivial FMUs of (e) in {tmp} ...", flush=True)
+    # minutes of work: a bar of the stages on a terminal (cosim/progress.py), the lines printed above it
+    stages = progress.bar(total=6 + bool(args.engine_children) + 2 * (not args.skip_growth) + bool(args.profile),
+                          desc="bench: trivial FMUs", unit="stage")
+    progress.write(f"building the trivial FMUs of (e) in {tmp} ...")
     trivial, shimmed = build_trivial_fmus(tmp)
     figures["trivial_fmus_have_contract_layer"] = shimmed
+    stages.update()
 
+    stages.set_description_str("bench: the variants")
     variants, workers = make_variants(stop, trivial, tmp)
     table = time_variants(variants, stop, steps, args.repeats)
     figures["variants"] = table
     figures["per_step"] = per_step_costs(table, steps)
+    stages.update()
+    stages.set_description_str("bench: unzipping")
     figures["unzip_three_fmus_s"] = time_unzipping(tmp, args.repeats)
+    stages.update()
     if args.engine_children:
+        stages.set_description_str("bench: the engines' child processes")
         figures["engines_child_process_path"] = time_engine_children(workers, stop, args.repeats)
+        stages.update()
     for w in workers.values():
         w.close()
+    stages.set_description_str("bench: run.py processes")
     figures["run_py_process"] = time_run_py(tmp / "run_out", args.repeats)
-    print("timed the whole run.py process", flush=True)
+    progress.write("timed the whole run.py process")
+    stages.update()
+    stages.set_description_str("bench: memory")
     figures["memory_a"] = probe(stop)
-    print("measured the peak memory", flush=True)
+    progress.write("measured the peak memory")
+    stages.update()
+    stages.set_description_str("bench: instantiations")
     figures["instances"] = time_instances(args.repeats)
-    print("timed the instantiations", flush=True)
+    progress.write("timed the instantiations")
+    stages.update()
     if not args.skip_growth:
+        stages.set_description_str("bench: growth")
         figures["growth"] = time_growth(args.repeats)
+        stages.update()
+        stages.set_description_str("bench: record subsets")
         figures["record_subsets"] = time_record_subsets(stop, steps)
-        print("timed the record subsets", flush=True)
+        progress.write("timed the record subsets")
+        stages.update()
     if args.profile:
+        stages.set_description_str("bench: profiles")
         figures["profile"] = profile_all(stop, trivial)
+        stages.update()
+    stages.close()
     figures["machine"]["load_average_after"] = os.getloadavg()
     figures["targets"] = targets(figures)
     report(figures)
@@ -553,8 +576,8 @@ def time_variants(variants, stop, steps, repeats):
             run = variants[key][1]()
             assert run["rows"] == steps + 1, (key, run)
             samples[key].append(run)
-        print(f"round {round_ + 1}/{repeats}: " +
-              "  ".join(f"({k}) {samples[k][-1]['wall']:.3f} s" for k in order), flush=True)
+        progress.write(f"round {round_ + 1}/{repeats}: " +
+                       "  ".join(f"({k}) {samples[k][-1]['wall']:.3f} s" for k in order))
 
     table = {}
     for key in order:
@@ -658,7 +681,7 @@ def time_growth(repeats):
                            result_array_bytes=memory["result_array_bytes"],
                            peak_beyond_result_bytes=memory["tracemalloc_peak_bytes"] - memory["result_array_bytes"],
                            peak_rss_kib=memory["peak_rss_kib"]))
-        print(f"growth: {simulated:g} s simulated", flush=True)
+        progress.write(f"growth: {simulated:g} s simulated")
     return growth
 
 

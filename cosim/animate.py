@@ -322,7 +322,7 @@ def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0, dpi=DPI):
     scene = Scene(columns, data, title, dpi)
     try:
         # the frames take about a minute for a 100 s case: a bar on a terminal counts them
-        with progress.bar(total=len(rows), desc=f"animating {path.name}", unit="frame") as frames:
+        with progress.bar(total=len(rows), desc=f"animating {path.name}", unit="frame", delay=1.0) as frames:
             written_whole(path, lambda tmp: (_write_mp4 if suffix == ".mp4" else _write_gif)(
                 scene, rows, tmp, fps, frames))
     finally:

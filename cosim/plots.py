@@ -140,7 +140,7 @@ def _segment(ax, span, y, label, style):
     return ax.plot(span, [y, y], label=label, **style)[0]
 
 
-def draw_bounds(panels, metrics, run):
+def draw_bounds(panels, metrics, run, name=None):
     """Draw each bounded metric of ``metrics`` on its panel, and each
     trailing angle; return the labels of the bounded metrics not drawn.
 
@@ -152,6 +152,8 @@ def draw_bounds(panels, metrics, run):
     metrics : sequence of cosim.cases.Metric
     run : Columns
         The first run, whose values the legend quotes.
+    name : str, optional
+        That run's label, where the figure has others ("this run" otherwise).
     """
     from cosim.cases import Run
 
@@ -176,7 +178,7 @@ def draw_bounds(panels, metrics, run):
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # a metric of a run cut short may be NaN: it is then not quoted
                 value = float(metric.value(Run(run.names, run.data)))
-            quoted = f" (this run: {value:.3g})" if math.isfinite(value) else ""
+            quoted = f" ({name or 'this run'}: {value:.3g})" if math.isfinite(value) else ""
         except (KeyError, ValueError, IndexError):
             value, quoted = None, ""
         value = value if value is not None and math.isfinite(value) else None
@@ -385,7 +387,8 @@ def case_figure(title, runs, metrics=()):
                     _line(ax["wind"], t, c.get(f"wind.wind_{axis}"), f"wind_{axis}", color=f"C{k}", lw=0.8)
             first = {"x": c.get("plant.x_Q"), "z": c.get("plant.z_Q"), "phi_l": phi, "theta": c.get("plant.theta", DEG),
                      "rate_err": error, "x_err": c.difference(c.get("plant.x_Q"), x_d), "vx": c.get("plant.vx_Q")}
-    undrawn = draw_bounds({k: (ax[k], first.get(k)) for k in ax}, metrics, runs[0][1]) if runs else []
+    undrawn = draw_bounds({k: (ax[k], first.get(k)) for k in ax}, metrics, runs[0][1],
+                          runs[0][0] if len(runs) > 1 else None) if runs else []
     _zoom_to(ax["phi_l"], *swings, keep=_bound_values(metrics, "phi_l"))
     return _finish(fig, axes, [p[1] for p in panels], title, _notes([c for _, c in runs], undrawn))
 
@@ -433,7 +436,8 @@ def estimators_figure(title, runs, metrics=()):
             _line(axes[2], t, error, f"{label}: RMS {rms:.3f} rad/s", color=f"C{i}", lw=1.0,
                   ls="-" if i == 0 else "--")
     undrawn = draw_bounds({"rate_err": (axes[2], None)}, [m for m in metrics if metric_quantity(m.label) ==
-                                                          "rate_err"], runs[0][1]) if runs else []
+                                                          "rate_err"], runs[0][1],
+                          runs[0][0] if len(runs) > 1 else None) if runs else []
     return _finish(fig, axes, ["phi_l (deg)", "swing rate (rad/s)", "rate error (rad/s)"],
                    f"{title}: {', '.join(label for label, _ in runs)}", _notes([c for _, c in runs], undrawn))
 
@@ -588,7 +592,7 @@ def case3d_figures(title, runs, metrics=()):
             first = {"phi_l": (ax["swing"], phi_l), "theta_l": (ax["swing"], theta_l),
                      "x": (ax["position"], c.get("plant.x_Q")), "y": (ax["position"], c.get("plant.y_Q")),
                      "rate_err": (ax["rate_err"], error), "rate_err_lat": (ax["rate_err"], error_lat)}
-    undrawn = draw_bounds(first, metrics, runs_[0][1]) if runs_ else []
+    undrawn = draw_bounds(first, metrics, runs_[0][1], runs_[0][0] if len(runs_) > 1 else None) if runs_ else []
     _finish(fig, axes, ["swing angles (deg)", "roll, pitch (deg)", "position (m)", "swing rates (rad/s)",
                         "rate errors (rad/s)", "wind (m/s)"][:len(axes)], title,
             _notes([c for _, c in runs_], undrawn))
@@ -695,7 +699,8 @@ def cable_figure(title, runs, xlim=None, metrics=()):
             _line(ax["speed"], t, vz_d, "commanded vz_d" + note_z, **dict(COMMAND_STYLE, color="0.45"))
             first = {"phi_l": (ax["phi_l"], phi), "theta": (ax["theta"], theta), "x_err": (ax["error"], x_err),
                      "z_err": (ax["error"], z_err), "rate_err": (ax["rate_err"], error)}
-    undrawn = draw_bounds(first, [m for m in metrics if "slack" not in m.label], runs_[0][1]) if runs_ else []
+    undrawn = draw_bounds(first, [m for m in metrics if "slack" not in m.label], runs_[0][1],
+                          runs_[0][0] if len(runs_) > 1 else None) if runs_ else []
     if xlim is not None:
         axes[-1].set_xlim(*xlim)
         title = f"{title} (t = {xlim[0]:g} to {xlim[1]:g} s)"

@@ -379,8 +379,9 @@ class _Terminal(io.StringIO):
         return True
 
 
-def test_a_progress_bar_shows_on_a_terminal_only_and_without_tqdm_none(monkeypatch):
+def test_a_progress_bar_shows_on_a_terminal_only_after_its_delay_and_without_tqdm_none(monkeypatch):
     import sys
+    import time
 
     from cosim import progress
 
@@ -392,10 +393,17 @@ def test_a_progress_bar_shows_on_a_terminal_only_and_without_tqdm_none(monkeypat
                 bar.update()
     assert "counting:" in shown.getvalue() and "/10 [" in shown.getvalue()
     assert hidden.getvalue() == ""
+    later = _Terminal()
+    with progress.bar(total=10, desc="later", file=later, delay=0.2) as bar:
+        bar.update(4)
+        assert later.getvalue() == ""  # not yet
+        time.sleep(0.25)
+        bar.update(1)
+        assert "later:" in later.getvalue() and "5/10" in later.getvalue()  # from the count reached
     monkeypatch.setitem(sys.modules, "tqdm", None)  # as if not installed
-    with progress.bar(total=3, file=shown) as bar:
+    with progress.bar(total=3, file=_Terminal()) as bar:
         bar.update(3)
-    assert bar.n == 3 and isinstance(bar, progress._NoBar)
+    assert bar.n == 3 and bar.shown is None
 
 
 def test_the_masters_bar_counts_the_steps_and_leaves_the_csv_as_it_was(fmu_dir, monkeypatch, tmp_path):
