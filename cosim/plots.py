@@ -142,7 +142,8 @@ def _segment(ax, span, y, label, style):
 
 def draw_bounds(panels, metrics, run, name=None):
     """Draw each bounded metric of ``metrics`` on its panel, and each
-    trailing angle; return the labels of the bounded metrics not drawn.
+    trailing angle; return the bounded metrics not drawn (each with its
+    bound and value, for the figure's note).
 
     Parameters
     ----------
@@ -164,9 +165,17 @@ def draw_bounds(panels, metrics, run, name=None):
         trailing = metric.label.startswith("trailing")
         if metric.bound is None and not trailing:
             continue
+        try:
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # a metric of a run cut short may be NaN: it is then not quoted
+                value = float(metric.value(Run(run.names, run.data)))
+        except (KeyError, ValueError, IndexError):
+            value = None
+        value = value if value is not None and math.isfinite(value) else None
+        quoted = f" ({name or 'this run'}: {value:.3g})" if value is not None else ""
         if key not in panels or t is None or not len(t):
-            if metric.bound is not None:
-                undrawn.append(metric.label)
+            if metric.bound is not None:  # no panel shows it: its value and bound in the note
+                undrawn.append(f"{metric.label} {metric.bound_text}{quoted}")
             continue
         ax, values = panels[key]
         span = metric_span(metric.label, t)
@@ -174,14 +183,6 @@ def draw_bounds(panels, metrics, run, name=None):
             if metric.bound is not None:
                 undrawn.append(f"{metric.label} (the run ends at t = {float(t[-1]):g} s)")
             continue
-        try:
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # a metric of a run cut short may be NaN: it is then not quoted
-                value = float(metric.value(Run(run.names, run.data)))
-            quoted = f" ({name or 'this run'}: {value:.3g})" if math.isfinite(value) else ""
-        except (KeyError, ValueError, IndexError):
-            value, quoted = None, ""
-        value = value if value is not None and math.isfinite(value) else None
         unit = f" {metric.unit}" if metric.unit else ""
         if trailing:
             if value is not None:
@@ -242,7 +243,7 @@ def _notes(columns, undrawn=()):
     if missing:
         notes.append("not recorded, not drawn: " + ", ".join(missing))
     if undrawn:
-        notes.append("bounds not drawn: " + ", ".join(undrawn))
+        notes.append("bounds with no line of their own: " + ", ".join(undrawn))
     return notes
 
 
@@ -363,8 +364,8 @@ def case_figure(title, runs, metrics=()):
             _line(ax["x"], t, x_d, "commanded x_d", **COMMAND_STYLE)
             _line(ax["z"], t, z_d, "commanded z_d", **COMMAND_STYLE)
             # the measurement thin, light and behind: its noise must not hide the swing
-            _line(ax["phi_l"], t, c.get("plant.phi_l_meas", DEG), "measured (noisy)", color="0.86", lw=0.3,
-                  zorder=1)
+            _line(ax["phi_l"], t, c.get("plant.phi_l_meas", DEG), "measured (noisy)", color="0.7", lw=0.3,
+                  alpha=0.35, zorder=1)
         _line(ax["x"], t, c.get("plant.x_Q"), "x_Q" + tag, ls, color=main)
         _line(ax["z"], t, c.get("plant.z_Q"), "z_Q" + tag, ls, color=main)
         _line(ax["phi_l"], t, phi, "phi_l" + tag, ls, color=main, zorder=3)
