@@ -371,13 +371,16 @@ def case_figure(title, runs, metrics=()):
         _line(ax["phi_l"], t, phi, "phi_l" + tag, ls, color=main, zorder=3)
         _line(ax["theta"], t, c.get("plant.theta", DEG), "theta" + tag, ls, color=main)
         _line(ax["theta"], t, c.commanded("theta_d", DEG), "theta_d" + tag, ls, color=other, lw=0.8, alpha=0.8)
-        _line(ax["rate"], t, estimate, f"{_estimator_name(label)} estimate" + tag, ls, color=other, lw=0.8)
-        _line(ax["rate"], t, rate, "actual" + tag, ls, color=main, lw=1.2)
+        # the first run's estimate under its truth; another run's estimate (the EKF beside the
+        # CDKF) thick and on top, else the first run's noise hides it
+        overlay = dict(lw=0.8, zorder=2) if i == 0 else dict(lw=1.6, zorder=4)
+        _line(ax["rate"], t, estimate, f"{_estimator_name(label)} estimate" + tag, ls, color=other, **overlay)
+        _line(ax["rate"], t, rate, "actual" + tag, ls, color=main, lw=1.2, zorder=3)
         error = c.difference(estimate, rate)
         if "rate_err" in ax and error is not None:
             rms = math.sqrt(float(np.mean(error ** 2)))
             _line(ax["rate_err"], t, error, f"{_estimator_name(label)} - actual{tag}: RMS {rms:.3f} rad/s", ls,
-                  color=other if i == 0 else main, lw=0.7)
+                  color=other, **(dict(lw=0.7, zorder=2) if i == 0 else dict(lw=1.4, zorder=4)))
         if "x_err" in ax:
             _line(ax["x_err"], t, c.difference(c.get("plant.x_Q"), x_d), "x_Q - x_d" + tag, ls, color=main)
         _line(ax["vx"], t, c.get("plant.vx_Q"), "vx_Q" + tag, ls, color=main)

@@ -337,7 +337,13 @@ def test_the_ekf_beside_the_cdkf_is_as_visible_as_the_cdkf(runs, fmu_dir):
     fig = case_figure("both", {"CDKF in the loop": both["CDKF"], "EKF in the loop": both["EKF"]})
     rate = axes_by_ylabel(fig)["swing rate (rad/s)"]
     first, second = line(rate, "CDKF estimate (CDKF in the loop)"), line(rate, "EKF estimate (EKF in the loop)")
-    assert to_rgba(first.get_color()) != to_rgba(second.get_color()) and second.get_linewidth() >= 0.8
+    assert to_rgba(first.get_color()) != to_rgba(second.get_color()) and second.get_linewidth() >= 1.4
+    # on top of the first run's noisy estimate and of both truths
+    assert second.get_zorder() > max(first.get_zorder(), line(rate, "actual (CDKF in the loop)").get_zorder(),
+                                     line(rate, "actual (EKF in the loop)").get_zorder())
+    error = axes_by_ylabel(fig)["rate error (rad/s)"]
+    ekf_error = [ln for ln in error.lines if ln.get_label().startswith("EKF - actual (EKF in the loop)")][0]
+    assert ekf_error.get_linewidth() >= 1.4 and ekf_error.get_zorder() > error.lines[0].get_zorder()
 
 
 def test_the_sweep_figure_labels_every_axis_with_its_unit_and_draws_the_bounds(tmp_path, fmu_dir):
