@@ -198,6 +198,12 @@ def draw_bounds(panels, metrics, run, name=None):
             _segment(ax, span, centre + metric.bound, label, BOUND_STYLE)
             _segment(ax, span, centre - metric.bound, "_" + label, BOUND_STYLE)
             continue
+        fixed = re.search(r"\|x_Q - (\d+(?:\.\d+)?) m\|", metric.label)
+        if fixed and run.get("plant.x_Q") is not None:
+            # a distance to a fixed point, beside the tracking error: drawn itself over the span it is judged on
+            mask = np.ones(len(t), bool) if span is None else (t >= span[0]) & (t <= span[1])
+            ax.plot(t[mask], run.get("plant.x_Q")[mask] - float(fixed.group(1)), color="k", lw=0.8, zorder=3,
+                    label=f"x_Q - {fixed.group(1)} m")
         target = re.search(r"- (\d+(?:\.\d+)?) m/s\|", metric.label)
         centre = float(target.group(1)) if target else 0.0
         if metric.op == "<=" and (metric.label.startswith(("peak |", "|", "RMS")) or target):
@@ -580,12 +586,14 @@ def case3d_figures(title, runs, metrics=()):
         estimate = c.get("estimator.phi_l_dot_hat")
         estimate_lat = c.get("estimator.theta_l_dot_hat") if spatial_ekf else c.get("estimator_lat.phi_l_dot_hat")
         name = "EKF estimate" if spatial_ekf else "CDKF estimate"
+        # each estimate in a colour of its own, thin, above its truth: the same colour hid it
+        ea, eb = f"C{2 * i + 6}", f"C{2 * i + 4}"
         _line(ax["rate"], t, rate, "phi_l_dot" + tag, ls, color=a, lw=1.2)
-        _line(ax["rate"], t, estimate, name + tag, ls, color=a, lw=0.6, alpha=0.6)
+        _line(ax["rate"], t, estimate, f"{name} of phi_l_dot{tag}", ls, color=ea, lw=0.8, zorder=3)
         _line(ax["rate"], t, rate_lat, "theta_l_dot" + tag, ls, color=b, lw=1.2)
-        _line(ax["rate"], t, estimate_lat, name + tag, ls, color=b, lw=0.6, alpha=0.6)
+        _line(ax["rate"], t, estimate_lat, f"{name} of theta_l_dot{tag}", ls, color=eb, lw=0.8, zorder=3)
         error, error_lat = c.difference(estimate, rate), c.difference(estimate_lat, rate_lat)
-        for e, what, colour in ((error, "phi_l_dot", a), (error_lat, "theta_l_dot", b)):
+        for e, what, colour in ((error, "phi_l_dot", ea), (error_lat, "theta_l_dot", eb)):
             if e is not None:
                 rms = math.sqrt(float(np.mean(e ** 2)))
                 _line(ax["rate_err"], t, e, f"{what} error{tag}: RMS {rms:.3f} rad/s", ls, color=colour, lw=0.7)

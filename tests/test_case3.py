@@ -62,9 +62,9 @@ def test_case3_figures(case3_runs):
             panels[2] += [("x_Q" + tag, t, c["plant.x_Q"]), ("y_Q" + tag, t, c["plant.y_Q"])]
             # rates in rad/s, the unit of the rate metrics
             panels[3] += [("phi_l_dot" + tag, t, c["plant.phi_l_dot"]),
-                          ("CDKF estimate" + tag, t, c["estimator.phi_l_dot_hat"]),
+                          ("CDKF estimate of phi_l_dot" + tag, t, c["estimator.phi_l_dot_hat"]),
                           ("theta_l_dot" + tag, t, c["plant.theta_l_dot"]),
-                          ("CDKF estimate" + tag, t, c["estimator_lat.phi_l_dot_hat"])]
+                          ("CDKF estimate of theta_l_dot" + tag, t, c["estimator_lat.phi_l_dot_hat"])]
             for what, estimate, actual in (("phi_l_dot", "estimator.phi_l_dot_hat", "plant.phi_l_dot"),
                                            ("theta_l_dot", "estimator_lat.phi_l_dot_hat", "plant.theta_l_dot")):
                 error = c[estimate] - c[actual]

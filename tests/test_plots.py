@@ -140,7 +140,10 @@ def test_case2_shows_the_command_above_the_state_and_the_swing_above_the_noise(r
     t, x_d = c["time"], c["controller.x_d"]
     central = (x_d[2:] - x_d[:-2]) / (t[2:] - t[:-2])
     np.testing.assert_allclose(line(vx, "commanded vx_d (from x_d)").get_ydata()[1:-1], central, rtol=0, atol=1e-9)
-    assert_bound(fig, metric("case2", "|x_Q - 150 m| at end"), "x_Q - x_d (m)")
+    assert_bound(fig, metric("case2", "|x_Q - 150 m| at end"), "x_Q - x_d (m)", span=(90.0, 100.0))
+    # beside the tracking error, the distance to 150 m itself over the span the bound judges
+    end = c["time"] >= 90.0
+    np.testing.assert_array_equal(line(axes["x_Q - x_d (m)"], "x_Q - 150 m").get_ydata(), c["plant.x_Q"][end] - 150.0)
 
 
 def test_case5_draws_the_trailing_angle_and_the_bands_about_it_and_keeps_the_title_clear(runs):
