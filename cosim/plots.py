@@ -101,7 +101,7 @@ def _line(ax, t, y, label, *args, **style):
 # -- the bounds of a case's metrics -----------------------------------------------------------
 #: (label fragment, panel key), the first that the metric's label contains wins
 _QUANTITIES = (
-    ("x_Q - x_d", "x_err"), ("z_Q - z_d", "z_err"), ("x_Q - 150 m", "x_err"), ("theta_d", None), ("u1", None),
+    ("x_Q - x_d", "x_err"), ("z_Q - z_d", "z_err"), ("x_Q - ", "x_err"), ("theta_d", None), ("u1", None),
     ("theta_l_dot", "rate_err_lat"), ("phi_l_dot", "rate_err"), ("rate estimation error", "rate_err"),
     ("swing-rate", "rate_err"), ("mean speed", "vx"), ("|x_Q|", "x"), ("|y_Q|", "y"), ("|z_Q|", "z"),
     ("theta_l", "theta_l"), ("phi_l", "phi_l"), ("swing", "phi_l"), ("trailing angle", "phi_l"),
@@ -292,15 +292,6 @@ def _zoom_to(ax, *series, margin=0.15, keep=()):
         ax.set_ylim(lo - pad, hi + pad)
 
 
-def _bound_values(metrics, key):
-    """The +-bounds drawn on panel ``key`` (to keep them in its y range)."""
-    values = []
-    for m in metrics:
-        if m.bound is not None and metric_quantity(m.label) == key and "about trail" not in m.label:
-            values += [m.bound, -m.bound]
-    return values
-
-
 # -- the planar cases -----------------------------------------------------------------------
 def plot_case(stem, title, runs, metrics=()):
     """Write :func:`case_figure` to ``<stem>.png``; return ``[path]`` (every
@@ -399,7 +390,10 @@ def case_figure(title, runs, metrics=()):
                      "rate_err": error, "x_err": c.difference(c.get("plant.x_Q"), x_d), "vx": c.get("plant.vx_Q")}
     undrawn = draw_bounds({k: (ax[k], first.get(k)) for k in ax}, metrics, runs[0][1],
                           runs[0][0] if len(runs) > 1 else None) if runs else []
-    _zoom_to(ax["phi_l"], *swings, keep=_bound_values(metrics, "phi_l"))
+    # the swing's scale, the bounds and trailing angles drawn on it kept in view
+    drawn = [float(y) for line in ax["phi_l"].lines if line.get_label().lstrip("_").startswith(("bound", "trailing"))
+             for y in line.get_ydata()]
+    _zoom_to(ax["phi_l"], *swings, keep=drawn)
     return _finish(fig, axes, [p[1] for p in panels], title, _notes([c for _, c in runs], undrawn))
 
 
