@@ -120,8 +120,9 @@ class Scene:
     """The figure of one run and the artists :meth:`draw` moves to a row.
 
     The artists are attributes per view (``views[i]``: a dict with ``ax``,
-    ``quad``, ``thrust``, ``taut``, ``slack``, ``payload``, ``trace``), so
-    that a test reads back what a frame shows.  They are animated artists
+    ``quad``, ``thrust``, ``taut``, ``slack``, ``payload``, ``trace``, and
+    ``wind``, ``wind_text`` in a run with a wind), so that a test reads back
+    what a frame shows.  They are animated artists
     (blitting): :meth:`render` redraws the axes, ticks and legend only when
     the camera moves, about seven times faster per frame than a full draw."""
 

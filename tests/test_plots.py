@@ -75,6 +75,12 @@ def metric(case, label):
     return m
 
 
+def commanded(c, name):
+    """The commanded ``name`` as a run recorded it: the trajectory
+    component's where the system has one, else the controller's."""
+    return c[f"trajectory.{name}"] if f"trajectory.{name}" in c else c[f"controller.{name}"]
+
+
 def window(c, start, stop):
     return (c["time"] >= start) & (c["time"] <= stop)
 
@@ -117,11 +123,11 @@ def test_case2_shows_the_command_above_the_state_and_the_swing_above_the_noise(r
     axes = axes_by_ylabel(fig)
     x = axes["x_Q (m)"]
     command, state = line(x, "commanded x_d"), line(x, "x_Q")
-    np.testing.assert_array_equal(command.get_ydata(), c["controller.x_d"])
+    np.testing.assert_array_equal(command.get_ydata(), commanded(c, "x_d"))
     assert command.get_linestyle() == "--" and command.get_zorder() > state.get_zorder()
     # the tracking error, where x_d and x_Q part
     np.testing.assert_allclose(line(axes["x_Q - x_d (m)"], "x_Q - x_d").get_ydata(),
-                               c["plant.x_Q"] - c["controller.x_d"], rtol=0, atol=0)
+                               c["plant.x_Q"] - commanded(c, "x_d"), rtol=0, atol=0)
     # the noisy measurement thin and behind; the panel's scale the true swing's
     phi = axes["swing angle phi_l (deg)"]
     noisy, swing = line(phi, "measured (noisy)"), line(phi, "phi_l")
@@ -137,9 +143,13 @@ def test_case2_shows_the_command_above_the_state_and_the_swing_above_the_noise(r
     assert_bound(fig, metric("case2", "|mean speed 30-50 s - 3 m/s|"), "vx_Q (m/s)", centre=3.0, span=(30.0, 50.0))
     vx = axes["vx_Q (m/s)"]
     np.testing.assert_array_equal(line(vx, "vx_Q").get_ydata(), c["plant.vx_Q"])
-    t, x_d = c["time"], c["controller.x_d"]
-    central = (x_d[2:] - x_d[:-2]) / (t[2:] - t[:-2])
-    np.testing.assert_allclose(line(vx, "commanded vx_d (from x_d)").get_ydata()[1:-1], central, rtol=0, atol=1e-9)
+    t, x_d = c["time"], commanded(c, "x_d")
+    if "trajectory.vx_d" in c:  # the trajectory component's own commanded speed
+        np.testing.assert_array_equal(line(vx, "commanded vx_d").get_ydata(), c["trajectory.vx_d"])
+    else:  # a controller that records none: the command's derivative, central differences inside
+        central = (x_d[2:] - x_d[:-2]) / (t[2:] - t[:-2])
+        np.testing.assert_allclose(line(vx, "commanded vx_d (from x_d)").get_ydata()[1:-1], central, rtol=0,
+                                   atol=1e-9)
     assert_bound(fig, metric("case2", "|x_Q - 150 m| at end"), "x_Q - x_d (m)", span=(90.0, 100.0))
     # beside the tracking error, the distance to 150 m itself over the span the bound judges
     end = c["time"] >= 90.0
@@ -179,12 +189,12 @@ def test_case6_shows_the_commanded_position_and_speed_and_the_tracking_bounds(ru
     c = by_name(columns, data)
     fig = cable_figure("case 6", {"cable": runs["case6"]}, metrics=get_case("case6").metrics)
     axes = axes_by_ylabel(fig)
-    np.testing.assert_array_equal(line(axes["position (m)"], "commanded x_d").get_ydata(), c["controller.x_d"])
-    np.testing.assert_array_equal(line(axes["position (m)"], "commanded z_d").get_ydata(), c["controller.z_d"])
+    np.testing.assert_array_equal(line(axes["position (m)"], "commanded x_d").get_ydata(), commanded(c, "x_d"))
+    np.testing.assert_array_equal(line(axes["position (m)"], "commanded z_d").get_ydata(), commanded(c, "z_d"))
     np.testing.assert_array_equal(line(axes["speed (m/s)"], "vx_Q (cable)").get_ydata(), c["plant.vx_Q"])
-    assert line(axes["speed (m/s)"], "commanded vx_d (from x_d)")
+    assert line(axes["speed (m/s)"], "commanded vx_d" if "trajectory.vx_d" in c else "commanded vx_d (from x_d)")
     np.testing.assert_allclose(line(axes["tracking error (m)"], "x_Q - x_d (cable)").get_ydata(),
-                               c["plant.x_Q"] - c["controller.x_d"], rtol=0, atol=0)
+                               c["plant.x_Q"] - commanded(c, "x_d"), rtol=0, atol=0)
     last10 = (20.0, 30.0)
     assert_bound(fig, metric("case6", "peak |x_Q - x_d|, last 10 s"), "tracking error (m)", span=last10)
     assert_bound(fig, metric("case6", "peak |z_Q - z_d|, last 10 s"), "tracking error (m)", span=last10)
@@ -291,7 +301,7 @@ def test_figures_and_the_animation_of_a_run_without_the_controllers_and_estimato
     from cosim.animate import animate
 
     for case, figure in (("case1", plots.case_figure), ("case6", plots.cable_figure), ("case5", plots.case_figure)):
-        bare = without(runs[case], "controller.", "estimator.")
+        bare = without(runs[case], "controller.", "trajectory.", "estimator.")
         assert "controller.x_d" not in bare[0] and "plant.x_Q" in bare[0]
         fig = figure("bare", {"A": bare}, metrics=get_case(case).metrics)
         note = fig.get_supxlabel()
@@ -301,19 +311,19 @@ def test_figures_and_the_animation_of_a_run_without_the_controllers_and_estimato
         assert line(axes_by_ylabel(fig)["x_Q (m)" if case != "case6" else "position (m)"],
                     "x_Q" if case != "case6" else "x_Q (A)")
     for case in ("case3", "case7"):
-        bare = without(runs[case], "controller.", "estimator")
+        bare = without(runs[case], "controller.", "trajectory.", "estimator")
         path, history = plots.case3d_figures("bare", {"A": bare}, get_case(case).metrics)
         assert "estimator.phi_l_dot_hat" in history.get_supxlabel()
     fig = plots.estimators_figure("bare", {"CDKF": without(runs["case1"], "estimator.")})
     assert "estimator.phi_l_dot_hat" in fig.get_supxlabel()
     # the trajectory component's command, read first
-    columns, data = without(runs["case1"], "controller.")
+    columns, data = without(runs["case1"], "controller.", "trajectory.")
     renamed = columns + ["trajectory.x_d"]
     x_d = np.linspace(0.0, 1.0, len(data))
     fig = plots.case_figure("trajectory", {"A": (renamed, np.column_stack([data, x_d]))})
     np.testing.assert_array_equal(line(axes_by_ylabel(fig)["x_Q (m)"], "commanded x_d").get_ydata(), x_d)
     # the animation, short
-    columns, data = without(runs["case5"], "controller.", "estimator.", "plant.cable_slack")
+    columns, data = without(runs["case5"], "controller.", "trajectory.", "estimator.", "plant.cable_slack")
     path, _ = animate(columns, data[:101], tmp_path / "bare.gif", fps=10)
     assert path.stat().st_size > 1000
 
