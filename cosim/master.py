@@ -34,7 +34,7 @@ from cosim.results import Result  # noqa: F401  (part of the master's API)
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 #: the progress bar of a run moves once per this many communication steps
-#: (some 40 ms of a run's wall time) and shows once a run has lasted
+#: (under a tenth of a second of a run's wall time) and shows once a run has lasted
 #: PROGRESS_DELAY seconds (a shorter run never imports tqdm: cosim/progress.py)
 PROGRESS_STEPS = 1000
 PROGRESS_DELAY = 3.0
