@@ -496,15 +496,19 @@ def path_figure(title, runs):
         if i == 0 and c.t is not None and all(p is not None for p in quad + load):
             marks = np.searchsorted(c.t, np.arange(float(c.t[0]), float(c.t[-1]) + 1e-9, PATH_MARKS) - 1e-9)
             reach = float(np.nanmax(np.linalg.norm(np.array(quad) - np.array(load), axis=0)))
-            stamped = []
+            stamped = []  # [(where, [times])]: the times that fall on one spot share one label
             for n, k in enumerate(marks):
                 ax.plot(*([quad[a][k], load[a][k]] for a in range(3)), color="0.3", lw=1.0,
                         label=f"cable every {PATH_MARKS:g} s" if n == 0 else "_cable")
-                # the time at the payload's end of the cable, unless another time stands there already
+                # the time at the payload's end of the cable
                 at = np.array([load[a][k] for a in range(3)])
-                if all(np.linalg.norm(at - p) > 0.15 * reach for p in stamped):
-                    ax.text(*at, f" {c.t[k]:g} s", fontsize=7)
-                    stamped.append(at)
+                near = [times for p, times in stamped if np.linalg.norm(at - p) <= 0.15 * reach]
+                if near:
+                    near[0].append(float(c.t[k]))
+                else:
+                    stamped.append((at, [float(c.t[k])]))
+            for at, times in stamped:
+                ax.text(*at, " " + ", ".join(f"{x:g}" for x in times) + " s", fontsize=7)
     if points:
         # equal axes: a cube about the flight, every length to scale
         allp = np.concatenate(points, axis=1)

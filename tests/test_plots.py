@@ -259,8 +259,11 @@ def test_case7_path_is_to_scale_with_the_wind_the_times_and_the_cable(runs):
         xs, ys, zs = line_.get_data_3d()
         assert (xs[0], ys[0], zs[0]) == (c["plant.x_Q"][k], c["plant.y_Q"][k], c["plant.z_Q"][k])
         assert (xs[1], ys[1], zs[1]) == (c["plant.x_l"][k], c["plant.y_l"][k], c["plant.z_l"][k])
+    # every mark's time written once, those that fall on one spot in one label
     texts = [t.get_text().strip() for t in ax.texts]
-    assert "0 s" in texts and all(t.endswith(" s") for t in texts)
+    assert all(t.endswith(" s") for t in texts)
+    written = sorted(float(x) for t in texts for x in t[:-2].split(", "))
+    assert written == list(times)
     mean = np.array([np.mean(c[f"wind.wind_{a}"]) for a in "xyz"])
     (arrow,) = [q for q in ax.collections if q.get_label().startswith("mean wind")]
     assert arrow.get_label() == f"mean wind {np.linalg.norm(mean):.1f} m/s"
