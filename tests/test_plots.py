@@ -472,3 +472,17 @@ def test_animate_takes_the_format_from_the_files_suffix(fmu_dir, tmp_path):
                            "--out", str(tmp_path / "x")], capture_output=True, text=True)
     assert done.returncode == 2 and "--animate flight.avi: the file's name must end in .gif or .mp4" in done.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_run_py_draws_the_bounds_of_what_the_run_is_judged_by(fmu_dir, tmp_path, monkeypatch):
+    """A whole case's figure gets the case's metrics, a run stopped early
+    (--stop-time) the generic ones: the bounds drawn are those printed."""
+    import cosim.plots
+    from cosim.cases import GENERIC_METRICS
+    from cosim.run import main
+
+    seen = []
+    monkeypatch.setattr(cosim.plots, "plot_case", lambda stem, title, runs, metrics: seen.append(metrics) or [])
+    for extra, expected in (([], get_case("case1").metrics), (["--stop-time", "2"], GENERIC_METRICS)):
+        assert main(["case1", "--fmus", str(fmu_dir), "--out", str(tmp_path / str(len(seen))), *extra]) == 0
+        assert seen[-1] == expected
