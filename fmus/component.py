@@ -41,6 +41,9 @@ STEP_SIZE = 0.01
 class Component:
     PORTS = ()
     description = ""
+    #: The FMU state (fmus/fmu_state.py): every value that stepping changes
+    #: and that construction from the parameters and ``start`` do not make.
+    STATE = ()
 
     # -- what a component implements ---------------------------------------------
     def start(self, t, inputs):

@@ -6,6 +6,7 @@ from ..component import Component
 from ..ports import Port, parameter_ports
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
+from ..fmu_state import Bool, Float, Floats, Maybe
 
 _INPUT_UNITS = ("m", "m", "m/s", "m/s", "rad", "rad/s", "rad", "rad/s")
 _INPUT_MEANING = ("quad position along x", "quad altitude", "quad velocity along x",
@@ -32,6 +33,20 @@ class PayloadController(Component):
     PORTS = PORTS
     #: the control law (a prototype of another law with its interface can take its place)
     MODEL = model.PayloadController
+    #: The FMU state (fmus/fmu_state.py): the reference set at the start, the
+    #: pitch command filter, the estimates of mass, disturbance and trail,
+    #: and what the last control computed.
+    STATE = (Floats("controller.reference.start", 2), Floats("controller.reference.delta", 2),
+             Float("controller.reference.t0", time=True), Maybe(Float("controller.t", time=True)),
+             Float("controller.theta_c"), Float("controller.theta_c_dot"),
+             *(Float(f"controller.{n}") for n in ("theta_d", "_u1", "_cos_theta", "_sin_theta", "_swing_z", "_M")),
+             Bool("controller._saturated"), Floats("controller._swing", 2), Floats("controller.reference_now", 6),
+             Float("controller.mass.M_hat"), Maybe(Float("controller.mass._vz")),
+             Maybe(Float("controller.mass._dt")), Maybe(Float("controller.mass._gain")),
+             Floats("controller.disturbance.d_hat", 2, list), Maybe(Floats("controller.disturbance._v", 2)),
+             Maybe(Float("controller.disturbance._dt")), Maybe(Float("controller.disturbance._gain")),
+             Floats("controller.trail.value", 2, list), Maybe(Float("controller.trail._dt")),
+             Maybe(Float("controller.trail._gain")))
 
     def __init__(self, **parameters):
         self.controller = self.MODEL(**parameters)

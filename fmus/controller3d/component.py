@@ -4,6 +4,7 @@ from ..component import Component
 from ..ports import Port, parameter_ports
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
+from ..fmu_state import Bool, Float, Floats, Maybe
 
 _INPUTS = dict(
     x_Q=("m", "quad position along x"),
@@ -45,6 +46,21 @@ class PayloadController3D(Component):
     PORTS = PORTS
     #: the control law (a prototype of another law with its interface can take its place)
     MODEL = model.PayloadController3D
+    #: The FMU state (fmus/fmu_state.py): the reference set at the start, the
+    #: attitude command filters, the estimates of mass, disturbance and
+    #: trail, and what the last control computed.
+    STATE = (Floats("controller.reference.start", 3), Floats("controller.reference.delta", 3),
+             Float("controller.reference.t0", time=True), Maybe(Float("controller.t", time=True)),
+             Floats("controller.eta_c", 3, list), Floats("controller.eta_c_dot", 3, list),
+             Floats("controller.eta_d", 3, list), *(Floats(f"controller.{n}", 3) for n in ("u", "F", "eta_ddot_des",
+                                                                                          "_swing", "_b3")),
+             *(Float(f"controller.{n}") for n in ("_u1", "_b3z", "_swing_z", "_M")), Bool("controller._saturated"),
+             Float("controller.mass.M_hat"), Maybe(Float("controller.mass._vz")),
+             Maybe(Float("controller.mass._dt")), Maybe(Float("controller.mass._gain")),
+             Floats("controller.disturbance.d_hat", 3, list), Maybe(Floats("controller.disturbance._v", 3)),
+             Maybe(Float("controller.disturbance._dt")), Maybe(Float("controller.disturbance._gain")),
+             Floats("controller.trail.value", 4, list), Maybe(Float("controller.trail._dt")),
+             Maybe(Float("controller.trail._gain")))
 
     def __init__(self, **parameters):
         self.controller = self.MODEL(**parameters)

@@ -4,6 +4,7 @@ from ..cable import MASS_PARAMETERS, hover_thrust
 from ..component import FilterComponent
 from ..ports import Port, parameter_ports
 from . import model
+from ..fmu_state import Float, Floats, Maybe
 
 #: the thrust held before the first command: the plant's hover at its default masses
 _HOVER_THRUST = hover_thrust(*(p.default for p in MASS_PARAMETERS if p.name in ("m_Q", "m_l", "g")))
@@ -20,5 +21,10 @@ class CableAngleEKF(FilterComponent):
     description = "Extended Kalman filter of the payload swing, driven by the thrust and the pitch"
     PORTS = PORTS
     MODEL = model.CableAngleEKF
+    #: The FMU state (fmus/fmu_state.py): the estimate (swing and stiffness),
+    #: its covariance, the held inputs and the noise cached for the last step size.
+    STATE = (*(Float(f"filter.{n}") for n in ("m0", "m1", "kappa", "k", "P00", "P01", "P11", "P02", "P12", "P22",
+                                               "innovation", "S", "theta", "u1")),
+             Maybe(Float("filter._dt")), Maybe(Floats("filter._Q", 3)))
     FILTER_INPUTS = ("phi_l_meas", "theta", "u1")
     output_values = staticmethod(swing_kalman.output_values)

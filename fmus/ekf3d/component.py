@@ -5,6 +5,7 @@ from ..cable import MASS_PARAMETERS, hover_thrust
 from ..component import FilterComponent
 from ..ports import Port, parameter_ports
 from . import model
+from ..fmu_state import Float, Floats, Maybe
 
 #: the thrust held before the first command: the plant's hover at its default masses
 _HOVER_THRUST = hover_thrust(*(p.default for p in MASS_PARAMETERS if p.name in ("m_Q", "m_l", "g")))
@@ -27,6 +28,10 @@ class CableAngleEKF3D(FilterComponent):
     description = "Extended Kalman filter of both payload swing angles, driven by the thrust and the attitude"
     PORTS = PORTS
     MODEL = model.CableAngleEKF3D
+    #: The FMU state (fmus/fmu_state.py): the estimate, its covariance, the
+    #: held inputs and the noise cached for the last step size.
+    STATE = (Floats("filter.x", 4, list), Floats("filter.P", (4, 4), list), Floats("filter.attitude", 3),
+             Float("filter.u1"), Float("filter.k"), Maybe(Float("filter._dt")), Maybe(Floats("filter._Q", (4, 4), list)))
     FILTER_INPUTS = model.INPUT_NAMES
 
     @staticmethod

@@ -2,6 +2,7 @@
 from ..component import FilterComponent
 from ..ports import Port, parameter_ports
 from . import model
+from ..fmu_state import Float, Floats, Maybe
 
 PORTS = parameter_ports(model.PARAMETERS) + (
     Port("phi_l_meas", "input", 0.0, "rad", "measured swing angle"),
@@ -16,6 +17,10 @@ class CableAngleESO(FilterComponent):
     description = "Extended state observer of the payload swing angle, rate and disturbance"
     PORTS = PORTS
     MODEL = model.CableAngleESO
+    #: The FMU state (fmus/fmu_state.py): the observer's state and the
+    #: matrices cached for the last step size.
+    STATE = (Floats("filter.x", 3, list), Maybe(Float("filter._dt")), Maybe(Floats("filter._Phi", (3, 3))),
+             Maybe(Floats("filter._L", 3)))
     FILTER_INPUTS = ("phi_l_meas",)
 
     @staticmethod

@@ -8,6 +8,8 @@ from ..checks import ModelInputError
 from ..ports import Port, parameter_ports
 from ..sensors import NOISE_SEED, CableAngleSensor, noise_parameter
 from .model import DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, PlanarPlant, check_state
+from ..fmu_state import Bool, Buffer, Flags, Float, Generator, Int
+from ..sensors import DRAWS_PER_CALL
 
 _STATE_UNITS = ("m", "m", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s")
 _STATE_MEANING = ("quad position along x", "quad altitude (z up)", "cable swing angle (geometric when slack)",
@@ -46,6 +48,11 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
 class QuadPayloadPlant(CablePlant):
     description = "Planar quadcopter with a cable-suspended payload (Euler-Lagrange model, taut/slack cable)"
     PORTS = PORTS
+    #: The FMU state (fmus/fmu_state.py): the cable's motion and mode, the
+    #: sensor's generator and the draws it holds, the tension outputs' memory.
+    STATE = (Buffer("motion.y", 10, tuple), Int("motion.mode", 0, 1), Bool("motion.armed"), Float("phi_ref"),
+             Float("cable_energy_lost"), Float("_tension_near"), Float("tension_min"),
+             Generator("sensor._normal"), Buffer("sensor._draws", DRAWS_PER_CALL), Flags("_episodes", ("slack",)))
 
     def __init__(self, **p):
         self.model = PlanarPlant(**{q.name: p[q.name] for q in PARAMETERS + CABLE_PARAMETERS if q.name in p})

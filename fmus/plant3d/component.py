@@ -12,6 +12,8 @@ from ..checks import ModelInputError, Parameter, check_parameters
 from ..ports import Port, parameter_ports
 from ..sensors import NOISE_SEED, CableAngleSensor, noise_parameter
 from .model import DEFAULTS, PARAMETERS, SUBSTEPS, SpatialPlant, check_state
+from ..fmu_state import Bool, Buffer, Flags, Float, Generator, Int
+from ..sensors import DRAWS_PER_CALL
 
 #: (state name, FMU name, unit, meaning); velocities under the planar plant's names
 STATES = (
@@ -89,6 +91,13 @@ PORTS = parameter_ports(PARAMETERS) + tuple(
 class QuadPayloadPlant3D(CablePlant):
     description = "Spatial (8-DOF) quadcopter with a cable-suspended payload (Euler-Lagrange model)"
     PORTS = PORTS
+    #: The FMU state (fmus/fmu_state.py): the cable's motion and mode, both
+    #: sensors' generators and the draws they hold, the tension outputs' memory.
+    STATE = (Buffer("motion.y", 18, tuple), Int("motion.mode", 0, 1), Bool("motion.armed"), Float("phi_ref"),
+             Float("cable_energy_lost"), Float("_tension_near"), Float("tension_min"),
+             Generator("phi_sensor._normal"), Buffer("phi_sensor._draws", DRAWS_PER_CALL),
+             Generator("theta_sensor._normal"), Buffer("theta_sensor._draws", DRAWS_PER_CALL),
+             Flags("_episodes", ("slack", "rotors")))
     POSITION = ("x_Q", "y_Q", "z_Q")
 
     def __init__(self, **p):

@@ -2,6 +2,7 @@
 from ..component import STEP_SIZE, Component
 from ..ports import Port, parameter_ports
 from . import model
+from ..fmu_state import Float, Floats, Generator
 
 PORTS = parameter_ports(model.PARAMETERS) + (
     Port("wind_x", "output", 0.0, "m/s", "wind velocity along x", depends_on=()),
@@ -13,6 +14,14 @@ PORTS = parameter_ports(model.PARAMETERS) + (
 class WindField(Component):
     description = "Wind: mean wind plus Dryden turbulence (MIL-F-8785C), exactly discretized, seeded"
     PORTS = PORTS
+    #: The FMU state (fmus/fmu_state.py): the generator, the three Dryden
+    #: filters' states and their matrices for the last step size.
+    STATE = (Generator("field._normal"), Float("field.dt"),
+             *(Float(f"field.filters.0.{n}") for n in ("x", "dt", "_phi", "_q")),
+             Floats("field.filters.0.Phi", (1, 1)), Floats("field.filters.0.Q_d", (1, 1)),
+             *(f for i in (1, 2) for f in (
+                 *(Float(f"field.filters.{i}.{n}") for n in ("x1", "x2", "dt")), Floats(f"field.filters.{i}.Phi", (2, 2)),
+                 Floats(f"field.filters.{i}.Q_d", (2, 2)), Floats(f"field.filters.{i}._chol", 3))))
 
     def __init__(self, **parameters):
         self.field = model.WindField(dt=STEP_SIZE, **parameters)
