@@ -32,6 +32,7 @@ import zipfile
 from pathlib import Path
 from typing import NamedTuple
 
+from cosim import container
 from fmus import build_python, registry
 from fmus.fmi_slave import STEP_SIZE
 
@@ -129,7 +130,7 @@ def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWA
 
 #: The contract layer's sources (fmus/native/contract.c: why and what).
 #: (Both layers include contract_common.h, what they share.)
-CONTRACT_SOURCES = ("contract.c", "python_loader.c")
+CONTRACT_SOURCES = ("contract.c", "python_loader.c", "python_init.c")
 _TYPES = {"Real": "T_REAL", "Integer": "T_INTEGER", "Boolean": "T_BOOLEAN", "String": "T_STRING"}
 _CAUSALITIES = {"parameter": "C_PARAMETER", "calculatedParameter": "C_CALCULATED_PARAMETER", "input": "C_INPUT",
                 "output": "C_OUTPUT", "local": "C_LOCAL", "independent": "C_INDEPENDENT"}
@@ -155,12 +156,12 @@ class Contract(NamedTuple):
 
 #: The closed loop's container (cosim/container.py) is C, returns its own
 #: statuses and cannot save its state.  It steps its FMUs at 0.01 s, any
-#: number of those steps per call, and holds its outputs between them like a
+#: number of those steps per call up to cosim.container.MAX_STEP, and holds its outputs between them like a
 #: sampled system: a call shorter than 0.01 s, or ending between two of its
 #: steps, returns the outputs of its last step (fmuCheck steps at 1/500 of the
 #: stop time, 0.002 s by default, and must be able to run it).
 CONTAINER_CONTRACT = Contract(inner_suffix="_container.so", runs_python=False, errors_from_log=False,
-                              can_save_state=False, max_step=math.inf)
+                              can_save_state=False, max_step=container.MAX_STEP)
 
 
 def _c_string(text):
@@ -226,6 +227,17 @@ def have_compiler():
     return sys.platform.startswith("linux") and shutil.which("gcc") is not None
 
 
+def python_headers():
+    """The compiler's options for Python.h (python_init.c reads PyConfig's
+    layout from it), or the define that leaves Python's start to pythonfmu."""
+    import sysconfig
+
+    include = sysconfig.get_paths().get("include")
+    if include and (Path(include) / "Python.h").exists():
+        return ["-I", include]
+    return ["-DQUADPAYLOAD_NO_PYTHON_H"]
+
+
 def compile_contract(table, target, sources=CONTRACT_SOURCES, headers=None, what="the contract layer"):
     """Compile the contract layer with one FMU's ``table`` (see contract_table) into ``target``;
     ``headers``: the folder of the FMI headers (default: fmpy's FMI 2.0 ones)."""
@@ -236,7 +248,7 @@ def compile_contract(table, target, sources=CONTRACT_SOURCES, headers=None, what
     with tempfile.TemporaryDirectory(prefix="contract_") as tmp:
         (Path(tmp) / "contract_table.h").write_text(table)
         command = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=default",
-                   "-I", str(headers), "-I", tmp,
+                   "-I", str(headers), "-I", tmp, *python_headers(),
                    *(str(FMUS / "native" / name) for name in sources), "-o", str(target), "-ldl", "-lm"]
         try:
             subprocess.run(command, check=True, capture_output=True, text=True)

@@ -96,7 +96,7 @@ def _drop_foreign_binaries(fmu):
 
 
 #: The FMI 3.0 contract layer's sources (fmus/native/contract3.c: why and what).
-CONTRACT3_SOURCES = ("contract3.c", "python_loader.c")
+CONTRACT3_SOURCES = ("contract3.c", "python_loader.c", "python_init.c")
 CONTRACT3_INNER_SUFFIX = "_pythonfmu3.so"
 _TYPES3 = {t: f"T_{t.upper()}" for t in ("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
                                          "Int64", "UInt64", "Boolean", "String", "Binary", "Clock", "Enumeration")}

@@ -171,7 +171,11 @@ class Component:
 
         def log_message(_env, status, category, message):
             _dispatch_log(key, name, status, category, message)
-        self.slave.instantiate(loggingOn=True, logMessage=log_message)
+        try:
+            self.slave.instantiate(loggingOn=True, logMessage=log_message)
+        except Exception:  # fmpy: "Failed to instantiate FMU"; the FMU's log says why
+            self.slave = None
+            raise LoadError(f"fmi3InstantiateCoSimulation of {self.path} returned NULL") from None
 
     def enter_initialization(self, start_time, stop_time):
         if self.fmi3:

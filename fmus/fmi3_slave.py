@@ -28,15 +28,7 @@ from pythonfmu3.fmi3slave import Fmi3StepResult
 
 from .checks import ModelInputError
 from .component import STEP_SIZE, check_input_values
-from .fmu_state import state_from_bytes, state_to_bytes
 from .slave_common import SlaveCommon, bound_text, drop_duplicate_path_entry
-
-#: What of a slave an FMU state must not carry: pythonfmu3's C++ holds
-#: ``log_queue`` (the list it drains after each call), and the variables'
-#: getters and setters close over the instance.
-_NOT_STATE = frozenset({"vars", "log_queue"})
-#: What of pythonfmu3 a slave's state holds (its default experiment, enums).
-_LIBRARY_MODULES = ("pythonfmu3.default_experiment", "pythonfmu3.enums")
 
 #: port type -> (FMI 3.0 type, pythonfmu3 class)
 TYPES = {"Real": ("Float64", Float64), "Integer": ("Int32", Int32), "Boolean": ("Boolean", Boolean)}
@@ -70,7 +62,7 @@ class ComponentSlave3(SlaveCommon, Fmi3Slave):
     license = "MIT"
     _PREFIX, _STATE_WORD = "fmi3", "FMUState"
     _OK, _WARNING, _ERROR = Fmi3Status.ok, Fmi3Status.warning, Fmi3Status.error
-    _NOT_STATE = _NOT_STATE
+    _TIME = "time"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -177,14 +169,6 @@ class ComponentSlave3(SlaveCommon, Fmi3Slave):
 
     def set_string(self, vrs, values):
         self._no_such_type("String", vrs)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return state_to_bytes(state)  # empty if it fails: the contract layer says so
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return state_from_bytes(data, _LIBRARY_MODULES)
 
     # -- modelDescription -----------------------------------------------------------
     def to_xml(self, model_options=dict()):

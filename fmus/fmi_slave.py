@@ -5,7 +5,8 @@ It registers the component's ports as FMI variables, builds the component
 from the parameters at the end of initialization and calls its ``start`` and
 ``step`` with the inputs by name, writes the parts of the modelDescription
 that pythonfmu leaves out (units, ``min``, ``InitialUnknowns``, the FMU state
-capabilities), saves and restores the whole component as the FMU state, and
+capabilities), saves and restores the component's declared state as the FMU state
+(fmus/fmu_state.py, through :class:`fmus.slave_common.SlaveCommon`), and
 turns a :class:`~fmus.checks.ModelInputError` into a logged FMI error.
 
 How errors reach the importer: pythonfmu maps a Python exception to
@@ -32,22 +33,9 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from .checks import ModelInputError
 from . import exchange
 from .component import STEP_SIZE, check_input_values
-from .fmu_state import state_from_bytes, state_to_bytes
 from .ports import Port
 from .slave_common import SlaveCommon, bound_text, drop_duplicate_path_entry
 
-
-#: Attributes of a pythonfmu slave that an FMU state must not carry:
-#: pythonfmu's C++ holds ``log_queue`` (the list it drains after each call)
-#: and the variables' getters and setters close over the instance, so both
-#: stay the instance's own; everything else the slave and its model own is
-#: the FMU state.
-#: ``_exchange`` is the contract layer's C memory of this instance (its
-#: values are copied into the attributes before a state is saved).
-_NOT_STATE = frozenset({"vars", "log_queue", "_exchange"})
-
-#: What of pythonfmu a slave's state holds (its default experiment, enums).
-_LIBRARY_MODULES = ("pythonfmu.default_experiment", "pythonfmu.enums")
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
@@ -113,7 +101,7 @@ class ComponentSlave(SlaveCommon, Fmi2Slave):
     license = "MIT"
     _PREFIX, _STATE_WORD = "fmi2", "FMUstate"
     _OK, _WARNING, _ERROR = Fmi2Status.ok, Fmi2Status.warning, Fmi2Status.error
-    _NOT_STATE = _NOT_STATE
+    _TIME = "start_time"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -220,16 +208,6 @@ class ComponentSlave(SlaveCommon, Fmi2Slave):
 
     def set_string(self, vrs, values):
         self._guarded("fmi2SetString", lambda: super(ComponentSlave, self).set_string(vrs, values), None)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        # a static method cannot log: the contract layer sees empty bytes and says so
-        return state_to_bytes(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        # None: _set_fmu_state then reports "not an FMU state of this FMU"
-        return state_from_bytes(data, _LIBRARY_MODULES)
 
     # -- modelDescription ---------------------------------------------------------
     def to_xml(self, model_options=dict()):

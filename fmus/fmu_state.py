@@ -32,6 +32,8 @@ MAGIC = b"QPSTATE\x00"
 #: The layout of the header and of every field below; a change of either is a new version.
 FORMAT_VERSION = 1
 _HEADER = struct.Struct("<8sI64s32sQ")
+#: The bytes of a state's header.
+HEADER_SIZE = _HEADER.size
 _IDENTITY_WIDTH = 64
 
 

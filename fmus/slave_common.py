@@ -7,7 +7,8 @@ Plain Python, no FMI library: each FMU carries it beside its adapter.  An
 adapter mixes :class:`SlaveCommon` in before its library's slave class and
 says, in class attributes, how its FMI version spells things:
 ``_PREFIX`` ("fmi2"), ``_STATE_WORD`` ("FMUstate"), the statuses its
-``log`` takes (``_OK``, ``_WARNING``, ``_ERROR``) and ``_NOT_STATE``.
+``log`` takes (``_OK``, ``_WARNING``, ``_ERROR``) and ``_TIME``, the
+attribute that holds the time the model started at.
 
 No exception may leave an FMI call (the top of ``fmi_slave.py`` and
 ``fmi3_slave.py``: both libraries then release the Python instance twice):
@@ -15,7 +16,6 @@ what fails here is logged as an error, and the contract layer
 (fmus/native/contract.c, contract3.c), which always sees the slave's log,
 makes the call return the error status.
 """
-import copy
 import ctypes
 import math
 import sys
@@ -24,6 +24,7 @@ from xml.etree.ElementTree import Element, SubElement
 
 from .checks import ModelInputError
 from .component import WARNING, check_parameter_values
+from .fmu_state import Bool, Float, Int32, Layout, StateError, Text, capture, rebuild
 from .ports import UNITS
 
 
@@ -33,7 +34,7 @@ class SlaveCommon:
     _PREFIX = None       # "fmi2" or "fmi3": how the messages name the FMI functions
     _STATE_WORD = None   # "FMUstate" or "FMUState": as the functions spell it
     _OK = _WARNING = _ERROR = None  # the library's statuses, for self.log
-    _NOT_STATE = frozenset()  # attributes an FMU state must not carry
+    _TIME = None  # "start_time" or "time": where the slave keeps the time its model starts at
     #: The contract layer's exchange (fmus/exchange.py): only the FMI 2.0
     #: slave has one (set in its instance); None: the values are attributes.
     _exchange = None
@@ -135,27 +136,86 @@ class SlaveCommon:
         except Exception as error:
             self.log(f"internal error in {self._PREFIX}Set{kind}: {error!r}", self._ERROR)
 
+    # -- FMU state (fmus/fmu_state.py) ----------------------------------------------------
+    # A state is bytes: the slave's port values, its time and error, then,
+    # once initialization has ended, its component's declared STATE.  The
+    # model is rebuilt from the state's parameters, started at its time with
+    # its inputs, and given the declared values (fmus.fmu_state.rebuild).
+
+    @classmethod
+    def _state_layout(cls):
+        layout = cls.__dict__.get("_layout")
+        if layout is None:
+            head = [_PORT_FIELDS[p.type](p.name) for p in cls.PORTS]
+            head += [Float(cls._TIME, time=True), Text("_error", ERROR_TEXT_WIDTH), Bool("model")]
+            layout = Layout(cls.__name__, head + list(cls.COMPONENT.STATE), present=len(head) - 1, tail=len(head))
+            cls._layout = layout
+        return layout
+
+    def _state_bytes(self):
+        layout = self._state_layout()
+        model = self.model
+        values = [field.get(self) for field in layout.fields[:layout.present]] + [model is not None]
+        return layout.pack(values + (capture(model) if model is not None else []))
+
+    @classmethod
+    def _state_values(cls, data):
+        """The slave's attributes and its model in the state ``data``;
+        StateError saying why if ``data`` is not a state of this FMU, or its
+        values do not make a model."""
+        layout = cls._state_layout()
+        values = layout.parse(data)
+        n = layout.present
+        attributes = {field.name: value for field, value in zip(layout.fields[:n], values[:n])}
+        model = None
+        if values[n]:
+            parameters = {p.name: attributes[p.name] for p in cls.PORTS if p.causality == "parameter"}
+            inputs = {p.name: attributes[p.name] for p in cls.PORTS if p.causality == "input"}
+            try:
+                check_parameter_values(cls.COMPONENT, parameters)
+                model = rebuild(cls.COMPONENT, parameters, attributes[cls._TIME], inputs, values[n + 1:])
+            except Exception as error:  # whatever the values, the state is refused, never half restored
+                raise StateError(f"its values do not make a {cls.COMPONENT.__name__}: {error}") from None
+        return attributes, model
+
     def _get_fmu_state(self):
-        """The whole state: every attribute of the slave and, through them,
-        of its model (integrator, cable mode, filter, noise generators, command
-        filters, estimates), copied so that later steps do not change it."""
+        """The whole state as bytes (they are also the serialized state)."""
         def save():
             if self._exchange is not None and self._exchange.attached:
                 self._exchange.load(self.__dict__)
-            return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in self._NOT_STATE})
+            return self._state_bytes()
         return self._guarded(f"{self._PREFIX}Get{self._STATE_WORD}", save, None)
 
     def _set_fmu_state(self, state):
+        try:
+            attributes, model = self._state_values(state)
+        except StateError as error:
+            self.log(f"{self._PREFIX}Set{self._STATE_WORD}: not a state of this FMU: {error}", self._ERROR)
+            return
+
         def restore():
-            if not isinstance(state, dict):
-                raise ValueError("not an FMU state of this FMU")
-            for name in [k for k in self.__dict__ if k not in self._NOT_STATE and k not in state]:
-                del self.__dict__[name]  # made after the state was saved (the model, at initialization)
-            self.__dict__.update(copy.deepcopy(state))
+            self.__dict__.update(attributes)
+            self.model = model
             if self._exchange is not None:
                 # the layer detaches if the state is from before initialization ended
                 self._exchange.store(self.__dict__)
         self._guarded(f"{self._PREFIX}Set{self._STATE_WORD}", restore, None)
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state):
+        # the state is its bytes; anything else gives empty bytes, which the contract layer refuses
+        return state if isinstance(state, bytes) else b""
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data):
+        """``data`` if it is a state of this FMU (everything a set would check,
+        checked now); else the reason as a str, which the contract layer
+        refuses at once (fmiXDeSerializeFMUstate returns the error status)."""
+        try:
+            cls._state_values(data)
+        except Exception as error:
+            return str(error) or type(error).__name__
+        return bytes(data)
 
     # -- modelDescription ---------------------------------------------------------
 
@@ -175,6 +235,12 @@ class SlaveCommon:
                 unit = SubElement(units, "Unit", name=name)
                 SubElement(unit, "BaseUnit", UNITS[name])
             root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
+
+
+#: port type -> its field in a state
+_PORT_FIELDS = {"Real": Float, "Integer": Int32, "Boolean": Bool}
+#: The bytes of the error message a state keeps (a longer one is cut).
+ERROR_TEXT_WIDTH = 1024
 
 
 def bound_text(port, bound):

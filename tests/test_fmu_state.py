@@ -1,6 +1,7 @@
 """FMU state (fmi2GetFMUstate, fmi2SetFMUstate, serialization) on every
-component: the state saved is the whole internal state, so that stepping on
-from a restored state repeats the original run to the bit.
+component: the state saved is the whole internal state (the component's
+declaration, fmus/fmu_state.py), so that stepping on from a restored state
+repeats the original run to the bit.
 
 Each run drives the FMU's Real inputs with signals that change every step
 (the plant's thrust goes negative for a while, so that its cable goes slack
@@ -138,19 +139,19 @@ def test_the_plant_state_carries_the_cable_through_a_slack_episode(built):
     assert again == first
 
 
-def test_an_unpickler_refuses_what_no_state_holds():
-    """The serialized bytes come back from the host: unpickling them must not
-    be a way to run code (a state holds builtins, numpy and the FMU's classes)."""
+def test_bytes_that_are_no_state_are_refused_with_the_reason():
+    """The serialized bytes come back from the host: a slave reads them as
+    its declared layout or refuses them, saying why (fmus/fmu_state.py); a
+    pickle is no state (tests/test_state_security.py tries the exploits)."""
     import os
     import pickle
 
-    from fmus.fmi_slave import ComponentSlave
+    from fmus.fmi_slave import slave_of
+    from fmus.registry import component_class
 
-    assert ComponentSlave._fmu_state_from_bytes(pickle.dumps(os.system)) is None
-    state = {"x": np.arange(3.0), "rng": np.random.default_rng(3), "n": {1, 2}}
-    back = ComponentSlave._fmu_state_from_bytes(ComponentSlave._fmu_state_to_bytes(state))
-    assert back["x"].tolist() == [0.0, 1.0, 2.0] and back["n"] == {1, 2}
-    assert back["rng"].random() == np.random.default_rng(3).random()
+    slave = slave_of(component_class("QuadPayloadPlant"))
+    assert slave._fmu_state_from_bytes(pickle.dumps(os.system)) == "not a state of a quadpayload-fmi FMU (wrong magic)"
+    assert "too few" in slave._fmu_state_from_bytes(b"")
 
 
 @pytest.mark.parametrize("component", COMPONENTS)

@@ -323,10 +323,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                                      "(fmuType must be fmi2CoSimulation)");
         return NULL;
     }
+    if (fmuGUID && !*fmuGUID) {
+        log_to_host(functions, name, "fmi2Instantiate: the GUID is empty: give this FMU's, " CONTRACT_GUID);
+        return NULL;
+    }
     if (!fmuGUID || strcmp(fmuGUID, CONTRACT_GUID)) {
         snprintf(text, sizeof text, "fmi2Instantiate: GUID %s is not this FMU's (%s): the modelDescription and the "
                  "binary do not belong together", fmuGUID ? fmuGUID : "(NULL)", CONTRACT_GUID);
         log_to_host(functions, name, text);
+        return NULL;
+    }
+    Text resources = {{0}, 0};
+    if (!resources_ok("fmi2Instantiate", "fmuResourceLocation", fmuResourceLocation, 1, CONTRACT_RUNS_PYTHON,
+                      &resources)) {
+        log_to_host(functions, name, resources.text);
         return NULL;
     }
     Instance *s = (Instance *)calloc(1, sizeof(Instance));
@@ -716,6 +726,14 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
         if (!*state) free_saved(s, saved);
         return status;
     }
+#if CONTRACT_RUNS_PYTHON
+    char why[1024];
+    if (python_refusal(inner, why, sizeof why)) {
+        if (s->FreeFMUstate) s->FreeFMUstate(s->inner, &inner);
+        if (!*state) free_saved(s, saved);
+        return refuse(s, "fmi2DeSerializeFMUstate: not a state of this FMU: %s", why);
+    }
+#endif
     keep(s, saved, inner, header.state, header.start_time, header.next_time, state);
     return status;
 }

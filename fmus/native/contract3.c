@@ -252,6 +252,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                   " provides no intermediate update (nRequiredIntermediateVariables must be 0)");
         return NULL;
     }
+    Text resources = {{0}, 0};
+    if (!resources_ok("fmi3InstantiateCoSimulation", "resourcePath", resourcePath, 0, 1, &resources)) {
+        tell_host(logMessage, instanceEnvironment, resources.text);
+        return NULL;
+    }
     Instance *s = (Instance *)calloc(1, sizeof(Instance));
     if (!s) return NULL;
     s->env = instanceEnvironment;
@@ -705,6 +710,12 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte bytes[]
     if (status > fmi3Warning || !inner) {
         if (!*state) free_saved(s, saved);
         return status > fmi3Warning ? status : refuse(s, "fmi3DeserializeFMUState: the model's state could not be read");
+    }
+    char why[1024];
+    if (python_refusal(inner, why, sizeof why)) {
+        if (s->FreeFMUState) s->FreeFMUState(s->inner, &inner);
+        if (!*state) free_saved(s, saved);
+        return refuse(s, "fmi3DeserializeFMUState: not a state of this FMU: %s", why);
     }
     keep(s, saved, inner, header.state, header.start_time, header.next_time, state);
     return status;

@@ -377,6 +377,9 @@ static int read_header(Instance *s, const char *function, const void *bytes, siz
         header->checksum != fnv1a((const unsigned char *)bytes + sizeof *header, size - sizeof *header) ||
         !(header->state & ANY_BUT_FATAL) || (header->state & (header->state - 1)))
         return refuse(s, "%s: the serialized state is truncated or corrupt", function), 0;
+    if (!isfinite(header->start_time) || !isfinite(header->next_time))
+        return refuse(s, "%s: the serialized state's times are not finite (start %g, next %g)", function,
+                      header->start_time, header->next_time), 0;
     return 1;
 }
 

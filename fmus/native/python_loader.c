@@ -11,6 +11,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <wchar.h>
 
 #include "python_loader.h"
@@ -73,6 +75,7 @@ int inner_library_path(char *out, size_t size, const char *suffix) {
  * It is loaded once per process and never unloaded.  If none loads,
  * fmi2Instantiate logs one message saying where it looked and what to
  * install or set, and returns NULL.  (numpy: see fmus/build_python.py.)
+ * Python itself is then started by python_init.c.
  */
 #define LIBPYTHON_VARIABLE "QUADPAYLOAD_LIBPYTHON"
 #define BUILD_RECORD "build_python.txt"
@@ -128,6 +131,24 @@ static int recorded(const char *resources, const char *key, char *out, size_t si
     return found;
 }
 
+/* The first line of resources/<name> (slavemodule.txt), or 0 if there is none. */
+static int recorded_line(const char *resources, const char *name, char *out, size_t size) {
+    char path[4200], line[1024];
+    int found = 0;
+    if ((size_t)snprintf(path, sizeof path, "%s/%s", resources, name) >= sizeof path) return 0;
+    FILE *in = fopen(path, "r");
+    if (!in) return 0;
+    if (fgets(line, sizeof line, in)) {
+        line[strcspn(line, "\r\n")] = '\0';
+        if (*line && strlen(line) < size && !strchr(line, '/')) {
+            strcpy(out, line);
+            found = 1;
+        }
+    }
+    fclose(in);
+    return found;
+}
+
 /* Load a libpython with global symbols; on failure note why in `why`.  It
    is first loaded locally, so that a file that is no libpython leaves no
    global symbols behind. */
@@ -169,10 +190,12 @@ static int load_libpython(const char *file, Text *why) {
 typedef wchar_t *decode_fn(const char *, size_t *);
 typedef void set_home_fn(const wchar_t *);
 
-static void use_build_home(const char *resources) {
-    static char home[4096];
+static char build_home[4096]; /* the recorded home, once the recorded libpython is loaded */
+
+static void use_build_home(void) {
     const char *given = getenv("PYTHONHOME");
-    if ((given && *given) || !recorded(resources, "home", home, sizeof home)) return;
+    const char *home = build_home;
+    if ((given && *given) || !*home) return;
     int (*initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     decode_fn *decode = (decode_fn *)dlsym(RTLD_DEFAULT, "Py_DecodeLocale");
     set_home_fn *set_home = (set_home_fn *)dlsym(RTLD_DEFAULT, "Py_SetPythonHome");
@@ -206,7 +229,7 @@ int have_python(const char *resource_location, Text *message) {
     if (have_resources && recorded(resources, "libpython", file, sizeof file)) {
         append(&looked, "; %s, the libpython that built the FMU", file);
         if ((ok = load_libpython(file, &looked))) {
-            use_build_home(resources);
+            if (!recorded(resources, "home", build_home, sizeof build_home)) build_home[0] = '\0';
             goto done;
         }
     } else {
@@ -225,6 +248,94 @@ int have_python(const char *resource_location, Text *message) {
 done:
     if (ok) loaded = 1;
     pthread_mutex_unlock(&python_lock);
+    if (ok) {
+        /* Python started with PyConfig (python_init.c), or, for a libpython of another version than the
+           headers the layer was compiled with, left to pythonfmu with the build's home. */
+        int started = start_python(build_home, message);
+        if (started < 0) use_build_home();
+        ok = started != 0;
+    }
     return ok;
 }
 
+
+/*
+ * The slave's fmiXDeSerializeFMUstate answers bytes that are no state of the
+ * FMU with the reason, a Python str, where a state is bytes (fmus/slave_common.py):
+ * 1 if `state` is such a str, its text in `why`.  Read with the GIL held
+ * (PyGILState_Ensure: any host thread), through the symbols python_loader.c
+ * made global; a PyObject's second word is its type in every CPython the FMUs
+ * run on (3.8 to 3.13, the default build).
+ */
+typedef int gil_ensure_fn(void);
+typedef void gil_release_fn(int);
+typedef const char *utf8_fn(void *, long *);
+typedef void clear_fn(void);
+
+int python_refusal(void *state, char *why, size_t size) {
+    void *str_type = dlsym(RTLD_DEFAULT, "PyUnicode_Type");
+    gil_ensure_fn *ensure = (gil_ensure_fn *)dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    gil_release_fn *release = (gil_release_fn *)dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    utf8_fn *utf8 = (utf8_fn *)dlsym(RTLD_DEFAULT, "PyUnicode_AsUTF8AndSize");
+    clear_fn *clear = (clear_fn *)dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    if (!state || !str_type || !ensure || !release || !utf8 || !clear) return 0;
+    int gil = ensure();
+    int refused = ((void **)state)[1] == str_type;
+    if (refused) {
+        long n = 0;
+        const char *text = utf8(state, &n);
+        if (text) {
+            snprintf(why, size, "%.*s", (int)(n < (long)size ? n : (long)size - 1), text);
+        } else {
+            clear();
+            snprintf(why, size, "(no reason given)");
+        }
+    }
+    release(gil);
+    return refused;
+}
+
+/*
+ * pythonfmu builds a std::string from the resource location (NULL: abort)
+ * and imports the entry script named in slavemodule.txt from it (missing:
+ * a crash later, or no return at all in pythonfmu3): so the layer looks
+ * first.  `location` is the FMI 2.0 file: URI (`is_uri`) or the FMI 3.0 path
+ * of the resources folder; `entry` asks for slavemodule.txt and its script
+ * too (the Python FMUs).  1 if all is there; else 0 with the problem in
+ * `message`, which names `function` and `what` (the argument).
+ */
+int resources_ok(const char *function, const char *what, const char *location, int is_uri, int entry, Text *message) {
+    char path[4096], module[512] = "", script[4700];
+    struct stat st;
+    if (!location || !*location) {
+        append(message, "%s: %s is %s: it must be the %s of this FMU's resources folder", function, what,
+               location ? "empty" : "NULL", is_uri ? "file: URI" : "path");
+        return 0;
+    }
+    if (is_uri && strncmp(location, "file:", 5)) {
+        append(message, "%s: %s %.1000s is not a file: URI (file:///path/to/resources): this FMU reads its resources "
+               "from a local folder", function, what, location);
+        return 0;
+    }
+    if (!uri_to_path(location, path, sizeof path)) {
+        append(message, "%s: %s is longer than %zu bytes", function, what, sizeof path);
+        return 0;
+    }
+    if (stat(path, &st) || !S_ISDIR(st.st_mode)) {
+        append(message, "%s: %s %.1000s: the folder %.1000s does not exist (or is no folder): give the resources "
+               "folder of the unpacked FMU", function, what, location, path);
+        return 0;
+    }
+    if (entry && !recorded_line(path, "slavemodule.txt", module, sizeof module)) {
+        append(message, "%s: %s %.1000s holds no slavemodule.txt: not the resources folder of this FMU", function,
+               what, path);
+        return 0;
+    }
+    if (entry && (snprintf(script, sizeof script, "%s/%s.py", path, module) >= (int)sizeof script ||
+                  access(script, R_OK))) {
+        append(message, "%s: the entry script %s.py is missing from the resources folder %.1000s: unpack the whole "
+               "FMU again", function, module, path);
+        return 0;
+    }
+    return 1;
+}
