@@ -120,10 +120,17 @@ class Component:
         wanted = f"binaries/{platform}/{self.md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
         with zipfile.ZipFile(self.path) as archive:
             names = archive.namelist()
+            # a pythonfmu FMU names its entry script in slavemodule.txt: without
+            # the script its fmi2Instantiate can only refuse
+            entry = (archive.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
+                     if "resources/slavemodule.txt" in names else None)
         if wanted not in names:
             has = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
             raise ConfigurationError(f"{self.name}: {self.path} has no {wanted}, so it cannot run on this machine"
                                      f" ({'it has binaries for ' + ', '.join(has) if has else 'it has no binaries'})")
+        if entry is not None and f"resources/{entry}.py" not in names:
+            raise ConfigurationError(f"{self.name}: {self.path} has no resources/{entry}.py, the entry script its "
+                                     f"resources/slavemodule.txt names: the archive is incomplete")
 
     def load(self, log):
         """Instantiate the FMU, or reset the instance a previous run left."""

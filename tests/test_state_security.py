@@ -62,6 +62,11 @@ def test_mutated_states_through_the_c_api_are_refused_or_restored(fmu_dir, fmu3_
         assert counts["refused"] > 0 and counts["restored"] > 0, (name, counts)
 
 
+
+@pytest.fixture(scope="module")
+def fmu3_dir(fmu_dir):
+    return fmu_dir.parent / "fmus3"
+
 @pytest.fixture(scope="module")
 def plant(fmu_dir, tmp_path_factory):
     path = fmu_dir / "QuadPayloadPlant.fmu"
@@ -106,25 +111,29 @@ def test_the_exploits_are_refused_at_deserialization_and_run_nothing(plant, tmp_
     assert not marker.exists()
 
 
-def test_a_refused_state_says_why_at_once(plant):
-    """fmi2DeSerializeFMUstate returns fmi2Error with the parser's reason;
-    no state is handed out to be refused later at set."""
+def test_a_refused_state_says_why_at_once(plant, capsys):
+    """fmi2DeSerializeFMUstate returns fmi2Error with the parser's reason
+    (fmpy prints the FMU's messages); no state is handed out to be refused
+    later at set."""
     md, unzipped = plant
     from ctypes import byref, c_char, c_void_p
 
     slave = started(md, unzipped)
     try:
         good = slave.getFMUstate()
-        data = bytearray(slave.serializeFMUstate(good))
+        data = slave.serializeFMUstate(good)
         # a boolean port set to 2, the frame recomputed
         payload = bytes(data[FRAME:])
-        layout = _layout()
-        offset = _offset_of(layout, "cable_slack")
+        offset = _offset_of(_layout(), "cable_slack")
         bad = framed(bytes(data[:FRAME]), payload[:offset] + b"\x02" + payload[offset + 1:])
         state = c_void_p()
         buffer = (c_char * len(bad)).from_buffer_copy(bad)
-        status = slave.fmi2DeSerializeFMUstate(slave.component, buffer, len(bad), byref(state))
-        assert status == 3 and not state.value  # fmi2Error, nothing handed out
+        with pytest.raises(FMICallException) as refused:
+            slave.fmi2DeSerializeFMUstate(slave.component, buffer, len(bad), byref(state))
+        assert refused.value.status == 3 and not state.value  # fmi2Error, nothing handed out
+        assert ("fmi2DeSerializeFMUstate: not a state of this FMU: cable_slack is a boolean and must be 0 or 1, "
+                "got 2") in capsys.readouterr().out
+        slave.setFMUstate(good)
         slave.freeFMUstate(good)
     finally:
         slave.freeInstance()

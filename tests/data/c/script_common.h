@@ -105,6 +105,10 @@ static int run_script(int argc, char **argv) {
     if (!in) die("cannot open %s", argv[2]);
     if (strcmp(token(in, "fmu"), "fmu")) die("script: must start with '" SCRIPT_HEAD "'");
     char *resources = copy(token(in, RESOURCES_WHAT)), *id = copy(token(in, ID_WHAT));
+    /* the words NULL and EMPTY stand for a NULL pointer and an empty string (the instantiation tests) */
+    if (!strcmp(resources, "NULL")) resources = NULL;
+    else if (!strcmp(resources, "EMPTY")) resources[0] = '\0';
+    if (!strcmp(id, "EMPTY")) id[0] = '\0';
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) die("cannot load %s: %s", argv[1], dlerror());
     loaded();
