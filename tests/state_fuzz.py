@@ -42,9 +42,8 @@ def _hook(event, args):
 
 
 def exploits(marker):
-    """Pickles that run ``touch marker`` when unpickled by the unpickler of
-    earlier builds (it allowed whole modules: uuid's, numpy's attributes,
-    enum's builtins)."""
+    """Pickles that run ``touch marker`` when unpickled by an unpickler that
+    allows whole modules (uuid's and numpy's attributes reach os.system)."""
     command = f"touch {marker}".encode()
 
     def call(module, name):

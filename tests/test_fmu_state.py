@@ -150,8 +150,9 @@ def test_bytes_that_are_no_state_are_refused_with_the_reason():
     from fmus.registry import component_class
 
     slave = slave_of(component_class("QuadPayloadPlant"))
-    assert slave._fmu_state_from_bytes(pickle.dumps(os.system)) == "not a state of a quadpayload-fmi FMU (wrong magic)"
-    assert "too few" in slave._fmu_state_from_bytes(b"")
+    exploit = pickle.dumps((os.system, "touch /tmp/x" + " " * 200))
+    assert slave._fmu_state_from_bytes(exploit) == "not a state of a quadpayload-fmi FMU (wrong magic)"
+    assert slave._fmu_state_from_bytes(b"") == "0 bytes are too few for a state's header (116)"
 
 
 @pytest.mark.parametrize("component", COMPONENTS)
