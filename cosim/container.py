@@ -38,7 +38,7 @@ CLOSED_LOOP_FMU = "QuadPayloadClosedLoop.fmu"
 #: Exposed besides the parameters the cases set: the seed of the sensor noise.
 EXTRA_PARAMETERS = ("plant.noise_seed",)
 #: The longest fmi2DoStep the closed loop accepts (s): 10,000 of its 0.01 s
-#: steps, a few seconds of computing.  Its contract layer refuses a longer
+#: steps, about a second of computing.  Its contract layer refuses a longer
 #: step with fmi2Error: one call of fmi2DoStep(0, 1e300) would never return.
 MAX_STEP = 100.0
 #: The plant's inputs that the container feeds 0 at initialization (see above).

@@ -186,8 +186,8 @@ class Int(Field):
         return value
 
 
-#: An FMI Integer (int32).
 def Int32(name):
+    """An FMI Integer (int32)."""
     return Int(name, -2 ** 31, 2 ** 31 - 1)
 
 

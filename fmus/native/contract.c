@@ -35,8 +35,14 @@
  *   - wraps the inner FMU state with its own (the state machine's state and
  *     clock), keeps the list of the states it handed out so that a pointer it
  *     did not make is refused rather than followed, and frames serialized
- *     states with a header (magic, GUID, length, checksum) checked before any
- *     byte reaches the inner library.
+ *     states with a header (magic, GUID, finite times, length, checksum)
+ *     checked before any byte reaches the inner library; the slave parses
+ *     the rest as its declared state (fmus/fmu_state.py) and answers bytes
+ *     that are none with the reason, which fmi2DeSerializeFMUstate returns
+ *     as fmi2Error at once;
+ *   - refuses, before loading anything, an instantiation whose GUID is
+ *     empty or another FMU's, or whose resource location is no folder
+ *     holding the FMU's entry script (python_loader.c, resources_ok).
  *
  * The Python-specific part (a libpython in hosts without Python, pythonfmu's
  * shutdown order) is in python_loader.c; what this layer shares with the

@@ -3,8 +3,9 @@
  * share: the instance's common part, logging through the host's filter, the
  * state machine's refusals, the checks of a set, of the experiment and of a
  * step, the list of the FMU states an instance handed out, and the framing of
- * serialized states (header with magic, GUID or instantiation token, length,
- * FNV-1a checksum).  Each layer includes it once, after its own types and
+ * serialized states (header with magic, GUID or instantiation token, finite
+ * times, length, FNV-1a checksum: it detects corruption and is no signature;
+ * the slave's parser is what refuses bytes from elsewhere).  Each layer includes it once, after its own types and
  * table, and provides first:
  *
  *   types    Status, InnerInstance, InnerState (the inner library's
