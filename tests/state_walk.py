@@ -1,7 +1,7 @@
 """The leaves of a component's object tree, for comparing two components
 bit for bit (tests/test_state_declarations.py)."""
-import math
 import struct
+import types
 
 import numpy as np
 
@@ -24,6 +24,8 @@ def leaves(obj, path="", out=None, seen=None):
         out[path] = ("Generator", repr(obj.bit_generator.state))
     elif callable(obj) and hasattr(obj, "__self__") and isinstance(obj.__self__, np.random.Generator):
         out[path] = ("Generator method", obj.__name__, repr(obj.__self__.bit_generator.state))
+    elif isinstance(obj, types.MethodType):  # a strategy chosen at construction (the EKF's predict)
+        out[path] = ("method", obj.__func__.__qualname__, id(obj.__self__) in seen)
     elif isinstance(obj, (list, tuple)):
         seen.add(id(obj))
         out[path] = (type(obj).__name__, len(obj))

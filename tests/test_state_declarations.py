@@ -20,7 +20,7 @@ from fmus.fmu_state import Layout, capture, rebuild
 from fmus.registry import COMPONENTS, component_class
 from state_walk import differences, leaves
 
-IDENTIFIERS = [identifier for identifier, _ in COMPONENTS.values()]
+IDENTIFIERS = [identifier for identifier, _ in COMPONENTS.values()] + ["FirstOrderLag"]  # and the template
 OBSERVED = (0, 1, 2, 57, 150, 277)  # the steps after which each component is rebuilt and compared
 
 
@@ -95,9 +95,16 @@ ALONE_PARAMETERS = {"PayloadController": {"tau_M": 0.5}, "PayloadController3D": 
                     "CableAngleEKF": {"q_kappa": 0.1}}
 
 
+def class_of(identifier):
+    if identifier == "FirstOrderLag":
+        from fmus.template.component import FirstOrderLag
+        return FirstOrderLag
+    return component_class(identifier)
+
+
 @pytest.mark.parametrize("identifier", IDENTIFIERS)
 def test_a_component_driven_alone_rebuilt_at_any_step_steps_on_the_same(identifier):
-    cls = component_class(identifier)
+    cls = class_of(identifier)
     parameters = {**cls.defaults(), **ALONE_PARAMETERS.get(identifier, {})}
     component = cls(**parameters)
     start_inputs = waves(cls, 0)

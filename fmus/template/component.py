@@ -8,8 +8,11 @@
   ``step(t, dt, inputs)`` return every output by name.  None of them catches
   :class:`~fmus.checks.ModelInputError`: whoever runs the component (the FMU
   adapter, the runner) reports it with its message.
+- ``STATE``: the FMU state (:mod:`fmus.fmu_state`): every value that stepping
+  changes and that building from the parameters and ``start`` do not make.
 """
 from ..component import Component
+from ..fmu_state import Float
 from ..ports import Port, parameter_ports
 from . import model
 
@@ -22,6 +25,7 @@ PORTS = parameter_ports(model.PARAMETERS) + (
 class FirstOrderLag(Component):
     description = "First-order lag: the template of a component"
     PORTS = PORTS
+    STATE = (Float("model.y"),)
 
     def __init__(self, **parameters):
         self.model = model.FirstOrderLag(**parameters)
