@@ -192,6 +192,9 @@ class SlaveCommon:
         except StateError as error:
             self.log(f"{self._PREFIX}Set{self._STATE_WORD}: not a state of this FMU: {error}", self._ERROR)
             return
+        except Exception as error:  # a bug: said, never raised into the library
+            self.log(f"internal error in {self._PREFIX}Set{self._STATE_WORD}: {error!r}", self._ERROR)
+            return
 
         def restore():
             self.__dict__.update(attributes)
