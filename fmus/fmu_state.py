@@ -419,8 +419,19 @@ class Layout:
         self._counts = tuple(f.count for f in self.fields)
 
     def pack(self, values):
-        """The bytes of ``values`` (one per field, in order; those of the
-        tail are not read when the ``present`` field's value is false)."""
+        """The state's bytes.
+
+        Parameters
+        ----------
+        values : list
+            One value per field, in order; those of the tail are not read
+            when the ``present`` field's value is false.
+
+        Returns
+        -------
+        bytes
+            The header and the values, :attr:`size` bytes.
+        """
         items = []
         absent = self.present is not None and not values[self.present]
         for field, value in zip(self.fields[:self.tail], values):
@@ -434,8 +445,23 @@ class Layout:
         return self._header + head + struct.pack("<" + "".join(f.fmt for f in self.fields[self.tail:]), *items)
 
     def parse(self, data):
-        """The values in ``data``, one per field; StateError naming what is
-        wrong if ``data`` is not exactly a state of this layout."""
+        """The values of a state's bytes.
+
+        Parameters
+        ----------
+        data : bytes
+            What :meth:`pack` wrote, or bytes from elsewhere.
+
+        Returns
+        -------
+        list
+            One value per field, in order (None for an absent tail).
+
+        Raises
+        ------
+        StateError
+            Naming what is wrong, if ``data`` is not exactly a state of this layout.
+        """
         if not isinstance(data, (bytes, bytearray, memoryview)):
             raise StateError(f"a state is bytes, got {type(data).__name__}")
         data = bytes(data)
@@ -467,16 +493,45 @@ class Layout:
 
 
 def capture(component):
-    """The values of a component's declared state (``STATE``), in order."""
+    """The values of a component's declared state.
+
+    Parameters
+    ----------
+    component : fmus.component.Component
+        A component that has started.
+
+    Returns
+    -------
+    list
+        One value per field of ``type(component).STATE``, in order.
+    """
     return [field.get(component) for field in component.STATE]
 
 
 def rebuild(component_class, parameters, start_time, inputs, values):
-    """A component in the state ``values`` (one per field of its ``STATE``):
-    built from ``parameters``, started at ``start_time`` with ``inputs`` (so
+    """A component in a saved state.
+
+    Built from ``parameters``, started at ``start_time`` with ``inputs`` (so
     that every object its ``start`` makes exists), then every declared field
-    set.  What the declaration leaves out is what construction and start
-    make from the parameters alone."""
+    set: what the declaration leaves out is what construction and start make
+    from the parameters alone.
+
+    Parameters
+    ----------
+    component_class : type
+        A :class:`fmus.component.Component` subclass with its ``STATE``.
+    parameters, inputs : dict
+        Every parameter and every input by port name.
+    start_time : float
+        The time ``start`` is called at (s).
+    values : list
+        One value per field of ``component_class.STATE`` (:meth:`Layout.parse`, :func:`capture`).
+
+    Returns
+    -------
+    fmus.component.Component
+        The component; whatever construction or start raise is raised.
+    """
     component = component_class(**parameters)
     component.start(start_time, inputs)
     component.messages()  # the start's notes were given when the state's run started
