@@ -107,10 +107,19 @@ static void *python_thread(void *unused) {
     LOOK_UP(PyEval_SaveThread);
     LOOK_UP(PyEval_RestoreThread);
     LOOK_UP(Py_FinalizeEx);
+    LOOK_UP(PyPreConfig_InitPythonConfig);
+    LOOK_UP(Py_PreInitialize);
     const char *given = pythonhome();
+    /* As Py_Initialize: the host's C locale is not coerced (that would set LC_CTYPE in its environment). */
+    PyPreConfig pre;
+    p_PyPreConfig_InitPythonConfig(&pre);
+    pre.coerce_c_locale = 0;
+    pre.coerce_c_locale_warn = 0;
+    PyStatus status = p_Py_PreInitialize(&pre);
     PyConfig config;
     p_PyConfig_InitPythonConfig(&config);
-    PyStatus status = p_PyConfig_SetBytesString(&config, &config.program_name, "./PythonFMU");
+    if (!p_PyStatus_Exception(status))
+        status = p_PyConfig_SetBytesString(&config, &config.program_name, "./PythonFMU");
     if (!p_PyStatus_Exception(status) && !given && *home_given)
         status = p_PyConfig_SetBytesString(&config, &config.home, home_given);
     if (!p_PyStatus_Exception(status)) status = p_Py_InitializeFromConfig(&config);
@@ -164,7 +173,9 @@ int start_python(const char *home, Text *message) {
     LOOK_UP(Py_InitializeFromConfig);
     char compiled[16];
     snprintf(compiled, sizeof compiled, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    LOOK_UP(Py_PreInitialize);
     if (!p_Py_IsInitialized || !p_Py_GetVersion || !p_PyConfig_InitPythonConfig || !p_Py_InitializeFromConfig ||
+        !p_Py_PreInitialize ||
         strncmp(p_Py_GetVersion(), compiled, strlen(compiled)))
         return -1; /* not the Python compiled against: pythonfmu starts it */
     pthread_mutex_lock(&lock);
