@@ -7,9 +7,9 @@ import time
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
 
 from cosim.container import CLOSED_LOOP_FMU, MAX_STEP
+from test_state_security import FMU2Logged
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,7 @@ def container(fmu_dir, tmp_path_factory):
 
 
 def started(md, unzipped):
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+    slave = FMU2Logged(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName="loop")
     slave.instantiate(loggingOn=False)
     slave.setupExperiment(startTime=0.0)
@@ -32,7 +32,7 @@ def started(md, unzipped):
 
 
 @pytest.mark.parametrize("h", [1e300, 1e6, MAX_STEP * 1.001])
-def test_a_step_beyond_the_bound_is_refused_at_once(container, h, capsys):
+def test_a_step_beyond_the_bound_is_refused_at_once(container, h):
     md, unzipped = container
     slave = started(md, unzipped)
     try:
@@ -41,7 +41,7 @@ def test_a_step_beyond_the_bound_is_refused_at_once(container, h, capsys):
             slave.doStep(0.0, h)
         assert time.perf_counter() - begin < 1.0
         assert refused.value.status == 3  # fmi2Error
-        assert f"is longer than the largest step this FMU takes, {MAX_STEP:g} s" in capsys.readouterr().out
+        assert f"is longer than the largest step this FMU takes, {MAX_STEP:g} s" in slave.messages[-1]
     finally:
         slave.freeInstance()
 

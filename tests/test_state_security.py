@@ -35,6 +35,32 @@ ROOT = HERE.parent
 FRAME = 112  # the C layer's frame (fmus/native/contract_common.h, Header)
 
 
+class FMU2Logged(FMU2Slave):
+    """An FMU2Slave whose messages land in ``self.messages`` (fmpy's default
+    logger prints them, which a test cannot read reliably in a whole run).
+    fmpy picks the FMI functions by the class name's prefix: FMU2."""
+
+    def instantiate(self, visible=False, callbacks=None, loggingOn=False):
+        from ctypes import byref
+
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        self.messages = []
+
+        def log(env, name, status, category, message):
+            self.messages.append(message.decode())
+        self._log = fmi2CallbackLoggerTYPE(log)  # kept: the FMU calls it until it is freed
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._log
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._callbacks))
+        return super().instantiate(visible=visible, callbacks=self._callbacks, loggingOn=loggingOn)
+
+
 def child(*args, timeout=600):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(HERE), os.environ.get("PYTHONPATH", "")])}
     done = subprocess.run([sys.executable, str(HERE / "state_fuzz.py"), *args], capture_output=True, text=True,
@@ -75,7 +101,7 @@ def plant(fmu_dir, tmp_path_factory):
 
 
 def started(md, unzipped):
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+    slave = FMU2Logged(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName="security")
     slave.instantiate(loggingOn=False)
     slave.setupExperiment(startTime=0.0)
@@ -111,10 +137,9 @@ def test_the_exploits_are_refused_at_deserialization_and_run_nothing(plant, tmp_
     assert not marker.exists()
 
 
-def test_a_refused_state_says_why_at_once(plant, capsys):
-    """fmi2DeSerializeFMUstate returns fmi2Error with the parser's reason
-    (fmpy prints the FMU's messages); no state is handed out to be refused
-    later at set."""
+def test_a_refused_state_says_why_at_once(plant):
+    """fmi2DeSerializeFMUstate returns fmi2Error with the parser's reason;
+    no state is handed out to be refused later at set."""
     md, unzipped = plant
     from ctypes import byref, c_char, c_void_p
 
@@ -132,7 +157,7 @@ def test_a_refused_state_says_why_at_once(plant, capsys):
             slave.fmi2DeSerializeFMUstate(slave.component, buffer, len(bad), byref(state))
         assert refused.value.status == 3 and not state.value  # fmi2Error, nothing handed out
         assert ("fmi2DeSerializeFMUstate: not a state of this FMU: cable_slack is a boolean and must be 0 or 1, "
-                "got 2") in capsys.readouterr().out
+                "got 2") in slave.messages[-1]
         slave.setFMUstate(good)
         slave.freeFMUstate(good)
     finally:
