@@ -3,8 +3,9 @@
  * share: the instance's common part, logging through the host's filter, the
  * state machine's refusals, the checks of a set, of the experiment and of a
  * step, the list of the FMU states an instance handed out, and the framing of
- * serialized states (header with magic, GUID or instantiation token, length,
- * FNV-1a checksum).  Each layer includes it once, after its own types and
+ * serialized states (header with magic, GUID or instantiation token, finite
+ * times, length, FNV-1a checksum: it detects corruption and is no signature;
+ * the slave's parser is what refuses bytes from elsewhere).  Each layer includes it once, after its own types and
  * table, and provides first:
  *
  *   types    Status, InnerInstance, InnerState (the inner library's
@@ -377,6 +378,9 @@ static int read_header(Instance *s, const char *function, const void *bytes, siz
         header->checksum != fnv1a((const unsigned char *)bytes + sizeof *header, size - sizeof *header) ||
         !(header->state & ANY_BUT_FATAL) || (header->state & (header->state - 1)))
         return refuse(s, "%s: the serialized state is truncated or corrupt", function), 0;
+    if (!isfinite(header->start_time) || !isfinite(header->next_time))
+        return refuse(s, "%s: the serialized state's times are not finite (start %g, next %g)", function,
+                      header->start_time, header->next_time), 0;
     return 1;
 }
 
