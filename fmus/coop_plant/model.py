@@ -1,0 +1,599 @@
+"""N quadcopters carrying one payload on cables that go slack: the pure model.
+
+Bodies, in maximal coordinates (z up, gravity along -z):
+
+* quad ``i`` (``i = 0 .. N-1``): a rigid body of mass ``m_i`` and diagonal
+  inertia ``J_i``, position ``X_i``, Z-Y-X Euler angles ``eta_i = (phi,
+  theta, psi)`` (``R_i = R_z(psi) R_y(theta) R_x(phi)``), velocity ``V_i``,
+  body rates ``w_i``; thrust ``f_i`` along its body z axis and body torques
+  ``tau_i`` (the inputs of :mod:`fmus.plant3d`'s force mode);
+* the payload: a point mass ``m_L`` at ``X_L``, or a rigid body with
+  diagonal inertia ``J_L``, Euler angles ``eta_L`` and body rates ``w_L``;
+  cable ``i`` joins quad ``i``'s centre to the payload point ``P_i = X_L +
+  R_L r_i`` (``r_i`` in the payload's body frame; 0 for a point mass).
+
+Cable ``i`` is taut or slack on its own.  Taut, it is the unilateral distance
+constraint ``|d_i| = l_i``, ``d_i = X_i - P_i``, carrying a tension ``t_i >=
+0`` that pulls quad ``i`` along ``-n_i`` and the payload along ``+n_i`` at
+``P_i`` (``n_i = d_i/|d_i|``).  Slack, it carries nothing.
+
+The tensions are Lagrange multipliers: with every body's acceleration free of
+the cables (``a_i0 = f_i R_i e_3/m_i - g e_3``, ``a_L0 = -g e_3``,
+``dw_L0 = J_L^-1 (-w_L x J_L w_L)``), the constraint's second derivative
+``n_i . d_i'' = -|d_i'|^2/|d_i|`` for each taut cable is linear in the taut
+tensions, ``A t = c`` with
+
+    A_ij = delta_ij/m_i + n_i . n_j/m_L + b_i . J_L^-1 b_j,   b_i = r_i x (R_L^T n_i)
+    c_i = n_i . (a_i0 - a_L0) - b_i . dw_L0 - n_i . (w x (w x s_i)) + |d_i'|^2/|d_i|
+
+(``s_i = R_L r_i``, ``w = R_L w_L``).  ``A`` is the inverse mass seen along
+the cables: symmetric, positive definite for any set of taut cables (the
+diagonal ``1/m_i`` alone is), so one small Cholesky solve per evaluation
+gives the exact tensions of that taut set, for any ``N`` and any subset.
+This is why the model solves them rather than taking them, as RotorTM does,
+from the payload acceleration of the previous evaluation: the lagged tension
+is an algebraic loop broken by a delay, whose error depends on the step; the
+solved one is the equations.
+
+Events (:class:`CoopMotion`), located inside the RK4 substep as the
+single-cable plant's (:mod:`fmus.cable`): taut -> slack where a tension would
+go negative; slack -> taut where the distance returns to ``l_i`` while
+separating.  Then an impulse (:func:`impulse`) acts along every cable that
+is taut or becomes taut at that instant: the newly taut ones' separating
+speed ``sigma_i = n_i . d_i'`` becomes ``-e sigma_i`` (``e``: restitution),
+the taut ones' stays 0: ``A P = (1 + e) sigma`` (the same matrix, as an
+impulse is a tension over an instant).  A taut cable the impulse would push
+(``P_i < 0``) goes slack and the system is solved again without it.
+
+The state is one flat tuple (:func:`layout`): per quad ``X, eta, V, w``,
+then ``X_L, V_L`` and, for a rigid payload, ``eta_L, w_L``.
+
+The maximal coordinates drift off the constraint by the integrator's error;
+after every RK4 substep the taut cables' lengths and separating speeds are
+projected back (:meth:`CoopModel.project`: a mass-weighted correction with
+the same matrix), so a taut cable keeps its length to round-off.
+
+Singularities: the Z-Y-X Euler angles of quads and payload are singular at
+``|theta| = 90 deg``; the model refuses ``|theta| >= 85 deg``
+(:data:`ANGLE_LIMIT_DEG`, as :mod:`fmus.plant3d`).
+"""
+import math
+
+from ..checks import ModelInputError
+from ..integration import locate
+
+#: Largest |theta| of any body the model accepts (deg), as fmus/plant3d.
+ANGLE_LIMIT_DEG = 85.0
+_LIMIT = math.radians(ANGLE_LIMIT_DEG)
+
+#: Events located to this width in time (s), as fmus/cable.py.
+EVENT_TIME_TOL = 1e-12
+#: A slack cable may snap taut only after its distance has been this much
+#: (relative, on ``d^2 - l^2``) inside its length, or beyond it by as much:
+#: right after slackening the distance is ``l`` to round-off (fmus/cable.py).
+GAP_TOL = 1e-10
+#: Rebounds per communication step before further jerks are made inelastic,
+#: and the slowest rebound: they end a Zeno chain of ever smaller rebounds.
+MAX_REBOUNDS = 8
+MIN_REBOUND_SPEED = 1e-4
+#: Any further event in one step is an error, not a hang.
+MAX_EVENTS = 64
+
+
+def rotation(phi, theta, psi):
+    """``R_z(psi) R_y(theta) R_x(phi)`` as 9 floats, row by row."""
+    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), \
+        math.sin(psi)
+    return (cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
+            sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,
+            -st, ct * sf, ct * cf)
+
+
+def euler_rates(phi, theta, wx, wy, wz):
+    """``(phi_dot, theta_dot, psi_dot)`` of body rates ``w`` (Z-Y-X angles)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct = math.cos(theta)
+    a = (sf * wy + cf * wz) / ct
+    return wx + a * math.sin(theta), cf * wy - sf * wz, a
+
+
+def cholesky_solve(A, b):
+    """``x`` of ``A x = b``, ``A`` symmetric positive definite (lists of lists)."""
+    n = len(b)
+    L = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i][j] - sum(L[i][k] * L[j][k] for k in range(j))
+            if i == j:
+                if not s > 0.0:
+                    raise ModelInputError("the cables' constraint matrix is not positive definite")
+                L[i][i] = math.sqrt(s)
+            else:
+                L[i][j] = s / L[j][j]
+    y = [0.0] * n
+    for i in range(n):
+        y[i] = (b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i]
+    x = [0.0] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
+    return x
+
+
+def layout(n, rigid):
+    """State indices: ``(quad_base(i), payload_base, size)``; quad ``i``'s
+    ``X, eta, V, w`` start at ``12 i``, the payload's ``X_L, V_L`` (and
+    ``eta_L, w_L``) at ``12 N``."""
+    return 12 * n, 12 * n + (12 if rigid else 6)
+
+
+class CoopModel:
+    """The equations of :mod:`fmus.coop_plant.model` for fixed parameters.
+
+    Parameters
+    ----------
+    m : sequence of float
+        Quad masses (kg), one per quad.
+    J : sequence of (float, float, float)
+        Quad inertias ``(J_xx, J_yy, J_zz)`` (kg m^2).
+    l : sequence of float
+        Cable lengths (m).
+    m_L : float
+        Payload mass (kg).
+    J_L : (float, float, float) or None
+        Payload inertia (kg m^2); None: a point mass.
+    r : sequence of (float, float, float)
+        Attachment points in the payload's body frame (m); zeros for a point mass.
+    g : float
+        Gravitational acceleration (m/s^2).
+    """
+
+    def __init__(self, m, J, l, m_L, J_L=None, r=None, g=9.81):
+        self.n = n = len(m)
+        if not 1 <= n <= 6:
+            raise ModelInputError(f"the model carries 1 to 6 quads, got {n}")
+        self.m, self.J, self.l = [float(x) for x in m], [tuple(map(float, j)) for j in J], [float(x) for x in l]
+        if len(self.J) != n or len(self.l) != n:
+            raise ModelInputError(f"{n} quads need {n} inertias and {n} cable lengths, got {len(self.J)} and "
+                                  f"{len(self.l)}")
+        self.m_L, self.g = float(m_L), float(g)
+        self.rigid = J_L is not None
+        self.J_L = tuple(map(float, J_L)) if self.rigid else None
+        self.r = [tuple(map(float, ri)) for ri in r] if r is not None else [(0.0, 0.0, 0.0)] * n
+        if len(self.r) != n:
+            raise ModelInputError(f"{n} quads need {n} attachment points, got {len(self.r)}")
+        if not self.rigid and any(any(c != 0.0 for c in ri) for ri in self.r):
+            raise ModelInputError("a point-mass payload has its attachment points at its centre (r = 0)")
+        self.base, self.size = layout(n, self.rigid)
+
+    # -- kinematics --------------------------------------------------------------
+    def payload_frame(self, y):
+        """``(R_L, w)``: the payload's rotation (9 floats) and world angular velocity."""
+        if not self.rigid:
+            return (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
+        b = self.base
+        R = rotation(y[b + 6], y[b + 7], y[b + 8])
+        wx, wy, wz = y[b + 9], y[b + 10], y[b + 11]
+        return R, (R[0] * wx + R[1] * wy + R[2] * wz, R[3] * wx + R[4] * wy + R[5] * wz,
+                   R[6] * wx + R[7] * wy + R[8] * wz)
+
+    def cables(self, y):
+        """Per cable ``(d, dist, n, d_dot, b, kappa, s)``: the vector from the
+        attachment point to the quad, its length and direction, its rate, the
+        body-frame lever ``b = r x R^T n``, ``n . (w x (w x s))``, and ``s = R r``."""
+        R, w = self.payload_frame(y)
+        base = self.base
+        XL, VL = y[base:base + 3], y[base + 3:base + 6]
+        out = []
+        for i, (rx, ry, rz) in enumerate(self.r):
+            s = (R[0] * rx + R[1] * ry + R[2] * rz, R[3] * rx + R[4] * ry + R[5] * rz,
+                 R[6] * rx + R[7] * ry + R[8] * rz)
+            k = 12 * i
+            d = (y[k] - XL[0] - s[0], y[k + 1] - XL[1] - s[1], y[k + 2] - XL[2] - s[2])
+            dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            nv = (d[0] / dist, d[1] / dist, d[2] / dist)
+            ws = (w[1] * s[2] - w[2] * s[1], w[2] * s[0] - w[0] * s[2], w[0] * s[1] - w[1] * s[0])
+            dd = (y[k + 6] - VL[0] - ws[0], y[k + 7] - VL[1] - ws[1], y[k + 8] - VL[2] - ws[2])
+            wws = (w[1] * ws[2] - w[2] * ws[1], w[2] * ws[0] - w[0] * ws[2], w[0] * ws[1] - w[1] * ws[0])
+            kappa = nv[0] * wws[0] + nv[1] * wws[1] + nv[2] * wws[2]
+            # R^T n, then r x R^T n
+            nb = (R[0] * nv[0] + R[3] * nv[1] + R[6] * nv[2], R[1] * nv[0] + R[4] * nv[1] + R[7] * nv[2],
+                  R[2] * nv[0] + R[5] * nv[1] + R[8] * nv[2])
+            bv = (ry * nb[2] - rz * nb[1], rz * nb[0] - rx * nb[2], rx * nb[1] - ry * nb[0])
+            out.append((d, dist, nv, dd, bv, kappa, s))
+        return out
+
+    def inverse_mass(self, cab, idx):
+        """``A`` restricted to the cables ``idx`` (see the module docstring)."""
+        mL, JL = self.m_L, self.J_L
+        A = []
+        for i in idx:
+            ni, bi = cab[i][2], cab[i][4]
+            row = []
+            for j in idx:
+                nj, bj = cab[j][2], cab[j][4]
+                a = (ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2]) / mL
+                if JL is not None:
+                    a += bi[0] * bj[0] / JL[0] + bi[1] * bj[1] / JL[1] + bi[2] * bj[2] / JL[2]
+                if i == j:
+                    a += 1.0 / self.m[i]
+                row.append(a)
+            A.append(row)
+        return A
+
+    # -- dynamics ------------------------------------------------------------------
+    def derivative(self, y, u, taut):
+        """``(dy/dt, tensions)`` at state ``y`` with inputs ``u`` (per quad
+        ``(f, tau_x, tau_y, tau_z)``) and ``taut`` (per cable, bool); the
+        tension of a slack cable is 0."""
+        n, base, g = self.n, self.base, self.g
+        dy = [0.0] * self.size
+        a0 = []
+        for i in range(n):
+            k = 12 * i
+            phi, theta, psi = y[k + 3], y[k + 4], y[k + 5]
+            if not -_LIMIT < theta < _LIMIT:
+                raise _angle_error(f"theta of quad {i + 1}", theta)
+            wx, wy, wz = y[k + 9], y[k + 10], y[k + 11]
+            f, tx, ty, tz = u[i]
+            Jx, Jy, Jz = self.J[i]
+            cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), \
+                math.cos(psi), math.sin(psi)
+            fm = f / self.m[i]
+            a0.append((fm * (cp * st * cf + sp * sf), fm * (sp * st * cf - cp * sf), fm * ct * cf - g))
+            dy[k], dy[k + 1], dy[k + 2] = y[k + 6], y[k + 7], y[k + 8]
+            e = (sf * wy + cf * wz) / ct
+            dy[k + 3], dy[k + 4], dy[k + 5] = wx + e * st, cf * wy - sf * wz, e
+            dy[k + 9] = (tx - (Jz - Jy) * wy * wz) / Jx
+            dy[k + 10] = (ty - (Jx - Jz) * wz * wx) / Jy
+            dy[k + 11] = (tz - (Jy - Jx) * wx * wy) / Jz
+        dwL0 = (0.0, 0.0, 0.0)
+        if self.rigid:
+            pL, tL = y[base + 6], y[base + 7]
+            if not -_LIMIT < tL < _LIMIT:
+                raise _angle_error("theta_L of the payload", tL)
+            wx, wy, wz = y[base + 9], y[base + 10], y[base + 11]
+            Jx, Jy, Jz = self.J_L
+            dwL0 = (-(Jz - Jy) * wy * wz / Jx, -(Jx - Jz) * wz * wx / Jy, -(Jy - Jx) * wx * wy / Jz)
+            dy[base + 6], dy[base + 7], dy[base + 8] = euler_rates(pL, tL, wx, wy, wz)
+        aL = [0.0, 0.0, -g]
+        dwL = list(dwL0)
+        tensions = [0.0] * n
+        idx = [i for i in range(n) if taut[i]]
+        if idx:
+            cab = self.cables(y)
+            A = self.inverse_mass(cab, idx)
+            c = []
+            for i in idx:
+                d, dist, nv, dd, bv, kappa, _ = cab[i]
+                ai = a0[i]
+                # n . (a_i0 - a_L0): gravity cancels
+                c.append(nv[0] * ai[0] + nv[1] * ai[1] + nv[2] * (ai[2] + g)
+                         - (bv[0] * dwL0[0] + bv[1] * dwL0[1] + bv[2] * dwL0[2]) - kappa
+                         + (dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]) / dist)
+            t = cholesky_solve(A, c) if len(idx) > 1 else [c[0] / A[0][0]]
+            for i, ti in zip(idx, t):
+                tensions[i] = ti
+                nv, bv = cab[i][2], cab[i][4]
+                mi = self.m[i]
+                a0[i] = (a0[i][0] - ti * nv[0] / mi, a0[i][1] - ti * nv[1] / mi, a0[i][2] - ti * nv[2] / mi)
+                aL[0] += ti * nv[0] / self.m_L
+                aL[1] += ti * nv[1] / self.m_L
+                aL[2] += ti * nv[2] / self.m_L
+                if self.rigid:
+                    dwL[0] += ti * bv[0] / self.J_L[0]
+                    dwL[1] += ti * bv[1] / self.J_L[1]
+                    dwL[2] += ti * bv[2] / self.J_L[2]
+        for i in range(n):
+            k = 12 * i
+            dy[k + 6], dy[k + 7], dy[k + 8] = a0[i]
+        dy[base], dy[base + 1], dy[base + 2] = y[base + 3], y[base + 4], y[base + 5]
+        dy[base + 3], dy[base + 4], dy[base + 5] = aL
+        if self.rigid:
+            dy[base + 9], dy[base + 10], dy[base + 11] = dwL
+        return dy, tensions
+
+    def apply_impulses(self, y, cab, idx, P):
+        """``y`` with impulses ``P`` along the cables ``idx`` (pulling the payload along ``+n``)."""
+        y = list(y)
+        base = self.base
+        for i, Pi in zip(idx, P):
+            nv, bv = cab[i][2], cab[i][4]
+            k = 12 * i
+            for a in range(3):
+                y[k + 6 + a] -= Pi * nv[a] / self.m[i]
+                y[base + 3 + a] += Pi * nv[a] / self.m_L
+            if self.rigid:
+                for a in range(3):
+                    y[base + 9 + a] += Pi * bv[a] / self.J_L[a]
+        return y
+
+    def separating_speeds(self, cab):
+        """``sigma_i = n_i . d_i'`` of every cable (> 0: quad and attachment point separate)."""
+        return [c[2][0] * c[3][0] + c[2][1] * c[3][1] + c[2][2] * c[3][2] for c in cab]
+
+    def impulse(self, y, taut, new, e):
+        """The jerk when the cables ``new`` snap taut while ``taut`` are taut.
+
+        Solves ``A P = (1 + e_i) sigma`` on the taut and new cables (``e_i =
+        e`` for the new ones, 0 for the taut ones: their separating speed stays
+        0); a taut cable with ``P_i < 0`` would be pushed, so it goes slack and
+        the system is solved again without it.  Returns ``(y', P per cable,
+        cables that went slack)``."""
+        cab = self.cables(y)
+        sigma = self.separating_speeds(cab)
+        idx = sorted(set(i for i in range(self.n) if taut[i]) | set(new))
+        released = []
+        while True:
+            A = self.inverse_mass(cab, idx)
+            rhs = [(1.0 + e) * sigma[i] if i in new else sigma[i] for i in idx]
+            P = cholesky_solve(A, rhs)
+            negative = [(p, i) for p, i in zip(P, idx) if p < 0.0 and i not in new]
+            if not negative:
+                break
+            worst = min(negative)[1]
+            idx.remove(worst)
+            released.append(worst)
+        Pn = [0.0] * self.n
+        for i, p in zip(idx, P):
+            Pn[i] = p
+        return self.apply_impulses(y, cab, idx, P), Pn, released
+
+    def project(self, y, taut, iterations=2):
+        """``y`` moved onto the taut cables' constraints: lengths to ``l_i``,
+        separating speeds to 0, by the mass-weighted least correction (the
+        impulse system's matrix ``A``).  The payload's attitude is corrected
+        through its Euler angles to first order, which the iteration makes
+        exact to round-off."""
+        idx = [i for i in range(self.n) if taut[i]]
+        if not idx:
+            return y
+        y = list(y)
+        base = self.base
+        for _ in range(iterations):
+            cab = self.cables(y)
+            err = [cab[i][1] - self.l[i] for i in idx]
+            if max(abs(x) for x in err) == 0.0:
+                break
+            A = self.inverse_mass(cab, idx)
+            lam = cholesky_solve(A, err)
+            for i, li in zip(idx, lam):
+                nv, bv = cab[i][2], cab[i][4]
+                k = 12 * i
+                for a in range(3):
+                    y[k + a] -= li * nv[a] / self.m[i]
+                    y[base + a] += li * nv[a] / self.m_L
+                if self.rigid:
+                    # a small body-frame rotation dtheta = J_L^-1 b lam, as Euler angles
+                    dth = [li * bv[a] / self.J_L[a] for a in range(3)]
+                    de = euler_rates(y[base + 6], y[base + 7], *dth)
+                    for a in range(3):
+                        y[base + 6 + a] += de[a]
+        cab = self.cables(y)
+        sigma = self.separating_speeds(cab)
+        A = self.inverse_mass(cab, idx)
+        dv = cholesky_solve(A, [sigma[i] for i in idx])
+        return self.apply_impulses(y, cab, idx, dv)
+
+    # -- diagnostics --------------------------------------------------------------
+    def energy(self, y):
+        """Kinetic plus potential energy (J), potential zero at z = 0."""
+        E = 0.0
+        for i in range(self.n):
+            k = 12 * i
+            Jx, Jy, Jz = self.J[i]
+            E += 0.5 * self.m[i] * (y[k + 6] ** 2 + y[k + 7] ** 2 + y[k + 8] ** 2) + self.m[i] * self.g * y[k + 2]
+            E += 0.5 * (Jx * y[k + 9] ** 2 + Jy * y[k + 10] ** 2 + Jz * y[k + 11] ** 2)
+        b = self.base
+        E += 0.5 * self.m_L * (y[b + 3] ** 2 + y[b + 4] ** 2 + y[b + 5] ** 2) + self.m_L * self.g * y[b + 2]
+        if self.rigid:
+            Jx, Jy, Jz = self.J_L
+            E += 0.5 * (Jx * y[b + 9] ** 2 + Jy * y[b + 10] ** 2 + Jz * y[b + 11] ** 2)
+        return E
+
+    def momentum(self, y):
+        """Total linear momentum and angular momentum about the origin (world frame)."""
+        p, L = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+
+        def add(mass, X, V):
+            for a in range(3):
+                p[a] += mass * V[a]
+            L[0] += mass * (X[1] * V[2] - X[2] * V[1])
+            L[1] += mass * (X[2] * V[0] - X[0] * V[2])
+            L[2] += mass * (X[0] * V[1] - X[1] * V[0])
+
+        def spin(R, J, w):
+            h = (J[0] * w[0], J[1] * w[1], J[2] * w[2])
+            for a in range(3):
+                L[a] += R[3 * a] * h[0] + R[3 * a + 1] * h[1] + R[3 * a + 2] * h[2]
+
+        for i in range(self.n):
+            k = 12 * i
+            add(self.m[i], y[k:k + 3], y[k + 6:k + 9])
+            spin(rotation(*y[k + 3:k + 6]), self.J[i], y[k + 9:k + 12])
+        b = self.base
+        add(self.m_L, y[b:b + 3], y[b + 3:b + 6])
+        if self.rigid:
+            spin(rotation(*y[b + 6:b + 9]), self.J_L, y[b + 9:b + 12])
+        return tuple(p), tuple(L)
+
+
+def _angle_error(name, value):
+    if not math.isfinite(value):
+        return ModelInputError(f"{name} must be finite, got {value!r}")
+    return ModelInputError(f"{name} = {value!r} rad ({math.degrees(value):.2f} deg): it must stay below "
+                           f"{ANGLE_LIMIT_DEG:g} deg; the Z-Y-X Euler angles are singular at 90 deg")
+
+
+def _rk4(f, y, h, k1):
+    y2 = [a + 0.5 * h * b for a, b in zip(y, k1)]
+    k2 = f(y2)
+    y3 = [a + 0.5 * h * b for a, b in zip(y, k2)]
+    k3 = f(y3)
+    y4 = [a + h * b for a, b in zip(y, k3)]
+    k4 = f(y4)
+    h6 = h / 6.0
+    return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(y, k1, k2, k3, k4)]
+
+
+class CoopEvent:
+    """One cable event: ``t``, ``kind`` ("slack", "taut", "rebound"), the
+    cables it concerns, the impulse per cable (N s), the kinetic energy
+    lost (J), and the states just before and after it."""
+
+    def __init__(self, t, kind, cables, impulses, energy_lost, before, after):
+        self.t, self.kind, self.cables, self.impulses = t, kind, tuple(cables), tuple(impulses)
+        self.energy_lost, self.before, self.after = energy_lost, tuple(before), tuple(after)
+
+
+class CoopMotion:
+    """The state and the cables' modes, advanced by :meth:`advance`.
+
+    Parameters
+    ----------
+    model : CoopModel
+    y : sequence of float
+        The initial state (:func:`layout`).
+    restitution : float
+        ``e`` in [0, 1] of the jerks (0: inelastic).
+    taut : sequence of bool or None
+        The initial modes; None: taut where the distance is ``l_i`` (to
+        ``GAP_TOL``), then released one by one while a tension is negative.
+    project : bool
+        Project onto the taut constraints after every substep (see the module docstring).
+    """
+
+    def __init__(self, model, y, restitution=0.0, taut=None, project=True):
+        self.model, self.e, self.do_project = model, float(restitution), project
+        self.y = list(y)
+        cab = model.cables(self.y)
+        for i, c in enumerate(cab):
+            if c[1] > model.l[i] * (1.0 + 1e-9):
+                raise ModelInputError(f"cable {i + 1}: quad {i + 1} is {c[1]:.9g} m from its attachment point, "
+                                      f"beyond the cable length {model.l[i]:g} m")
+        if taut is None:
+            taut = [abs(c[1] * c[1] - li * li) <= GAP_TOL * li * li for c, li in zip(cab, model.l)]
+        self.taut = list(taut)
+        self.armed = [not t for t in self.taut]  # a slack start may snap taut once its distance reaches l
+
+    def settle(self, u, t, events):
+        """Release, one by one, the taut cables whose tension is negative
+        (the most negative first: releasing one changes the others')."""
+        while True:
+            _, T = self.model.derivative(self.y, u, self.taut)
+            negative = [(Ti, i) for i, Ti in enumerate(T) if self.taut[i] and Ti < 0.0]
+            if not negative:
+                return T
+            i = min(negative)[1]
+            self.taut[i], self.armed[i] = False, False
+            events.append(CoopEvent(t, "slack", (i,), (0.0,) * self.model.n, 0.0, self.y, self.y))
+
+    def _gaps(self, y):
+        cab = self.model.cables(y)
+        return [(c[1] * c[1] - li * li, c[2][0] * c[3][0] + c[2][1] * c[3][1] + c[2][2] * c[3][2])
+                for c, li in zip(cab, self.model.l)]
+
+    def advance(self, u, t0, dt, substeps, events):
+        """Advance by ``dt`` with ``u`` held; append the events to ``events``.
+
+        Returns ``(smallest tension of each cable while taut, whether each was
+        slack at any time in the step, the tensions at the end)``."""
+        model, n = self.model, self.model.n
+        tol = [GAP_TOL * li * li for li in model.l]
+        t_min = [math.inf] * n
+        slack_seen = [not x for x in self.taut]
+        h = dt / substeps
+        y, rebounds, count = self.y, 0, len(events)
+        for s_i in range(substeps):
+            t, rem = t0 + s_i * h, h
+            while rem > 0.0:
+                if len(events) - count > MAX_EVENTS:
+                    raise ModelInputError(f"more than {MAX_EVENTS} cable events in the step from t = {t0:.6g} s")
+                taut = list(self.taut)
+                k, T = model.derivative(y, u, taut)
+                negative = [(Ti, i) for i, Ti in enumerate(T) if taut[i] and Ti < 0.0]
+                if negative:  # a cable would push: the most negative goes slack here
+                    i = min(negative)[1]
+                    self.taut[i], self.armed[i], slack_seen[i] = False, False, True
+                    events.append(CoopEvent(t, "slack", (i,), (0.0,) * n, 0.0, y, y))
+                    continue
+                for i in range(n):
+                    if taut[i] and T[i] < t_min[i]:
+                        t_min[i] = T[i]
+
+                def f(z, taut=taut):
+                    return model.derivative(z, u, taut)[0]
+
+                y1 = _rk4(f, y, rem, k)
+                crossed = self._crossings(y1, u, taut, tol)
+                if not crossed:
+                    if self.do_project:
+                        y1 = model.project(y1, taut)
+                    y, rem = y1, 0.0
+                    for i, (gap, _) in enumerate(self._gaps(y)):
+                        if not self.taut[i] and gap < -tol[i]:
+                            self.armed[i] = True
+                    continue
+                # the earliest event of those that crossed within the substep
+                best = None
+                for kind, i in crossed:
+                    def G(s, kind=kind, i=i, y=y, k=k):
+                        ys = _rk4(f, y, s, k) if s > 0.0 else y
+                        if kind == "slack":
+                            return model.derivative(ys, u, taut)[1][i], ys
+                        return self._gaps(ys)[i][0], ys
+
+                    if kind == "taut" and self._gaps(y)[i][0] >= 0.0:
+                        s, ys = 0.0, y  # at its length already at the substep's start
+                    else:
+                        end = G(rem)[0]
+                        s, ys = locate(G, (lambda v: v >= 0.0) if kind == "slack" else (lambda v: v < 0.0),
+                                       rem, end, EVENT_TIME_TOL)
+                    if best is None or s < best[0]:
+                        best = (s, ys, kind, i)
+                s, y, kind, i = best
+                t, rem = t + s, rem - s
+                if kind == "slack":
+                    self.taut[i], self.armed[i], slack_seen[i] = False, False, True
+                    events.append(CoopEvent(t, "slack", (i,), (0.0,) * n, 0.0, y, y))
+                    continue
+                # snaps taut: with every slack cable at its length and separating at this instant
+                gaps = self._gaps(y)
+                new = [i] + [j for j in range(n) if j != i and not self.taut[j] and gaps[j][1] > 0.0 and
+                             gaps[j][0] >= -tol[j] and self.armed[j]]
+                cab = model.cables(y)
+                sigma = model.separating_speeds(cab)
+                fastest = max(sigma[j] for j in new)
+                e = self.e if rebounds < MAX_REBOUNDS and self.e * fastest >= MIN_REBOUND_SPEED else 0.0
+                E0 = model.energy(y)
+                y_after, P, released = model.impulse(y, self.taut, new, e)
+                lost = E0 - model.energy(y_after)
+                for j in released:
+                    self.taut[j], self.armed[j], slack_seen[j] = False, False, True
+                if e > 0.0:  # the new cables bounce back into slack
+                    rebounds += 1
+                    for j in new:
+                        self.armed[j] = False
+                    events.append(CoopEvent(t, "rebound", new, P, lost, y, y_after))
+                else:
+                    for j in new:
+                        self.taut[j] = True
+                    events.append(CoopEvent(t, "taut", new, P, lost, y, y_after))
+                y = y_after
+        self.y = y
+        _, T = model.derivative(y, u, self.taut)
+        return t_min, slack_seen, T
+
+    def _crossings(self, y1, u, taut, tol):
+        """The events at the substep's end ``y1``: ``[("slack" | "taut", cable), ...]``."""
+        crossed = []
+        _, T1 = self.model.derivative(y1, u, taut)
+        gaps = self._gaps(y1)
+        for i in range(self.model.n):
+            if taut[i]:
+                if T1[i] < 0.0:
+                    crossed.append(("slack", i))
+            else:
+                gap, rate = gaps[i]
+                if gap >= 0.0 and rate > 0.0 and (self.armed[i] or gap > tol[i]):
+                    crossed.append(("taut", i))
+        return crossed
