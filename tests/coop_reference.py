@@ -64,8 +64,9 @@ class Reference:
             return quads, XL, VL, z[b + 6:b + 15].reshape(3, 3), z[b + 15:b + 18]
         return quads, XL, VL, np.eye(3), np.zeros(3)
 
-    def solve(self, z, u, taut):
-        """``(accelerations per quad [(a, alpha_world)], a_L, alpha_L_world, tensions)``."""
+    def system(self, z, u, taut):
+        """``(M, F, G, gamma)`` at ``z``: mass matrix, forces, constraint
+        Jacobian of the taut cables and the rest of their ``phi_ddot``."""
         quads, XL, VL, RL, wL = self.unpack(z)
         n, g = self.n, self.g
         dof = 6 * n + (6 if self.rigid else 3)
@@ -97,14 +98,46 @@ class Reference:
             if self.rigid:
                 G[row, b + 3:b + 6] = np.cross(d, s)  # d . (s x omega) = omega . (d x s)
             gamma[row] = dd @ dd + d @ np.cross(np.cross(wL, s), wL)
-        K = np.zeros((dof + len(idx), dof + len(idx)))
+        return M, F, G, gamma
+
+    @staticmethod
+    def kkt(M, G, top, bottom):
+        dof, c = len(M), len(G)
+        K = np.zeros((dof + c, dof + c))
         K[:dof, :dof], K[:dof, dof:], K[dof:, :dof] = M, G.T, G
-        sol = np.linalg.solve(K, np.concatenate([F, -gamma]))
-        acc, lam = sol[:dof], sol[dof:]
+        sol = np.linalg.solve(K, np.concatenate([top, bottom]))
+        return sol[:dof], sol[dof:]
+
+    def velocities(self, z):
+        quads, XL, VL, RL, wL = self.unpack(z)
+        parts = [np.concatenate([q[2], q[3]]) for q in quads] + [VL] + ([wL] if self.rigid else [])
+        return np.concatenate(parts)
+
+    def impulse(self, z, taut):
+        """The state after the inelastic jerk that leaves every cable in
+        ``taut`` with a zero separating speed: ``M dv + G^T P = 0``, ``G (v + dv) = 0``."""
+        M, _, G, _ = self.system(z, [(0.0,) * 4] * self.n, taut)
+        dv, _ = self.kkt(M, G, np.zeros(len(M)), -G @ self.velocities(z))
+        z = np.array(z, float)
+        for i in range(self.n):
+            z[18 * i + 12:18 * i + 18] += dv[6 * i:6 * i + 6]
+        b, k = 6 * self.n, 18 * self.n
+        z[k + 3:k + 6] += dv[b:b + 3]
+        if self.rigid:
+            z[k + 15:k + 18] += dv[b + 3:b + 6]
+        return z
+
+    def solve(self, z, u, taut):
+        """``(accelerations per quad [(a, alpha_world)], a_L, alpha_L_world, tensions)``."""
+        quads, XL, VL, RL, wL = self.unpack(z)
+        n = self.n
+        M, F, G, gamma = self.system(z, u, taut)
+        acc, lam = self.kkt(M, G, F, -gamma)
+        idx = [i for i in range(n) if taut[i]]
         tensions = np.zeros(n)
         for row, i in enumerate(idx):
-            X, R, V, w = quads[i]
-            tensions[i] = lam[row] * np.linalg.norm(X - XL - RL @ self.r[i])
+            tensions[i] = lam[row] * np.linalg.norm(quads[i][0] - XL - RL @ self.r[i])
+        b = 6 * n
         per_quad = [(acc[6 * i:6 * i + 3], acc[6 * i + 3:6 * i + 6]) for i in range(n)]
         alpha_L = acc[b + 3:b + 6] if self.rigid else np.zeros(3)
         return per_quad, acc[b:b + 3], alpha_L, tensions
