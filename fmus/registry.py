@@ -16,6 +16,8 @@ COMPONENTS = {
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
     "wind": ("WindField", "quadpayload_wind"),
+    # cooperative transport (docs/coop.md)
+    "coop_plant": ("CoopPlant2", "quadpayload_coop_plant2"),
 }
 
 _BY_IDENTIFIER = {identifier: folder for folder, (identifier, _) in COMPONENTS.items()}

@@ -323,11 +323,11 @@ def test_the_bar_hovers_at_rest_under_the_static_thrusts():
     """The component at its defaults (RotorTM's bar under two quads, cables
     vertical) with thrusts (m_Q + m_l/2) g holds still: tensions m_l g / 2."""
     plant = CoopPlant2(**CoopPlant2.defaults())
-    inputs = CoopPlant2.start_inputs()
+    m_l = ROTORTM[2][0]
+    inputs = dict(CoopPlant2.start_inputs(), u1_1=(0.25 + m_l / 2) * 9.81, u1_2=(0.25 + m_l / 2) * 9.81)
     out = plant.start(0.0, inputs)
     for k in range(100):
         out = plant.step(0.01 * k, 0.01, inputs)
-    m_l = ROTORTM[2][0]
     for i in (1, 2):
         assert abs(out[f"cable_tension_{i}"] - m_l * 9.81 / 2) < 1e-9
     assert abs(out["z_l"]) < 1e-9 and abs(out["x_l"]) < 1e-12

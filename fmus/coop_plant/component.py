@@ -19,37 +19,13 @@ import math
 from ..checks import ModelInputError, Parameter, check_parameters
 from ..component import Component
 from ..ports import Port, parameter_ports
+from ..coop_rotortm import QUAD_INERTIA, QUAD_MASS, ROTORTM, defaults as _defaults  # noqa: F401 (ROTORTM: the tests')
 from .model import CoopModel, CoopMotion, rotation
 
 #: RK4 substeps per communication step (0.01 s).
 SUBSTEPS = 2
 
 POINT_MASS, RIGID_BODY = 0, 1
-
-#: RotorTM's snapdragonfly (uav_params/snapdragonfly.yaml)
-QUAD_MASS, QUAD_INERTIA = 0.25, (0.000601, 0.000589, 0.001076)
-
-#: Payloads and attachments from RotorTM, by N: (m_l, inertia, [(r, l), ...]).
-ROTORTM = {
-    # load_params/long_bar_wood_payload.yaml, attach_mechanism/cable/2_robots_long_bar_payload_0-5m.yaml
-    2: (0.104, (0.004053, 0.000013225, 0.004053), [((0.0, -0.19, 0.0097), 0.5), ((0.0, 0.19, 0.0097), 0.5)]),
-    # load_params/triangular_payload.yaml, .../3_robots_triangular_payload_1-2m_1m_0-8m_different_cable_length.yaml
-    3: (0.278, (0.00625019392, 0.00625019392, 0.01245978846),
-        [((-0.1540, -0.267, 0.01125), 1.2), ((0.3083, 0.0, 0.01125), 0.8), ((-0.1540, 0.267, 0.01125), 1.0)]),
-    # load_params/fedex_box_payload.yaml, .../4_robots_fedex_box_0_5m.yaml
-    4: (0.250, (0.000601, 0.000589, 0.01076),
-        [((0.3048, -0.3048, 0.2286), 0.5), ((0.3048, 0.3048, 0.2286), 0.5), ((-0.3048, 0.3048, 0.2286), 0.5),
-         ((-0.3048, -0.3048, 0.2286), 0.5)]),
-}
-
-
-def _defaults(n):
-    if n in ROTORTM:
-        return ROTORTM[n]
-    # N quads on a circle of 0.3 m under a 0.5 kg disc on 1 m cables
-    return 0.5, (0.01, 0.01, 0.02), [((0.3 * math.cos(2 * math.pi * i / n), 0.3 * math.sin(2 * math.pi * i / n),
-                                       0.0), 1.0) for i in range(n)]
-
 
 def parameters(n):
     """The plant's parameters for ``n`` quads, declared once for the model and the FMU."""
@@ -113,7 +89,7 @@ def parameters(n):
 def ports(n):
     """The ports of the plant with ``n`` quads."""
     m_l, _, _ = _defaults(n)
-    hover = (QUAD_MASS + m_l / n) * 9.81
+    hover = round((QUAD_MASS + m_l / n) * 9.81, 6)  # a start value FMI 2.0 and 3.0 write with the same digits
     inputs, outputs = [], []
     for i in range(1, n + 1):
         inputs += [Port(f"u1_{i}", "input", hover, "N", f"total thrust of quad {i} along its body z axis"),
