@@ -308,6 +308,12 @@ CASES = {
 }
 
 
+# -- cooperative transport (cosim/coop_cases.py) ----------------------------------
+from cosim.coop_cases import COOP_CASES  # noqa: E402  (it builds on Case and Metric above)
+
+CASES.update(COOP_CASES)
+
+
 def get_case(name):
     try:
         return CASES[name]

@@ -244,3 +244,10 @@ def cable_figure(title, runs, xlim=None):
         title = f"{title} (t = {xlim[0]:g} to {xlim[1]:g} s)"
     return _finish(fig, axes, ["swing phi_l (deg)", "cable tension (N)", "quad-payload distance (m)",
                                "position (m)", "pitch (deg)"], title)
+
+
+def plot_coop(stem, title, runs):
+    """The cooperative-transport figures (cosim/coop_plots.py)."""
+    from cosim.coop_plots import plot_coop as plot
+
+    return plot(stem, title, runs)

@@ -261,6 +261,45 @@ SPATIAL_WIND = SPATIAL._replace(
 SYSTEMS = {system.name: system for system in (PLANAR, SPATIAL, PLANAR_WIND, SPATIAL_WIND)}
 
 
+# -- cooperative transport (docs/coop.md) ---------------------------------------
+_COOP_PAYLOAD = ("x_l", "y_l", "z_l", "vx_l", "vy_l", "vz_l", "roll_l", "pitch_l", "yaw_l",
+                 "omega_x_l", "omega_y_l", "omega_z_l")
+_COOP_QUAD = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "omega_x", "omega_y", "omega_z")
+
+
+def _coop_connections(n):
+    """The plant's payload to the allocation; to each vehicle its quad's
+    state and the allocation's commands for it; its thrust and torques back."""
+    wired = [(f"plant.{name}", f"allocation.{name}") for name in _COOP_PAYLOAD]
+    for i in range(1, n + 1):
+        v = f"vehicle_{i}"
+        wired += [(f"plant.{name}_{i}", f"{v}.{name}") for name in _COOP_QUAD]
+        wired += [(f"allocation.{a}_Q_d_{i}", f"{v}.{a}_d") for a in "xyz"]
+        wired += [(f"allocation.v{a}_Q_d_{i}", f"{v}.v{a}_d") for a in "xyz"]
+        wired += [(f"allocation.a{a}_l_d", f"{v}.a{a}_d") for a in "xyz"]
+        wired += [(f"allocation.mu_{a}_{i}", f"{v}.mu_{a}") for a in "xyz"]
+        wired += [(f"{v}.{name}", f"plant.{name}_{i}") for name in ("u1", "tau_x", "tau_y", "tau_z")]
+    return tuple(wired)
+
+
+#: Two quadcopters carrying RotorTM's bar: the plant steps to t_k, the
+#: allocation computes the cable forces from the payload at t_k, each
+#: vehicle its command from its quad and the allocation at t_k.
+COOP2 = System(
+    name="coop2",
+    description="Two quadcopters carrying a bar on cables: plant, payload allocation, two vehicle controllers",
+    fmus={"plant": "CoopPlant2.fmu", "allocation": "CoopAllocation2.fmu",
+          "vehicle_1": "CoopController.fmu", "vehicle_2": "CoopController.fmu"},
+    order=("plant", "allocation", "vehicle_1", "vehicle_2"),
+    connections=_coop_connections(2),
+    ssp="QuadPayloadCoop2.ssp",
+    estimators={"none": Variant("the plant's states, no estimator")},
+    plants={"coop2": Variant("two quads and a rigid bar")},
+    plot="plot_coop",
+)
+SYSTEMS[COOP2.name] = COOP2
+
+
 def get_system(name):
     try:
         return SYSTEMS[name]

@@ -18,6 +18,8 @@ COMPONENTS = {
     "wind": ("WindField", "quadpayload_wind"),
     # cooperative transport (docs/coop.md)
     "coop_plant": ("CoopPlant2", "quadpayload_coop_plant2"),
+    "coop_allocation": ("CoopAllocation2", "quadpayload_coop_allocation2"),
+    "coop_controller": ("CoopController", "quadpayload_coop_controller"),
 }
 
 _BY_IDENTIFIER = {identifier: folder for folder, (identifier, _) in COMPONENTS.items()}

@@ -153,20 +153,20 @@ def coop_allocation_class(n):
 
         def _outputs(self, t, inputs):
             s = [inputs[name] for name in PAYLOAD_INPUTS]
-            X, V, W = np.array(s[0:3]), np.array(s[3:6]), np.array(s[9:12])
+            X, V, W = s[0:3], s[3:6], s[9:12]
             R = rotation(*s[6:9])
             if self.mode == INTERNAL:
                 Xd, Vd, Ad = self.move(t)
                 psi = self.yaw_ref
             else:
                 d = [inputs[name] for name in REFERENCE_INPUTS]
-                Xd, Vd, Ad, psi = np.array(d[0:3]), np.array(d[3:6]), np.array(d[6:9]), d[9]
+                Xd, Vd, Ad, psi = d[0:3], d[3:6], d[6:9], d[9]
             vehicles, a = self.model.commands(X, V, R, W, Xd, Vd, Ad, psi)
             out = {}
             for keys, (Xq, Vq, mu) in zip(names, vehicles):
-                out.update(zip(keys, (*Xq.tolist(), *Vq.tolist(), *mu.tolist())))
-            out["ax_l_d"], out["ay_l_d"], out["az_l_d"] = a.tolist()
-            out["x_l_ref"], out["y_l_ref"], out["z_l_ref"] = Xd.tolist()
+                out.update(zip(keys, (*Xq, *Vq, *mu)))
+            out["ax_l_d"], out["ay_l_d"], out["az_l_d"] = a
+            out["x_l_ref"], out["y_l_ref"], out["z_l_ref"] = Xd
             return out
 
     CoopAllocation.__name__ = CoopAllocation.__qualname__ = f"CoopAllocation{n}"

@@ -56,19 +56,16 @@ REFERENCE_INPUTS = ("x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d",
 
 
 def rotation(phi, theta, psi):
-    """``R_z(psi) R_y(theta) R_x(phi)`` (numpy 3x3)."""
-    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    return np.array([[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
-                     [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
-                     [-st, ct * sf, ct * cf]])
+    """``R_z(psi) R_y(theta) R_x(phi)`` as three rows."""
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+            (-st, ct * sf, ct * cf))
 
 
 def skew(v):
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def vee(M):
-    return np.array([M[2, 1], M[0, 2], M[1, 0]])
 
 
 class Allocation:
@@ -118,42 +115,68 @@ class Allocation:
                 h = np.array([math.cos(a), math.sin(a), 0.0])
             mu0[3 * i:3 * i + 3] = self.m_l * self.g / n * math.tan(alpha) * h / np.linalg.norm(h)
         self.mu0 = mu0 - self.P_pinv @ (P @ mu0)  # its part in the null space of P
+        # the per-step arithmetic in floats (see wrench)
+        self._pinv = tuple(tuple(float(x) for x in row) for row in self.P_pinv)
+        self._mu0 = tuple(float(x) for x in self.mu0)
+        self._r = tuple(tuple(float(x) for x in ri) for ri in self.r)
+        self.J_l_tuple = tuple(float(x) for x in self.J_l) if self.rigid else None
 
     def wrench(self, X, V, R, W, Xd, Vd, Ad, psi_d):
-        """``(F_d world, M_d body)``."""
-        gn = self.gains
-        e_x, e_v = X - Xd, V - Vd
-        K = np.array([gn["K_x"], gn["K_x"], gn["K_z"]])
-        Kv = np.array([gn["K_v"], gn["K_v"], gn["K_vz"]])
-        F = self.m_l * (Ad + np.array([0.0, 0.0, self.g]) - K * e_x - Kv * e_v)
+        """``(F_d world, M_d body)``; vectors as 3-tuples, ``R`` as rows.
+
+        Plain floats rather than numpy: on 3-vectors numpy's per-call cost
+        (``np.cross`` alone some 20 us) is most of the component's step."""
+        gn, m, g = self.gains, self.m_l, self.g
+        K = (gn["K_x"], gn["K_x"], gn["K_z"])
+        Kv = (gn["K_v"], gn["K_v"], gn["K_vz"])
+        F = tuple(m * (Ad[a] + (g if a == 2 else 0.0) - K[a] * (X[a] - Xd[a]) - Kv[a] * (V[a] - Vd[a]))
+                  for a in range(3))
         if not self.rigid:
-            return F, np.zeros(3)
-        Rd = rotation(0.0, 0.0, psi_d)  # level, at the commanded yaw
-        e_R = 0.5 * vee(Rd.T @ R - R.T @ Rd)
-        J = self.J_l
-        M = J * (-np.array(gn["K_R"]) * e_R - np.array(gn["K_Omega"]) * W) + np.cross(W, J * W)
+            return F, (0.0, 0.0, 0.0)
+        # level at the commanded yaw: R_d = R_z(psi_d); e_R = 1/2 vee(R_d^T R - R^T R_d)
+        c, s_ = math.cos(psi_d), math.sin(psi_d)
+        Rd = ((c, -s_, 0.0), (s_, c, 0.0), (0.0, 0.0, 1.0))
+        E = [[sum(Rd[k][i] * R[k][j] for k in range(3)) for j in range(3)] for i in range(3)]  # R_d^T R
+        e_R = (0.5 * (E[2][1] - E[1][2]), 0.5 * (E[0][2] - E[2][0]), 0.5 * (E[1][0] - E[0][1]))
+        J = self.J_l_tuple
+        JW = (J[0] * W[0], J[1] * W[1], J[2] * W[2])
+        gyro = _cross(W, JW)
+        KR, KW = gn["K_R"], gn["K_Omega"]
+        M = tuple(J[a] * (-KR[a] * e_R[a] - KW[a] * W[a]) + gyro[a] for a in range(3))
         return F, M
 
     def cable_forces(self, R, F, M):
-        """``mu`` (n x 3, world frame) for the wrench ``F`` (world) and ``M`` (body)."""
-        w = np.concatenate([R.T @ F, M]) if self.rigid else R.T @ F
-        mu_b = self.P_pinv @ w + self.mu0
-        return (R @ mu_b.reshape(self.n, 3).T).T
-
-    def commands(self, X, V, R, W, Xd, Vd, Ad, psi_d):
-        """Per vehicle ``(X_d, V_d, mu)`` and the feedforward acceleration ``a_d``."""
-        F, M = self.wrench(X, V, R, W, Xd, Vd, Ad, psi_d)
-        mu = self.cable_forces(R, F, M)
-        w_world = R @ W
+        """``mu`` (per cable, world frame 3-tuples) for the wrench ``F`` (world) and ``M`` (body)."""
+        Fb = tuple(R[0][a] * F[0] + R[1][a] * F[1] + R[2][a] * F[2] for a in range(3))  # R^T F
+        w = Fb + tuple(M) if self.rigid else Fb
+        mu_b = [sum(p * x for p, x in zip(row, w)) + m0 for row, m0 in zip(self._pinv, self._mu0)]
         out = []
         for i in range(self.n):
-            s = R @ self.r[i]
-            norm = np.linalg.norm(mu[i])
+            bx, by, bz = mu_b[3 * i:3 * i + 3]
+            out.append(tuple(R[a][0] * bx + R[a][1] * by + R[a][2] * bz for a in range(3)))
+        return out
+
+    def commands(self, X, V, R, W, Xd, Vd, Ad, psi_d):
+        """Per vehicle ``(X_d, V_d, mu)`` and the feedforward acceleration ``a_d`` (3-tuples; ``R`` as rows)."""
+        F, M = self.wrench(X, V, R, W, Xd, Vd, Ad, psi_d)
+        mu = self.cable_forces(R, F, M)
+        w_world = tuple(R[a][0] * W[0] + R[a][1] * W[1] + R[a][2] * W[2] for a in range(3))
+        out = []
+        for i in range(self.n):
+            ri = self._r[i]
+            s = tuple(R[a][0] * ri[0] + R[a][1] * ri[1] + R[a][2] * ri[2] for a in range(3))
+            norm = math.sqrt(sum(c * c for c in mu[i]))
             if not norm > 0.0:
                 raise ModelInputError(f"the allocation asks cable {i + 1} for no force: the payload would not "
                                       "be carried")
-            out.append((X + s + self.l[i] * mu[i] / norm, V + np.cross(w_world, s), mu[i]))
-        return out, Ad
+            ws = _cross(w_world, s)
+            out.append((tuple(X[a] + s[a] + self.l[i] * mu[i][a] / norm for a in range(3)),
+                        tuple(V[a] + ws[a] for a in range(3)), mu[i]))
+        return out, tuple(Ad)
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 class ShapedMove:
@@ -166,4 +189,5 @@ class ShapedMove:
 
     def __call__(self, t):
         s, sd, sdd = shaped_step(t - self.t_move, self.w)
-        return self.start + s * self.delta, sd * self.delta, sdd * self.delta
+        return (tuple((self.start + s * self.delta).tolist()), tuple((sd * self.delta).tolist()),
+                tuple((sdd * self.delta).tolist()))

@@ -23,7 +23,6 @@ derivative enters only through ``V_d``.
 import math
 
 from ..checks import ModelInputError, Parameter, check_parameters
-from ..plant3d.model import ANGLE_LIMIT_DEG
 
 INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "omega_x", "omega_y", "omega_z",
                "x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "mu_x", "mu_y", "mu_z")
@@ -89,7 +88,6 @@ class CoopVehicleController:
         self.p = p
         self.J = (p["I_xx"], p["I_yy"], p["I_zz"])
         self._tan_max = math.tan(p["theta_max"])
-        self._limit = math.radians(ANGLE_LIMIT_DEG)
 
     def force(self, v):
         """The commanded force ``F`` (world frame), its tilt bounded."""

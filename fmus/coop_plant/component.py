@@ -23,7 +23,7 @@ from ..coop_rotortm import QUAD_INERTIA, QUAD_MASS, ROTORTM, defaults as _defaul
 from .model import CoopModel, CoopMotion, rotation
 
 #: RK4 substeps per communication step (0.01 s).
-SUBSTEPS = 2
+SUBSTEPS = 1
 
 POINT_MASS, RIGID_BODY = 0, 1
 

@@ -224,72 +224,124 @@ class CoopModel:
     def derivative(self, y, u, taut):
         """``(dy/dt, tensions)`` at state ``y`` with inputs ``u`` (per quad
         ``(f, tau_x, tau_y, tau_z)``) and ``taut`` (per cable, bool); the
-        tension of a slack cable is 0."""
-        n, base, g = self.n, self.base, self.g
+        tension of a slack cable is 0.
+
+        The hot path of the plant (every RK4 stage): the geometry of
+        :meth:`cables` and the matrix of :meth:`inverse_mass` written out in
+        place, which halves its cost in CPython; the tests check it against
+        the independent reference."""
+        n, base, g, rigid = self.n, self.base, self.g, self.rigid
+        cos, sin = math.cos, math.sin
         dy = [0.0] * self.size
-        a0 = []
+        acc = []
         for i in range(n):
             k = 12 * i
-            phi, theta, psi = y[k + 3], y[k + 4], y[k + 5]
+            phi, theta, psi, wx, wy, wz = y[k + 3], y[k + 4], y[k + 5], y[k + 9], y[k + 10], y[k + 11]
             if not -_LIMIT < theta < _LIMIT:
                 raise _angle_error(f"theta of quad {i + 1}", theta)
-            wx, wy, wz = y[k + 9], y[k + 10], y[k + 11]
             f, tx, ty, tz = u[i]
             Jx, Jy, Jz = self.J[i]
-            cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), \
-                math.cos(psi), math.sin(psi)
+            cf, sf, ct, st, cp, sp = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
             fm = f / self.m[i]
-            a0.append((fm * (cp * st * cf + sp * sf), fm * (sp * st * cf - cp * sf), fm * ct * cf - g))
+            acc.append([fm * (cp * st * cf + sp * sf), fm * (sp * st * cf - cp * sf), fm * ct * cf - g])
             dy[k], dy[k + 1], dy[k + 2] = y[k + 6], y[k + 7], y[k + 8]
             e = (sf * wy + cf * wz) / ct
             dy[k + 3], dy[k + 4], dy[k + 5] = wx + e * st, cf * wy - sf * wz, e
             dy[k + 9] = (tx - (Jz - Jy) * wy * wz) / Jx
             dy[k + 10] = (ty - (Jx - Jz) * wz * wx) / Jy
             dy[k + 11] = (tz - (Jy - Jx) * wx * wy) / Jz
-        dwL0 = (0.0, 0.0, 0.0)
-        if self.rigid:
-            pL, tL = y[base + 6], y[base + 7]
+        xL, yL, zL, uL, vL, wL = y[base:base + 6]
+        aLx = aLy = 0.0
+        aLz = -g
+        if rigid:
+            pL, tL, sL = y[base + 6], y[base + 7], y[base + 8]
             if not -_LIMIT < tL < _LIMIT:
                 raise _angle_error("theta_L of the payload", tL)
-            wx, wy, wz = y[base + 9], y[base + 10], y[base + 11]
-            Jx, Jy, Jz = self.J_L
-            dwL0 = (-(Jz - Jy) * wy * wz / Jx, -(Jx - Jz) * wz * wx / Jy, -(Jy - Jx) * wx * wy / Jz)
-            dy[base + 6], dy[base + 7], dy[base + 8] = euler_rates(pL, tL, wx, wy, wz)
-        aL = [0.0, 0.0, -g]
-        dwL = list(dwL0)
+            bx, by, bz = y[base + 9], y[base + 10], y[base + 11]
+            JLx, JLy, JLz = self.J_L
+            d0x, d0y, d0z = -(JLz - JLy) * by * bz / JLx, -(JLx - JLz) * bz * bx / JLy, -(JLy - JLx) * bx * by / JLz
+            cf, sf, ct, st, cp, sp = cos(pL), sin(pL), cos(tL), sin(tL), cos(sL), sin(sL)
+            e = (sf * by + cf * bz) / ct
+            dy[base + 6], dy[base + 7], dy[base + 8] = bx + e * st, cf * by - sf * bz, e
+            R0, R1, R2 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+            R3, R4, R5 = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
+            R6, R7, R8 = -st, ct * sf, ct * cf
+            Wx, Wy, Wz = R0 * bx + R1 * by + R2 * bz, R3 * bx + R4 * by + R5 * bz, R6 * bx + R7 * by + R8 * bz
+            dwx, dwy, dwz = d0x, d0y, d0z
         tensions = [0.0] * n
         idx = [i for i in range(n) if taut[i]]
         if idx:
-            cab = self.cables(y)
-            A = self.inverse_mass(cab, idx)
-            c = []
+            ns, bs, c = [], [], []
             for i in idx:
-                d, dist, nv, dd, bv, kappa, _ = cab[i]
-                ai = a0[i]
-                # n . (a_i0 - a_L0): gravity cancels
-                c.append(nv[0] * ai[0] + nv[1] * ai[1] + nv[2] * (ai[2] + g)
-                         - (bv[0] * dwL0[0] + bv[1] * dwL0[1] + bv[2] * dwL0[2]) - kappa
-                         + (dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]) / dist)
-            t = cholesky_solve(A, c) if len(idx) > 1 else [c[0] / A[0][0]]
-            for i, ti in zip(idx, t):
+                k = 12 * i
+                if rigid:
+                    rx, ry, rz = self.r[i]
+                    sx, sy, sz = R0 * rx + R1 * ry + R2 * rz, R3 * rx + R4 * ry + R5 * rz, R6 * rx + R7 * ry + R8 * rz
+                    dx, dyy, dz = y[k] - xL - sx, y[k + 1] - yL - sy, y[k + 2] - zL - sz
+                    wsx, wsy, wsz = Wy * sz - Wz * sy, Wz * sx - Wx * sz, Wx * sy - Wy * sx
+                    ex, ey, ez = y[k + 6] - uL - wsx, y[k + 7] - vL - wsy, y[k + 8] - wL - wsz
+                else:
+                    dx, dyy, dz = y[k] - xL, y[k + 1] - yL, y[k + 2] - zL
+                    ex, ey, ez = y[k + 6] - uL, y[k + 7] - vL, y[k + 8] - wL
+                dist = math.sqrt(dx * dx + dyy * dyy + dz * dz)
+                nx, ny, nz = dx / dist, dyy / dist, dz / dist
+                a = acc[i]
+                ci = nx * a[0] + ny * a[1] + nz * (a[2] + g) + (ex * ex + ey * ey + ez * ez) / dist
+                if rigid:
+                    ci -= nx * (Wy * wsz - Wz * wsy) + ny * (Wz * wsx - Wx * wsz) + nz * (Wx * wsy - Wy * wsx)
+                    mx, my, mz = R0 * nx + R3 * ny + R6 * nz, R1 * nx + R4 * ny + R7 * nz, R2 * nx + R5 * ny + R8 * nz
+                    b = (ry * mz - rz * my, rz * mx - rx * mz, rx * my - ry * mx)
+                    ci -= b[0] * d0x + b[1] * d0y + b[2] * d0z
+                    bs.append(b)
+                ns.append((nx, ny, nz))
+                c.append(ci)
+            mL = self.m_L
+            A = []
+            for p_, i in enumerate(idx):
+                ni = ns[p_]
+                row = []
+                for q_, j in enumerate(idx):
+                    nj = ns[q_]
+                    v = (ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2]) / mL
+                    if rigid:
+                        bi, bj = bs[p_], bs[q_]
+                        v += bi[0] * bj[0] / JLx + bi[1] * bj[1] / JLy + bi[2] * bj[2] / JLz
+                    if i == j:
+                        v += 1.0 / self.m[i]
+                    row.append(v)
+                A.append(row)
+            if len(idx) == 1:
+                t = [c[0] / A[0][0]]
+            elif len(idx) == 2:
+                a00, a01, a11 = A[0][0], A[0][1], A[1][1]
+                det = a00 * a11 - a01 * a01
+                t = [(a11 * c[0] - a01 * c[1]) / det, (a00 * c[1] - a01 * c[0]) / det]
+            else:
+                t = cholesky_solve(A, c)
+            for p_, (i, ti) in enumerate(zip(idx, t)):
                 tensions[i] = ti
-                nv, bv = cab[i][2], cab[i][4]
-                mi = self.m[i]
-                a0[i] = (a0[i][0] - ti * nv[0] / mi, a0[i][1] - ti * nv[1] / mi, a0[i][2] - ti * nv[2] / mi)
-                aL[0] += ti * nv[0] / self.m_L
-                aL[1] += ti * nv[1] / self.m_L
-                aL[2] += ti * nv[2] / self.m_L
-                if self.rigid:
-                    dwL[0] += ti * bv[0] / self.J_L[0]
-                    dwL[1] += ti * bv[1] / self.J_L[1]
-                    dwL[2] += ti * bv[2] / self.J_L[2]
+                nx, ny, nz = ns[p_]
+                tm = ti / self.m[i]
+                a = acc[i]
+                a[0] -= tm * nx
+                a[1] -= tm * ny
+                a[2] -= tm * nz
+                tl = ti / mL
+                aLx += tl * nx
+                aLy += tl * ny
+                aLz += tl * nz
+                if rigid:
+                    b = bs[p_]
+                    dwx += ti * b[0] / JLx
+                    dwy += ti * b[1] / JLy
+                    dwz += ti * b[2] / JLz
         for i in range(n):
             k = 12 * i
-            dy[k + 6], dy[k + 7], dy[k + 8] = a0[i]
-        dy[base], dy[base + 1], dy[base + 2] = y[base + 3], y[base + 4], y[base + 5]
-        dy[base + 3], dy[base + 4], dy[base + 5] = aL
-        if self.rigid:
-            dy[base + 9], dy[base + 10], dy[base + 11] = dwL
+            dy[k + 6], dy[k + 7], dy[k + 8] = acc[i]
+        dy[base], dy[base + 1], dy[base + 2] = uL, vL, wL
+        dy[base + 3], dy[base + 4], dy[base + 5] = aLx, aLy, aLz
+        if rigid:
+            dy[base + 9], dy[base + 10], dy[base + 11] = dwx, dwy, dwz
         return dy, tensions
 
     def apply_impulses(self, y, cab, idx, P):
@@ -338,12 +390,13 @@ class CoopModel:
             Pn[i] = p
         return self.apply_impulses(y, cab, idx, P), Pn, released
 
-    def project(self, y, taut, iterations=2):
+    def project(self, y, taut, iterations=1):
         """``y`` moved onto the taut cables' constraints: lengths to ``l_i``,
         separating speeds to 0, by the mass-weighted least correction (the
         impulse system's matrix ``A``).  The payload's attitude is corrected
         through its Euler angles to first order, which the iteration makes
-        exact to round-off."""
+        exact to round-off
+        (one iteration leaves an error of the order of the square of the drift)."""
         idx = [i for i in range(self.n) if taut[i]]
         if not idx:
             return y
@@ -496,25 +549,30 @@ class CoopMotion:
         """Advance by ``dt`` with ``u`` held; append the events to ``events``.
 
         Returns ``(smallest tension of each cable while taut, whether each was
-        slack at any time in the step, the tensions at the end)``."""
+        slack at any time in the step, the tensions at the end)``.  The taut
+        cables are projected onto their constraints once, at the end of the
+        step (:meth:`CoopModel.project`)."""
         model, n = self.model, self.model.n
         tol = [GAP_TOL * li * li for li in model.l]
         t_min = [math.inf] * n
         slack_seen = [not x for x in self.taut]
         h = dt / substeps
         y, rebounds, count = self.y, 0, len(events)
+        k = T = None  # the derivative and tensions at y in the current modes
         for s_i in range(substeps):
             t, rem = t0 + s_i * h, h
             while rem > 0.0:
                 if len(events) - count > MAX_EVENTS:
                     raise ModelInputError(f"more than {MAX_EVENTS} cable events in the step from t = {t0:.6g} s")
                 taut = list(self.taut)
-                k, T = model.derivative(y, u, taut)
+                if k is None:
+                    k, T = model.derivative(y, u, taut)
                 negative = [(Ti, i) for i, Ti in enumerate(T) if taut[i] and Ti < 0.0]
                 if negative:  # a cable would push: the most negative goes slack here
                     i = min(negative)[1]
                     self.taut[i], self.armed[i], slack_seen[i] = False, False, True
                     events.append(CoopEvent(t, "slack", (i,), (0.0,) * n, 0.0, y, y))
+                    k = None
                     continue
                 for i in range(n):
                     if taut[i] and T[i] < t_min[i]:
@@ -524,14 +582,15 @@ class CoopMotion:
                     return model.derivative(z, u, taut)[0]
 
                 y1 = _rk4(f, y, rem, k)
-                crossed = self._crossings(y1, u, taut, tol)
+                k1, T1 = model.derivative(y1, u, taut)
+                gaps1 = self._gaps(y1) if not all(taut) else None
+                crossed = self._crossings(T1, gaps1, taut, tol)
                 if not crossed:
-                    if self.do_project:
-                        y1 = model.project(y1, taut)
-                    y, rem = y1, 0.0
-                    for i, (gap, _) in enumerate(self._gaps(y)):
-                        if not self.taut[i] and gap < -tol[i]:
-                            self.armed[i] = True
+                    y, k, T, rem = y1, k1, T1, 0.0
+                    if gaps1 is not None:
+                        for i, (gap, _) in enumerate(gaps1):
+                            if not self.taut[i] and gap < -tol[i]:
+                                self.armed[i] = True
                     continue
                 # the earliest event of those that crossed within the substep
                 best = None
@@ -545,13 +604,13 @@ class CoopMotion:
                     if kind == "taut" and self._gaps(y)[i][0] >= 0.0:
                         s, ys = 0.0, y  # at its length already at the substep's start
                     else:
-                        end = G(rem)[0]
+                        end = T1[i] if kind == "slack" else gaps1[i][0]
                         s, ys = locate(G, (lambda v: v >= 0.0) if kind == "slack" else (lambda v: v < 0.0),
                                        rem, end, EVENT_TIME_TOL)
                     if best is None or s < best[0]:
                         best = (s, ys, kind, i)
                 s, y, kind, i = best
-                t, rem = t + s, rem - s
+                t, rem, k = t + s, rem - s, None
                 if kind == "slack":
                     self.taut[i], self.armed[i], slack_seen[i] = False, False, True
                     events.append(CoopEvent(t, "slack", (i,), (0.0,) * n, 0.0, y, y))
@@ -560,8 +619,7 @@ class CoopMotion:
                 gaps = self._gaps(y)
                 new = [i] + [j for j in range(n) if j != i and not self.taut[j] and gaps[j][1] > 0.0 and
                              gaps[j][0] >= -tol[j] and self.armed[j]]
-                cab = model.cables(y)
-                sigma = model.separating_speeds(cab)
+                sigma = model.separating_speeds(model.cables(y))
                 fastest = max(sigma[j] for j in new)
                 e = self.e if rebounds < MAX_REBOUNDS and self.e * fastest >= MIN_REBOUND_SPEED else 0.0
                 E0 = model.energy(y)
@@ -579,21 +637,24 @@ class CoopMotion:
                         self.taut[j] = True
                     events.append(CoopEvent(t, "taut", new, P, lost, y, y_after))
                 y = y_after
+        if k is None:  # the step ended at an event
+            _, T = model.derivative(y, u, self.taut)
+        if self.do_project and any(self.taut):
+            # the tensions returned are those before it: it moves the state by the drift only
+            y = model.project(y, self.taut)
         self.y = y
-        _, T = model.derivative(y, u, self.taut)
         return t_min, slack_seen, T
 
-    def _crossings(self, y1, u, taut, tol):
-        """The events at the substep's end ``y1``: ``[("slack" | "taut", cable), ...]``."""
+    def _crossings(self, T1, gaps1, taut, tol):
+        """The events at a substep's end: ``[("slack" | "taut", cable), ...]``
+        from the tensions and (if a cable is slack) the gaps there."""
         crossed = []
-        _, T1 = self.model.derivative(y1, u, taut)
-        gaps = self._gaps(y1)
         for i in range(self.model.n):
             if taut[i]:
                 if T1[i] < 0.0:
                     crossed.append(("slack", i))
             else:
-                gap, rate = gaps[i]
+                gap, rate = gaps1[i]
                 if gap >= 0.0 and rate > 0.0 and (self.armed[i] or gap > tol[i]):
                     crossed.append(("taut", i))
         return crossed

@@ -1,0 +1,82 @@
+"""The cooperative-transport cases (docs/coop.md): their metrics and bounds.
+
+Imported by :mod:`cosim.cases`, which adds :data:`COOP_CASES` to its table.
+"""
+import math
+
+import numpy as np
+
+from cosim.cases import Case, Metric, peak
+
+#: The closest two quads' centres may come (m): RotorTM's snapdragonfly has
+#: 0.1075 m arms, so two vehicles' rotor discs stay clear of each other with
+#: margin above this.
+SAFETY_DISTANCE = 0.4
+
+
+def _n(r):
+    """The number of vehicles of a run."""
+    n = 0
+    while f"plant.x_Q_{n + 1}" in r:
+        n += 1
+    return n
+
+
+def _position_error(r):
+    return np.sqrt(sum((r[f"plant.{a}_l"] - r[f"allocation.{a}_l_ref"]) ** 2 for a in "xyz"))
+
+
+def _min_distance(r):
+    n = _n(r)
+    d = np.inf
+    for i in range(1, n + 1):
+        for j in range(i + 1, n + 1):
+            dij = np.sqrt(sum((r[f"plant.{a}_Q_{i}"] - r[f"plant.{a}_Q_{j}"]) ** 2 for a in "xyz"))
+            d = min(d, float(np.min(dij)))
+    return d
+
+
+def _min_taut_tension(r):
+    """The smallest cable tension at the communication points where that cable was taut throughout the step."""
+    n, low = _n(r), np.inf
+    for i in range(1, n + 1):
+        taut = r[f"plant.cable_slack_{i}"] < 0.5
+        if np.any(taut):
+            low = min(low, float(np.min(r[f"plant.cable_tension_{i}"][taut])))
+    return low
+
+
+def _slack_steps(r):
+    return float(sum(np.sum(r[f"plant.cable_slack_{i}"] > 0.5) for i in range(1, _n(r) + 1)))
+
+
+def _deg_peak(name, start=None):
+    return lambda r: math.degrees(peak(r[name][r.window(start)]))
+
+
+COOP_METRICS = (
+    Metric("peak payload position error", "m", lambda r: float(np.max(_position_error(r))), 0.2),
+    Metric("payload position error at end", "m", lambda r: float(_position_error(r)[-1]), 0.02),
+    Metric("peak |payload roll|", "deg", _deg_peak("plant.roll_l"), 5.0),
+    Metric("peak |payload yaw|", "deg", _deg_peak("plant.yaw_l"), 5.0),
+    Metric("smallest tension of a taut cable", "N", _min_taut_tension, 0.1, op=">="),
+    Metric("steps with a slack cable", "", _slack_steps, 0.0),
+    Metric("closest approach of two quads", "m", _min_distance, SAFETY_DISTANCE, op=">="),
+    Metric("peak |quad tilt|", "deg", lambda r: max(
+        math.degrees(peak(np.arccos(np.clip(np.cos(r[f"plant.phi_{i}"]) * np.cos(r[f"plant.theta_{i}"]), -1, 1))))
+        for i in range(1, _n(r) + 1)), 30.0),
+)
+
+_ALPHA = math.radians(20.0)
+
+COOP_CASES = {
+    "case8": Case(
+        title="Case 8: two quads carry RotorTM's bar: hover, then a 3 m move along x from t = 5 s",
+        stop_time=20.0,
+        # the quads start where the allocation keeps them: cables spread by alpha = 20 deg
+        parameters={"plant": {"theta_l_1_0": _ALPHA, "theta_l_2_0": -_ALPHA},
+                    "allocation": {"alpha": _ALPHA, "x_ref": 3.0, "t_move": 5.0, "omega_ref": 1.0}},
+        system="coop2",
+        metrics=COOP_METRICS,
+    ),
+}
