@@ -58,9 +58,10 @@ def euler_R(y, k):
     return Rotation.from_euler("ZYX", [y[k + 2], y[k + 1], y[k]]).as_matrix()
 
 
-def compare(model, ref, y, u, taut):
-    """The largest difference of accelerations and tensions, model against reference."""
-    dy, T = model.derivative(y, u, taut)
+def compare(model, ref, y, u, taut, loops=False):
+    """The largest difference of accelerations and tensions, model (its
+    generated code, or with ``loops`` its loops) against reference."""
+    dy, T = (model.derivative_loops if loops else model.derivative)(y, u, taut)
     per_quad, a_L, alpha_L, T_ref = ref.solve(ref.from_model(y), u, taut)
     err = [np.max(np.abs(np.array(T) - T_ref)) / max(1.0, np.max(np.abs(T_ref)))]
     for i in range(model.n):
@@ -85,6 +86,7 @@ def test_accelerations_match_the_kkt_reference_in_every_taut_slack_combination(n
             y = random_state(rng, model, taut)
             u = [(rng.uniform(0, 20), *rng.uniform(-0.5, 0.5, 3)) for _ in range(n)]
             assert compare(model, ref, y, u, taut) < TOL, taut
+            assert compare(model, ref, y, u, taut, loops=True) < TOL, taut
 
 
 def test_one_quad_with_a_point_mass_is_the_single_cable_plant():

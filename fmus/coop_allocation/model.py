@@ -50,6 +50,9 @@ from ..trajectories import shaped_step
 
 INTERNAL, INPUTS = 0, 1
 
+#: The smallest upward force commanded of the cables, in payload weights (see Allocation.wrench).
+MIN_LIFT = 0.1
+
 PAYLOAD_INPUTS = ("x_l", "y_l", "z_l", "vx_l", "vy_l", "vz_l", "roll_l", "pitch_l", "yaw_l",
                   "omega_x_l", "omega_y_l", "omega_z_l")
 REFERENCE_INPUTS = ("x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "psi_d")
@@ -129,8 +132,11 @@ class Allocation:
         gn, m, g = self.gains, self.m_l, self.g
         K = (gn["K_x"], gn["K_x"], gn["K_z"])
         Kv = (gn["K_v"], gn["K_v"], gn["K_vz"])
-        F = tuple(m * (Ad[a] + (g if a == 2 else 0.0) - K[a] * (X[a] - Xd[a]) - Kv[a] * (V[a] - Vd[a]))
-                  for a in range(3))
+        F = [m * (Ad[a] + (g if a == 2 else 0.0) - K[a] * (X[a] - Xd[a]) - Kv[a] * (V[a] - Vd[a])) for a in range(3)]
+        # cables only pull: below a tenth of the payload's weight upwards the
+        # cables would turn towards the horizontal or below it (a braking
+        # harder than gravity, which only slack cables and gravity can give)
+        F = (F[0], F[1], max(F[2], MIN_LIFT * m * g))
         if not self.rigid:
             return F, (0.0, 0.0, 0.0)
         # level at the commanded yaw: R_d = R_z(psi_d); e_R = 1/2 vee(R_d^T R - R^T R_d)

@@ -28,6 +28,9 @@ INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi
                "x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "mu_x", "mu_y", "mu_z")
 OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z")
 
+#: The smallest vertical force commanded, in quad weights (see CoopVehicleController.force).
+MIN_THRUST = 0.1
+
 PARAMETERS = (
     Parameter("m_Q", 0.25, "kg", "quad mass assumed by the controller", "> 0", range=(0.01, 1000.0)),
     Parameter("I_xx", 0.000601, "kg.m2", "roll inertia assumed by the controller", "> 0", range=(1e-6, 1000.0)),
@@ -96,16 +99,14 @@ class CoopVehicleController:
         F = [v["mu_x"] + m * (v["ax_d"] - kp * (v["x_Q"] - v["x_d"]) - kd * (v["vx_Q"] - v["vx_d"])),
              v["mu_y"] + m * (v["ay_d"] - kp * (v["y_Q"] - v["y_d"]) - kd * (v["vy_Q"] - v["vy_d"])),
              v["mu_z"] + m * (v["az_d"] + p["g"] - kp * (v["z_Q"] - v["z_d"]) - kd * (v["vz_Q"] - v["vz_d"]))]
+        # a rotor only pushes: at least a tenth of the quad's weight along its
+        # axis (the axis is where F points), and the tilt within theta_max,
+        # the horizontal direction kept
+        F[2] = max(F[2], MIN_THRUST * m * p["g"])
         horizontal = math.hypot(F[0], F[1])
-        if not F[2] > 0.0 or horizontal > self._tan_max * F[2]:
-            # beyond the cone (or pointing down): keep the horizontal direction at the bound,
-            # the vertical component at least the quad's weight
-            Fz = max(F[2], m * p["g"])
-            if horizontal > 0.0:
-                k = self._tan_max * Fz / horizontal
-                if k < 1.0:
-                    F[0], F[1] = k * F[0], k * F[1]
-            F[2] = Fz
+        if horizontal > self._tan_max * F[2]:
+            k = self._tan_max * F[2] / horizontal
+            F[0], F[1] = k * F[0], k * F[1]
         return F
 
     def control(self, v):

@@ -126,6 +126,117 @@ def layout(n, rigid):
     return 12 * n, 12 * n + (12 if rigid else 6)
 
 
+def derivative_source(model, taut):
+    """Python source of ``f(y, u) -> (dy/dt, tensions)`` for ``model`` with the
+    cables ``taut`` taut: :meth:`CoopModel.derivative`'s arithmetic written
+    out as straight-line code for that N, payload and taut set, the
+    parameters as literals (``repr``: the same doubles).  Why: the plant's
+    derivative is most of a cooperative system's step, and in CPython the
+    loops, indexing and tuples around its arithmetic cost as much again as
+    the arithmetic (the tests compare the generated code with the
+    independent reference, as the general one)."""
+    n, base, rigid, g = model.n, model.base, model.rigid, repr(model.g)
+    L = []
+    w = L.append
+    for i in range(n):
+        k = 12 * i
+        w(f"ph{i}, th{i}, ps{i} = y[{k + 3}], y[{k + 4}], y[{k + 5}]")
+        w(f"wx{i}, wy{i}, wz{i} = y[{k + 9}], y[{k + 10}], y[{k + 11}]")
+        w(f"if not {-_LIMIT!r} < th{i} < {_LIMIT!r}:")
+        w(f"    raise _angle_error('theta of quad {i + 1}', th{i})")
+        w(f"f{i}, tx{i}, ty{i}, tz{i} = u[{i}]")
+        w(f"cf{i}, sf{i}, ct{i}, st{i}, cp{i}, sp{i} = cos(ph{i}), sin(ph{i}), cos(th{i}), sin(th{i}), "
+          f"cos(ps{i}), sin(ps{i})")
+        w(f"fm{i} = f{i} / {model.m[i]!r}")
+        w(f"ax{i} = fm{i} * (cp{i} * st{i} * cf{i} + sp{i} * sf{i})")
+        w(f"ay{i} = fm{i} * (sp{i} * st{i} * cf{i} - cp{i} * sf{i})")
+        w(f"az{i} = fm{i} * ct{i} * cf{i} - {g}")
+        w(f"e{i} = (sf{i} * wy{i} + cf{i} * wz{i}) / ct{i}")
+    w(f"xL, yL, zL, uL, vL, wL = y[{base}:{base + 6}]")
+    if rigid:
+        JLx, JLy, JLz = (repr(x) for x in model.J_L)
+        w(f"pL, tL, sL = y[{base + 6}], y[{base + 7}], y[{base + 8}]")
+        w(f"if not {-_LIMIT!r} < tL < {_LIMIT!r}:")
+        w("    raise _angle_error('theta_L of the payload', tL)")
+        w(f"bx, by, bz = y[{base + 9}], y[{base + 10}], y[{base + 11}]")
+        Jx, Jy, Jz = model.J_L
+        w(f"d0x, d0y, d0z = -({Jz - Jy!r}) * by * bz / {JLx}, -({Jx - Jz!r}) * bz * bx / {JLy}, "
+          f"-({Jy - Jx!r}) * bx * by / {JLz}")
+        w("cf, sf, ct, st, cp, sp = cos(pL), sin(pL), cos(tL), sin(tL), cos(sL), sin(sL)")
+        w("eL = (sf * by + cf * bz) / ct")
+        w("R0, R1, R2 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf")
+        w("R3, R4, R5 = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf")
+        w("R6, R7, R8 = -st, ct * sf, ct * cf")
+        w("Wx, Wy, Wz = R0 * bx + R1 * by + R2 * bz, R3 * bx + R4 * by + R5 * bz, R6 * bx + R7 * by + R8 * bz")
+    idx = [i for i in range(n) if taut[i]]
+    for i in idx:
+        k = 12 * i
+        if rigid:
+            rx, ry, rz = (repr(c) for c in model.r[i])
+            w(f"sx{i}, sy{i}, sz{i} = R0 * {rx} + R1 * {ry} + R2 * {rz}, R3 * {rx} + R4 * {ry} + R5 * {rz}, "
+              f"R6 * {rx} + R7 * {ry} + R8 * {rz}")
+            w(f"dx{i}, dy{i}, dz{i} = y[{k}] - xL - sx{i}, y[{k + 1}] - yL - sy{i}, y[{k + 2}] - zL - sz{i}")
+            w(f"qx{i}, qy{i}, qz{i} = Wy * sz{i} - Wz * sy{i}, Wz * sx{i} - Wx * sz{i}, Wx * sy{i} - Wy * sx{i}")
+            w(f"ex{i}, ey{i}, ez{i} = y[{k + 6}] - uL - qx{i}, y[{k + 7}] - vL - qy{i}, y[{k + 8}] - wL - qz{i}")
+        else:
+            w(f"dx{i}, dy{i}, dz{i} = y[{k}] - xL, y[{k + 1}] - yL, y[{k + 2}] - zL")
+            w(f"ex{i}, ey{i}, ez{i} = y[{k + 6}] - uL, y[{k + 7}] - vL, y[{k + 8}] - wL")
+        w(f"di{i} = sqrt(dx{i} * dx{i} + dy{i} * dy{i} + dz{i} * dz{i})")
+        w(f"nx{i}, ny{i}, nz{i} = dx{i} / di{i}, dy{i} / di{i}, dz{i} / di{i}")
+        c = (f"nx{i} * ax{i} + ny{i} * ay{i} + nz{i} * (az{i} + {g}) + (ex{i} * ex{i} + ey{i} * ey{i} + ez{i} * ez{i})"
+             f" / di{i}")
+        if rigid:
+            w(f"mx{i}, my{i}, mz{i} = R0 * nx{i} + R3 * ny{i} + R6 * nz{i}, R1 * nx{i} + R4 * ny{i} + R7 * nz{i}, "
+              f"R2 * nx{i} + R5 * ny{i} + R8 * nz{i}")
+            w(f"bx{i}, by{i}, bz{i} = {ry} * mz{i} - {rz} * my{i}, {rz} * mx{i} - {rx} * mz{i}, "
+              f"{rx} * my{i} - {ry} * mx{i}")
+            c += (f" - (nx{i} * (Wy * qz{i} - Wz * qy{i}) + ny{i} * (Wz * qx{i} - Wx * qz{i}) + nz{i} * "
+                  f"(Wx * qy{i} - Wy * qx{i})) - (bx{i} * d0x + by{i} * d0y + bz{i} * d0z)")
+        w(f"c{i} = {c}")
+
+    def entry(i, j):
+        text = f"(nx{i} * nx{j} + ny{i} * ny{j} + nz{i} * nz{j}) / {model.m_L!r}"
+        if rigid:
+            text += f" + bx{i} * bx{j} / {JLx} + by{i} * by{j} / {JLy} + bz{i} * bz{j} / {JLz}"
+        if i == j:
+            text += f" + {1.0 / model.m[i]!r}"
+        return text
+
+    if len(idx) == 1:
+        i = idx[0]
+        w(f"T{i} = c{i} / ({entry(i, i)})")
+    elif len(idx) == 2:
+        i, j = idx
+        w(f"a00, a01, a11 = {entry(i, i)}, {entry(i, j)}, {entry(j, j)}")
+        w("det = a00 * a11 - a01 * a01")
+        w(f"T{i}, T{j} = (a11 * c{i} - a01 * c{j}) / det, (a00 * c{j} - a01 * c{i}) / det")
+    elif idx:
+        rows = ", ".join("[" + ", ".join(entry(i, j) for j in idx) + "]" for i in idx)
+        w(f"{', '.join(f'T{i}' for i in idx)}, = cholesky_solve([{rows}], [{', '.join(f'c{i}' for i in idx)}])")
+    dy = []
+    for i in range(n):
+        acc = [f"ax{i}", f"ay{i}", f"az{i}"]
+        if i in idx:
+            acc = [f"{a} - T{i} * n{c}{i} / {model.m[i]!r}" for a, c in zip(acc, "xyz")]
+        Jx, Jy, Jz = model.J[i]
+        dy += [f"y[{12 * i + 6}]", f"y[{12 * i + 7}]", f"y[{12 * i + 8}]",
+               f"wx{i} + e{i} * st{i}", f"cf{i} * wy{i} - sf{i} * wz{i}", f"e{i}", *acc,
+               f"(tx{i} - ({Jz - Jy!r}) * wy{i} * wz{i}) / {Jx!r}", f"(ty{i} - ({Jx - Jz!r}) * wz{i} * wx{i}) / {Jy!r}",
+               f"(tz{i} - ({Jy - Jx!r}) * wx{i} * wy{i}) / {Jz!r}"]
+    aL = ["0.0", "0.0", f"-{g}"]
+    for i in idx:
+        aL = [f"{a} + T{i} * n{c}{i} / {model.m_L!r}" for a, c in zip(aL, "xyz")]
+    dy += ["uL", "vL", "wL", *aL]
+    if rigid:
+        dw = ["d0x", "d0y", "d0z"]
+        for i in idx:
+            dw = [f"{d} + T{i} * b{c}{i} / {J}" for d, c, J in zip(dw, "xyz", (JLx, JLy, JLz))]
+        dy += ["bx + eL * st", "cf * by - sf * bz", "eL", *dw]
+    tensions = ", ".join(f"T{i}" if i in idx else "0.0" for i in range(n))
+    w(f"return [{', '.join(dy)}], [{tensions}]")
+    return "def f(y, u):\n" + "".join(f"    {line}\n" for line in L)
+
+
 class CoopModel:
     """The equations of :mod:`fmus.coop_plant.model` for fixed parameters.
 
@@ -164,6 +275,7 @@ class CoopModel:
         if not self.rigid and any(any(c != 0.0 for c in ri) for ri in self.r):
             raise ModelInputError("a point-mass payload has its attachment points at its centre (r = 0)")
         self.base, self.size = layout(n, self.rigid)
+        self._generated = {}
 
     # -- kinematics --------------------------------------------------------------
     def payload_frame(self, y):
@@ -223,6 +335,23 @@ class CoopModel:
     # -- dynamics ------------------------------------------------------------------
     def derivative(self, y, u, taut):
         """``(dy/dt, tensions)`` at state ``y`` with inputs ``u`` (per quad
+        ``(f, tau_x, tau_y, tau_z)``) and ``taut`` (per cable, bool); the
+        tension of a slack cable is 0.  The generated code of
+        :func:`derivative_source` for this taut set (compiled once per set)."""
+        key = tuple(bool(x) for x in taut)
+        f = self._generated.get(key)
+        if f is None:
+            space = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt, "_angle_error": _angle_error,
+                     "cholesky_solve": cholesky_solve}
+            exec(compile(derivative_source(self, key), f"<coop derivative {key}>", "exec"), space)  # our template
+            f = self._generated[key] = space["f"]
+        return f(y, u)
+
+    def derivative_loops(self, y, u, taut):
+        """:meth:`derivative` as loops over the cables, the readable form of the
+        generated code (the tests compare both with the reference).
+
+        ``(dy/dt, tensions)`` at state ``y`` with inputs ``u`` (per quad
         ``(f, tau_x, tau_y, tau_z)``) and ``taut`` (per cable, bool); the
         tension of a slack cable is 0.
 
