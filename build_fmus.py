@@ -87,7 +87,9 @@ def shared_modules(component, always=ALWAYS_SHARED, exclude=BUILD_ONLY):
     """The modules of ``fmus/`` an FMU of ``component`` needs: those its
     folder's code and :data:`ALWAYS_SHARED` import, and theirs, transitively
     (``from ..cable import ...`` in the folder, ``from .checks import ...`` in a
-    shared module); so the wind's FMU carries no cable code."""
+    shared module); so the wind's FMU carries no cable code.  A component
+    folder imported by another (``from ..coop_plant.component import ...``: the
+    cooperative plant of another N) comes whole, as ``coop_plant/<module>.py``."""
     import ast
 
     def imported(path, level):
@@ -103,7 +105,14 @@ def shared_modules(component, always=ALWAYS_SHARED, exclude=BUILD_ONLY):
     while todo:
         path, level = todo.pop()
         for name in imported(path, level):
-            if (FMUS / name).is_file() and name not in needed:
+            folder = FMUS / name[:-3]
+            if level == 2 and folder.is_dir() and folder.name != component and (folder / "__init__.py").is_file():
+                for module in sorted(folder.glob("*.py")):
+                    entry = f"{folder.name}/{module.name}"
+                    if module.name not in exclude and entry not in needed:
+                        needed.add(entry)
+                        todo.append((module, 2))
+            elif (FMUS / name).is_file() and name not in needed:
                 needed.add(name)
                 todo.append((FMUS / name, 1))
     return sorted(needed)
@@ -116,6 +125,7 @@ def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWA
     (top / component).mkdir(parents=True)
     (top / "__init__.py").write_text(PACKAGE_INIT.format(identifier=identifier))
     for name in shared_modules(component, always, exclude):
+        (top / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(FMUS / name, top / name)
     for source in (FMUS / component).glob("*.py"):
         if source.name not in exclude:

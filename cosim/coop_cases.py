@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from cosim.cases import Case, Metric, peak
+from fmus.coop_rotortm import defaults
 
 #: The closest two quads' centres may come (m): RotorTM's snapdragonfly has
 #: 0.1075 m arms, so two vehicles' rotor discs stay clear of each other with
@@ -69,6 +70,20 @@ COOP_METRICS = (
 
 _ALPHA = math.radians(20.0)
 
+def spread_start(n, alpha):
+    """The plant's initial cable angles that put each quad where the
+    allocation keeps it at rest: its cable ``alpha`` from vertical, outwards
+    from the payload's centre over its attachment point (the plant's
+    ``theta_l_i_0``, ``phi_l_i_0``: the cable's direction ``(cos theta_l
+    sin phi_l, -sin theta_l, cos theta_l cos phi_l)`` from the attachment point)."""
+    values = {}
+    for i, (r, _) in enumerate(defaults(n)[2], start=1):
+        h = np.array([r[0], r[1]]) / math.hypot(r[0], r[1])
+        values[f"theta_l_{i}_0"] = math.asin(-math.sin(alpha) * h[1])
+        values[f"phi_l_{i}_0"] = math.atan2(math.sin(alpha) * h[0], math.cos(alpha))
+    return values
+
+
 COOP_CASES = {
     "case8": Case(
         title="Case 8: two quads carry RotorTM's bar: hover, then a 3 m move along x from t = 5 s",
@@ -77,6 +92,15 @@ COOP_CASES = {
         parameters={"plant": {"theta_l_1_0": _ALPHA, "theta_l_2_0": -_ALPHA},
                     "allocation": {"alpha": _ALPHA, "x_ref": 3.0, "t_move": 5.0, "omega_ref": 1.0}},
         system="coop2",
+        metrics=COOP_METRICS,
+    ),
+    "case9": Case(
+        title="Case 9: three quads carry RotorTM's triangular plate on 1.2, 0.8 and 1.0 m cables: hover, then "
+              "a move of 3 m along x and 2 m along y from t = 5 s",
+        stop_time=20.0,
+        parameters={"plant": spread_start(3, _ALPHA),
+                    "allocation": {"alpha": _ALPHA, "x_ref": 3.0, "y_ref": 2.0, "t_move": 5.0, "omega_ref": 1.0}},
+        system="coop3",
         metrics=COOP_METRICS,
     ),
 }

@@ -297,7 +297,15 @@ COOP2 = System(
     plants={"coop2": Variant("two quads and a rigid bar")},
     plot="plot_coop",
 )
-SYSTEMS[COOP2.name] = COOP2
+#: Three quads and RotorTM's triangular plate: the same wiring.
+COOP3 = COOP2._replace(
+    name="coop3", description="Three quadcopters carrying a triangular plate on cables of unequal lengths",
+    fmus={"plant": "CoopPlant3.fmu", "allocation": "CoopAllocation3.fmu",
+          **{f"vehicle_{i}": "CoopController.fmu" for i in (1, 2, 3)}},
+    order=("plant", "allocation", "vehicle_1", "vehicle_2", "vehicle_3"), connections=_coop_connections(3),
+    ssp="QuadPayloadCoop3.ssp", plants={"coop3": Variant("three quads and a rigid triangular plate")})
+for _system in (COOP2, COOP3):
+    SYSTEMS[_system.name] = _system
 
 
 def get_system(name):

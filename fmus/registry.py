@@ -20,6 +20,8 @@ COMPONENTS = {
     "coop_plant": ("CoopPlant2", "quadpayload_coop_plant2"),
     "coop_allocation": ("CoopAllocation2", "quadpayload_coop_allocation2"),
     "coop_controller": ("CoopController", "quadpayload_coop_controller"),
+    "coop_plant3": ("CoopPlant3", "quadpayload_coop_plant3"),
+    "coop_allocation3": ("CoopAllocation3", "quadpayload_coop_allocation3"),
 }
 
 _BY_IDENTIFIER = {identifier: folder for folder, (identifier, _) in COMPONENTS.items()}

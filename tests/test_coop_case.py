@@ -1,31 +1,31 @@
-"""Case 8 (two quads carry a bar) through the built FMUs and the fmpy master:
-its bounds, its figures, and the same run over the component classes wired
-by the system's own connections (no FMI) to the bit."""
+"""The cooperative cases (8: two quads carry a bar; 9: three quads carry a
+triangle on unequal cables) through the built FMUs and the fmpy master: their
+bounds, their figures, and the same run over the component classes wired by
+the system's own connections (no FMI) to the bit."""
 import numpy as np
 import pytest
 
 from cosim.cases import CASES
-from cosim.system import COOP2
+from cosim.system import get_system
 from fmus.registry import component_class
 from helpers import assert_meets_case, csv_columns, run_case
 
-IDENTIFIER = {"CoopPlant2.fmu": "CoopPlant2", "CoopAllocation2.fmu": "CoopAllocation2",
-              "CoopController.fmu": "CoopController"}
+COOP_CASES = ["case8", "case9"]
 
 
-@pytest.fixture(scope="module")
-def case8(fmu_dir, tmp_path_factory):
-    out = tmp_path_factory.mktemp("case8")
-    run_case("case8", fmu_dir=fmu_dir, out=out)
-    return out
+@pytest.fixture(scope="module", params=COOP_CASES)
+def coop_run(request, fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp(request.param)
+    run_case(request.param, fmu_dir=fmu_dir, out=out)
+    return request.param, out
 
 
 def _over_the_components(case, stop_time, dt=0.01):
     """The system stepped as the Gauss-Seidel master steps it, over the
     component classes: each instance in order, its inputs from the
     connections' sources as they stand (already stepped, or still at t_k)."""
-    system = COOP2
-    instances = {name: component_class(IDENTIFIER[file]) for name, file in system.fmus.items()}
+    system = get_system(case.system)
+    instances = {name: component_class(file[:-len(".fmu")]) for name, file in system.fmus.items()}
     models = {name: cls(**dict(cls.defaults(), **case.parameters.get(name, {}))) for name, cls in instances.items()}
     inputs = {name: cls.start_inputs() for name, cls in instances.items()}
     outputs = {}
@@ -47,17 +47,21 @@ def _over_the_components(case, stop_time, dt=0.01):
     return rows
 
 
-def test_case8_meets_its_bounds(case8):
-    c = csv_columns(case8 / "case8.csv")
-    assert c["time"][-1] == pytest.approx(CASES["case8"].stop_time)
-    assert_meets_case("case8", c)
-    assert c["plant.x_l"][-1] == pytest.approx(3.0, abs=0.02)
-    assert (case8 / "case8.png").stat().st_size > 0 and (case8 / "case8_path.png").stat().st_size > 0
+def test_the_case_meets_its_bounds(coop_run):
+    name, out = coop_run
+    case = CASES[name]
+    c = csv_columns(out / f"{name}.csv")
+    assert c["time"][-1] == pytest.approx(case.stop_time)
+    assert_meets_case(name, c)
+    target = [case.parameters["allocation"].get(f"{a}_ref", 0.0) for a in "xyz"]
+    assert [c[f"plant.{a}_l"][-1] for a in "xyz"] == pytest.approx(target, abs=0.02)
+    assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}_path.png").stat().st_size > 0
 
 
-def test_case8_through_fmi_is_the_components_run_to_the_bit(case8):
-    c = csv_columns(case8 / "case8.csv")
-    rows = _over_the_components(CASES["case8"], 2.0)
-    for name in ("x_l", "z_l", "pitch_l", "x_Q_1", "z_Q_2", "phi_1", "cable_tension_2"):
-        ours = np.array([row[name] for row in rows])
-        assert np.array_equal(c[f"plant.{name}"][:len(ours)], ours), name
+def test_through_fmi_the_case_is_the_components_run_to_the_bit(coop_run):
+    name, out = coop_run
+    c = csv_columns(out / f"{name}.csv")
+    rows = _over_the_components(CASES[name], 2.0)
+    for column in ("x_l", "z_l", "pitch_l", "roll_l", "x_Q_1", "z_Q_2", "phi_1", "cable_tension_2"):
+        ours = np.array([row[column] for row in rows])
+        assert np.array_equal(c[f"plant.{column}"][:len(ours)], ours), column

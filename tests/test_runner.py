@@ -36,8 +36,9 @@ def test_the_runner_gives_the_fmu_cosimulations_numbers(fmu_dir, case_name, esti
     assert model_run.data.shape == fmu_run.data.shape == (int(round(STOP / 0.01)) + 1, len(fmu_run.columns))
     assert np.array_equal(model_run.data, fmu_run.data), \
         max((float(np.max(np.abs(model_run.data[:, i] - fmu_run.data[:, i]))), c) for i, c in enumerate(fmu_run.columns))
-    # the runs move: the comparison is not between two constant tables
-    assert np.ptp(fmu_run.data[:, fmu_run.columns.index("plant.x_Q")]) > 0
+    # the runs move: the comparison is not between two constant tables (a cooperative plant's quads are numbered)
+    moving = "plant.x_Q" if "plant.x_Q" in fmu_run.columns else "plant.z_Q_1"
+    assert np.ptp(fmu_run.data[:, fmu_run.columns.index(moving)]) > 0
 
 
 def test_the_runner_stops_with_the_fmus_message_and_keeps_the_good_rows(fmu_dir):
