@@ -1,6 +1,7 @@
 """The figures of a cooperative-transport run (docs/coop.md): the paths in 3D
 and the time histories of the payload, the cables and the vehicles."""
 import math
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,7 @@ def coop_figures(title, runs):
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.legend(fontsize=7)
-    path.suptitle(title, fontsize=10)
+    path.suptitle(textwrap.fill(title, 80), fontsize=9)
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), sharex=True)
     for a in "xyz":
         axes[0].plot(t, col[f"plant.{a}_l"], label=f"{a}_l")
@@ -53,7 +54,8 @@ def coop_figures(title, runs):
             d = np.sqrt(sum((col[f"plant.{a}_Q_{i}"] - col[f"plant.{a}_Q_{j}"]) ** 2 for a in "xyz"))
             axes[4].plot(t, d, label=f"quads {i}-{j}")
     return path, _finish(fig, axes, ["payload position (m)", "payload attitude (deg)", "cable tension (N)",
-                                     "quad attitude (deg)", "distance between quads (m)"], f"{title}: {label}")
+                                     "quad attitude (deg)", "distance between quads (m)"],
+                                     textwrap.fill(f"{title}: {label}", 100))
 
 
 def plot_coop(stem, title, runs):
