@@ -49,7 +49,7 @@ The state is one flat tuple (:func:`layout`): per quad ``X, eta, V, w``,
 then ``X_L, V_L`` and, for a rigid payload, ``eta_L, w_L``.
 
 The maximal coordinates drift off the constraint by the integrator's error;
-after every RK4 substep the taut cables' lengths and separating speeds are
+at the end of every communication step the taut cables' lengths and separating speeds are
 projected back (:meth:`CoopModel.project`: a mass-weighted correction with
 the same matrix), so a taut cable keeps its length to round-off.
 
@@ -641,7 +641,7 @@ class CoopMotion:
         The initial modes; None: taut where the distance is ``l_i`` (to
         ``GAP_TOL``), then released one by one while a tension is negative.
     project : bool
-        Project onto the taut constraints after every substep (see the module docstring).
+        Project onto the taut constraints at the end of every step (see the module docstring).
     """
 
     def __init__(self, model, y, restitution=0.0, taut=None, project=True):
