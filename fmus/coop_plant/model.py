@@ -499,7 +499,8 @@ class CoopModel:
         e`` for the new ones, 0 for the taut ones: their separating speed stays
         0); a taut cable with ``P_i < 0`` would be pushed, so it goes slack and
         the system is solved again without it.  Returns ``(y', P per cable,
-        cables that went slack)``."""
+        cables that went slack, cables that snapped taut)``; a new cable whose impulse would be negative
+        (it would push) stays slack and is left out of the solve the same way."""
         cab = self.cables(y)
         sigma = self.separating_speeds(cab)
         idx = sorted(set(i for i in range(self.n) if taut[i]) | set(new))
@@ -508,16 +509,19 @@ class CoopModel:
             A = self.inverse_mass(cab, idx)
             rhs = [(1.0 + e) * sigma[i] if i in new else sigma[i] for i in idx]
             P = cholesky_solve(A, rhs)
-            negative = [(p, i) for p, i in zip(P, idx) if p < 0.0 and i not in new]
+            negative = [(p, i) for p, i in zip(P, idx) if p < 0.0]
             if not negative:
                 break
             worst = min(negative)[1]
             idx.remove(worst)
-            released.append(worst)
+            if worst in new:  # it would push as it meets its length: it stays slack
+                new = [j for j in new if j != worst]
+            else:
+                released.append(worst)
         Pn = [0.0] * self.n
         for i, p in zip(idx, P):
             Pn[i] = p
-        return self.apply_impulses(y, cab, idx, P), Pn, released
+        return self.apply_impulses(y, cab, idx, P), Pn, released, new
 
     def project(self, y, taut, iterations=1):
         """``y`` moved onto the taut cables' constraints: lengths to ``l_i``,
@@ -752,7 +756,7 @@ class CoopMotion:
                 fastest = max(sigma[j] for j in new)
                 e = self.e if rebounds < MAX_REBOUNDS and self.e * fastest >= MIN_REBOUND_SPEED else 0.0
                 E0 = model.energy(y)
-                y_after, P, released = model.impulse(y, self.taut, new, e)
+                y_after, P, released, new = model.impulse(y, self.taut, new, e)
                 lost = E0 - model.energy(y_after)
                 for j in released:
                     self.taut[j], self.armed[j], slack_seen[j] = False, False, True
