@@ -57,6 +57,7 @@ Singularities: the Z-Y-X Euler angles of quads and payload are singular at
 ``|theta| = 90 deg``; the model refuses ``|theta| >= 85 deg``
 (:data:`ANGLE_LIMIT_DEG`, as :mod:`fmus.plant3d`).
 """
+import itertools
 import math
 
 from ..checks import ModelInputError
@@ -76,6 +77,11 @@ GAP_TOL = 1e-10
 #: and the slowest rebound: they end a Zeno chain of ever smaller rebounds.
 MAX_REBOUNDS = 8
 MIN_REBOUND_SPEED = 1e-4
+#: A slack cable that meets its length separating slower than this (m/s)
+#: becomes taut without a jerk: with several cables a jerk on one can release
+#: another, which meets its length again, and so on, ever smaller (a chatter
+#: between cables, the Zeno chain of MIN_REBOUND_SPEED between two of them).
+MIN_JERK_SPEED = 1e-4
 #: Any further event in one step is an error, not a hang.
 MAX_EVENTS = 64
 
@@ -495,33 +501,46 @@ class CoopModel:
     def impulse(self, y, taut, new, e):
         """The jerk when the cables ``new`` snap taut while ``taut`` are taut.
 
-        Solves ``A P = (1 + e_i) sigma`` on the taut and new cables (``e_i =
-        e`` for the new ones, 0 for the taut ones: their separating speed stays
-        0); a taut cable with ``P_i < 0`` would be pushed, so it goes slack and
-        the system is solved again without it.  Returns ``(y', P per cable,
-        cables that went slack, cables that snapped taut)``; a new cable whose impulse would be negative
-        (it would push) stays slack and is left out of the solve the same way."""
+        The impulses ``P >= 0`` along the taut and new cables ``C`` make each
+        new cable's separating speed ``sigma_i`` become ``-e sigma_i`` and keep
+        each taut one's at 0 (``A P = (1 + e) sigma`` on the cables that take
+        an impulse, the same matrix as the tensions'); a cable of ``C`` that
+        takes none must not separate faster than that afterwards.  That is a
+        linear complementarity problem with a symmetric positive definite
+        matrix, so it has one solution; for N <= 6 the subsets of ``C`` are
+        tried from the largest down (at most 64 small solves).  A taut cable
+        without an impulse goes slack; a new one stays slack.  Returns ``(y',
+        P per cable, cables that went slack, cables that snapped taut)``."""
         cab = self.cables(y)
         sigma = self.separating_speeds(cab)
-        idx = sorted(set(i for i in range(self.n) if taut[i]) | set(new))
-        released = []
-        while True:
-            A = self.inverse_mass(cab, idx)
-            rhs = [(1.0 + e) * sigma[i] if i in new else sigma[i] for i in idx]
-            P = cholesky_solve(A, rhs)
-            negative = [(p, i) for p, i in zip(P, idx) if p < 0.0]
-            if not negative:
+        C = sorted(set(i for i in range(self.n) if taut[i]) | set(new))
+        target = {i: (-e * sigma[i] if i in new else 0.0) for i in C}
+        A_all = self.inverse_mass(cab, C)
+        row = {i: r for i, r in zip(C, A_all)}
+        col = {i: k for k, i in enumerate(C)}
+        tol = 1e-12 * (1.0 + max(abs(sigma[i]) for i in C))
+        found = None
+        for size in range(len(C), 0, -1):
+            for S in itertools.combinations(C, size):
+                A = [[row[i][col[j]] for j in S] for i in S]
+                P = cholesky_solve(A, [sigma[i] - target[i] for i in S])
+                if min(P) < 0.0:
+                    continue
+                after = {j: sigma[j] - sum(row[j][col[k]] * p for k, p in zip(S, P)) for j in C if j not in S}
+                if all(v <= target[j] + tol for j, v in after.items()):
+                    found = (list(S), P)
+                    break
+            if found:
                 break
-            worst = min(negative)[1]
-            idx.remove(worst)
-            if worst in new:  # it would push as it meets its length: it stays slack
-                new = [j for j in new if j != worst]
-            else:
-                released.append(worst)
+        if found is None:  # not reached for a positive definite A; nothing is applied rather than a guess
+            return list(y), [0.0] * self.n, [], []
+        S, P = found
         Pn = [0.0] * self.n
-        for i, p in zip(idx, P):
+        for i, p in zip(S, P):
             Pn[i] = p
-        return self.apply_impulses(y, cab, idx, P), Pn, released, new
+        released = [i for i in C if taut[i] and i not in S]
+        joined = [i for i in new if i in S]
+        return self.apply_impulses(y, cab, S, P), Pn, released, joined
 
     def project(self, y, taut, iterations=1):
         """``y`` moved onto the taut cables' constraints: lengths to ``l_i``,
@@ -696,7 +715,8 @@ class CoopMotion:
             t, rem = t0 + s_i * h, h
             while rem > 0.0:
                 if len(events) - count > MAX_EVENTS:
-                    raise ModelInputError(f"more than {MAX_EVENTS} cable events in the step from t = {t0:.6g} s")
+                    raise ModelInputError(f"more than {MAX_EVENTS} cable events in the step from t = {t0:.6g} s: "
+                                          + "; ".join(f"{e.kind} {e.cables} {e.impulses}" for e in events[-4:]))
                 taut = list(self.taut)
                 if k is None:
                     k, T = model.derivative(y, u, taut)
@@ -734,8 +754,16 @@ class CoopMotion:
                             return model.derivative(ys, u, taut)[1][i], ys
                         return self._gaps(ys)[i][0], ys
 
-                    if kind == "taut" and self._gaps(y)[i][0] >= 0.0:
-                        s, ys = 0.0, y  # at its length already at the substep's start
+                    gap0, rate0 = self._gaps(y)[i] if kind == "taut" else (-1.0, 0.0)
+                    if gap0 >= 0.0 and rate0 > 0.0:
+                        s, ys = 0.0, y  # at its length and separating already at the substep's start
+                    elif gap0 >= 0.0:
+                        # at its length (to round-off) but not yet separating: where it begins to
+                        def R(s, i=i, y=y, k=k):
+                            ys = _rk4(f, y, s, k) if s > 0.0 else y
+                            return self._gaps(ys)[i][1], ys
+
+                        s, ys = locate(R, lambda v: v <= 0.0, rem, gaps1[i][1], EVENT_TIME_TOL)
                     else:
                         end = T1[i] if kind == "slack" else gaps1[i][0]
                         s, ys = locate(G, (lambda v: v >= 0.0) if kind == "slack" else (lambda v: v < 0.0),
@@ -754,6 +782,13 @@ class CoopMotion:
                              gaps[j][0] >= -tol[j] and self.armed[j]]
                 sigma = model.separating_speeds(model.cables(y))
                 fastest = max(sigma[j] for j in new)
+                if fastest < MIN_JERK_SPEED:
+                    # meeting their lengths this slowly the cables just become taut (the step's
+                    # projection takes their separating speed): no chatter of ever smaller jerks
+                    for j in new:
+                        self.taut[j] = True
+                    events.append(CoopEvent(t, "taut", new, (0.0,) * n, 0.0, y, y))
+                    continue
                 e = self.e if rebounds < MAX_REBOUNDS and self.e * fastest >= MIN_REBOUND_SPEED else 0.0
                 E0 = model.energy(y)
                 y_after, P, released, new = model.impulse(y, self.taut, new, e)
