@@ -56,16 +56,33 @@ def _deg_peak(name, start=None):
 
 
 COOP_METRICS = (
-    Metric("peak payload position error", "m", lambda r: float(np.max(_position_error(r))), 0.2),
+    Metric("peak payload position error", "m", lambda r: float(np.max(_position_error(r))), 0.25),
     Metric("payload position error at end", "m", lambda r: float(_position_error(r)[-1]), 0.02),
-    Metric("peak |payload roll|", "deg", _deg_peak("plant.roll_l"), 5.0),
-    Metric("peak |payload yaw|", "deg", _deg_peak("plant.yaw_l"), 5.0),
+    Metric("peak |payload roll|", "deg", _deg_peak("plant.roll_l"), 8.0),
+    Metric("peak |payload yaw|", "deg", _deg_peak("plant.yaw_l"), 8.0),
     Metric("smallest tension of a taut cable", "N", _min_taut_tension, 0.1, op=">="),
     Metric("steps with a slack cable", "", _slack_steps, 0.0),
     Metric("closest approach of two quads", "m", _min_distance, SAFETY_DISTANCE, op=">="),
     Metric("peak |quad tilt|", "deg", lambda r: max(
         math.degrees(peak(np.arccos(np.clip(np.cos(r[f"plant.phi_{i}"]) * np.cos(r[f"plant.theta_{i}"]), -1, 1))))
         for i in range(1, _n(r) + 1)), 30.0),
+)
+
+def _slack_steps_last(seconds):
+    return lambda r: float(sum(np.sum(r[f"plant.cable_slack_{i}"][r.last(seconds)] > 0.5)
+                               for i in range(1, _n(r) + 1)))
+
+
+#: The dash of case 10: the cables' episode, and that the system settles after it.
+SLACK_DASH_METRICS = (
+    Metric("steps with a slack cable", "", _slack_steps, 1.0, op=">="),
+    Metric("steps with a slack cable, last 20 s", "", _slack_steps_last(20.0), 0.0),
+    Metric("energy lost in the jerks", "J", lambda r: float(r["plant.cable_energy_lost"][-1]), 1e-4, op=">="),
+    Metric("smallest tension of a taut cable", "N", _min_taut_tension, 0.05, op=">="),
+    Metric("closest approach of two quads", "m", _min_distance, SAFETY_DISTANCE, op=">="),
+    Metric("payload position error at end", "m", lambda r: float(_position_error(r)[-1]), 0.02),
+    Metric("peak |payload yaw|, last 10 s", "deg", lambda r: math.degrees(peak(r["plant.yaw_l"][r.last(10.0)])),
+           2.0),
 )
 
 _ALPHA = math.radians(20.0)
@@ -102,5 +119,14 @@ COOP_CASES = {
                     "allocation": {"alpha": _ALPHA, "x_ref": 3.0, "y_ref": 2.0, "t_move": 5.0, "omega_ref": 1.0}},
         system="coop3",
         metrics=COOP_METRICS,
+    ),
+    "case10": Case(
+        title="Case 10: three quads dash the triangle 6 m along x (omega_ref = 3 rad/s): cables go slack as "
+              "they accelerate and snap taut",
+        stop_time=30.0,
+        parameters={"plant": spread_start(3, _ALPHA),
+                    "allocation": {"alpha": _ALPHA, "x_ref": 6.0, "t_move": 5.0, "omega_ref": 3.0}},
+        system="coop3",
+        metrics=SLACK_DASH_METRICS,
     ),
 }

@@ -1,5 +1,5 @@
 """The cooperative cases (8: two quads carry a bar; 9: three quads carry a
-triangle on unequal cables) through the built FMUs and the fmpy master: their
+triangle on unequal cables; 10: their dash, with slack cables) through the built FMUs and the fmpy master: their
 bounds, their figures, and the same run over the component classes wired by
 the system's own connections (no FMI) to the bit."""
 import numpy as np
@@ -10,10 +10,11 @@ from cosim.system import get_system
 from fmus.registry import component_class
 from helpers import assert_meets_case, csv_columns, run_case
 
-COOP_CASES = ["case8", "case9"]
+#: each case's payload at the end within this of its commanded position (m)
+COOP_CASES = {"case8": 0.02, "case9": 0.02, "case10": 0.02}
 
 
-@pytest.fixture(scope="module", params=COOP_CASES)
+@pytest.fixture(scope="module", params=list(COOP_CASES))
 def coop_run(request, fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp(request.param)
     run_case(request.param, fmu_dir=fmu_dir, out=out)
@@ -54,7 +55,7 @@ def test_the_case_meets_its_bounds(coop_run):
     assert c["time"][-1] == pytest.approx(case.stop_time)
     assert_meets_case(name, c)
     target = [case.parameters["allocation"].get(f"{a}_ref", 0.0) for a in "xyz"]
-    assert [c[f"plant.{a}_l"][-1] for a in "xyz"] == pytest.approx(target, abs=0.02)
+    assert [c[f"plant.{a}_l"][-1] for a in "xyz"] == pytest.approx(target, abs=COOP_CASES[name])
     assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}_path.png").stat().st_size > 0
 
 

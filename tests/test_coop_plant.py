@@ -353,3 +353,39 @@ def test_any_n_builds_its_ports():
     cls = coop_plant_class(6)
     names = [p.name for p in cls.PORTS]
     assert "u1_6" in names and "cable_tension_6" in names and "u1_7" not in names
+
+
+def test_a_jerk_of_several_cables_solves_its_complementarity_problem():
+    """Random states of the triangle with cable 2 meeting its length while
+    the others are taut: every impulse >= 0, a cable with an impulse leaves
+    at its target speed (0; -e sigma for the new one), a cable without one
+    does not separate (a taut one goes slack), and momentum is unchanged;
+    over 40 states some jerks release a taut cable, so both branches are seen."""
+    model, _ = _triangle()
+    rng = np.random.default_rng(4)
+    released_seen = 0
+    for _ in range(40):
+        y = _hanging(model, tilt=0.4)
+        for k in range(model.size):
+            if k % 12 >= 6 or k >= model.base:
+                y[k] = float(rng.uniform(-1, 1))
+        y = model.project(y, [True, False, True])  # cables 1 and 3 taut, at rest relative to their points
+        cab = model.cables(y)
+        sigma = model.separating_speeds(cab)
+        if sigma[1] <= 0.0:
+            continue
+        e = float(rng.choice([0.0, 0.4]))
+        after, P, released, joined = model.impulse(y, [True, False, True], [1], e)
+        s1 = model.separating_speeds(model.cables(after))
+        assert min(P) >= 0.0 and joined == [1] and P[1] > 0.0
+        assert abs(s1[1] + e * sigma[1]) < 1e-12
+        for i in (0, 2):
+            if P[i] > 0.0:
+                assert abs(s1[i]) < 1e-12 and i not in released
+            else:
+                assert s1[i] <= 1e-12 and i in released
+        released_seen += bool(released)
+        p0, L0 = model.momentum(y)
+        p1, L1 = model.momentum(after)
+        assert np.max(np.abs(np.array(p1) - p0)) < 1e-12 and np.max(np.abs(np.array(L1) - L0)) < 1e-12
+    assert released_seen > 0

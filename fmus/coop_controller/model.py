@@ -38,7 +38,9 @@ PARAMETERS = (
     Parameter("I_zz", 0.001076, "kg.m2", "yaw inertia assumed by the controller", "> 0", range=(1e-6, 1000.0)),
     Parameter("g", 9.81, "m/s2", "gravitational acceleration", "> 0", range=(0.1, 100.0)),
     Parameter("k_p", 16.0, "1/s2", "position (cable-direction) gain", "> 0"),
-    Parameter("k_d", 8.0, "1/s", "velocity gain", "> 0"),
+    # overdamped (zeta = 1.5): at 8 (zeta = 1) the triangle's torsion and the quads kept a 1.5 Hz limit
+    # cycle after case 10's dash
+    Parameter("k_d", 12.0, "1/s", "velocity gain", "> 0"),
     Parameter("k_R", 144.0, "1/s2", "attitude gain (per unit inertia)", "> 0"),
     Parameter("k_Omega", 24.0, "1/s", "body-rate gain (per unit inertia)", "> 0"),
     Parameter("theta_max", math.radians(40.0), "rad", "bound on the tilt of the commanded force from vertical",
