@@ -283,6 +283,14 @@ class CoopModel:
         self.base, self.size = layout(n, self.rigid)
         self._generated = {}
 
+    def __getstate__(self):
+        # the compiled derivatives are a cache (an FMU state is a pickle): rebuilt on demand
+        return {k: v for k, v in self.__dict__.items() if k != "_generated"}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._generated = {}
+
     # -- kinematics --------------------------------------------------------------
     def payload_frame(self, y):
         """``(R_L, w)``: the payload's rotation (9 floats) and world angular velocity."""
