@@ -66,3 +66,21 @@ def test_through_fmi_the_case_is_the_components_run_to_the_bit(coop_run):
     for column in ("x_l", "z_l", "pitch_l", "roll_l", "x_Q_1", "z_Q_2", "phi_1", "cable_tension_2"):
         ours = np.array([row[column] for row in rows])
         assert np.array_equal(c[f"plant.{column}"][:len(ours)], ours), column
+
+
+@pytest.mark.parametrize("engine", ["libcosim", "ecos"])
+def test_case8_in_another_engine_is_the_jacobi_run(fmu_dir, tmp_path, engine):
+    """libcosim and ecos step every FMU from the outputs of the step before
+    (Jacobi): through the case's SSP they give the fmpy master's Jacobi run."""
+    import importlib.util
+
+    if importlib.util.find_spec({"libcosim": "libcosimpy", "ecos": "ecospy"}[engine]) is None:
+        pytest.skip(f"{engine} is not installed here (the engines extra)")
+    run_case("case8", "--stop-time", "3", "--no-plot", "--algorithm", "jacobi", fmu_dir=fmu_dir, out=tmp_path / "jacobi")
+    run_case("case8", "--stop-time", "3", "--no-plot", "--master", engine, fmu_dir=fmu_dir, out=tmp_path / engine)
+    ref, other = csv_columns(tmp_path / "jacobi" / "case8.csv"), csv_columns(tmp_path / engine / "case8.csv")
+    assert set(ref) == set(other) and len(ref["time"]) == 301
+    for name, column in ref.items():
+        # (libcosim records no Boolean at the start time: NaN in its first row)
+        first = slice(1, None) if name.startswith("plant.cable_slack") else slice(None)
+        assert np.max(np.abs(other[name][first] - column[first])) < 1e-9, name
