@@ -261,7 +261,12 @@ def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0):
     if "time" not in columns:
         raise ConfigurationError("cannot animate a run without a time column")
     rows = frame_rows(np.asarray(data)[:, columns.index("time")], fps, speed)
-    scene = Scene(columns, data, title)
+    if "plant.x_Q_1" in columns:  # a cooperative run, its quads numbered (cosim/coop_animate.py)
+        from cosim.coop_animate import CoopScene
+
+        scene = CoopScene(columns, data, title)
+    else:
+        scene = Scene(columns, data, title)
     try:
         written_whole(path, lambda tmp: (_write_mp4 if suffix == ".mp4" else _write_gif)(scene, rows, tmp, fps))
     finally:

@@ -84,3 +84,39 @@ def test_case8_in_another_engine_is_the_jacobi_run(fmu_dir, tmp_path, engine):
         # (libcosim records no Boolean at the start time: NaN in its first row)
         first = slice(1, None) if name.startswith("plant.cable_slack") else slice(None)
         assert np.max(np.abs(other[name][first] - column[first])) < 1e-9, name
+
+
+def test_the_animation_shows_each_cable_where_the_run_has_it(coop_run, tmp_path):
+    """A frame of the run's animation (cosim/coop_animate.py, which
+    run.py --animate uses for a cooperative run): each cable from its quad to
+    its attachment point as the CSV has them, dashed where it is slack, the
+    payload through its attachment points; and a GIF of a few frames is written."""
+    from cosim.animate import animate
+    from cosim.coop_animate import CoopScene
+    from cosim.results import read_csv
+
+    name, out = coop_run
+    columns, data = read_csv(out / f"{name}.csv")
+    c = csv_columns(out / f"{name}.csv")
+    n = sum(1 for column in columns if column.startswith("plant.x_Q_"))
+    slack_rows = np.flatnonzero(c["plant.cable_slack_1"] > 0.5)
+    k = int(slack_rows[0]) if len(slack_rows) else len(data) // 2
+    scene = CoopScene(columns, data, name)
+    try:
+        scene.render(k)
+        for view, h in zip(scene.views, "xy"):
+            for i in range(n):
+                slack = c[f"plant.cable_slack_{i + 1}"][k] > 0.5
+                line = view["slack" if slack else "taut"][i]
+                other = view["taut" if slack else "slack"][i]
+                assert np.array_equal(np.asarray(line.get_xdata(), float),
+                                      [c[f"plant.{h}_Q_{i + 1}"][k], c[f"plant.{h}_P_{i + 1}"][k]])
+                assert np.array_equal(np.asarray(line.get_ydata(), float),
+                                      [c[f"plant.z_Q_{i + 1}"][k], c[f"plant.z_P_{i + 1}"][k]])
+                assert len(other.get_xdata()) == 0
+            ring = np.asarray(view["payload"].get_xdata(), float)
+            assert np.array_equal(ring, [c[f"plant.{h}_P_{i + 1}"][k] for i in list(range(n)) + [0]])
+    finally:
+        scene.close()
+    path, _ = animate(columns, data[:21], tmp_path / "short.gif", name, fps=10.0)
+    assert path.stat().st_size > 0

@@ -104,6 +104,8 @@ def ports(n):
                          "the last step", type="Boolean", depends_on=()),
                     Port(f"cable_distance_{i}", "output", 0.0, "m", f"distance from quad {i} to its attachment "
                          f"point (l_{i} while taut)", depends_on=())]
+        outputs += [Port(f"{a}_P_{i}", "output", 0.0, "m", f"attachment point of cable {i} on the payload, {a} "
+                         "(world frame)", depends_on=()) for a in "xyz"]
     outputs += [Port(name, "output", 0.0, unit, text, depends_on=()) for name, unit, text in PAYLOAD_OUTPUTS]
     return parameter_ports(parameters(n)) + tuple(inputs) + tuple(outputs)
 
@@ -235,6 +237,8 @@ def coop_plant_class(n):
                 out[f"cable_tension_{i + 1}"] = T[i] if self.motion.taut[i] else 0.0
                 out[f"cable_slack_{i + 1}"] = bool(slack[i])
                 out[f"cable_distance_{i + 1}"] = cab[i][1]
+                d = cab[i][0]
+                out[f"x_P_{i + 1}"], out[f"y_P_{i + 1}"], out[f"z_P_{i + 1}"] = y[k] - d[0], y[k + 1] - d[1], y[k + 2] - d[2]
             b = model.base
             out.update(zip(("x_l", "y_l", "z_l", "vx_l", "vy_l", "vz_l"), y[b:b + 6]))
             rot = y[b + 6:b + 12] if model.rigid else (0.0,) * 6
