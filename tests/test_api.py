@@ -95,7 +95,7 @@ def test_metrics_and_ok_judge_the_run_by_the_cases_bounds(tmp_path, fmu_dir):
 def test_configuration_errors_raise_with_run_pys_message(tmp_path, fmu_dir):
     missing = tmp_path / "Missing.fmu"
     cases = [
-        (dict(case="case9"), ["case9"]),
+        (dict(case="case99"), ["case99"]),
         (dict(case="case1", estimator="kalman"), ["case1", "--estimator", "kalman"]),
         (dict(case="case1", set={"plant.m_lx": 1.0}), ["case1", "--set", "plant.m_lx=1.0"]),
         (dict(case="case1", set={"plant": {"m_l": "heavy"}}), ["case1", "--set", "plant.m_l=heavy"]),

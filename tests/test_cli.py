@@ -55,9 +55,9 @@ def test_run_writes_the_scripts_files_and_prints_its_table(tmp_path, fmu_dir):
 
 
 @pytest.mark.parametrize("command, args", [
-    ("run", ["case9"]),
+    ("run", ["case99"]),
     ("run", ["case1", "--estimator", "kalman"]),
-    ("sweep", ["case9"]),
+    ("sweep", ["case99"]),
     ("build", ["--out", "/dev/null/build"]),
 ])
 def test_errors_are_the_scripts(command, args):

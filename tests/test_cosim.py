@@ -144,7 +144,7 @@ def check_case_figure(runs):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["case9"], ["unknown case", "case1", "case2"]),
+    (["case99"], ["unknown case", "case1", "case2"]),
     (["case1", "--set", "plantx.m_l=1"], ["plantx"]),
     (["case1", "--set", "plant.mass=1"], ["plant.mass", "no such variable"]),
     # the spatial EKF's prior has the planar filters' names since issue 19; the old ones are no variables

@@ -274,8 +274,8 @@ def test_a_bad_specification_exits_2_before_any_worker_starts(fmu_dir, tmp_path,
 
 
 def test_an_unknown_case_exits_2(fmu_dir, tmp_path, capsys):
-    assert sweep_cli.main(["case9", "--fmus", str(fmu_dir), "--out", str(tmp_path / "o")]) == 2
-    assert "unknown case 'case9'" in capsys.readouterr().err
+    assert sweep_cli.main(["case99", "--fmus", str(fmu_dir), "--out", str(tmp_path / "o")]) == 2
+    assert "unknown case 'case99'" in capsys.readouterr().err
 
 
 def test_a_malformed_scheduler_address_exits_2_with_one_message(fmu_dir, tmp_path, capsys):

@@ -139,9 +139,9 @@ def test_cosim_sweep_is_the_function_also_once_the_script_is_imported():
             "import cosim.sweep\n"
             "assert callable(cosim.sweep) and cosim.sweep.main is not None\n"
             "try:\n"
-            "    cosim.sweep('case9', vary={})\n"
+            "    cosim.sweep('case99', vary={})\n"
             "except cosim.ConfigurationError as error:\n"
             "    print(error)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.startswith("unknown case 'case9'")
+    assert done.stdout.startswith("unknown case 'case99'")

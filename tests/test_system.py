@@ -80,7 +80,7 @@ def test_run_py_refuses_a_stale_ssp_outside_the_default_build(fmu_dir, tmp_path)
 @pytest.mark.parametrize("argv, message", [
     (["case1", "--estimator", "kalman"], "error: planar system: unknown estimator 'kalman'; choose one of "),
     (["case3", "--plant", "planar"], "error: spatial system: unknown plant 'planar'; choose one of 3d"),
-    (["case9"], "error: unknown case 'case9'; known cases: case1, "),
+    (["case99"], "error: unknown case 'case99'; known cases: case1, "),
 ])
 def test_run_py_names_an_unknown_variant_or_case(argv, message, tmp_path):
     done = subprocess.run(RUN + argv + ["--out", str(tmp_path), "--no-plot"], capture_output=True, text=True)
