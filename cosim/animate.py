@@ -320,7 +320,12 @@ def animate(columns, data, path, title="", fps=DEFAULT_FPS, speed=1.0, dpi=DPI):
     if "time" not in columns:
         raise ConfigurationError("cannot animate a run without a time column")
     rows = frame_rows(np.asarray(data)[:, columns.index("time")], fps, speed)
-    scene = Scene(columns, data, title, dpi)
+    if "plant.x_Q_1" in columns:  # a cooperative run, its quads numbered (cosim/coop_animate.py)
+        from cosim.coop_animate import CoopScene
+
+        scene = CoopScene(columns, data, title)
+    else:
+        scene = Scene(columns, data, title, dpi)
     try:
         # the frames take about a minute for a 100 s case: a bar on a terminal counts them
         with progress.bar(total=len(rows), desc=f"animating {path.name}", unit="frame", delay=1.0) as frames:

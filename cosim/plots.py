@@ -717,3 +717,11 @@ def cable_figure(title, runs, xlim=None, metrics=()):
     return _finish(fig, axes, ["swing phi_l (deg)", "cable tension (N)", "quad-payload distance (m)",
                                "position (m)", "speed (m/s)", "tracking error (m)", "pitch (deg)",
                                "rate error (rad/s)"], title, _notes([c for _, c in runs_], undrawn))
+
+
+def plot_coop(stem, title, runs, metrics=()):
+    """The cooperative-transport figures (cosim/coop_plots.py); their bounds
+    are drawn there, from the cooperative cases' own metrics."""
+    from cosim.coop_plots import plot_coop as plot
+
+    return plot(stem, title, runs)

@@ -122,6 +122,10 @@ class Simulation:
         judged = self.case.metrics if self._whole else GENERIC_METRICS  # the bounds the figure draws
         if kind == "plot_case3d":
             figure = plots.case3d_figures(self.case.title, runs, judged)[1]
+        elif kind == "plot_coop":
+            from cosim.coop_plots import coop_figures
+
+            figure = coop_figures(self.case.title, runs)[1]
         else:
             figure = {"plot_case": plots.case_figure, "plot_cable": plots.cable_figure}[kind](
                 self.case.title, runs, metrics=judged)
