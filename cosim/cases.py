@@ -255,7 +255,7 @@ CASES = {
     "case2": Case(
         title="Case 2: cruise at 3 m/s along x from hover, commanded to hover at t = 50 s",
         stop_time=100.0,
-        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0}},
+        parameters={"trajectory": {"vx_cruise": 3.0, "t_hover": 50.0}},
         metrics=CASE2_METRICS,
     ),
     "case3": Case(
@@ -276,7 +276,8 @@ CASES = {
     "case5": Case(
         title="Case 5: case 2 into a 5 m/s headwind with moderate Dryden turbulence, drag on quad and payload",
         stop_time=100.0,
-        parameters={"controller": {"vx_cruise": 3.0, "t_hover": 50.0, "tau_d": 0.05, "tau_trail": 10.0},
+        parameters={"trajectory": {"vx_cruise": 3.0, "t_hover": 50.0},
+                    "controller": {"tau_d": 0.05, "tau_trail": 10.0},
                     "plant": {"cd_area_Q": 0.03, "cd_area_l": 0.01},
                     # toward -x: a headwind; 8 m/s through the air while cruising
                     "wind": {"mean_speed": 5.0, "mean_direction": math.pi, "turbulence_level": 2,
@@ -287,7 +288,7 @@ CASES = {
     "case6": Case(
         title="Case 6: an 8 m dash along x (omega_ref = 6 rad/s): the cable goes slack while braking",
         stop_time=30.0,
-        parameters={"plant": {"cable_model": 1}, "controller": {"x_ref": 8.0, "omega_ref": 6.0}},
+        parameters={"plant": {"cable_model": 1}, "trajectory": {"x_ref": 8.0, "omega_ref": 6.0}},
         metrics=CABLE_METRICS,
         plot="plot_cable",
         overlays=(("rigid", {"plant": {"cable_model": 0}}),),

@@ -1,13 +1,13 @@
 """The planar closed loop as one FMU: ``QuadPayloadClosedLoop.fmu``.
 
 Many FMI tools import one FMU more easily than they wire three.  The build
-packs the plant, the CDKF and the controller of :data:`cosim.system.PLANAR`
+packs the plant, the CDKF, the trajectory and the controller of :data:`cosim.system.PLANAR`
 into one FMI 2.0 co-simulation FMU with fmu-manipulation-toolbox's FMU
 container (PyPI ``fmu-manipulation-toolbox``; its native container library
 loads the three FMUs and steps them).  The wiring and the order are the
 system's own (``PLANAR.connections``, ``PLANAR.order``); the container
 exposes the parameters the system's cases set plus the noise seed, as
-``instance.name`` (``plant.phi_l_0``, ``controller.vx_cruise``, ...), and
+``instance.name`` (``plant.phi_l_0``, ``trajectory.vx_cruise``, ...), and
 every output of the three FMUs under the names of our CSV columns
 (``plant.x_Q``, ``estimator.phi_l_dot_hat``, ...).
 

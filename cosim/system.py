@@ -111,6 +111,10 @@ def _spatial_inprocess(stop_time, parameters=None, estimator="cdkf"):
     return run_spatial(stop_time, parameters, estimator=estimator)
 
 
+#: the commanded trajectory's outputs, each wired to the controller's input of the same name
+_REFERENCE_2D = ("x_d", "vx_d", "ax_d", "z_d", "vz_d", "az_d")
+_REFERENCE_3D = ("x_d", "vx_d", "ax_d", "y_d", "vy_d", "ay_d", "z_d", "vz_d", "az_d", "psi_d")
+
 _STATES_3D = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
 
 PLANAR = System(
@@ -119,14 +123,19 @@ PLANAR = System(
     fmus={
         "plant": "QuadPayloadPlant.fmu",
         "estimator": "CableAngleCDKF.fmu",
+        "trajectory": "ReferenceTrajectory.fmu",
         "controller": "PayloadController.fmu",
     },
     # The order of a digital controller: the plant steps to t_k and is
-    # measured, the estimator takes the measurement at t_k, then the controller
-    # computes the command at t_k from both; the plant holds it over [t_k, t_k+1].
-    order=("plant", "estimator", "controller"),
+    # measured, the estimator takes the measurement at t_k, the trajectory
+    # gives the command's target at t_k, then the controller computes the
+    # command at t_k from all three; the plant holds it over [t_k, t_k+1].
+    order=("plant", "estimator", "trajectory", "controller"),
     connections=(
         ("plant.phi_l_meas", "estimator.phi_l_meas"),
+        ("plant.x_Q", "trajectory.x_Q"),
+        ("plant.z_Q", "trajectory.z_Q"),
+        *((f"trajectory.{name}", f"controller.{name}") for name in _REFERENCE_2D),
         ("plant.x_Q", "controller.x_Q"),
         ("plant.z_Q", "controller.z_Q"),
         ("plant.vx_Q", "controller.vx_Q"),
@@ -193,12 +202,15 @@ SPATIAL = System(
         "plant": "QuadPayloadPlant3D.fmu",
         "estimator": "CableAngleCDKF.fmu",       # phi_l, the longitudinal swing
         "estimator_lat": "CableAngleCDKF.fmu",   # theta_l, the lateral swing: the same filter
+        "trajectory": "ReferenceTrajectory3D.fmu",
         "controller": "PayloadController3D.fmu",
     },
-    order=("plant", "estimator", "estimator_lat", "controller"),
+    order=("plant", "estimator", "estimator_lat", "trajectory", "controller"),
     connections=(
         ("plant.phi_l_meas", "estimator.phi_l_meas"),
         ("plant.theta_l_meas", "estimator_lat.phi_l_meas"),
+        *((f"plant.{name}", f"trajectory.{name}") for name in ("x_Q", "y_Q", "z_Q")),
+        *((f"trajectory.{name}", f"controller.{name}") for name in _REFERENCE_3D),
         *((f"plant.{name}", f"controller.{name}") for name in _STATES_3D),
         ("estimator.phi_l_hat", "controller.phi_l"),
         ("estimator.phi_l_dot_hat", "controller.phi_l_dot"),

@@ -16,6 +16,8 @@ COMPONENTS = {
     "plant3d": ("QuadPayloadPlant3D", "quadpayload_plant3d"),
     "controller3d": ("PayloadController3D", "quadpayload_controller3d"),
     "wind": ("WindField", "quadpayload_wind"),
+    "trajectory": ("ReferenceTrajectory", "quadpayload_trajectory"),
+    "trajectory3d": ("ReferenceTrajectory3D", "quadpayload_trajectory3d"),
 }
 
 _BY_IDENTIFIER = {identifier: folder for folder, (identifier, _) in COMPONENTS.items()}

@@ -4,6 +4,7 @@ import operator
 from ..cable import hover_thrust
 from ..component import Component
 from ..ports import Port, parameter_ports
+from .. import controls
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
 
@@ -12,19 +13,31 @@ _INPUT_MEANING = ("quad position along x", "quad altitude", "quad velocity along
                   "quad vertical velocity", "quad pitch", "quad pitch rate",
                   "swing angle (estimated or true)", "swing rate (estimated or true)")
 
-PORTS = parameter_ports(model.PARAMETERS) + tuple(
+#: the commanded trajectory's inputs, in the order the control law takes them (fmus/trajectory/)
+REFERENCE_INPUTS = (
+    ("x_d", "m", "commanded position along x"),
+    ("vx_d", "m/s", "commanded velocity along x"),
+    ("ax_d", "m/s2", "commanded acceleration along x"),
+    ("z_d", "m", "commanded altitude"),
+    ("vz_d", "m/s", "commanded vertical velocity"),
+    ("az_d", "m/s2", "commanded vertical acceleration"),
+)
+REFERENCE_NAMES = tuple(name for name, _, _ in REFERENCE_INPUTS)
+#: the commanded trajectory's parameters are the trajectory component's, not the controller FMU's
+_TRAJECTORY_PARAMETERS = {p.name for p in controls.TRAJECTORY}
+
+PORTS = parameter_ports([p for p in model.PARAMETERS if p.name not in _TRAJECTORY_PARAMETERS]) + tuple(
     Port(name, "input", 0.0, unit, meaning) for name, unit, meaning in zip(INPUT_NAMES, _INPUT_UNITS, _INPUT_MEANING)
-) + (
+) + tuple(Port(name, "input", 0.0, unit, meaning) for name, unit, meaning in REFERENCE_INPUTS) + (
     Port("u1", "output", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N", "total thrust command", depends_on=()),
     Port("tau_y", "output", 0.0, "N.m", "pitch torque command", depends_on=()),
     Port("theta_d", "output", 0.0, "rad", "desired pitch (bounded by theta_max)", depends_on=()),
-    Port("x_d", "output", 0.0, "m", "shaped commanded position along x", depends_on=()),
-    Port("z_d", "output", 0.0, "m", "shaped commanded altitude", depends_on=()),
 )
 
 
-#: the control law's measurement tuple from the inputs by name
+#: the control law's measurement tuple and commanded trajectory from the inputs by name
 _measurements = operator.itemgetter(*INPUT_NAMES)
+_reference = operator.itemgetter(*REFERENCE_NAMES)
 
 
 class PayloadController(Component):
@@ -37,12 +50,12 @@ class PayloadController(Component):
         self.controller = self.MODEL(**parameters)
 
     def start(self, t, inputs):
-        return self._outputs(self.controller.start(t, _measurements(inputs)))
+        return self._outputs(self.controller.start(t, _measurements(inputs), _reference(inputs)))
 
     def step(self, t, dt, inputs):
-        return self._outputs(self.controller.control(t + dt, _measurements(inputs)))
+        return self._outputs(self.controller.control(t + dt, _measurements(inputs), _reference(inputs)))
 
-    def _outputs(self, commands):
+    @staticmethod
+    def _outputs(commands):
         u1, tau_y, theta_d = commands
-        reference = self.controller.reference_now  # evaluated at t by the control law
-        return {"u1": u1, "tau_y": tau_y, "theta_d": theta_d, "x_d": reference[0], "z_d": reference[3]}
+        return {"u1": u1, "tau_y": tau_y, "theta_d": theta_d}

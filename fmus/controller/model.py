@@ -44,10 +44,13 @@ where ``theta_c`` and its two derivatives come from a critically damped
 second-order command filter on ``theta_d`` (command-filtered backstepping),
 instead of differentiating ``theta_d`` analytically.
 
-The commanded trajectory is a function of time alone: the raw command
-(a step from the initial position to ``(x_ref, z_ref)``, plus a cruise at
-``vx_cruise`` from t = 0 to ``t_hover``) passed through a critically damped
-third-order filter of bandwidth ``omega_ref``, evaluated in closed form.
+The commanded trajectory ``(x_d, x_d_dot, x_d_ddot, z_d, z_d_dot, z_d_ddot)``
+is an argument of :meth:`PayloadController.start` and
+:meth:`PayloadController.control`: in the FMU it comes from the trajectory
+component (``fmus/trajectory/``) through the inputs ``x_d, vx_d, ax_d, z_d,
+vz_d, az_d``.  Without it the model makes its own from its parameters
+``x_ref, z_ref, vx_cruise, t_hover, omega_ref`` (the same shaped step and
+cruise, :mod:`fmus.trajectories`), so that the model runs on its own in tests.
 """
 import math
 
@@ -119,8 +122,9 @@ class PayloadController:
         # ... and for the force estimate: sin(theta), the mass used, the swing term (x, z)
         self._sin_theta, self._M, self._swing = 0.0, self.M, (0.0, 0.0)
 
-    def start(self, t, meas):
-        """Initialize at time ``t`` from the first measurements."""
+    def start(self, t, meas, reference=None):
+        """Initialize at time ``t`` from the first measurements; ``reference``:
+        the commanded trajectory at ``t`` (default: the model's own)."""
         x, z, _, vz, theta, _, _, _ = meas
         self.reference = Reference(x, z, self.x_ref, self.z_ref, self.vx_cruise,
                                    self.t_hover, self.omega_ref, t0=t)
@@ -128,10 +132,11 @@ class PayloadController:
         self.mass.start(vz)
         self.disturbance.start((meas[2], vz))
         self.t = t
-        return self._compute(t, meas)
+        return self._compute(t, meas, reference)
 
-    def control(self, t, meas):
-        """Advance the command filter (and the mass estimate) to ``t`` and compute the control there."""
+    def control(self, t, meas, reference=None):
+        """Advance the command filter (and the mass estimate) to ``t`` and compute the control there;
+        ``reference``: the commanded trajectory at ``t`` (default: the model's own)."""
         if self.t is None:
             raise ModelInputError("control() called before start()")
         if t < self.t:
@@ -152,7 +157,7 @@ class PayloadController:
             if self.trail.active:
                 self.trail.update(dt, (math.sin(meas[6]), math.cos(meas[6]) * meas[7]))
         self.t = t
-        return self._compute(t, meas)
+        return self._compute(t, meas, reference)
 
     def _update_disturbance(self, dt, meas):
         """The force estimate's sample: the thrust held over the step on the
@@ -161,9 +166,11 @@ class PayloadController:
         force = (u1 * 0.5 * (self._sin_theta + math.sin(theta)), u1 * 0.5 * (self._cos_theta + math.cos(theta)))
         self.disturbance.update(dt, (meas[2], meas[3]), self._M, force, self._swing, self._saturated)
 
-    def _compute(self, t, meas):
+    def _compute(self, t, meas, reference=None):
         x, z, vx, vz, theta, omega_y, phi, phi_dot = meas
-        self.reference_now = reference = self.reference(t)
+        if reference is None:
+            reference = self.reference(t)
+        self.reference_now = reference
         xd, xd_dot, xd_ddot, zd, zd_dot, zd_ddot = reference
         s, c = math.sin(phi), math.cos(phi)
         ks = self.k_swing

@@ -2,6 +2,7 @@
 from ..cable import hover_thrust
 from ..component import Component
 from ..ports import Port, parameter_ports
+from .. import controls
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
 
@@ -24,9 +25,26 @@ _INPUTS = dict(
     theta_l_dot=("rad/s", "lateral swing rate (estimated or true)"),
 )
 
-PORTS = parameter_ports(model.PARAMETERS) + tuple(
+#: the commanded trajectory's inputs, in the order the control law takes them (fmus/trajectory3d/)
+REFERENCE_INPUTS = (
+    ("x_d", "m", "commanded position along x"),
+    ("vx_d", "m/s", "commanded velocity along x"),
+    ("ax_d", "m/s2", "commanded acceleration along x"),
+    ("y_d", "m", "commanded position along y"),
+    ("vy_d", "m/s", "commanded velocity along y"),
+    ("ay_d", "m/s2", "commanded acceleration along y"),
+    ("z_d", "m", "commanded altitude (z up)"),
+    ("vz_d", "m/s", "commanded vertical velocity"),
+    ("az_d", "m/s2", "commanded vertical acceleration"),
+    ("psi_d", "rad", "commanded yaw"),
+)
+REFERENCE_NAMES = tuple(name for name, _, _ in REFERENCE_INPUTS)
+#: the commanded trajectory's parameters are the trajectory component's, not the controller FMU's
+_TRAJECTORY_PARAMETERS = {p.name for p in controls.TRAJECTORY} | {"y_ref", "psi_ref"}
+
+PORTS = parameter_ports([p for p in model.PARAMETERS if p.name not in _TRAJECTORY_PARAMETERS]) + tuple(
     Port(name, "input", 0.0, *_INPUTS[name]) for name in INPUT_NAMES
-) + (
+) + tuple(Port(name, "input", 0.0, unit, meaning) for name, unit, meaning in REFERENCE_INPUTS) + (
     Port("u1", "output", hover_thrust(DEFAULTS["m_Q"], DEFAULTS["m_l"], DEFAULTS["g"]), "N", "total thrust command",
          depends_on=()),
     Port("tau_x", "output", 0.0, "N.m", "roll torque command, body frame", depends_on=()),
@@ -34,9 +52,6 @@ PORTS = parameter_ports(model.PARAMETERS) + tuple(
     Port("tau_z", "output", 0.0, "N.m", "yaw torque command, body frame", depends_on=()),
     Port("theta_d", "output", 0.0, "rad", "desired pitch (tilt bounded by theta_max)", depends_on=()),
     Port("phi_d", "output", 0.0, "rad", "desired roll (tilt bounded by theta_max)", depends_on=()),
-    Port("x_d", "output", 0.0, "m", "shaped commanded position along x", depends_on=()),
-    Port("y_d", "output", 0.0, "m", "shaped commanded position along y", depends_on=()),
-    Port("z_d", "output", 0.0, "m", "shaped commanded altitude", depends_on=()),
 )
 
 
@@ -50,14 +65,14 @@ class PayloadController3D(Component):
         self.controller = self.MODEL(**parameters)
 
     def start(self, t, inputs):
-        return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES)), t)
+        return self._outputs(self.controller.start(t, tuple(inputs[name] for name in INPUT_NAMES),
+                                                   tuple(inputs[name] for name in REFERENCE_NAMES)))
 
     def step(self, t, dt, inputs):
-        t_end = t + dt
-        return self._outputs(self.controller.control(t_end, tuple(inputs[name] for name in INPUT_NAMES)), t_end)
+        return self._outputs(self.controller.control(t + dt, tuple(inputs[name] for name in INPUT_NAMES),
+                                                     tuple(inputs[name] for name in REFERENCE_NAMES)))
 
-    def _outputs(self, commands, t):
+    @staticmethod
+    def _outputs(commands):
         u1, tau_x, tau_y, tau_z, theta_d, phi_d = commands
-        reference = self.controller.reference(t)
-        return {"u1": u1, "tau_x": tau_x, "tau_y": tau_y, "tau_z": tau_z, "theta_d": theta_d, "phi_d": phi_d,
-                "x_d": reference[0], "y_d": reference[3], "z_d": reference[6]}
+        return {"u1": u1, "tau_x": tau_x, "tau_y": tau_y, "tau_z": tau_z, "theta_d": theta_d, "phi_d": phi_d}

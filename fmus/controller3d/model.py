@@ -236,8 +236,10 @@ class PayloadController3D:
         #: loop knows it (``cosim.inprocess.TrueForce``); the estimate lumps it into d_hat
         self.payload_force = None
 
-    def start(self, t, meas):
-        """Initialize at time ``t`` from the first measurements."""
+    def start(self, t, meas, reference=None):
+        """Initialize at time ``t`` from the first measurements; ``reference``:
+        the commanded trajectory at ``t``, ``(x_d, x_d_dot, x_d_ddot, y_d, ...,
+        z_d_ddot, psi_d)`` (default: the model's own, from its parameters)."""
         self._check(meas)
         x, y, z = meas[0], meas[1], meas[2]
         self.reference = Reference3D((x, y, z), (self.x_ref, self.y_ref, self.z_ref),
@@ -247,10 +249,11 @@ class PayloadController3D:
         self.mass.start(meas[5])
         self.disturbance.start(meas[3:6])
         self.t = t
-        return self._compute(t, meas)
+        return self._compute(t, meas, reference)
 
-    def control(self, t, meas):
-        """Advance the command filters to ``t`` and compute the control there."""
+    def control(self, t, meas, reference=None):
+        """Advance the command filters to ``t`` and compute the control there;
+        ``reference`` as in :meth:`start`."""
         if self.t is None:
             raise ModelInputError("control() called before start()")
         if t < self.t:
@@ -271,7 +274,7 @@ class PayloadController3D:
             if self.trail.active:
                 self.trail.update(dt, swing_coordinates(meas[12], meas[13], meas[14], meas[15]))
         self.t = t
-        return self._compute(t, meas)
+        return self._compute(t, meas, reference)
 
     @staticmethod
     def _check(meas):
@@ -281,10 +284,12 @@ class PayloadController3D:
             for name, value in zip(INPUT_NAMES, meas):
                 require_finite(name, value)
 
-    def _compute(self, t, meas):
+    def _compute(self, t, meas, reference=None):
         (x, y, z, vx, vy, vz, phi, theta, psi, phi_dot, theta_dot, psi_dot,
          phi_l, phi_l_dot, theta_l, theta_l_dot) = meas
-        xd, xd_dot, xd_ddot, yd, yd_dot, yd_ddot, zd, zd_dot, zd_ddot = self.reference(t)
+        if reference is None:
+            reference = self.reference(t) + (self.psi_ref,)
+        xd, xd_dot, xd_ddot, yd, yd_dot, yd_ddot, zd, zd_dot, zd_ddot, psi_d = reference
         # -- outer loop: PD on the swing-augmented position errors ------------------
         sp, cp = math.sin(phi_l), math.cos(phi_l)
         st, ct = math.sin(theta_l), math.cos(theta_l)
@@ -319,8 +324,8 @@ class PayloadController3D:
             d = self.disturbance.d_hat
             F = (F[0] - d[0], F[1] - d[1], F[2] - d[2])
         self.F = F
-        phi_d, theta_d = desired_attitude(F, self.psi_ref, self.theta_max)
-        self.eta_d = [phi_d, theta_d, self.psi_ref]
+        phi_d, theta_d = desired_attitude(F, psi_d, self.theta_max)
+        self.eta_d = [phi_d, theta_d, psi_d]
         # thrust: F on the current body z axis
         sf, cf, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
         ss, cs = math.sin(psi), math.cos(psi)

@@ -1,0 +1,33 @@
+"""The planar commanded trajectory as a component (:mod:`fmus.component`)."""
+from ..component import Component
+from ..ports import Port, parameter_ports
+from . import model
+
+#: (name, unit, meaning) of each output, in :data:`model.OUTPUT_NAMES` order
+_OUTPUTS = (
+    ("x_d", "m", "commanded position along x"),
+    ("vx_d", "m/s", "commanded velocity along x"),
+    ("ax_d", "m/s2", "commanded acceleration along x"),
+    ("z_d", "m", "commanded altitude"),
+    ("vz_d", "m/s", "commanded vertical velocity"),
+    ("az_d", "m/s2", "commanded vertical acceleration"),
+)
+
+PORTS = parameter_ports(model.PARAMETERS) + (
+    Port("x_Q", "input", 0.0, "m", "quad position along x (read at the start only: where the command starts)"),
+    Port("z_Q", "input", 0.0, "m", "quad altitude (read at the start only: where the command starts)"),
+) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _OUTPUTS)
+
+
+class ReferenceTrajectory(Component):
+    description = "Commanded trajectory: a shaped step and cruise (third-order critically damped filter)"
+    PORTS = PORTS
+
+    def __init__(self, **parameters):
+        self.trajectory = model.ReferenceTrajectory(**parameters)
+
+    def start(self, t, inputs):
+        return dict(zip(model.OUTPUT_NAMES, self.trajectory.start(t, inputs["x_Q"], inputs["z_Q"])))
+
+    def step(self, t, dt, inputs):
+        return dict(zip(model.OUTPUT_NAMES, self.trajectory(t + dt)))

@@ -1,0 +1,38 @@
+"""The spatial commanded trajectory as a component (:mod:`fmus.component`)."""
+from ..component import Component
+from ..ports import Port, parameter_ports
+from . import model
+
+#: (name, unit, meaning) of each output, in :data:`model.OUTPUT_NAMES` order
+_OUTPUTS = (
+    ("x_d", "m", "commanded position along x"),
+    ("vx_d", "m/s", "commanded velocity along x"),
+    ("ax_d", "m/s2", "commanded acceleration along x"),
+    ("y_d", "m", "commanded position along y"),
+    ("vy_d", "m/s", "commanded velocity along y"),
+    ("ay_d", "m/s2", "commanded acceleration along y"),
+    ("z_d", "m", "commanded altitude (z up)"),
+    ("vz_d", "m/s", "commanded vertical velocity"),
+    ("az_d", "m/s2", "commanded vertical acceleration"),
+    ("psi_d", "rad", "commanded yaw"),
+)
+
+PORTS = parameter_ports(model.PARAMETERS) + tuple(
+    Port(name, "input", 0.0, "m", f"quad position along {axis} (read at the start only: where the command starts)")
+    for name, axis in (("x_Q", "x"), ("y_Q", "y"), ("z_Q", "z"))
+) + tuple(Port(name, "output", 0.0, unit, meaning, depends_on=()) for name, unit, meaning in _OUTPUTS)
+
+
+class ReferenceTrajectory3D(Component):
+    description = "Commanded 3D trajectory and yaw: a shaped step and cruise (third-order critically damped filter)"
+    PORTS = PORTS
+
+    def __init__(self, **parameters):
+        self.trajectory = model.ReferenceTrajectory3D(**parameters)
+
+    def start(self, t, inputs):
+        values = self.trajectory.start(t, inputs["x_Q"], inputs["y_Q"], inputs["z_Q"])
+        return dict(zip(model.OUTPUT_NAMES, values))
+
+    def step(self, t, dt, inputs):
+        return dict(zip(model.OUTPUT_NAMES, self.trajectory(t + dt)))
