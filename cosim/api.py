@@ -200,6 +200,22 @@ class Setup:
         #: the output folder (``--out``), the command line's only
         self.out = out
         self._wiring_from_ssd = wiring_from_ssd
+        self._swap_checks = {}
+
+    def swap_check(self, estimator=None):
+        """The swapped FMUs checked against their roles (:func:`cosim.roles.check_swaps`)
+        for a run with ``estimator``: a :class:`cosim.roles.SwapCheck`."""
+        from cosim.roles import check_swaps
+
+        estimator = self.estimator if estimator is None else estimator
+        if estimator not in self._swap_checks:
+            self._swap_checks[estimator] = check_swaps(self.system, self.swaps, estimator, self.args.plant)
+        return self._swap_checks[estimator]
+
+    @property
+    def skipped(self):
+        """One line per swapped FMU that lacks optional ports of its role: what the run skips."""
+        return list(dict.fromkeys(line for name in self.compared for line in self.swap_check(name).skipped))
 
     def fmus(self, estimator=None):
         """The FMU file of each instance, ``--swap`` applied."""
@@ -209,10 +225,14 @@ class Setup:
     def connections(self, estimator=None):
         estimator = self.estimator if estimator is None else estimator
         if self._wiring_from_ssd:
-            return system_connections(self.fmu_dir, self.system, estimator, self.args.plant)
-        # the pure models need no build: the wiring is the system's own
-        # description, which the SSPs are written from
-        return self.system.wiring(None, estimator, self.args.plant)
+            wiring = system_connections(self.fmu_dir, self.system, estimator, self.args.plant)
+        else:
+            # the pure models need no build: the wiring is the system's own
+            # description, which the SSPs are written from
+            wiring = self.system.wiring(None, estimator, self.args.plant)
+        # inputs of their roles' optional ports that a swapped FMU lacks stay unconnected
+        dropped = builtins.set(self.swap_check(estimator).dropped)
+        return [c for c in wiring if tuple(c) not in dropped]
 
     def run(self, estimator=None, case=None):
         """The case (or ``case``, an overlay of it) with ``estimator`` in the loop: a Result
@@ -229,6 +249,8 @@ def configure(args, command_line=False):
     run.py prints.  ``command_line``: run.py's own options too (``--no-plot``
     with ``--record``, ``--animate``, ``--compare-estimators``, ``--out``),
     and the FMUs built for the python master as for the others."""
+    import sys
+
     from cosim.cases import get_case
     from cosim.master import ALGORITHMS, number_of_steps
     from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, get_system
@@ -284,7 +306,25 @@ def configure(args, command_line=False):
             files.update(system.fmu_files(name, args.plant).values())
         ensure_fmus(fmu_dir, system, sorted(files))
     swaps = parse_swap(args.swap, list(system.fmus))
-    return Setup(args, case, system, estimator, plant, fmu_dir, swaps, compared, out, built)
+    moved_parameters(system, parse_set(args.set), swaps)
+    setup = Setup(args, case, system, estimator, plant, fmu_dir, swaps, compared, out, built)
+    for line in setup.skipped:  # each swapped FMU against its role, before anything is instantiated
+        print(f"note: {line}", file=sys.stderr)
+    return setup
+
+
+def moved_parameters(system, values, swaps):
+    """Refuse, with where they are now, the commanded trajectory's parameters
+    set on our controller (they are the trajectory instance's)."""
+    from fmus.controls import TRAJECTORY
+
+    moved = {p.name for p in TRAJECTORY} | {"y_ref", "psi_ref"}
+    if "trajectory" not in system.fmus or "controller" in swaps:
+        return
+    wrong = [name for name in values.get("controller", {}) if name in moved]
+    if wrong:
+        raise ConfigurationError("the commanded trajectory is the trajectory instance's: "
+                                 + ", ".join(f"--set trajectory.{name}=... (not controller.{name})" for name in wrong))
 
 
 def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time=None, algorithm="gauss-seidel",

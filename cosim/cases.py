@@ -43,7 +43,10 @@ class Run:
         self.t = self._columns["time"]
 
     def __getitem__(self, name):
-        return self._columns[name]
+        try:
+            return self._columns[name]
+        except KeyError:
+            raise KeyError(f"the run recorded no {name}") from None
 
     def __contains__(self, name):
         return name in self._columns
@@ -203,11 +206,11 @@ def _jerk_energies(r):
 #: and what the slack phases and jerks were.
 CABLE_METRICS = (
     Metric("peak |x_Q - x_d|, last 10 s", "m",
-           lambda r: peak(_last("plant.x_Q")(r) - _last("controller.x_d")(r)), 1.0),
-    Metric("|x_Q - x_d| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1] - r["controller.x_d"][-1])), 0.1),
-    Metric("|z_Q - z_d| at end", "m", lambda r: abs(float(r["plant.z_Q"][-1] - r["controller.z_d"][-1])), 0.2),
+           lambda r: peak(_last("plant.x_Q")(r) - _last("trajectory.x_d")(r)), 1.0),
+    Metric("|x_Q - x_d| at end", "m", lambda r: abs(float(r["plant.x_Q"][-1] - r["trajectory.x_d"][-1])), 0.1),
+    Metric("|z_Q - z_d| at end", "m", lambda r: abs(float(r["plant.z_Q"][-1] - r["trajectory.z_d"][-1])), 0.2),
     Metric("peak |z_Q - z_d|, last 10 s", "m",
-           lambda r: peak(_last("plant.z_Q")(r) - _last("controller.z_d")(r)), 0.2),
+           lambda r: peak(_last("plant.z_Q")(r) - _last("trajectory.z_d")(r)), 0.2),
     Metric("peak |theta|, last 10 s", "deg", lambda r: math.degrees(peak(_last("plant.theta")(r))), 30.0),
     Metric("RMS swing, last 10 s", "deg", _deg_rms("plant.phi_l", lambda r: r.last(10.0)), 2.0),
     Metric("RMS rate estimation error, last 10 s", "rad/s",
@@ -224,7 +227,7 @@ CABLE_METRICS = (
 
 #: What a run that is not a whole case (``--stop-time``) is judged by.
 GENERIC_METRICS = (
-    Metric("peak |x_Q - x_d|", "m", lambda r: peak(r["plant.x_Q"] - r["controller.x_d"])),
+    Metric("peak |x_Q - x_d|", "m", lambda r: peak(r["plant.x_Q"] - r["trajectory.x_d"])),
     Metric("peak |theta|", "deg", lambda r: math.degrees(peak(r["plant.theta"]))),
     Metric("RMS swing-rate estimation error", "rad/s", _rate_error()),
     SLACK,
@@ -316,18 +319,30 @@ def get_case(name):
         raise KeyError(f"unknown case {name!r}; known cases: {', '.join(CASES)}") from None
 
 
+class NotAvailable(float):
+    """The value of a metric the run's columns cannot give: NaN (so every
+    table and sum treats it as one) with the reason, which the printout shows."""
+
+    def __new__(cls, reason):
+        value = super().__new__(cls, math.nan)
+        value.reason = reason
+        return value
+
+
 def evaluate(metrics, columns, data):
     """``[(metric, value, ok), ...]``.  A metric whose columns the run lacks
-    is NaN and fails its bound, unless it is optional: then it is left out."""
+    (a swapped FMU need not have our components' extra outputs) is
+    :class:`NotAvailable`, with the missing column as the reason, and its
+    bound is not met; an optional one is left out."""
     run = Run(columns, data)
     rows = []
     for metric in metrics:
         try:
             value = float(metric.value(run))
-        except KeyError:
+        except KeyError as missing:
             if metric.optional:
                 continue
-            rows.append((metric, math.nan, None if metric.bound is None else False))
+            rows.append((metric, NotAvailable(missing.args[0]), None if metric.bound is None else False))
             continue
         rows.append((metric, value, metric.holds(value)))
     return rows

@@ -67,8 +67,8 @@ def case_figure(title, runs):
         main, other = palette[i % len(palette)]
         tag = f" ({label})" if len(runs) > 1 else ""
         if i == 0:
-            axes[0].plot(t, c["controller.x_d"], color="0.6", lw=1, label="commanded x_d")
-            axes[1].plot(t, c["controller.z_d"], color="0.6", lw=1, label="commanded z_d")
+            axes[0].plot(t, c["trajectory.x_d"], color="0.6", lw=1, label="commanded x_d")
+            axes[1].plot(t, c["trajectory.z_d"], color="0.6", lw=1, label="commanded z_d")
             axes[2].plot(t, c["plant.phi_l_meas"] * deg, color="0.8", lw=0.5, label="measured (noisy)")
         axes[0].plot(t, c["plant.x_Q"], ls, color=main, label="x_Q" + tag)
         axes[1].plot(t, c["plant.z_Q"], ls, color=main, label="z_Q" + tag)
@@ -80,7 +80,7 @@ def case_figure(title, runs):
         estimate = label[:-len(" in the loop")] if label.endswith(" in the loop") else "CDKF"
         axes[4].plot(t, c["estimator.phi_l_dot_hat"] * deg, ls, color=other, lw=0.8, alpha=0.8,
                      label=f"{estimate} estimate" + tag)
-        axes[5].plot(t, c["plant.x_Q"] - c["controller.x_d"], ls, color=main, label="x_Q - x_d" + tag)
+        axes[5].plot(t, c["plant.x_Q"] - c["trajectory.x_d"], ls, color=main, label="x_Q - x_d" + tag)
         if windy and i == 0 and "wind.wind_x" in c:
             axes[6].plot(t, c["wind.wind_x"], color="C0", lw=0.8, label="wind_x")
             axes[6].plot(t, c["wind.wind_z"], color="C3", lw=0.8, label="wind_z")

@@ -126,5 +126,9 @@ def format_metrics(rows, extra=()):
     lines = [f"{'metric':<34} {'value':>12}  {'unit':<6} {'bound':<8} ok"]
     for label, value, unit, bound, ok in list(rows) + list(extra):
         mark = "" if ok is None else ("yes" if ok else "NO")
+        reason = getattr(value, "reason", None)  # cosim.cases.NotAvailable: not computable from this run
+        if reason is not None:
+            lines.append(f"{label:<34} {'n/a':>12}  {unit:<6} {bound:<8} {mark or '-'}  (n/a: {reason})")
+            continue
         lines.append(f"{label:<34} {value:>12.4g}  {unit:<6} {bound:<8} {mark}")
     return "\n".join(lines)

@@ -5,7 +5,8 @@ one column per output of every FMU, and ``<out>/<case>.png`` with the paper's
 plots (both runs overlaid when both CSVs exist), and prints the case's metrics
 beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
 (the CSV then holds every step up to the failure) or a file could not be
-written, 2 for a configuration error, 130 if interrupted (Ctrl-C: the CSV
+written, 2 for a configuration error, 3 if the run finished with a bound of
+its metrics not met, 130 if interrupted (Ctrl-C: the CSV
 holds every completed communication point); see the README's "Exit statuses".
 
 A command line over the API (cosim/api.py: ``configure`` checks the options
@@ -43,6 +44,10 @@ from cosim.system import FMU_DIR, SYSTEMS  # noqa: E402
 # run); these names stay importable from here for the tools built on run.py.
 from cosim.api import (MASTERS, case_parameters, configure, ensure_fmus, merge, parse_record,  # noqa: E402,F401
                        parse_set, parse_swap, parse_value, run_case, run_engine, system_connections)
+
+
+#: the exit status of a run that reached its stop time with a bound of its metrics not met
+EXIT_BOUND_MISSED = 3
 
 
 def report(result, csv_path):
@@ -195,6 +200,10 @@ def _main(args, reached):
         from cosim.animate import animate_case
 
         print(animate_case(out / csv_path.stem, result, case.title, args.fps, args.speed))
+    missed = [row[0] for row in bounds if row[4] is False]
+    if missed:  # ran to the end, and missed a bound: a status of its own, for scripts
+        print(f"bound not met: {'; '.join(missed)}", file=sys.stderr)
+        return EXIT_BOUND_MISSED
     return 0
 
 

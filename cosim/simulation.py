@@ -79,6 +79,13 @@ class Simulation:
         """The run reached its stop time and every bounded metric holds."""
         return self.error is None and all(row.ok is not False for row in self.metrics())
 
+    @property
+    def bounds_met(self):
+        """Every bound of the run's metrics met (False if one is missed, or
+        cannot be computed from what the run recorded; True for a run with no
+        bounds): what ``run.py``'s exit status 3 tells a script."""
+        return all(row.ok is not False for row in self.metrics())
+
     # -- written -------------------------------------------------------------------------
     def to_csv(self, path):
         """Write the run as ``run.py`` does (the same bytes), whole: into a
