@@ -128,7 +128,7 @@ def format_metrics(rows, extra=()):
         mark = "" if ok is None else ("yes" if ok else "NO")
         reason = getattr(value, "reason", None)  # cosim.cases.NotAvailable: not computable from this run
         if reason is not None:
-            lines.append(f"{label:<34} {'n/a':>12}  {unit:<6} {bound:<8} {mark or '-'}  (n/a: {reason})")
+            lines.append(f"{label:<34} {'n/a':>12}  {unit:<6} {bound:<8} {mark:<3}  ({reason})")
             continue
         lines.append(f"{label:<34} {value:>12.4g}  {unit:<6} {bound:<8} {mark}")
     return "\n".join(lines)

@@ -208,9 +208,13 @@ def check_swaps(system, swaps, estimator=None, plant=None):
             for p in lacking:
                 if p.causality == "input":
                     dropped += [(s, t) for s, t in system.wiring(None, estimator, plant) if t == f"{instance}.{p.name}"]
+            groups = {}  # the ports of one use and causality together
+            for p in lacking:
+                groups.setdefault((p.causality, p.use.split(": ", 1)[-1]), []).append(p.name)
             skipped.append(f"{Path(path).name} in {instance}'s place lacks optional "
-                           + "; ".join(f"{p.name} ({p.causality}: {p.use.split(': ', 1)[-1]})" for p in lacking)
-                           + ": left unconnected and skipped")
+                           + "; ".join(f"{', '.join(names)} ({causality}{'s' if len(names) > 1 else ''}: {use})"
+                                       for (causality, use), names in groups.items())
+                           + ": left unconnected, and what reads them is skipped")
     if errors:
         raise ConfigurationError("; ".join(errors) + " (docs/roles.md lists every role's ports)")
     return SwapCheck(tuple(dropped), tuple(skipped))

@@ -137,7 +137,7 @@ def test_plot_draws_the_cases_figure_from_the_run(tmp_path, fmu_dir):
     columns, data = read_csv(tmp_path / "case1.csv")
     c = {name: data[:, j] for j, name in enumerate(columns)}
     figure = sim.plot(tmp_path / "api.png")
-    assert_lines(figure.axes[0], [("commanded x_d", c["time"], c["controller.x_d"]), ("x_Q", c["time"], c["plant.x_Q"])])
+    assert_lines(figure.axes[0], [("commanded x_d", c["time"], c["trajectory.x_d"]), ("x_Q", c["time"], c["plant.x_Q"])])
     assert_png_of(tmp_path / "api.png", figure)
     # another run drawn with it (the EKF), dashed
     ekf = cosim.simulate("case1", stop_time=STOP, fmus=fmu_dir, master="python", estimator="ekf")

@@ -49,7 +49,7 @@ def test_it_exposes_the_case_parameters_and_every_output(closed_loop, fmu_paths)
     variables = {v.name: v for v in md.modelVariables}
     parameters = {name for name, v in variables.items() if v.causality == "parameter"}
     assert parameters == PARAMETERS
-    assert {"plant.phi_l_0", "controller.vx_cruise", "controller.t_hover", "plant.noise_seed"} <= parameters
+    assert {"plant.phi_l_0", "trajectory.vx_cruise", "trajectory.t_hover", "plant.noise_seed"} <= parameters
     expected_outputs = []
     for instance in PLANAR.order:
         inner = {v.name: v for v in read_model_description(str(fmu_paths[instance])).modelVariables}

@@ -25,7 +25,7 @@ from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia, rms 
 COL = {name: i for i, name in enumerate(COLUMNS)}
 DEG = math.pi / 180.0
 CASE1 = (30.0, {"plant": {"phi_l_0": math.radians(30.0)}})
-CASE2 = (100.0, {"controller": {"vx_cruise": 3.0, "t_hover": 50.0}})
+CASE2 = (100.0, {"trajectory": {"vx_cruise": 3.0, "t_hover": 50.0}})
 REST = (0.0,) * 8  # meas at rest at the origin, zero swing
 
 

@@ -93,7 +93,7 @@ def test_metrics_are_data_computed_from_the_columns():
     t = np.arange(0.0, 30.005, 0.01)
     phi = math.radians(1.0) * np.sign(np.sin(7.0 * t) + 1e-12)  # |phi| = 1 deg throughout
     columns = ["time", "plant.x_Q", "plant.z_Q", "plant.theta", "plant.phi_l", "plant.phi_l_dot",
-               "estimator.phi_l_dot_hat", "plant.cable_slack", "controller.x_d"]
+               "estimator.phi_l_dot_hat", "plant.cable_slack", "trajectory.x_d"]
     data = np.column_stack([t, 0.5 * np.sin(t), np.full_like(t, -0.1), np.full_like(t, math.radians(40.0)),
                             phi, np.zeros_like(t), np.full_like(t, 0.3), (t > 29.0).astype(float), np.zeros_like(t)])
     rows = {m.label: (value, ok) for m, value, ok in evaluate(CASES["case1"].metrics, columns, data)}
