@@ -84,14 +84,15 @@ def test_reference_csv_format(component):
 
 def test_fmu_defaults_are_the_reference_parameters(unzipped):
     """The references assume the FMUs' default parameters; a changed default shows up here."""
+    # the commanded trajectory's parameters are the trajectory FMU's
+    trajectory = {"omega_ref": refs.CONTROLLER_PARAMETERS["omega_ref"], "x_ref": 0.0, "z_ref": 0.0, "vx_cruise": 0.0}
+    controller = {k: v for k, v in refs.CONTROLLER_PARAMETERS.items() if k not in trajectory}
     for component, parameters in (("plant", refs.PLANT_PARAMETERS),
                                   ("estimator", refs.ESTIMATOR_PARAMETERS),
-                                  ("controller", refs.CONTROLLER_PARAMETERS)):
+                                  ("controller", controller), ("trajectory", trajectory)):
         start = _start_values(unzipped[component][1])
         for name, value in parameters.items():
             assert float(start[name]) == pytest.approx(value, rel=1e-15, abs=0), (component, name)
-    start = _start_values(unzipped["controller"][1])
-    assert all(float(start[n]) == 0.0 for n in ("x_ref", "z_ref", "vx_cruise"))
     start = _start_values(unzipped["estimator"][1])
     assert float(start["update_period"]) == refs.ESTIMATOR_RUN["step"]
     assert [float(start[n]) for n in ("phi_l_hat_0", "phi_l_dot_hat_0", "P_phi_l_0", "P_phi_l_dot_0")] == \
@@ -159,7 +160,10 @@ def test_controller_fmu_matches_reference(unzipped):
     for i, row in enumerate(expected):
         slave = Slave(*unzipped["controller"], name=f"row{i}")  # a fresh controller at t = 0 per row
         try:
-            slave.set(**dict(zip(refs.CONTROLLER_INPUTS, row[:n_in])))
+            inputs = dict(zip(refs.CONTROLLER_INPUTS, row[:n_in]))
+            # the commanded trajectory at t = 0, as the reference takes it: at the
+            # start position, at rest (the trajectory FMU's start, tests/test_trajectory.py)
+            slave.set(**inputs, x_d=inputs["x_Q"], z_d=inputs["z_Q"])
             slave.slave.exitInitializationMode()
             rows.append(slave.get(refs.CONTROLLER_OUTPUTS))
         finally:

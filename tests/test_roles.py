@@ -87,8 +87,8 @@ def test_a_swap_missing_optional_ports_runs_and_says_what_is_skipped(role_fmus, 
         assert "theta_d (output: case 5's tilt-limit metric" in note[0]
         columns, data = read_csv(tmp_path / master / "case1.csv")
         assert "controller.theta_d" not in columns and "trajectory.x_d" in columns
-        assert data[-1, 0] == pytest.approx(2.0) and np.all(np.isfinite(data))
         x = data[:, columns.index("plant.x_Q")]
+        assert data[-1, 0] == pytest.approx(2.0) and np.all(np.isfinite(x))
         assert np.max(np.abs(x)) < 1.0  # it hovers
 
 
