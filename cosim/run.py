@@ -5,8 +5,8 @@ one column per output of every FMU, and ``<out>/<case>.png`` with the paper's
 plots (both runs overlaid when both CSVs exist), and prints the case's metrics
 beside the bounds it must meet.  Exit status: 0 on success, 1 if an FMU failed
 (the CSV then holds every step up to the failure) or a file could not be
-written, 2 for a configuration error, 3 if the run finished with a bound of
-its metrics not met, 130 if interrupted (Ctrl-C: the CSV
+written, 2 for a configuration error, 3 if the whole case ran and missed a
+bound of its metrics, 130 if interrupted (Ctrl-C: the CSV
 holds every completed communication point); see the README's "Exit statuses".
 
 A command line over the API (cosim/api.py: ``configure`` checks the options
@@ -200,8 +200,10 @@ def _main(args, reached):
         from cosim.animate import animate_case
 
         print(animate_case(out / csv_path.stem, result, case.title, args.fps, args.speed))
-    missed = [row[0] for row in bounds if row[4] is False]
-    if missed:  # ran to the end, and missed a bound: a status of its own, for scripts
+    # the whole case ran and missed one of its bounds: a status of its own, for scripts (a run
+    # stopped early by --stop-time is not the case, and is not judged by its status)
+    missed = [row[0] for row in bounds if row[4] is False] if args.stop_time is None else []
+    if missed:
         print(f"bound not met: {'; '.join(missed)}", file=sys.stderr)
         return EXIT_BOUND_MISSED
     return 0

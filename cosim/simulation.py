@@ -81,9 +81,12 @@ class Simulation:
 
     @property
     def bounds_met(self):
-        """Every bound of the run's metrics met (False if one is missed, or
-        cannot be computed from what the run recorded; True for a run with no
-        bounds): what ``run.py``'s exit status 3 tells a script."""
+        """Every bound of the case met: True, or False if one is missed or
+        cannot be computed from what the run recorded (what ``run.py``'s exit
+        status 3 tells a script); None for a run that is not the whole case
+        (``stop_time``, ``record``, or an FMU that failed), which is not judged."""
+        if not self._whole or self._recorded or self.error is not None:
+            return None
         return all(row.ok is not False for row in self.metrics())
 
     # -- written -------------------------------------------------------------------------

@@ -118,6 +118,10 @@ def test_a_missed_bound_exits_3_and_the_api_says_so(role_fmus, fmu_dir, tmp_path
     sim = cosim.simulate("case2", swap={"controller": role_fmus["HoverPD"]}, fmus=fmu_dir)
     assert sim.bounds_met is False and sim.error is None
     assert cosim.simulate("case1", fmus=fmu_dir, master="python").bounds_met is True
+    assert cosim.simulate("case4", fmus=fmu_dir, master="python", stop_time=2.0).bounds_met is None
+    # a run stopped early is not the case: its slack steps miss the generic bound, and it exits 0
+    early = _run("case4", "--stop-time", "2", "--fmus", fmu_dir, "--no-plot", "--out", tmp_path / "early")
+    assert early.returncode == 0 and "steps with a slack cable" in early.stdout, early.stderr
     ours = _run("case1", "--fmus", fmu_dir, "--no-plot", "--out", tmp_path / "ours")
     assert ours.returncode == 0, ours.stderr
 
