@@ -1,4 +1,4 @@
-"""Commanded trajectories shared by the controllers: shaped steps and cruises.
+"""Commanded trajectories: shaped steps and cruises (the trajectory components' and the controllers' models').
 
 A function of time alone, so that parameter values define a case: the raw
 command (a step from the start position to the target, plus a cruise at

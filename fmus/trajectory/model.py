@@ -28,15 +28,16 @@ class ReferenceTrajectory:
     def __init__(self, **params):
         p = check_parameters(PARAMETERS, params, "trajectory parameter")
         self.__dict__.update(p)
-        self.shape = None
+        # the state, plain floats: the start time and position (fixed by start())
+        self.t0 = self.x_0 = self.z_0 = 0.0
 
     def start(self, t, x_start, z_start):
         """Fix the start time and position; return the command at ``t``."""
         require_finite("x_Q", x_start)
         require_finite("z_Q", z_start)
-        self.shape = ShapedReference((x_start, z_start), (self.x_ref, self.z_ref), self.vx_cruise,
-                                     self.t_hover, self.omega_ref, t0=t)
-        return self.shape(t)
+        self.t0, self.x_0, self.z_0 = float(t), float(x_start), float(z_start)
+        return self(t)
 
     def __call__(self, t):
-        return self.shape(t)
+        return ShapedReference((self.x_0, self.z_0), (self.x_ref, self.z_ref), self.vx_cruise, self.t_hover,
+                               self.omega_ref, t0=self.t0)(t)

@@ -25,15 +25,17 @@ class ReferenceTrajectory3D:
     def __init__(self, **params):
         p = check_parameters(PARAMETERS, params, "trajectory parameter")
         self.__dict__.update(p)
-        self.shape = None
+        # the state, plain floats: the start time and position (fixed by start())
+        self.t0 = self.x_0 = self.y_0 = self.z_0 = 0.0
 
     def start(self, t, x_start, y_start, z_start):
         """Fix the start time and position; return the command at ``t``."""
         for name, value in (("x_Q", x_start), ("y_Q", y_start), ("z_Q", z_start)):
             require_finite(name, value)
-        self.shape = ShapedReference((x_start, y_start, z_start), (self.x_ref, self.y_ref, self.z_ref),
-                                     self.vx_cruise, self.t_hover, self.omega_ref, t0=t)
+        self.t0, self.x_0, self.y_0, self.z_0 = float(t), float(x_start), float(y_start), float(z_start)
         return self(t)
 
     def __call__(self, t):
-        return self.shape(t) + (self.psi_ref,)
+        shape = ShapedReference((self.x_0, self.y_0, self.z_0), (self.x_ref, self.y_ref, self.z_ref),
+                                self.vx_cruise, self.t_hover, self.omega_ref, t0=self.t0)
+        return shape(t) + (self.psi_ref,)
