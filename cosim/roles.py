@@ -151,8 +151,25 @@ def _mismatch(port, variable):
     return None
 
 
-def _describe(port):
-    return f"{port.name} ({port.causality}, {port.type}{', ' + port.unit if port.unit else ''})"
+def _problems(instance, port, variable, file, wiring):
+    """What is wrong with ``variable`` (fmpy's, or None) as the required
+    ``port`` of ``instance``, in the words of the master's connection check
+    (:func:`cosim.validate.connection_problems`)."""
+    from cosim.validate import value_type
+
+    name = f"{instance}.{port.name}"
+    if variable is None:
+        unit = f", {port.unit}" if port.unit else ""
+        return [f"{name} ({port.causality}, {port.type}{unit}): {file} has no variable {port.name!r}"]
+    if variable.causality != port.causality:
+        return [f"{name}: causality is {variable.causality}, expected {port.causality}"]
+    if value_type(variable) != port.type:
+        return [f"{name}: type {value_type(variable)} does not match {port.type}"]
+    if variable.unit and port.unit and variable.unit != port.unit:
+        if port.causality == "output":
+            return [f"{name} -> {t}: unit {variable.unit} does not match {port.unit}" for s, t in wiring if s == name]
+        return [f"{s} -> {name}: unit {port.unit} does not match {variable.unit}" for s, t in wiring if t == name]
+    return []
 
 
 class SwapCheck(NamedTuple):
@@ -198,10 +215,12 @@ def check_swaps(system, swaps, estimator=None, plant=None):
                                      f"{error}") from None
         variables = {v.name: v for v in md.modelVariables}
         ports = role_ports(system, instance, estimator, plant)
-        bad = [(p, why) for p in ports if p.required and (why := _mismatch(p, variables.get(p.name)))]
+        wiring = system.wiring(None, estimator, plant)
+        bad = [problem for p in ports if p.required
+               for problem in _problems(instance, p, variables.get(p.name), Path(path).name, wiring)]
         if bad:
             errors.append(f"{Path(path).name} cannot be the {instance} of the {system.name} system: "
-                          + "; ".join(f"{_describe(p)} {why}" for p, why in bad))
+                          + "; ".join(bad))
             continue
         lacking = [p for p in ports if not p.required and _mismatch(p, variables.get(p.name))]
         if lacking:

@@ -122,7 +122,7 @@ def test_no_drag_is_the_papers_plant_bit_for_bit(fmu_dir):
     force estimate)."""
     case2 = get_case("case2").parameters
     plain = Master(PLANAR_WIND.fmu_paths(fmu_dir, "cdkf"), PLANAR_WIND.wiring(estimator="cdkf"), PLANAR_WIND.order)
-    windy = plain.run(20.0, dict(CASE5.parameters, plant={}, controller=case2["controller"]))
+    windy = plain.run(20.0, dict(CASE5.parameters, plant={}, controller={}, trajectory=case2["trajectory"]))
     from cosim.system import PLANAR
     base = Master(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring(), PLANAR.order).run(20.0, case2)
     a, b = columns_of(windy), columns_of(base)

@@ -46,7 +46,7 @@ def test_case2_cruises_and_comes_to_rest_at_150_m(case_runs):
     assert t[-1] == pytest.approx(100.0)
     assert_meets_case("case2", c)
     # the shaped command never passes the hover point
-    assert np.max(c["controller.x_d"]) <= 150.0 + 1e-9
+    assert np.max(c["trajectory.x_d"]) <= 150.0 + 1e-9
 
 
 def test_csv_has_every_output_of_every_fmu(case_runs, fmu_paths):
@@ -121,8 +121,8 @@ def check_case_figure(runs):
         c = {name: data[:, j] for j, name in enumerate(columns)}
         t, tag = c["time"], f" ({label})"
         if i == 0:
-            panels[0].append(("commanded x_d", t, c["controller.x_d"]))
-            panels[1].append(("commanded z_d", t, c["controller.z_d"]))
+            panels[0].append(("commanded x_d", t, c["trajectory.x_d"]))
+            panels[1].append(("commanded z_d", t, c["trajectory.z_d"]))
             panels[2].append(("measured (noisy)", t, deg * c["plant.phi_l_meas"]))
         panels[0].append(("x_Q" + tag, t, c["plant.x_Q"]))
         panels[1].append(("z_Q" + tag, t, c["plant.z_Q"]))
@@ -130,7 +130,7 @@ def check_case_figure(runs):
         panels[3] += [("theta" + tag, t, deg * c["plant.theta"]), ("theta_d" + tag, t, deg * c["controller.theta_d"])]
         panels[4] += [("actual" + tag, t, deg * c["plant.phi_l_dot"]),
                       ("CDKF estimate" + tag, t, deg * c["estimator.phi_l_dot_hat"])]
-        panels[5].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]))
+        panels[5].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["trajectory.x_d"]))
     ylabels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (deg/s)",
                "x_Q - x_d (m)"]
     figures = ["Fig. 2 / 7", "Fig. 3 / 8", "Fig. 4 / 9", "Fig. 5 / 10", "Fig. 6 / 11", "tracking error"]

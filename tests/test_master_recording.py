@@ -9,7 +9,7 @@ from cosim.cases import get_case
 from cosim.master import ConfigurationError, Master
 from cosim.system import PLANAR
 
-SUBSET = ["plant.x_Q", "plant.phi_l", "plant.cable_slack", "estimator.phi_l_dot_hat", "controller.x_d"]
+SUBSET = ["plant.x_Q", "plant.phi_l", "plant.cable_slack", "estimator.phi_l_dot_hat", "trajectory.x_d"]
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])

@@ -287,14 +287,22 @@ SCENARIOS = {
               *inputs_over_time(phi_l_meas=swing(T), theta_l_meas=swing(T, 0.25, 0.5), u1=THRUST, phi=PHI,
                                 theta=THETA, psi=PSI)),
     # the states of a quad cruising with a swinging payload; the cruise ends at t_hover
-    "controller": ({"vx_cruise": 1.0, "t_hover": 1.5},
+    # (the commanded trajectory a cruise at 0.5 m/s along x; 3D: at y = 0.5 m, yaw 0.2 rad)
+    "controller": ({"tau_d": 0.05},
                    *inputs_over_time(x_Q=X_Q, z_Q=Z_Q, vx_Q=VX_Q, vz_Q=VZ_Q, theta=THETA, omega_y=THETA_DOT,
-                                     phi_l=PHI_L, phi_l_dot=PHI_L_DOT)),
-    "controller3d": ({"vx_cruise": 1.0, "t_hover": 1.5, "y_ref": 0.5, "psi_ref": 0.2},
+                                     phi_l=PHI_L, phi_l_dot=PHI_L_DOT, x_d=0.5 * T, vx_d=0.5, ax_d=0.0, z_d=0.0,
+                                     vz_d=0.0, az_d=0.0)),
+    "controller3d": ({"tau_d": 0.05},
                      *inputs_over_time(x_Q=X_Q, y_Q=Y_Q, z_Q=Z_Q, vx_Q=VX_Q, vy_Q=VY_Q, vz_Q=VZ_Q, phi=PHI,
                                        theta=THETA, psi=PSI, phi_dot=PHI_DOT, theta_dot=THETA_DOT, psi_dot=PSI_DOT,
                                        phi_l=PHI_L, phi_l_dot=PHI_L_DOT, theta_l=THETA_L,
-                                       theta_l_dot=THETA_L_DOT)),
+                                       theta_l_dot=THETA_L_DOT, x_d=0.5 * T, vx_d=0.5, ax_d=0.0, y_d=0.5, vy_d=0.0,
+                                       ay_d=0.0, z_d=0.0, vz_d=0.0, az_d=0.0, psi_d=0.2)),
+    # a shaped step from a start position away from the target, and a cruise that ends at t_hover
+    "trajectory": ({"x_ref": 0.4, "z_ref": -0.2, "vx_cruise": 1.0, "t_hover": 1.5, "omega_ref": 2.0},
+                   *inputs_over_time(x_Q=0.1 + X_Q, z_Q=Z_Q)),
+    "trajectory3d": ({"x_ref": 0.4, "y_ref": 0.5, "z_ref": -0.2, "vx_cruise": 1.0, "t_hover": 1.5, "psi_ref": 0.2},
+                     *inputs_over_time(x_Q=0.1 + X_Q, y_Q=Y_Q, z_Q=Z_Q)),
     # no inputs: a mean wind with moderate Dryden turbulence
     "wind": ({"mean_speed": 5.0, "mean_direction": 0.4, "turbulence_level": 2, "altitude": 10.0, "noise_seed": 7},
              [], []),
@@ -513,7 +521,9 @@ def test_each_fmu_in_a_c_host_twice_in_one_process(fmu_dir, native, tmp_path, co
     # the scenario exercises the model: its inputs' variation reaches the
     # outputs (held at their first values, the outputs differ), and the wind,
     # which has no inputs, is turbulent
-    if inputs:
+    if component in ("trajectory", "trajectory3d"):  # it reads its inputs, the start position, at the start only
+        assert np.ptp(reference[:, 1]) > 0.1  # x_d: the shaped step and the cruise
+    elif inputs:
         held = fmpy_reference(path, component, parameters, inputs, rows[:1])
         assert np.max(np.abs(held - reference)) > 1e-3
     else:

@@ -64,13 +64,14 @@ def test_a_swap_missing_required_ports_is_refused_before_instantiation(role_fmus
         cosim.simulate("case1", swap={"controller": role_fmus["NoThrust"]}, fmus=fmu_dir, stop_time=0.1)
     message = str(refused.value)
     assert "NoThrust.fmu cannot be the controller of the planar system" in message
-    assert "u1 (output, Real, N) missing" in message and "omega_y (input, Real, rad/s) missing" in message
+    assert "controller.u1 (output, Real, N): NoThrust.fmu has no variable 'u1'" in message
+    assert "controller.omega_y (input, Real, rad/s): NoThrust.fmu has no variable 'omega_y'" in message
     assert "\n" not in message
     for master in ("fmpy", "ecos", "libcosim"):
         done = _run("case1", "--swap", f"controller={role_fmus['NoThrust']}", "--fmus", fmu_dir, "--no-plot",
                     "--master", master, "--out", tmp_path / master)
         assert done.returncode == 2, done.stderr
-        assert done.stderr.count("\n") == 1 and "u1 (output, Real, N) missing" in done.stderr, done.stderr
+        assert done.stderr.count("\n") == 1 and "controller.u1 (output, Real, N): NoThrust" in done.stderr, done.stderr
     assert not marker.exists()
 
 

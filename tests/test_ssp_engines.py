@@ -231,7 +231,7 @@ def _check_trajectories(case, columns, data, engine):
         assert phi[0] == 0.0                                    # not case1's 30 deg
         vx = _column(columns, data, "plant.vx_Q")
         assert 1.0 < vx[-1] < 3.5 and x[-1] > 3.0               # cruising along x towards 3 m/s
-        x_d = _column(columns, data, "controller.x_d")
+        x_d = _column(columns, data, "trajectory.x_d")
         assert np.all(np.diff(x_d) >= 0) and abs(x[-1] - x_d[-1]) < 0.5
 
 

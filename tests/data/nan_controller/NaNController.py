@@ -4,7 +4,8 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
 
 class NaNController(Fmi2Slave):
-    INPUTS = ("x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot")
+    INPUTS = ("x_Q", "z_Q", "vx_Q", "vz_Q", "theta", "omega_y", "phi_l", "phi_l_dot",
+              "x_d", "vx_d", "ax_d", "z_d", "vz_d", "az_d")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
