@@ -286,14 +286,20 @@ def page():
                 for variant in list(table)[1:]:
                     ports = role_ports(system, instance, **{kind: variant})
                     file = system.fmu_files(**{kind: variant})[instance]
+                    now = {(p.name, p.causality, p.required) for p in ports}
                     extra = [p for p in ports if p.required and (p.name, p.causality, p.required) not in names]
-                    if extra or file != default:
+                    fewer = [p for p in base if p.required and (p.name, p.causality, p.required) not in now]
+                    if extra or fewer or file != default:
                         what = f" (`{file}`)" if file != default else ""
+                        changes = []
+                        if extra:
+                            changes.append("also requires " + ", ".join(
+                                f"`{p.name}` ({p.causality}, {p.type}{', ' + p.unit if p.unit else ''})"
+                                for p in extra))
+                        if fewer:
+                            changes.append("does not require " + ", ".join(f"`{p.name}`" for p in fewer))
                         lines.append(f"- with `--{kind} {variant}`{what}: "
-                                     + ("also requires " + ", ".join(f"`{p.name}` ({p.causality}, {p.type}"
-                                                                     f"{', ' + p.unit if p.unit else ''})"
-                                                                     for p in extra) if extra else
-                                        "the same required ports"))
+                                     + ("; ".join(changes) if changes else "the same required ports"))
             if lines[-1] != "":
                 lines.append("")
     return "\n".join(lines).rstrip("\n") + "\n"
