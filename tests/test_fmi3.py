@@ -176,6 +176,10 @@ class Run:
         else:
             self.slave.setupExperiment(startTime=0.0)
             self.slave.enterInitializationMode()
+        if self.md.coSimulation.modelIdentifier.startswith("ReferenceTrajectory"):
+            # it reads its inputs (the start position) at the start only: set them before it ends
+            values = inputs_at(0, self.md)
+            self.set(list(values), list(values.values()))
         self.slave.exitInitializationMode()
 
     def steps(self, first, last):

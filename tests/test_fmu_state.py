@@ -42,6 +42,10 @@ class Run:
     def initialize(self):
         self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
+        if self.md.coSimulation.modelIdentifier.startswith("ReferenceTrajectory"):
+            # it reads its inputs (the start position) at the start only: set them before it ends
+            values = inputs_at(0, self.md)
+            self.slave.setReal(list(values), list(values.values()))
         self.slave.exitInitializationMode()
 
     def step(self, k):
@@ -180,8 +184,13 @@ def test_state_round_trips_in_a_c_host_with_an_empty_environment(built, componen
             lines += [f"call {i} fmi2DoStep {k * H!r} {H!r}", read.format(i=i)]
         return lines
 
+    start = []  # as Run.initialize: the trajectory's start position set in initialization
+    if md.coSimulation.modelIdentifier.startswith("ReferenceTrajectory"):
+        values = inputs_at(0, md)
+        start = [f"call 0 fmi2SetReal {len(values)} {' '.join(map(str, values))} "
+                 f"{' '.join(repr(v) for v in values.values())}"]
     lines = [*script.lines, "new 0 0", "call 0 fmi2SetupExperiment", "call 0 fmi2EnterInitializationMode",
-             "call 0 fmi2ExitInitializationMode", *steps(0, 0, T1_STEPS), "call 0 fmi2GetFMUstate 0",
+             *start, "call 0 fmi2ExitInitializationMode", *steps(0, 0, T1_STEPS), "call 0 fmi2GetFMUstate 0",
              "call 0 fmi2SerializeFMUstate 0", *steps(0, T1_STEPS, T2_STEPS), "call 0 fmi2SetFMUstate 0",
              *steps(0, T1_STEPS, T2_STEPS), "free 0", "new 1 0", "call 1 fmi2DeSerializeFMUstate 0",
              "call 1 fmi2SetFMUstate 0", *steps(1, T1_STEPS, T2_STEPS), "call 1 fmi2FreeFMUstate 0", "free 1"]
