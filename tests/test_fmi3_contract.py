@@ -533,6 +533,9 @@ def test_state_round_trips_in_a_c_host_repeat_the_fmi2_run(unzipped, fmu_dir, co
     # the wind with turbulence on (it is calm by default): an Int32 parameter through the host too
     integers = {v.valueReference: 2 for v in md.modelVariables if v.name == "turbulence_level"}
     set_integers = [f"call 0 fmi3SetInt32 1 {vr} {value}" for vr, value in integers.items()]
+    # the trajectory commanded away from its start (it stays at rest by default)
+    reals = {v.valueReference: 1.0 for v in md.modelVariables if v.name == "x_ref"}
+    set_integers += [f"call 0 fmi3SetFloat64 1 {vr} {value!r}" for vr, value in reals.items()]
     lines = ["new 0 0", "call 0 fmi3EnterInitializationMode 0", *set_integers, "call 0 fmi3ExitInitializationMode",
              *steps(0, 0, 5),
              "call 0 fmi3GetFMUState 0", "call 0 fmi3SerializeFMUState 0", *steps(0, 5, 20),
@@ -554,6 +557,8 @@ def test_state_round_trips_in_a_c_host_repeat_the_fmi2_run(unzipped, fmu_dir, co
         slave.enterInitializationMode()
         if integers:
             slave.setInteger(list(integers), list(integers.values()))
+        if reals:
+            slave.setReal(list(reals), list(reals.values()))
         slave.exitInitializationMode()
         reference = []
         for k in range(20):
