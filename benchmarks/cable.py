@@ -50,7 +50,7 @@ def figures(sim):
                        for a, b in intervals(slack)]
     jumps = np.flatnonzero(np.diff(lost) > 0) + 1
     jerks = [dict(start_s=float(t[i - 1]), end_s=float(t[i]), energy_j=float(lost[i] - lost[i - 1])) for i in jumps]
-    x_ref = sim.case.parameters.get("controller", {}).get("x_ref", 0.0)
+    x_ref = sim.case.parameters.get("trajectory", {}).get("x_ref", 0.0)
     lowest = int(np.argmin(tension))
     return dict(slack=slack_intervals, jerks=jerks, peak_tension_n=float(tension.max()),
                 peak_swing_deg=float(np.degrees(np.abs(sim.column("plant.phi_l")).max())),
