@@ -130,8 +130,8 @@ def test_a_run_too_long_for_the_memory_is_refused_with_its_size(fmu_dir, tmp_pat
                            str(fmu_dir), "--out", str(tmp_path)], capture_output=True, text=True)
     assert done.returncode == 2
     message = done.stderr.strip()
-    gib = 8 * rows * 28 / 2**30
-    assert message.startswith(f"error: the results of {rows} communication points x 28 columns would need "
+    gib = 8 * rows * 32 / 2**30  # the time and the 31 outputs of plant, estimator, trajectory and controller
+    assert message.startswith(f"error: the results of {rows} communication points x 32 columns would need "
                               f"{gib:.4g} GiB of memory; ")
     assert gib > available_memory() / 2**30
     assert not (tmp_path / "case1.csv").exists()
