@@ -204,6 +204,8 @@ def check_swaps(system, swaps, estimator=None, plant=None):
         In one message, every required port each replacement lacks (or has
         with another causality, type or unit).
     """
+    if not swaps:  # nothing to read (the python master runs without fmpy)
+        return SwapCheck((), ())
     from fmpy import read_model_description
 
     errors, skipped, dropped = [], [], []
