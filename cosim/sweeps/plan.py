@@ -3,6 +3,7 @@ line against the case, the system and the FMUs' modelDescriptions), and
 what makes two sweeps the same sweep (``definition``, sweep.json)."""
 import hashlib
 import math
+import sys
 from pathlib import Path
 from typing import Dict, NamedTuple, Optional, Sequence, Tuple
 
@@ -10,6 +11,7 @@ from cosim.cases import GENERIC_METRICS, Case, get_case
 from cosim.master import ConfigurationError, Master, number_of_steps
 from cosim.results import output_folder
 from cosim.api import ensure_fmus, merge, parse_record, parse_set, parse_swap, system_connections
+from cosim.roles import check_swaps
 from cosim.sweeps.spec import SEED_PARAMETER, Sweep, nested, parse_vary
 from cosim.system import STEP_SIZE, System, get_system
 
@@ -73,8 +75,14 @@ def plan(args) -> Plan:
     fmu_dir = Path(args.fmus).resolve()
     files = sorted(set(system.fmu_files(estimator, args.plant).values()))
     ensure_fmus(fmu_dir, system, files)
-    fmus = dict(system.fmu_paths(fmu_dir, estimator, args.plant), **parse_swap(args.swap, list(system.fmus)))
-    connections = system_connections(fmu_dir, system, estimator, args.plant)
+    swaps = parse_swap(args.swap, list(system.fmus))
+    fmus = dict(system.fmu_paths(fmu_dir, estimator, args.plant), **swaps)
+    # each swapped FMU against its role (cosim/roles.py), as run.py checks it: optional inputs it lacks unwired
+    roles = check_swaps(system, swaps, estimator, args.plant)
+    for line in roles.skipped:
+        print(f"note: {line}", file=sys.stderr)
+    connections = [c for c in system_connections(fmu_dir, system, estimator, args.plant)
+                   if tuple(c) not in set(roles.dropped)]
     checker = Master(fmus, connections, system.order, STEP_SIZE, args.algorithm)  # reads the modelDescriptions only
     variables = {name: component.variables for name, component in checker.components.items()}
     for vary in varies:
