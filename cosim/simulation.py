@@ -79,6 +79,16 @@ class Simulation:
         """The run reached its stop time and every bounded metric holds."""
         return self.error is None and all(row.ok is not False for row in self.metrics())
 
+    @property
+    def bounds_met(self):
+        """Every bound of the case met: True, or False if one is missed or
+        cannot be computed from what the run recorded (what ``run.py``'s exit
+        status 3 tells a script); None for a run that is not the whole case
+        (``stop_time``, ``record``, or an FMU that failed), which is not judged."""
+        if not self._whole or self._recorded or self.error is not None:
+            return None
+        return all(row.ok is not False for row in self.metrics())
+
     # -- written -------------------------------------------------------------------------
     def to_csv(self, path):
         """Write the run as ``run.py`` does (the same bytes), whole: into a

@@ -100,15 +100,15 @@ def test_case4_figures(runs):
             panels[2].append(("|X_Q - X_l|" + tag, t, c["plant.cable_distance"]))
             panels[3] += [("x_Q" + tag, t, c["plant.x_Q"]), ("z_Q" + tag, t, c["plant.z_Q"])]
             panels[4] += [("vx_Q" + tag, t, c["plant.vx_Q"]), ("vz_Q" + tag, t, c["plant.vz_Q"])]
-            panels[5] += [("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]),
-                          ("z_Q - z_d" + tag, t, c["plant.z_Q"] - c["controller.z_d"])]
+            panels[5] += [("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["trajectory.x_d"]),
+                          ("z_Q - z_d" + tag, t, c["plant.z_Q"] - c["trajectory.z_d"])]
             panels[6].append(("theta" + tag, t, deg * c["plant.theta"]))
             error = c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]
             panels[7].append((f"rate error{tag}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, error))
             if i == 0:  # the commands, once: both runs have the same
-                panels[3] += [("commanded x_d", t, c["controller.x_d"]), ("commanded z_d", t, c["controller.z_d"])]
-                panels[4] += [("commanded vx_d (from x_d)", t, np.gradient(c["controller.x_d"], t)),
-                              ("commanded vz_d (from z_d)", t, np.gradient(c["controller.z_d"], t))]
+                panels[3] += [("commanded x_d", t, c["trajectory.x_d"]), ("commanded z_d", t, c["trajectory.z_d"])]
+                panels[4] += [("commanded vx_d", t, c["trajectory.vx_d"]),
+                              ("commanded vz_d", t, c["trajectory.vz_d"])]
         c, _ = _columns(runs / "case4.csv")
         intervals = slack_intervals(c["time"], c["plant.cable_slack"])
         assert intervals and intervals[0][0] == 0.0

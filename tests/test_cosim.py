@@ -46,7 +46,7 @@ def test_case2_cruises_and_comes_to_rest_at_150_m(case_runs):
     assert t[-1] == pytest.approx(100.0)
     assert_meets_case("case2", c)
     # the shaped command never passes the hover point
-    assert np.max(c["controller.x_d"]) <= 150.0 + 1e-9
+    assert np.max(c["trajectory.x_d"]) <= 150.0 + 1e-9
 
 
 def test_csv_has_every_output_of_every_fmu(case_runs, fmu_paths):
@@ -121,8 +121,8 @@ def check_case_figure(runs):
         c = {name: data[:, j] for j, name in enumerate(columns)}
         t, tag = c["time"], f" ({label})"
         if i == 0:
-            panels[0].append(("commanded x_d", t, c["controller.x_d"]))
-            panels[1].append(("commanded z_d", t, c["controller.z_d"]))
+            panels[0].append(("commanded x_d", t, c["trajectory.x_d"]))
+            panels[1].append(("commanded z_d", t, c["trajectory.z_d"]))
             panels[2].append(("measured (noisy)", t, deg * c["plant.phi_l_meas"]))
         panels[0].append(("x_Q" + tag, t, c["plant.x_Q"]))
         panels[1].append(("z_Q" + tag, t, c["plant.z_Q"]))
@@ -132,10 +132,10 @@ def check_case_figure(runs):
         panels[4] += [("CDKF estimate" + tag, t, c["estimator.phi_l_dot_hat"]), ("actual" + tag, t, c["plant.phi_l_dot"])]
         error = c["estimator.phi_l_dot_hat"] - c["plant.phi_l_dot"]
         panels[5].append((f"CDKF - actual{tag}: RMS {math.sqrt(np.mean(error ** 2)):.3f} rad/s", t, error))
-        panels[6].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["controller.x_d"]))
+        panels[6].append(("x_Q - x_d" + tag, t, c["plant.x_Q"] - c["trajectory.x_d"]))
         panels[7].append(("vx_Q" + tag, t, c["plant.vx_Q"]))
         if i == 0:
-            panels[7].append(("commanded vx_d (from x_d)", t, np.gradient(c["controller.x_d"], t)))
+            panels[7].append(("commanded vx_d", t, c["trajectory.vx_d"]))
     ylabels = ["x_Q (m)", "z_Q (m)", "swing angle phi_l (deg)", "pitch theta (deg)", "swing rate (rad/s)",
                "rate error (rad/s)", "x_Q - x_d (m)", "vx_Q (m/s)"]
     figures = ["Fig. 2 / 7", "Fig. 3 / 8", "Fig. 4 / 9", "Fig. 5 / 10", "Fig. 6 / 11", "estimation error",
