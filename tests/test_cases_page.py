@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import cases_report  # benchmarks/, on pytest's pythonpath (pyproject.toml)
+from stored import assert_stored_close  # tests/: results stored on another machine (docs/tests.md)
 
 ROOT = Path(__file__).resolve().parent.parent
 MAIN5 = "case 5 (EKF, tau_d = 0.05 s, tau_trail = 10 s)"
@@ -89,23 +90,27 @@ def test_the_envelope_is_what_its_runs_give(results):
     assert entry["definitions"]["tau_d on"]["vary"] == ["wind.mean_speed=grid:0:10:11"]
 
 
+@pytest.mark.stored
 def test_the_stored_estimator_runs_are_what_the_pure_models_give_now(results):
-    """estimators.py ran the FMUs; the pure models give the same numbers to
-    the bit (tests/test_runner.py), so the file is this tree's, not typed."""
+    """estimators.py ran the FMUs; the pure models give the same numbers
+    (tests/test_runner.py: to the bit on one machine; here within the stored
+    tier, as the file was written on another), so the file is this tree's, not typed."""
     import cosim
 
     entry = results["estimators"]
     assert entry["order"] == ["cdkf", "eso", "ekf"] and sorted(entry["runs"]) == ["case1", "case2"]
     for estimator in entry["order"]:
         sim = cosim.simulate("case1", estimator=estimator, master="python")
-        assert [[r.label, r.value, r.unit, r.bound, r.ok] for r in sim.metrics()] == entry["runs"]["case1"][estimator]
+        assert_stored_close([[r.label, r.value, r.unit, r.bound, r.ok] for r in sim.metrics()],
+                            entry["runs"]["case1"][estimator], where=f"case1 {estimator}")
 
 
+@pytest.mark.stored
 def test_a_stored_wind_seed_is_what_the_benchmark_gives_now(results):
     import case5_wind  # benchmarks/
 
     stored = results["case5"]["configurations"][MAIN5]["seeds"][3]
-    assert case5_wind.rows_json(case5_wind.run(3)) == stored
+    assert_stored_close(case5_wind.rows_json(case5_wind.run(3)), stored, where="case5 seed 3")
 
 
 def test_the_slack_intervals_and_jerks_are_read_as_the_outputs_say():
@@ -115,29 +120,31 @@ def test_the_slack_intervals_and_jerks_are_read_as_the_outputs_say():
     assert cable.intervals([True, False]) == [(0, 0)] and cable.intervals([False, False]) == []
 
 
+@pytest.mark.stored
 def test_the_stored_cable_figures_are_what_the_pure_models_give_now(results):
-    """cable.py ran the FMUs; the pure models give the same numbers to the bit."""
+    """cable.py ran the FMUs; the pure models give the same numbers (within the stored tier)."""
     import cable  # benchmarks/
     import cosim
 
     sim = cosim.simulate("case4", master="python")
     stored = results["cable"]["runs"]["case4"]
-    assert cable.figures(sim) == stored["cable"]
-    assert cable.figures(sim.overlays()["rigid"]) == stored["rod"]
+    assert_stored_close(cable.figures(sim), stored["cable"], where="case4 cable")
+    assert_stored_close(cable.figures(sim.overlays()["rigid"]), stored["rod"], where="case4 rod")
     # what the table says of it: one slack interval from the release, one jerk at its end
     assert len(stored["cable"]["slack"]) == 1 and stored["cable"]["slack"][0]["start_s"] == 0.0
     assert [j["end_s"] for j in stored["cable"]["jerks"]] == [stored["cable"]["slack"][0]["end_s"]]
     assert stored["rod"]["jerks"] == [] and stored["rod"]["min_tension_n"] < 0 < stored["cable"]["min_tension_n"] + 1e-12
 
 
+@pytest.mark.stored
 def test_the_stored_ekf_figures_are_what_the_benchmark_gives_now(results):
-    """Case 1 with the EKF over the stored seeds: the same mean and worst, to the bit."""
+    """Case 1 with the EKF over the stored seeds: the same mean and worst (within the stored tier)."""
     import ekf_closed_loop  # benchmarks/
 
     entry = results["ekf_closed_loop"]
     assert entry["q_kappa"] == 0 and entry["seeds"] == 20
     figures = ekf_closed_loop._figures(*ekf_closed_loop.summary("case1", "ekf", range(1, entry["seeds"] + 1)))
-    assert figures == entry["nominal"]["case1"]["ekf"]
+    assert_stored_close(figures, entry["nominal"]["case1"]["ekf"], where="case1 ekf")
     assert len(entry["plants"]) == 18  # 3 cables x 3 payloads x 2 cases
 
 

@@ -4,8 +4,6 @@ response on a point mass (a constant and a ramp force), the closed loops
 against the PD law's closed-form offset, anti-windup under a force the tilt
 limit cannot hold, the estimate beside the mass estimate, both off giving
 main's bytes in every case, and case 5's bounds over a few wind seeds."""
-import hashlib
-import json
 import math
 
 import numpy as np
@@ -218,23 +216,39 @@ def spatial_push(F, controller_kw, stop_time=40.0):
     return state[S["x_Q"]], state[S["y_Q"]], state[S["z_Q"]]
 
 
-# -- both off: main's bytes -------------------------------------------------------------------
-def _csv_hashes(folder):
-    return {p.stem: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.glob("*.csv")}
+# -- both off: the results from before either estimate existed ---------------------------------
+def _sampled_rows(path):
+    """``(columns, rows)`` of a CSV's header and its every 50th row (0.5 s) and last row."""
+    import gzip
+
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt") as f:
+        lines = f.read().splitlines()
+    rows = [[float(v) for v in line.split(",")] for line in lines[1:]]
+    if path.suffix != ".gz":  # a run's whole CSV: sample it as the stored one was
+        rows = [r for k, r in enumerate(rows) if k % 50 == 0 or k == len(rows) - 1]
+    return lines[0].split(","), np.array(rows)
 
 
+@pytest.mark.stored
 @pytest.mark.parametrize("case,args", [("case1", ()), ("case2", ()), ("case3", ()), ("case4", ()), ("case6", ()),
                                        ("case5", ("--estimator", "cdkf", "--set", "controller.tau_d=0",
                                                   "--set", "controller.tau_trail=0"))])
-def test_both_off_every_case_gives_mains_bytes(fmu_dir, tmp_path, case, args):
+def test_both_off_every_case_gives_the_earlier_results(fmu_dir, tmp_path, case, args):
     """tau_d = tau_trail = 0 (the default; case 5 with the CDKF it ran with
-    before): every CSV is byte for byte the one main's code wrote before
-    either existed (tests/data/tau_d_off_sha256.json)."""
-    expected = json.loads((DATA / "tau_d_off_sha256.json").read_text())["sha256"]
+    before): every CSV is the one the code wrote before either existed
+    (tests/data/tau_d_off/: every 50th row, stored), within the stored tier."""
+    from stored import assert_columns_close
+
     done = run_cli(case, "--out", str(tmp_path), "--fmus", str(fmu_dir), "--no-plot", *args)
     assert done.returncode == 0, done.stderr
-    got = _csv_hashes(tmp_path)
-    assert got and all(got[name] == expected[name] for name in got), (got, expected)
+    written = sorted(tmp_path.glob("*.csv"))
+    assert written
+    for path in written:
+        columns, rows = _sampled_rows(path)
+        stored_columns, stored = _sampled_rows(DATA / "tau_d_off" / f"{path.stem}.csv.gz")
+        assert columns == stored_columns, path.name
+        assert_columns_close(rows, stored, columns, where=path.name)
 
 
 # -- case 5 -------------------------------------------------------------------------------------

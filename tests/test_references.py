@@ -12,11 +12,15 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 import make_references as refs  # tests/, on pytest's pythonpath (pyproject.toml)
+from stored import STORED_RTOL, assert_columns_close  # tests/: the stored tier (docs/tests.md)
 
-#: Tolerances: the FMU against its reference (the READMEs), and a regenerated
-#: reference against the checked-in CSV.
+#: Tolerances: the FMU against its reference (the READMEs).  A regenerated
+#: reference against the checked-in CSV, written on another machine, agrees
+#: within the stored tier (STORED_RTOL of each column's scale): the ESO's
+#: gain comes from an ill-conditioned solve whose last bits differ between
+#: processors (1.2e-12 of a column's scale, measured).
 FMU_TOLERANCE = {"plant": 1e-6, "estimator": 1e-12, "controller": 1e-9, "eso": 1e-10, "wind": 1e-10, "ekf": 1e-6}
-REGENERATION_TOLERANCE = 1e-12
+REGENERATION_TOLERANCE = STORED_RTOL
 
 
 def _max_deviation(actual, expected):
@@ -62,13 +66,14 @@ def _start_values(md):
 
 # ------------------------------------------------------------- CSV vs generator
 
+@pytest.mark.stored
 @pytest.mark.parametrize("component", sorted(refs.GENERATORS))
 def test_checked_in_reference_equals_its_generator(component):
     columns, rows = refs.GENERATORS[component]()
     csv_columns, csv_rows = refs.read_csv(refs.reference_path(component))
     assert tuple(csv_columns) == tuple(columns)
     assert csv_rows.shape == rows.shape
-    assert _max_deviation(csv_rows, rows) <= REGENERATION_TOLERANCE
+    assert_columns_close(rows, csv_rows, columns, rtol=REGENERATION_TOLERANCE, where=f"{component} reference")
 
 
 @pytest.mark.parametrize("component", sorted(refs.GENERATORS))
