@@ -33,3 +33,25 @@ def logging_on(request, monkeypatch):
 
     monkeypatch.setattr(helpers, "LOGGING_ON", request.param)
     return request.param
+
+
+#: ``python -m pytest -m quick``: the first check of an install, about a
+#: minute on 2 cores: the FMUs built and run against their references, each
+#: model against its independent reference, the cases meeting their bounds
+#: through fmpy and the command line, the stored tier, the pages' links.
+#: Whole files by name, single tests by ``file::name`` (every parameter).
+QUICK = (
+    "test_references.py", "test_stored.py", "test_docs.py", "test_plant_model.py", "test_estimator_model.py",
+    "test_api.py::test_simulate_writes_run_pys_bytes_for_every_case",
+    "test_api.py::test_metrics_and_ok_judge_the_run_by_the_cases_bounds",
+    "test_cli.py::test_run_writes_the_scripts_files_and_prints_its_table",
+    "test_controller_model.py::test_case1_meets_targets", "test_controller_model.py::test_case2_meets_targets",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        file = Path(str(item.fspath)).name
+        name = item.originalname or item.name
+        if file in QUICK or f"{file}::{name}" in QUICK:
+            item.add_marker(pytest.mark.quick)
