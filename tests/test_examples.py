@@ -22,8 +22,32 @@ def execute(notebook, cwd, monkeypatch):
     return nb
 
 
+def _texts(nb):
+    """The printed text of each code cell: what a reader sees beside the figures."""
+    return ["".join(out.get("text", "") for out in cell.outputs if out.output_type == "stream")
+            for cell in nb.cells if cell.cell_type == "code"]
+
+
+def test_the_quickstart_is_committed_with_its_outputs():
+    """A reader on GitHub sees the tables and the figures without running it:
+    every code cell has its outputs, two of them figures, none an error, and
+    no path of the machine that ran it."""
+    nb = nbformat.read(ROOT / "examples" / "quickstart.ipynb", as_version=4)
+    cells = [cell for cell in nb.cells if cell.cell_type == "code"]
+    assert cells and all(cell.outputs for cell in cells), "execute it and commit its outputs: docs/tests.md"
+    outputs = [out for cell in cells for out in cell.outputs]
+    assert not [out for out in outputs if out.output_type == "error"]
+    assert len([out for out in outputs if "image/png" in out.get("data", {})]) == 2
+    text = "".join(_texts(nb)) + "".join(out.get("data", {}).get("text/plain", "") for out in outputs)
+    assert "every bound holds: True True" in text and str(ROOT) not in text and "/tmp/" not in text
+
+
 def test_quickstart_compares_the_cdkf_and_the_ekf_as_run_py_does(tmp_path, monkeypatch):
     nb = execute(ROOT / "examples" / "quickstart.ipynb", tmp_path, monkeypatch)
+    # the committed outputs are what it prints now (4 significant digits:
+    # a processor's last bits do not reach them); the wall time is no metric
+    committed = nbformat.read(ROOT / "examples" / "quickstart.ipynb", as_version=4)
+    assert _texts(nb) == _texts(committed), "the committed outputs are stale: execute it again (docs/tests.md)"
     outputs = [out for cell in nb.cells if cell.cell_type == "code" for out in cell.outputs]
     assert not [out for out in outputs if out.output_type == "error"]
     images = [out for out in outputs if "image/png" in out.get("data", {})]
