@@ -339,8 +339,12 @@ def update_readme(component, fmu_path):
         write_text(readme, new)
 
 
-def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, readmes=True):
-    """Build into ``<out>/fmus``; with the three system FMUs, write the SSPs into ``<out>``."""
+def build_all(out=None, components=tuple(COMPONENTS), quiet=False, readmes=True):
+    """Build into ``<out>/fmus``; with the three system FMUs, write the SSPs into ``<out>``
+    (default: :func:`cosim.locations.build_dir`, a checkout's ``build/`` or the user's folder)."""
+    from cosim.locations import build_dir
+
+    out = build_dir() if out is None else out
     out_dir = Path(out) / "fmus"
     out_dir.mkdir(parents=True, exist_ok=True)
     built = {}
@@ -409,8 +413,11 @@ def write_system_ssps(fmu_dir, where):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(ROOT / "build"),
-                        help="build folder: FMUs go to OUT/fmus, the SSPs to OUT (default: build)")
+    from cosim.locations import build_dir
+
+    parser.add_argument("--out", default=str(build_dir()),
+                        help="build folder: FMUs go to OUT/fmus, the SSPs to OUT (default: the checkout's build, "
+                             "installed without one $XDG_DATA_HOME/quadpayload; QUADPAYLOAD_BUILD_DIR if set)")
     parser.add_argument("--no-readme", action="store_true",
                         help="do not refresh the variable tables in fmus/*/README.md")
     parser.add_argument("--fmi", choices=("2", "3", "both"), default="both",

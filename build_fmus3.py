@@ -162,9 +162,11 @@ def install_contract3(fmu, identifier):
                 rebuilt.unlink(missing_ok=True)
 
 
-def build_all3(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False):
-    """Build the FMI 3.0 FMUs into ``<out>/fmus3``."""
-    out_dir = Path(out) / "fmus3"
+def build_all3(out=None, components=tuple(COMPONENTS), quiet=False):
+    """Build the FMI 3.0 FMUs into ``<out>/fmus3`` (default: :func:`cosim.locations.build_dir`)."""
+    from cosim.locations import build_dir
+
+    out_dir = Path(build_dir() if out is None else out) / "fmus3"
     out_dir.mkdir(parents=True, exist_ok=True)
     contract = have_compiler()
     built = {}

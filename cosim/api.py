@@ -45,6 +45,7 @@ def ensure_fmus(fmu_dir, system, files):
     in cosim/system.py; in any other folder, refuse with a message."""
     import sys
 
+    from cosim.locations import build_command
     from cosim.ssp import stale
     from cosim.system import FMU3_DIR, FMU_DIR
 
@@ -53,7 +54,7 @@ def ensure_fmus(fmu_dir, system, files):
     outdated = None if missing else stale(fmu_dir.parent / system.ssp, system)
     if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
         why = f"{', '.join(missing)} missing" if missing else outdated
-        print(f"building the FMUs ({why}): python build_fmus.py", file=sys.stderr)
+        print(f"building the FMUs into {fmu_dir.parent} ({why}): {build_command()}", file=sys.stderr)
         import build_fmus  # installed with the package (pyproject.toml's py-modules)
 
         build_fmus.build_all(fmu_dir.parent, quiet=True)
@@ -63,9 +64,9 @@ def ensure_fmus(fmu_dir, system, files):
             build_fmus3.build_all3(fmu_dir.parent, quiet=True)
     elif missing:
         raise ConfigurationError(
-            f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run python build_fmus.py --out {fmu_dir.parent}")
+            f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run {build_command()} --out {fmu_dir.parent}")
     elif outdated:
-        raise ConfigurationError(f"{outdated}: run python build_fmus.py --out {fmu_dir.parent}")
+        raise ConfigurationError(f"{outdated}: run {build_command()} --out {fmu_dir.parent}")
 
 
 def system_connections(fmu_dir, system, estimator=None, plant=None):

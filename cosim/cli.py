@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: subcommand -> (what it does, the module whose main(argv) it runs)
 COMMANDS = {
-    "build": ("build the FMUs into build/fmus and the systems' SSPs into build/ (build_fmus.py)", "build_fmus"),
+    "build": ("build the FMUs and the systems' SSPs: a checkout's build/, else ~/.local/share/quadpayload, "
+              "or --out DIR (build_fmus.py)", "build_fmus"),
     "run": ("run one of the paper's cases; CSV, figures, metrics, --animate (cosim/run.py)", "cosim.run"),
     "sweep": ("Monte Carlo and parameter sweeps over a case on Dask (cosim/sweep.py)", "cosim.sweeps.cli"),
     "bench": ("time the co-simulation: bench [cosim|sweep|instances] (benchmarks/bench_*.py)", None),

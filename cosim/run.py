@@ -95,7 +95,8 @@ def add_run_options(parser):
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
                         help="the fmpy master's order (libcosim and ecos always step Jacobi)")
     parser.add_argument("--fmus", default=str(FMU_DIR),
-                        help="folder of the FMUs, with the systems' SSPs in its parent (default: build/fmus)")
+                        help="folder of the FMUs, with the systems' SSPs in its parent (default: the checkout's build/fmus; "
+                             "installed without one ~/.local/share/quadpayload/fmus; $QUADPAYLOAD_BUILD_DIR/fmus if set)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
 
 

@@ -13,9 +13,10 @@ from typing import Callable, Dict, NamedTuple, Optional, Tuple
 
 from fmus.component import STEP_SIZE  # noqa: F401  (one definition, the components' own)
 
-ROOT = Path(__file__).resolve().parent.parent
-BUILD_DIR = ROOT / "build"
-FMU_DIR = BUILD_DIR / "fmus"
+from cosim.locations import ROOT, build_dir, fmu_dir  # noqa: E402,F401  (a checkout's build/, or the user's folder)
+
+BUILD_DIR = build_dir()
+FMU_DIR = fmu_dir()
 #: the same FMUs as FMI 3.0 co-simulation FMUs (build_fmus.py --fmi 3)
 FMU3_DIR = BUILD_DIR / "fmus3"
 
