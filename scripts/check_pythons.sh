@@ -46,7 +46,7 @@ python39=$(find_python 3.9) && {
     if (cd "$work/src" && "$work/venv/bin/pip" install -q -e . >"$work/pip.log" 2>&1); then
         echo "Python 3.9: installed, but pyproject.toml says it is not supported"; status=1
     else
-        echo "Python 3.9: refused, as it should be: $(grep -m1 -i 'requires a different python' "$work/pip.log")"
+        echo "Python 3.9: refused, as it should be: $(grep '^ERROR' "$work/pip.log" | tail -n 1 | cut -c1-160)"
     fi
     rm -rf "$work"
 }
