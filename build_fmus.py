@@ -269,6 +269,10 @@ def install_contract(fmu, identifier, contract=Contract(), edit_model_descriptio
                         if item.filename == "modelDescription.xml":
                             new.writestr(item, description)
                             continue
+                        if "binaries/win64/" in item.filename:
+                            # pythonfmu's stock Windows library, without the contract
+                            # layer and never run here: no platform the FMU cannot keep
+                            continue
                         name = renamed if item.filename == original else item.filename
                         new.writestr(name, old.read(item.filename))
                     new.write(library, original)

@@ -41,6 +41,16 @@ EXTRA_PARAMETERS = ("plant.noise_seed",)
 ZERO_AT_INITIALIZATION = {"plant": {"u1": 0.0, "tau_y": 0.0}}
 
 
+#: The case a host runs with the container's defaults (its default experiment).
+DEFAULT_CASE = "case1"
+
+
+def DEFAULT_CASE_PARAMETERS(system=PLANAR):
+    """The default case's parameters, which become the container's start values."""
+    case = CASES[DEFAULT_CASE]
+    return case.parameters if case.system == system.name else {}
+
+
 def exposed_parameters(system=PLANAR):
     """``instance.name`` of every parameter the container exposes."""
     names = [f"{instance}.{name}" for case in CASES.values() if case.system == system.name
@@ -70,6 +80,9 @@ def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
     for parameter in exposed_parameters(system):
         instance, variable = parameter.split(".")
         node.add_input(parameter, embedded[instance], variable)
+    for instance, values in DEFAULT_CASE_PARAMETERS(system).items():
+        for variable, value in values.items():
+            node.add_start_value(embedded[instance], variable, repr(float(value)))
     for instance in system.order:
         md = read_model_description(str(fmu_dir / system.fmus[instance]))
         for v in md.modelVariables:
@@ -79,6 +92,8 @@ def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
     level = toolbox.level
     # Its info lines and its warning about the loop (explained above) are not news to a user of the build.
     toolbox.setLevel(logging.ERROR)
+    unconnected = _UnconnectedInputs({embedded[i]: set(inputs) for i, inputs in _open_inputs(system).items()})
+    toolbox.addFilter(unconnected)
     from cosim.files import atomic_path
 
     target = fmu_dir / name
@@ -90,6 +105,94 @@ def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
                 node.make_fmu(fmu_dir, filename=tmp.name)
             finally:
                 shutil.rmtree(tmp.with_suffix(""), ignore_errors=True)
+            describe(tmp, {instance: fmu_dir / system.fmus[instance] for instance in system.order})
     finally:
         toolbox.setLevel(level)
+        toolbox.removeFilter(unconnected)
     return target
+
+
+def _open_inputs(system):
+    """instance -> the inputs the system leaves unconnected on purpose: the
+    planar plant's wind inputs, which hold their start value (no wind)."""
+    wired = {target for _, target in system.connections}
+    return {instance: [name for name in OPEN_INPUTS.get(instance, ()) if f"{instance}.{name}" not in wired]
+            for instance in system.order}
+
+
+#: Inputs of the closed loop's FMUs that no connection feeds: they keep their start values.
+OPEN_INPUTS = {"plant": ("wind_x", "wind_z")}
+
+
+class _UnconnectedInputs(logging.Filter):
+    """Drops the toolbox's "Input 'Port F.fmu/name' is not connected" for the
+    inputs left open on purpose (:data:`OPEN_INPUTS`); any other input it
+    reports unconnected still shows."""
+
+    def __init__(self, open_inputs):
+        super().__init__()
+        self.expected = {f"Input 'Port {fmu}/{name}' is not connected" for fmu, names in open_inputs.items()
+                         for name in names}
+
+    def filter(self, record):
+        return record.getMessage() not in self.expected
+
+
+def describe(fmu, embedded):
+    """Complete the container's modelDescription in place: the units of the
+    embedded FMUs on the exposed variables (with their definitions), the
+    default experiment of :data:`DEFAULT_CASE` (its stop time; its parameters
+    are the start values), and the embedded FMUs' license, not the toolbox's
+    "Proprietary".
+
+    Parameters
+    ----------
+    fmu : Path
+        The container FMU, rewritten.
+    embedded : dict
+        Instance name -> path of the FMU it embeds.
+    """
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    units, definitions = {}, {}
+    for instance, path in embedded.items():
+        with zipfile.ZipFile(path) as z:
+            inner = ET.fromstring(z.read("modelDescription.xml"))
+        for unit in inner.iter("Unit"):
+            definitions.setdefault(unit.get("name"), unit)
+        for v in inner.iter("ScalarVariable"):
+            real = v.find("Real")
+            if real is not None and real.get("unit"):
+                units[f"{instance}.{v.get('name')}"] = real.get("unit")
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+        items = [(item, z.read(item.filename)) for item in z.infolist()]
+    root.set("license", "MIT")
+    root.set("author", "quadpayload-fmi")
+    used = set()
+    for v in root.iter("ScalarVariable"):
+        real = v.find("Real")
+        if real is not None and v.get("name") in units:
+            real.set("unit", units[v.get("name")])
+            used.add(units[v.get("name")])
+    if used:
+        # FMI 2.0's order: UnitDefinitions right after the CoSimulation element
+        section = ET.Element("UnitDefinitions")
+        section.extend(definitions[name] for name in sorted(used) if name in definitions)
+        after = [i for i, child in enumerate(root) if child.tag in ("ModelExchange", "CoSimulation")]
+        root.insert(after[-1] + 1 if after else 0, section)
+    experiment = root.find("DefaultExperiment")
+    if experiment is None:
+        experiment = ET.Element("DefaultExperiment")
+        root.insert(list(root).index(root.find("ModelVariables")), experiment)
+    experiment.set("startTime", "0.0")
+    experiment.set("stopTime", repr(float(CASES[DEFAULT_CASE].stop_time)))
+    experiment.set("stepSize", repr(float(STEP_SIZE)))
+    description = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for item, data in items:
+            if "binaries/win64/" in item.filename:
+                continue  # the toolbox's and pythonfmu's Windows libraries: never built with our layer nor run here
+            z.writestr(item, description if item.filename == "modelDescription.xml" else data)
+
