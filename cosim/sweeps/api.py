@@ -2,6 +2,7 @@
 runs it (the command line is :func:`run_sweep` with its parsed options),
 returning a :class:`SweepResult`: runs.csv's table, the folder, the summary."""
 import argparse
+import sys
 
 import numpy as np
 
@@ -131,6 +132,31 @@ def sweep_arguments(case, *, vary, runs=None, seed=0, set=None, swap=None, estim
         no_progress=not progress)
 
 
+def worker_import_problem(modules=None):
+    """Why ``cosim.sweep`` must not run here, or None: this process is a
+    child that multiprocessing's spawn is preparing by importing the user's
+    script as ``__mp_main__`` (a local Dask cluster's workers start so), so
+    the call would run again in every worker unless it sits under ``if
+    __name__ == "__main__":``.  While spawn imports the script, ``__mp_main__``
+    is that half-imported module and ``__main__`` still the bootstrap's;
+    once the import is done both name the same module."""
+    modules = sys.modules if modules is None else modules
+    script = modules.get("__mp_main__")
+    if script is None or script is modules.get("__main__"):
+        return None
+    where = getattr(script, "__file__", None) or "the main script"
+    return (f"cosim.sweep was called while a worker process imports {where}: put the call under "
+            f'if __name__ == "__main__": (the sweep\'s workers import the script that starts it; docs/api.md)')
+
+
+def refuse_in_a_worker_import():
+    """Exit this worker process with :func:`worker_import_problem`'s line on stderr, if any."""
+    why = worker_import_problem()
+    if why is not None:
+        print(f"error: {why}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def sweep(case, *, vary, runs=None, seed=0, set=None, swap=None, estimator=None, plant=None,
           algorithm="gauss-seidel", stop_time=None, fmus=None, out=None, workers=None, scheduler=None,
           save_series=False, record=None, resume=False, overwrite=False, connect_timeout=None, progress=False,
@@ -155,6 +181,7 @@ def sweep(case, *, vary, runs=None, seed=0, set=None, swap=None, estimator=None,
     runs.csv then holds whole rows of the runs done, and the same call with
     ``resume=True`` does the rest.
     """
+    refuse_in_a_worker_import()
     args = sweep_arguments(case, vary=vary, runs=runs, seed=seed, set=set, swap=swap, estimator=estimator,
                            plant=plant, algorithm=algorithm, stop_time=stop_time, fmus=fmus, out=out,
                            workers=workers, scheduler=scheduler, save_series=save_series, record=record,
