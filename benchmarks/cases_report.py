@@ -89,7 +89,7 @@ def wind_table(results, name):
     n = entry["seeds"]
     seeds = f"0-{n - 1}"
     headings = ["bound", "steady wind", f"seeds {seeds}", "fail"] + [c[0].format(seeds=seeds) for c in others]
-    lines = [f"Measured at commit {entry['commit']}, {entry['date']}; median (worst) over wind seeds {seeds}:", "",
+    lines = [f"Measured {entry['date']}; median (worst) over wind seeds {seeds}:", "",
              "| " + " | ".join(headings) + " |", "|" + "---|" * len(headings)]
     case = configurations[main]
     for i, (label, _, unit, bound, _) in enumerate(case["steady"]):
@@ -124,7 +124,7 @@ def envelope_table(results):
         raise SystemExit(f"{CASES_RESULTS.name}: the envelope's two sweeps are not over the same wind speeds")
     runs = sorted({s["n"] for s in on + off})
     speeds = [f"{s['speed']:g}" for s in on]
-    lines = [f"Measured at commit {entry['commit']}, {entry['date']}; {'/'.join(map(str, runs))} runs per wind "
+    lines = [f"Measured {entry['date']}; {'/'.join(map(str, runs))} runs per wind "
              "speed:", "",
              "| mean headwind (m/s) | " + " | ".join(speeds) + " |", "|---|" + "---|" * len(speeds)]
     rows = (("with `tau_d`, `tau_trail`", on, lambda s: str(s["ok"])),
@@ -154,7 +154,7 @@ def estimators_table(results):
         raise SystemExit(f"{CASES_RESULTS.name} holds no 'estimators': run python benchmarks/estimators.py")
     entry = results["estimators"]
     columns = [(case, estimator) for case in sorted(entry["runs"]) for estimator in entry["order"]]
-    lines = [f"Measured at commit {entry['commit']}, {entry['date']} (`{entry['master']}` master):", "",
+    lines = [f"Measured {entry['date']} (`{entry['master']}` master):", "",
              "| | " + " | ".join(f"{case[:-1]} {case[-1]} {estimator.upper()}" for case, estimator in columns) + " |",
              "|---|" + "---|" * len(columns)]
     for heading, labels, decimals in ESTIMATOR_ROWS:
@@ -201,7 +201,7 @@ def cable_table(results):
             ("RMS swing, last 10 s", lambda run, model: f"{metric(run, 'RMS swing, last 10 s'):.2f} deg"),
             ("final position error", lambda run, model: f"{run['final_x_error_m']:.3f} m (x), "
                                                         f"{run['final_z_error_m']:.0e} m (z)"))
-    lines = [f"Measured at commit {entry['commit']}, {entry['date']} (`{entry['master']}` master):", "",
+    lines = [f"Measured {entry['date']} (`{entry['master']}` master):", "",
              "| (CDKF in the loop) | " + " | ".join(f"{case[:-1]} {case[-1]}, {model}" for case, model in columns)
              + " |", "|---|" + "---|" * len(columns)]
     for heading, cell in rows:
@@ -229,7 +229,7 @@ def ekf_seeds_table(results):
     entry = _entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
     columns = [(case, estimator) for case in ("case1", "case2") for estimator in ("cdkf", "ekf")]
     runs = [entry["nominal"][case][estimator] for case, estimator in columns]
-    lines = [f"Measured at commit {entry['commit']}, {entry['date']}; noise seeds 1-{entry['seeds']}:", "",
+    lines = [f"Measured {entry['date']}; noise seeds 1-{entry['seeds']}:", "",
              "| mean / worst seed | " + " | ".join(f"{c[:-1]} {c[-1]}, {e.upper()}" for c, e in columns) + " |",
              "|---|" + "---|" * len(columns),
              "| RMS swing-rate error (rad/s) | " + " | ".join(_mean_worst(r["rate_mean"], r["rate_worst"], 3)
@@ -266,7 +266,7 @@ def ekf_plants_table(results):
         held = all(not p["failed"] for p in other["plants"])
         lines.append("")
         lines.append(f"With `--set estimator.q_kappa={other['q_kappa']:g}` (`python benchmarks/ekf_closed_loop.py "
-                     f"--q-kappa {other['q_kappa']:g}`, commit {other['commit']}): the EKF's rate error "
+                     f"--q-kappa {other['q_kappa']:g}`, measured {other['date']}): the EKF's rate error "
                      f"{_mean_worst(nominal['case1']['ekf']['rate_mean'], nominal['case1']['ekf']['rate_worst'], 3)}"
                      f" rad/s in case 1 and "
                      f"{_mean_worst(nominal['case2']['ekf']['rate_mean'], nominal['case2']['ekf']['rate_worst'], 3)}"
@@ -291,7 +291,7 @@ def ekf_case3_table(results):
     rows = (("RMS phi_l, last 10 s", "deg", 2), ("RMS theta_l, last 10 s", "deg", 2),
             ("RMS phi_l_dot estimation error", "rad/s", 3), ("RMS theta_l_dot estimation error", "rad/s", 3))
     est = entry["estimators"]
-    lines = [f"Measured at commit {entry['commit']}, {entry['date']}; case 3, noise seeds 1-{entry['seeds']}:", "",
+    lines = [f"Measured {entry['date']}; case 3, noise seeds 1-{entry['seeds']}:", "",
              "| mean / worst seed | CDKFs | 3D EKF |", "|---|---|---|"]
     for label, unit, decimals in rows:
         lines.append(f"| {label} ({unit}) | " + " | ".join(_mean_worst(est[e][label]["mean"], est[e][label]["worst"],

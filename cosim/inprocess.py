@@ -1,7 +1,7 @@
 """The systems of :mod:`cosim.system` over the pure models, in the shapes the
 tests and benchmarks use: thin views of :class:`cosim.runner.Runner`, which
-steps the components as the master steps their FMUs (no hand-written loops:
-the ones that were here had drifted from the FMUs, see the architecture issue).
+steps the components as the master steps their FMUs (no hand-written loops,
+which drift from the FMUs).
 """
 import math
 

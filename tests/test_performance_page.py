@@ -63,3 +63,25 @@ def test_an_inline_figure_with_no_such_result_says_which():
 
     with pytest.raises(SystemExit, match="results.json has no runs/nothing/here"):
         common.render_values("<!-- value results.json runs/nothing/here .1f -->1<!-- /value -->")
+
+
+def test_the_generated_pages_name_no_commit():
+    """A page speaks to a user who never saw the project's history: the
+    generated tables name runs and code by date, never by commit hash or a
+    results file's label (those stay in the marker comments)."""
+    import re
+
+    import cases_report
+
+    results = json.loads(report.RESULTS.read_text())
+    cases = json.loads(cases_report.CASES_RESULTS.read_text())
+    commits = {run["commit"].split("-")[0].split("+")[0] for run in results["runs"].values() if run.get("commit")}
+    commits |= {t["commit"].split("-")[0] for run in results["instructions"].values() for t in run["trees"].values()}
+    commits |= {entry["commit"].split("-")[0] for entry in cases.values()
+                if isinstance(entry, dict) and entry.get("commit")}
+    assert len(commits) >= 5
+    for page in (ROOT / "docs").glob("*.md"):
+        shown = re.sub(r"<!--.*?-->", "", page.read_text(), flags=re.S)
+        named = sorted(c for c in commits if re.search(rf"\b{c}\b", shown))
+        assert not named, f"{page.name} names commits {named}"
+        assert not re.search(r"`(sweeps\.|instructions\.)?(round\d|f01fcfd)", shown), page.name

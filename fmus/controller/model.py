@@ -1,4 +1,4 @@
-"""The seed paper's controller, with the changes that make it meet its goal.
+"""The paper's controller, with the changes that make it meet its goal.
 
 Outer loop (position and swing).  From the paper's eqs. (24)-(25), the thrust
 vector that gives the quad the accelerations ``(u_x, u_z)`` is::

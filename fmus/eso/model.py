@@ -1,6 +1,6 @@
 """Extended state observer (ESO) for the payload swing angle.
 
-The seed paper names the ESO as the comparison for its Kalman filter.  The
+The paper names the ESO as the comparison for its Kalman filter.  The
 observer's model is the filter's pendulum with the unmodelled part of the swing
 acceleration as an extra state ``d`` (the "total disturbance"):
 

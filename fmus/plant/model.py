@@ -1,4 +1,4 @@
-"""Planar quadcopter with a cable-suspended payload (the seed paper's Sec. III).
+"""Planar quadcopter with a cable-suspended payload (the paper's Sec. III).
 
 Generalized coordinates ``q = (x_Q, z_Q, phi_l, theta)``; z points up, gravity
 along -z.  The payload hangs at ``x_l = x_Q - l sin(phi_l)``,

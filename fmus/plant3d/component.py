@@ -125,7 +125,7 @@ class QuadPayloadPlant3D(CablePlant):
 
     def _commands(self, inputs, t):
         """``(u1, tau_x, tau_y, tau_z)`` and whether a rotor was clipped, through
-        the seed's mixer in rotor mode (with its typo ``f_1 + f_1`` read as ``f_1 + f_2``)."""
+        the paper's mixer in rotor mode (with its typo ``f_1 + f_1`` read as ``f_1 + f_2``)."""
         if self.input_mode == FORCES:
             return (inputs["u1"], inputs["tau_x"], inputs["tau_y"], inputs["tau_z"]), False
         commanded = tuple(inputs[f"f_{i}"] for i in range(1, 5))

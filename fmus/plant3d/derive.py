@@ -6,7 +6,7 @@ to regenerate ``fmus/plant3d/equations.py``; ``--out FILE`` writes elsewhere,
 needed here and in the tests, never at run time: the generated module uses
 only :mod:`math`.
 
-Conventions (the seed paper's Sec. II, eqs. 1-8)
+Conventions (the paper's Sec. II, eqs. 1-8)
 ------------------------------------------------
 * Inertial frame with z up, gravity along -z.  Generalized coordinates
   ``q = [x_Q, y_Q, z_Q, theta_l, phi_l, phi, theta, psi]``: the quad's
@@ -30,7 +30,7 @@ Conventions (the seed paper's Sec. II, eqs. 1-8)
       w_y =          cos(phi) theta_dot + sin(phi) cos(theta)   psi_dot
       w_z =        - sin(phi) theta_dot + cos(phi) cos(theta)   psi_dot
 
-  i.e. ``w = J_2(phi, theta) [phi_dot, theta_dot, psi_dot]^T``.  The seed's
+  i.e. ``w = J_2(phi, theta) [phi_dot, theta_dot, psi_dot]^T``.  The paper's
   eq. 5 (``-sin(theta)`` in the first row) is right for this convention; its
   eq. 6, which repeats the matrix as ``J_2`` with ``+sin(theta)``, has the sign
   wrong.  ``det J_2 = cos(theta)``: the map is singular at ``|theta| = 90 deg``.
@@ -46,13 +46,13 @@ Conventions (the seed paper's Sec. II, eqs. 1-8)
   ``tau = [tau_x, tau_y, tau_z]`` (body frame) enter the Euler-angle
   equations as ``J_2^T tau``.  The swing equations are unforced.
 
-Euler-Lagrange, ``d/dt dL/dqdot - dL/dq = Q``, is put in the form of the seed's
+Euler-Lagrange, ``d/dt dL/dqdot - dL/dq = Q``, is put in the form of the paper's
 eq. 7, ``M(q) qdd + C(q, qd) qd + G(q) = f_ext``, with ``M`` the coefficient of
 ``qdd``, ``G = dV/dq`` and ``C`` built from the Christoffel symbols of ``M``
 (so that ``Mdot - 2 C`` is skew-symmetric); the script asserts, symbolically,
 that ``C qd`` equals the velocity terms of the Euler-Lagrange equations, that
 ``Mdot - 2 C`` is skew, that ``M`` is the Hessian of ``T`` in ``qd``, and that
-its Euler-rate map is the seed's eq. 5 and not its eq. 6.  Simplification
+its Euler-rate map is the paper's eq. 5 and not its eq. 6.  Simplification
 uses an exact canonical form of trigonometric polynomials (``canonical``),
 not ``trigsimp``: the whole derivation and code generation take about 1.5 s.
 
@@ -191,7 +191,7 @@ class Derivation:
         sphi, cphi, sth, cth = sp.sin(phi), sp.cos(phi), sp.sin(th), sp.cos(th)
         seed_eq5 = sp.Matrix([[1, 0, -sth], [0, cphi, cth * sphi], [0, -sphi, cth * cphi]])
         seed_eq6 = sp.Matrix([[1, 0, sth], [0, cphi, cth * sphi], [0, -sphi, cth * cphi]])
-        assert all(is_zero(e) for e in J2 - seed_eq5), "the Euler-rate map must be the seed's eq. 5"
+        assert all(is_zero(e) for e in J2 - seed_eq5), "the Euler-rate map must be the paper's eq. 5"
         assert not all(is_zero(e) for e in J2 - seed_eq6)
         assert is_zero(J2.det() - cth), "det J_2 = cos(theta)"
 

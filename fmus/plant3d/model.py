@@ -1,7 +1,7 @@
-"""Spatial (8-DOF) quadcopter with a cable-suspended payload: the seed paper's eq. 7.
+"""Spatial (8-DOF) quadcopter with a cable-suspended payload: the paper's eq. 7.
 
 Generalized coordinates ``q = (x_Q, y_Q, z_Q, theta_l, phi_l, phi, theta, psi)``
-as in the seed; z points up, gravity along -z.  The state is ``q`` followed by
+as in the paper; z points up, gravity along -z.  The state is ``q`` followed by
 its rates, 16 values (:data:`STATE_NAMES`); the inputs are
 ``(u1, tau_x, tau_y, tau_z)``: total thrust along the body z axis and the
 body-frame torques.
@@ -15,7 +15,7 @@ output :mod:`fmus.plant3d.equations` this module evaluates):
 * attitude: Z-Y-X Euler angles, ``R = R_z(psi) R_y(theta) R_x(phi)``; thrust
   ``R [0, 0, u1]``; body rates ``w = J_2 (phi_dot, theta_dot, psi_dot)`` with
   ``J_2 = [[1, 0, -sin(theta)], [0, cos(phi), sin(phi) cos(theta)],
-  [0, -sin(phi), cos(phi) cos(theta)]]`` (the seed's eq. 5; its eq. 6 has the
+  [0, -sin(phi), cos(phi) cos(theta)]]`` (the paper's eq. 5; its eq. 6 has the
   sign of ``sin(theta)`` wrong); torques enter as ``J_2^T tau``;
 * ``T = 1/2 m_Q |v_Q|^2 + 1/2 w^T diag(I_xx, I_yy, I_zz) w + 1/2 m_l |v_l|^2
   + 1/2 I_l (theta_l_dot^2 + phi_l_dot^2)``, ``V = m_Q g z_Q + m_l g z_l``.
@@ -81,8 +81,8 @@ SLACK_NAMES = ("x_Q", "y_Q", "z_Q", "phi", "theta", "psi", "x_l", "y_l", "z_l",
                "x_Q_dot", "y_Q_dot", "z_Q_dot", "phi_dot", "theta_dot", "psi_dot", "vx_l", "vy_l", "vz_l")
 
 #: The plant's parameters, declared once for the model and its FMU, in the
-#: order of the generated equations: the seed's masses, length and gravity;
-#: the seed gives no inertia: I_yy as in the planar plant, I_xx and I_zz our
+#: order of the generated equations: the paper's masses, length and gravity;
+#: the paper gives no inertia: I_yy as in the planar plant, I_xx and I_zz our
 #: choice (a quadcopter is roughly symmetric in roll and pitch; these defaults
 #: are not, so that the tests see every inertia term), point-mass payload.
 PARAMETERS = MASS_PARAMETERS + (
