@@ -18,6 +18,7 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
     _EARLY_SIGINT = []
     _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 
+import os
 import sys
 
 if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
@@ -45,12 +46,21 @@ from cosim.api import (MASTERS, case_parameters, configure, ensure_fmus, merge, 
                        parse_set, parse_swap, parse_value, run_case, run_engine, system_connections)
 
 
-def report(result, csv_path):
+def report(result, csv_path, stopped=False):
     """Write the CSV and the FMUs' warnings; return False if the run failed.
     A Ctrl-C while the CSV is written takes effect once it is whole: the
-    rows are complete, and a file cut off would lose all of them."""
+    rows are complete, and a file cut off would lose all of them.  A run
+    that failed or was stopped (``stopped``) keeps the CSV it replaces as
+    ``<name>.previous.csv``, and says so: a half run does not silently take
+    the place of the last whole one."""
+    kept = None
+    if (result.error or stopped) and csv_path.is_file():
+        kept = csv_path.with_name(f"{csv_path.stem}.previous.csv")
+        os.replace(csv_path, kept)
     with interrupt.deferred():
         write_csv(csv_path, result.columns, result.data)
+    if kept is not None:
+        print(f"kept the previous {csv_path.name} as {kept}", file=sys.stderr)
     if interrupt.take():
         print(f"wrote {csv_path}")
         raise KeyboardInterrupt
@@ -150,7 +160,7 @@ def _main(args, reached):
     csv_path = out / f"{args.case}{_suffix(estimator, default)}.csv"
     title = run_title(case, args)
     if stopped:
-        report(result, csv_path)
+        report(result, csv_path, stopped=True)
         return interrupted(args, case, system, result, csv_path, out, title,
                            {system.estimators[estimator].description: (result.columns, result.data)})
     if not report(result, csv_path):
@@ -246,7 +256,7 @@ def compare_estimators(args, setup, reached):
         result, stopped = simulate_or_stop(lambda: setup.run(name), reached)
         csv_path = out / f"{args.case}{_suffix(name, default)}.csv"
         if stopped:
-            report(result, csv_path)
+            report(result, csv_path, stopped=True)
             where = f"at t = {result.data[-1, 0]:g} s" if len(result.data) else "before the first communication point"
             print(f"interrupted {where} ({name} in the loop)", file=sys.stderr)
             print(f"wrote {csv_path}")
