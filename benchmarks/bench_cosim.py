@@ -753,6 +753,40 @@ def report(f):
     print("targets:")
     for name, value in f["targets"].items():
         print(f"  {name:<48} {'n/a' if value is None else f'{value[0]:<8} ' + ('met' if value[1] else 'NOT met')}")
+    note = busy_note(f["machine"], f["targets"])
+    if note:
+        print(note)
+
+
+#: A load average above this share of the CPUs means other work shared them during the run.
+BUSY_LOAD_PER_CPU = 0.5
+
+
+def busy_note(machine, targets):
+    """The line that says a missed target may be the machine's load, or None.
+
+    Parameters
+    ----------
+    machine : dict
+        The run's ``machine`` figures: ``cpus``, ``load_average_before`` and
+        (when measured) ``load_average_after``, as :func:`os.getloadavg` gives them.
+    targets : dict
+        Target name -> ``(value, met)`` or None.
+
+    Returns
+    -------
+    str or None
+        None if every target was met or the machine was quiet (1-minute load
+        average at most :data:`BUSY_LOAD_PER_CPU` per CPU before and after).
+    """
+    missed = [name for name, value in targets.items() if value is not None and not value[1]]
+    loads = [machine[key][0] for key in ("load_average_before", "load_average_after") if machine.get(key)]
+    cpus = machine.get("cpus") or os.cpu_count() or 1
+    if not missed or not loads or max(loads) <= BUSY_LOAD_PER_CPU * cpus:
+        return None
+    return (f"{len(missed)} target(s) not met while the machine was busy: load average {max(loads):.2f} on "
+            f"{cpus} CPUs (other processes shared them, and the timings count their time); run it again on a "
+            f"quiet machine before reading the misses as the code's")
 
 
 def compare(path, labels):
