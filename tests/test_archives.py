@@ -94,7 +94,9 @@ def test_an_fmu_inside_an_ssp_is_checked_too(fmu_dir, tmp_path):
 
 @pytest.mark.parametrize("master", ["fmpy", "libcosim"])
 def test_an_fmu_without_a_linux64_library_is_refused_before_anything_runs(fmu_dir, tmp_path, master):
+    # binaries for another platform only (the build keeps none but linux64: a Windows library stands in)
     nobin = copy_with(fmu_dir / "CableAngleCDKF.fmu", tmp_path / "nobin.fmu",
+                      extra=[("binaries/win64/CableAngleCDKF.dll", b"MZ")],
                       drop=lambda name: name.startswith("binaries/linux64/"))
     done = subprocess.run([*RUN, "case1", "--stop-time", "0.1", "--no-plot", "--master", master, "--fmus",
                            str(fmu_dir), "--out", str(tmp_path / "out"), "--swap", f"estimator={nobin}"],

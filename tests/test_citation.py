@@ -38,7 +38,7 @@ def test_citation_says_what_pyproject_says_and_cites_the_paper(citation):
     project = _pyproject()
     assert citation["cff-version"] == "1.2.0" and citation["type"] == "software"
     assert citation["version"] == project["version"]
-    assert citation["license"] == project["license"]["text"] == "MIT"
+    assert citation["license"] == project["license"] == "MIT" and project["license-files"] == ["LICENSE"]
     paper = citation["preferred-citation"]
     assert paper["title"] in " ".join((ROOT / "README.md").read_text().split())
     seed_title = ("Mathematical Modeling and Control of an Unmanned Aerial System with a Cable Suspended Payload")
