@@ -41,14 +41,13 @@ EXTRA_PARAMETERS = ("plant.noise_seed",)
 ZERO_AT_INITIALIZATION = {"plant": {"u1": 0.0, "tau_y": 0.0}}
 
 
-#: The case a host runs with the container's defaults (its default experiment).
+#: The case whose stop time is the container's default experiment.  Its
+#: parameters stay the embedded FMUs' defaults (the payload at rest): the
+#: container applies start values of its own only in fmi2SetupExperiment,
+#: which a host may skip after fmi2Reset, and a run would then start from
+#: another state than the description says.  A host sets case 1's
+#: ``plant.phi_l_0`` (docs/other-tools.md).
 DEFAULT_CASE = "case1"
-
-
-def DEFAULT_CASE_PARAMETERS(system=PLANAR):
-    """The default case's parameters, which become the container's start values."""
-    case = CASES[DEFAULT_CASE]
-    return case.parameters if case.system == system.name else {}
 
 
 def exposed_parameters(system=PLANAR):
@@ -80,9 +79,6 @@ def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
     for parameter in exposed_parameters(system):
         instance, variable = parameter.split(".")
         node.add_input(parameter, embedded[instance], variable)
-    for instance, values in DEFAULT_CASE_PARAMETERS(system).items():
-        for variable, value in values.items():
-            node.add_start_value(embedded[instance], variable, repr(float(value)))
     for instance in system.order:
         md = read_model_description(str(fmu_dir / system.fmus[instance]))
         for v in md.modelVariables:
@@ -141,9 +137,8 @@ class _UnconnectedInputs(logging.Filter):
 def describe(fmu, embedded):
     """Complete the container's modelDescription in place: the units of the
     embedded FMUs on the exposed variables (with their definitions), the
-    default experiment of :data:`DEFAULT_CASE` (its stop time; its parameters
-    are the start values), and the embedded FMUs' license, not the toolbox's
-    "Proprietary".
+    default experiment of :data:`DEFAULT_CASE` (its stop time), and the
+    embedded FMUs' license, not the toolbox's "Proprietary".
 
     Parameters
     ----------

@@ -30,18 +30,6 @@ def flat(parameters):
     return {f"{instance}.{name}": value for instance, values in parameters.items() for name, value in values.items()}
 
 
-def case_values(case, fmu_paths):
-    """What a host sets to run ``case`` in the container: the case's
-    parameters, and the embedded FMUs' own defaults for those of the
-    container's default case (case 1, its start values) the case leaves."""
-    values = {}
-    for name in flat(CASES[DEFAULT_CASE].parameters):
-        instance, variable = name.split(".")
-        inner = {v.name: v for v in read_model_description(str(fmu_paths[instance])).modelVariables}
-        values[name] = float(inner[variable].start)
-    return {**values, **flat(CASES[case].parameters)}
-
-
 def master_run(fmu_paths, case, zero_at_initialization):
     parameters = {instance: dict(values) for instance, values in CASES[case].parameters.items()}
     if zero_at_initialization:
@@ -69,10 +57,7 @@ def test_it_exposes_the_case_parameters_and_every_output(closed_loop, fmu_paths)
         for name in PARAMETERS:
             if name.startswith(instance + "."):
                 v = inner[name.split(".", 1)[1]]
-                # the default case's parameters start at its values (its default experiment), the others
-                # at the embedded FMU's
-                start = flat(CASES[DEFAULT_CASE].parameters).get(name, float(v.start))
-                assert (variables[name].type, float(variables[name].start)) == (v.type, float(start)), name
+                assert (variables[name].type, float(variables[name].start)) == (v.type, float(v.start)), name
     assert [(v.name, v.type) for v in md.modelVariables if v.causality == "output"] == expected_outputs
 
 
@@ -106,12 +91,14 @@ def test_fmpy_runs_the_case_as_the_master_steps_gauss_seidel(closed_loop, fmu_pa
     plant's command inputs 0 at initialization, to 1e-9; the plain master
     from the first step on, to 1e-9 (at t = 0 only the plant's tension and
     slack flag, which use the command, differ)."""
-    if case == DEFAULT_CASE:  # its default experiment, as `fmpy simulate` runs it: no value set
-        assert read_model_description(str(closed_loop)).defaultExperiment.stopTime == str(CASES[case].stop_time)
-        res = simulate_fmu(str(closed_loop), output_interval=STEP_SIZE, logger=lambda *a: None)
+    if case == DEFAULT_CASE:  # its default experiment, as `fmpy simulate` runs it: its stop time and step
+        experiment = read_model_description(str(closed_loop)).defaultExperiment
+        assert (float(experiment.stopTime), float(experiment.stepSize)) == (CASES[case].stop_time, STEP_SIZE)
+        res = simulate_fmu(str(closed_loop), output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters),
+                           logger=lambda *a: None)
     else:
         res = simulate_fmu(str(closed_loop), stop_time=CASES[case].stop_time, step_size=STEP_SIZE,
-                           output_interval=STEP_SIZE, start_values=case_values(case, fmu_paths),
+                           output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters),
                            logger=lambda *a: None)
     like_container = master_run(fmu_paths, case, zero_at_initialization=True)
     plain = master_run(fmu_paths, case, zero_at_initialization=False)
@@ -145,7 +132,7 @@ def test_a_c_host_with_an_empty_environment_runs_both_cases(closed_loop, fmu_pat
     for case, runs in (("case1", 2), ("case2", 1)):
         steps = int(round(CASES[case].stop_time / STEP_SIZE))
         plan = tmp_path / f"{case}.plan"
-        plan.write_text(host_plan("closed_loop", md, unzipdir, case_values(case, fmu_paths), [], [], runs=runs,
+        plan.write_text(host_plan("closed_loop", md, unzipdir, flat(CASES[case].parameters), [], [], runs=runs,
                                   steps=steps))
         done = subprocess.run([str(host), str(plan)], capture_output=True, text=True, env={}, timeout=600)
         assert done.returncode == 0, f"{case}: exit status {done.returncode}\n{done.stderr[-3000:]}"
