@@ -55,10 +55,23 @@ def report(result, csv_path, stopped=False):
     the place of the last whole one."""
     kept = None
     if (result.error or stopped) and csv_path.is_file():
+        # a second name for the old file; the new one then replaces only the first
+        # (written whole or not at all: cosim/files.py), so a write that fails leaves both as they were
         kept = csv_path.with_name(f"{csv_path.stem}.previous.csv")
-        os.replace(csv_path, kept)
-    with interrupt.deferred():
-        write_csv(csv_path, result.columns, result.data)
+        kept.unlink(missing_ok=True)
+        try:
+            os.link(csv_path, kept)
+        except OSError:  # a file system without hard links
+            import shutil
+
+            shutil.copy2(csv_path, kept)
+    try:
+        with interrupt.deferred():
+            write_csv(csv_path, result.columns, result.data)
+    except BaseException:
+        if kept is not None:
+            kept.unlink(missing_ok=True)
+        raise
     if kept is not None:
         print(f"kept the previous {csv_path.name} as {kept}", file=sys.stderr)
     if interrupt.take():
