@@ -48,8 +48,10 @@ def installed(tmp_path_factory):
     (wheel,) = (top / "dist").glob("quadpayload_fmi-*.whl")
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(top / "venv")], check=True)
     bin_dir = top / "venv" / "bin"
-    done = subprocess.run([str(bin_dir / "python"), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
-                          capture_output=True, text=True)
+    # --ignore-installed: the environment's own quadpayload-fmi (this checkout, editable) would
+    # otherwise satisfy the requirement and the wheel would not be installed at all
+    done = subprocess.run([str(bin_dir / "python"), "-m", "pip", "install", "-q", "--no-deps", "--ignore-installed",
+                           str(wheel)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "XDG_DATA_HOME", "QUADPAYLOAD_BUILD_DIR")}
     env["HOME"] = str(top / "home")
