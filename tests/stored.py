@@ -15,8 +15,8 @@ import numpy as np
 
 #: Relative tolerance of a stored float: 1e4 times the largest relative move
 #: a 1-ulp change of an input gives any case's metrics or trajectories
-#: (1.1e-13, measured over cases 1-7), far below what a change of the models
-#: moves them (1e-6 and more).
+#: (1.1e-13, measured over cases 1-7: docs/tests.md), far below what a change
+#: of the models moves them (1e-6 and more).
 STORED_RTOL = 1e-9
 #: Absolute floor, in the quantity's SI unit: a metric that is a small
 #: difference of large numbers (``|z_Q - z_d|`` at the end, 2e-5 m) keeps
