@@ -291,6 +291,10 @@ def install_contract(fmu, identifier, contract=Contract(), edit_model_descriptio
                         if item.filename == "modelDescription.xml":
                             new.writestr(item, description)
                             continue
+                        if "binaries/win64/" in item.filename:
+                            # pythonfmu's stock Windows library, without the contract
+                            # layer and never run here: no platform the FMU cannot keep
+                            continue
                         name = renamed if item.filename == original else item.filename
                         new.writestr(name, old.read(item.filename))
                     new.write(library, original)
@@ -361,8 +365,12 @@ def update_readme(component, fmu_path):
         write_text(readme, new)
 
 
-def build_all(out=ROOT / "build", components=tuple(COMPONENTS), quiet=False, readmes=True):
-    """Build into ``<out>/fmus``; with the three system FMUs, write the SSPs into ``<out>``."""
+def build_all(out=None, components=tuple(COMPONENTS), quiet=False, readmes=True):
+    """Build into ``<out>/fmus``; with the three system FMUs, write the SSPs into ``<out>``
+    (default: :func:`cosim.locations.build_dir`, a checkout's ``build/`` or the user's folder)."""
+    from cosim.locations import build_dir
+
+    out = build_dir() if out is None else out
     out_dir = Path(out) / "fmus"
     out_dir.mkdir(parents=True, exist_ok=True)
     built = {}
@@ -431,8 +439,11 @@ def write_system_ssps(fmu_dir, where):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(ROOT / "build"),
-                        help="build folder: FMUs go to OUT/fmus, the SSPs to OUT (default: build)")
+    from cosim.locations import build_dir
+
+    parser.add_argument("--out", default=str(build_dir()),
+                        help="build folder: FMUs go to OUT/fmus, the SSPs to OUT (default: the checkout's build, "
+                             "installed without one $XDG_DATA_HOME/quadpayload; QUADPAYLOAD_BUILD_DIR if set)")
     parser.add_argument("--no-readme", action="store_true",
                         help="do not refresh the variable tables in fmus/*/README.md")
     parser.add_argument("--fmi", choices=("2", "3", "both"), default="both",

@@ -19,6 +19,7 @@ if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/inte
     _EARLY_SIGINT = []
     _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
 
+import os
 import sys
 
 if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
@@ -50,12 +51,34 @@ from cosim.api import (MASTERS, case_parameters, configure, ensure_fmus, merge, 
 EXIT_BOUND_MISSED = 3
 
 
-def report(result, csv_path):
+def report(result, csv_path, stopped=False):
     """Write the CSV and the FMUs' warnings; return False if the run failed.
     A Ctrl-C while the CSV is written takes effect once it is whole: the
-    rows are complete, and a file cut off would lose all of them."""
-    with interrupt.deferred():
-        write_csv(csv_path, result.columns, result.data)
+    rows are complete, and a file cut off would lose all of them.  A run
+    that failed or was stopped (``stopped``) keeps the CSV it replaces as
+    ``<name>.previous.csv``, and says so: a half run does not silently take
+    the place of the last whole one."""
+    kept = None
+    if (result.error or stopped) and csv_path.is_file():
+        # a second name for the old file; the new one then replaces only the first
+        # (written whole or not at all: cosim/files.py), so a write that fails leaves both as they were
+        kept = csv_path.with_name(f"{csv_path.stem}.previous.csv")
+        kept.unlink(missing_ok=True)
+        try:
+            os.link(csv_path, kept)
+        except OSError:  # a file system without hard links
+            import shutil
+
+            shutil.copy2(csv_path, kept)
+    try:
+        with interrupt.deferred():
+            write_csv(csv_path, result.columns, result.data)
+    except BaseException:
+        if kept is not None:
+            kept.unlink(missing_ok=True)
+        raise
+    if kept is not None:
+        print(f"kept the previous {csv_path.name} as {kept}", file=sys.stderr)
     if interrupt.take():
         print(f"wrote {csv_path}")
         raise KeyboardInterrupt
@@ -100,7 +123,8 @@ def add_run_options(parser):
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
                         help="the fmpy master's order (libcosim and ecos always step Jacobi)")
     parser.add_argument("--fmus", default=str(FMU_DIR),
-                        help="folder of the FMUs, with the systems' SSPs in its parent (default: build/fmus)")
+                        help="folder of the FMUs, with the systems' SSPs in its parent (default: the checkout's build/fmus; "
+                             "installed without one ~/.local/share/quadpayload/fmus; $QUADPAYLOAD_BUILD_DIR/fmus if set)")
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
 
 
@@ -156,7 +180,7 @@ def _main(args, reached):
     csv_path = out / f"{args.case}{_suffix(estimator, default)}.csv"
     title = run_title(case, args)
     if stopped:
-        report(result, csv_path)
+        report(result, csv_path, stopped=True)
         return interrupted(args, case, system, result, csv_path, out, title,
                            {system.estimators[estimator].description: (result.columns, result.data)})
     if not report(result, csv_path):
@@ -266,7 +290,7 @@ def compare_estimators(args, setup, reached):
         result, stopped = simulate_or_stop(lambda: setup.run(name), reached)
         csv_path = out / f"{args.case}{_suffix(name, default)}.csv"
         if stopped:
-            report(result, csv_path)
+            report(result, csv_path, stopped=True)
             where = f"at t = {result.data[-1, 0]:g} s" if len(result.data) else "before the first communication point"
             print(f"interrupted {where} ({name} in the loop)", file=sys.stderr)
             print(f"wrote {csv_path}")
