@@ -1,5 +1,6 @@
 """The spatial commanded trajectory as a component (:mod:`fmus.component`)."""
 from ..component import Component
+from ..fmu_state import Float
 from ..ports import Port, parameter_ports
 from . import model
 
@@ -26,6 +27,8 @@ PORTS = parameter_ports(model.PARAMETERS) + tuple(
 class ReferenceTrajectory3D(Component):
     description = "Commanded 3D trajectory and yaw: a shaped step and cruise (third-order critically damped filter)"
     PORTS = PORTS
+    #: the start of the command (its time and the quad's position then): all it holds
+    STATE = (Float("trajectory.t0", time=True), Float("trajectory.x_0"), Float("trajectory.y_0"), Float("trajectory.z_0"))
 
     def __init__(self, **parameters):
         self.trajectory = model.ReferenceTrajectory3D(**parameters)
