@@ -50,10 +50,6 @@ STATE = ("x_Q", "z_Q", "phi_l", "theta", "vx_Q", "vz_Q", "phi_l_dot", "omega_y")
 PAPER = {"m_Q": 1.0, "m_l": 0.5, "l": 0.75, "g": 9.81, "I_yy": 0.02, "I_l": 0.0}
 
 needs_gcc = pytest.mark.skipif(GCC is None, reason="gcc is not installed: the C controller is compiled by it")
-needs_trajectory = pytest.mark.skipif(
-    "trajectory" not in PLANAR.fmus,
-    reason="the planar system has no trajectory component (ReferenceTrajectory.fmu) yet: nothing commands "
-           "case 2's cruise to a controller other than ours")
 
 
 def example(folder, name):
@@ -268,7 +264,6 @@ def test_the_c_controller_flies_case1(fmu_dir, c_controller, tmp_path):
 
 
 @needs_gcc
-@needs_trajectory
 def test_the_c_controller_flies_case2(fmu_dir, c_controller, tmp_path):
     assert_meets_case("case2", swapped_run("case2", fmu_dir, tmp_path, "--swap", f"controller={c_controller}"))
 
@@ -281,7 +276,6 @@ def test_the_python_controller_flies_case1(fmu_dir, python_controller, tmp_path)
     assert_meets_case("case1", run)
 
 
-@needs_trajectory
 def test_the_python_controller_flies_case2(fmu_dir, python_controller, tmp_path):
     assert_meets_case("case2", swapped_run("case2", fmu_dir, tmp_path, "--swap", f"controller={python_controller}"))
 
