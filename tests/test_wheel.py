@@ -81,12 +81,12 @@ def test_build_and_run_from_any_folder_without_a_checkout(installed, tmp_path, f
     user = top / "home" / ".local" / "share" / "quadpayload"
     assert Path(where[1]) == user / "fmus"
 
-    # the three FMUs case 1 runs, FMI 2.0 (the whole build is the same, longer)
-    done = subprocess.run([str(bin_dir / "quadpayload"), "build", "--fmi", "2", "plant", "estimator", "controller"],
+    # the four FMUs case 1 runs, FMI 2.0 (the whole build is the same, longer)
+    done = subprocess.run([str(bin_dir / "quadpayload"), "build", "--fmi", "2", "plant", "estimator", "trajectory", "controller"],
                           cwd=elsewhere, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert {p.name for p in (user / "fmus").glob("*.fmu")} >= {"QuadPayloadPlant.fmu", "CableAngleCDKF.fmu",
-                                                               "PayloadController.fmu"}
+                                                               "PayloadController.fmu", "ReferenceTrajectory.fmu"}
     assert (user / "case1.ssp").is_file()
     site = next((top / "venv" / "lib").glob("python3*/site-packages"))
     assert not (site / "build").exists() and not list(site.rglob("*.fmu"))
