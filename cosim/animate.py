@@ -38,6 +38,11 @@ WIND_SCALE = 0.02
 #: where the wind arrow starts, in axes fractions
 WIND_ORIGIN = (0.84, 0.86)
 DEFAULT_FPS = 25.0
+#: The most frames an animation is made of: 400 s of video at 25 fps.  Each
+#: frame is rendered (about 10 ms) and a GIF holds every frame in memory
+#: (256 KiB each at 512 x 512 pixels), so a frame count far above this is a
+#: mistyped ``--speed`` or ``--fps``, refused before the run.
+MAX_FRAMES = 10_000
 #: pixels per inch of the frames (a 6.4 x 6.4 in view is 512 x 512 pixels)
 DPI = 80
 
@@ -70,6 +75,7 @@ def frame_rows(t, fps=DEFAULT_FPS, speed=1.0):
     t = np.asarray(t, dtype=float)
     if len(t) == 0:
         raise ConfigurationError("nothing to animate: the run has no rows")
+    check_frames(t[-1] - t[0], fps, speed)
     dt = speed / fps
     count = int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
     targets = t[0] + np.arange(count) * dt
@@ -79,12 +85,28 @@ def frame_rows(t, fps=DEFAULT_FPS, speed=1.0):
     return np.clip(rows, 0, len(t) - 1)
 
 
-def check_options(args):
-    """run.py's ``--animate`` with the options it cannot go with (before any run)."""
+def check_options(args, duration=None):
+    """run.py's ``--animate`` with the options it cannot go with (before any
+    run); ``duration``: the flight's seconds, whose frames are counted."""
     if args.record is not None or args.compare_estimators:
         raise ConfigurationError("--animate draws one run from every output: not with --record or "
                                  "--compare-estimators")
     check_playback(args.fps, args.speed)
+    if duration is not None:
+        check_frames(duration, args.fps, args.speed)
+
+
+def check_frames(duration, fps, speed):
+    """Refuse an animation of ``duration`` flight seconds that would take
+    more than :data:`MAX_FRAMES` frames at ``fps`` and ``speed``."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
+        return  # the stop time's own check says what is wrong with it
+    frames = duration * fps / speed + 1  # as frame_rows counts them, without rounding (it may overflow)
+    if not frames <= MAX_FRAMES:
+        raise ConfigurationError(
+            f"--animate: {duration:g} s of flight at --fps {fps:g} and --speed {speed:g} make {frames:.4g} frames; "
+            f"at most {MAX_FRAMES} are written: use --speed {duration * fps / (MAX_FRAMES - 1):.3g} or more, "
+            "or a lower --fps")
 
 
 def check_playback(fps, speed):

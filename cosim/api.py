@@ -253,7 +253,7 @@ def configure(args, command_line=False):
     if command_line and args.animate:
         from cosim.animate import check_options
 
-        check_options(args)
+        check_options(args, case.stop_time if args.stop_time is None else args.stop_time)
     if compare and args.estimator not in (None, next(iter(system.estimators))):
         raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
     if args.stop_time is not None:

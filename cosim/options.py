@@ -100,3 +100,20 @@ def merge(base, override):
     for instance, values in override.items():
         merged.setdefault(instance, {}).update(values)
     return merged
+
+
+def check_known_options(parser, argv):
+    """Name an option ``parser`` does not know before argparse reads the rest:
+    argparse reports a missing positional argument first (``run --zzz``
+    would say "the following arguments are required: case"), and exits 2
+    as ``parser.error`` does."""
+    known = list(parser._option_string_actions)
+    for token in argv:
+        if token == "--":
+            return
+        name = token.split("=", 1)[0]
+        if not name.startswith("-") or name == "-" or parser._negative_number_matcher.match(name):
+            continue
+        if name in known or (name.startswith("--") and any(k.startswith(name) for k in known)):
+            continue  # argparse takes an unambiguous prefix of a long option
+        parser.error(f"unrecognized arguments: {token}")

@@ -34,6 +34,7 @@ import argparse  # noqa: E402
 
 from cosim import interrupt  # noqa: E402,F811
 from cosim.files import WriteError  # noqa: E402
+from cosim.options import check_known_options  # noqa: E402
 from cosim.cases import CASES  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
@@ -117,10 +118,15 @@ def main(argv=None):
                              "no metrics: they need every output)")
     parser.add_argument("--animate", action="store_true",
                         help="also write <out>/<case>.mp4 (.gif without imageio-ffmpeg): the flight, to scale")
-    parser.add_argument("--speed", type=float, default=1.0,
+    parser.add_argument("--speed", type=float, default=None,
                         help="the animation's playback speed: flight seconds per video second (default: 1, real time)")
-    parser.add_argument("--fps", type=float, default=25.0, help="the animation's frames per second (default: 25)")
+    parser.add_argument("--fps", type=float, default=None, help="the animation's frames per second (default: 25)")
+    check_known_options(parser, sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    if not args.animate and (args.speed is not None or args.fps is not None):
+        parser.error("--speed and --fps set the animation's playback: use them with --animate")
+    args.speed = 1.0 if args.speed is None else args.speed
+    args.fps = 25.0 if args.fps is None else args.fps
     reached = []  # the end of each run that returned: what "interrupted at" reports
     try:
         return _main(args, reached)

@@ -93,9 +93,20 @@ class Runner:
             if missing:
                 raise ConfigurationError(f"cannot record {', '.join(missing)}: not an output of any instance")
             columns = ["time"] + list(record)
+        # The fmpy master's check (cosim/master.py, _allocate): the results
+        # are one array allocated up front, so a run too long for the memory
+        # is refused with its size before anything runs.
+        problem = validate.result_size_problem(n_steps + 1, len(columns))
+        if problem is None:
+            try:
+                data = np.full((n_steps + 1, len(columns)), np.nan)
+            except MemoryError:
+                problem = (f"the results of {n_steps + 1} x {len(columns)} values "
+                           f"({8 * (n_steps + 1) * len(columns) / 2**30:.4g} GiB) do not fit in memory")
+        if problem is not None:
+            raise ConfigurationError(problem)
         wall_start = time.perf_counter()
         self.messages, current = [], {}
-        data = np.full((n_steps + 1, len(columns)), np.nan)
         data[:, 0] = start_time + np.arange(n_steps + 1) * self.step_size
         rows, error = 0, None
         wires = {name: [(validate.split_port(t)[1], s) for s, t in self.connections if t.startswith(name + ".")]

@@ -129,6 +129,13 @@ class Simulation:
         """The flight as an MP4 (or GIF, see :mod:`cosim.animate`) at ``path``;
         returns the path written."""
         from cosim.animate import DEFAULT_FPS, animate
+        from cosim.errors import ConfigurationError
 
+        if not isinstance(path, (str, Path)) or not str(path):
+            raise ConfigurationError(f"animate: expected the path of the file to write, such as "
+                                     f"'{self.case_name}.mp4', got {path!r}")
+        if Path(path).is_dir():
+            raise ConfigurationError(f"animate: {path} is a folder; give the file to write, such as "
+                                     f"{Path(path) / (self.case_name + '.mp4')}")
         return animate(self.result.columns, self.result.data, path, self.case.title,
                        DEFAULT_FPS if fps is None else fps, speed)[0]

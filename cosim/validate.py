@@ -23,7 +23,7 @@ def number_of_steps(start_time, stop_time, step_size):
     ``ValueError`` unless that is a whole number >= 1 of finite steps."""
     if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
         raise ValueError(f"step size must be a finite number > 0, got {step_size!r}")
-    if not (isinstance(stop_time, (int, float)) and math.isfinite(stop_time)):
+    if isinstance(stop_time, bool) or not (isinstance(stop_time, (int, float)) and math.isfinite(stop_time)):
         raise ValueError(f"stop time must be a finite number, got {stop_time!r}")
     if not stop_time > start_time:
         raise ValueError(f"stop time {stop_time!r} must be after the start time {start_time!r}")

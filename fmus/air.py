@@ -11,11 +11,19 @@ import math
 
 from .checks import Parameter, check_parameters, require_finite
 
+#: Where the drag model is valid (the plant READMEs, "Valid ranges"): a drag
+#: area up to 10 m^2 (a 3.5 m parachute's C_d A; a quad's is some 0.03 m^2)
+#: and an air density up to 100 kg/m^3 (Venus's surface atmosphere is 65;
+#: Earth's air is about 1.2).
+DRAG_AREA_RANGE, DENSITY_RANGE = (0.0, 10.0), (0.0, 100.0)
+
 #: The air's parameters, declared once for both plants and their FMUs.
 AIR_PARAMETERS = (
-    Parameter("cd_area_Q", 0.0, "m2", "drag area C_d A of the quad (0: no drag, the paper's model)", ">= 0"),
-    Parameter("cd_area_l", 0.0, "m2", "drag area C_d A of the payload (0: no drag, the paper's model)", ">= 0"),
-    Parameter("rho_air", 1.225, "kg/m3", "air density", ">= 0"),
+    Parameter("cd_area_Q", 0.0, "m2", "drag area C_d A of the quad (0: no drag, the paper's model)", ">= 0",
+              range=DRAG_AREA_RANGE),
+    Parameter("cd_area_l", 0.0, "m2", "drag area C_d A of the payload (0: no drag, the paper's model)", ">= 0",
+              range=DRAG_AREA_RANGE),
+    Parameter("rho_air", 1.225, "kg/m3", "air density", ">= 0", range=DENSITY_RANGE),
 )
 
 

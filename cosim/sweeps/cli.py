@@ -37,6 +37,7 @@ import sys
 
 from cosim.files import WriteError
 from cosim.master import ConfigurationError
+from cosim.options import check_known_options
 from cosim.run import add_run_options
 from cosim.sweeps.execution import CONNECT_TIMEOUT
 
@@ -65,6 +66,7 @@ def parse_args(argv):
                         help=f"how long to wait for --scheduler to answer (default {CONNECT_TIMEOUT:g} s)")
     parser.add_argument("--no-plot", action="store_true", help="no sweep.png")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    check_known_options(parser, sys.argv[1:] if argv is None else argv)
     return parser.parse_args(argv)
 
 

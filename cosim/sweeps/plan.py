@@ -3,6 +3,7 @@ line against the case, the system and the FMUs' modelDescriptions), and
 what makes two sweeps the same sweep (``definition``, sweep.json)."""
 import hashlib
 import math
+import numbers
 from pathlib import Path
 from typing import Dict, NamedTuple, Optional, Sequence, Tuple
 
@@ -12,6 +13,11 @@ from cosim.results import output_folder
 from cosim.api import ensure_fmus, merge, parse_record, parse_set, parse_swap, system_connections
 from cosim.sweeps.spec import SEED_PARAMETER, Sweep, nested, parse_vary
 from cosim.system import STEP_SIZE, System, get_system
+
+
+#: the longest --connect-timeout, s: a scheduler answers in milliseconds, and
+#: a socket's timeout has a ceiling of its own (about 9.2e9 s)
+MAX_CONNECT_TIMEOUT = 3600.0
 
 
 class Plan(NamedTuple):
@@ -54,8 +60,12 @@ def plan(args) -> Plan:
         raise ConfigurationError(f"--runs must be at least 1, got {args.runs}")
     if args.workers is not None and args.workers < 1:
         raise ConfigurationError(f"--workers must be at least 1, got {args.workers}")
-    if not (math.isfinite(args.connect_timeout) and args.connect_timeout > 0):
-        raise ConfigurationError(f"--connect-timeout must be a finite number of seconds > 0, got {args.connect_timeout!r}")
+    if isinstance(args.seed, bool) or not isinstance(args.seed, numbers.Integral) or args.seed < 0:
+        raise ConfigurationError(f"--seed must be a whole number >= 0 (numpy's SeedSequence), got {args.seed!r}")
+    timeout = args.connect_timeout
+    if isinstance(timeout, bool) or not (isinstance(timeout, (int, float)) and 0 < timeout <= MAX_CONNECT_TIMEOUT):
+        raise ConfigurationError(f"--connect-timeout must be a number of seconds > 0 and at most "
+                                 f"{MAX_CONNECT_TIMEOUT:g}, got {timeout!r}")
     if args.workers is not None and args.scheduler:
         raise ConfigurationError("--workers starts a local cluster; --scheduler uses an existing one: not both")
     targets = [v.target for v in varies]

@@ -3,11 +3,12 @@ with its cable, its drag in the wind and its swing-angle sensor."""
 import math
 
 from ..air import AIR_PARAMETERS, Drag
-from ..cable import CABLE_PARAMETERS, INITIAL_RANGES, CablePlant, check_initial_values, hover_thrust
+from ..cable import (CABLE_PARAMETERS, INITIAL_RANGES, POSITION_LIMIT, TAUT, CablePlant, check_initial_values,
+                     hover_thrust)
 from ..checks import ModelInputError
 from ..ports import Port, parameter_ports
 from ..sensors import NOISE_SEED, CableAngleSensor, noise_parameter
-from .model import DEFAULTS, PARAMETERS, STATE_NAMES, SUBSTEPS, PlanarPlant, check_state
+from .model import DEFAULTS, PARAMETERS, SLACK_NAMES, STATE_NAMES, SUBSTEPS, PlanarPlant, check_state
 
 _STATE_UNITS = ("m", "m", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s")
 _STATE_MEANING = ("quad position along x", "quad altitude (z up)", "cable swing angle (geometric when slack)",
@@ -18,6 +19,12 @@ _PAYLOAD = (("x_l", "m", "payload position along x"), ("z_l", "m", "payload alti
             ("cable_distance", "m", "distance between quad and payload (l while taut)"))
 
 _INITIAL_UNITS = {f"{name}_0": unit for name, unit in zip(STATE_NAMES, _STATE_UNITS)}
+#: each state's unit (the taut and the slack state), and the magnitude of
+#: each unit a state compares with when a step fails (see _left_validity):
+#: POSITION_LIMIT for positions, the initial ranges' bounds for the others
+_UNITS = dict(zip(STATE_NAMES, _STATE_UNITS), x_l="m", z_l="m", vx_l="m/s", vz_l="m/s")
+_SCALES = {"m": POSITION_LIMIT, "m/s": INITIAL_RANGES["m/s"][1], "rad": INITIAL_RANGES["rad"][1],
+           "rad/s": INITIAL_RANGES["rad/s"][1]}
 PORTS = parameter_ports(PARAMETERS) + tuple(
     Port(f"{name}_0", "parameter", 0.0, unit, f"initial {meaning}", min=INITIAL_RANGES[unit][0],
          max=INITIAL_RANGES[unit][1])
@@ -68,8 +75,42 @@ class QuadPayloadPlant(CablePlant):
     def step(self, t, dt, inputs):
         sys = self.model.system(inputs["u1"], inputs["tau_y"], self._forces(inputs), self.phi_ref)
         events = []
-        result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
+        start = self.motion.y, self.motion.mode, self.motion.armed
+        try:
+            result = self.motion.advance(sys, t, dt, SUBSTEPS, events)
+        except ModelInputError:
+            raise
+        except (ArithmeticError, ValueError) as error:  # math on an overflowed state: a sin(inf), say
+            raise ModelInputError(self._left_validity(sys, t, dt, start, error)) from None
         return self.cable_outputs(result, events, t + dt, self._state_outputs(sys, t + dt))
+
+    def _left_validity(self, sys, t, dt, start, error):
+        """Why the step from ``t`` failed inside the integration, in the
+        state's terms: the step again from its start, one substep at a time,
+        up to the substep that fails or leaves a value non-finite; the
+        message names the state farthest beyond its unit's scale there (a
+        non-finite one first).  Runs only once, for the message."""
+        motion = self.motion
+        motion.y, motion.mode, motion.armed = start
+        h, reached, why = dt / SUBSTEPS, t, f"{type(error).__name__}: {error}"
+        for i in range(SUBSTEPS):
+            before = motion.y, motion.mode
+            try:
+                motion.advance(sys, t + i * h, h, 1, [])
+            except (ArithmeticError, ValueError) as failure:
+                why = f"{type(failure).__name__}: {failure}"
+                break
+            reached = t + (i + 1) * h
+            if not all(map(math.isfinite, motion.y)):
+                before = motion.y, motion.mode
+                break
+        y, mode = before
+        names = STATE_NAMES if mode == TAUT else SLACK_NAMES
+        worst = max(zip(names, y), key=lambda item: (abs(item[1]) / _SCALES[_UNITS[item[0]]]
+                                                     if math.isfinite(item[1]) else math.inf))
+        unit = _UNITS[worst[0]]
+        return (f"the state left the model's validity: {worst[0]} = {worst[1]:.6g} {unit} at t = {reached:.6g} s "
+                f"(the integration failed: {why}): the run has diverged")
 
     def _state_outputs(self, sys, t):
         state, payload = self.model.outputs(self.motion, sys.phi_ref)
