@@ -165,9 +165,15 @@ def _main(args, reached):
     swapped = [f"{name}={path.name}" for name, path in fmus.items()
                if path != fmu_dir / system.fmu_files(estimator, args.plant)[name]]
     label = system.estimators[estimator].description if not swapped else ", ".join(swapped)
-    print(f"{title} [{label}, {how}]")
-    bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
-    print(format_metrics(bounds, timing(result)))
+    # A Ctrl-C while the metrics print takes effect after them: the run is
+    # whole, and its figure is still drawn (docs/errors.md).
+    with interrupt.deferred():
+        print(f"{title} [{label}, {how}]")
+        bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
+        print(format_metrics(bounds, timing(result)))
+    if interrupt.take():
+        return interrupted(args, case, system, result, csv_path, out, title,
+                           {system.estimators[estimator].description: (result.columns, result.data)})
     print(f"wrote {csv_path}")
     # The case's overlays: the same run with some parameters changed (the rigid rod).
     overlays = {}
@@ -194,9 +200,13 @@ def _main(args, reached):
             if path.exists():
                 runs[system.estimators[mode].description] = read_csv(path)
         runs.update(overlays)
-        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs)
-        for figure in figures:
-            print(f"wrote {figure}")
+        with interrupt.deferred():  # a Ctrl-C while the figure is drawn: the figure first
+            figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs)
+            for figure in figures:
+                print(f"wrote {figure}")
+        if interrupt.take():
+            print(f"interrupted at t = {result.data[-1, 0]:g} s", file=sys.stderr)
+            return interrupt.EXIT_INTERRUPTED
     if args.animate:
         from cosim.animate import animate_case
 

@@ -8,17 +8,37 @@ README gives.  The sweep itself is ``cosim.sweep(case, vary=...)``
 importing ``cosim.sweep`` binds the package's attribute ``sweep`` to this
 module, so the module is callable and calls it.
 """
-import sys
+import signal as _signal
+
+#: the sweep's worker processes, spawned, run this script's top as
+#: __mp_main__: there SIGINT is ignored from the first line (the client
+#: closes them; cosim/sweeps/execution.py, start_client)
+IGNORES_SIGINT_IN_WORKERS = True
+if __name__ == "__mp_main__":
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
+
+if __name__ == "__main__":  # hold Ctrl-C from the first line on, as run.py does (cosim/interrupt.py)
+
+    _EARLY_SIGINT = []
+    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+
+import sys  # noqa: E402
 
 if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
     import checkout
 
     checkout.guard(__file__)
 
+if __name__ == "__main__":
+    from cosim import interrupt
+
+    interrupt.install(_EARLY_SIGINT)
+
 from cosim.sweeps.cli import main  # noqa: E402
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # a Ctrl-C before the sweep's folder holds its definition: nothing ran, status 130
+    sys.exit(interrupt.run_main(main, message="interrupted before the sweep started"))
 else:
     import types
 

@@ -189,9 +189,14 @@ def run_sweep(args):
     try:
         complete = execute(args, p)
     except (WriteError, KeyboardInterrupt) as error:
-        error.folder = p.out
+        if isinstance(error, WriteError) or error.started:  # a Ctrl-C before sweep.json: the sweep never began
+            error.folder = p.out
         raise
     finally:
         if main_thread and handler is not None:
             signal.signal(signal.SIGINT, handler)  # execute's Ctrl-C handler ends with the sweep
-    return SweepResult(args, p, complete, time.perf_counter() - start)
+    try:
+        return SweepResult(args, p, complete, time.perf_counter() - start)
+    except KeyboardInterrupt as error:  # while the summary is read from runs.csv: the table is whole
+        error.folder = p.out
+        raise

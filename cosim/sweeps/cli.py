@@ -35,6 +35,7 @@ README's "Exit statuses".
 import argparse
 import sys
 
+from cosim import interrupt
 from cosim.files import WriteError
 from cosim.master import ConfigurationError
 from cosim.options import check_known_options
@@ -94,12 +95,23 @@ def main(argv=None):
         print(f"\ninterrupted: {error.folder / 'runs.csv'} holds the completed runs; the same command with --resume "
               "does the rest", file=sys.stderr)
         return 1
-    print(result.summary)
-    print(f"wall time {result.wall_time:.1f} s")
-    if not args.no_plot:
-        try:
-            print(f"wrote {result.plot()}")
-        except WriteError as error:
-            print(f"error: {error}", file=sys.stderr)
-            return 1
+    # A Ctrl-C while the summary prints or sweep.png is drawn takes effect
+    # once both are done: every run is in runs.csv, and the figure is whole.
+    with interrupt.deferred():
+        print(result.summary)
+        print(f"wall time {result.wall_time:.1f} s")
+        if not args.no_plot:
+            try:
+                print(f"wrote {result.plot()}")
+            except WriteError as error:
+                print(f"error: {error}", file=sys.stderr)
+                return 1
+    if interrupt.take():
+        print(f"interrupted: {result.folder / 'runs.csv'} holds {len(result.rows)} of {result.size} runs",
+              file=sys.stderr)
+        return 1
+    if result.rows and len(result.failures) == len(result.rows):
+        index, why = result.failures[0]
+        print(f"error: every run failed (run {index}: {why})", file=sys.stderr)
+        return 1
     return 0 if result.complete else 1

@@ -72,22 +72,73 @@ def start_client(args):
         except (ValueError, OSError, TimeoutError) as error:  # a malformed address, or nobody listening there
             raise ConfigurationError(f"--scheduler {args.scheduler}: cannot connect ({error}); give the "
                                      "address the scheduler printed, e.g. tcp://head-node:8786") from None
-    # Ctrl-C is the client's to handle: the worker processes, started while
-    # SIGINT is ignored, keep ignoring it and are closed by the client.
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Ctrl-C is the client's to handle: the worker processes ignore SIGINT
+    # (the client closes them).  They are spawned (multiprocessing's spawn
+    # method), and a spawned process runs the main script's top as
+    # __mp_main__: cosim/sweep.py ignores SIGINT there from its first line
+    # (IGNORES_SIGINT_IN_WORKERS), so its client keeps a handler of its own
+    # while the cluster starts and acts on a Ctrl-C once the cluster is up.
+    # Under any other main script the workers inherit SIGINT ignored while
+    # they start, and a Ctrl-C meanwhile is lost.
+    main = sys.modules.get("__main__")
+    held = []
+    own = getattr(main, "IGNORES_SIGINT_IN_WORKERS", False)
+    handler = signal.signal(signal.SIGINT, (lambda signum, frame: held.append(signum)) if own else signal.SIG_IGN)
+    cluster = None
     try:
         # A run that takes its worker down is tried this many times in all,
-        # then given up (KilledWorker): see execute.
+        # then given up (KilledWorker): see execute.  The scheduler's HTTP
+        # server (its health routes, even without a dashboard) on a free
+        # port: on its default 8787 it warns whenever another cluster has it.
+        # Dask's own logs stay quiet: what a run's failure means is its row.
         with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_DEATHS - 1}):
-            cluster = LocalCluster(n_workers=args.workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+            cluster = LocalCluster(n_workers=local_workers(args.workers), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
+                                   silence_logs=logging.CRITICAL)
+        client = Client(cluster)
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        if held:  # the Ctrl-C reached a worker starting up, too (before its first line), and ended it
+            raise KeyboardInterrupt from None
+        raise
     finally:
         signal.signal(signal.SIGINT, handler)
-    return Client(cluster), cluster
+    if held:
+        client.close()
+        cluster.close()
+        raise KeyboardInterrupt
+    return client, cluster
+
+
+def local_workers(requested):
+    """The local cluster's worker processes: ``--workers``, at most one per
+    CPU (more only share the CPUs, each with an interpreter and the FMUs of
+    its own, and a start that takes minutes), with a note when capped;
+    default: the CPUs."""
+    cpus = os.cpu_count() or 1
+    if requested is None:
+        return cpus
+    if requested > cpus:
+        print(f"note: --workers {requested}: this machine has {cpus} CPUs; the local cluster starts {cpus} "
+              "workers", file=sys.stderr)
+        return cpus
+    return requested
 
 
 def execute(args, p: Plan):
-    """Run the missing runs; return True if every run of the sweep is in the table."""
+    """Run the missing runs; return True if every run of the sweep is in the
+    table.  A KeyboardInterrupt leaves with ``started``: whether sweep.json
+    was written (before it, nothing in the folder is the sweep's)."""
+    state = {"started": False}
+    try:
+        return _execute(args, p, state)
+    except KeyboardInterrupt as error:
+        error.started = state["started"]
+        raise
+
+
+def _execute(args, p, state):
     from concurrent.futures import CancelledError
 
     from distributed import as_completed
@@ -113,6 +164,7 @@ def execute(args, p: Plan):
         client, cluster = start_client(args)
         # The sweep has started: only now is anything in the folder written.
         write_text(out / "sweep.json", json.dumps(spec, indent=1) + "\n")
+        state["started"] = True
         if args.overwrite:  # what the old sweep wrote and this one will not write again
             for stale in ([] if p.record is not None else ["series.h5"]) + ["sweep.png"]:
                 (out / stale).unlink(missing_ok=True)
@@ -200,7 +252,7 @@ def execute(args, p: Plan):
         top_up()
         for future in running:
             indices, suspect = batches.pop(future.key)
-            rows = error = None
+            rows = error = failure = None
             if future.status == "finished":
                 try:
                     rows = future.result()
@@ -209,10 +261,15 @@ def execute(args, p: Plan):
             elif future.status == "error":
                 error = future.exception()
                 if not _worker_died(error):
-                    raise error
+                    # Not a death, nor a run's own failure (that is a row
+                    # already): the cluster lost what the batch needed, say.
+                    # Its runs are tried again alone; alone, a failed row.
+                    failure, error = f"{type(error).__name__}: {error}", None
             future.release()
             if rows is not None:
                 record(rows)
+            elif failure is not None and suspect:
+                record([Row(indices[0], 0.0, f"it could not run on a worker: {failure}")])
             elif not suspect:
                 suspects.extend(indices)
             else:
