@@ -303,6 +303,11 @@ def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time
     from cosim.ssp import SSPError
     from cosim.system import FMU_DIR
 
+    if not isinstance(case, str):
+        raise TypeError(f"simulate: case must be the name of a case, such as 'case1', got {case!r}; "
+                        "run several cases with one simulate() call each")
+    if stop_time is not None and (isinstance(stop_time, bool) or not isinstance(stop_time, (int, float))):
+        raise TypeError(f"simulate: stop_time must be a number of seconds or None, got {stop_time!r}")
     args = argparse.Namespace(case=case, set=_set_items(set), swap=_swap_items(swap), estimator=estimator,
                               plant=plant, stop_time=stop_time, algorithm=algorithm, master=master,
                               record=_record_text(record), fmus=str(FMU_DIR if fmus is None else fmus),

@@ -62,6 +62,8 @@ def check_archive(path, what=None):
     label = what or str(path)
     problems = archive_problems(str(path), label)
     if problems:
+        # the rule about entries explains an entry's problem only, not an archive that is no zip
+        entries = any(": entry " in problem for problem in problems)
         raise ArchiveError("refused to unpack " + "; ".join(problems)
-                           + ": an archive entry must stay inside the archive's folder")
+                           + (": an archive entry must stay inside the archive's folder" if entries else ""))
     return Path(path)

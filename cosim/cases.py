@@ -222,9 +222,21 @@ CABLE_METRICS = (
     Metric("energy lost at the jerks", "J", lambda r: float(r["plant.cable_energy_lost"][-1])),
 )
 
+def _position_error(r):
+    """The distance of the quad from its reference position: x, z (and y in
+    the spatial system), the vertical as much as the horizontal."""
+    axes = ("x", "y", "z") if "plant.y_Q" in r else ("x", "z")
+    return float(np.max(np.sqrt(sum(np.square(r[f"plant.{a}_Q"] - r[f"controller.{a}_d"]) for a in axes))))
+
+
+#: The generic bound on the position error: a quad this far from its
+#: reference has left any scenario of the paper (the largest error of the
+#: cases, case 6's 8 m dash, is 5.6 m).
+GENERIC_POSITION_BOUND = 10.0
+
 #: What a run that is not a whole case (``--stop-time``) is judged by.
 GENERIC_METRICS = (
-    Metric("peak |x_Q - x_d|", "m", lambda r: peak(r["plant.x_Q"] - r["controller.x_d"])),
+    Metric("peak |p_Q - p_d|", "m", _position_error, GENERIC_POSITION_BOUND),
     Metric("peak |theta|", "deg", lambda r: math.degrees(peak(r["plant.theta"]))),
     Metric("RMS swing-rate estimation error", "rad/s", _rate_error()),
     SLACK,

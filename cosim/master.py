@@ -256,6 +256,7 @@ class Master:
             logged = [m for w, s, m in self.messages if w == who] or ["nothing"]
             return f"{who} failed {when}: {exc}; the FMU logged: {'; '.join(logged)}"
         detail = "; ".join(own) if own else str(exc)
+        who, detail = validate.non_finite_source(who, detail, self.connections)  # blame the value's maker
         return f"{who} failed {when}: {detail}"
 
     def close(self):

@@ -301,7 +301,11 @@ class Runner:
 
     def _step_failed(self, name, t, failure):
         text = str(failure)  # an input's message already says where the step starts
-        self._fail(name, f"at t = {t:.6g} s", text if text.startswith("input ") else f"{text} (step from t = {t:.6g} s)")
+        if text.startswith("input "):
+            name, text = validate.non_finite_source(name, text, self.connections)  # blame the value's maker
+        else:
+            text = f"{text} (step from t = {t:.6g} s)"
+        self._fail(name, f"at t = {t:.6g} s", text)
 
     def _fail(self, name, when, detail):
         self.messages.append(f"{name}: error: {detail}")

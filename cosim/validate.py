@@ -8,6 +8,7 @@ that names everything wrong with it.
 """
 import difflib
 import math
+import re
 
 
 def split_port(port):
@@ -161,3 +162,22 @@ def _integer_problem(value, variable):
 def _shape(variable):
     """An FMI 3.0 array's dimensions (their start sizes); () for a scalar."""
     return tuple(getattr(d, "start", None) for d in (getattr(variable, "dimensions", None) or []))
+
+
+_NON_FINITE_INPUT = re.compile(r"input (\w+) must be finite, got (\S+) \(step from t = ([^)]+)\)")
+
+
+def non_finite_source(who, detail, connections):
+    """A component that failed on a non-finite input did not make that
+    value: the component whose output feeds it did.  ``(who, detail)`` of
+    the failure as the model reported it -> ``(producer, detail)`` naming
+    the producer's output, or as given when the input is not connected."""
+    found = _NON_FINITE_INPUT.fullmatch(detail.strip())
+    if found is None:
+        return who, detail
+    port, value, t = found.groups()
+    source = next((s for s, target in connections if target == f"{who}.{port}"), None)
+    if source is None:
+        return who, detail
+    producer, output = split_port(source)
+    return producer, f"its output {output} = {value} is not finite; {who} refused it: {detail.strip()}"

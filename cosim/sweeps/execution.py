@@ -16,7 +16,8 @@ from cosim.master import ConfigurationError
 from cosim.options import merge
 from cosim.sweeps.plan import Plan, definition
 from cosim.sweeps.spec import nested
-from cosim.sweeps.store import SWEEP_FILES, Series, SweepLock, Table, check_folder, header_of, row_cells
+from cosim.sweeps.store import (SWEEP_FILES, Series, SweepLock, Table, cell_text, check_folder, header_of,
+                                row_cells)
 from cosim.sweeps.worker import RunConfig, Row
 
 #: seconds to wait for a --scheduler to answer (--connect-timeout)
@@ -169,8 +170,24 @@ def _execute(args, p, state):
             for stale in ([] if p.record is not None else ["series.h5"]) + ["sweep.png"]:
                 (out / stale).unlink(missing_ok=True)
         series = Series(out / "series.h5", p.record, args.resume) if p.record is not None else None
-        table = Table(out, header_of(sweep, metrics), metrics, args.resume, sweep.size,
-                      valid=None if series is None else (lambda index, cells: series.has(index)))
+        forged = []
+
+        def kept(index, cells):
+            """A journal row counts if it holds this sweep's values for its
+            run (the values come from the index: a row that contradicts
+            them was not written by this sweep) and, with --save-series,
+            its series is in series.h5."""
+            values = sweep.values(index)
+            if cells[1:1 + len(values)] != [cell_text(values[c]) for c in sweep.columns]:
+                forged.append(index)
+                return False
+            return series is None or series.has(index)
+
+        table = Table(out, header_of(sweep, metrics), metrics, args.resume, sweep.size, valid=kept)
+        if forged:
+            runs = ", ".join(map(str, forged[:10])) + (f" and {len(forged) - 10} more" if len(forged) > 10 else "")
+            print(f"note: --resume: {out / 'journal.jsonl'} holds rows of run {runs} whose values are not this "
+                  "sweep's for that run: done again", file=sys.stderr)
         if series is not None:
             series.keep(table.done)
         todo = (i for i in range(sweep.size) if i not in table.done)

@@ -72,6 +72,14 @@ def parse_vary(item):
             raise ConfigurationError(f"--vary {item!r}: grid's n must be a whole number, got {parts[2]!r}") from None
         if n < 1:
             raise ConfigurationError(f"--vary {item!r}: grid's n must be at least 1, got {n}")
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise ConfigurationError(f"--vary {item!r}: the numbers must be finite")
+        # n points from a to b must be n different doubles: a step below the
+        # spacing of doubles there would make runs of the same value
+        if n > 1 and not abs(b - a) / (n - 1) > np.spacing(max(abs(a), abs(b))):
+            raise ConfigurationError(f"--vary {item!r}: {n} points from {a!r} to {b!r} are closer than a double "
+                                     f"can tell apart there ({np.spacing(max(abs(a), abs(b))):.3g}): use fewer "
+                                     "points, or --runs for repeated runs of one value")
         return Vary(target, kind, (a, b, n))
     if len(parts) != 2:
         raise ConfigurationError(f"--vary {item!r}: {kind} needs two numbers "

@@ -91,9 +91,9 @@ def read_journal(path, size, width):
     without its newline (what a crash in the middle of a write leaves) is
     dropped, to be done again; any other bad line is refused with its
     number, since it was not written by a sweep of this definition."""
-    if not path.exists():
+    if not os.path.lexists(path):
         return []
-    data = path.read_bytes()
+    data = read_regular(path, "--resume")
     lines = data.split(b"\n")
     if lines[-1] != b"":
         lines = lines[:-1]  # cut short by a crash: done again
@@ -107,6 +107,9 @@ def read_journal(path, size, width):
         except (json.JSONDecodeError, UnicodeDecodeError) as error:
             raise JournalError(f"{where}: not a JSON record ({error.msg if hasattr(error, 'msg') else error}); "
                                "the journal is not this sweep's: start again with --overwrite") from None
+        except RecursionError:
+            raise JournalError(f"{where}: not a JSON record (nested too deeply); the journal is not this "
+                               "sweep's: start again with --overwrite") from None
         index = record.get("index") if isinstance(record, dict) else None
         cells = record.get("cells") if isinstance(record, dict) else None
         if type(index) is not int:
@@ -151,8 +154,19 @@ class SweepLock:
     def __init__(self, folder):
         import fcntl
 
+        import stat
+
         self.path = Path(folder) / ".sweep.lock"
-        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK, 0o644)
+        except OSError as error:
+            kind = "a folder" if self.path.is_dir() else f"not a file it can open ({error.strerror or error})"
+            raise ConfigurationError(f"--out {folder}: {self.path} is {kind}: remove it, or choose another "
+                                     "--out") from None
+        if not stat.S_ISREG(os.fstat(self.fd).st_mode):
+            os.close(self.fd)
+            raise ConfigurationError(f"--out {folder}: {self.path} is not a regular file: remove it, or choose "
+                                     "another --out")
         try:
             fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -187,8 +201,37 @@ def definition_difference(stored, spec):
     return "; ".join(differences)
 
 
+def read_regular(path, what):
+    """The bytes of ``path``, a regular file, or ConfigurationError naming
+    what it is instead: a folder, or a FIFO (which a read would wait on for
+    ever) or a device; opened without following a FIFO's open."""
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as error:
+        raise ConfigurationError(f"{what}: {path} cannot be read ({error.strerror or error})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                    else "a socket" if stat.S_ISSOCK(mode) else "a device")
+            raise ConfigurationError(f"{what}: {path} is {kind}, not a file the sweep wrote: remove it, or "
+                                     "choose another --out")
+        with os.fdopen(os.dup(fd), "rb") as f:
+            return f.read()
+    except OSError as error:
+        raise ConfigurationError(f"{what}: {path} cannot be read ({error.strerror or error})") from None
+    finally:
+        os.close(fd)
+
+
 def check_folder(args, out, spec):
     """What the folder holds against --resume and --overwrite; touches nothing."""
+    for name in SWEEP_FILES + (".sweep.lock",):
+        path = out / name
+        if os.path.lexists(path) and not path.is_file():
+            read_regular(path, "--resume" if args.resume else f"--out {out}")  # says what it is
     held = [name for name in SWEEP_FILES if (out / name).exists()]
     spec_path = out / "sweep.json"
     if args.resume and args.overwrite:
@@ -198,10 +241,17 @@ def check_folder(args, out, spec):
             raise ConfigurationError(f"--resume: {out} holds no sweep.json, the definition to check this command "
                                      "against" + (f" (it holds {', '.join(held)})" if held else "")
                                      + "; without --resume (and with --overwrite) the sweep starts again")
+        data = read_regular(spec_path, "--resume")
         try:
-            stored = json.loads(spec_path.read_text())
-        except (OSError, ValueError) as error:
+            stored = json.loads(data)
+        except ValueError as error:
             raise ConfigurationError(f"--resume: {spec_path} cannot be read ({error})") from None
+        except RecursionError:
+            raise ConfigurationError(f"--resume: {spec_path} cannot be read (nested too deeply): "
+                                     "not a sweep's definition") from None
+        if not isinstance(stored, dict):
+            raise ConfigurationError(f"--resume: {spec_path} holds a JSON {type(stored).__name__}, not a sweep's "
+                                     "definition (an object)")
         if stored != spec:
             raise ConfigurationError(f"--resume: {spec_path} describes another sweep: "
                                      f"{definition_difference(stored, spec)}")

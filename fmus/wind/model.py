@@ -60,11 +60,16 @@ ALTITUDE_RANGE = (10.0 * FOOT, 1000.0 * FOOT)
 #: vertically), scale lengths of 1 m to 10 km.
 SPEED_RANGE, SIGMA_RANGE, SCALE_RANGE = (0.0, 100.0), (0.0, 20.0), (1.0, 10_000.0)
 
+#: The mean wind's direction, one turn either way: the cosine and sine of a
+#: larger angle keep fewer of its digits (of 1e300 rad, none).
+DIRECTION_RANGE = (-2 * math.pi, 2 * math.pi)
+
 #: The wind's parameters, declared once for the model and its FMU.
 PARAMETERS = (
     Parameter("mean_speed", 0.0, "m/s", "mean wind speed", ">= 0", range=SPEED_RANGE),
     Parameter("mean_direction", 0.0, "rad",
-              "direction the mean wind blows toward, from +x in the horizontal plane (pi: toward -x)"),
+              "direction the mean wind blows toward, from +x in the horizontal plane (pi: toward -x)",
+              range=DIRECTION_RANGE),
     Parameter("airspeed", 5.0, "m/s",
               "speed V of the vehicle through the frozen turbulence (relative to the mean wind): omega = V Omega",
               "> 0", range=(0.1, SPEED_RANGE[1])),
