@@ -101,7 +101,8 @@ def check_frames(duration, fps, speed):
     more than :data:`MAX_FRAMES` frames at ``fps`` and ``speed``."""
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
         return  # the stop time's own check says what is wrong with it
-    frames = duration * fps / speed + 1  # as frame_rows counts them, without rounding (it may overflow)
+    intervals = duration * fps / speed  # may overflow to inf: compared before it is rounded
+    frames = math.floor(intervals + 1e-9) + 1 if intervals < MAX_FRAMES else intervals + 1  # as frame_rows counts
     if not frames <= MAX_FRAMES:
         raise ConfigurationError(
             f"--animate: {duration:g} s of flight at --fps {fps:g} and --speed {speed:g} make {frames:.4g} frames; "

@@ -197,8 +197,17 @@ def _execute(args, p, state):
             files[name] = (Path(path).name, hashlib.sha256(data).hexdigest(), data)
 
         def ship():
-            return {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
-                    for name, (file, digest, data) in files.items()}
+            # To every worker there is; after a worker died there may be none
+            # for a moment (the nanny restarts it), and a scatter to none
+            # fails: wait for one, and try again if it died meanwhile.
+            for attempt in itertools.count(1):
+                client.wait_for_workers(1, timeout=120)
+                try:
+                    return {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
+                            for name, (file, digest, data) in files.items()}
+                except (ValueError, OSError, TimeoutError):
+                    if attempt == WORKER_DEATHS:
+                        raise
 
         shipped = ship()
         workers = max(1, len(client.scheduler_info().get("workers", {})))

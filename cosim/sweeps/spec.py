@@ -76,7 +76,7 @@ def parse_vary(item):
             raise ConfigurationError(f"--vary {item!r}: the numbers must be finite")
         # n points from a to b must be n different doubles: a step below the
         # spacing of doubles there would make runs of the same value
-        if n > 1 and not abs(b - a) / (n - 1) > np.spacing(max(abs(a), abs(b))):
+        if n > 1 and not abs(b - a) / (n - 1) >= np.spacing(max(abs(a), abs(b))):
             raise ConfigurationError(f"--vary {item!r}: {n} points from {a!r} to {b!r} are closer than a double "
                                      f"can tell apart there ({np.spacing(max(abs(a), abs(b))):.3g}): use fewer "
                                      "points, or --runs for repeated runs of one value")
