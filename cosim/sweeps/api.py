@@ -174,7 +174,7 @@ def run_sweep(args):
     from cosim.files import WriteError
     from cosim.results import OutputError
     from cosim.ssp import SSPError
-    from cosim.sweeps.execution import execute
+    from cosim.sweeps.execution import ClusterError, execute
     from cosim.sweeps.plan import plan
 
     try:
@@ -188,8 +188,8 @@ def run_sweep(args):
     start = time.perf_counter()
     try:
         complete = execute(args, p)
-    except (WriteError, KeyboardInterrupt) as error:
-        if isinstance(error, WriteError) or error.started:  # a Ctrl-C before sweep.json: the sweep never began
+    except (WriteError, ClusterError, KeyboardInterrupt) as error:
+        if not isinstance(error, KeyboardInterrupt) or error.started:  # a Ctrl-C before sweep.json: the sweep never began
             error.folder = p.out
         raise
     finally:

@@ -25,12 +25,15 @@ to an existing cluster (``--scheduler tcp://host:8786``).  The FMU files reach
 the workers as bytes through the cluster, cached per worker process by their
 SHA-256; each worker process loads each FMU once and resets its instances
 between runs (the master's ``reuse_instances``).  Exit status: 0 when every
-run was done (failed runs included), 1 when interrupted or when a file could
-not be written (runs.csv and the journal then hold whole rows of the runs
-done), 2 for a bad sweep specification or a folder this command may not use
-(another sweep's, a sweep without --resume or --overwrite, a --resume that
-is not the sweep's), before anything in the folder is touched.  See the
-README's "Exit statuses".
+run was done (failed runs included, unless all of them failed), 1 when every
+run failed, when interrupted after the sweep wrote its sweep.json, when the
+cluster lost every worker or when a file could not be written (runs.csv and
+the journal then hold whole rows of the runs done), 2 for a bad sweep
+specification or a folder this command may not use (another sweep's, a
+sweep without --resume or --overwrite, a --resume that is not the sweep's,
+a file of the sweep's that is a folder or a FIFO), before anything in the
+folder is touched, 130 when interrupted before the sweep started (nothing
+ran).  See docs/errors.md, "Exit statuses".
 """
 import argparse
 import sys
@@ -40,7 +43,7 @@ from cosim.files import WriteError
 from cosim.master import ConfigurationError
 from cosim.options import check_known_options
 from cosim.run import add_run_options
-from cosim.sweeps.execution import CONNECT_TIMEOUT
+from cosim.sweeps.execution import CONNECT_TIMEOUT, ClusterError
 
 
 def parse_args(argv):
@@ -88,6 +91,10 @@ def main(argv=None):
             raise
         print(f"error: {error}; {error.folder / 'runs.csv'} holds the runs completed before it, and the same "
               "command with --resume does the rest once there is room", file=sys.stderr)
+        return 1
+    except ClusterError as error:  # the cluster lost every worker: what is done is kept
+        print(f"error: {error}; {error.folder / 'runs.csv'} holds the runs completed before it, and the same "
+              "command with --resume does the rest", file=sys.stderr)
         return 1
     except KeyboardInterrupt as error:
         if getattr(error, "folder", None) is None:  # before the sweep started

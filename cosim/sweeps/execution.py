@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from cosim.files import write_text
+from cosim.errors import CosimError
 from cosim.master import ConfigurationError
 from cosim.options import merge
 from cosim.sweeps.plan import Plan, definition
@@ -201,7 +202,7 @@ def _execute(args, p, state):
             # for a moment (the nanny restarts it), and a scatter to none
             # fails: wait for one, and try again if it died meanwhile.
             for attempt in itertools.count(1):
-                client.wait_for_workers(1, timeout=120)
+                _wait_for_a_worker(client)
                 try:
                     return {name: (file, digest, client.scatter(data, broadcast=True, hash=False))
                             for name, (file, digest, data) in files.items()}
@@ -323,6 +324,24 @@ def _execute(args, p, state):
                     cluster.close()
                 lock.release()
     return len(table.done) == sweep.size
+
+
+class ClusterError(CosimError):
+    """The cluster cannot run the sweep's runs any more (no worker left)."""
+
+
+def _wait_for_a_worker(client, timeout=120.0):
+    """Until the scheduler has a worker (the scheduler's own list: a local
+    cluster's wait_for_workers reads the cluster's, which lags behind its
+    restarted workers)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not client.scheduler_info().get("workers"):
+        if time.monotonic() > deadline:
+            raise ClusterError(f"no worker has joined the cluster in {timeout:g} s (a run that takes its worker "
+                               "down, and a worker that does not come back)")
+        time.sleep(0.1)
 
 
 def _allowed_deaths(client):
