@@ -164,7 +164,7 @@ def test_resume_does_again_a_row_whose_values_are_not_the_sweeps(finished, fmu_d
 def test_runs_that_kill_their_worker_are_failed_rows_and_a_sweep_of_only_failures_exits_1(fmu_dir, tmp_path):
     killer = build_test_fmu(DATA / "abort_controller" / "AbortController.py", tmp_path)
     done = sweep("case1", "--stop-time", "0.1", "--vary", "controller.doom=grid:31:32:2", "--swap",
-                 f"controller={killer}", "--workers", 1, "--no-plot", fmu_dir=fmu_dir, out=tmp_path / "o",
+                 f"controller={killer}", "--workers", 2, "--no-plot", fmu_dir=fmu_dir, out=tmp_path / "o",
                  timeout=600)
     assert done.returncode == 1, done.stderr[-3000:]
     header, rows, _ = table(tmp_path / "o")

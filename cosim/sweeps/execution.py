@@ -132,9 +132,16 @@ def execute(args, p: Plan):
     """Run the missing runs; return True if every run of the sweep is in the
     table.  A KeyboardInterrupt leaves with ``started``: whether sweep.json
     was written (before it, nothing in the folder is the sweep's)."""
+    import dask
+
     state = {"started": False}
     try:
-        return _execute(args, p, state)
+        # A local cluster closes for good a worker that has been gone this
+        # long when it looks (15 s by default): a run that kills its worker
+        # again and again could catch its nanny between two restarts and
+        # leave the cluster without workers.  Its nannies restart it instead.
+        with dask.config.set({"distributed.deploy.lost-worker-timeout": "1h"}):
+            return _execute(args, p, state)
     except KeyboardInterrupt as error:
         error.started = state["started"]
         raise
