@@ -189,7 +189,7 @@ def run_sweep(args):
     try:
         complete = execute(args, p)
     except (WriteError, ClusterError, KeyboardInterrupt) as error:
-        if not isinstance(error, KeyboardInterrupt) or error.started:  # a Ctrl-C before sweep.json: the sweep never began
+        if not isinstance(error, KeyboardInterrupt) or getattr(error, "started", False):  # a Ctrl-C before sweep.json: the sweep never began
             error.folder = p.out
         raise
     finally:

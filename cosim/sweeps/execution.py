@@ -132,10 +132,11 @@ def execute(args, p: Plan):
     """Run the missing runs; return True if every run of the sweep is in the
     table.  A KeyboardInterrupt leaves with ``started``: whether sweep.json
     was written (before it, nothing in the folder is the sweep's)."""
-    import dask
-
     state = {"started": False}
     try:
+        import dask
+        import distributed  # noqa: F401  (its defaults first: leaving the set below would drop them)
+
         # A local cluster closes for good a worker that has been gone this
         # long when it looks (15 s by default): a run that kills its worker
         # again and again could catch its nanny between two restarts and
