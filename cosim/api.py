@@ -276,7 +276,7 @@ def configure(args, command_line=False):
     if command_line and args.animate:
         from cosim.animate import check_options
 
-        check_options(args)
+        check_options(args, case.stop_time if args.stop_time is None else args.stop_time)
     if compare and args.estimator not in (None, next(iter(system.estimators))):
         raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
     if args.stop_time is not None:
@@ -344,6 +344,11 @@ def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time
     from cosim.ssp import SSPError
     from cosim.system import FMU_DIR
 
+    if not isinstance(case, str):
+        raise TypeError(f"simulate: case must be the name of a case, such as 'case1', got {case!r}; "
+                        "run several cases with one simulate() call each")
+    if stop_time is not None and (isinstance(stop_time, bool) or not isinstance(stop_time, (int, float))):
+        raise TypeError(f"simulate: stop_time must be a number of seconds or None, got {stop_time!r}")
     args = argparse.Namespace(case=case, set=_set_items(set), swap=_swap_items(swap), estimator=estimator,
                               plant=plant, stop_time=stop_time, algorithm=algorithm, master=master,
                               record=_record_text(record), fmus=str(FMU_DIR if fmus is None else fmus),

@@ -36,6 +36,7 @@ import argparse  # noqa: E402
 
 from cosim import interrupt  # noqa: E402,F811
 from cosim.files import WriteError  # noqa: E402
+from cosim.options import check_known_options  # noqa: E402
 from cosim.cases import CASES, GENERIC_METRICS  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
@@ -148,10 +149,15 @@ def main(argv=None):
                         help="also write the flight, to scale, as an animation: alone, <out>/<case>.mp4 (.gif "
                              "without imageio-ffmpeg); with a file name, that file (in --out if relative), its "
                              "suffix choosing GIF or MP4")
-    parser.add_argument("--speed", type=float, default=1.0,
+    parser.add_argument("--speed", type=float, default=None,
                         help="the animation's playback speed: flight seconds per video second (default: 1, real time)")
-    parser.add_argument("--fps", type=float, default=25.0, help="the animation's frames per second (default: 25)")
+    parser.add_argument("--fps", type=float, default=None, help="the animation's frames per second (default: 25)")
+    check_known_options(parser, sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    if not args.animate and (args.speed is not None or args.fps is not None):
+        parser.error("--speed and --fps set the animation's playback: use them with --animate")
+    args.speed = 1.0 if args.speed is None else args.speed
+    args.fps = 25.0 if args.fps is None else args.fps
     reached = []  # the end of each run that returned: what "interrupted at" reports
     try:
         return _main(args, reached)
@@ -190,9 +196,15 @@ def _main(args, reached):
     swapped = [f"{name}={path.name}" for name, path in fmus.items()
                if path != fmu_dir / system.fmu_files(estimator, args.plant)[name]]
     label = system.estimators[estimator].description if not swapped else ", ".join(swapped)
-    print(f"{title} [{label}, {how}]")
-    bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
-    print(format_metrics(bounds, timing(result)))
+    # A Ctrl-C while the metrics print takes effect after them: the run is
+    # whole, and its figure is still drawn (docs/errors.md).
+    with interrupt.deferred():
+        print(f"{title} [{label}, {how}]")
+        bounds = [] if args.record else metrics(case, result.columns, result.data, whole=args.stop_time is None)
+        print(format_metrics(bounds, timing(result)))
+    if interrupt.take():
+        return interrupted(args, case, system, result, csv_path, out, title,
+                           {system.estimators[estimator].description: (result.columns, result.data)})
     print(f"wrote {csv_path}")
     # The case's overlays: the same run with some parameters changed (the rigid rod).
     overlays = {}
@@ -219,10 +231,14 @@ def _main(args, reached):
             if path.exists():
                 runs[system.estimators[mode].description] = read_csv(path)
         runs.update(overlays)
-        figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs,
-                                                                 judged_by(case, args))
-        for figure in figures:
-            print(f"wrote {figure}")
+        with interrupt.deferred():  # a Ctrl-C while the figure is drawn: the figure first
+            figures = getattr(cosim.plots, case.plot or system.plot)(out / args.case, title, runs,
+                                                                     judged_by(case, args))
+            for figure in figures:
+                print(f"wrote {figure}")
+        if interrupt.take():
+            print(f"interrupted at t = {result.data[-1, 0]:g} s", file=sys.stderr)
+            return interrupt.EXIT_INTERRUPTED
     if args.animate:
         from cosim.animate import animate_case, animation_path
 

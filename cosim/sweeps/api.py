@@ -201,7 +201,7 @@ def run_sweep(args):
     from cosim.files import WriteError
     from cosim.results import OutputError
     from cosim.ssp import SSPError
-    from cosim.sweeps.execution import execute
+    from cosim.sweeps.execution import ClusterError, execute
     from cosim.sweeps.plan import plan
 
     try:
@@ -215,10 +215,15 @@ def run_sweep(args):
     start = time.perf_counter()
     try:
         complete = execute(args, p)
-    except (WriteError, KeyboardInterrupt) as error:
-        error.folder = p.out
+    except (WriteError, ClusterError, KeyboardInterrupt) as error:
+        if not isinstance(error, KeyboardInterrupt) or getattr(error, "started", False):  # a Ctrl-C before sweep.json: the sweep never began
+            error.folder = p.out
         raise
     finally:
         if main_thread and handler is not None:
             signal.signal(signal.SIGINT, handler)  # execute's Ctrl-C handler ends with the sweep
-    return SweepResult(args, p, complete, time.perf_counter() - start)
+    try:
+        return SweepResult(args, p, complete, time.perf_counter() - start)
+    except KeyboardInterrupt as error:  # while the summary is read from runs.csv: the table is whole
+        error.folder = p.out
+        raise

@@ -25,20 +25,25 @@ to an existing cluster (``--scheduler tcp://host:8786``).  The FMU files reach
 the workers as bytes through the cluster, cached per worker process by their
 SHA-256; each worker process loads each FMU once and resets its instances
 between runs (the master's ``reuse_instances``).  Exit status: 0 when every
-run was done (failed runs included), 1 when interrupted or when a file could
-not be written (runs.csv and the journal then hold whole rows of the runs
-done), 2 for a bad sweep specification or a folder this command may not use
-(another sweep's, a sweep without --resume or --overwrite, a --resume that
-is not the sweep's), before anything in the folder is touched.  See the
-README's "Exit statuses".
+run was done (failed runs included, unless all of them failed), 1 when every
+run failed, when interrupted after the sweep wrote its sweep.json, when the
+cluster lost every worker or when a file could not be written (runs.csv and
+the journal then hold whole rows of the runs done), 2 for a bad sweep
+specification or a folder this command may not use (another sweep's, a
+sweep without --resume or --overwrite, a --resume that is not the sweep's,
+a file of the sweep's that is a folder or a FIFO), before anything in the
+folder is touched, 130 when interrupted before the sweep started (nothing
+ran).  See docs/errors.md, "Exit statuses".
 """
 import argparse
 import sys
 
+from cosim import interrupt
 from cosim.files import WriteError
 from cosim.master import ConfigurationError
+from cosim.options import check_known_options
 from cosim.run import add_run_options
-from cosim.sweeps.execution import CONNECT_TIMEOUT
+from cosim.sweeps.execution import CONNECT_TIMEOUT, ClusterError
 
 
 def parse_args(argv):
@@ -65,6 +70,7 @@ def parse_args(argv):
                         help=f"how long to wait for --scheduler to answer (default {CONNECT_TIMEOUT:g} s)")
     parser.add_argument("--no-plot", action="store_true", help="no sweep.png")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    check_known_options(parser, sys.argv[1:] if argv is None else argv)
     return parser.parse_args(argv)
 
 
@@ -86,18 +92,33 @@ def main(argv=None):
         print(f"error: {error}; {error.folder / 'runs.csv'} holds the runs completed before it, and the same "
               "command with --resume does the rest once there is room", file=sys.stderr)
         return 1
+    except ClusterError as error:  # the cluster lost every worker: what is done is kept
+        print(f"error: {error}; {error.folder / 'runs.csv'} holds the runs completed before it, and the same "
+              "command with --resume does the rest", file=sys.stderr)
+        return 1
     except KeyboardInterrupt as error:
         if getattr(error, "folder", None) is None:  # before the sweep started
             raise
         print(f"\ninterrupted: {error.folder / 'runs.csv'} holds the completed runs; the same command with --resume "
               "does the rest", file=sys.stderr)
         return 1
-    print(result.summary)
-    print(f"wall time {result.wall_time:.1f} s")
-    if not args.no_plot:
-        try:
-            print(f"wrote {result.plot()}")
-        except WriteError as error:
-            print(f"error: {error}", file=sys.stderr)
-            return 1
+    # A Ctrl-C while the summary prints or sweep.png is drawn takes effect
+    # once both are done: every run is in runs.csv, and the figure is whole.
+    with interrupt.deferred():
+        print(result.summary)
+        print(f"wall time {result.wall_time:.1f} s")
+        if not args.no_plot:
+            try:
+                print(f"wrote {result.plot()}")
+            except WriteError as error:
+                print(f"error: {error}", file=sys.stderr)
+                return 1
+    if interrupt.take():
+        print(f"interrupted: {result.folder / 'runs.csv'} holds {len(result.rows)} of {result.size} runs",
+              file=sys.stderr)
+        return 1
+    if result.rows and len(result.failures) == len(result.rows):
+        index, why = result.failures[0]
+        print(f"error: every run failed (run {index}: {why})", file=sys.stderr)
+        return 1
     return 0 if result.complete else 1
