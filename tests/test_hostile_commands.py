@@ -210,7 +210,7 @@ def test_the_generic_metrics_see_a_payload_that_falls(fmu_dir, tmp_path):
     columns = (tmp_path / "case1.csv").read_text().splitlines()[0].split(",")
     data = np.loadtxt(tmp_path / "case1.csv", delimiter=",", skiprows=1, ndmin=2)
     c = {name: data[:, i] for i, name in enumerate(columns)}
-    distance = np.hypot(c["plant.x_Q"] - c["controller.x_d"], c["plant.z_Q"] - c["controller.z_d"]).max()
+    distance = np.hypot(c["plant.x_Q"] - c["trajectory.x_d"], c["plant.z_Q"] - c["trajectory.z_d"]).max()
     assert distance > 1000.0  # it fell
     line = next(line for line in done.stdout.splitlines() if line.startswith("peak |p_Q - p_d|"))
     assert line.split()[4] == f"{distance:.4g}" and line.split()[-1] == "NO", line
