@@ -126,6 +126,9 @@ def coop_allocation_class(n):
         description = f"Payload controller and cable-force allocation for {n} vehicles (Lee, Sreenath, Kumar 2013)"
         PORTS = ports(n)
         N = n
+        #: The FMU state (fmus/fmu_state.py): none; the commands are a
+        #: function of the time, the parameters and the inputs alone.
+        STATE = ()
 
         def __init__(self, **p):
             v = check_parameters(declared, p, "allocation parameter")

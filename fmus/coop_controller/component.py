@@ -34,6 +34,9 @@ PORTS = parameter_ports(PARAMETERS) + tuple(Port(n, "input", 0.0, u, d) for n, u
 class CoopController(Component):
     description = "One vehicle's controller in cooperative transport: cable force, cable direction, geometric attitude"
     PORTS = PORTS
+    #: The FMU state (fmus/fmu_state.py): none; the commands are a function
+    #: of the parameters and the inputs alone.
+    STATE = ()
 
     def __init__(self, **parameters):
         self.model = CoopVehicleController(**parameters)

@@ -18,6 +18,7 @@ import math
 
 from ..checks import ModelInputError, Parameter, check_parameters
 from ..component import Component
+from ..fmu_state import Bool, Buffer, Float
 from ..ports import Port, parameter_ports
 from ..coop_rotortm import QUAD_INERTIA, QUAD_MASS, ROTORTM, defaults as _defaults  # noqa: F401 (ROTORTM: the tests')
 from .model import CoopModel, CoopMotion, rotation
@@ -175,6 +176,15 @@ def coop_plant_class(n):
         description = f"{n} quadcopters carrying one payload on cables that go slack (Lagrange-multiplier tensions)"
         PORTS = ports(n)
         N = n
+        #: The FMU state (fmus/fmu_state.py): the bodies' state (12 per quad,
+        #: then 6 or, for a rigid payload, 12 of the payload's), each cable's
+        #: mode and whether a slack one may snap taut, the energy the jerks
+        #: took.  The generated derivatives are made from the parameters
+        #: (fmus/coop_plant/model.py keeps them outside the model).
+        STATE = ((Buffer("motion.y", 12 * n + 12),)
+                 + tuple(Bool(f"motion.taut.{i}") for i in range(n))
+                 + tuple(Bool(f"motion.armed.{i}") for i in range(n))
+                 + (Float("energy_lost"),))
 
         def __init__(self, **p):
             values = check_parameters(declared, p, "plant parameter")
@@ -205,6 +215,9 @@ def coop_plant_class(n):
             return self._outputs(t, T, [not x for x in self.motion.taut])
 
         def step(self, t, dt, inputs):
+            if len(self.motion.y) != self.model.size:  # a state restored with another payload model's length
+                raise ModelInputError(f"t = {t:.6g} s: the state holds {len(self.motion.y)} values, this plant's "
+                                      f"{self.model.size}")
             events = []
             _, slack_seen, T = self.motion.advance(self._inputs(inputs), t, dt, SUBSTEPS, events)
             self._note(events)

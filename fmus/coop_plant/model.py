@@ -57,8 +57,10 @@ Singularities: the Z-Y-X Euler angles of quads and payload are singular at
 ``|theta| = 90 deg``; the model refuses ``|theta| >= 85 deg``
 (:data:`ANGLE_LIMIT_DEG`, as :mod:`fmus.plant3d`).
 """
+import functools
 import itertools
 import math
+import types
 
 from ..checks import ModelInputError
 from ..integration import locate
@@ -133,15 +135,46 @@ def layout(n, rigid):
 
 
 def derivative_source(model, taut):
-    """Python source of ``f(y, u) -> (dy/dt, tensions)`` for ``model`` with the
-    cables ``taut`` taut: :meth:`CoopModel.derivative`'s arithmetic written
-    out as straight-line code for that N, payload and taut set, the
-    parameters as literals (``repr``: the same doubles).  Why: the plant's
-    derivative is most of a cooperative system's step, and in CPython the
-    loops, indexing and tuples around its arithmetic cost as much again as
-    the arithmetic (the tests compare the generated code with the
-    independent reference, as the general one)."""
-    n, base, rigid, g = model.n, model.base, model.rigid, repr(model.g)
+    """Python source of ``make(p) -> f``, where ``f(y, u) -> (dy/dt, tensions)``
+    is :meth:`CoopModel.derivative` for ``model`` with the cables ``taut``
+    taut: its arithmetic written out as straight-line code for that N,
+    payload kind and taut set, and ``p`` the numbers it reads from the
+    parameters (:func:`derivative_constants`; the same doubles as
+    literals would be).  Why: the plant's derivative is most of a
+    cooperative system's step, and in CPython the loops, indexing and tuples
+    around its arithmetic cost as much again as the arithmetic (the tests
+    compare the generated code with the independent reference, as the
+    general one).  The text depends on N, the payload kind and the taut set
+    alone, so that it is made once per process for them, never from a
+    model's (or a restored state's) numbers."""
+    names = {}
+
+    def number(key, value):
+        """The name of a parameter's number in the generated code."""
+        names.setdefault(key, (f"p{len(names)}", value))
+        return names[key][0]
+
+    lines = _source(model, taut, number)
+    return ("def make(p):\n    " + "".join(f"{name}, " for name, _ in names.values()) + "= p\n"
+            "    def f(y, u):\n" + "".join(f"        {line}\n" for line in lines) + "    return f\n")
+
+
+def derivative_constants(model, taut):
+    """The numbers ``p`` that :func:`derivative_source`'s ``make`` takes, in order."""
+    names = {}
+
+    def number(key, value):
+        names.setdefault(key, (f"p{len(names)}", value))
+        return names[key][0]
+
+    _source(model, taut, number)
+    return tuple(value for _, value in names.values())
+
+
+def _source(model, taut, number):
+    """The lines of ``f``'s body; ``number(key, value)`` names a parameter's number."""
+    n, base, rigid = model.n, model.base, model.rigid
+    g = number("g", model.g)
     L = []
     w = L.append
     for i in range(n):
@@ -153,21 +186,22 @@ def derivative_source(model, taut):
         w(f"f{i}, tx{i}, ty{i}, tz{i} = u[{i}]")
         w(f"cf{i}, sf{i}, ct{i}, st{i}, cp{i}, sp{i} = cos(ph{i}), sin(ph{i}), cos(th{i}), sin(th{i}), "
           f"cos(ps{i}), sin(ps{i})")
-        w(f"fm{i} = f{i} / {model.m[i]!r}")
+        w(f"fm{i} = f{i} / {number(('m', i), model.m[i])}")
         w(f"ax{i} = fm{i} * (cp{i} * st{i} * cf{i} + sp{i} * sf{i})")
         w(f"ay{i} = fm{i} * (sp{i} * st{i} * cf{i} - cp{i} * sf{i})")
         w(f"az{i} = fm{i} * ct{i} * cf{i} - {g}")
         w(f"e{i} = (sf{i} * wy{i} + cf{i} * wz{i}) / ct{i}")
     w(f"xL, yL, zL, uL, vL, wL = y[{base}:{base + 6}]")
     if rigid:
-        JLx, JLy, JLz = (repr(x) for x in model.J_L)
+        JLx, JLy, JLz = (number(("J_L", a), x) for a, x in enumerate(model.J_L))
         w(f"pL, tL, sL = y[{base + 6}], y[{base + 7}], y[{base + 8}]")
         w(f"if not {-_LIMIT!r} < tL < {_LIMIT!r}:")
         w("    raise _angle_error('theta_L of the payload', tL)")
         w(f"bx, by, bz = y[{base + 9}], y[{base + 10}], y[{base + 11}]")
         Jx, Jy, Jz = model.J_L
-        w(f"d0x, d0y, d0z = -({Jz - Jy!r}) * by * bz / {JLx}, -({Jx - Jz!r}) * bz * bx / {JLy}, "
-          f"-({Jy - Jx!r}) * bx * by / {JLz}")
+        dzy, dxz, dyx = number("JLz-JLy", Jz - Jy), number("JLx-JLz", Jx - Jz), number("JLy-JLx", Jy - Jx)
+        w(f"d0x, d0y, d0z = -({dzy}) * by * bz / {JLx}, -({dxz}) * bz * bx / {JLy}, "
+          f"-({dyx}) * bx * by / {JLz}")
         w("cf, sf, ct, st, cp, sp = cos(pL), sin(pL), cos(tL), sin(tL), cos(sL), sin(sL)")
         w("eL = (sf * by + cf * bz) / ct")
         w("R0, R1, R2 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf")
@@ -178,7 +212,7 @@ def derivative_source(model, taut):
     for i in idx:
         k = 12 * i
         if rigid:
-            rx, ry, rz = (repr(c) for c in model.r[i])
+            rx, ry, rz = (number(("r", i, a), c) for a, c in enumerate(model.r[i]))
             w(f"sx{i}, sy{i}, sz{i} = R0 * {rx} + R1 * {ry} + R2 * {rz}, R3 * {rx} + R4 * {ry} + R5 * {rz}, "
               f"R6 * {rx} + R7 * {ry} + R8 * {rz}")
             w(f"dx{i}, dy{i}, dz{i} = y[{k}] - xL - sx{i}, y[{k + 1}] - yL - sy{i}, y[{k + 2}] - zL - sz{i}")
@@ -201,11 +235,11 @@ def derivative_source(model, taut):
         w(f"c{i} = {c}")
 
     def entry(i, j):
-        text = f"(nx{i} * nx{j} + ny{i} * ny{j} + nz{i} * nz{j}) / {model.m_L!r}"
+        text = f"(nx{i} * nx{j} + ny{i} * ny{j} + nz{i} * nz{j}) / {number('m_L', model.m_L)}"
         if rigid:
             text += f" + bx{i} * bx{j} / {JLx} + by{i} * by{j} / {JLy} + bz{i} * bz{j} / {JLz}"
         if i == j:
-            text += f" + {1.0 / model.m[i]!r}"
+            text += f" + {number(('1/m', i), 1.0 / model.m[i])}"
         return text
 
     if len(idx) == 1:
@@ -223,15 +257,18 @@ def derivative_source(model, taut):
     for i in range(n):
         acc = [f"ax{i}", f"ay{i}", f"az{i}"]
         if i in idx:
-            acc = [f"{a} - T{i} * n{c}{i} / {model.m[i]!r}" for a, c in zip(acc, "xyz")]
+            acc = [f"{a} - T{i} * n{c}{i} / {number(('m', i), model.m[i])}" for a, c in zip(acc, "xyz")]
         Jx, Jy, Jz = model.J[i]
+        q = {key: number((key, i), value) for key, value in (("Jx", Jx), ("Jy", Jy), ("Jz", Jz), ("Jz-Jy", Jz - Jy),
+                                                            ("Jx-Jz", Jx - Jz), ("Jy-Jx", Jy - Jx))}
         dy += [f"y[{12 * i + 6}]", f"y[{12 * i + 7}]", f"y[{12 * i + 8}]",
                f"wx{i} + e{i} * st{i}", f"cf{i} * wy{i} - sf{i} * wz{i}", f"e{i}", *acc,
-               f"(tx{i} - ({Jz - Jy!r}) * wy{i} * wz{i}) / {Jx!r}", f"(ty{i} - ({Jx - Jz!r}) * wz{i} * wx{i}) / {Jy!r}",
-               f"(tz{i} - ({Jy - Jx!r}) * wx{i} * wy{i}) / {Jz!r}"]
+               f"(tx{i} - ({q['Jz-Jy']}) * wy{i} * wz{i}) / {q['Jx']}",
+               f"(ty{i} - ({q['Jx-Jz']}) * wz{i} * wx{i}) / {q['Jy']}",
+               f"(tz{i} - ({q['Jy-Jx']}) * wx{i} * wy{i}) / {q['Jz']}"]
     aL = ["0.0", "0.0", f"-{g}"]
     for i in idx:
-        aL = [f"{a} + T{i} * n{c}{i} / {model.m_L!r}" for a, c in zip(aL, "xyz")]
+        aL = [f"{a} + T{i} * n{c}{i} / {number('m_L', model.m_L)}" for a, c in zip(aL, "xyz")]
     dy += ["uL", "vL", "wL", *aL]
     if rigid:
         dw = ["d0x", "d0y", "d0z"]
@@ -240,7 +277,45 @@ def derivative_source(model, taut):
         dy += ["bx + eL * st", "cf * by - sf * bz", "eL", *dw]
     tensions = ", ".join(f"T{i}" if i in idx else "0.0" for i in range(n))
     w(f"return [{', '.join(dy)}], [{tensions}]")
-    return "def f(y, u):\n" + "".join(f"    {line}\n" for line in L)
+    return L
+
+
+#: The generated derivatives' makers by N, payload kind and taut set
+#: (:meth:`CoopModel.derivative`): made from those alone, never from a
+#: model's numbers, and kept outside the models, so that they are no part of
+#: a model's state and a model rebuilt from a saved state (whatever numbers
+#: and payload kind it holds) compiles nothing.  :func:`_makers` makes both
+#: payload kinds and every taut set of an N at once (2^(N+1) functions, a few
+#: milliseconds), when the first model of that N is built.
+_MAKERS = {}
+
+
+def _makers(n):
+    """Make the makers of every payload kind and taut set for ``n`` quads (:data:`_MAKERS`)."""
+    if (n, True) in _MAKERS:
+        return
+    for rigid in (False, True):
+        # the text names the numbers, so a template's placeholders give the same text as any model's
+        template = types.SimpleNamespace(n=n, base=layout(n, rigid)[0], rigid=rigid, g=1.0, m=[1.0] * n,
+                                         J=[(1.0, 1.0, 1.0)] * n, J_L=(1.0, 1.0, 1.0) if rigid else None,
+                                         r=[(0.0, 0.0, 0.0)] * n, m_L=1.0)
+        makers = {}
+        for taut in itertools.product((False, True), repeat=n):
+            space = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt, "_angle_error": _angle_error,
+                     "cholesky_solve": cholesky_solve}
+            source = derivative_source(template, taut)
+            exec(compile(source, f"<coop derivative {n} {rigid} {taut}>", "exec"), space)  # our template
+            makers[taut] = space["make"]
+        _MAKERS[n, rigid] = makers
+
+
+@functools.lru_cache(maxsize=1024)
+def _bound(key):
+    """The derivative of ``key = (N, rigid, taut set, numbers)``: the maker of
+    :func:`_makers` given the numbers (a closure, no code made), kept by the
+    numbers so that a model rebuilt from the same parameters finds it."""
+    n, rigid, taut, numbers = key
+    return _MAKERS[n, rigid][taut](numbers)
 
 
 class CoopModel:
@@ -281,15 +356,10 @@ class CoopModel:
         if not self.rigid and any(any(c != 0.0 for c in ri) for ri in self.r):
             raise ModelInputError("a point-mass payload has its attachment points at its centre (r = 0)")
         self.base, self.size = layout(n, self.rigid)
-        self._generated = {}
-
-    def __getstate__(self):
-        # the compiled derivatives are a cache (an FMU state is a pickle): rebuilt on demand
-        return {k: v for k, v in self.__dict__.items() if k != "_generated"}
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._generated = {}
+        _makers(n)  # the code of every payload kind and taut set, made once per process for this N
+        #: per taut set, the key of its derivative bound to this model's numbers (:func:`_bound`)
+        self._keys = {taut: (n, self.rigid, taut, derivative_constants(self, taut))
+                      for taut in itertools.product((False, True), repeat=n)}
 
     # -- kinematics --------------------------------------------------------------
     def payload_frame(self, y):
@@ -352,14 +422,7 @@ class CoopModel:
         ``(f, tau_x, tau_y, tau_z)``) and ``taut`` (per cable, bool); the
         tension of a slack cable is 0.  The generated code of
         :func:`derivative_source` for this taut set (compiled once per set)."""
-        key = tuple(bool(x) for x in taut)
-        f = self._generated.get(key)
-        if f is None:
-            space = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt, "_angle_error": _angle_error,
-                     "cholesky_solve": cholesky_solve}
-            exec(compile(derivative_source(self, key), f"<coop derivative {key}>", "exec"), space)  # our template
-            f = self._generated[key] = space["f"]
-        return f(y, u)
+        return _bound(self._keys[tuple(bool(x) for x in taut)])(y, u)
 
     def derivative_loops(self, y, u, taut):
         """:meth:`derivative` as loops over the cables, the readable form of the
