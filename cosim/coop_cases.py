@@ -103,20 +103,23 @@ def spread_start(n, alpha):
 
 COOP_CASES = {
     "case8": Case(
-        title="Case 8: two quads carry RotorTM's bar: hover, then a 3 m move along x from t = 5 s",
+        title="Case 8: two quads carry RotorTM's bar 3 m along x (the trajectory component's shaped step)",
         stop_time=20.0,
-        # the quads start where the allocation keeps them: cables spread by alpha = 20 deg
+        # the quads start where the allocation keeps them: cables spread by alpha = 20 deg; the
+        # trajectory commands the payload (reference_mode 1): its shaped step from the start
         parameters={"plant": {"theta_l_1_0": _ALPHA, "theta_l_2_0": -_ALPHA},
-                    "allocation": {"alpha": _ALPHA, "x_ref": 3.0, "t_move": 5.0, "omega_ref": 1.0}},
+                    "trajectory": {"x_ref": 3.0, "omega_ref": 1.0},
+                    "allocation": {"alpha": _ALPHA, "reference_mode": 1}},
         system="coop2",
         metrics=COOP_METRICS,
     ),
     "case9": Case(
-        title="Case 9: three quads carry RotorTM's triangular plate on 1.2, 0.8 and 1.0 m cables: hover, then "
-              "a move of 3 m along x and 2 m along y from t = 5 s",
+        title="Case 9: three quads carry RotorTM's triangular plate on 1.2, 0.8 and 1.0 m cables 3 m along x "
+              "and 2 m along y (the trajectory component's shaped step)",
         stop_time=20.0,
         parameters={"plant": spread_start(3, _ALPHA),
-                    "allocation": {"alpha": _ALPHA, "x_ref": 3.0, "y_ref": 2.0, "t_move": 5.0, "omega_ref": 1.0}},
+                    "trajectory": {"x_ref": 3.0, "y_ref": 2.0, "omega_ref": 1.0},
+                    "allocation": {"alpha": _ALPHA, "reference_mode": 1}},
         system="coop3",
         metrics=COOP_METRICS,
     ),
@@ -125,6 +128,8 @@ COOP_CASES = {
               "they accelerate and snap taut",
         stop_time=30.0,
         parameters={"plant": spread_start(3, _ALPHA),
+                    # the allocation's own reference: the dash from a settled hover at t = 5 s, which the
+                    # trajectory component (its step starts at the start) cannot command (docs/coop.md)
                     "allocation": {"alpha": _ALPHA, "x_ref": 6.0, "t_move": 5.0, "omega_ref": 3.0}},
         system="coop3",
         metrics=SLACK_DASH_METRICS,

@@ -51,7 +51,7 @@ OPTIONAL: Dict[str, Dict[str, str]] = {
         "z_l": "the animation and the cable figure (payload position)",
         "cable_tension": "the cable metrics and figure (cases 4 and 6)",
         "cable_slack": "the slack-cable metric, the cable figure, the animation",
-        "cable_energy_lost": "the jerk metrics (cases 4 and 6)",
+        "cable_energy_lost": "the jerk metrics (cases 4, 6 and 10)",
         "cable_distance": "the cable figure",
         "phi_l_meas": "the measured swing in the figures",
     },
@@ -75,6 +75,20 @@ OPTIONAL: Dict[str, Dict[str, str]] = {
         "wind_z": "the wind metrics and figure",
     },
 }
+
+
+#: the cooperative plant's per-cable outputs (cases 8 to 10) that the metrics, figures and animation read
+OPTIONAL["plant"].update({
+    f"{name}_{i}": use for i in range(1, 7) for name, use in (
+        ("cable_tension", "the tension metric and the cable figure (cases 8 to 10)"),
+        ("cable_slack", "the slack-cable metrics, the animation (cases 8 to 10)"),
+        ("cable_distance", "the cable's distance (cases 8 to 10)"),
+        ("x_P", "the animation (the attachment points, cases 8 to 10)"),
+        ("y_P", "the animation (the attachment points, cases 8 to 10)"),
+        ("z_P", "the animation (the attachment points, cases 8 to 10)"))})
+#: the cooperative allocation's commanded payload position: the position-error metrics and the figures
+OPTIONAL["allocation"] = {f"{a}_l_ref": "the payload position-error metrics and the figures (cases 8 to 10)"
+                          for a in "xyz"}
 
 
 class RolePort(NamedTuple):
@@ -249,7 +263,25 @@ _ROLE_TEXT = {
     "trajectory": "the mission: the commanded position, velocity and acceleration (and yaw, 3D) over time",
     "controller": "computes the thrust and torque commands",
     "wind": "the air's velocity at the quad",
+    "allocation": "the payload's controller: each vehicle's commanded cable force and position",
 }
+#: the roles of the cooperative systems (cases 8 to 10) where they differ from the single quad's
+_COOP_ROLE_TEXT = {
+    "plant": "the quadcopters and their payload: takes each quad's thrust and torques, gives every body's state "
+             "and the cables'",
+    "trajectory": "the mission: the payload's commanded position, velocity, acceleration and yaw over time",
+}
+
+
+def _role_text(system, instance):
+    """What ``instance`` does in ``system``, for the page."""
+    if system.name.startswith("coop"):
+        if instance.startswith("vehicle_"):
+            i = instance[len("vehicle_"):]
+            return f"vehicle {i}'s controller: its thrust and torques from its quad's state and the allocation's commands"
+        if instance in _COOP_ROLE_TEXT:
+            return _COOP_ROLE_TEXT[instance]
+    return _ROLE_TEXT.get(instance, instance)
 
 
 def page():
@@ -274,7 +306,7 @@ def page():
                   "Stepping order: " + ", ".join(f"`{name}`" for name in system.order) + ".", ""]
         for instance in system.order:
             default = system.fmu_files()[instance]
-            lines += [f"### `{instance}`: {_ROLE_TEXT.get(instance, instance)}", "",
+            lines += [f"### `{instance}`: {_role_text(system, instance)}", "",
                       f"The project's FMU: `{default}`.", "",
                       "| port | causality | type | unit | required | connected to / used by |",
                       "|---|---|---|---|---|---|"]

@@ -281,9 +281,14 @@ _COOP_QUAD = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi"
 
 
 def _coop_connections(n):
-    """The plant's payload to the allocation; to each vehicle its quad's
-    state and the allocation's commands for it; its thrust and torques back."""
+    """The plant's payload to the allocation, and its start point to the
+    trajectory; the trajectory's command to the allocation (which follows it
+    with ``reference_mode = 1``); to each vehicle its quad's state and the
+    allocation's commands for it; its thrust and torques back."""
     wired = [(f"plant.{name}", f"allocation.{name}") for name in _COOP_PAYLOAD]
+    # the trajectory commands the payload: its step starts where the payload starts
+    wired += [(f"plant.{a}_l", f"trajectory.{a}_Q") for a in "xyz"]
+    wired += [(f"trajectory.{name}", f"allocation.{name}") for name in _REFERENCE_3D]
     for i in range(1, n + 1):
         v = f"vehicle_{i}"
         wired += [(f"plant.{name}_{i}", f"{v}.{name}") for name in _COOP_QUAD]
@@ -296,14 +301,16 @@ def _coop_connections(n):
 
 
 #: Two quadcopters carrying RotorTM's bar: the plant steps to t_k, the
-#: allocation computes the cable forces from the payload at t_k, each
-#: vehicle its command from its quad and the allocation at t_k.
+#: trajectory gives the payload's command at t_k, the allocation computes
+#: the cable forces from the payload and the command at t_k, each vehicle
+#: its command from its quad and the allocation at t_k.
 COOP2 = System(
     name="coop2",
-    description="Two quadcopters carrying a bar on cables: plant, payload allocation, two vehicle controllers",
-    fmus={"plant": "CoopPlant2.fmu", "allocation": "CoopAllocation2.fmu",
+    description="Two quadcopters carrying a bar on cables: plant, payload trajectory, payload allocation, two "
+                "vehicle controllers",
+    fmus={"plant": "CoopPlant2.fmu", "trajectory": "ReferenceTrajectory3D.fmu", "allocation": "CoopAllocation2.fmu",
           "vehicle_1": "CoopController.fmu", "vehicle_2": "CoopController.fmu"},
-    order=("plant", "allocation", "vehicle_1", "vehicle_2"),
+    order=("plant", "trajectory", "allocation", "vehicle_1", "vehicle_2"),
     connections=_coop_connections(2),
     ssp="QuadPayloadCoop2.ssp",
     estimators={"none": Variant("the plant's states, no estimator")},
@@ -313,9 +320,10 @@ COOP2 = System(
 #: Three quads and RotorTM's triangular plate: the same wiring.
 COOP3 = COOP2._replace(
     name="coop3", description="Three quadcopters carrying a triangular plate on cables of unequal lengths",
-    fmus={"plant": "CoopPlant3.fmu", "allocation": "CoopAllocation3.fmu",
+    fmus={"plant": "CoopPlant3.fmu", "trajectory": "ReferenceTrajectory3D.fmu", "allocation": "CoopAllocation3.fmu",
           **{f"vehicle_{i}": "CoopController.fmu" for i in (1, 2, 3)}},
-    order=("plant", "allocation", "vehicle_1", "vehicle_2", "vehicle_3"), connections=_coop_connections(3),
+    order=("plant", "trajectory", "allocation", "vehicle_1", "vehicle_2", "vehicle_3"),
+    connections=_coop_connections(3),
     ssp="QuadPayloadCoop3.ssp", plants={"coop3": Variant("three quads and a rigid triangular plate")})
 for _system in (COOP2, COOP3):
     SYSTEMS[_system.name] = _system

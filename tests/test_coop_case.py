@@ -54,7 +54,9 @@ def test_the_case_meets_its_bounds(coop_run):
     c = csv_columns(out / f"{name}.csv")
     assert c["time"][-1] == pytest.approx(case.stop_time)
     assert_meets_case(name, c)
-    target = [case.parameters["allocation"].get(f"{a}_ref", 0.0) for a in "xyz"]
+    # the payload's target: the trajectory's where it commands the payload (reference_mode 1), else the allocation's
+    commander = "trajectory" if case.parameters["allocation"].get("reference_mode", 0) == 1 else "allocation"
+    target = [case.parameters.get(commander, {}).get(f"{a}_ref", 0.0) for a in "xyz"]
     assert [c[f"plant.{a}_l"][-1] for a in "xyz"] == pytest.approx(target, abs=COOP_CASES[name])
     assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}_path.png").stat().st_size > 0
 
@@ -66,6 +68,31 @@ def test_through_fmi_the_case_is_the_components_run_to_the_bit(coop_run):
     for column in ("x_l", "z_l", "pitch_l", "roll_l", "x_Q_1", "z_Q_2", "phi_1", "cable_tension_2"):
         ours = np.array([row[column] for row in rows])
         assert np.array_equal(c[f"plant.{column}"][:len(ours)], ours), column
+
+
+@pytest.mark.parametrize("name", ["case8", "case9"])
+def test_the_trajectory_commands_the_payload_as_the_allocations_own_step(fmu_dir, tmp_path, name):
+    """Cases 8 and 9 take the payload's command from the trajectory component
+    (reference_mode 1): the run is, to the bit, the one in which the
+    allocation follows its own shaped step to the same target from t = 0
+    (the closed form of fmus/trajectories.py both ways), and the allocation's
+    commanded position is the trajectory's output."""
+    case = CASES[name]
+    assert case.parameters["allocation"]["reference_mode"] == 1
+    target = case.parameters["trajectory"]
+    run_case(name, "--stop-time", "3", "--no-plot", fmu_dir=fmu_dir, out=tmp_path / "trajectory")
+    own = [f"allocation.{a}_ref={target.get(f'{a}_ref', 0.0)!r}" for a in "xyz"]
+    own += ["allocation.reference_mode=0", "allocation.t_move=0", f"allocation.omega_ref={target['omega_ref']!r}"]
+    run_case(name, "--stop-time", "3", "--no-plot", *[a for s in own for a in ("--set", s)], fmu_dir=fmu_dir,
+             out=tmp_path / "internal")
+    ours = csv_columns(tmp_path / "trajectory" / f"{name}.csv")
+    own_run = csv_columns(tmp_path / "internal" / f"{name}.csv")
+    assert float(np.max(ours["trajectory.vx_d"])) > 0.1  # the move is under way within the 3 s
+    for column in own_run:
+        if column.startswith(("plant.", "allocation.", "vehicle_")):
+            assert np.array_equal(ours[column], own_run[column]), column
+    for a in "xyz":
+        assert np.array_equal(ours[f"allocation.{a}_l_ref"], ours[f"trajectory.{a}_d"]), a
 
 
 @pytest.mark.parametrize("engine", ["libcosim", "ecos"])
