@@ -278,7 +278,8 @@ def _role_text(system, instance):
     if system.name.startswith("coop"):
         if instance.startswith("vehicle_"):
             i = instance[len("vehicle_"):]
-            return f"vehicle {i}'s controller: its thrust and torques from its quad's state and the allocation's commands"
+            return (f"vehicle {i}'s controller: its thrust and torques from its quad's state and the allocation's "
+                    "commands")
         if instance in _COOP_ROLE_TEXT:
             return _COOP_ROLE_TEXT[instance]
     return _ROLE_TEXT.get(instance, instance)
