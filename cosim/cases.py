@@ -228,8 +228,10 @@ CABLE_METRICS = (
 def _position_error(r):
     """The distance of the quad from its reference position: x, z (and y in
     the spatial system), the vertical as much as the horizontal."""
-    axes = ("x", "y", "z") if "plant.y_Q" in r else ("x", "z")
-    return float(np.max(np.sqrt(sum(np.square(r[f"plant.{a}_Q"] - r[f"controller.{a}_d"]) for a in axes))))
+    spatial = "trajectory.y_d" in r  # a planar mission commands y = 0, whatever plant flies it
+    axes = ("x", "y", "z") if spatial or "plant.y_Q" in r else ("x", "z")
+    return float(np.max(np.sqrt(sum(np.square(r[f"plant.{a}_Q"] - (r[f"trajectory.{a}_d"] if a != "y" or spatial else 0.0))
+                                    for a in axes))))
 
 
 #: The generic bound on the position error: a quad this far from its

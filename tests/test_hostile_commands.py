@@ -220,7 +220,7 @@ def test_the_generic_metrics_see_a_payload_that_falls(fmu_dir, tmp_path):
 def test_the_generic_position_error_is_the_distance_in_3d():
     from cosim.cases import GENERIC_METRICS, evaluate
 
-    columns = ["time", "plant.x_Q", "plant.y_Q", "plant.z_Q", "controller.x_d", "controller.y_d", "controller.z_d"]
+    columns = ["time", "plant.x_Q", "plant.y_Q", "plant.z_Q", "trajectory.x_d", "trajectory.y_d", "trajectory.z_d"]
     data = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.01, 1.0, 2.0, -2.0, 0.0, 0.0, 0.0]])
     rows = {metric.label: (value, ok) for metric, value, ok in evaluate(GENERIC_METRICS[:1], columns, data)}
     assert rows["peak |p_Q - p_d|"] == (3.0, True)
