@@ -203,17 +203,19 @@ def test_the_generic_metrics_of_payloads_that_fall_do_not_meet_every_bound(fmu_d
 @pytest.mark.parametrize("delay", [0.5, 1.5, 2.5, 3.5])
 def test_ctrl_c_in_the_first_seconds_is_honoured(fmu_dir, tmp_path, delay):
     """SIGINT to the process group, as a terminal sends it, while the modules
-    import and the cluster starts: never lost (a sweep of 8 runs of 20 s would
-    take far longer than the signal's delay), one line, status 130 before
-    sweep.json (nothing ran) or 1 after (the runs done are kept)."""
+    import and the cluster starts: never lost, one line, status 130 before
+    sweep.json (nothing ran) or 1 after (the runs done are kept).  The sweep
+    is long enough (200 runs of 100 s: a minute or more on one worker) that
+    no signal comes after its end, on a quiet machine too."""
     out = tmp_path / "o"
-    sweeping = subprocess.Popen([*SWEEP, "case1", "--runs", "8", "--stop-time", "20", "--workers", "1",
+    sweeping = subprocess.Popen([*SWEEP, "case1", "--runs", "200", "--stop-time", "100", "--workers", "1",
                                  "--no-progress", "--no-plot", "--fmus", str(fmu_dir), "--out", str(out)],
                                 env=CHECKOUT_ENV, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=True)
     time.sleep(delay)
     os.killpg(sweeping.pid, signal.SIGINT)
     _, stderr = sweeping.communicate(timeout=120)
+    assert stderr.strip(), f"status {sweeping.returncode} and nothing on stderr"
     last = stderr.strip().splitlines()[-1]
     if sweeping.returncode == 130:
         assert last == "interrupted before the sweep started", stderr[-3000:]

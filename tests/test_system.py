@@ -109,7 +109,7 @@ def test_metrics_are_data_computed_from_the_columns():
             evaluate(CASES["case1"].metrics, [columns[i] for i in keep], data[:, keep])}
     assert math.isnan(rows["peak |z_Q|"][0]) and rows["peak |z_Q|"][1] is False
     assert "steps with a slack cable" not in rows
-    assert [m.label for m in GENERIC_METRICS][0] == "peak |x_Q - x_d|"
+    assert [m.label for m in GENERIC_METRICS][0] == "peak |p_Q - p_d|"
 
 
 def test_a_metric_bound_holds_on_either_side():
