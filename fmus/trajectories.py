@@ -36,6 +36,27 @@ def shaped_ramp(t, w):
     step, step_dot, _, value = _shaped(t, w)
     return value, step, step_dot
 
+#: the commanded trajectory's signals, ``(name, unit, meaning)``, in the order
+#: the planar control law takes them: the trajectory component's outputs and
+#: the controller's inputs, one table for both ends of the connection
+COMMAND_SIGNALS = (
+    ("x_d", "m", "commanded position along x"),
+    ("vx_d", "m/s", "commanded velocity along x"),
+    ("ax_d", "m/s2", "commanded acceleration along x"),
+    ("z_d", "m", "commanded altitude"),
+    ("vz_d", "m/s", "commanded vertical velocity"),
+    ("az_d", "m/s2", "commanded vertical acceleration"),
+)
+
+#: the same for the spatial system: y between x and z, and the yaw
+COMMAND_SIGNALS_3D = COMMAND_SIGNALS[:3] + (
+    ("y_d", "m", "commanded position along y"),
+    ("vy_d", "m/s", "commanded velocity along y"),
+    ("ay_d", "m/s2", "commanded acceleration along y"),
+    ("z_d", "m", "commanded altitude (z up)"),
+) + COMMAND_SIGNALS[4:] + (("psi_d", "rad", "commanded yaw"),)
+
+
 
 class ShapedReference:
     """Position, velocity and acceleration along each axis, from time alone.

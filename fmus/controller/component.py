@@ -8,6 +8,7 @@ from .. import controls
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
 from ..fmu_state import Bool, Float, Floats, Maybe
+from ..trajectories import COMMAND_SIGNALS
 
 _INPUT_UNITS = ("m", "m", "m/s", "m/s", "rad", "rad/s", "rad", "rad/s")
 _INPUT_MEANING = ("quad position along x", "quad altitude", "quad velocity along x",
@@ -15,14 +16,7 @@ _INPUT_MEANING = ("quad position along x", "quad altitude", "quad velocity along
                   "swing angle (estimated or true)", "swing rate (estimated or true)")
 
 #: the commanded trajectory's inputs, in the order the control law takes them (fmus/trajectory/)
-REFERENCE_INPUTS = (
-    ("x_d", "m", "commanded position along x"),
-    ("vx_d", "m/s", "commanded velocity along x"),
-    ("ax_d", "m/s2", "commanded acceleration along x"),
-    ("z_d", "m", "commanded altitude"),
-    ("vz_d", "m/s", "commanded vertical velocity"),
-    ("az_d", "m/s2", "commanded vertical acceleration"),
-)
+REFERENCE_INPUTS = COMMAND_SIGNALS
 REFERENCE_NAMES = tuple(name for name, _, _ in REFERENCE_INPUTS)
 #: the commanded trajectory's parameters are the trajectory component's, not the controller FMU's
 _TRAJECTORY_PARAMETERS = {p.name for p in controls.TRAJECTORY}

@@ -6,6 +6,7 @@ from .. import controls
 from . import model
 from .model import DEFAULTS, INPUT_NAMES
 from ..fmu_state import Bool, Float, Floats, Maybe
+from ..trajectories import COMMAND_SIGNALS_3D
 
 _INPUTS = dict(
     x_Q=("m", "quad position along x"),
@@ -27,18 +28,7 @@ _INPUTS = dict(
 )
 
 #: the commanded trajectory's inputs, in the order the control law takes them (fmus/trajectory3d/)
-REFERENCE_INPUTS = (
-    ("x_d", "m", "commanded position along x"),
-    ("vx_d", "m/s", "commanded velocity along x"),
-    ("ax_d", "m/s2", "commanded acceleration along x"),
-    ("y_d", "m", "commanded position along y"),
-    ("vy_d", "m/s", "commanded velocity along y"),
-    ("ay_d", "m/s2", "commanded acceleration along y"),
-    ("z_d", "m", "commanded altitude (z up)"),
-    ("vz_d", "m/s", "commanded vertical velocity"),
-    ("az_d", "m/s2", "commanded vertical acceleration"),
-    ("psi_d", "rad", "commanded yaw"),
-)
+REFERENCE_INPUTS = COMMAND_SIGNALS_3D
 REFERENCE_NAMES = tuple(name for name, _, _ in REFERENCE_INPUTS)
 #: the commanded trajectory's parameters are the trajectory component's, not the controller FMU's
 _TRAJECTORY_PARAMETERS = {p.name for p in controls.TRAJECTORY} | {"y_ref", "psi_ref"}

@@ -3,16 +3,10 @@ from ..component import Component
 from ..fmu_state import Float
 from ..ports import Port, parameter_ports
 from . import model
+from ..trajectories import COMMAND_SIGNALS
 
 #: (name, unit, meaning) of each output, in :data:`model.OUTPUT_NAMES` order
-_OUTPUTS = (
-    ("x_d", "m", "commanded position along x"),
-    ("vx_d", "m/s", "commanded velocity along x"),
-    ("ax_d", "m/s2", "commanded acceleration along x"),
-    ("z_d", "m", "commanded altitude"),
-    ("vz_d", "m/s", "commanded vertical velocity"),
-    ("az_d", "m/s2", "commanded vertical acceleration"),
-)
+_OUTPUTS = COMMAND_SIGNALS
 
 PORTS = parameter_ports(model.PARAMETERS) + (
     Port("x_Q", "input", 0.0, "m", "quad position along x (read at the start only: where the command starts)"),

@@ -3,20 +3,10 @@ from ..component import Component
 from ..fmu_state import Float
 from ..ports import Port, parameter_ports
 from . import model
+from ..trajectories import COMMAND_SIGNALS_3D
 
 #: (name, unit, meaning) of each output, in :data:`model.OUTPUT_NAMES` order
-_OUTPUTS = (
-    ("x_d", "m", "commanded position along x"),
-    ("vx_d", "m/s", "commanded velocity along x"),
-    ("ax_d", "m/s2", "commanded acceleration along x"),
-    ("y_d", "m", "commanded position along y"),
-    ("vy_d", "m/s", "commanded velocity along y"),
-    ("ay_d", "m/s2", "commanded acceleration along y"),
-    ("z_d", "m", "commanded altitude (z up)"),
-    ("vz_d", "m/s", "commanded vertical velocity"),
-    ("az_d", "m/s2", "commanded vertical acceleration"),
-    ("psi_d", "rad", "commanded yaw"),
-)
+_OUTPUTS = COMMAND_SIGNALS_3D
 
 PORTS = parameter_ports(model.PARAMETERS) + tuple(
     Port(name, "input", 0.0, "m", f"quad position along {axis} (read at the start only: where the command starts)")
