@@ -43,6 +43,15 @@ def test_the_quickstart_is_committed_with_its_outputs():
 
 
 def test_quickstart_compares_the_cdkf_and_the_ekf_as_run_py_does(tmp_path, monkeypatch):
+    # the command line first: in a fresh checkout it builds the default build
+    # folder, which the notebook then uses as it is (else the notebook's first
+    # cell says that it builds, and its printed text is not the committed one)
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))  # this checkout's cosim, in the commands as in the kernel
+    cli = tmp_path / "cli"
+    for extra in ([], ["--estimator", "ekf"]):
+        done = subprocess.run([*RUN, "case1", "--no-plot", "--out", str(cli), *extra], capture_output=True,
+                              text=True, cwd=ROOT)
+        assert done.returncode == 0, done.stderr
     nb = execute(ROOT / "examples" / "quickstart.ipynb", tmp_path, monkeypatch)
     # the committed outputs are what it prints now (4 significant digits:
     # a processor's last bits do not reach them); the wall time is no metric
@@ -56,9 +65,5 @@ def test_quickstart_compares_the_cdkf_and_the_ekf_as_run_py_does(tmp_path, monke
     assert "every bound holds: True True" in text
     # the notebook's CSVs are the command line's, byte for byte (the
     # notebook uses the default build folder, as run.py does here)
-    cli = tmp_path / "cli"
-    for extra, name in (([], "case1.csv"), (["--estimator", "ekf"], "case1_ekf.csv")):
-        done = subprocess.run([*RUN, "case1", "--no-plot", "--out", str(cli), *extra], capture_output=True,
-                              text=True, cwd=ROOT)
-        assert done.returncode == 0, done.stderr
+    for name in ("case1.csv", "case1_ekf.csv"):
         assert (tmp_path / "results" / name).read_bytes() == (cli / name).read_bytes(), name
