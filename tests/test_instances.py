@@ -54,12 +54,13 @@ def test_many_runs_through_the_master_leave_nothing_behind(fmu_dir, setup):
         assert master.run(0.02, parameters).error is None
     folders = resources_folders(fmus)
     objects = []
-    for _ in range(60):
+    for cycle in range(60):
         assert master.run(0.02, parameters).error is None
-        gc.collect()
-        objects.append(len(gc.get_objects()))
+        if cycle in (9, 59):  # a full collection counts what is left; in between it would only cost time
+            gc.collect()
+            objects.append(len(gc.get_objects()))
     # from the 10th on: objects other tests left may still be released before
-    assert objects[-1] == objects[9], objects
+    assert objects[-1] == objects[0], objects
     assert {folder: sys.path.count(folder) for folder in folders} == {folder: 1 for folder in folders}
 
 
