@@ -8,11 +8,13 @@ what the run costs, the wall time what it waited too.  A printed figure, not
 a test.  RotorTM, the reference for these cases, runs at wall-clock rate: a
 real-time factor of 1.
 """
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
+
+    _entry.start(__file__)
 import argparse
 import statistics
 import time
-
-import _project  # noqa: F401 (the installed project is this checkout's)
 
 import cosim  # noqa: E402
 from cosim.coop_cases import COOP_CASES  # noqa: E402
@@ -39,4 +41,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(_entry.run(main))

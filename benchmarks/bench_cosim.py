@@ -48,11 +48,10 @@ component (``pip install pyinstrument``; skipped without it).
 Nothing here is a test: the targets are printed and stored as
 figures, not asserted.
 """
-if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
-    import signal as _signal
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-    _EARLY_SIGINT = []
-    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+    _entry.start(__file__)
 import argparse
 import importlib.util
 import json
@@ -66,20 +65,16 @@ import tempfile
 import time
 from pathlib import Path
 
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
 from common import git_commit  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
-    from cosim import interrupt as _interrupt
-
-    _interrupt.install(_EARLY_SIGINT)
-from cosim import interrupt, progress  # noqa: E402
-from cosim.files import write_text  # noqa: E402,F401
+from quadpayload_util import interrupt  # noqa: E402
+from cosim import progress  # noqa: E402
+from quadpayload_util.files import write_text  # noqa: E402,F401
 
 from cosim.cases import get_case  # noqa: E402
 from cosim.validate import number_of_steps  # noqa: E402
-from cosim.results import OutputError, output_file  # noqa: E402
+from quadpayload_util.files import OutputError, output_file  # noqa: E402
 from cosim.system import BUILD_DIR, FMU3_DIR, FMU_DIR, PLANAR, STEP_SIZE  # noqa: E402
 
 CASE = "case2"
@@ -161,11 +156,12 @@ def trivial_script(identifier, md):
 def build_trivial_fmus(where):
     """Build the three trivial FMUs into ``where``; return their paths and
     whether our contract layer sits in front of pythonfmu as in ours."""
-    import build_fmus
     from fmpy import read_model_description
 
+    from fmus import build
+
     where = Path(where)
-    contract = build_fmus.have_compiler()
+    contract = build.have_compiler()
     for name, file in PLANAR.fmus.items():
         md = read_model_description(str(FMU_DIR / file))
         identifier = TRIVIAL_PREFIX + md.coSimulation.modelIdentifier
@@ -175,8 +171,8 @@ def build_trivial_fmus(where):
                        check=True, capture_output=True, text=True, cwd=where)
         if contract:
             # their FMU state is pythonfmu's own (the FMI variables only): not offered
-            build_fmus.install_contract(where / f"{identifier}.fmu", identifier,
-                                        build_fmus.Contract(can_save_state=False))
+            build.install_contract(where / f"{identifier}.fmu", identifier,
+                                   build.Contract(can_save_state=False))
     return fmu_paths(where, TRIVIAL_PREFIX), contract
 
 
@@ -374,7 +370,7 @@ def step_alone(stop_time):
     column = {name: reference.data[:, i] for i, name in enumerate(reference.columns)}
     figures = {}
     for name in PLANAR.order:
-        # FMU calls outside the master: Ctrl-C waits for this FMU's loop (cosim/interrupt.py)
+        # FMU calls outside the master: Ctrl-C waits for this FMU's loop (quadpayload_util/interrupt.py)
         with interrupt.deferred():
             inputs = [(target.split(".", 1)[1], source) for source, target in PLANAR.connections if target.startswith(name + ".")]
             alone = Master({name: fmu_paths()[name]}, [], [name], STEP_SIZE)
@@ -526,14 +522,14 @@ def build_missing_fmus():
     missing = [p for p in list(fmu_paths().values()) + [BUILD_DIR / PLANAR.ssp, BUILD_DIR / f"{CASE}.ssp"] if not p.exists()]
     if missing:
         print(f"building the FMUs ({', '.join(p.name for p in missing)} missing)", file=sys.stderr)
-        import build_fmus
+        from cosim import assembly
 
-        build_fmus.build_all(BUILD_DIR, quiet=True, readmes=False)  # the FMUs go to BUILD_DIR/fmus
+        assembly.build_all(BUILD_DIR, quiet=True, readmes=False)  # the FMUs go to BUILD_DIR/fmus
     if not all(p.exists() for p in fmu_paths(FMU3_DIR).values()):
         print("building the FMI 3.0 FMUs (build/fmus3)", file=sys.stderr)
-        import build_fmus3
+        from cosim import assembly
 
-        build_fmus3.build_all3(BUILD_DIR, quiet=True)
+        assembly.build_all3(BUILD_DIR, quiet=True)
 
 
 def make_variants(stop, trivial, log_dir):
@@ -864,4 +860,4 @@ def report_profile(p):
 
 
 if __name__ == "__main__":
-    sys.exit(interrupt.run_main(main))
+    sys.exit(_entry.run(main))

@@ -6,23 +6,16 @@ measurement update, with the input checks) in plain Python floats, over
 median per step; beside it, for scale, the same step with numpy 2x2 arrays
 and filterpy's ``ExtendedKalmanFilter``.  A printed figure, not a test.
 """
-if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
-    import signal as _signal
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-    _EARLY_SIGINT = []
-    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+    _entry.start(__file__)
 import argparse
 import statistics
 import sys
 import time
 
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
-if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
-    from cosim import interrupt as _interrupt
-
-    _interrupt.install(_EARLY_SIGINT)
-from cosim import interrupt  # noqa: E402
-from cosim.files import write_text  # noqa: E402,F401
+from quadpayload_util.files import write_text  # noqa: E402,F401
 
 import numpy as np  # noqa: E402
 
@@ -110,4 +103,4 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.exit(interrupt.run_main(main))
+    sys.exit(_entry.run(main))

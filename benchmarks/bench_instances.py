@@ -19,11 +19,10 @@ Prints, and stores in ``benchmarks/results.json`` under ``runs.<label>.instances
 
 ``bench_cosim.py`` runs the first two parts too.  Nothing here is a test.
 """
-if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
-    import signal as _signal
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-    _EARLY_SIGINT = []
-    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+    _entry.start(__file__)
 import argparse
 import gc
 import json
@@ -38,13 +37,8 @@ import tracemalloc
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
-if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
-    from cosim import interrupt as _interrupt
-
-    _interrupt.install(_EARLY_SIGINT)
-from cosim import interrupt  # noqa: E402
-from cosim.files import write_text  # noqa: E402,F401
+from quadpayload_util import interrupt  # noqa: E402
+from quadpayload_util.files import write_text  # noqa: E402,F401
 
 from cosim.loading import extracted as _extracted
 from cosim.master import Master  # noqa: E402
@@ -74,7 +68,7 @@ def instantiation_costs(repeats=15):
 
         fresh, reset = [], []
         slave = None
-        # FMU calls outside the master: Ctrl-C waits for the end of a cycle (cosim/interrupt.py)
+        # FMU calls outside the master: Ctrl-C waits for the end of a cycle (quadpayload_util/interrupt.py)
         with interrupt.deferred():
             for _ in range(repeats + 1):  # the first: imports, not counted
                 start = time.perf_counter()
@@ -164,7 +158,7 @@ def c_host_cycles(cycles, where):
         return "gcc is not installed"
     host = compile_c(C_SOURCES / "host.c", where / "host")
     figures = {}
-    from build_fmus import COMPONENTS
+    from fmus.build import COMPONENTS
 
     for instance, (parameters, inputs, rows) in SCENARIOS.items():
         file = f"{COMPONENTS[instance][0]}.fmu"
@@ -244,4 +238,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(interrupt.run_main(main))
+    sys.exit(_entry.run(main))

@@ -26,6 +26,10 @@ seeds moved a step's count by about 0.2 %); start-up varies too (0.7 % of a
 100-step run): the two lengths are far apart (default 100 and 1100 steps), so
 that it is divided by 1000 steps.  Wall-clock figures: benchmarks/bench_cosim.py.
 """
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
+
+    _entry.start(__file__)
 import argparse
 import json
 import os
@@ -39,7 +43,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
 from common import git_commit  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -100,8 +103,8 @@ def per_step(root, variant, n1, n2, where, hash_seeds, trivial=""):
 
 def store(path, label, record):
     """``record`` under ``instructions.<label>`` in the results file, the
-    other figures kept; written whole (cosim/files.py)."""
-    from cosim.files import write_text
+    other figures kept; written whole (quadpayload_util/files.py)."""
+    from quadpayload_util.files import write_text
 
     results = json.loads(Path(path).read_text()) if Path(path).exists() else {}
     results.setdefault("instructions", {})[label] = record
@@ -139,7 +142,7 @@ def main(argv=None):
     if not 0 < n1 < n2:
         parser.error(f"--steps needs 0 < N1 < N2, got {n1} {n2}")
     if args.label:
-        from cosim.results import OutputError, output_file
+        from quadpayload_util.files import OutputError, output_file
 
         try:
             output_file(args.out)  # before minutes of runs, not after
@@ -181,6 +184,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from cosim import interrupt  # Ctrl-C: one line and status 130 (the figures are stored at the end only)
-
-    sys.exit(interrupt.run_main(main, message="interrupted: nothing stored"))
+    sys.exit(_entry.run(main, message="interrupted: nothing stored"))

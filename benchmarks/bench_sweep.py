@@ -16,11 +16,10 @@ in ``benchmarks/results.json`` under ``sweeps.<label>``:
 minutes) shortens every run alike; the figures scale with it (see the
 projection printed for the whole case).  Nothing here is a test.
 """
-if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
-    import signal as _signal
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-    _EARLY_SIGINT = []
-    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
+    _entry.start(__file__)
 import argparse
 import json
 import os
@@ -32,13 +31,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
-if __name__ == "__main__":  # hold Ctrl-C while the modules import (cosim/interrupt.py)
-    from cosim import interrupt as _interrupt
-
-    _interrupt.install(_EARLY_SIGINT)
-from cosim import interrupt  # noqa: E402
-from cosim.files import write_text  # noqa: E402,F401
+from quadpayload_util.files import write_text  # noqa: E402,F401
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 VARY = ["--vary", "plant.m_l=uniform:0.3:0.7"]
@@ -141,4 +134,4 @@ def report(f, runs):
 
 
 if __name__ == "__main__":
-    sys.exit(interrupt.run_main(main))
+    sys.exit(_entry.run(main))

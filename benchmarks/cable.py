@@ -12,9 +12,11 @@ metrics and the final position error.  Prints them and stores them in ``benchmar
 under ``cable``, from which ``python benchmarks/cases_report.py`` writes
 docs/cable.md's table.  A few seconds.
 """
-import sys
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
+    _entry.start(__file__)
+import sys
 
 import numpy as np  # noqa: E402
 
@@ -78,4 +80,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_entry.run(main))

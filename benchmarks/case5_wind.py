@@ -17,10 +17,12 @@ Every metric row of every run is stored in ``benchmarks/cases.json``
 (under ``case5`` or ``case7``, written whole), from which
 ``python benchmarks/cases_report.py`` generates docs/cases.md's tables.
 """
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
+
+    _entry.start(__file__)
 import argparse
 import sys
-
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
 
 import numpy as np  # noqa: E402
 
@@ -144,4 +146,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(_entry.run(main))

@@ -14,11 +14,13 @@ runs); numbers to 2 significant digits below 1, 3 from 1 on.  A
 configuration that feeds the true swing back (the reference) has no
 estimation error to show.
 """
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
+
+    _entry.start(__file__)
 import argparse
 import sys
 from pathlib import Path
-
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
 
 import numpy as np  # noqa: E402
 
@@ -337,4 +339,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_entry.run(main))

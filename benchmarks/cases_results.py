@@ -1,7 +1,7 @@
 """benchmarks/cases.json: the figures of the benchmarks behind docs/cases.md
 (``case5_wind.py``, ``case5_wind.py --case7``, ``envelope.py``), one key each,
 with the commit and the date they were measured at; written whole
-(cosim/files.py), never by hand: ``cases_report.py`` makes the page's tables
+(quadpayload_util/files.py), never by hand: ``cases_report.py`` makes the page's tables
 from it."""
 import json
 import re
@@ -22,7 +22,7 @@ def store(key, entry, merge=False, path=CASES_RESULTS):
     """Store ``entry`` under ``key`` (with the commit and the date); ``merge``:
     its ``configurations`` join those already stored (a run with ``--only``).
     Returns the path written."""
-    from cosim.files import write_text
+    from quadpayload_util.files import write_text
 
     results = load(path)
     if merge and key in results:

@@ -43,7 +43,7 @@ def update_pages(pages, results, source, script, check):
                 print(f"{page} differs from what {source} gives: run python {script}", file=sys.stderr)
                 status = 1
         elif new != text:
-            from cosim.files import write_text  # files written whole (cosim/files.py)
+            from quadpayload_util.files import write_text  # files written whole (quadpayload_util/files.py)
 
             write_text(page, new)
             print(f"wrote {page}")

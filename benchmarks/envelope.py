@@ -14,14 +14,16 @@ and stores the figures per wind speed, with each sweep's definition (its
 sweep.json), in ``benchmarks/cases.json`` under ``envelope``, from which
 ``python benchmarks/cases_report.py`` generates docs/cases.md's table.
 """
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
+
+    _entry.start(__file__)
 import argparse
 import csv
 import json
 import math
 from collections import defaultdict
 from pathlib import Path
-
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
 
 from cases_results import store  # noqa: E402
 
@@ -101,4 +103,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(_entry.run(main))

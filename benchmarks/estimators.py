@@ -9,9 +9,11 @@ each run's metrics and stores them in ``benchmarks/cases.json`` under
 docs/master.md's table (``python cosim/run.py case1 --compare-estimators``
 prints the same figures).  A few seconds.
 """
-import sys
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
+    _entry.start(__file__)
+import sys
 
 import cosim  # noqa: E402
 from cases_results import store  # noqa: E402
@@ -39,4 +41,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_entry.run(main))

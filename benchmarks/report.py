@@ -6,12 +6,15 @@ of ``bench_sweep.py`` and ``earlier``), so no figure is typed by hand;
 ``--check`` exits 1 if a page differs from what the results give
 (tests/test_performance_page.py runs it).
 """
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
+
+    _entry.start(__file__)
 import argparse
 import json
 import sys
 from pathlib import Path
 
-import _project  # noqa: E402,F401 (the installed project is this checkout's)
 from common import update_pages  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -188,4 +191,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_entry.run(main))

@@ -3,11 +3,11 @@
 ``import cosim`` loads no FMI library: the pure parts (cases, systems,
 metrics, the runner over the pure models) work without fmpy; ``Master``
 (fmpy), ``simulate`` (:mod:`cosim.api`) and ``sweep`` (:mod:`cosim.sweeps.api`) are loaded when first
-asked for.  ``cosim.sweep`` is the function even once the script's module
-``cosim/sweep.py`` is imported (that module is callable: see it).
+asked for.  ``cosim.sweep`` is the function; ``cosim/sweep.py`` is the
+sweep's command, not a module (importing it is refused: see it).
 """
 from .cases import CASES, get_case
-from .errors import ConfigurationError, CosimError
+from quadpayload_util.errors import ConfigurationError, CosimError
 from .results import Result
 
 __all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner", "simulate",

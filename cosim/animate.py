@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from cosim import progress
-from cosim.errors import ConfigurationError
-from cosim.files import written_whole
+from quadpayload_util.errors import ConfigurationError
+from quadpayload_util.files import written_whole
 from fmus.plant3d.component import ROTOR_PARAMETERS
 
 #: The planar plant has no geometry of its own: the quad is drawn with the

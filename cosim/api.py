@@ -7,7 +7,7 @@ builds the FMUs if they are missing and reads the swapped ones; its
 :class:`Setup` wires and runs the case (:func:`run_case`).  :func:`simulate`
 is those two, and run.py a command line over them, so that
 :meth:`Simulation.to_csv` writes the bytes ``run.py`` writes.  A
-configuration error raises :class:`cosim.errors.ConfigurationError` with the
+configuration error raises :class:`cosim.ConfigurationError` with the
 message the command line prints after ``error:``; an FMU that fails is in
 the result (``error``, ``ok`` false), with every row up to the failure, as
 in the CSV of a failed ``run.py``.
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.options import (_record_text, _set_items, _swap_items, merge, parse_record,  # noqa: F401
                            parse_set, parse_value)
 from cosim.simulation import MetricRow, Simulation  # noqa: F401
@@ -45,7 +45,7 @@ def ensure_fmus(fmu_dir, system, files):
     in cosim/system.py; in any other folder, refuse with a message."""
     import sys
 
-    from cosim.locations import build_command
+    from quadpayload_util.locations import build_command
     from cosim.ssp import stale
     from cosim.system import FMU3_DIR, FMU_DIR
 
@@ -55,13 +55,11 @@ def ensure_fmus(fmu_dir, system, files):
     if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
         why = f"{', '.join(missing)} missing" if missing else outdated
         print(f"building the FMUs into {fmu_dir.parent} ({why}): {build_command()}", file=sys.stderr)
-        import build_fmus  # installed with the package (pyproject.toml's py-modules)
+        from cosim.assembly import build_all, build_all3
 
-        build_fmus.build_all(fmu_dir.parent, quiet=True)
+        build_all(fmu_dir.parent, quiet=True)
         if fmu_dir == FMU3_DIR:
-            import build_fmus3
-
-            build_fmus3.build_all3(fmu_dir.parent, quiet=True)
+            build_all3(fmu_dir.parent, quiet=True)
     elif missing:
         raise ConfigurationError(
             f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run {build_command()} --out {fmu_dir.parent}")
@@ -73,7 +71,7 @@ def system_connections(fmu_dir, system, estimator=None, plant=None):
     """The wiring, read from the system's SSD (the one source of the
     connections), which build_fmus.py writes into the build folder, with the
     chosen variants applied."""
-    from cosim.archives import check_archive
+    from quadpayload_util.archives import check_archive
     from cosim.ssp import read_connections
 
     check_archive(fmu_dir.parent / system.ssp)  # and the FMUs among its resources
@@ -83,7 +81,7 @@ def system_connections(fmu_dir, system, estimator=None, plant=None):
 
 def parse_swap(items, instances):
     """``["estimator=Other.fmu"]`` -> ``{"estimator": Path("Other.fmu")}``."""
-    from cosim.archives import check_archive
+    from quadpayload_util.archives import check_archive
 
     out = {}
     for item in items:
@@ -94,7 +92,7 @@ def parse_swap(items, instances):
             raise ConfigurationError(f"--swap {item!r}: no instance {instance!r} (instances: {', '.join(instances)})")
         if not Path(path).is_file():
             raise ConfigurationError(f"--swap {item!r}: no file {path}")
-        check_archive(path, f"--swap {item}")  # before any engine unpacks it (cosim/archives.py)
+        check_archive(path, f"--swap {item}")  # before any engine unpacks it (quadpayload_util/archives.py)
         out[instance] = Path(path).resolve()
     return out
 
@@ -136,11 +134,11 @@ def run_case(args, case, fmus, connections):
 
         return Runner(fmus, connections, get_system(case.system).order, STEP_SIZE, args.algorithm).run(
             stop_time, parameters, record=parse_record(args.record))
-    from cosim.loading import Component
+    from cosim.loading import FMUInstance
 
     # What the fmpy master checks first: a safe archive, a library for this
     # machine, and room in memory for the results the engine preallocates.
-    outputs = sum(len(Component(name, path).outputs) for name, path in fmus.items())
+    outputs = sum(len(FMUInstance(name, path).outputs) for name, path in fmus.items())
     problem = result_size_problem(number_of_steps(0.0, stop_time, STEP_SIZE) + 1, 1 + outputs)
     if problem:
         raise ConfigurationError(problem)
@@ -152,7 +150,7 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
     import tempfile
     import time
 
-    from cosim import interrupt
+    from quadpayload_util import interrupt
     from cosim.engines import EngineError, run_ecos, run_libcosim
     from cosim.results import Result
     from cosim.ssp import write_ssp
@@ -237,7 +235,7 @@ class Setup:
 
     def run(self, estimator=None, case=None):
         """The case (or ``case``, an overlay of it) with ``estimator`` in the loop: a Result
-        (:class:`cosim.interrupt.Interrupted` on Ctrl-C, with the rows completed)."""
+        (:class:`quadpayload_util.interrupt.Interrupted` on Ctrl-C, with the rows completed)."""
         return run_case(self.args, self.case if case is None else case, self.fmus(estimator),
                         self.connections(estimator))
 
@@ -293,7 +291,7 @@ def configure(args, command_line=False):
                                  "use the fmpy master or ecos")
     out = None
     if command_line:
-        from cosim.results import output_folder
+        from quadpayload_util.files import output_folder
 
         out = output_folder(args.out)  # before any FMU is built or loaded
     fmu_dir = Path(args.fmus).resolve()
@@ -340,7 +338,7 @@ def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time
     ``master``: one of :data:`MASTERS`; ``fmi``: ``"3"`` for the FMI 3.0
     FMUs (build/fmus3 unless ``fmus`` names a folder), as ``--fmi 3``.
     """
-    from cosim.results import OutputError
+    from quadpayload_util.files import OutputError
     from cosim.ssp import SSPError
     from cosim.system import FMU_DIR
 

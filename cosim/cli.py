@@ -37,7 +37,7 @@ def usage():
 
 
 #: the modules of benchmarks/ that the bench_*.py scripts import by name
-BENCH_HELPERS = ("_project", "common")
+BENCH_HELPERS = ("common",)
 
 
 def _bench(argv):

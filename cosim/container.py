@@ -94,11 +94,11 @@ def build_closed_loop(fmu_dir, system=PLANAR, name=CLOSED_LOOP_FMU):
     toolbox.setLevel(logging.ERROR)
     unconnected = _UnconnectedInputs({embedded[i]: set(inputs) for i, inputs in _open_inputs(system).items()})
     toolbox.addFilter(unconnected)
-    from cosim.files import atomic_path
+    from quadpayload_util.files import atomic_path
 
     target = fmu_dir / name
     try:
-        # Under a temporary name, renamed when complete (cosim/files.py); the
+        # Under a temporary name, renamed when complete (quadpayload_util/files.py); the
         # toolbox works in a folder named after that file, removed either way.
         with atomic_path(target) as tmp:
             try:

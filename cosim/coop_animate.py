@@ -7,7 +7,7 @@ a run whose plant numbers its quads (``plant.x_Q_1``); the frames go out as
 that module writes them (:meth:`CoopScene.render`, :meth:`CoopScene.close`)."""
 import numpy as np
 
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 
 #: RotorTM's snapdragonfly arm (uav_params/snapdragonfly.yaml), drawn each side of the centre (m)
 ARM = 0.1075

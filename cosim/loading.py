@@ -12,8 +12,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
-from cosim.archives import check_archive
-from cosim.errors import ConfigurationError, CosimError
+from quadpayload_util.archives import check_archive
+from quadpayload_util.errors import ConfigurationError, CosimError
 
 #: fmpy's name of this machine's binaries folder (binaries/<platform>)
 try:
@@ -86,7 +86,7 @@ def _dispatch_log(env, instance, status, category, message):
 _DISPATCH_LOG = fmi2CallbackLoggerTYPE(_dispatch_log)
 
 
-class Component:
+class FMUInstance:
     """One loaded FMU: its model description, variables and slave."""
 
     def __init__(self, name, path):

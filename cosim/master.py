@@ -25,10 +25,11 @@ import time
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from cosim import interrupt, progress, validate
-from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
+from cosim import progress, validate
+from quadpayload_util import interrupt
+from quadpayload_util.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
 from cosim.exchange import FMI2, FMI3, Exchange, by_kind
-from cosim.loading import Component, LoadError
+from cosim.loading import FMUInstance, LoadError
 from cosim.results import Result  # noqa: F401  (part of the master's API)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -86,7 +87,7 @@ class Master:
         self.order = list(order or fmus)
         if sorted(self.order) != sorted(fmus):
             raise ConfigurationError(f"the order {self.order} must name each instance of {sorted(fmus)} once")
-        self.components = {name: Component(name, path) for name, path in fmus.items()}
+        self.components = {name: FMUInstance(name, path) for name, path in fmus.items()}
         self.connections = [tuple(c) for c in connections]
         self.check_connections()
         self.messages = []
@@ -128,12 +129,12 @@ class Master:
         n_steps = number_of_steps(start_time, stop_time, self.step_size)
         self.messages = []
         wall_start = time.perf_counter()
-        plan = _Plan(self, record)
+        plan = _RunLayout(self, record)
         data = _allocate(n_steps + 1, len(plan.columns))
         #: where the run is, for the message if an FMU fails: phase, instance, t
         where = _Where()
         rows, error = 0, None
-        # Ctrl-C must not reach the FMUs' Python (cosim/interrupt.py): it is
+        # Ctrl-C must not reach the FMUs' Python (quadpayload_util/interrupt.py): it is
         # held until the next communication point, where the run stops.
         with interrupt.deferred() as sigint:
             try:
@@ -285,7 +286,7 @@ class _Where:
         self.phase, self.instance, self.t, self.rows = "loading", None, 0.0, 0
 
 
-class _Plan:
+class _RunLayout:
     """The layout of one run: its columns, the array of current values (each
     instance's outputs of one FMI type side by side, so that fmi2GetReal
     writes straight into it) and each instance's connected inputs."""

@@ -1,11 +1,11 @@
 """The options of a run as the command line and the API take them: ``--set``
 values and items, ``--swap``, ``--record``; each parsed with the message the
-command line prints for a malformed one (:class:`cosim.errors.ConfigurationError`)."""
+command line prints for a malformed one (:class:`cosim.ConfigurationError`)."""
 import math
 
 import numpy as np
 
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 
 
 def _set_items(values):

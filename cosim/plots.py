@@ -259,8 +259,8 @@ def _rate_axis(ax):
 
 
 def _save(fig, path):
-    """Write the figure whole or not at all (cosim/files.py)."""
-    from cosim.files import atomic_path
+    """Write the figure whole or not at all (quadpayload_util/files.py)."""
+    from quadpayload_util.files import atomic_path
 
     try:
         with atomic_path(path) as tmp:

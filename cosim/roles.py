@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Tuple
 
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "roles.md"
@@ -352,7 +352,7 @@ def main(argv=None):
             return 1
         print(f"{PAGE.relative_to(ROOT)} is up to date")
         return 0
-    from cosim.files import write_text
+    from quadpayload_util.files import write_text
 
     write_text(PAGE, text)
     print(f"wrote {PAGE.relative_to(ROOT)}")

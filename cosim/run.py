@@ -13,34 +13,23 @@ A command line over the API (cosim/api.py: ``configure`` checks the options
 and builds the FMUs, ``Setup.run`` runs the case, as ``cosim.simulate``
 does): here are the options, what is printed and written, the exit statuses.
 """
-if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
-    import signal as _signal
+if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
+    import _entry
 
-    _EARLY_SIGINT = []
-    _signal.signal(_signal.SIGINT, lambda signum, frame: _EARLY_SIGINT.append(signum))
-
-import os
-import sys
-
-if __package__ in (None, ""):  # run as a script (cosim/ first on sys.path): the installed project is this checkout's
-    import checkout
-
-    checkout.guard(__file__)
-
-if __name__ == "__main__":
-    from cosim import interrupt
-
-    interrupt.install(_EARLY_SIGINT)
+    _entry.start(__file__)
 
 import argparse  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
 
-from cosim import interrupt  # noqa: E402,F811
-from cosim.files import WriteError  # noqa: E402
+from quadpayload_util import interrupt  # noqa: E402
+from quadpayload_util.files import WriteError  # noqa: E402
 from cosim.options import check_known_options  # noqa: E402
 from cosim.cases import CASES, GENERIC_METRICS  # noqa: E402
 from cosim.master import ALGORITHMS, ConfigurationError  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
-from cosim.results import OutputError, format_metrics, metrics, read_csv, write_csv  # noqa: E402
+from cosim.results import format_metrics, metrics, read_csv, write_csv  # noqa: E402
+from quadpayload_util.files import OutputError  # noqa: E402
 from cosim.system import FMU_DIR, SYSTEMS  # noqa: E402
 # The work is the API's (cosim/api.py: the checks, the build, the wiring, the
 # run); these names stay importable from here for the tools built on run.py.
@@ -62,7 +51,7 @@ def report(result, csv_path, stopped=False):
     kept = None
     if (result.error or stopped) and csv_path.is_file():
         # a second name for the old file; the new one then replaces only the first
-        # (written whole or not at all: cosim/files.py), so a write that fails leaves both as they were
+        # (written whole or not at all: quadpayload_util/files.py), so a write that fails leaves both as they were
         kept = csv_path.with_name(f"{csv_path.stem}.previous.csv")
         kept.unlink(missing_ok=True)
         try:
@@ -164,7 +153,7 @@ def main(argv=None):
     except WriteError as error:  # a full disk, say: the file's final name holds nothing half-written
         print(f"error: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # Ctrl-C outside a run (cosim/interrupt.py): what was written stays
+    except KeyboardInterrupt:  # Ctrl-C outside a run (quadpayload_util/interrupt.py): what was written stays
         where = f"at t = {reached[-1]:g} s" if reached else "before the first communication point"
         print(f"interrupted {where}", file=sys.stderr)
         return interrupt.EXIT_INTERRUPTED
@@ -333,4 +322,4 @@ def compare_estimators(args, setup, reached):
 
 if __name__ == "__main__":
     # a Ctrl-C while the modules import or the options are read: nothing ran yet
-    sys.exit(interrupt.run_main(main, message="interrupted before the first communication point"))
+    sys.exit(_entry.run(main, message="interrupted before the first communication point"))

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import validate
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.results import Result
 from fmus.checks import ModelInputError
 from fmus.component import STEP_SIZE, WARNING, check_input_values, check_parameter_values
@@ -131,8 +131,8 @@ class Runner:
             error = str(failure)
         except KeyboardInterrupt:
             # No FMU to protect here: Ctrl-C stops the run where it is, with
-            # every completed communication point (cosim/interrupt.py).
-            from cosim.interrupt import Interrupted
+            # every completed communication point (quadpayload_util/interrupt.py).
+            from quadpayload_util.interrupt import Interrupted
 
             raise Interrupted(Result(columns, data[:rows], None, time.perf_counter() - wall_start,
                                      self.messages)) from None

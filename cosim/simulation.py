@@ -3,7 +3,7 @@ its CSV (the bytes ``run.py`` writes), its figure and its animation."""
 from pathlib import Path
 from typing import NamedTuple, Optional
 
-from cosim.files import written_whole
+from quadpayload_util.files import written_whole
 
 
 class MetricRow(NamedTuple):
@@ -147,7 +147,7 @@ class Simulation:
         """The flight as an MP4 (or GIF, see :mod:`cosim.animate`) at ``path``;
         returns the path written."""
         from cosim.animate import DEFAULT_FPS, animate
-        from cosim.errors import ConfigurationError
+        from quadpayload_util.errors import ConfigurationError
 
         if not isinstance(path, (str, Path)) or not str(path):
             raise ConfigurationError(f"animate: expected the path of the file to write, such as "

@@ -13,7 +13,7 @@ from typing import Callable, Dict, NamedTuple, Optional, Tuple
 
 from fmus.component import STEP_SIZE  # noqa: F401  (one definition, the components' own)
 
-from cosim.locations import ROOT, build_dir, fmu_dir  # noqa: E402,F401  (a checkout's build/, or the user's folder)
+from quadpayload_util.locations import ROOT, build_dir, fmu_dir  # noqa: E402,F401  (a checkout's build/, or the user's folder)
 
 BUILD_DIR = build_dir()
 FMU_DIR = fmu_dir()

@@ -31,7 +31,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from .checks import ModelInputError
-from . import exchange
+from . import io_blocks
 from .component import STEP_SIZE, check_input_values
 from .ports import Port
 from .slave_common import SlaveCommon, bound_text, drop_duplicate_path_entry
@@ -135,9 +135,9 @@ class ComponentSlave(SlaveCommon, Fmi2Slave):
 
     def _attach(self):
         """From here on the inputs and outputs live in the contract layer's
-        exchange (fmus/exchange.py), if there is one."""
+        exchange (fmus/io_blocks.py), if there is one."""
         try:
-            self._exchange = exchange.attach(self.resources, type(self).__name__, [
+            self._exchange = io_blocks.attach(self.resources, type(self).__name__, [
                 (v.name, type(v).__name__, v.causality.name, vr) for vr, v in self.vars.items()])
             if self._exchange is not None:
                 self._exchange.store(self.__dict__)

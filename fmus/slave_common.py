@@ -35,7 +35,7 @@ class SlaveCommon:
     _STATE_WORD = None   # "FMUstate" or "FMUState": as the functions spell it
     _OK = _WARNING = _ERROR = None  # the library's statuses, for self.log
     _TIME = None  # "start_time" or "time": where the slave keeps the time its model starts at
-    #: The contract layer's exchange (fmus/exchange.py): only the FMI 2.0
+    #: The contract layer's exchange (fmus/io_blocks.py): only the FMI 2.0
     #: slave has one (set in its instance); None: the values are attributes.
     _exchange = None
 

@@ -11,7 +11,7 @@ import pytest
 from helpers import RUN
 
 from cosim.cases import get_case
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.results import read_csv
 
 imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="the MP4 encoder is in the test extra")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.archives import ArchiveError, archive_problems, check_archive
+from quadpayload_util.archives import ArchiveError, archive_problems, check_archive
 from helpers import CHECKOUT_ENV, DATA, RUN, build_test_fmu
 
 ROOT = Path(__file__).resolve().parent.parent

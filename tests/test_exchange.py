@@ -1,5 +1,5 @@
 """The contract layer's exchange (fmus/native/contract.c, "The exchange";
-fmus/exchange.py): after initialization the host's fmi2Set*/fmi2Get* of
+fmus/io_blocks.py): after initialization the host's fmi2Set*/fmi2Get* of
 inputs and outputs are answered in C, and every path that moves values
 between the C blocks and the slave (initialization, steps, failures, FMU
 state, fmi2Reset, calls that mix parameters with exchanged variables) gives
@@ -18,12 +18,12 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-import build_fmus
+from fmus import build
 
 H = 0.01
 
 
-IDENTIFIER, PACKAGE = build_fmus.COMPONENTS["plant"]
+IDENTIFIER, PACKAGE = build.COMPONENTS["plant"]
 
 
 @pytest.fixture(scope="module")

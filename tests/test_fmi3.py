@@ -12,13 +12,13 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-import build_fmus
-import build_fmus3
+from cosim import assembly
+from fmus import build
 from cosim.master import ConfigurationError, Master
 from helpers import input_waves, run_cli
 
-COMPONENTS = list(build_fmus.COMPONENTS)
-IDENTIFIERS = {c: identifier for c, (identifier, _) in build_fmus.COMPONENTS.items()}
+COMPONENTS = list(build.COMPONENTS)
+IDENTIFIERS = {c: identifier for c, (identifier, _) in build.COMPONENTS.items()}
 FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 H = 0.01
 
@@ -235,7 +235,7 @@ def test_build_fmus_fmi_option_builds_only_what_it_is_asked(tmp_path):
     import subprocess
     import sys
 
-    done = subprocess.run([sys.executable, str(build_fmus.ROOT / "build_fmus.py"), "--out", str(tmp_path),
+    done = subprocess.run([sys.executable, str(build.ROOT / "build_fmus.py"), "--out", str(tmp_path),
                            "--no-readme", "--fmi", "3", "wind"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert [p.name for p in (tmp_path / "fmus3").iterdir()] == ["WindField.fmu"]
@@ -265,7 +265,7 @@ def test_the_fmi3_ssp_runs_in_ecos_as_the_fmi2_one(fmu_dir):
     from cosim.engines import run_ecos
 
     fmi2 = run_ecos(fmu_dir.parent / "QuadPayload.ssp", 1.0, "case1", H)
-    fmi3 = run_ecos(fmu_dir.parent / build_fmus3.FMI3_SSP, 1.0, "case1", H)
+    fmi3 = run_ecos(fmu_dir.parent / assembly.FMI3_SSP, 1.0, "case1", H)
     assert fmi2[0] == fmi3[0]
     assert np.array_equal(fmi2[1], fmi3[1])
 

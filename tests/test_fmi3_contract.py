@@ -26,8 +26,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
-import build_fmus
-import build_fmus3
+from fmus import build
 from helpers import (ERROR, ERROR_STATE, GCC, INITIALIZATION, INSTANTIATED, OK, TERMINATED, Predicted, RawCalls,
                      StateTable, random_calls, reference_run)
 
@@ -65,8 +64,8 @@ NOT_PROVIDED = {"fmi3GetDirectionalDerivative", "fmi3GetOutputDerivatives", "fmi
                 "fmi3GetFloat32"}
 GETTERS = {"fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3GetFloat32"}
 
-COMPONENTS = list(build_fmus.COMPONENTS)
-IDENTIFIERS = {c: identifier for c, (identifier, _) in build_fmus.COMPONENTS.items()}
+COMPONENTS = list(build.COMPONENTS)
+IDENTIFIERS = {c: identifier for c, (identifier, _) in build.COMPONENTS.items()}
 H = 0.01
 
 
@@ -450,8 +449,8 @@ def script_host3(tmp_path_factory):
     if GCC is None:
         pytest.skip("no gcc")
     target = tmp_path_factory.mktemp("script_host3") / "script_host3"
-    source = build_fmus.ROOT / "tests" / "data" / "c" / "script_host3.c"
-    done = subprocess.run([GCC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(build_fmus3.fmi3_headers()),
+    source = build.ROOT / "tests" / "data" / "c" / "script_host3.c"
+    done = subprocess.run([GCC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(build.fmi3_headers()),
                            str(source), "-o", str(target), "-ldl"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return target

@@ -22,7 +22,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-import build_fmus
+from fmus import build
 from cosim.container import CLOSED_LOOP_FMU
 from helpers import (ERROR, ERROR_STATE, INITIALIZATION, INSTANTIATED, OK, STATUS_NAMES, TERMINATED, Predicted,
                      RawCalls, StateTable, keeping_callbacks, random_calls, reference_run)
@@ -65,7 +65,7 @@ NOT_PROVIDED = {"fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "
 FMU_STATE_FUNCTIONS = {"fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
                        "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"}
 
-FMUS = [f"{identifier}.fmu" for identifier, _ in build_fmus.COMPONENTS.values()] + [CLOSED_LOOP_FMU]
+FMUS = [f"{identifier}.fmu" for identifier, _ in build.COMPONENTS.values()] + [CLOSED_LOOP_FMU]
 
 
 GETTERS = {"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"}

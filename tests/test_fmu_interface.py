@@ -11,7 +11,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-import build_fmus
+from fmus import build
 from helpers import FMI2_ERROR, FMI2_WARNING, Instance, bad_value_pattern
 
 #: every test here runs with the FMUs' logging on and off
@@ -27,14 +27,14 @@ def plant(fmu_paths, tmp_path):
     instance.close()
 
 
-@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+@pytest.mark.parametrize("component", list(build.COMPONENTS))
 def test_fmu_passes_fmpy_validation(fmu_dir, component):
-    assert validate_fmu(str(fmu_dir / f"{build_fmus.COMPONENTS[component][0]}.fmu")) == []
+    assert validate_fmu(str(fmu_dir / f"{build.COMPONENTS[component][0]}.fmu")) == []
 
 
-@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+@pytest.mark.parametrize("component", list(build.COMPONENTS))
 def test_model_description_carries_units_descriptions_and_default_experiment(fmu_dir, component):
-    md = read_model_description(str(fmu_dir / f"{build_fmus.COMPONENTS[component][0]}.fmu"))
+    md = read_model_description(str(fmu_dir / f"{build.COMPONENTS[component][0]}.fmu"))
     assert md.defaultExperiment.stepSize == "0.01" or float(md.defaultExperiment.stepSize) == 0.01
     for v in md.modelVariables:
         assert v.description, v.name
@@ -43,19 +43,19 @@ def test_model_description_carries_units_descriptions_and_default_experiment(fmu
     assert {u.name for u in md.unitDefinitions} >= {v.unit for v in md.modelVariables if v.unit}
 
 
-@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+@pytest.mark.parametrize("component", list(build.COMPONENTS))
 def test_component_folder_has_the_shape_of_every_component(component):
     folder = ROOT / "fmus" / component
     for name in ("model.py", "fmu.py", "README.md", "__init__.py"):
         assert (folder / name).is_file(), f"fmus/{component}/{name} is missing (see fmus/template/README.md)"
 
 
-@pytest.mark.parametrize("component", list(build_fmus.COMPONENTS))
+@pytest.mark.parametrize("component", list(build.COMPONENTS))
 def test_component_readme_lists_exactly_the_fmus_variables(fmu_dir, component):
     text = (ROOT / "fmus" / component / "README.md").read_text()
-    table = text.split(build_fmus.VARIABLES_BEGIN)[1].split(build_fmus.VARIABLES_END)[0].strip()
-    identifier = build_fmus.COMPONENTS[component][0]
-    assert table == build_fmus.variables_table(fmu_dir / f"{identifier}.fmu")
+    table = text.split(build.VARIABLES_BEGIN)[1].split(build.VARIABLES_END)[0].strip()
+    identifier = build.COMPONENTS[component][0]
+    assert table == build.variables_table(fmu_dir / f"{identifier}.fmu")
 
 
 @pytest.mark.parametrize("name, value", [("m_Q", -1.0), ("l", 0.0), ("I_yy", 0.0), ("g", math.nan),
@@ -142,7 +142,7 @@ def test_fmus_import_only_numpy_and_the_standard_library_at_run_time(fmu_dir, tm
         "new = set(m.split('.')[0] for m in sys.modules) - before - set(sys.stdlib_module_names)\n"
         "new = {m for m in new if not m.startswith('_')}  # compiled helpers of packages (numpy's _cython_*)\n"
         "print(' '.join(sorted(new)))\n")
-    from build_fmus import COMPONENTS
+    from fmus.build import COMPONENTS
 
     fmus = sorted(str(p) for p in fmu_dir.glob("*.fmu"))
     from cosim.container import CLOSED_LOOP_FMU

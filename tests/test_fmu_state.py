@@ -12,10 +12,10 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-import build_fmus
+from fmus import build
 from helpers import input_waves, real_outputs
 
-COMPONENTS = list(build_fmus.COMPONENTS)
+COMPONENTS = list(build.COMPONENTS)
 T1_STEPS, T2_STEPS, H = 10, 60, 0.01
 
 
@@ -69,7 +69,7 @@ class Run:
 def built(fmu_dir, tmp_path_factory):
     where = tmp_path_factory.mktemp("state")
     out = {}
-    for component, (identifier, _) in build_fmus.COMPONENTS.items():
+    for component, (identifier, _) in build.COMPONENTS.items():
         path = fmu_dir / f"{identifier}.fmu"
         out[component] = (path, extract(str(path), unzipdir=str(where / identifier)), read_model_description(str(path)))
     return out

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.files import WriteError, append_line, atomic_open, write_text
+from quadpayload_util.files import WriteError, append_line, atomic_open, write_text
 from helpers import CHECKOUT_ENV, RUN, SWEEP
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -154,10 +154,10 @@ def test_a_sweep_figure_that_does_not_fit_is_one_message(fmu_dir, tiny_disk):
 
 
 def test_a_script_main_that_cannot_write_says_so_in_one_line(capsys):
-    """The scripts' entry (cosim.interrupt.run_main: the benchmarks) turns a
+    """The scripts' entry (quadpayload_util.interrupt.run_main: the benchmarks) turns a
     file that could not be written into one error line and status 1."""
-    from cosim import interrupt
-    from cosim.files import WriteError
+    from quadpayload_util import interrupt
+    from quadpayload_util.files import WriteError
 
     def main():
         raise WriteError("cannot write /x/r.json: no space left on device (470 bytes needed, 0 bytes free in /x)")

@@ -16,7 +16,7 @@ import pytest
 import cosim
 from cosim.animate import MAX_FRAMES
 from cosim.cases import GENERIC_POSITION_BOUND
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.validate import available_memory
 from helpers import CHECKOUT_ENV, RUN
 
@@ -139,7 +139,7 @@ def test_a_truncated_archive_is_said_to_be_no_zip_without_the_rule_about_entries
 
 
 def test_an_archive_entry_that_climbs_out_still_gets_the_rule(tmp_path):
-    from cosim.archives import ArchiveError, check_archive
+    from quadpayload_util.archives import ArchiveError, check_archive
 
     bad = tmp_path / "bad.fmu"
     with zipfile.ZipFile(bad, "w") as archive:

@@ -230,7 +230,7 @@ def test_ctrl_c_while_the_summary_prints_or_the_figure_is_drawn_writes_the_figur
                                                                                 when, monkeypatch, capsys):
     """The sweep is complete: the Ctrl-C takes effect once the summary is
     printed and sweep.png written; one line says so, status 1, no traceback."""
-    from cosim import interrupt
+    from quadpayload_util import interrupt
     from cosim.sweeps import report
 
     out = copy_of(finished, tmp_path)

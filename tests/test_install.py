@@ -106,16 +106,17 @@ def test_a_script_where_another_checkout_is_installed_says_so(script, tmp_path):
     other = tmp_path / "other"
     (other / "cosim").mkdir(parents=True)
     (other / "cosim" / "__init__.py").write_text("")
-    shutil.copy(ROOT / "cosim" / "checkout.py", other / "cosim" / "checkout.py")
     done = subprocess.run([sys.executable, str(ROOT / script)], capture_output=True, text=True, cwd=ROOT,
                           env=dict(os.environ, PYTHONPATH=str(other)))
     assert done.returncode == NOT_INSTALLED, done.stderr
     assert done.stderr == (f"error: this checkout is {ROOT}, but the package cosim is imported from {other}: "
                            f"run pip install -e . in {ROOT} first\n")
-    # an older checkout, without cosim/checkout.py: one line too
-    (other / "cosim" / "checkout.py").unlink()
+    # its cosim is this checkout's, its utilities another's: one line too
+    shutil.rmtree(other / "cosim")
+    (other / "quadpayload_util").mkdir()
+    (other / "quadpayload_util" / "__init__.py").write_text("")
     done = subprocess.run([sys.executable, str(ROOT / script)], capture_output=True, text=True, cwd=ROOT,
-                          env=dict(os.environ, PYTHONPATH=str(other)))
-    assert done.returncode == NOT_INSTALLED
-    assert done.stderr.startswith("error: ") and done.stderr.endswith(f": run pip install -e . in {ROOT} first\n")
-    assert done.stderr.count("\n") == 1
+                          env=dict(os.environ, PYTHONPATH=os.pathsep.join([str(other), str(ROOT)])))
+    assert done.returncode == NOT_INSTALLED, done.stderr
+    assert done.stderr == (f"error: this checkout is {ROOT}, but the package quadpayload_util is imported from "
+                           f"{other}: run pip install -e . in {ROOT} first\n")

@@ -17,9 +17,8 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
-
-import build_fmus3
 from helpers import C_SOURCES, GCC, compile_c
+from fmus import build
 
 ROOT = Path(__file__).parent.parent
 
@@ -36,7 +35,7 @@ def hosts(tmp_path_factory):
     where = tmp_path_factory.mktemp("hosts")
     host2 = compile_c(C_SOURCES / "script_host.c", where / "script_host")
     host3 = where / "script_host3"
-    done = subprocess.run([GCC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(build_fmus3.fmi3_headers()),
+    done = subprocess.run([GCC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(build.fmi3_headers()),
                            str(C_SOURCES / "script_host3.c"), "-o", str(host3), "-ldl"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return host2, host3

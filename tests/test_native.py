@@ -32,7 +32,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from build_fmus import COMPONENTS
+from fmus.build import COMPONENTS
 from cosim.cases import CASES
 from cosim.loading import extracted as _extracted
 from cosim.master import Master
@@ -264,7 +264,7 @@ Z_Q, VZ_Q = wobble(-0.05, 1.2)
 PHI_L, PHI_L_DOT = 0.2 * np.cos(3.6 * T), -0.72 * np.sin(3.6 * T)           # a swinging payload
 THETA_L, THETA_L_DOT = wobble(0.15, 3.6, 0.5)
 
-#: component of build_fmus.COMPONENTS -> (parameters, input names, rows of
+#: component of fmus.build.COMPONENTS -> (parameters, input names, rows of
 #: input values: row 0 at initialization, row j before step j)
 SCENARIOS = {
     # released at 120 deg (the cable goes slack and snaps taut), hover thrust, a

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.results import OutputError, output_file, output_folder
+from quadpayload_util.files import OutputError, output_file, output_folder
 
 ROOT = Path(__file__).resolve().parent.parent
 #: a folder no one can create: /proc takes no new entries, even from root

@@ -13,7 +13,7 @@ import pytest
 
 import cosim
 from cosim.cases import CASES, NotAvailable, evaluate
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.results import format_metrics, read_csv
 from cosim.roles import PAGE, page, role_ports
 from cosim.system import PLANAR, SPATIAL

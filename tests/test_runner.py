@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cosim.cases import CASES
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.master import Master
 from cosim.runner import Runner
 from cosim.system import PLANAR, get_system

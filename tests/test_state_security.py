@@ -27,7 +27,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-import build_fmus
+from fmus import build
 from state_fuzz import exploits, fnv1a
 
 HERE = Path(__file__).parent
@@ -72,7 +72,7 @@ def child(*args, timeout=600):
 def test_ten_thousand_mutated_states_per_fmu_are_refused_or_restored_and_never_run_code():
     result = child("parser", "10000", "29")
     assert result["events"] == [] and not result["ran"]
-    assert len(result["counts"]) == 2 * len(build_fmus.COMPONENTS)
+    assert len(result["counts"]) == 2 * len(build.COMPONENTS)
     for name, counts in result["counts"].items():
         assert counts["refused"] + counts["restored"] == 10000, name
         # the mutants reach both answers, and some get all the way to a model that steps
@@ -83,7 +83,7 @@ def test_ten_thousand_mutated_states_per_fmu_are_refused_or_restored_and_never_r
 def test_mutated_states_through_the_c_api_are_refused_or_restored(fmu_dir, fmu3_dir, fmi):
     result = child("capi", str(fmu_dir if fmi == "2" else fmu3_dir), "120" if fmi == "2" else "40", "7")
     assert not result["ran"]
-    assert len(result["counts"]) == len(build_fmus.COMPONENTS)
+    assert len(result["counts"]) == len(build.COMPONENTS)
     for name, counts in result["counts"].items():
         assert counts["refused"] > 0 and counts["restored"] > 0, (name, counts)
 

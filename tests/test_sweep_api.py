@@ -133,15 +133,23 @@ def test_to_pandas(swept):
     assert frame["all ok"].dtype == bool and frame["plant.m_l"].tolist() == swept[0].column("plant.m_l").tolist()
 
 
-def test_cosim_sweep_is_the_function_also_once_the_script_is_imported():
+def test_cosim_sweep_is_the_function_and_the_script_no_module():
+    """``cosim.sweep`` is the API's function; cosim/sweep.py is a command,
+    and importing it as a module is refused in one line (the import would
+    bind ``cosim.sweep`` to the module)."""
     code = ("import sys, cosim\n"
             "assert cosim.sweep.__module__ == 'cosim.sweeps.api' and 'fmpy' not in sys.modules\n"
-            "import cosim.sweep\n"
-            "assert callable(cosim.sweep) and cosim.sweep.main is not None\n"
+            "try:\n"
+            "    import cosim.sweep\n"
+            "except ImportError as error:\n"
+            "    print(error)\n"
+            "assert cosim.sweep.__module__ == 'cosim.sweeps.api'\n"
             "try:\n"
             "    cosim.sweep('case99', vary={})\n"
             "except cosim.ConfigurationError as error:\n"
             "    print(error)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.startswith("unknown case 'case99'")
+    said = done.stdout.splitlines()
+    assert said[0].startswith("cosim/sweep.py is the sweep's command"), said
+    assert said[1].startswith("unknown case 'case99'"), said

@@ -18,9 +18,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_every_case_names_a_system_whose_fmus_the_build_makes():
-    import build_fmus
+    from fmus import build
 
-    built = {f"{identifier}.fmu" for identifier, _ in build_fmus.COMPONENTS.values()}
+    built = {f"{identifier}.fmu" for identifier, _ in build.COMPONENTS.values()}
     for name, case in CASES.items():
         system = SYSTEMS[case.system]
         assert set(system.all_fmu_files()) <= built, name

@@ -10,7 +10,7 @@ import pytest
 from fmpy import simulate_fmu
 from scipy.integrate import solve_ivp
 
-import build_fmus
+from fmus import build
 from fmus.checks import ModelInputError
 from fmus.template.model import FirstOrderLag
 
@@ -43,7 +43,7 @@ def test_the_template_refuses_bad_parameters_by_name(name, value):
 
 
 def test_the_template_builds_into_an_fmu_that_equals_its_model(tmp_path):
-    fmu = build_fmus.build_one("template", tmp_path, names=("FirstOrderLag", "quadpayload_template"))
+    fmu = build.build_one("template", tmp_path, names=("FirstOrderLag", "quadpayload_template"))
     signal = np.array([(k * DT, math.sin(3.0 * k * DT)) for k in range(101)], dtype=[("time", float), ("u", float)])
     result = simulate_fmu(str(fmu), stop_time=1.0, output_interval=DT, start_values={"tau": TAU, "y_0": Y0},
                           input=signal, output=["y"])

@@ -62,7 +62,7 @@ from cosim.system import STEP_SIZE
 from .common import EcosError, EngineError, LibcosimError, _existing, _nanoseconds, _steps
 from .ecos import _run_ecos_here, import_ecospy, load_tbb
 from .libcosim import _run_libcosim_here
-from .runner import _run_in_child
+from .child_process import _run_in_child
 
 __all__ = ["EngineError", "LibcosimError", "EcosError", "run_libcosim", "run_ecos", "import_ecospy", "load_tbb"]
 

@@ -1,6 +1,6 @@
 """The child process of an isolated engine run: ``python -m cosim.engines ENGINE JSON_KWARGS OUT.npz``."""
 import sys
 
-from cosim.engines.runner import _main
+from cosim.engines.child_process import _main
 
 sys.exit(_main(sys.argv[1:]))

@@ -29,8 +29,8 @@ _ERRORS = {"libcosim": LibcosimError, "ecos": EcosError}
 
 
 def _stop_if_interrupted(error, t, columns=None, data=None):
-    """Between two steps: end the run if Ctrl-C arrived (cosim/interrupt.py)."""
-    from cosim import interrupt
+    """Between two steps: end the run if Ctrl-C arrived (quadpayload_util/interrupt.py)."""
+    from quadpayload_util import interrupt
 
     if interrupt.pending():
         raise error(f"interrupted at t = {t:g} s", columns, data, interrupted=True)

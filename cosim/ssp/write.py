@@ -7,7 +7,7 @@ from pathlib import Path
 from lxml import etree
 
 from cosim import validate
-from cosim.files import atomic_path
+from quadpayload_util.files import atomic_path
 from cosim.system import STEP_SIZE
 
 from .common import (_BASE_UNIT_EXPONENTS, _KINDS, _TYPES, FMU_TYPE, NS, OMS_ANNOTATION_TYPE, OSP_ANNOTATION_TYPE,
@@ -189,7 +189,7 @@ def write_ssp(path, fmu_paths, connections, cases, case_names=None, *, step_size
     tree = _ssd_tree(descriptions, sources, connections, cases, case_names, step_size, system_name, description)
 
     path = Path(path)
-    # Written whole or not at all (cosim/files.py): a failure leaves no half archive.
+    # Written whole or not at all (quadpayload_util/files.py): a failure leaves no half archive.
     with atomic_path(path, needed=sum(os.path.getsize(fmu) for fmu in members.values())) as tmp:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr(SSD_NAME, etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8"))

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 from cosim.options import _record_text, _set_items, _swap_items
 
 
@@ -173,10 +173,10 @@ def sweep(case, *, vary, runs=None, seed=0, set=None, swap=None, estimator=None,
     (default: the CPUs), or ``scheduler``: an existing cluster's address;
     ``progress``: a progress bar on stderr; ``plot``: write sweep.png.
 
-    A configuration error raises :class:`cosim.errors.ConfigurationError`
+    A configuration error raises :class:`cosim.ConfigurationError`
     with the message the command line prints after ``error:``, before any
     worker starts; a run that fails is a row of the table (``failures``).
-    A file that cannot be written raises :class:`cosim.files.WriteError`, and
+    A file that cannot be written raises :class:`quadpayload_util.files.WriteError`, and
     Ctrl-C KeyboardInterrupt, each with the sweep's folder as ``folder``:
     runs.csv then holds whole rows of the runs done, and the same call with
     ``resume=True`` does the rest.
@@ -198,8 +198,8 @@ def run_sweep(args):
     import threading
     import time
 
-    from cosim.files import WriteError
-    from cosim.results import OutputError
+    from quadpayload_util.files import WriteError
+    from quadpayload_util.files import OutputError
     from cosim.ssp import SSPError
     from cosim.sweeps.execution import ClusterError, execute
     from cosim.sweeps.plan import plan

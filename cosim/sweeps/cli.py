@@ -38,8 +38,8 @@ ran).  See docs/errors.md, "Exit statuses".
 import argparse
 import sys
 
-from cosim import interrupt
-from cosim.files import WriteError
+from quadpayload_util import interrupt
+from quadpayload_util.files import WriteError
 from cosim.master import ConfigurationError
 from cosim.options import check_known_options
 from cosim.run import add_run_options

@@ -11,8 +11,8 @@ import signal
 import sys
 from pathlib import Path
 
-from cosim.files import write_text
-from cosim.errors import CosimError
+from quadpayload_util.files import write_text
+from quadpayload_util.errors import CosimError
 from cosim.master import ConfigurationError
 from cosim.options import merge
 from cosim.sweeps.plan import Plan, definition
@@ -162,7 +162,7 @@ def _execute(args, p, state):
     client = cluster = None
     try:
         check_folder(args, out, spec)
-        # The copies a killed sweep left (cosim/files.py names them .<stem>-*.tmp<suffix>).
+        # The copies a killed sweep left (quadpayload_util/files.py names them .<stem>-*.tmp<suffix>).
         for name in SWEEP_FILES + ("sweep.png",):
             for stale in out.glob(f".{Path(name).stem}-*.tmp{Path(name).suffix}"):
                 stale.unlink(missing_ok=True)

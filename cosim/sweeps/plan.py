@@ -10,7 +10,7 @@ from typing import Dict, NamedTuple, Optional, Sequence, Tuple
 
 from cosim.cases import GENERIC_METRICS, Case, get_case
 from cosim.master import ConfigurationError, Master, number_of_steps
-from cosim.results import output_folder
+from quadpayload_util.files import output_folder
 from cosim.api import ensure_fmus, merge, parse_record, parse_set, parse_swap, system_connections
 from cosim.roles import check_swaps
 from cosim.sweeps.spec import SEED_PARAMETER, Sweep, nested, parse_vary

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.files import atomic_path
+from quadpayload_util.files import atomic_path
 from cosim.run import add_run_options
 from cosim.sweeps.plan import Plan
 from cosim.sweeps.store import cell_text, read_table

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.files import WriteError, append_line, atomic_path, copy_file, write_text
+from quadpayload_util.files import WriteError, append_line, atomic_path, copy_file, write_text
 from cosim.master import ConfigurationError
 
 def cell_text(value):
@@ -26,7 +26,7 @@ class Table:
     """runs.csv in index order (a reorder buffer holds runs that arrive
     early) and journal.jsonl, every result as it arrives (for --resume).
 
-    Both grow by whole lines, each one ``write`` (cosim/files.py,
+    Both grow by whole lines, each one ``write`` (quadpayload_util/files.py,
     ``append_line``): a reader finds complete rows, and a crash leaves at
     most the last line cut short, which --resume drops and does again.
     ``done``: the runs already in the journal (--resume), ``valid(index,
@@ -292,7 +292,7 @@ class Series:
             del self.runs[name]
 
     def add(self, index, data):
-        from cosim.files import free_bytes
+        from quadpayload_util.files import free_bytes
 
         needed = data.nbytes + 64 * 1024  # the dataset and HDF5's bookkeeping, generously
         free = free_bytes(self.path.parent)

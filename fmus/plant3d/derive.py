@@ -443,7 +443,7 @@ def main(argv=None):
     parser.add_argument("--check", action="store_true", help="only check that the file is up to date")
     args = parser.parse_args(argv)
     if not args.check:
-        from cosim.results import OutputError, output_file
+        from quadpayload_util.files import OutputError, output_file
 
         try:
             output_file(args.out)  # before the derivation's seconds of sympy, not after

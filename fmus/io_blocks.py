@@ -65,7 +65,7 @@ class _Block:
             self.format.pack_into(self.buffer, 0, *self.pick(values))
 
 
-class Exchange:
+class IOBlocks:
     """The attached blocks of one instance (``ports``: ``(name, type,
     causality, value reference)`` of every variable)."""
 
@@ -141,14 +141,14 @@ class Exchange:
 
 def attach(resources, identifier, ports):
     """Attach to the layer's exchange of the instance being initialized
-    (call during fmi2ExitInitializationMode): an :class:`Exchange`, or None
+    (call during fmi2ExitInitializationMode): an :class:`IOBlocks`, or None
     without the layer."""
     library = _library(resources, identifier)
     address = library.quadpayload_exchange_attach() if library is not None else None
     if not address:
         return None
     try:
-        return Exchange(library, address, ports)
+        return IOBlocks(library, address, ports)
     except ValueError:  # a layer built for other variables: both sides keep to the attributes
         ctypes.c_int.from_address(address).value = 0
         return None

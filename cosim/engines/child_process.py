@@ -40,7 +40,7 @@ def _crash_message(engine, returncode, log):
 
 def _ignore_sigint():
     # In the child before it runs Python: until its runner takes SIGINT
-    # (cosim/interrupt.py), a Ctrl-C passed on must not end it with a traceback.
+    # (quadpayload_util/interrupt.py), a Ctrl-C passed on must not end it with a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -53,7 +53,7 @@ def _run_in_child(engine, kwargs, timeout):
     until the child ends (it ignores SIGINT until its runner is ready), and
     the child stops at its next step with the rows it completed, which come
     back as an error whose ``interrupted`` is true."""
-    from cosim import interrupt
+    from quadpayload_util import interrupt
 
     error = _ERRORS[engine]
     with tempfile.TemporaryDirectory(prefix=f"cosim_{engine}_") as workdir:
@@ -103,7 +103,7 @@ def _run_in_child(engine, kwargs, timeout):
 
 def _main(argv):
     """The child: ``python -m cosim.engines ENGINE JSON_KWARGS OUT.npz``."""
-    from cosim import interrupt
+    from quadpayload_util import interrupt
 
     engine, kwargs, out = argv[0], json.loads(argv[1]), argv[2]
     from .ecos import _run_ecos_here

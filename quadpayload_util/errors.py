@@ -1,4 +1,4 @@
-"""The co-simulation's errors, shared by the master and its loading."""
+"""The project's errors: the co-simulation's, which its build, its files and its archive checks raise too."""
 
 
 class CosimError(Exception):

@@ -14,7 +14,7 @@ import stat
 import zipfile
 from pathlib import Path, PurePosixPath
 
-from cosim.errors import ConfigurationError
+from quadpayload_util.errors import ConfigurationError
 
 
 class ArchiveError(ConfigurationError):

@@ -22,7 +22,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from cosim.errors import CosimError
+from quadpayload_util.errors import CosimError
 
 
 class WriteError(CosimError):
@@ -175,3 +175,66 @@ def written_whole(path, write):
     with atomic_path(path) as tmp:
         write(str(tmp))
     return Path(path)
+
+
+# -- output folders and files, checked before any work ------------------------------
+
+class OutputError(ValueError):
+    """An output folder or file that cannot be created or written."""
+
+
+def _folder_problem(folder):
+    """Why ``folder`` cannot be created or take a new file, or None.  Nothing
+    is created: a probe file goes into the nearest folder that exists and is
+    removed at once (a refused run leaves no empty folder behind)."""
+    try:
+        return _probe_folder(folder)
+    except OSError as error:  # a name too long for the file system, say: stat() itself fails
+        return f"cannot be used ({(error.strerror or str(error)).lower()})"
+
+
+def _probe_folder(folder):
+    if folder.exists() and not folder.is_dir():
+        return "not a folder"
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"cannot be created ({existing} is not a folder)"
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        return f"cannot be {'written' if existing == folder else 'created'} ({error.strerror or error})"
+    return None
+
+
+def output_folder(path, option="--out"):
+    """``path`` as a folder that exists and takes a new file, or can be
+    created.  The command-line tools call it before any work, so that a bad
+    output option is one message (and exit status 2) instead of a traceback
+    after the run; raises :class:`OutputError` naming ``option`` and ``path``."""
+    path = Path(path)
+    problem = _folder_problem(path)
+    if problem:
+        raise OutputError(f"{option} {path}: {problem}")
+    return path
+
+
+def output_file(path, option="--out"):
+    """``path`` as a file that can be written: its folder as in
+    :func:`output_folder`, and an existing file must be a file that opens for
+    appending (which changes nothing); raises :class:`OutputError`."""
+    path = Path(path)
+    problem = _folder_problem(path.parent)
+    if problem:
+        raise OutputError(f"{option} {path}: its folder {path.parent} {problem}")
+    if path.is_dir():
+        raise OutputError(f"{option} {path}: a folder, not a file")
+    if path.exists():
+        try:
+            with open(path, "a"):
+                pass
+        except OSError as error:
+            raise OutputError(f"{option} {path}: cannot be written ({error.strerror or error})") from None
+    return path

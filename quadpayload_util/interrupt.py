@@ -77,10 +77,10 @@ def run_main(main, *args, message="interrupted"):
     """``main(*args)`` with Ctrl-C as exit status 130 and one line
     (``message``), never a traceback; SIGINT is ignored from then on,
     because the interpreter's exit frees the FMUs (Python code again).  A
-    file that could not be written (a full disk: :class:`cosim.files.WriteError`,
+    file that could not be written (a full disk: :class:`quadpayload_util.files.WriteError`,
     nothing half-written left) is one ``error:`` line and status 1, as
     docs/errors.md says."""
-    from cosim.files import WriteError
+    from quadpayload_util.files import WriteError
 
     install()
     _STATE.depth -= 1
