@@ -133,7 +133,7 @@ class Simulation:
         if kind == "plot_case3d":
             figure = plots.case3d_figures(self.case.title, runs, judged)[1]
         elif kind == "plot_coop":
-            from cosim.coop_plots import coop_figures
+            from cosim.plots import coop_figures
 
             figure = coop_figures(self.case.title, runs)[1]
         else:

@@ -6,7 +6,7 @@ state, fmi2Reset, calls that mix parameters with exchanged variables) gives
 what an FMU without the exchange gives.
 
 The reference for "what the FMU gives without it" is the same FMU with the
-exchange switched off in its slave (``exchange.attach`` returning None), run
+exchange switched off in its slave (``io_blocks.attach`` returning None), run
 in the same process: pythonfmu runs the FMU's Python in this interpreter, so
 patching the modules the FMU imported (its own copy of fmus/, under its
 package name) reaches its instances."""
@@ -114,7 +114,7 @@ def test_the_exchange_answers_the_steps_sets_and_gets_in_c(plant, monkeypatch):
 def test_runs_with_and_without_the_exchange_are_equal_to_the_bit(plant, monkeypatch):
     with_it = run(*plant)
     refused = []
-    monkeypatch.setattr(slave_module().exchange, "attach", lambda *args: refused.append(args[1]))
+    monkeypatch.setattr(slave_module().io_blocks, "attach", lambda *args: refused.append(args[1]))
     without_it = run(*plant)
     assert refused == [IDENTIFIER]  # the second run did go without it
     assert len(set(with_it)) > 1
@@ -160,7 +160,7 @@ def test_a_state_from_initialization_mode_detaches_the_exchange(plant, monkeypat
     inputs in the slave; the run from there equals a fresh one without the
     exchange."""
     refused = []
-    monkeypatch.setattr(slave_module().exchange, "attach", lambda *args: refused.append(args[1]))
+    monkeypatch.setattr(slave_module().io_blocks, "attach", lambda *args: refused.append(args[1]))
     reference = Plant(*plant)
     try:
         reference.initialize(u1=11.0)

@@ -78,13 +78,14 @@ def test_no_module_on_a_scripts_path_shadows_another():
 
 def test_the_packaging_installs_what_the_scripts_import(tmp_path):
     """From outside the checkout, the installed packages and modules are this checkout's."""
-    code = "import cosim, fmus, build_fmus, build_fmus3\nfor m in (cosim, fmus, build_fmus, build_fmus3): print(m.__file__)"
+    code = ("import cosim, fmus, quadpayload_util, build_fmus, build_fmus3\n"
+            "for m in (cosim, fmus, quadpayload_util, build_fmus, build_fmus3): print(m.__file__)")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert done.returncode == 0, f"{done.stderr}\n(the project is not installed: pip install -e {ROOT})"
     files = [Path(line).resolve() for line in done.stdout.split()]
-    assert files == [ROOT / "cosim" / "__init__.py", ROOT / "fmus" / "__init__.py", ROOT / "build_fmus.py",
-                     ROOT / "build_fmus3.py"], f"installed from elsewhere: pip install -e {ROOT}"
+    assert files == [ROOT / "cosim" / "__init__.py", ROOT / "fmus" / "__init__.py", ROOT / "quadpayload_util" / "__init__.py",
+                     ROOT / "build_fmus.py", ROOT / "build_fmus3.py"], f"installed from elsewhere: pip install -e {ROOT}"
 
 
 @pytest.mark.parametrize("script", SCRIPTS)

@@ -62,7 +62,8 @@ def installed(tmp_path_factory):
 def test_the_wheel_holds_the_packages_the_build_scripts_and_the_c_layer(installed):
     _, _, wheel, _ = installed
     names = zipfile.ZipFile(wheel).namelist()
-    for needed in ("quadpayload_util/locations.py", "cosim/run.py", "fmus/plant/model.py", "build_fmus.py", "build_fmus3.py",
+    for needed in ("quadpayload_util/locations.py", "quadpayload_util/entry.py", "cosim/run.py", "cosim/assembly.py",
+                   "fmus/build.py", "fmus/plant/model.py", "build_fmus.py", "build_fmus3.py",
                    "fmus/native/contract.c", "fmus/native/contract_common.h", "fmus/native/python_loader.c"):
         assert needed in names, needed
     assert any(n.endswith(".dist-info/licenses/LICENSE") or n.endswith(".dist-info/LICENSE") for n in names)
