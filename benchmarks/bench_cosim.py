@@ -148,7 +148,7 @@ def trivial_script(identifier, md):
         lines.append(f"        self.register_variable({v.type}({v.name!r}, causality=Fmi2Causality.{v.causality}, "
                      f"variability=Fmi2Variability.{v.variability}))")
     lines += ["", "    def do_step(self, current_time, step_size):", "        return True", "", "",
-              "# pythonfmu 0.7.0 releases a reference to this dict on every instantiation (build_fmus.py).",
+              "# pythonfmu 0.7.0 releases a reference to this dict on every instantiation (fmus/build.py).",
               'globals().setdefault("_dict_references", []).append(globals())', ""]
     return "\n".join(lines)
 

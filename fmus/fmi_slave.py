@@ -43,7 +43,7 @@ _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input
 
 
 def pythonfmu_entry(namespace, local_namespace, slave_class):
-    """What the FMU's entry script does (see ENTRY_SCRIPT in build_fmus.py).
+    """What the FMU's entry script does (see ENTRY_SCRIPT in fmus/build.py).
 
     Imported as a module (pythonfmu's builder, the first fmi2Instantiate in a
     process): the slave class becomes the module's attribute, under its own

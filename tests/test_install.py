@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the FMUs' own bookkeeping of their resources folder on sys.path (see
-#: build_fmus.py's ENTRY_SCRIPT and the slaves): the one sys.path that is edited
+#: fmus/build.py's ENTRY_SCRIPT and the slaves): the one sys.path that is edited
 FMU_BOOKKEEPING = {"fmus/fmi_slave.py", "fmus/fmi3_slave.py", "fmus/build_python.py"}
 #: being changed on another branch (issue 20's benchmark half); drop it from here once merged
 SCRIPTS = ["cosim/run.py", "cosim/sweep.py", "benchmarks/bench_ekf.py", "benchmarks/case5_wind.py",

@@ -138,7 +138,7 @@ typedef struct {
    an input or output reads it, without a call into Python; the slave's
    do_step reads the inputs from the blocks and writes the outputs into them,
    and its FMU-state, error and reset paths keep them and its own attributes
-   equal.  Slots are assigned in table order by build_fmus.contract_table;
+   equal.  Slots are assigned in table order by contract_table (fmus/build.py);
    Integers and Booleans share the int blocks (both are C ints in FMI 2.0).
    `attached` is 0 until the slave attaches and again after fmi2Reset or the
    restoring of a state from before initialization ended: the slave reads it
