@@ -8,11 +8,10 @@ README gives.  It is a script only: the sweep from Python is the function
 file as the module ``cosim.sweep`` is refused, because the import would bind
 the package's attribute ``sweep`` to the module in place of that function.
 """
-#: the sweep's worker processes, spawned, run this script's top as
-#: __mp_main__: there SIGINT is ignored from the first line (the client
-#: closes them; cosim/sweeps/execution.py, start_client)
-IGNORES_SIGINT_IN_WORKERS = True
-if __name__ in ("__main__", "__mp_main__"):  # the command's start (quadpayload_util/entry.py)
+# the command's start (quadpayload_util/entry.py); the sweep's worker processes,
+# spawned, run this script's top as __mp_main__: there SIGINT is ignored from
+# the first line (the client closes them; cosim/sweeps/execution.py, start_client)
+if __name__ in ("__main__", "__mp_main__"):
     import _entry
 
     _entry.start(__file__, ignore_sigint=__name__ == "__mp_main__")
@@ -21,6 +20,9 @@ else:
                       "module: from Python call cosim.sweep(case, vary=...)")
 
 import sys  # noqa: E402
+
+#: what cosim/sweeps/execution.py reads of the main script: its workers ignore SIGINT from their first line
+IGNORES_SIGINT_IN_WORKERS = True
 
 from cosim.sweeps.cli import main  # noqa: E402
 

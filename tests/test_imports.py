@@ -233,3 +233,34 @@ def test_one_class_name_per_concept():
     repeated = {name: paths for name, paths in by_name.items() if len(paths) > 1
                 and sorted(Path(p).name for p in paths) != ["component.py", "model.py"]}
     assert repeated == {}
+
+
+#: the commands a user runs by path, each of which starts with the one preamble
+#: (cosim/cli.py is the console script's module, entered after ``import cosim``;
+#: cosim/engines/__main__.py is the engines' child process, which the product starts)
+COMMAND_SCRIPTS = ["cosim/run.py", "cosim/sweep.py", "build_fmus.py", "build_fmus3.py",
+                   *(p.relative_to(ROOT).as_posix() for p in sorted(ROOT.glob("benchmarks/*.py"))
+                     if 'if __name__ == "__main__"' in p.read_text())]
+
+
+def _calls(nodes, dotted):
+    """Whether any call among ``nodes`` (and inside them) calls ``dotted`` (``"a.b"``)."""
+    owner, name = dotted.split(".")
+    return any(isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == name
+               and isinstance(n.func.value, ast.Name) and n.func.value.id == owner
+               for node in nodes for n in ast.walk(node))
+
+
+@pytest.mark.parametrize("script", COMMAND_SCRIPTS)
+def test_every_command_starts_with_the_one_preamble(script):
+    """Its first statement after the docstring holds Ctrl-C and checks the
+    install (``_entry.start(__file__)``, quadpayload_util/entry.py), its last
+    runs ``main`` through ``_entry.run``, and it handles SIGINT nowhere else
+    at its top."""
+    tree = ast.parse((ROOT / script).read_text())
+    body = tree.body[1:] if isinstance(tree.body[0], ast.Expr) else tree.body
+    first, last = body[0], body[-1]
+    assert isinstance(first, ast.If) and "__main__" in ast.unparse(first.test), ast.unparse(first)[:120]
+    assert _calls(first.body, "_entry.start"), ast.unparse(first)
+    assert isinstance(last, ast.If) and _calls(last.body, "_entry.run"), ast.unparse(last)
+    assert not _calls(body, "signal.signal") and not _calls(body, "_signal.signal")
