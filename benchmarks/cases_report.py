@@ -220,7 +220,7 @@ def _mean_worst(mean, worst, decimals):
     return f"{mean:.{decimals}f} / {worst:.{decimals}f}"
 
 
-def _entry(results, key, command):
+def _stored_entry(results, key, command):
     if key not in results:
         raise SystemExit(f"{CASES_RESULTS.name} holds no {key!r}: run {command}")
     return results[key]
@@ -228,7 +228,7 @@ def _entry(results, key, command):
 
 def ekf_seeds_table(results):
     """Cases 1 and 2 over noise seeds with the CDKF and the EKF (ekf_closed_loop.py)."""
-    entry = _entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
+    entry = _stored_entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
     columns = [(case, estimator) for case in ("case1", "case2") for estimator in ("cdkf", "ekf")]
     runs = [entry["nominal"][case][estimator] for case, estimator in columns]
     lines = [f"Measured {entry['date']}; noise seeds 1-{entry['seeds']}:", "",
@@ -244,7 +244,7 @@ def ekf_seeds_table(results):
 
 def ekf_plants_table(results):
     """The EKF on plants whose cable and payload differ from its model's (ekf_closed_loop.py)."""
-    entry = _entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
+    entry = _stored_entry(results, "ekf_closed_loop", "python benchmarks/ekf_closed_loop.py")
     masses = sorted({p["m_l"] for p in entry["plants"]})
     by = {(p["case"], p["l"], p["m_l"]): p for p in entry["plants"]}
     lines = [f"The EKF (its model and the controller's nominal: l = 0.75 m, m_l = 0.5 kg; the controller's mass "
@@ -289,7 +289,7 @@ def _worst_plant(entry):
 
 def ekf_case3_table(results):
     """Case 3 over noise seeds with the CDKFs and the 3D EKF (ekf_closed_loop.py --case3)."""
-    entry = _entry(results, "ekf_closed_loop_case3", "python benchmarks/ekf_closed_loop.py --case3 20")
+    entry = _stored_entry(results, "ekf_closed_loop_case3", "python benchmarks/ekf_closed_loop.py --case3 20")
     rows = (("RMS phi_l, last 10 s", "deg", 2), ("RMS theta_l, last 10 s", "deg", 2),
             ("RMS phi_l_dot estimation error", "rad/s", 3), ("RMS theta_l_dot estimation error", "rad/s", 3))
     est = entry["estimators"]

@@ -264,3 +264,6 @@ def test_every_command_starts_with_the_one_preamble(script):
     assert _calls(first.body, "_entry.start"), ast.unparse(first)
     assert isinstance(last, ast.If) and _calls(last.body, "_entry.run"), ast.unparse(last)
     assert not _calls(body, "signal.signal") and not _calls(body, "_signal.signal")
+    rebound = [ast.unparse(n)[:60] for n in body if (isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name == "_entry")
+               or (isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "_entry" for t in n.targets))]
+    assert rebound == [], f"{script} binds _entry again, and its last line would call that"
