@@ -16,7 +16,8 @@ first holds SIGINT (each Ctrl-C is kept, to be acted on once the command's
 a Ctrl-C), then makes sure the installed packages are this checkout's
 (:func:`guard`: one line and exit status 2 if not), then hands SIGINT to
 :mod:`quadpayload_util.interrupt`, which holds it until :func:`run` starts
-``main``.
+``main``.  Before the preamble only the interpreter's own start and the
+loading of this small file run: a Ctrl-C then is still Python's.
 
 A checkout's scripts import the project's packages as installed (``pip
 install -e .``), never by editing ``sys.path``; so where nothing is
