@@ -62,7 +62,7 @@ def alone(runs, stop_time, reuse):
     """The same runs one after another through the master, in this process."""
     from cosim.cases import get_case
     from cosim.master import Master
-    from cosim.sweeps.spec import Sweep, Vary, nested
+    from cosim.sweeps.draws import Sweep, Vary, nested
     from cosim.options import merge
     from cosim.system import PLANAR
 

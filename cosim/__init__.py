@@ -1,5 +1,9 @@
 """Co-simulation of the quad-payload components: the systems, the cases, the masters.
 
+A run is a :class:`RunSpec` and a sweep a :class:`SweepSpec` (values: the
+distributions :class:`Uniform`, :class:`Normal`, :class:`Choice`,
+:class:`Grid`); ``simulate(spec)`` and ``sweep(spec)`` run them.
+
 ``import cosim`` loads no FMI library: the pure parts (cases, systems,
 metrics, the runner over the pure models) work without fmpy; ``Master``
 (fmpy), ``simulate`` (:mod:`cosim.api`) and ``sweep`` (:mod:`cosim.sweeps.api`) are loaded when first
@@ -9,9 +13,10 @@ asked for.  ``cosim.sweep`` is the function even once the script's module
 from .cases import CASES, get_case
 from .errors import ConfigurationError, CosimError
 from .results import Result
+from .spec import Choice, Grid, Normal, RunSpec, SweepSpec, Uniform
 
-__all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner", "simulate",
-           "Simulation", "sweep", "SweepResult"]
+__all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner", "RunSpec",
+           "SweepSpec", "Uniform", "Normal", "Choice", "Grid", "simulate", "Simulation", "sweep", "SweepResult"]
 
 
 def __getattr__(name):

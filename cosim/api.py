@@ -1,42 +1,34 @@
-"""Run a case from Python: ``cosim.simulate("case1", estimator="ekf")``, and
-sweep one: ``cosim.sweep("case1", vary={"plant.m_l": "uniform:0.3:0.7"}, runs=100)``.
+"""Run a case from Python: ``cosim.simulate("case1", estimator="ekf")`` or
+``cosim.simulate(cosim.RunSpec("case1", estimator="ekf"))``; sweep one:
+``cosim.sweep("case1", vary={"plant.m_l": cosim.Uniform(0.3, 0.7)}, runs=100)``.
 
-The work of ``python cosim/run.py`` is here: :func:`configure` checks a
-run's options in the order run.py checks them, with the messages it prints,
+A run is a :class:`cosim.spec.RunSpec`, values only.  :func:`configure`
+checks it against its case, its system and its FMUs (the messages name the
+options in the caller's voice: keywords here, flags for the command line),
 builds the FMUs if they are missing and reads the swapped ones; its
 :class:`Setup` wires and runs the case (:func:`run_case`).  :func:`simulate`
-is those two, and run.py a command line over them, so that
-:meth:`Simulation.to_csv` writes the bytes ``run.py`` writes.  A
-configuration error raises :class:`cosim.errors.ConfigurationError` with the
-message the command line prints after ``error:``; an FMU that fails is in
-the result (``error``, ``ok`` false), with every row up to the failure, as
-in the CSV of a failed ``run.py``.
+is those two; cosim/run.py parses its text into a RunSpec and calls them, so
+that :meth:`Simulation.to_csv` writes the bytes ``run.py`` writes.  A
+configuration error raises :class:`cosim.errors.ConfigurationError`; an FMU
+that fails is in the result (``error``, ``ok`` false), with every row up to
+the failure, as in the CSV of a failed ``run.py``.
 
 ``master="python"`` runs the same system over the pure models
 (:class:`cosim.runner.Runner`: the FMUs' numbers to the bit, no FMU build
 needed); ``"libcosim"`` and ``"ecos"`` the SSP in those engines.
 
-:func:`sweep` runs a sweep as ``python cosim/sweep.py`` does (the command
-line is :func:`run_sweep` with its parsed options) and returns a
-:class:`SweepResult`: runs.csv's table, the folder, the summary.
-
-The options' parsing is in :mod:`cosim.options`, the result in
-:mod:`cosim.simulation`, the sweep in :mod:`cosim.sweeps.api` (``sweep``,
-``SweepResult`` and ``run_sweep`` are here too, for the callers of before).
-Nothing here loads fmpy at import: ``import cosim`` stays free of it.
+The sweep, built on this, is in :mod:`cosim.sweeps.api`.  Nothing here loads fmpy at import: ``import
+cosim`` stays free of it.
 """
-import argparse
 import builtins
 from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import ConfigurationError
-from cosim.options import (_record_text, _set_items, _swap_items, merge, parse_record,  # noqa: F401
-                           parse_set, parse_value)
+from cosim.options import merge
 from cosim.simulation import MetricRow, Simulation  # noqa: F401
-
-MASTERS = ("fmpy", "python", "libcosim", "ecos")
+from cosim.spec import API, COMMAND_LINE, MASTERS, RunSpec, run_spec  # noqa: F401
 
 
 def ensure_fmus(fmu_dir, system, files):
@@ -81,20 +73,19 @@ def system_connections(fmu_dir, system, estimator=None, plant=None):
     return system.wiring(connections, estimator, plant)
 
 
-def parse_swap(items, instances):
-    """``["estimator=Other.fmu"]`` -> ``{"estimator": Path("Other.fmu")}``."""
+def check_swaps_exist(swaps, instances, voice):
+    """Each swapped FMU names an instance of the system and is a safe FMU
+    file (``swaps``: ``{instance: Path}``): their resolved paths."""
     from cosim.archives import check_archive
 
     out = {}
-    for item in items:
-        instance, eq, path = item.partition("=")
-        if not eq or not instance or not path:
-            raise ConfigurationError(f"--swap {item!r}: expected instance=path/to/Other.fmu")
+    for instance, path in swaps.items():
+        where = f"{voice('swaps')} {instance}={path}" if voice is COMMAND_LINE else f"swaps[{instance!r}]"
         if instance not in instances:
-            raise ConfigurationError(f"--swap {item!r}: no instance {instance!r} (instances: {', '.join(instances)})")
+            raise ConfigurationError(f"{where}: no instance {instance!r} (instances: {', '.join(instances)})")
         if not Path(path).is_file():
-            raise ConfigurationError(f"--swap {item!r}: no file {path}")
-        check_archive(path, f"--swap {item}")  # before any engine unpacks it (cosim/archives.py)
+            raise ConfigurationError(f"{where}: no file {path}")
+        check_archive(path, where)  # before any engine unpacks it (cosim/archives.py)
         out[instance] = Path(path).resolve()
     return out
 
@@ -118,24 +109,38 @@ def case_parameters(case, fmus, swapped):
     return parameters
 
 
-def run_case(args, case, fmus, connections):
-    """Run the case with the chosen master (``args``: run.py's options); return a Result."""
+def run_case(spec, case, fmus, connections):
+    """Run ``case`` (the spec's case, or an overlay of it) as ``spec`` says,
+    with the FMU file of each instance (``fmus``) and the wiring
+    (``connections``).
+
+    Returns
+    -------
+    cosim.results.Result
+        The run's table, its error (None) and its warnings.
+
+    Raises
+    ------
+    cosim.interrupt.Interrupted
+        On Ctrl-C, with the rows completed.
+    ConfigurationError
+        A libcosim or ecos run whose results would not fit in memory.
+    """
     from cosim.master import Master, number_of_steps
     from cosim.system import STEP_SIZE, get_system
     from cosim.validate import result_size_problem
 
-    stop_time = case.stop_time if args.stop_time is None else args.stop_time
-    swapped = [item.partition("=")[0] for item in args.swap]
-    parameters = merge(case_parameters(case, fmus, swapped), parse_set(args.set))
-    if args.master == "fmpy":
+    stop_time = case.stop_time if spec.stop_time is None else spec.stop_time
+    parameters = merge(case_parameters(case, fmus, list(spec.swaps)), spec.parameters)
+    record = None if spec.record is None else list(spec.record)
+    if spec.master == "fmpy":
         order = get_system(case.system).order
-        return Master(fmus, connections, order, STEP_SIZE, args.algorithm).run(
-            stop_time, parameters, record=parse_record(args.record))
-    if args.master == "python":
+        return Master(fmus, connections, order, STEP_SIZE, spec.algorithm).run(stop_time, parameters, record=record)
+    if spec.master == "python":
         from cosim.runner import Runner
 
-        return Runner(fmus, connections, get_system(case.system).order, STEP_SIZE, args.algorithm).run(
-            stop_time, parameters, record=parse_record(args.record))
+        return Runner(fmus, connections, get_system(case.system).order, STEP_SIZE, spec.algorithm).run(
+            stop_time, parameters, record=record)
     from cosim.loading import Component
 
     # What the fmpy master checks first: a safe archive, a library for this
@@ -144,11 +149,11 @@ def run_case(args, case, fmus, connections):
     problem = result_size_problem(number_of_steps(0.0, stop_time, STEP_SIZE) + 1, 1 + outputs)
     if problem:
         raise ConfigurationError(problem)
-    return run_engine(args, case, fmus, connections, parameters, stop_time)
+    return run_engine(spec, case, fmus, connections, parameters, stop_time)
 
 
-def run_engine(args, case, fmus, connections, parameters, stop_time):
-    """Run the case in libcosim or ecos, from an SSP of exactly this system."""
+def run_engine(spec, case, fmus, connections, parameters, stop_time):
+    """Run the case in libcosim or ecos (``spec.master``), from an SSP of exactly this system."""
     import tempfile
     import time
 
@@ -159,17 +164,17 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
     from cosim.system import STEP_SIZE
 
     with tempfile.TemporaryDirectory(prefix="cosim_ssp_") as tmp:
-        # An SSP of exactly this run (FMUs after --swap, the wiring of
-        # --estimator, the parameters after --set); build/QuadPayload.ssp holds
+        # An SSP of exactly this run (FMUs after the swaps, the wiring of the
+        # estimator, the parameters of the spec); build/QuadPayload.ssp holds
         # the defaults only.
-        ssp = write_ssp(Path(tmp) / f"{args.case}.ssp", fmus, connections,
-                        {args.case: case._replace(stop_time=stop_time, parameters=parameters)})
+        ssp = write_ssp(Path(tmp) / f"{spec.case}.ssp", fmus, connections,
+                        {spec.case: case._replace(stop_time=stop_time, parameters=parameters)})
         start = time.perf_counter()
         try:
-            if args.master == "libcosim":
+            if spec.master == "libcosim":
                 columns, data = run_libcosim(ssp, stop_time, STEP_SIZE)
             else:
-                columns, data = run_ecos(ssp, stop_time, args.case, STEP_SIZE)
+                columns, data = run_ecos(ssp, stop_time, spec.case, STEP_SIZE)
             error = None
         except EngineError as failure:
             columns = failure.columns or ["time"]
@@ -185,21 +190,21 @@ def run_engine(args, case, fmus, connections, parameters, stop_time):
 
 
 class Setup:
-    """A run's options checked against its case, its system and its FMUs
-    (:func:`configure`): what each run of the case (``run``) needs."""
+    """A :class:`RunSpec` checked against its case, its system and its FMUs
+    (:func:`configure`): what each run of the case (:meth:`run`) needs."""
 
-    def __init__(self, args, case, system, estimator, plant, fmu_dir, swaps, compared, out, wiring_from_ssd):
-        self.args, self.case, self.system, self.estimator = args, case, system, estimator
-        #: the plant variant (``--plant``, or the system's own)
+    def __init__(self, spec, case, system, estimator, plant, fmu_dir, swaps, compared, wiring_from_ssd):
+        #: the run's spec, as given
+        self.spec = spec
+        self.case, self.system, self.estimator = case, system, estimator
+        #: the plant variant (the spec's, or the system's own)
         self.plant = plant
-        #: the folder of the FMUs (``--fmus``, or build/fmus3 with ``--fmi 3``), resolved
+        #: the folder of the FMUs (the spec's, or build/fmus, build/fmus3 with FMI 3.0), resolved
         self.fmu_dir = fmu_dir
-        #: ``{instance: Path}`` of ``--swap``
+        #: ``{instance: Path}`` of the swapped FMUs, resolved
         self.swaps = swaps
-        #: the estimators run: the chosen one, or each of the system's with ``--compare-estimators``
+        #: the estimators run: the chosen one, or each of the system's when they are compared
         self.compared = compared
-        #: the output folder (``--out``), the command line's only
-        self.out = out
         self._wiring_from_ssd = wiring_from_ssd
         self._swap_checks = {}
 
@@ -210,7 +215,7 @@ class Setup:
 
         estimator = self.estimator if estimator is None else estimator
         if estimator not in self._swap_checks:
-            self._swap_checks[estimator] = check_swaps(self.system, self.swaps, estimator, self.args.plant)
+            self._swap_checks[estimator] = check_swaps(self.system, self.swaps, estimator, self.spec.plant)
         return self._swap_checks[estimator]
 
     @property
@@ -219,102 +224,118 @@ class Setup:
         return list(dict.fromkeys(line for name in self.compared for line in self.swap_check(name).skipped))
 
     def fmus(self, estimator=None):
-        """The FMU file of each instance, ``--swap`` applied."""
+        """The FMU file of each instance, the swaps applied."""
         estimator = self.estimator if estimator is None else estimator
-        return dict(self.system.fmu_paths(self.fmu_dir, estimator, self.args.plant), **self.swaps)
+        return dict(self.system.fmu_paths(self.fmu_dir, estimator, self.spec.plant), **self.swaps)
 
     def connections(self, estimator=None):
+        """The wiring of a run with ``estimator``: ``[(from, output, to, input), ...]``."""
         estimator = self.estimator if estimator is None else estimator
         if self._wiring_from_ssd:
-            wiring = system_connections(self.fmu_dir, self.system, estimator, self.args.plant)
+            wiring = system_connections(self.fmu_dir, self.system, estimator, self.spec.plant)
         else:
             # the pure models need no build: the wiring is the system's own
             # description, which the SSPs are written from
-            wiring = self.system.wiring(None, estimator, self.args.plant)
+            wiring = self.system.wiring(None, estimator, self.spec.plant)
         # inputs of their roles' optional ports that a swapped FMU lacks stay unconnected
         dropped = builtins.set(self.swap_check(estimator).dropped)
         return [c for c in wiring if tuple(c) not in dropped]
 
     def run(self, estimator=None, case=None):
-        """The case (or ``case``, an overlay of it) with ``estimator`` in the loop: a Result
-        (:class:`cosim.interrupt.Interrupted` on Ctrl-C, with the rows completed)."""
-        return run_case(self.args, self.case if case is None else case, self.fmus(estimator),
+        """Run the case (or ``case``, an overlay of it) with ``estimator`` in the loop.
+
+        Returns
+        -------
+        cosim.results.Result
+
+        Raises
+        ------
+        cosim.interrupt.Interrupted
+            On Ctrl-C, with the rows completed.
+        """
+        return run_case(self.spec, self.case if case is None else case, self.fmus(estimator),
                         self.connections(estimator))
 
 
-def configure(args, command_line=False):
-    """Check a run's options (``args``: run.py's namespace) in the order
-    run.py checks them, before any FMU is built or loaded, then build the
-    FMUs if they are missing and read the swapped ones: a :class:`Setup`, or
-    ConfigurationError (SSPError, KeyError, OutputError) with the message
-    run.py prints.  ``command_line``: run.py's own options too (``--no-plot``
-    with ``--record``, ``--animate``, ``--compare-estimators``, ``--out``),
-    and the FMUs built for the python master as for the others."""
+def configure(spec, voice=API, compare=False, build=None, before_build=None):
+    """Check ``spec`` against its case, its system and its FMUs, before any
+    FMU is built or loaded; then build the FMUs if they are missing from
+    the default folder, and read the swapped ones.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run.
+    voice : cosim.spec.Voice
+        How the messages name the options: :data:`cosim.spec.API` (keywords)
+        or :data:`cosim.spec.COMMAND_LINE` (flags).
+    compare : bool
+        Each of the system's estimators is run in turn (their FMUs are built).
+    build : bool, optional
+        Build missing FMUs; None: unless the pure models run (``master="python"``).
+    before_build : callable, optional
+        Called once every option is checked, before anything is built
+        (the command line makes its output folder there).
+
+    Returns
+    -------
+    Setup
+
+    Raises
+    ------
+    ConfigurationError
+        What is wrong, in ``voice``; also for an SSP that cannot be read or
+        an unknown case (SSPError, KeyError, OutputError are turned into it
+        by :func:`simulate`).
+    """
     import sys
 
     from cosim.cases import get_case
-    from cosim.master import ALGORITHMS, number_of_steps
+    from cosim.master import number_of_steps
     from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, get_system
 
-    master, algorithm = args.master, args.algorithm
-    case = get_case(args.case)
+    if not isinstance(spec, RunSpec):
+        raise TypeError(f"configure: expected a RunSpec, got {spec!r}")
+    master = spec.master
+    case = get_case(spec.case)
     system = get_system(case.system)
-    chosen = system.variant(args.estimator, args.plant)
+    chosen = system.variant(spec.estimator, spec.plant)
     estimator, plant = chosen[0][1], chosen[1][1]
-    parse_set(args.set)  # report a malformed --set before any work
-    if master not in MASTERS:
-        raise ConfigurationError(f"master {master!r}: choose one of {', '.join(MASTERS)}")
-    if args.record is not None:
-        parse_record(args.record)
-        if command_line and (not args.no_plot or master not in ("fmpy", "python") or args.compare_estimators):
-            raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
-                                     "the fmpy or python master and no --compare-estimators")
-        if master not in ("fmpy", "python"):
-            raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with the fmpy "
-                                     "(or python) master")
-    compare = command_line and args.compare_estimators
-    if command_line and args.animate:
-        from cosim.animate import check_options
-
-        check_options(args, case.stop_time if args.stop_time is None else args.stop_time)
-    if compare and args.estimator not in (None, next(iter(system.estimators))):
-        raise ConfigurationError("--compare-estimators puts each estimator in the loop: not with --estimator")
-    if args.stop_time is not None:
-        number_of_steps(0.0, args.stop_time, STEP_SIZE)
-    if algorithm not in ALGORITHMS:
-        raise ConfigurationError(f"algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
-    if master not in ("fmpy", "python") and algorithm != "gauss-seidel":
-        raise ConfigurationError(f"--algorithm applies to the fmpy and python masters; {master} always "
+    if spec.record is not None and master not in ("fmpy", "python"):
+        raise ConfigurationError(f"{voice('record')} writes a CSV of the chosen outputs only: use it with the "
+                                 "fmpy (or python) master")
+    if compare and spec.estimator not in (None, next(iter(system.estimators))):
+        raise ConfigurationError(f"{voice('compare_estimators')} puts each estimator in the loop: not with "
+                                 f"{voice('estimator')}")
+    if spec.stop_time is not None:
+        number_of_steps(0.0, spec.stop_time, STEP_SIZE)
+    if master not in ("fmpy", "python") and spec.algorithm != "gauss-seidel":
+        raise ConfigurationError(f"{voice('algorithm')} applies to the fmpy and python masters; {master} always "
                                  "steps Jacobi")
-    if args.fmi not in ("2", "3"):
-        raise ConfigurationError(f"fmi {args.fmi!r}: choose 2 (FMI 2.0) or 3 (FMI 3.0)")
-    if args.fmi == "3" and master == "libcosim":
-        raise ConfigurationError("--fmi 3: libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only; "
-                                 "use the fmpy master or ecos")
-    out = None
-    if command_line:
-        from cosim.results import output_folder
-
-        out = output_folder(args.out)  # before any FMU is built or loaded
-    fmu_dir = Path(args.fmus).resolve()
-    if args.fmi == "3" and fmu_dir == FMU_DIR:
+    if spec.fmi == 3 and master == "libcosim":
+        raise ConfigurationError(f"{voice('fmi')} 3: libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs "
+                                 "only; use the fmpy master or ecos")
+    if before_build is not None:
+        before_build()
+    fmu_dir = Path(FMU_DIR if spec.fmus is None else spec.fmus).resolve()
+    if spec.fmi == 3 and fmu_dir == FMU_DIR:
         fmu_dir = FMU3_DIR
     compared = [name for name in system.estimators if name != "truth"] if compare else [estimator]
-    built = command_line or master != "python"
+    built = master != "python" if build is None else build
     if built:
         files = builtins.set()
         for name in compared:
-            files.update(system.fmu_files(name, args.plant).values())
+            files.update(system.fmu_files(name, spec.plant).values())
         ensure_fmus(fmu_dir, system, sorted(files))
-    swaps = parse_swap(args.swap, list(system.fmus))
-    moved_parameters(system, parse_set(args.set), swaps)
-    setup = Setup(args, case, system, estimator, plant, fmu_dir, swaps, compared, out, built)
+    swaps = check_swaps_exist(spec.swaps, list(system.fmus), voice)
+    moved_parameters(system, spec.parameters, swaps, voice)
+    setup = Setup(spec, case, system, estimator, plant, fmu_dir, swaps, compared, built)
     for line in setup.skipped:  # each swapped FMU against its role, before anything is instantiated
         print(f"note: {line}", file=sys.stderr)
     return setup
 
 
-def moved_parameters(system, values, swaps):
+def moved_parameters(system, values, swaps, voice=API):
     """Refuse, with where they are now, the commanded trajectory's parameters
     set on our controller (they are the trajectory instance's)."""
     from fmus.controls import TRAJECTORY
@@ -324,56 +345,67 @@ def moved_parameters(system, values, swaps):
         return
     wrong = [name for name in values.get("controller", {}) if name in moved]
     if wrong:
+        where = (lambda name: f"--set trajectory.{name}=... (not controller.{name})") if voice is COMMAND_LINE \
+            else (lambda name: f"parameters['trajectory'][{name!r}] (not ['controller'][{name!r}])")
         raise ConfigurationError("the commanded trajectory is the trajectory instance's: "
-                                 + ", ".join(f"--set trajectory.{name}=... (not controller.{name})" for name in wrong))
+                                 + ", ".join(where(name) for name in wrong))
 
 
-def simulate(case, *, set=None, estimator=None, plant=None, swap=None, stop_time=None, algorithm="gauss-seidel",
-             master="fmpy", record=None, fmus=None, fmi="2"):
-    """Run ``case`` (a name of :data:`cosim.CASES`) as ``python cosim/run.py
-    CASE`` with the options of the same names does; return a :class:`Simulation`.
+def simulate(case, **options):
+    """Run a case; the Python form of ``python cosim/run.py CASE``.
 
-    ``set``: parameter values, ``{"plant.m_l": 0.3}`` or ``{"plant": {"m_l": 0.3}}``;
-    ``swap``: ``{"estimator": "Other.fmu"}``; ``record``: a list of outputs
-    (``["plant.x_Q"]``) or run.py's comma-separated text; ``fmus``: the folder
-    of the FMUs (default ``build/fmus``, built if missing as run.py does);
-    ``master``: one of :data:`MASTERS`; ``fmi``: ``"3"`` for the FMI 3.0
-    FMUs (build/fmus3 unless ``fmus`` names a folder), as ``--fmi 3``.
+    Parameters
+    ----------
+    case : str or RunSpec
+        A name of :data:`cosim.CASES`, or a whole :class:`RunSpec` (then no
+        other keyword).
+    **options
+        The fields of :class:`RunSpec` as keywords: ``set`` (or
+        ``parameters``): ``{"plant.m_l": 0.3}`` or ``{"plant": {"m_l": 0.3}}``;
+        ``swap`` (or ``swaps``): ``{"estimator": "Other.fmu"}``;
+        ``estimator``, ``plant``, ``stop_time``, ``algorithm``, ``master``
+        (one of :data:`MASTERS`), ``record`` (``["plant.x_Q"]``), ``fmi``
+        (2 or 3), ``fmus`` (the folder of the FMUs; the default one is built
+        if missing).
+
+    Returns
+    -------
+    Simulation
+        The run (an FMU that fails is in it: ``error``, ``ok`` false, with
+        every row up to the failure); its CSV is the bytes run.py writes.
+
+    Raises
+    ------
+    ConfigurationError
+        A value that does not fit the case, its system or its FMUs, named
+        by its keyword, before anything runs.
+    cosim.interrupt.Interrupted
+        On Ctrl-C, with the rows completed.
     """
     from cosim.results import OutputError
     from cosim.ssp import SSPError
-    from cosim.system import FMU_DIR
 
-    if not isinstance(case, str):
-        raise TypeError(f"simulate: case must be the name of a case, such as 'case1', got {case!r}; "
-                        "run several cases with one simulate() call each")
-    if stop_time is not None and (isinstance(stop_time, bool) or not isinstance(stop_time, (int, float))):
-        raise TypeError(f"simulate: stop_time must be a number of seconds or None, got {stop_time!r}")
-    args = argparse.Namespace(case=case, set=_set_items(set), swap=_swap_items(swap), estimator=estimator,
-                              plant=plant, stop_time=stop_time, algorithm=algorithm, master=master,
-                              record=_record_text(record), fmus=str(FMU_DIR if fmus is None else fmus),
-                              fmi=str(fmi))
+    if isinstance(case, RunSpec) and options:
+        raise ConfigurationError(f"simulate: a RunSpec is the whole run; change it with spec.replace("
+                                 f"{', '.join(f'{k}=...' for k in options)}) instead of keywords")
+    spec = run_spec(case, **options)
     try:
-        setup = configure(args)
+        setup = configure(spec)
         result = setup.run()
     except ConfigurationError:
         raise
     except (SSPError, KeyError, OutputError) as error:
         raise ConfigurationError(error.args[0] if error.args else str(error)) from error
+    return simulation_of(setup, result)
+
+
+def simulation_of(setup, result, case=None):
+    """The :class:`Simulation` of ``setup``'s run ``result`` (of ``case``, an overlay, if given)."""
+    spec = setup.spec
 
     def rerun(changes):
         overlay = setup.case._replace(parameters=merge(setup.case.parameters, changes))
-        return Simulation(overlay, case, setup.system, setup.estimator, setup.plant, setup.run(case=overlay),
-                          stop_time is None, args.record is not None, None)
+        return simulation_of(setup, setup.run(case=overlay), overlay)
 
-    return Simulation(setup.case, case, setup.system, setup.estimator, setup.plant, result, stop_time is None,
-                      args.record is not None, rerun)
-
-
-def __getattr__(name):
-    # the sweep's API lives with the sweeps; its names stay importable from here
-    if name in ("sweep", "SweepResult", "run_sweep", "sweep_arguments"):
-        from cosim.sweeps import api as sweeps_api
-
-        return getattr(sweeps_api, name)
-    raise AttributeError(f"module 'cosim.api' has no attribute {name!r}")
+    return Simulation(setup.case if case is None else case, spec.case, setup.system, setup.estimator, setup.plant,
+                      result, spec.stop_time is None, spec.record is not None, rerun, spec=spec)

@@ -1,60 +1,25 @@
-"""The options of a run as the command line and the API take them: ``--set``
-values and items, ``--swap``, ``--record``; each parsed with the message the
-command line prints for a malformed one (:class:`cosim.errors.ConfigurationError`)."""
-import math
+"""The command lines' text of a run's options (``--set``, ``--swap``,
+``--record``) read into values, each with the message the command line
+prints for a malformed one (:class:`cosim.errors.ConfigurationError`); and
+:func:`merge`, of nested parameter values."""
+import numbers
+from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import ConfigurationError
 
 
-def _set_items(values):
-    """``{"plant.m_l": 0.3}`` or ``{"plant": {"m_l": 0.3}}`` -> run.py's
-    ``--set`` items, so that they are checked by the command line's own
-    parser, with its messages."""
-    if values is None:
-        return []
-    if not isinstance(values, dict):
-        raise ConfigurationError(f"set: expected a dict such as {{'plant.m_l': 0.3}}, got {values!r}")
-    items = []
-    for key, value in values.items():
-        if isinstance(value, dict):
-            if "." in str(key):
-                raise ConfigurationError(f"set {key!r}: an instance's values go under its name alone, e.g. "
-                                         "{'plant': {'m_l': 0.3}}")
-            items += [f"{key}.{name}={_text(value[name])}" for name in value]
-        else:
-            items.append(f"{key}={_text(value)}")
-    return items
-
-
-def _text(value):
-    """A value as the command line would take it back, exactly (repr of a
-    float is the shortest text that reads back as the same double)."""
+def value_text(value):
+    """A parameter's value as the command line takes it back, exactly:
+    booleans as true/false, integers as such, reals as their repr (the
+    shortest text that reads back as the same double)."""
     if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
+    if isinstance(value, numbers.Integral):
         return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return "nan" if math.isnan(value) else repr(float(value))
-    return str(value)
+    return repr(float(value))
 
-
-def _swap_items(swap):
-    if swap is None:
-        return []
-    if not isinstance(swap, dict):
-        raise ConfigurationError(f"swap: expected a dict such as {{'estimator': 'Other.fmu'}}, got {swap!r}")
-    return [f"{instance}={path}" for instance, path in swap.items()]
-
-
-def _record_text(record):
-    if record is None or isinstance(record, str):
-        return record
-    return ",".join(record)
-
-
-# -- one run: the checks, the build, the wiring and the run (run.py prints and exits) --------
 
 def parse_value(text):
     """A --set value: an integer, a real (nan and inf included) or true/false."""
@@ -95,7 +60,20 @@ def parse_record(text):
     return names
 
 
+def parse_swap(items):
+    """``["estimator=Other.fmu"]`` -> ``{"estimator": Path("Other.fmu")}``
+    (that the instance and the file exist is the run's check)."""
+    out = {}
+    for item in items:
+        instance, eq, path = item.partition("=")
+        if not eq or not instance or not path:
+            raise ConfigurationError(f"--swap {item!r}: expected instance=path/to/Other.fmu")
+        out[instance] = Path(path)
+    return out
+
+
 def merge(base, override):
+    """``override``'s values over ``base``'s, both ``{instance: {name: value}}``: a new dict."""
     merged = {k: dict(v) for k, v in base.items()}
     for instance, values in override.items():
         merged.setdefault(instance, {}).update(values)

@@ -9,9 +9,11 @@ written, 2 for a configuration error, 3 if the whole case ran and missed a
 bound of its metrics, 130 if interrupted (Ctrl-C: the CSV
 holds every completed communication point); see the README's "Exit statuses".
 
-A command line over the API (cosim/api.py: ``configure`` checks the options
-and builds the FMUs, ``Setup.run`` runs the case, as ``cosim.simulate``
-does): here are the options, what is printed and written, the exit statuses.
+A command line over the API: :func:`spec_of` reads the options' text into
+a :class:`cosim.spec.RunSpec` (the one place a run's text becomes values),
+:func:`cosim.api.configure` checks it and builds the FMUs, ``Setup.run``
+runs the case, as ``cosim.simulate`` does; here are the options, what is
+printed and written, the exit statuses.
 """
 if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
     import signal as _signal
@@ -33,19 +35,18 @@ if __name__ == "__main__":
     interrupt.install(_EARLY_SIGINT)
 
 import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 from cosim import interrupt  # noqa: E402,F811
 from cosim.files import WriteError  # noqa: E402
-from cosim.options import check_known_options  # noqa: E402
-from cosim.cases import CASES, GENERIC_METRICS  # noqa: E402
-from cosim.master import ALGORITHMS, ConfigurationError  # noqa: E402
+from cosim.options import check_known_options, merge, parse_record, parse_set, parse_swap, value_text  # noqa: E402
+from cosim.cases import CASES, GENERIC_METRICS, get_case  # noqa: E402
+from cosim.errors import ConfigurationError  # noqa: E402
 from cosim.ssp import SSPError  # noqa: E402
-from cosim.results import OutputError, format_metrics, metrics, read_csv, write_csv  # noqa: E402
+from cosim.results import OutputError, format_metrics, metrics, output_folder, read_csv, write_csv  # noqa: E402
+from cosim.spec import ALGORITHMS, COMMAND_LINE, MASTERS, RunSpec  # noqa: E402
+from cosim.api import configure  # noqa: E402
 from cosim.system import FMU_DIR, SYSTEMS  # noqa: E402
-# The work is the API's (cosim/api.py: the checks, the build, the wiring, the
-# run); these names stay importable from here for the tools built on run.py.
-from cosim.api import (MASTERS, case_parameters, configure, ensure_fmus, merge, parse_record,  # noqa: E402,F401
-                       parse_set, parse_swap, parse_value, run_case, run_engine, system_connections)
 
 
 #: the exit status of a run that reached its stop time with a bound of its metrics not met
@@ -129,6 +130,45 @@ def add_run_options(parser):
     parser.add_argument("--stop-time", type=float, default=None, help="override the case's stop time (s)")
 
 
+def spec_of(args):
+    """The :class:`cosim.spec.RunSpec` of the options :func:`add_run_options`
+    adds (and ``--master``, ``--record``, ``--fmi`` where the command has
+    them), parsed: ConfigurationError naming the flag of a malformed one."""
+    fmus = Path(args.fmus)
+    return RunSpec(args.case, parameters=parse_set(args.set), estimator=args.estimator, plant=args.plant,
+                   swaps=parse_swap(args.swap), stop_time=args.stop_time, algorithm=args.algorithm,
+                   master=getattr(args, "master", "fmpy"), record=parse_record(getattr(args, "record", None)),
+                   fmi=int(getattr(args, "fmi", "2")),
+                   fmus=None if fmus.resolve() == FMU_DIR.resolve() else fmus)
+
+
+def reproduce_command(spec):
+    """The ``python cosim/run.py`` command line that runs ``spec`` (a RunSpec):
+    its options at their defaults left out, each parameter as ``--set``."""
+    parts = ["python", "cosim/run.py", spec.case]
+    for instance, values in spec.parameters.items():
+        for name, value in values.items():
+            parts += ["--set", f"{instance}.{name}={value_text(value)}"]
+    if spec.stop_time is not None:
+        parts += ["--stop-time", repr(spec.stop_time)]
+    for option in ("estimator", "plant"):
+        if getattr(spec, option):
+            parts += [f"--{option}", getattr(spec, option)]
+    if spec.algorithm != "gauss-seidel":
+        parts += ["--algorithm", spec.algorithm]
+    if spec.master != "fmpy":
+        parts += ["--master", spec.master]
+    if spec.record is not None:
+        parts += ["--record", ",".join(spec.record)]
+    if spec.fmi != 2:
+        parts += ["--fmi", str(spec.fmi)]
+    for instance, path in spec.swaps.items():
+        parts += ["--swap", f"{instance}={path}"]
+    if spec.fmus is not None:
+        parts += ["--fmus", str(spec.fmus)]
+    return " ".join(parts)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
     parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
@@ -172,10 +212,17 @@ def main(argv=None):
 
 def _main(args, reached):
     try:
-        setup = configure(args, command_line=True)  # every option checked, the FMUs built: cosim/api.py
-        case, system, estimator, out, fmu_dir = setup.case, setup.system, setup.estimator, setup.out, setup.fmu_dir
+        spec = spec_of(args)
+        case = get_case(args.case)
+        check_command_line(args, spec, case)
+        out = []
+        # every option checked, the output folder made, the FMUs built (cosim/api.py)
+        setup = configure(spec, COMMAND_LINE, compare=args.compare_estimators, build=True,
+                          before_build=lambda: out.append(output_folder(args.out)))
+        out = out[0]
+        case, system, estimator, fmu_dir = setup.case, setup.system, setup.estimator, setup.fmu_dir
         if args.compare_estimators:
-            return compare_estimators(args, setup, reached)
+            return compare_estimators(args, setup, out, reached)
         fmus = setup.fmus()
         result, stopped = simulate_or_stop(lambda: setup.run(), reached)
     except (ConfigurationError, SSPError, KeyError, OutputError) as error:
@@ -253,6 +300,18 @@ def _main(args, reached):
     return 0
 
 
+def check_command_line(args, spec, case):
+    """The options of the command line alone, against each other: ConfigurationError."""
+    if args.record is not None and (not args.no_plot or args.master not in ("fmpy", "python")
+                                    or args.compare_estimators):
+        raise ConfigurationError("--record writes a CSV of the chosen outputs only: use it with --no-plot, "
+                                 "the fmpy or python master and no --compare-estimators")
+    if args.animate:
+        from cosim.animate import check_options
+
+        check_options(args, case.stop_time if args.stop_time is None else args.stop_time)
+
+
 def judged_by(case, args):
     """The metrics whose bounds the figures draw: the case's for a whole
     case run, the generic ones for a run stopped early (``--stop-time``)."""
@@ -297,9 +356,9 @@ def _suffix(estimator, default):
     return "" if estimator == default else f"_{estimator}"
 
 
-def compare_estimators(args, setup, reached):
+def compare_estimators(args, setup, out, reached):
     """The case with each of the system's estimators in the loop in turn."""
-    case, system, out = setup.case, setup.system, setup.out
+    case, system = setup.case, setup.system
     runs = {}
     default = next(iter(system.estimators))
     for name in setup.compared:

@@ -18,7 +18,9 @@ class MetricRow(NamedTuple):
 class Simulation:
     """One run of a case: what ``run.py`` writes and prints, as objects."""
 
-    def __init__(self, case, case_name, system, estimator, plant, result, whole, recorded, rerun):
+    def __init__(self, case, case_name, system, estimator, plant, result, whole, recorded, rerun, spec=None):
+        #: the :class:`cosim.spec.RunSpec` that was run
+        self.spec = spec
         self.case, self.case_name, self.system = case, case_name, system
         self.estimator, self.plant = estimator, plant
         self.result = result

@@ -1,6 +1,9 @@
 """cosim.simulate() (cosim/api.py) against the command line it stands for:
 the CSV bytes run.py writes, for every case; the metrics it prints; its
 error messages; and the result object's figures, tables and files."""
+import dataclasses
+import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +18,8 @@ from cosim.cases import CASES
 from cosim.results import format_metrics, metrics, read_csv
 
 STOP = 1.0
+#: run.py's options, as its messages name them
+RUN_FLAG = re.compile(r"--(set|swap|estimator|plant|stop-time|algorithm|master|record|fmi|fmus)\b")
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -92,34 +97,72 @@ def test_metrics_and_ok_judge_the_run_by_the_cases_bounds(tmp_path, fmu_dir):
         slack.column("plant.nothing")
 
 
-def test_configuration_errors_raise_with_run_pys_message(tmp_path, fmu_dir):
+def test_configuration_errors_name_keywords_in_the_api_and_flags_on_the_command_line(tmp_path, fmu_dir):
+    """The same check refuses the same run from both; the API's message
+    names its keyword, run.py's (exit status 2) its flag, and neither the
+    other's: (keywords, run.py's arguments, the API's words, run.py's words)."""
     missing = tmp_path / "Missing.fmu"
     cases = [
-        (dict(case="case99"), ["case99"]),
-        (dict(case="case1", estimator="kalman"), ["case1", "--estimator", "kalman"]),
-        (dict(case="case1", set={"plant.m_lx": 1.0}), ["case1", "--set", "plant.m_lx=1.0"]),
-        (dict(case="case1", set={"plant": {"m_l": "heavy"}}), ["case1", "--set", "plant.m_l=heavy"]),
-        (dict(case="case1", stop_time=0.005), ["case1", "--stop-time", "0.005"]),
-        (dict(case="case1", swap={"estimator": str(missing)}), ["case1", "--swap", f"estimator={missing}"]),
-        (dict(case="case1", swap={"filter": str(missing)}), ["case1", "--swap", f"filter={missing}"]),
+        (dict(case="case99"), ["case99"], "unknown case 'case99'", "unknown case 'case99'"),
+        (dict(case="case1", estimator="kalman"), ["case1", "--estimator", "kalman"],
+         "unknown estimator 'kalman'", "unknown estimator 'kalman'"),
+        (dict(case="case1", set={"plant.m_lx": 1.0}), ["case1", "--set", "plant.m_lx=1.0"], "m_lx", "m_lx"),
+        (dict(case="case1", set={"plant": {"m_l": "heavy"}}), ["case1", "--set", "plant.m_l=heavy"],
+         "set plant.m_l: 'heavy' is not a number or a boolean", "--set 'plant.m_l=heavy': 'heavy' is not a number"),
+        (dict(case="case1", stop_time=0.005), ["case1", "--stop-time", "0.005"],
+         "stop time 0.005 is not a whole number of 0.01 s steps", "stop time 0.005 is not a whole number of 0.01 s steps"),
+        (dict(case="case1", swap={"estimator": str(missing)}), ["case1", "--swap", f"estimator={missing}"],
+         f"swaps['estimator']: no file {missing}", f"--swap estimator={missing}: no file {missing}"),
+        (dict(case="case1", swap={"filter": str(missing)}), ["case1", "--swap", f"filter={missing}"],
+         "swaps['filter']: no instance 'filter'", f"--swap filter={missing}: no instance 'filter'"),
         (dict(case="case1", master="libcosim", algorithm="jacobi"),
-         ["case1", "--master", "libcosim", "--algorithm", "jacobi"]),
-        (dict(case="case1", record=[]), ["case1", "--record", ""]),
-        (dict(case="case1", fmus=tmp_path / "nowhere"), ["case1", "--fmus", str(tmp_path / "nowhere")]),
+         ["case1", "--master", "libcosim", "--algorithm", "jacobi"],
+         "algorithm applies to the fmpy and python masters", "--algorithm applies to the fmpy and python masters"),
+        (dict(case="case1", record=[]), ["case1", "--record", ""],
+         "record: name at least one output", "--record: name at least one output"),
+        (dict(case="case1", fmus=tmp_path / "nowhere"), ["case1", "--fmus", str(tmp_path / "nowhere")],
+         "nowhere", "nowhere"),
     ]
-    for options, cli in cases:
+    for options, cli, api_words, cli_words in cases:
         options.setdefault("fmus", fmu_dir)
         if "--fmus" not in cli:
             cli += ["--fmus", str(fmu_dir)]
         done = subprocess.run([*RUN, *cli, "--no-plot", "--out", str(tmp_path / "out")], capture_output=True, text=True)
         assert done.returncode == 2, (cli, done.stderr)
-        printed = done.stderr.strip().splitlines()
+        assert "Traceback" not in done.stderr and cli_words in done.stderr, (cli, done.stderr)
         with pytest.raises(cosim.ConfigurationError) as raised:
             cosim.simulate(**options)
-        # the messages of several lines (cannot set: ...) are printed whole
-        assert ("error: " + str(raised.value)).splitlines() == printed[-len(str(raised.value).splitlines()):], cli
+        message = str(raised.value)
+        assert api_words in message, (options, message)
+        assert not RUN_FLAG.search(message), (options, message)  # no flag of run.py's in the API's words
     with pytest.raises(cosim.ConfigurationError, match="master 'simulink': choose one of fmpy, python"):
         cosim.simulate("case1", master="simulink", fmus=fmu_dir)
+
+
+def test_a_runspec_is_values_checked_by_kind_and_read_back_from_its_repr(fmu_dir):
+    spec = cosim.RunSpec("case1", parameters={"plant.m_l": 0.4, "controller": {"tau_M": 0.1}}, stop_time=1,
+                         master="python")
+    assert spec.parameters == {"plant": {"m_l": 0.4}, "controller": {"tau_M": 0.1}} and spec.stop_time == 1.0
+    assert eval(repr(spec), {"RunSpec": cosim.RunSpec}) == spec
+    assert cosim.RunSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+    with pytest.raises(TypeError):
+        spec.parameters["plant"]["m_l"] = 0.5  # read-only: a spec is a value
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        spec.case = "case2"
+    for fields, words in [(dict(stop_time="1"), "stop_time must be a number of seconds or None, got '1'"),
+                          (dict(parameters={"plant.m_l": "0.3"}), "parameters plant.m_l: '0.3' is not a number"),
+                          (dict(parameters={"plant": 0.3}), "parameters 'plant': expected instance.name"),
+                          (dict(fmi=4), "fmi 4: choose 2 (FMI 2.0) or 3 (FMI 3.0)"),
+                          (dict(record=[1]), "record: expected output names")]:
+        with pytest.raises(cosim.ConfigurationError, match=re.escape(words)):
+            cosim.RunSpec("case1", **fields)
+    # the keywords make the same spec; simulate(spec) is simulate(case, **keywords)
+    by_keywords = cosim.simulate("case1", set={"plant.m_l": 0.4, "controller.tau_M": 0.1}, stop_time=1.0,
+                                 master="python")
+    assert by_keywords.spec == spec
+    np.testing.assert_array_equal(cosim.simulate(spec).data, by_keywords.data)
+    with pytest.raises(cosim.ConfigurationError, match=r"spec.replace\(stop_time=...\)"):
+        cosim.simulate(spec, stop_time=2.0)
 
 
 def test_an_fmu_failure_is_in_the_result(tmp_path, fmu_dir):

@@ -77,10 +77,10 @@ def test_an_option_out_of_range_exits_2_before_any_worker_starts(fmu_dir, tmp_pa
 
 
 def test_a_grid_as_fine_as_doubles_allow_is_accepted():
-    from cosim.sweeps.spec import parse_vary
+    from cosim.sweeps.draws import check_vary, parse_vary
 
     a, b = 0.5, 0.5 + 4 * 2.0 ** -53  # five consecutive doubles
-    grid = parse_vary(f"plant.m_l=grid:{a!r}:{b!r}:5")
+    grid = check_vary(*parse_vary(f"plant.m_l=grid:{a!r}:{b!r}:5"), "--vary")
     assert len(set(grid.values)) == 5
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from cosim.sweeps import execution as sweep_execution
-from cosim.sweeps import spec as sweep_spec
+from cosim.sweeps import draws as sweep_spec
 from cosim.sweeps import worker as sweep_worker
 from helpers import DATA, build_test_fmu
 from helpers import CHECKOUT_ENV, SWEEP
@@ -214,8 +214,8 @@ def test_a_workers_fmu_folder_is_private_and_not_a_predictable_name(tmp_path, mo
 def test_a_runs_grid_point_comes_from_its_index():
     """A 10^7-point grid: a run's values cost microseconds, not the grid's
     list, and equal the list's points."""
-    grid = sweep_spec.parse_vary("plant.phi_l_0=grid:-0.5:0.5:10000000")
-    small = sweep_spec.parse_vary("plant.m_l=grid:0.3:0.7:5")
+    grid = sweep_spec.check_vary(*sweep_spec.parse_vary("plant.phi_l_0=grid:-0.5:0.5:10000000"), "--vary")
+    small = sweep_spec.check_vary(*sweep_spec.parse_vary("plant.m_l=grid:0.3:0.7:5"), "--vary")
     runs = sweep_spec.Sweep([grid, small], 0, 1, [])
     started = time.perf_counter()
     values = [runs.values(i) for i in (0, 7, 49_999_999)]

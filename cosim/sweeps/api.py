@@ -1,24 +1,26 @@
-"""``cosim.sweep(case, vary=...)``: a sweep run as ``python cosim/sweep.py``
-runs it (the command line is :func:`run_sweep` with its parsed options),
+"""``cosim.sweep(case, vary=...)`` or ``cosim.sweep(SweepSpec(...))``: a
+sweep run as ``python cosim/sweep.py`` runs it (the command line parses its
+text into a :class:`cosim.spec.SweepSpec` and calls :func:`run_sweep`),
 returning a :class:`SweepResult`: runs.csv's table, the folder, the summary."""
-import argparse
 import sys
 
 import numpy as np
 
 from cosim.errors import ConfigurationError
-from cosim.options import _record_text, _set_items, _swap_items
+from cosim.spec import API, SweepSpec, run_spec
 
 
 class SweepResult:
     """A sweep, done: ``runs.csv`` as columns and rows, the folder it is in,
     and what the command line prints at its end (``summary``)."""
 
-    def __init__(self, args, plan, complete, wall_time):
+    def __init__(self, plan, complete, wall_time, reproduce=repr):
         from cosim.sweeps.report import summarize
         from cosim.sweeps.store import read_table
 
-        self._args, self._plan = args, plan
+        self._plan = plan
+        #: the sweep's :class:`cosim.spec.SweepSpec`
+        self.spec = plan.spec
         #: the sweep's folder (runs.csv, sweep.json, journal.jsonl, sweep.png, series.h5)
         self.folder = plan.out
         #: every run of the sweep is in the table (a failed run is a row too)
@@ -32,12 +34,12 @@ class SweepResult:
         self.columns = header
         #: runs.csv's rows, as text (reals exactly: ``float(cell)`` gives the run's double)
         self.rows = rows
-        #: the lines ``python cosim/sweep.py`` prints at its end: the share meeting each bound,
-        #: the worst run of each metric and the run.py command that reproduces it
-        self.summary = summarize(args, plan)
+        #: the lines the sweep prints at its end: the share meeting each bound, the worst
+        #: run of each metric and what reproduces it (its RunSpec; the command line: its run.py command)
+        self.summary = summarize(plan, reproduce)
 
     def __repr__(self):
-        return (f"<SweepResult {self._args.case}: {len(self.rows)} of {self.size} runs in {self.folder}, "
+        return (f"<SweepResult {self.spec.run.case}: {len(self.rows)} of {self.size} runs in {self.folder}, "
                 f"{len(self.failures)} failed>")
 
     def column(self, name):
@@ -64,6 +66,14 @@ class SweepResult:
             if name != "error":
                 table[:, j] = self.column(name)
         return table
+
+    def run(self, index):
+        """The :class:`cosim.spec.RunSpec` of run ``index`` (``cosim.simulate`` of it reproduces the run)."""
+        from cosim.sweeps.report import run_of
+
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < self.size:
+            raise IndexError(f"run {index!r}: the sweep's runs are 0 to {self.size - 1}")
+        return run_of(self._plan, int(index))
 
     @property
     def failures(self):
@@ -92,44 +102,30 @@ class SweepResult:
         return pandas.DataFrame({name: self.column(name) for name in self.columns}, columns=self.columns)
 
 
-def _items(what, values, example):
-    """A ``--set``/``--vary``/``--swap`` option's items from a dict or a list of the command line's texts."""
-    if values is None:
-        return []
-    if isinstance(values, str):
-        raise ConfigurationError(f"{what}: expected a dict or a list such as {example}, got the text {values!r}")
-    if isinstance(values, dict):
-        return values
-    try:
-        items = list(values)
-    except TypeError:
-        raise ConfigurationError(f"{what}: expected a dict or a list such as {example}, got {values!r}") from None
-    if not all(isinstance(item, str) for item in items):
-        raise ConfigurationError(f"{what}: expected a dict or a list of texts such as {example}, got {values!r}")
-    return items
-
-
-def sweep_arguments(case, *, vary, runs=None, seed=0, set=None, swap=None, estimator=None, plant=None,
-                    algorithm="gauss-seidel", stop_time=None, fmus=None, out=None, workers=None, scheduler=None,
-                    save_series=False, record=None, resume=False, overwrite=False, connect_timeout=None,
-                    progress=False):
-    """The options of :func:`sweep` as ``python cosim/sweep.py`` parses them (an argparse namespace)."""
+def sweep_spec(case, *, vary, runs=None, seed=0, workers=None, scheduler=None, out=None, save_series=False,
+               resume=False, overwrite=False, connect_timeout=None, progress=False, **run):
+    """A :class:`cosim.spec.SweepSpec` from :func:`sweep`'s keywords: ``run``
+    those of :func:`cosim.simulate`; a distribution of ``vary`` may be given
+    as the command line's text (``"uniform:0.3:0.7"``), read by the same parser."""
+    from cosim.spec import DISTRIBUTIONS
+    from cosim.sweeps.draws import parse_distribution
     from cosim.sweeps.execution import CONNECT_TIMEOUT
-    from cosim.system import FMU_DIR
 
-    vary = _items("vary", vary, "{'plant.m_l': 'uniform:0.3:0.7'} or ['plant.m_l=uniform:0.3:0.7']")
-    vary = [f"{key}={spec}" for key, spec in vary.items()] if isinstance(vary, dict) else vary
-    set_items = _items("set", set, "{'plant.m_l': 0.3} or ['plant.m_l=0.3']")
-    set_items = _set_items(set_items) if isinstance(set_items, dict) else set_items
-    swap_items = _items("swap", swap, "{'estimator': 'Other.fmu'} or ['estimator=Other.fmu']")
-    swap_items = _swap_items(swap_items) if isinstance(swap_items, dict) else swap_items
-    return argparse.Namespace(
-        case=case, runs=runs, vary=vary, seed=seed, set=set_items, swap=swap_items, estimator=estimator,
-        plant=plant, algorithm=algorithm, fmus=str(FMU_DIR if fmus is None else fmus), stop_time=stop_time,
-        out=None if out is None else str(out), workers=workers, scheduler=scheduler, save_series=save_series,
-        record=_record_text(record), resume=resume, overwrite=overwrite,
-        connect_timeout=CONNECT_TIMEOUT if connect_timeout is None else connect_timeout, no_plot=True,
-        no_progress=not progress)
+    if vary is None or isinstance(vary, str) or not hasattr(vary, "items"):
+        raise ConfigurationError(f"vary: expected a dict such as {{'plant.m_l': cosim.Uniform(0.3, 0.7)}}, "
+                                 f"got {vary!r}")
+    distributions = {}
+    for target, distribution in vary.items():
+        if isinstance(distribution, str):
+            distribution = parse_distribution(distribution, f"vary {target!r}")
+        elif type(distribution) not in DISTRIBUTIONS.values():
+            raise ConfigurationError(f"vary {target!r}: expected cosim.Uniform, Normal, Choice or Grid (or the "
+                                     f"text 'uniform:0.3:0.7'), got {distribution!r}")
+        distributions[target] = distribution
+    return SweepSpec(run_spec(case, **run), vary=distributions, runs=runs, seed=seed, workers=workers,
+                     scheduler=scheduler, out=out, save_series=save_series, resume=resume, overwrite=overwrite,
+                     connect_timeout=CONNECT_TIMEOUT if connect_timeout is None else connect_timeout,
+                     progress=progress)
 
 
 def worker_import_problem(modules=None):
@@ -157,43 +153,73 @@ def refuse_in_a_worker_import():
         raise SystemExit(2)
 
 
-def sweep(case, *, vary, runs=None, seed=0, set=None, swap=None, estimator=None, plant=None,
-          algorithm="gauss-seidel", stop_time=None, fmus=None, out=None, workers=None, scheduler=None,
-          save_series=False, record=None, resume=False, overwrite=False, connect_timeout=None, progress=False,
-          plot=True):
-    """Run a sweep over ``case`` as ``python cosim/sweep.py CASE`` with the
-    options of the same names does (the same checks and messages, the same
-    folder and files); return a :class:`SweepResult`.
+def sweep(case, *, plot=True, **options):
+    """Run a sweep over a case; the Python form of ``python cosim/sweep.py CASE``.
 
-    ``vary``: ``{"plant.m_l": "uniform:0.3:0.7"}`` or the command line's
-    ``["plant.m_l=uniform:0.3:0.7"]`` (``{}`` with ``runs``: only the noise
-    seeds vary); ``set``, ``swap`` as in :func:`simulate` (or lists of the
-    command line's texts); ``out``: the folder (default
-    ``results/sweep-<case>``); ``workers``: the local cluster's processes
-    (default: the CPUs), or ``scheduler``: an existing cluster's address;
-    ``progress``: a progress bar on stderr; ``plot``: write sweep.png.
+    Parameters
+    ----------
+    case : str or SweepSpec
+        A name of :data:`cosim.CASES`, or a whole :class:`cosim.spec.SweepSpec`
+        (then no keyword but ``plot``).
+    plot : bool
+        Write sweep.png into the folder.
+    **options
+        The fields of :class:`cosim.spec.SweepSpec` (``vary``, ``runs``,
+        ``seed``, ``workers``, ``scheduler``, ``out``, ``save_series``,
+        ``resume``, ``overwrite``, ``connect_timeout``, ``progress``) and of
+        the run, as :func:`cosim.simulate` takes them (``set``, ``swap``,
+        ``estimator``, ``plant``, ``algorithm``, ``stop_time``, ``master``:
+        ``"fmpy"`` or ``"python"``, the pure models; ``record``: with
+        ``save_series``, the outputs kept; ``fmus``).  ``vary``:
+        ``{"plant.m_l": cosim.Uniform(0.3, 0.7)}`` (or the command line's
+        text, ``"uniform:0.3:0.7"``); ``{}`` with ``runs``: only the noise
+        seeds vary.
 
-    A configuration error raises :class:`cosim.errors.ConfigurationError`
-    with the message the command line prints after ``error:``, before any
-    worker starts; a run that fails is a row of the table (``failures``).
-    A file that cannot be written raises :class:`cosim.files.WriteError`, and
-    Ctrl-C KeyboardInterrupt, each with the sweep's folder as ``folder``:
-    runs.csv then holds whole rows of the runs done, and the same call with
-    ``resume=True`` does the rest.
+    Returns
+    -------
+    SweepResult
+        The table (a failed run is a row, with its reason), the folder, the summary.
+
+    Raises
+    ------
+    ConfigurationError
+        A value that does not fit, named by its keyword, before any worker starts.
+    cosim.files.WriteError, KeyboardInterrupt
+        A file that cannot be written, or Ctrl-C, each with the sweep's
+        folder as ``folder``: runs.csv then holds whole rows of the runs
+        done, and the same call with ``resume=True`` does the rest.
     """
     refuse_in_a_worker_import()
-    args = sweep_arguments(case, vary=vary, runs=runs, seed=seed, set=set, swap=swap, estimator=estimator,
-                           plant=plant, algorithm=algorithm, stop_time=stop_time, fmus=fmus, out=out,
-                           workers=workers, scheduler=scheduler, save_series=save_series, record=record,
-                           resume=resume, overwrite=overwrite, connect_timeout=connect_timeout, progress=progress)
-    result = run_sweep(args)
+    if isinstance(case, SweepSpec):
+        if options:
+            raise ConfigurationError(f"sweep: a SweepSpec is the whole sweep; change it with spec.replace("
+                                     f"{', '.join(f'{k}=...' for k in options)}) instead of keywords")
+        spec = case
+    else:
+        if "vary" not in options:
+            raise ConfigurationError("sweep: name what varies, vary={'plant.m_l': cosim.Uniform(0.3, 0.7)} "
+                                     "(or vary={} with runs: only the noise seeds vary)")
+        spec = sweep_spec(case, **options)
+    result = run_sweep(spec)
     if plot:
         result.plot()
     return result
 
 
-def run_sweep(args):
-    """:func:`sweep` from the command line's namespace (``cosim/sweeps/cli.py``'s ``parse_args``)."""
+def run_sweep(spec, voice=API, reproduce=repr):
+    """Run the sweep ``spec`` (a SweepSpec); the messages in ``voice``
+    (:data:`cosim.spec.API` or :data:`cosim.spec.COMMAND_LINE`), each
+    worst run's reproduction in the summary by ``reproduce``.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigurationError, cosim.files.WriteError, KeyboardInterrupt
+        As :func:`sweep` says.
+    """
     import signal
     import threading
     import time
@@ -205,7 +231,7 @@ def run_sweep(args):
     from cosim.sweeps.plan import plan
 
     try:
-        p = plan(args)
+        p = plan(spec, voice)
     except ConfigurationError:
         raise
     except (SSPError, KeyError, OutputError) as error:
@@ -214,7 +240,7 @@ def run_sweep(args):
     handler = signal.getsignal(signal.SIGINT) if main_thread else None
     start = time.perf_counter()
     try:
-        complete = execute(args, p)
+        complete = execute(p, voice)
     except (WriteError, ClusterError, KeyboardInterrupt) as error:
         if not isinstance(error, KeyboardInterrupt) or getattr(error, "started", False):  # a Ctrl-C before sweep.json: the sweep never began
             error.folder = p.out
@@ -223,7 +249,7 @@ def run_sweep(args):
         if main_thread and handler is not None:
             signal.signal(signal.SIGINT, handler)  # execute's Ctrl-C handler ends with the sweep
     try:
-        return SweepResult(args, p, complete, time.perf_counter() - start)
+        return SweepResult(p, complete, time.perf_counter() - start, reproduce)
     except KeyboardInterrupt as error:  # while the summary is read from runs.csv: the table is whole
         error.folder = p.out
         raise

@@ -40,9 +40,11 @@ import sys
 
 from cosim import interrupt
 from cosim.files import WriteError
-from cosim.master import ConfigurationError
+from cosim.errors import ConfigurationError
 from cosim.options import check_known_options
-from cosim.run import add_run_options
+from cosim.run import add_run_options, reproduce_command, spec_of
+from cosim.spec import COMMAND_LINE, SweepSpec
+from cosim.sweeps.draws import parse_vary
 from cosim.sweeps.execution import CONNECT_TIMEOUT, ClusterError
 
 
@@ -68,10 +70,27 @@ def parse_args(argv):
                         help="start again in an --out that holds a sweep (otherwise refused)")
     parser.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT, metavar="SECONDS",
                         help=f"how long to wait for --scheduler to answer (default {CONNECT_TIMEOUT:g} s)")
+    parser.add_argument("--master", choices=("fmpy", "python"), default="fmpy",
+                        help="run each run through the FMUs (fmpy, the default) or the pure Python models of the same "
+                             "components (python: the same rows, to the bit)")
     parser.add_argument("--no-plot", action="store_true", help="no sweep.png")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     check_known_options(parser, sys.argv[1:] if argv is None else argv)
     return parser.parse_args(argv)
+
+
+def sweep_spec_of(args):
+    """The :class:`cosim.spec.SweepSpec` of the parsed options (the one place
+    the sweep's text becomes values): ConfigurationError naming the flag."""
+    vary = {}
+    for item in args.vary:
+        target, distribution = parse_vary(item)
+        if target in vary:
+            raise ConfigurationError(f"--vary {target}: varied twice")
+        vary[target] = distribution
+    return SweepSpec(spec_of(args), vary=vary, runs=args.runs, seed=args.seed, workers=args.workers,
+                     scheduler=args.scheduler, out=args.out, save_series=args.save_series, resume=args.resume,
+                     overwrite=args.overwrite, connect_timeout=args.connect_timeout, progress=not args.no_progress)
 
 
 def main(argv=None):
@@ -82,7 +101,7 @@ def main(argv=None):
 
     args = parse_args(argv)
     try:
-        result = run_sweep(args)
+        result = run_sweep(sweep_spec_of(args), COMMAND_LINE, reproduce_command)
     except ConfigurationError as error:
         print(f"error: {error.args[0] if error.args else error}", file=sys.stderr)
         return 2

@@ -13,10 +13,11 @@ from pathlib import Path
 
 from cosim.files import write_text
 from cosim.errors import CosimError
-from cosim.master import ConfigurationError
+from cosim.errors import ConfigurationError
+from cosim.spec import API
 from cosim.options import merge
 from cosim.sweeps.plan import Plan, definition
-from cosim.sweeps.spec import nested
+from cosim.sweeps.draws import nested
 from cosim.sweeps.store import (SWEEP_FILES, Series, SweepLock, Table, cell_text, check_folder, header_of,
                                 row_cells)
 from cosim.sweeps.worker import RunConfig, Row
@@ -27,7 +28,7 @@ CONNECT_TIMEOUT = 30.0
 WORKER_DEATHS = 3
 
 
-def _probe_scheduler(address, timeout):
+def _probe_scheduler(address, timeout, voice=API):
     """A Dask scheduler sends its handshake as soon as a client connects;
     a server that says nothing (an HTTP server, say) would keep Dask's
     client waiting for ever, whatever its timeout.  Raise ConfigurationError
@@ -39,40 +40,40 @@ def _probe_scheduler(address, timeout):
     try:
         scheme, location = parse_address(address)
     except (ValueError, TypeError) as error:
-        raise ConfigurationError(f"--scheduler {address}: not an address ({error}); give the address the "
+        raise ConfigurationError(f"{voice('scheduler')} {address}: not an address ({error}); give the address the "
                                  "scheduler printed, e.g. tcp://head-node:8786") from None
     if scheme != "tcp":
         return
     try:
         host, port = parse_host_port(location)
     except (ValueError, TypeError) as error:
-        raise ConfigurationError(f"--scheduler {address}: cannot connect ({error}); give the address the "
+        raise ConfigurationError(f"{voice('scheduler')} {address}: cannot connect ({error}); give the address the "
                                  "scheduler printed, e.g. tcp://head-node:8786") from None
     try:
         with socket.create_connection((host, port), timeout=timeout) as connection:
             connection.settimeout(timeout)
             first = connection.recv(1)
     except socket.timeout:
-        raise ConfigurationError(f"--scheduler {address}: something listens there but sent nothing in "
-                                 f"{timeout:g} s: not a Dask scheduler (--connect-timeout to wait longer)") from None
+        raise ConfigurationError(f"{voice('scheduler')} {address}: something listens there but sent nothing in "
+                                 f"{timeout:g} s: not a Dask scheduler ({voice('connect_timeout')} to wait longer)") from None
     except OSError as error:
-        raise ConfigurationError(f"--scheduler {address}: cannot connect ({error.strerror or error}); give the "
+        raise ConfigurationError(f"{voice('scheduler')} {address}: cannot connect ({error.strerror or error}); give the "
                                  "address the scheduler printed, e.g. tcp://head-node:8786") from None
     if not first:
-        raise ConfigurationError(f"--scheduler {address}: the server there closed the connection: not a Dask scheduler")
+        raise ConfigurationError(f"{voice('scheduler')} {address}: the server there closed the connection: not a Dask scheduler")
 
 
-def start_client(args):
+def start_client(spec, voice=API):
     import dask
     from distributed import Client, LocalCluster
 
-    timeout = args.connect_timeout
-    if args.scheduler:
-        _probe_scheduler(args.scheduler, timeout)
+    timeout = spec.connect_timeout
+    if spec.scheduler:
+        _probe_scheduler(spec.scheduler, timeout, voice)
         try:
-            return Client(args.scheduler, timeout=f"{timeout}s"), None
+            return Client(spec.scheduler, timeout=f"{timeout}s"), None
         except (ValueError, OSError, TimeoutError) as error:  # a malformed address, or nobody listening there
-            raise ConfigurationError(f"--scheduler {args.scheduler}: cannot connect ({error}); give the "
+            raise ConfigurationError(f"{voice('scheduler')} {spec.scheduler}: cannot connect ({error}); give the "
                                      "address the scheduler printed, e.g. tcp://head-node:8786") from None
     # Ctrl-C is the client's to handle: the worker processes ignore SIGINT
     # (the client closes them).  They are spawned (multiprocessing's spawn
@@ -94,7 +95,7 @@ def start_client(args):
         # port: on its default 8787 it warns whenever another cluster has it.
         # Dask's own logs stay quiet: what a run's failure means is its row.
         with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_DEATHS - 1}):
-            cluster = LocalCluster(n_workers=local_workers(args.workers), threads_per_worker=1, processes=True,
+            cluster = LocalCluster(n_workers=local_workers(spec.workers, voice), threads_per_worker=1, processes=True,
                                    dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
                                    silence_logs=logging.CRITICAL)
         client = Client(cluster)
@@ -113,7 +114,7 @@ def start_client(args):
     return client, cluster
 
 
-def local_workers(requested):
+def local_workers(requested, voice=API):
     """The local cluster's worker processes: ``--workers``, at most one per
     CPU (more only share the CPUs, each with an interpreter and the FMUs of
     its own, and a start that takes minutes), with a note when capped;
@@ -122,13 +123,13 @@ def local_workers(requested):
     if requested is None:
         return cpus
     if requested > cpus:
-        print(f"note: --workers {requested}: this machine has {cpus} CPUs; the local cluster starts {cpus} "
+        print(f"note: {voice('workers')} {requested}: this machine has {cpus} CPUs; the local cluster starts {cpus} "
               "workers", file=sys.stderr)
         return cpus
     return requested
 
 
-def execute(args, p: Plan):
+def execute(p: Plan, voice=API):
     """Run the missing runs; return True if every run of the sweep is in the
     table.  A KeyboardInterrupt leaves with ``started``: whether sweep.json
     was written (before it, nothing in the folder is the sweep's)."""
@@ -142,13 +143,13 @@ def execute(args, p: Plan):
         # again and again could catch its nanny between two restarts and
         # leave the cluster without workers.  Its nannies restart it instead.
         with dask.config.set({"distributed.deploy.lost-worker-timeout": "1h"}):
-            return _execute(args, p, state)
+            return _execute(p, state, voice)
     except KeyboardInterrupt as error:
         error.started = state["started"]
         raise
 
 
-def _execute(args, p, state):
+def _execute(p, state, voice):
     from concurrent.futures import CancelledError
 
     from distributed import as_completed
@@ -156,29 +157,30 @@ def _execute(args, p, state):
     sweep, metrics = p.sweep, p.metrics
     out = p.out
     out.mkdir(parents=True, exist_ok=True)
-    spec = definition(args, p)
+    spec, run = p.spec, p.spec.run
+    stored = definition(p)
     lock = SweepLock(out)
     progress = table = series = None
     client = cluster = None
     try:
-        check_folder(args, out, spec)
+        check_folder(spec, out, stored, voice)
         # The copies a killed sweep left (cosim/files.py names them .<stem>-*.tmp<suffix>).
         for name in SWEEP_FILES + ("sweep.png",):
             for stale in out.glob(f".{Path(name).stem}-*.tmp{Path(name).suffix}"):
                 stale.unlink(missing_ok=True)
         base = merge(p.case.parameters, p.fixed)
-        config = RunConfig(key=json.dumps(spec, sort_keys=True), connections=p.connections, order=p.system.order,
-                           algorithm=args.algorithm, stop_time=p.stop_time, case=args.case,
-                           whole=args.stop_time is None, record=p.record)
+        config = RunConfig(key=json.dumps(stored, sort_keys=True), connections=p.connections, order=p.system.order,
+                           algorithm=run.algorithm, stop_time=p.stop_time, case=run.case,
+                           whole=run.stop_time is None, record=p.record, master=run.master)
         signal.signal(signal.SIGINT, _interrupted)
-        client, cluster = start_client(args)
+        client, cluster = start_client(spec, voice)
         # The sweep has started: only now is anything in the folder written.
-        write_text(out / "sweep.json", json.dumps(spec, indent=1) + "\n")
+        write_text(out / "sweep.json", json.dumps(stored, indent=1) + "\n")
         state["started"] = True
-        if args.overwrite:  # what the old sweep wrote and this one will not write again
+        if spec.overwrite:  # what the old sweep wrote and this one will not write again
             for stale in ([] if p.record is not None else ["series.h5"]) + ["sweep.png"]:
                 (out / stale).unlink(missing_ok=True)
-        series = Series(out / "series.h5", p.record, args.resume) if p.record is not None else None
+        series = Series(out / "series.h5", p.record, spec.resume) if p.record is not None else None
         forged = []
 
         def kept(index, cells):
@@ -192,10 +194,10 @@ def _execute(args, p, state):
                 return False
             return series is None or series.has(index)
 
-        table = Table(out, header_of(sweep, metrics), metrics, args.resume, sweep.size, valid=kept)
+        table = Table(out, header_of(sweep, metrics), metrics, spec.resume, sweep.size, valid=kept)
         if forged:
             runs = ", ".join(map(str, forged[:10])) + (f" and {len(forged) - 10} more" if len(forged) > 10 else "")
-            print(f"note: --resume: {out / 'journal.jsonl'} holds rows of run {runs} whose values are not this "
+            print(f"note: {voice('resume')}: {out / 'journal.jsonl'} holds rows of run {runs} whose values are not this "
                   "sweep's for that run: done again", file=sys.stderr)
         if series is not None:
             series.keep(table.done)
@@ -224,7 +226,7 @@ def _execute(args, p, state):
         # Runs go out in batches, a few per worker in flight: a task per run
         # would cost the scheduler's round trip on every short run.
         batch = max(1, min(16, (sweep.size - len(table.done)) // (8 * workers)))
-        if not args.no_progress:
+        if spec.progress:
             from tqdm import tqdm
 
             progress = tqdm(total=sweep.size, initial=len(table.done), unit="run", dynamic_ncols=True,

@@ -1,19 +1,26 @@
 """What the sweep prints and draws from runs.csv: the share of runs that
-meet each bound, the worst run of each metric with the run.py command that
-reproduces it, and sweep.png."""
-import argparse
-from pathlib import Path
-
+meet each bound, the worst run of each metric with what reproduces it (a
+RunSpec, or the command line's run.py command), and sweep.png."""
 import numpy as np
 
 from cosim.files import atomic_path
-from cosim.run import add_run_options
+from cosim.options import merge
+from cosim.sweeps.draws import nested
 from cosim.sweeps.plan import Plan
-from cosim.sweeps.store import cell_text, read_table
+from cosim.sweeps.store import read_table
 
 
-def summarize(args, p: Plan):
-    """The lines the sweep prints at its end, from runs.csv."""
+def run_of(p: Plan, index):
+    """The :class:`cosim.spec.RunSpec` of the sweep's run ``index``: the
+    sweep's run with the run's drawn values among its parameters."""
+    run = p.spec.run
+    return run.replace(parameters=merge(run.parameters, nested(p.sweep.values(index))))
+
+
+def summarize(p: Plan, reproduce=repr):
+    """The lines the sweep prints at its end, from runs.csv; ``reproduce``
+    turns the RunSpec of each metric's worst run into its text (``repr``:
+    the Python that makes it; the command line gives its run.py command)."""
     header, rows = read_table(p.out / "runs.csv")
     sweep, metrics = p.sweep, p.metrics
     lines = [f"{p.case.title}: {len(rows)} of {sweep.size} runs in {p.out / 'runs.csv'}"]
@@ -36,7 +43,7 @@ def summarize(args, p: Plan):
             np.where(finite, values, np.nan))
         index = int(rows[worst][0])
         lines.append(f"  worst {metric.label}: {float(values[worst])!r} {metric.unit} (run {index}): "
-                     f"{reproduce_command(args, sweep.values(index))}")
+                     f"{reproduce(run_of(p, index))}")
     return "\n".join(lines)
 
 
@@ -124,33 +131,3 @@ def sweep_figure(p: Plan):
             ax.set_ylabel(label, fontsize=8)
     fig.suptitle(f"{p.case.title}: {len(rows)} runs", fontsize=10)
     return fig
-
-
-def reproduce_command(args, values):
-    """The run.py command line of one run of the sweep."""
-    parts = ["python", "cosim/run.py", args.case]
-    for item in args.set:
-        parts += ["--set", item]
-    for target, value in values.items():
-        parts += ["--set", f"{target}={cell_text(value)}"]
-    if args.stop_time is not None:
-        parts += ["--stop-time", repr(args.stop_time)]
-    if args.estimator:
-        parts += ["--estimator", args.estimator]
-    if args.plant:
-        parts += ["--plant", args.plant]
-    if args.algorithm != "gauss-seidel":
-        parts += ["--algorithm", args.algorithm]
-    for item in args.swap:
-        parts += ["--swap", item]
-    if Path(args.fmus).resolve() != Path(add_run_defaults()["fmus"]).resolve():
-        parts += ["--fmus", args.fmus]
-    return " ".join(parts)
-
-
-def add_run_defaults():
-    """run.py's defaults, to leave out of the command the options left at them."""
-    parser = argparse.ArgumentParser()
-    add_run_options(parser)
-    return vars(parser.parse_args([]))
-

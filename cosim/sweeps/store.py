@@ -11,15 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from cosim.files import WriteError, append_line, atomic_path, copy_file, write_text
-from cosim.master import ConfigurationError
+from cosim.errors import ConfigurationError
+from cosim.options import value_text
+from cosim.spec import API
 
-def cell_text(value):
-    """A cell: integers and booleans as such, reals exactly (repr)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    return repr(float(value))
+#: a cell of runs.csv: integers and booleans as such, reals exactly (repr)
+cell_text = value_text
 
 
 class Table:
@@ -188,20 +185,27 @@ class SweepLock:
 SWEEP_FILES = ("sweep.json", "journal.jsonl", "runs.csv", "series.h5")
 
 
-def definition_difference(stored, spec):
-    """What differs between a stored sweep definition and this command's, in words."""
-    names = dict(case="the case", vary="--vary", seed="--seed", runs="--runs", set="--set",
-                 stop_time="the stop time", estimator="the estimator", plant="--plant", algorithm="--algorithm",
-                 fmus="the FMUs (SHA-256)", record="the recorded outputs")
+def definition_difference(stored, definition, voice=API):
+    """What differs between a stored sweep definition and this sweep's, in words."""
+    names = dict(case="the case", vary=voice("vary"), seed=voice("seed"), runs=voice("runs"),
+                 parameters=voice("parameters"), stop_time="the stop time", estimator="the estimator",
+                 plant=voice("plant"), algorithm=voice("algorithm"), fmi=voice("fmi"), fmus="the FMUs (SHA-256)",
+                 record="the recorded outputs")
     differences = []
-    for key in list(spec) + [k for k in stored if k not in spec]:
-        if stored.get(key) != spec.get(key):
-            differences.append(f"{names.get(key, key)}: {json.dumps(stored.get(key))} in the folder, "
-                               f"{json.dumps(spec.get(key))} in this command")
+
+    def compare(old, new):
+        for key in list(new) + [k for k in old if k not in new]:
+            if key == "run" and isinstance(old.get(key), dict) and isinstance(new.get(key), dict):
+                compare(old[key], new[key])  # the run's fields, each by its own name
+            elif old.get(key) != new.get(key):
+                differences.append(f"{names.get(key, key)}: {json.dumps(old.get(key))} in the folder, "
+                                   f"{json.dumps(new.get(key))} in this sweep")
+
+    compare(stored, definition)
     return "; ".join(differences)
 
 
-def read_regular(path, what):
+def read_regular(path, what, voice=API):
     """The bytes of ``path``, a regular file, or ConfigurationError naming
     what it is instead: a folder, or a FIFO (which a read would wait on for
     ever) or a device; opened without following a FIFO's open."""
@@ -217,7 +221,7 @@ def read_regular(path, what):
             kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
                     else "a socket" if stat.S_ISSOCK(mode) else "a device")
             raise ConfigurationError(f"{what}: {path} is {kind}, not a file the sweep wrote: remove it, or "
-                                     "choose another --out")
+                                     f"choose another {voice('out')}")
         with os.fdopen(os.dup(fd), "rb") as f:
             return f.read()
     except OSError as error:
@@ -226,38 +230,41 @@ def read_regular(path, what):
         os.close(fd)
 
 
-def check_folder(args, out, spec):
-    """What the folder holds against --resume and --overwrite; touches nothing."""
+def check_folder(spec, out, definition, voice=API):
+    """What the folder holds against ``spec``'s resume and overwrite
+    (``definition``: this sweep's, as sweep.json holds it); touches nothing."""
+    resume, overwrite, where = voice("resume"), voice("overwrite"), f"{voice('out')} {out}"
     for name in SWEEP_FILES + (".sweep.lock",):
         path = out / name
         if os.path.lexists(path) and not path.is_file():
-            read_regular(path, "--resume" if args.resume else f"--out {out}")  # says what it is
+            read_regular(path, resume if spec.resume else where, voice)  # says what it is
     held = [name for name in SWEEP_FILES if (out / name).exists()]
     spec_path = out / "sweep.json"
-    if args.resume and args.overwrite:
-        raise ConfigurationError("--resume continues the sweep in --out, --overwrite starts it again: not both")
-    if args.resume:
+    if spec.resume and spec.overwrite:
+        raise ConfigurationError(f"{resume} continues the sweep in {voice('out')}, {overwrite} starts it again: "
+                                 "not both")
+    if spec.resume:
         if not spec_path.exists():
-            raise ConfigurationError(f"--resume: {out} holds no sweep.json, the definition to check this command "
+            raise ConfigurationError(f"{resume}: {out} holds no sweep.json, the definition to check this sweep "
                                      "against" + (f" (it holds {', '.join(held)})" if held else "")
-                                     + "; without --resume (and with --overwrite) the sweep starts again")
-        data = read_regular(spec_path, "--resume")
+                                     + f"; without {resume} (and with {overwrite}) the sweep starts again")
+        data = read_regular(spec_path, resume, voice)
         try:
             stored = json.loads(data)
         except ValueError as error:
-            raise ConfigurationError(f"--resume: {spec_path} cannot be read ({error})") from None
+            raise ConfigurationError(f"{resume}: {spec_path} cannot be read ({error})") from None
         except RecursionError:
-            raise ConfigurationError(f"--resume: {spec_path} cannot be read (nested too deeply): "
+            raise ConfigurationError(f"{resume}: {spec_path} cannot be read (nested too deeply): "
                                      "not a sweep's definition") from None
         if not isinstance(stored, dict):
-            raise ConfigurationError(f"--resume: {spec_path} holds a JSON {type(stored).__name__}, not a sweep's "
+            raise ConfigurationError(f"{resume}: {spec_path} holds a JSON {type(stored).__name__}, not a sweep's "
                                      "definition (an object)")
-        if stored != spec:
-            raise ConfigurationError(f"--resume: {spec_path} describes another sweep: "
-                                     f"{definition_difference(stored, spec)}")
-    elif held and not args.overwrite:
-        raise ConfigurationError(f"--out {out} holds a sweep ({', '.join(held)}): --resume to complete it, "
-                                 "--overwrite to start it again, or choose another --out")
+        if stored != definition:
+            raise ConfigurationError(f"{resume}: {spec_path} describes another sweep: "
+                                     f"{definition_difference(stored, definition, voice)}")
+    elif held and not spec.overwrite:
+        raise ConfigurationError(f"{where} holds a sweep ({', '.join(held)}): {resume} to complete it, "
+                                 f"{overwrite} to start it again, or choose another {voice('out')}")
 
 
 class Series:

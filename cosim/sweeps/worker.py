@@ -1,7 +1,8 @@
 """One run, on a worker: what Dask imports by reference on the workers
 (``run_batch``), so that nothing here may depend on the client's
 ``__main__``.  Each worker process keeps the FMU files the cluster sent and
-one Master per configuration, its instances reset between runs."""
+one master per configuration (the fmpy Master, its instances reset
+between runs, or the pure models' Runner)."""
 import atexit
 import shutil
 import tempfile
@@ -35,8 +36,10 @@ class RunConfig(NamedTuple):
     #: True when the run is the case's whole length (its own metrics), False
     #: with --stop-time (the generic metrics, which mean something for any length)
     whole: bool
-    #: the outputs kept in series.h5, or None without --save-series
+    #: the outputs kept in series.h5, or None without save_series
     record: Optional[List[str]]
+    #: "fmpy" (the FMUs) or "python" (the pure models of the same components)
+    master: str = "fmpy"
 
 
 class Row(NamedTuple):
@@ -89,9 +92,15 @@ def run_one(config: RunConfig, fmus, index, parameters) -> Row:
         with _RUN_LOCK:
             key = (config.key, tuple(sorted((name, digest) for name, (_, digest, _) in fmus.items())))
             if key not in _MASTERS:
-                paths = {name: _fmu_file(digest, data) for name, (_, digest, data) in fmus.items()}
-                _MASTERS[key] = Master(paths, config.connections, config.order, STEP_SIZE,
-                                       config.algorithm, reuse_instances=True)
+                if config.master == "python":  # the pure models: only the FMUs' names say which
+                    from cosim.runner import Runner
+
+                    _MASTERS[key] = Runner({name: Path(file) for name, (file, _, _) in fmus.items()},
+                                           config.connections, config.order, STEP_SIZE, config.algorithm)
+                else:
+                    paths = {name: _fmu_file(digest, data) for name, (_, digest, data) in fmus.items()}
+                    _MASTERS[key] = Master(paths, config.connections, config.order, STEP_SIZE,
+                                           config.algorithm, reuse_instances=True)
             result = _MASTERS[key].run(config.stop_time, parameters)
     except Exception as error:  # not the FMUs' (they fail through result.error): still a row
         return Row(index, time.perf_counter() - start, f"{type(error).__name__}: {error}")

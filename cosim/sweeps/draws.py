@@ -1,15 +1,17 @@
-"""The sweep's definition: what each ``--vary`` means (Vary, parse_vary) and
+"""What a sweep draws: the text of a ``--vary`` read into a distribution
+(parse_vary), a distribution checked into what the draws use (Vary), and
 what every run of the sweep is, computed from its index alone (Sweep)."""
+import dataclasses
 import math
 from typing import NamedTuple, Tuple
 
 import numpy as np
 
-from cosim.master import ConfigurationError
+from cosim.errors import ConfigurationError
 from cosim.options import parse_value
+from cosim.spec import DISTRIBUTIONS, Choice, Grid, distribution_kind
 
 SEED_PARAMETER = "noise_seed"
-DISTRIBUTIONS = ("uniform", "normal", "choice", "grid")
 
 
 class Vary(NamedTuple):
@@ -36,62 +38,63 @@ class Vary(NamedTuple):
 
 
 def parse_vary(item):
-    """``"plant.m_l=uniform:0.3:0.7"`` -> Vary; ConfigurationError naming the problem."""
-    target, eq, spec = item.partition("=")
+    """``"plant.m_l=uniform:0.3:0.7"`` -> ``("plant.m_l", Uniform(0.3, 0.7))``;
+    ConfigurationError naming the problem (not yet checked: see :func:`check_vary`)."""
+    target, eq, text = item.partition("=")
     instance, dot, name = target.partition(".")
     if not eq or not dot or not instance or not name:
         raise ConfigurationError(f"--vary {item!r}: expected instance.name=distribution, e.g. plant.m_l=uniform:0.3:0.7")
-    kind, _, rest = spec.partition(":")
+    return target, parse_distribution(text, f"--vary {item!r}")
+
+
+def parse_distribution(text, where):
+    """``"uniform:0.3:0.7"`` -> ``Uniform(0.3, 0.7)`` (``where``: how a
+    message names the text), values parsed, not yet checked."""
+    kind, _, rest = text.partition(":")
     if kind not in DISTRIBUTIONS:
-        raise ConfigurationError(f"--vary {item!r}: unknown distribution {kind!r}; use one of "
+        raise ConfigurationError(f"{where}: unknown distribution {kind!r}; use one of "
                                  "uniform:a:b, normal:mean:std, choice:v1,v2,..., grid:a:b:n")
 
     def numbers(texts, what):
         try:
             return [float(t) for t in texts]
         except ValueError:
-            raise ConfigurationError(f"--vary {item!r}: {kind} needs {what}, got {rest!r}") from None
+            raise ConfigurationError(f"{where}: {kind} needs {what}, got {rest!r}") from None
 
     if kind == "choice":
         texts = [t for t in rest.split(",")]
         if not rest or any(not t.strip() for t in texts):
-            raise ConfigurationError(f"--vary {item!r}: choice needs values v1,v2,..., got {rest!r}")
+            raise ConfigurationError(f"{where}: choice needs values v1,v2,..., got {rest!r}")
         try:
-            args = tuple(parse_value(t) for t in texts)
+            return Choice(tuple(parse_value(t) for t in texts))
         except ValueError as bad:
-            raise ConfigurationError(f"--vary {item!r}: choice value {bad.args[0]!r} is not a number or true/false") from None
-        return Vary(target, kind, args)
+            raise ConfigurationError(f"{where}: choice value {bad.args[0]!r} is not a number or true/false") from None
     parts = rest.split(":") if rest else []
     if kind == "grid":
         if len(parts) != 3:
-            raise ConfigurationError(f"--vary {item!r}: grid needs a:b:n, got {rest!r}")
+            raise ConfigurationError(f"{where}: grid needs a:b:n, got {rest!r}")
         a, b = numbers(parts[:2], "numbers a:b:n")
         try:
             n = int(parts[2])
         except ValueError:
-            raise ConfigurationError(f"--vary {item!r}: grid's n must be a whole number, got {parts[2]!r}") from None
-        if n < 1:
-            raise ConfigurationError(f"--vary {item!r}: grid's n must be at least 1, got {n}")
-        if not (math.isfinite(a) and math.isfinite(b)):
-            raise ConfigurationError(f"--vary {item!r}: the numbers must be finite")
-        # n points from a to b must be n different doubles: a step below the
-        # spacing of doubles there would make runs of the same value
-        if n > 1 and not abs(b - a) / (n - 1) >= np.spacing(max(abs(a), abs(b))):
-            raise ConfigurationError(f"--vary {item!r}: {n} points from {a!r} to {b!r} are closer than a double "
-                                     f"can tell apart there ({np.spacing(max(abs(a), abs(b))):.3g}): use fewer "
-                                     "points, or --runs for repeated runs of one value")
-        return Vary(target, kind, (a, b, n))
+            raise ConfigurationError(f"{where}: grid's n must be a whole number, got {parts[2]!r}") from None
+        return Grid(a, b, n)
     if len(parts) != 2:
-        raise ConfigurationError(f"--vary {item!r}: {kind} needs two numbers "
+        raise ConfigurationError(f"{where}: {kind} needs two numbers "
                                  f"({'a:b' if kind == 'uniform' else 'mean:std'}), got {rest!r}")
-    a, b = numbers(parts, "two numbers")
-    if not (math.isfinite(a) and math.isfinite(b)):
-        raise ConfigurationError(f"--vary {item!r}: the numbers must be finite")
-    if kind == "uniform" and not a < b:
-        raise ConfigurationError(f"--vary {item!r}: uniform needs a < b, got {a:g} and {b:g}")
-    if kind == "normal" and not b >= 0:
-        raise ConfigurationError(f"--vary {item!r}: normal's std must be >= 0, got {b:g}")
-    return Vary(target, kind, (a, b))
+    return DISTRIBUTIONS[kind](*numbers(parts, "two numbers"))
+
+
+def check_vary(target, distribution, where):
+    """``distribution``'s values checked (ConfigurationError prefixed by
+    ``where``); the :class:`Vary` the sweep draws from."""
+    distribution.check(where)
+    kind = distribution_kind(distribution)
+    if kind == "choice":
+        return Vary(target, kind, distribution.values)
+    if kind == "grid":
+        return Vary(target, kind, (distribution.a, distribution.b, int(distribution.n)))
+    return Vary(target, kind, dataclasses.astuple(distribution))
 
 
 class Sweep:
