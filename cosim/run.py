@@ -170,6 +170,27 @@ def reproduce_command(spec):
 
 
 def main(argv=None):
+    parser = build_parser()
+    check_known_options(parser, sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv)
+    if not args.animate and (args.speed is not None or args.fps is not None):
+        parser.error("--speed and --fps set the animation's playback: use them with --animate")
+    args.speed = 1.0 if args.speed is None else args.speed
+    args.fps = 25.0 if args.fps is None else args.fps
+    reached = []  # the end of each run that returned: what "interrupted at" reports
+    try:
+        return _main(args, reached)
+    except WriteError as error:  # a full disk, say: the file's final name holds nothing half-written
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # Ctrl-C outside a run (cosim/interrupt.py): what was written stays
+        where = f"at t = {reached[-1]:g} s" if reached else "before the first communication point"
+        print(f"interrupted {where}", file=sys.stderr)
+        return interrupt.EXIT_INTERRUPTED
+
+
+def build_parser():
+    """run.py's options: an argparse parser."""
     parser = argparse.ArgumentParser(description="Run a case of the quad-payload co-simulation.")
     parser.add_argument("case", help=f"one of: {', '.join(CASES)}")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
@@ -192,22 +213,7 @@ def main(argv=None):
     parser.add_argument("--speed", type=float, default=None,
                         help="the animation's playback speed: flight seconds per video second (default: 1, real time)")
     parser.add_argument("--fps", type=float, default=None, help="the animation's frames per second (default: 25)")
-    check_known_options(parser, sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    if not args.animate and (args.speed is not None or args.fps is not None):
-        parser.error("--speed and --fps set the animation's playback: use them with --animate")
-    args.speed = 1.0 if args.speed is None else args.speed
-    args.fps = 25.0 if args.fps is None else args.fps
-    reached = []  # the end of each run that returned: what "interrupted at" reports
-    try:
-        return _main(args, reached)
-    except WriteError as error:  # a full disk, say: the file's final name holds nothing half-written
-        print(f"error: {error}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:  # Ctrl-C outside a run (cosim/interrupt.py): what was written stays
-        where = f"at t = {reached[-1]:g} s" if reached else "before the first communication point"
-        print(f"interrupted {where}", file=sys.stderr)
-        return interrupt.EXIT_INTERRUPTED
+    return parser
 
 
 def _main(args, reached):

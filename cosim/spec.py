@@ -20,9 +20,12 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping, Optional, Tuple, Union
 
-import numpy as np
-
 from cosim.errors import ConfigurationError
+
+
+class SpecTypeError(ConfigurationError, TypeError):
+    """A field of a spec of the wrong kind (a text where a number belongs):
+    a configuration error, and a TypeError as Python's own checks raise."""
 
 #: a parameter's value: a real, an integer or a boolean (FMI Real, Integer, Boolean)
 Value = Union[float, int, bool]
@@ -57,12 +60,17 @@ COMMAND_LINE = Voice("command line", lambda option: _FLAGS.get(option, "--" + op
 
 
 def _is_value(value):
-    return isinstance(value, (bool, numbers.Integral, numbers.Real)) and not isinstance(value, complex)
+    return _is_bool(value) or isinstance(value, (numbers.Integral, numbers.Real))
+
+
+def _is_bool(value):
+    # numpy's boolean without importing numpy (``import cosim`` loads none)
+    return isinstance(value, bool) or (type(value).__module__ == "numpy" and type(value).__name__ in ("bool_", "bool"))
 
 
 def _plain(value):
     """numpy scalars as Python's (bool first: a bool is an Integral)."""
-    if isinstance(value, (bool, np.bool_)):
+    if _is_bool(value):
         return bool(value)
     if isinstance(value, numbers.Integral):
         return int(value)
@@ -76,12 +84,12 @@ def nested_parameters(values, keyword="parameters"):
     if values is None:
         return {}
     if not isinstance(values, Mapping):
-        raise ConfigurationError(f"{keyword}: expected a dict such as {{'plant': {{'m_l': 0.3}}}} or "
+        raise SpecTypeError(f"{keyword}: expected a dict such as {{'plant': {{'m_l': 0.3}}}} or "
                                  f"{{'plant.m_l': 0.3}}, got {values!r}")
     out = {}
     for key, value in values.items():
         if not isinstance(key, str) or not key:
-            raise ConfigurationError(f"{keyword}: {key!r} is not an instance's name (a text)")
+            raise SpecTypeError(f"{keyword}: {key!r} is not an instance's name (a text)")
         if isinstance(value, Mapping):
             if "." in key:
                 raise ConfigurationError(f"{keyword} {key!r}: an instance's values go under its name alone, "
@@ -99,9 +107,9 @@ def nested_parameters(values, keyword="parameters"):
 
 def _put(out, keyword, instance, name, value):
     if not isinstance(name, str) or not name:
-        raise ConfigurationError(f"{keyword} {instance}: {name!r} is not a parameter's name (a text)")
+        raise SpecTypeError(f"{keyword} {instance}: {name!r} is not a parameter's name (a text)")
     if not _is_value(value):
-        raise ConfigurationError(f"{keyword} {instance}.{name}: {value!r} is not a number or a boolean")
+        raise SpecTypeError(f"{keyword} {instance}.{name}: {value!r} is not a number or a boolean")
     out.setdefault(instance, {})[name] = _plain(value)
 
 
@@ -166,23 +174,23 @@ class RunSpec:
             object.__setattr__(self, name, value)
 
         if not isinstance(self.case, str):
-            raise ConfigurationError(f"case must be the name of a case, such as 'case1', got {self.case!r}; "
+            raise SpecTypeError(f"case must be the name of a case, such as 'case1', got {self.case!r}; "
                                      "run several cases with one run each")
         put("parameters", _frozen(nested_parameters(self.parameters)))
         for name in ("estimator", "plant"):
             value = getattr(self, name)
             if value is not None and not isinstance(value, str):
-                raise ConfigurationError(f"{name} must be a variant's name (a text) or None, got {value!r}")
+                raise SpecTypeError(f"{name} must be a variant's name (a text) or None, got {value!r}")
         if self.swaps is None or not isinstance(self.swaps, Mapping):
-            raise ConfigurationError(f"swaps: expected a dict such as {{'estimator': 'Other.fmu'}}, got {self.swaps!r}")
+            raise SpecTypeError(f"swaps: expected a dict such as {{'estimator': 'Other.fmu'}}, got {self.swaps!r}")
         for instance, path in self.swaps.items():
             if not isinstance(instance, str) or not isinstance(path, (str, Path)) or not str(path):
-                raise ConfigurationError(f"swaps: expected instance names and FMU paths such as "
+                raise SpecTypeError(f"swaps: expected instance names and FMU paths such as "
                                          f"{{'estimator': 'Other.fmu'}}, got {instance!r}: {path!r}")
         put("swaps", MappingProxyType({instance: Path(path) for instance, path in self.swaps.items()}))
         if self.stop_time is not None:
             if isinstance(self.stop_time, bool) or not isinstance(self.stop_time, numbers.Real):
-                raise ConfigurationError(f"stop_time must be a number of seconds or None, got {self.stop_time!r}")
+                raise SpecTypeError(f"stop_time must be a number of seconds or None, got {self.stop_time!r}")
             put("stop_time", float(self.stop_time))
         for name, choices in (("algorithm", ALGORITHMS), ("master", MASTERS)):
             if getattr(self, name) not in choices:
@@ -193,7 +201,7 @@ class RunSpec:
             else:
                 record = list(self.record)
             if not all(isinstance(name, str) for name in record):
-                raise ConfigurationError(f"record: expected output names such as ['plant.x_Q'], got {self.record!r}")
+                raise SpecTypeError(f"record: expected output names such as ['plant.x_Q'], got {self.record!r}")
             record = tuple(dict.fromkeys(name for name in record if name.strip()))
             if not record:
                 raise ConfigurationError("record: name at least one output, e.g. ['plant.x_Q', 'plant.phi_l']")
@@ -203,7 +211,7 @@ class RunSpec:
         put("fmi", int(str(self.fmi)))
         if self.fmus is not None:
             if not isinstance(self.fmus, (str, Path)) or not str(self.fmus):
-                raise ConfigurationError(f"fmus must be a folder's path or None, got {self.fmus!r}")
+                raise SpecTypeError(f"fmus must be a folder's path or None, got {self.fmus!r}")
             put("fmus", Path(self.fmus))
 
     def __repr__(self):
@@ -422,9 +430,9 @@ class SweepSpec:
 
     def __post_init__(self):
         if not isinstance(self.run, RunSpec):
-            raise ConfigurationError(f"run must be a RunSpec, got {self.run!r}")
+            raise SpecTypeError(f"run must be a RunSpec, got {self.run!r}")
         if not isinstance(self.vary, Mapping):
-            raise ConfigurationError(f"vary: expected a dict such as {{'plant.m_l': Uniform(0.3, 0.7)}}, "
+            raise SpecTypeError(f"vary: expected a dict such as {{'plant.m_l': Uniform(0.3, 0.7)}}, "
                                      f"got {self.vary!r}")
         for target, distribution in self.vary.items():
             instance, dot, name = str(target).partition(".")

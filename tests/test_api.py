@@ -139,6 +139,25 @@ def test_configuration_errors_name_keywords_in_the_api_and_flags_on_the_command_
         cosim.simulate("case1", master="simulink", fmus=fmu_dir)
 
 
+def test_the_command_lines_text_is_read_into_the_spec_of_the_same_keywords(tmp_path):
+    from cosim.run import build_parser, reproduce_command, spec_of
+
+    argv = ["case2", "--set", "plant.m_l=0.4", "--set", "controller.use_estimate=false", "--set",
+            "plant.noise_seed=7", "--estimator", "ekf", "--stop-time", "2.5", "--algorithm", "jacobi",
+            "--swap", f"estimator={tmp_path / 'X.fmu'}", "--master", "python", "--record", "plant.x_Q,plant.z_Q"]
+    spec = spec_of(build_parser().parse_args(argv))
+    assert spec == cosim.RunSpec("case2", parameters={"plant": {"m_l": 0.4, "noise_seed": 7},
+                                                      "controller": {"use_estimate": False}},
+                                 estimator="ekf", stop_time=2.5, algorithm="jacobi",
+                                 swaps={"estimator": tmp_path / "X.fmu"}, master="python",
+                                 record=["plant.x_Q", "plant.z_Q"])
+    assert type(spec.parameters["plant"]["noise_seed"]) is int
+    assert type(spec.parameters["controller"]["use_estimate"]) is bool
+    # the command that reproduces a spec is read back into that spec
+    again = spec_of(build_parser().parse_args(reproduce_command(spec).split()[2:]))
+    assert again == spec
+
+
 def test_a_runspec_is_values_checked_by_kind_and_read_back_from_its_repr(fmu_dir):
     spec = cosim.RunSpec("case1", parameters={"plant.m_l": 0.4, "controller": {"tau_M": 0.1}}, stop_time=1,
                          master="python")

@@ -48,13 +48,17 @@ def _sweep_script():
     return code
 
 
-def test_the_simulate_snippet_runs_as_written(tmp_path, fmu_dir):
-    (code,) = [c for c in snippets() if "cosim.simulate(" in c]
+def test_the_simulate_snippets_run_as_written(tmp_path, fmu_dir):
+    code, *others = [c for c in snippets() if "cosim.simulate(" in c]
     done = run_script(as_run_here(code), tmp_path / "simulate", fmu_dir)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "peak |x_Q|" in done.stdout
     assert (tmp_path / "simulate" / "results" / "case1.csv").stat().st_size > 0
     assert (tmp_path / "simulate" / "results" / "case1.mp4").stat().st_size > 0
+    assert others, "docs/api.md shows a RunSpec run too"
+    for i, code in enumerate(others):  # each a script of its own
+        done = run_script(as_run_here(code), tmp_path / f"simulate{i}", fmu_dir)
+        assert done.returncode == 0, (code, done.stderr[-3000:])
 
 
 def test_the_sweep_script_runs_as_written_and_its_result_reads(tmp_path, fmu_dir):

@@ -113,7 +113,7 @@ def test_resume_needs_the_sweeps_definition_and_the_same_command(finished, fmu_d
     out = copy_of(finished, tmp_path)
     done = sweep(*SHORT, "--seed", "3", "--workers", 1, "--resume", "--no-plot", fmu_dir=fmu_dir, out=out)
     assert done.returncode == 2
-    assert "describes another sweep: --seed: 7 in the folder, 3 in this command" in done.stderr
+    assert "describes another sweep: --seed: 7 in the folder, 3 in this sweep" in done.stderr
     (out / "sweep.json").unlink()
     done = sweep(*SHORT, "--workers", 1, "--resume", "--no-plot", fmu_dir=fmu_dir, out=out)
     assert done.returncode == 2

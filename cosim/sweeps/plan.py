@@ -15,7 +15,7 @@ from cosim.master import Master, number_of_steps
 from cosim.options import merge
 from cosim.results import output_folder
 from cosim.roles import check_swaps
-from cosim.spec import API, COMMAND_LINE, SweepSpec
+from cosim.spec import API, SweepSpec
 from cosim.sweeps.draws import SEED_PARAMETER, Sweep, check_vary, nested
 from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, System, get_system
 
@@ -80,12 +80,16 @@ def plan(spec: SweepSpec, voice=API) -> Plan:
     system = get_system(case.system)
     estimator = system.variant(run.estimator, run.plant)[0][1]
     fixed = {instance: dict(values) for instance, values in run.parameters.items()}
-    where = (lambda target: f"{voice('vary')} {target}") if voice is COMMAND_LINE else (lambda target: f"vary {target!r}")
+    def where(target):
+        return f"{voice('vary')} {target}"
+
     varies = [check_vary(target, distribution, where(target)) for target, distribution in spec.vary.items()]
     for name in ("runs", "workers"):
         value = getattr(spec, name)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1):
-            raise ConfigurationError(f"{voice(name)} must be a whole number of at least 1, got {value!r}")
+        if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
+            raise ConfigurationError(f"{voice(name)} must be a whole number, got {value!r}")
+        if value is not None and value < 1:
+            raise ConfigurationError(f"{voice(name)} must be at least 1, got {value!r}")
     if isinstance(spec.seed, bool) or not isinstance(spec.seed, numbers.Integral) or spec.seed < 0:
         raise ConfigurationError(f"{voice('seed')} must be a whole number >= 0 (numpy's SeedSequence), got {spec.seed!r}")
     timeout = spec.connect_timeout

@@ -12,9 +12,11 @@ from cosim.sweeps.store import read_table
 
 def run_of(p: Plan, index):
     """The :class:`cosim.spec.RunSpec` of the sweep's run ``index``: the
-    sweep's run with the run's drawn values among its parameters."""
+    sweep's run with the run's drawn values among its parameters, recording
+    every output (the sweep's ``record`` chooses what series.h5 keeps; the
+    run's metrics need them all)."""
     run = p.spec.run
-    return run.replace(parameters=merge(run.parameters, nested(p.sweep.values(index))))
+    return run.replace(parameters=merge(run.parameters, nested(p.sweep.values(index))), record=None)
 
 
 def summarize(p: Plan, reproduce=repr):
