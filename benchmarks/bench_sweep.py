@@ -14,7 +14,14 @@ in ``benchmarks/results.json`` under ``sweeps.<label>``:
 
 ``--stop-time`` (default 5 s; the case's 30 s makes a 1000-run sweep take
 minutes) shortens every run alike; the figures scale with it (see the
-projection printed for the whole case).  Nothing here is a test.
+projection printed for the whole case).
+
+``--back-ends`` measures instead the same sweep (``--runs`` runs of the whole
+case 1, or ``--stop-time``, on 2 local workers) on each back-end side by
+side, interleaved in one run: the FMUs (``--master fmpy``) and the pure
+Python models of the same components (``--master python``), whose rows are
+the FMUs' to the bit; stored under ``sweeps.<label>-back-ends``.  Nothing
+here is a test.
 """
 if __name__ == "__main__":  # hold Ctrl-C from the first line on: see cosim/interrupt.py, install
     import signal as _signal
@@ -44,18 +51,19 @@ RESULTS = Path(__file__).resolve().parent / "results.json"
 VARY = ["--vary", "plant.m_l=uniform:0.3:0.7"]
 
 
-def sweep(runs, workers, stop_time, out):
-    """Wall time of the whole sweep process and the client's peak RSS (KiB)."""
+def sweep(runs, workers, stop_time, out, master="fmpy"):
+    """Wall time of the whole sweep process and the client's peak RSS (KiB);
+    ``stop_time`` None: the whole case."""
     command = [sys.executable, str(ROOT / "cosim" / "sweep.py"), "case1", "--runs", str(runs), *VARY,
-               "--stop-time", repr(stop_time), "--workers", str(workers), "--out", str(out), "--no-plot",
-               "--no-progress", "--seed", "1"]
+               *([] if stop_time is None else ["--stop-time", repr(stop_time)]), "--workers", str(workers),
+               "--out", str(out), "--no-plot", "--no-progress", "--seed", "1", "--master", master]
     start = time.perf_counter()
     done = subprocess.run(["/usr/bin/time", "-f", "maxrss %M", *command], capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"the sweep failed:\n{done.stderr[-3000:]}")
     rss = int(re.search(r"maxrss (\d+)", done.stderr).group(1))
-    return dict(runs=runs, workers=workers, wall_s=wall, client_peak_rss_kib=rss)
+    return dict(runs=runs, workers=workers, master=master, wall_s=wall, client_peak_rss_kib=rss)
 
 
 def alone(runs, stop_time, reuse):
@@ -85,7 +93,13 @@ def main(argv=None):
     parser.add_argument("--stop-time", type=float, default=5.0, help="simulated seconds per run (default 5)")
     parser.add_argument("--runs", type=int, default=1000, help="runs of the big sweeps (default 1000)")
     parser.add_argument("--label", default="latest", help="key in results.json (default: latest)")
+    parser.add_argument("--back-ends", action="store_true",
+                        help="the sweep on the FMUs and on the pure models side by side (2 workers, the whole "
+                             "case unless --stop-time is given)")
+    parser.add_argument("--repeats", type=int, default=1, help="with --back-ends: sweeps per back-end, interleaved")
     args = parser.parse_args(argv)
+    if args.back_ends:
+        return back_ends(args, parser)
     if args.runs <= 100:  # the slope per run is taken between 100 runs and --runs
         parser.error(f"--runs must be more than 100, got {args.runs}")
     if not args.stop_time > 0:
@@ -117,6 +131,43 @@ def main(argv=None):
     stored.setdefault("sweeps", {})[args.label] = figures
     write_text(RESULTS, json.dumps(stored, indent=1) + "\n")
     print(f"wrote {RESULTS} (sweeps.{args.label})")
+    return 0
+
+
+def back_ends(args, parser):
+    """The same sweep on the FMUs and on the pure models, interleaved; the
+    median wall time of each and their ratio."""
+    import statistics
+
+    if args.runs < 1 or args.repeats < 1:
+        parser.error("--runs and --repeats must be at least 1")
+    stop_time = None if "--stop-time" not in sys.argv[1:] else args.stop_time
+    figures = dict(date=time.strftime("%Y-%m-%d %H:%M:%S"), cpus=os.cpu_count(), runs=args.runs, workers=2,
+                   stop_time_s=stop_time, load_average_before=os.getloadavg())
+    walls = {"fmpy": [], "python": []}
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
+        for repeat in range(args.repeats):
+            for master in walls:
+                done = sweep(args.runs, 2, stop_time, Path(tmp) / f"{master}{repeat}", master)
+                walls[master].append(done["wall_s"])
+                print(f"{args.runs} runs on {master}: {done['wall_s']:.1f} s", flush=True)
+            rows = [Path(tmp, f"{m}{repeat}", "runs.csv").read_text().splitlines() for m in walls]
+            wall = rows[0][0].split(",").index("wall time s")
+            same = [[r.split(",")[:wall] + r.split(",")[wall + 1:] for r in table] for table in rows]
+            if same[0] != same[1]:
+                raise SystemExit("the back-ends' rows differ: they must be equal to the bit")
+    figures.update({f"wall_s_{m}": w for m, w in walls.items()}, load_average_after=os.getloadavg())
+    fmpy, python = statistics.median(walls["fmpy"]), statistics.median(walls["python"])
+    figures.update(median_wall_s_fmpy=fmpy, median_wall_s_python=python, ratio_python_to_fmpy=python / fmpy)
+    what = "the whole case 1" if stop_time is None else f"case 1 shortened to {stop_time:g} s"
+    print(f"\n{args.runs} runs of {what} on 2 local workers, {args.repeats} sweep(s) per back-end, load average "
+          f"{figures['load_average_before'][0]:.1f} before, {figures['load_average_after'][0]:.1f} after")
+    print(f"  FMUs (--master fmpy): {fmpy:.1f} s; pure models (--master python): {python:.1f} s; "
+          f"ratio {python / fmpy:.2f}; the rows equal to the bit")
+    stored = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    stored.setdefault("sweeps", {})[f"{args.label}-back-ends"] = figures
+    write_text(RESULTS, json.dumps(stored, indent=1) + "\n")
+    print(f"wrote {RESULTS} (sweeps.{args.label}-back-ends)")
     return 0
 
 
