@@ -28,64 +28,8 @@ import numpy as np
 from quadpayload_util.errors import ConfigurationError
 from cosim.options import merge
 from cosim.simulation import MetricRow, Simulation  # noqa: F401
+from cosim.roles import check_swaps_exist
 from cosim.spec import API, COMMAND_LINE, MASTERS, RunSpec, run_spec  # noqa: F401
-
-
-def ensure_fmus(fmu_dir, system, files):
-    """Build the FMUs and the SSPs if they are missing from the default build
-    folder, or if the system's SSP no longer matches the system description
-    in cosim/system.py; in any other folder, refuse with a message."""
-    import sys
-
-    from quadpayload_util.locations import build_command
-    from cosim.ssp import stale
-    from cosim.system import FMU3_DIR, FMU_DIR
-
-    needed = [fmu_dir / name for name in files] + [fmu_dir.parent / system.ssp]
-    missing = sorted({path.name for path in needed if not path.exists()})
-    outdated = None if missing else stale(fmu_dir.parent / system.ssp, system)
-    if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
-        why = f"{', '.join(missing)} missing" if missing else outdated
-        print(f"building the FMUs into {fmu_dir.parent} ({why}): {build_command()}", file=sys.stderr)
-        from cosim.assembly import build_all, build_all3
-
-        build_all(fmu_dir.parent, quiet=True)
-        if fmu_dir == FMU3_DIR:
-            build_all3(fmu_dir.parent, quiet=True)
-    elif missing:
-        raise ConfigurationError(
-            f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run {build_command()} --out {fmu_dir.parent}")
-    elif outdated:
-        raise ConfigurationError(f"{outdated}: run {build_command()} --out {fmu_dir.parent}")
-
-
-def system_connections(fmu_dir, system, estimator=None, plant=None):
-    """The wiring, read from the system's SSD (the one source of the
-    connections), which build_fmus.py writes into the build folder, with the
-    chosen variants applied."""
-    from quadpayload_util.archives import check_archive
-    from cosim.ssp import read_connections
-
-    check_archive(fmu_dir.parent / system.ssp)  # and the FMUs among its resources
-    connections, _ = read_connections(fmu_dir.parent / system.ssp)
-    return system.wiring(connections, estimator, plant)
-
-
-def check_swaps_exist(swaps, instances, voice):
-    """Each swapped FMU names an instance of the system and is a safe FMU
-    file (``swaps``: ``{instance: Path}``): their resolved paths."""
-    from quadpayload_util.archives import check_archive
-
-    out = {}
-    for instance, path in swaps.items():
-        where = f"{voice('swaps')} {instance}={path}" if voice is COMMAND_LINE else f"swaps[{instance!r}]"
-        if instance not in instances:
-            raise ConfigurationError(f"{where}: no instance {instance!r} (instances: {', '.join(instances)})")
-        if not Path(path).is_file():
-            raise ConfigurationError(f"{where}: no file {path}")
-        check_archive(path, where)  # before any engine unpacks it (quadpayload_util/archives.py)
-        out[instance] = Path(path).resolve()
-    return out
 
 
 def case_parameters(case, fmus, swapped):
@@ -230,6 +174,8 @@ class Setup:
         """The wiring of a run with ``estimator``: ``[(from, output, to, input), ...]``."""
         estimator = self.estimator if estimator is None else estimator
         if self._wiring_from_ssd:
+            from cosim.assembly import system_connections
+
             wiring = system_connections(self.fmu_dir, self.system, estimator, self.spec.plant)
         else:
             # the pure models need no build: the wiring is the system's own
@@ -288,6 +234,7 @@ def configure(spec, voice=API, compare=False, build=None, before_build=None):
     """
     import sys
 
+    from cosim.assembly import ensure_fmus
     from cosim.cases import get_case
     from cosim.master import number_of_steps
     from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, get_system

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from cosim import container
 from fmus.build import COMPONENTS, Contract, build_components, build_components3, have_compiler, install_contract, shown
+from quadpayload_util.errors import ConfigurationError
 from quadpayload_util.locations import build_dir
 
 #: The planar system with its FMI 3.0 FMUs (SSP 1.0: an FMI 3.0 Float64 connector is an ssc:Real).
@@ -121,3 +122,43 @@ def write_fmi3_ssp(fmu3_dir, where):
     cases = {name: case for name, case in CASES.items() if case.system == PLANAR.name}
     return Path(write_ssp(Path(where) / FMI3_SSP, fmus, PLANAR.connections, cases,
                           description=PLANAR.description + " (FMI 3.0 FMUs)"))
+
+
+def ensure_fmus(fmu_dir, system, files):
+    """Build the FMUs and the SSPs if they are missing from the default build
+    folder, or if the system's SSP no longer matches the system description
+    in cosim/system.py; in any other folder, refuse with a message."""
+    import sys
+
+    from quadpayload_util.locations import build_command
+    from cosim.ssp import stale
+    from cosim.system import FMU3_DIR, FMU_DIR
+
+    needed = [fmu_dir / name for name in files] + [fmu_dir.parent / system.ssp]
+    missing = sorted({path.name for path in needed if not path.exists()})
+    outdated = None if missing else stale(fmu_dir.parent / system.ssp, system)
+    if (missing or outdated) and fmu_dir in (FMU_DIR, FMU3_DIR):
+        why = f"{', '.join(missing)} missing" if missing else outdated
+        print(f"building the FMUs into {fmu_dir.parent} ({why}): {build_command()}", file=sys.stderr)
+        from cosim.assembly import build_all, build_all3
+
+        build_all(fmu_dir.parent, quiet=True)
+        if fmu_dir == FMU3_DIR:
+            build_all3(fmu_dir.parent, quiet=True)
+    elif missing:
+        raise ConfigurationError(
+            f"{fmu_dir} (or its parent) lacks {', '.join(missing)}: run {build_command()} --out {fmu_dir.parent}")
+    elif outdated:
+        raise ConfigurationError(f"{outdated}: run {build_command()} --out {fmu_dir.parent}")
+
+
+def system_connections(fmu_dir, system, estimator=None, plant=None):
+    """The wiring, read from the system's SSD (the one source of the
+    connections), which build_fmus.py writes into the build folder, with the
+    chosen variants applied."""
+    from quadpayload_util.archives import check_archive
+    from cosim.ssp import read_connections
+
+    check_archive(fmu_dir.parent / system.ssp)  # and the FMUs among its resources
+    connections, _ = read_connections(fmu_dir.parent / system.ssp)
+    return system.wiring(connections, estimator, plant)

@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Tuple
 
+from cosim.spec import COMMAND_LINE
 from quadpayload_util.errors import ConfigurationError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -361,3 +362,20 @@ def main(argv=None):
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def check_swaps_exist(swaps, instances, voice):
+    """Each swapped FMU names an instance of the system and is a safe FMU
+    file (``swaps``: ``{instance: Path}``): their resolved paths."""
+    from quadpayload_util.archives import check_archive
+
+    out = {}
+    for instance, path in swaps.items():
+        where = f"{voice('swaps')} {instance}={path}" if voice is COMMAND_LINE else f"swaps[{instance!r}]"
+        if instance not in instances:
+            raise ConfigurationError(f"{where}: no instance {instance!r} (instances: {', '.join(instances)})")
+        if not Path(path).is_file():
+            raise ConfigurationError(f"{where}: no file {path}")
+        check_archive(path, where)  # before any engine unpacks it (quadpayload_util/archives.py)
+        out[instance] = Path(path).resolve()
+    return out

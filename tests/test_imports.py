@@ -25,8 +25,6 @@ FLOORS = ("utilities", "models", "fmi and build", "co-simulation", "api", "comma
 #: Imports that break the rules today, each fixed elsewhere: delete the
 #: entry when its import is gone (the test then fails until it is).
 KNOWN_VIOLATIONS = {
-    # the sweep's plan calls the API for a run's checks: cosim.api -> cosim.sweeps.api -> cosim.sweeps.plan -> cosim.api
-    ("cosim.sweeps.plan", "cosim.api"): "upward and a circle",
     # the system's variants use the in-process shapes (they leave the product for tests/ and benchmarks/)
     ("cosim.system", "cosim.inprocess"): "a circle",
     # the table of cases takes in the cooperative ones, which build on its Case and Metric

@@ -8,13 +8,13 @@ import sys
 from pathlib import Path
 from typing import Dict, NamedTuple, Optional, Sequence, Tuple
 
-from cosim.api import check_swaps_exist, ensure_fmus, system_connections
+from cosim.assembly import ensure_fmus, system_connections
 from cosim.cases import GENERIC_METRICS, Case, get_case
 from quadpayload_util.errors import ConfigurationError
 from cosim.master import Master, number_of_steps
 from cosim.options import merge
 from quadpayload_util.files import output_folder
-from cosim.roles import check_swaps
+from cosim.roles import check_swaps, check_swaps_exist
 from cosim.spec import API, SweepSpec
 from cosim.sweeps.draws import SEED_PARAMETER, Sweep, check_vary, nested
 from cosim.system import FMU3_DIR, FMU_DIR, STEP_SIZE, System, get_system
