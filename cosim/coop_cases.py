@@ -135,3 +135,37 @@ COOP_CASES = {
         metrics=SLACK_DASH_METRICS,
     ),
 }
+
+
+# -- case 11: four quads carry RotorTM's box along a path (docs/coop.md, "Case 11") --------------------------
+#: The vehicles' attitude gains for the box: a bandwidth of 30 rad/s, critically damped (k_Omega = 2 sqrt(k_R)).
+#: At the default 12 rad/s the four quads pitching (or rolling) in phase with the box, whose attachment points
+#: sit 0.23 m above its centre, make a mode at 1.75 Hz that grows at 1.7 /s, in hover too; the linearised closed
+#: loop is stable from about 19 rad/s, and at 30 rad/s its least damped oscillation (2.5 Hz) has zeta = 0.19
+#: (tests/test_coop_box.py).
+BOX_ATTITUDE_GAINS = {"k_R": 900.0, "k_Omega": 60.0}
+
+
+def _deg_peak_tilt(name):
+    return lambda r: math.degrees(peak(r[name]))
+
+
+BOX_METRICS = (
+    Metric("peak payload position error", "m", lambda r: float(np.max(_position_error(r))), 0.15),
+    Metric("payload position error at end", "m", lambda r: float(_position_error(r)[-1]), 0.02),
+    Metric("peak |payload roll|", "deg", _deg_peak_tilt("plant.roll_l"), 12.0),
+    Metric("peak |payload pitch|", "deg", _deg_peak_tilt("plant.pitch_l"), 12.0),
+    Metric("peak |payload yaw|", "deg", _deg_peak_tilt("plant.yaw_l"), 8.0),
+) + COOP_METRICS[4:]
+
+COOP_CASES["case11"] = Case(
+    title="Case 11: four quads carry RotorTM's box 3 m along x, 2 m along y and 1 m up (the trajectory "
+          "component's shaped step)",
+    stop_time=20.0,
+    parameters={"plant": spread_start(4, _ALPHA),
+                "trajectory": {"x_ref": 3.0, "y_ref": 2.0, "z_ref": 1.0, "omega_ref": 1.0},
+                "allocation": {"alpha": _ALPHA, "reference_mode": 1},
+                **{f"vehicle_{i}": dict(BOX_ATTITUDE_GAINS) for i in range(1, 5)}},
+    system="coop4",
+    metrics=BOX_METRICS,
+)

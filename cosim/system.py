@@ -325,7 +325,15 @@ COOP3 = COOP2._replace(
     order=("plant", "trajectory", "allocation", "vehicle_1", "vehicle_2", "vehicle_3"),
     connections=_coop_connections(3),
     ssp="QuadPayloadCoop3.ssp", plants={"coop3": Variant("three quads and a rigid triangular plate")})
-for _system in (COOP2, COOP3):
+#: Four quads and RotorTM's box: the same wiring.
+COOP4 = COOP2._replace(
+    name="coop4", description="Four quadcopters carrying a box",
+    fmus={"plant": "CoopPlant4.fmu", "trajectory": "ReferenceTrajectory3D.fmu", "allocation": "CoopAllocation4.fmu",
+          **{f"vehicle_{i}": "CoopController.fmu" for i in (1, 2, 3, 4)}},
+    order=("plant", "trajectory", "allocation", "vehicle_1", "vehicle_2", "vehicle_3", "vehicle_4"),
+    connections=_coop_connections(4),
+    ssp="QuadPayloadCoop4.ssp", plants={"coop4": Variant("four quads and a rigid box")})
+for _system in (COOP2, COOP3, COOP4):
     SYSTEMS[_system.name] = _system
 
 

@@ -24,6 +24,8 @@ COMPONENTS = {
     "coop_controller": ("CoopController", "quadpayload_coop_controller"),
     "coop_plant3": ("CoopPlant3", "quadpayload_coop_plant3"),
     "coop_allocation3": ("CoopAllocation3", "quadpayload_coop_allocation3"),
+    "coop_plant4": ("CoopPlant4", "quadpayload_coop_plant4"),
+    "coop_allocation4": ("CoopAllocation4", "quadpayload_coop_allocation4"),
 }
 
 _BY_IDENTIFIER = {identifier: folder for folder, (identifier, _) in COMPONENTS.items()}

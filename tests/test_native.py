@@ -313,6 +313,7 @@ SCENARIOS = {
 # starting 5 cm slack (it snaps taut); the allocation and a vehicle's
 # controller on a payload and a quad swaying along a move.
 _BAR_HOVER, _TRIANGLE_HOVER = (0.25 + 0.104 / 2) * 9.81, (0.25 + 0.278 / 3) * 9.81
+_BOX_HOVER = (0.25 + 0.25 / 4) * 9.81
 _PAYLOAD = dict(x_l=X_Q, y_l=Y_Q, z_l=Z_Q, vx_l=VX_Q, vy_l=VY_Q, vz_l=VZ_Q, roll_l=PHI, pitch_l=THETA, yaw_l=PSI,
                 omega_x_l=PHI_DOT, omega_y_l=THETA_DOT, omega_z_l=PSI_DOT)
 SCENARIOS.update({
@@ -322,8 +323,12 @@ SCENARIOS.update({
     "coop_plant3": ({"slack_2_0": 0.05},
                     *inputs_over_time(u1_1=_TRIANGLE_HOVER + 0.2 * np.sin(1.7 * T), u1_2=_TRIANGLE_HOVER,
                                       u1_3=_TRIANGLE_HOVER + 0.2 * np.cos(1.7 * T), tau_z_3=2e-6 * np.sin(2.3 * T))),
+    "coop_plant4": ({"slack_3_0": 0.05},
+                    *inputs_over_time(u1_1=_BOX_HOVER + 0.2 * np.sin(1.7 * T), u1_2=_BOX_HOVER, u1_3=_BOX_HOVER,
+                                      u1_4=_BOX_HOVER + 0.2 * np.cos(1.7 * T), tau_y_4=2e-6 * np.sin(2.3 * T))),
     "coop_allocation": ({"x_ref": 1.0, "t_move": 0.5}, *inputs_over_time(**_PAYLOAD)),
     "coop_allocation3": ({"x_ref": 1.0, "y_ref": -0.5, "t_move": 0.5}, *inputs_over_time(**_PAYLOAD)),
+    "coop_allocation4": ({"x_ref": 1.0, "y_ref": 0.5, "z_ref": 0.3, "t_move": 0.5}, *inputs_over_time(**_PAYLOAD)),
     "coop_controller": ({"psi_d": 0.1},
                         *inputs_over_time(x_Q=X_Q, y_Q=Y_Q, z_Q=Z_Q, vx_Q=VX_Q, vy_Q=VY_Q, vz_Q=VZ_Q, phi=PHI,
                                           theta=THETA, psi=PSI, omega_x=PHI_DOT, omega_y=THETA_DOT, omega_z=PSI_DOT,
