@@ -88,7 +88,17 @@ def _lateral_rate_error(r):
 
 
 def _slack_steps(r):
+    if "plant.cable_slack" not in r and "plant.cable_slack_1" in r:  # a cooperative plant: one flag per cable
+        return float(sum(np.sum(r[f"plant.cable_slack_{i}"] > 0.5) for i in range(1, _cables(r) + 1)))
     return float(np.sum(r["plant.cable_slack"] > 0.5))
+
+
+def _cables(r):
+    """The number of cables of a cooperative run (its plant's ``cable_slack_<i>``)."""
+    n = 0
+    while f"plant.cable_slack_{n + 1}" in r:
+        n += 1
+    return n
 
 
 #: Every case with a plant that flags a slack cable adds this one.
@@ -227,7 +237,11 @@ CABLE_METRICS = (
 
 def _position_error(r):
     """The distance of the quad from its reference position: x, z (and y in
-    the spatial system), the vertical as much as the horizontal."""
+    the spatial system), the vertical as much as the horizontal; in a
+    cooperative run (several quads, one payload) the payload's distance from
+    its commanded position, which is what that system is commanded."""
+    if "plant.x_Q" not in r and "allocation.x_l_ref" in r:
+        return float(np.max(np.sqrt(sum(np.square(r[f"plant.{a}_l"] - r[f"allocation.{a}_l_ref"]) for a in "xyz"))))
     spatial = "trajectory.y_d" in r  # a planar mission commands y = 0, whatever plant flies it
     axes = ("x", "y", "z") if spatial or "plant.y_Q" in r else ("x", "z")
     return float(np.max(np.sqrt(sum(np.square(r[f"plant.{a}_Q"] - (r[f"trajectory.{a}_d"] if a != "y" or spatial else 0.0))

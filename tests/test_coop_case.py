@@ -1,5 +1,6 @@
 """The cooperative cases (8: two quads carry a bar; 9: three quads carry a
-triangle on unequal cables; 10: their dash, with slack cables) through the built FMUs and the fmpy master: their
+triangle on unequal cables; 10: their dash, with slack cables; 11: four quads carry a box along a
+path) through the built FMUs and the fmpy master: their
 bounds, their figures, and the same run over the component classes wired by
 the system's own connections (no FMI) to the bit."""
 import numpy as np
@@ -11,7 +12,7 @@ from fmus.registry import component_class
 from helpers import assert_meets_case, csv_columns, run_case
 
 #: each case's payload at the end within this of its commanded position (m)
-COOP_CASES = {"case8": 0.02, "case9": 0.02, "case10": 0.02}
+COOP_CASES = {"case8": 0.02, "case9": 0.02, "case10": 0.02, "case11": 0.02}
 
 
 @pytest.fixture(scope="module", params=list(COOP_CASES))
@@ -70,9 +71,9 @@ def test_through_fmi_the_case_is_the_components_run_to_the_bit(coop_run):
         assert np.array_equal(c[f"plant.{column}"][:len(ours)], ours), column
 
 
-@pytest.mark.parametrize("name", ["case8", "case9"])
+@pytest.mark.parametrize("name", ["case8", "case9", "case11"])
 def test_the_trajectory_commands_the_payload_as_the_allocations_own_step(fmu_dir, tmp_path, name):
-    """Cases 8 and 9 take the payload's command from the trajectory component
+    """Cases 8, 9 and 11 take the payload's command from the trajectory component
     (reference_mode 1): the run is, to the bit, the one in which the
     allocation follows its own shaped step to the same target from t = 0
     (the closed form of fmus/trajectories.py both ways), and the allocation's
@@ -147,3 +148,39 @@ def test_the_animation_shows_each_cable_where_the_run_has_it(coop_run, tmp_path)
         scene.close()
     path, _ = animate(columns, data[:21], tmp_path / "short.gif", name, fps=10.0)
     assert path.stat().st_size > 0
+
+
+def test_a_sweep_over_case8_gives_the_runs_run_py_gives(fmu_dir, tmp_path):
+    """``python cosim/sweep.py case8`` with the payload's true mass drawn (the allocation keeps assuming
+    RotorTM's 0.104 kg), 2 runs of 1 s on one worker: a row per run, no error, each drawn mass in its
+    range; each row's payload position error and slack count are those computed here (numpy) from the
+    CSV of run.py run with that mass."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from cosim.sweeps.store import read_table
+
+    root = Path(__file__).resolve().parent.parent
+    out = tmp_path / "sweep"
+    done = subprocess.run([sys.executable, str(root / "cosim" / "sweep.py"), "case8", "--runs", "2", "--stop-time",
+                           "1", "--vary", "plant.m_l=uniform:0.09:0.12", "--workers", "1", "--fmus", str(fmu_dir),
+                           "--out", str(out), "--no-progress", "--no-plot"],
+                          capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(root)), cwd=root,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    header, rows = read_table(out / "runs.csv")
+    assert len(rows) == 2
+    col = {name: header.index(name) for name in header}
+    masses = [float(row[col["plant.m_l"]]) for row in rows]
+    assert all(0.09 <= m <= 0.12 for m in masses) and masses[0] != masses[1]
+    for row, m_l in zip(rows, masses):
+        assert row[col["error"]] == "" and row[col["all ok"]] == "true"
+        run_case("case8", "--stop-time", "1", "--no-plot", "--set", f"plant.m_l={m_l!r}", fmu_dir=fmu_dir,
+                 out=tmp_path / row[0])
+        c = csv_columns(tmp_path / row[0] / "case8.csv")
+        error = np.sqrt(sum((c[f"plant.{a}_l"] - c[f"allocation.{a}_l_ref"]) ** 2 for a in "xyz"))
+        assert float(row[col["peak |p_Q - p_d|"]]) == float(np.max(error))
+        slack = sum(int(np.sum(c[f"plant.cable_slack_{i}"] > 0.5)) for i in (1, 2))
+        assert float(row[col["steps with a slack cable"]]) == slack

@@ -106,10 +106,13 @@ def run_one(config: RunConfig, fmus, index, parameters) -> Row:
         return Row(index, time.perf_counter() - start, f"{type(error).__name__}: {error}")
     if not len(result.data):
         return Row(index, result.wall_time, result.error or "")
-    from cosim.cases import evaluate
+    from cosim.cases import NotAvailable, evaluate
 
     metrics = get_case(config.case).metrics if config.whole else GENERIC_METRICS
-    values = [value for _, value, _ in evaluate(metrics, result.columns, result.data)]
+    # one value per metric, in order: evaluate leaves out an optional metric the run's columns cannot give
+    # (the table's columns are the metrics, so that one is NaN here)
+    values = dict((metric, value) for metric, value, _ in evaluate(metrics, result.columns, result.data))
+    values = [values.get(metric, NotAvailable(metric.label)) for metric in metrics]
     series = None
     if config.record is not None:
         keep = [result.columns.index(c) for c in ["time"] + config.record]
