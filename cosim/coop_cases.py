@@ -146,16 +146,12 @@ COOP_CASES = {
 BOX_ATTITUDE_GAINS = {"k_R": 900.0, "k_Omega": 60.0}
 
 
-def _deg_peak_tilt(name):
-    return lambda r: math.degrees(peak(r[name]))
-
-
 BOX_METRICS = (
     Metric("peak payload position error", "m", lambda r: float(np.max(_position_error(r))), 0.15),
     Metric("payload position error at end", "m", lambda r: float(_position_error(r)[-1]), 0.02),
-    Metric("peak |payload roll|", "deg", _deg_peak_tilt("plant.roll_l"), 12.0),
-    Metric("peak |payload pitch|", "deg", _deg_peak_tilt("plant.pitch_l"), 12.0),
-    Metric("peak |payload yaw|", "deg", _deg_peak_tilt("plant.yaw_l"), 8.0),
+    Metric("peak |payload roll|", "deg", _deg_peak("plant.roll_l"), 12.0),
+    Metric("peak |payload pitch|", "deg", _deg_peak("plant.pitch_l"), 12.0),
+    Metric("peak |payload yaw|", "deg", _deg_peak("plant.yaw_l"), 8.0),
 ) + COOP_METRICS[4:]
 
 COOP_CASES["case11"] = Case(

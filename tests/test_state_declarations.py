@@ -92,7 +92,10 @@ def waves(cls, k):
 #: What switches on the parts a default component leaves off (the mass
 #: estimate, the EKF's swing-gain state), so that the alone runs meet them.
 ALONE_PARAMETERS = {"PayloadController": {"tau_M": 0.5}, "PayloadController3D": {"tau_M": 0.5},
-                    "CableAngleEKF": {"q_kappa": 0.1}}
+                    "CableAngleEKF": {"q_kappa": 0.1},
+                    # the waves' torques (0.2 N m) would tip a 6e-4 kg m^2 quad of the four over within the run
+                    # (the Euler angles' limit): quads 100 times as heavy to turn
+                    "CoopPlant4": {f"I_{a}_{i}": 0.06 for a in ("xx", "yy", "zz") for i in range(1, 5)}}
 
 
 def class_of(identifier):
