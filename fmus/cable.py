@@ -1,5 +1,6 @@
-"""What both plants share: the cable's two modes and its events (the RK4 substep
-and the event location: fmus/integration.py).
+"""What both plants share: the cable's two modes and its events, and the one
+loop that integrates them (the RK4 step and the event location:
+fmus/integration.py).
 
 The cable is either a rigid rod (``cable_model = 0``, the paper's: it pushes
 as well as pulls) or a taut/slack cable (``cable_model = 1``):
@@ -25,7 +26,13 @@ substep goes unnoticed.
 A plant provides a *system* object per step (inputs and external forces
 bound) with: ``taut_f(y)``, ``tension(y, dy)``, ``slack_f(z)``,
 ``to_slack(y)``, ``to_taut(z)``, ``split(z) -> (X_Q, V_Q, X_l, V_l)``,
-``join(z, V_Q, V_l)`` and the masses ``m_Q``, ``m_l`` and length ``l``.
+``join(z, V_Q, V_l)``, the masses ``m_Q``, ``m_l`` and length ``l``,
+``constant_rates`` (the indices of taut states whose derivative is constant
+over a step, see :func:`fmus.integration.rk4_plain`) and ``taut_step``:
+None, or ``taut_step(y, h, n)``, ``n`` taut RK4 substeps of ``h`` in one
+call, the same numbers as the loop of :meth:`Motion.advance` would give
+(``(y, smallest tension, tension at the end)``, or None at the first
+negative tension: the planar plant's, fmus/plant/derive.py).
 """
 import math
 import operator
@@ -33,7 +40,7 @@ from typing import NamedTuple
 
 from .checks import ModelInputError, Parameter, check_parameters, check_range
 from .component import Component
-from .integration import integrate, locate, rk4, rk4_function  # noqa: F401 (integrate: the plants')
+from .integration import integrate, locate, rk4  # noqa: F401 (integrate: the plants')
 
 RIGID, HYBRID = 0, 1
 TAUT, SLACK = 0, 1
@@ -201,20 +208,18 @@ class Motion:
             self.y, t_min, end = integrate(sys.taut_f, sys.tension, y, dt, substeps, sys.constant_rates)
             return t_min, t_min <= 0.0, end
         h = dt / substeps
-        if mode == TAUT:
+        if mode == TAUT and sys.taut_step is not None:
             # Taut throughout, the usual step: the loop below without its event
-            # machinery, as one generated function (fmus/integration.py).  At the
-            # first negative tension the step is taken again by the loop, from
-            # the same start: the same substeps to the bit.
-            whole = getattr(sys, "taut_step", None)
-            done = whole(y, h, substeps) if whole is not None else None
+            # machinery, in one call.  At the first negative tension the step is
+            # taken again by the loop, from the same start: the same substeps to
+            # the bit.
+            done = sys.taut_step(y, h, substeps)
             if done is not None:
                 self.y, t_min, T = done
                 return t_min, False, T
         t_min, slack_seen, rebounds, count = math.inf, mode == SLACK, 0, len(events)
-        # looked up once: a step with an event (or refused above) takes many substeps
-        taut_f, tension, substep = sys.taut_f, sys.tension, getattr(sys, "taut_substep", None)
-        taut_rk4 = None  # the generic RK4 step, resolved where a system has no fused substep
+        # looked up once: a step with an event takes many substeps
+        taut_f, tension, constant = sys.taut_f, sys.tension, sys.constant_rates
         k = taut_f(y) if mode == TAUT else None
         T_next = None  # the tension at the end of the last taut substep, the next one's start
         for i in range(substeps):
@@ -231,22 +236,17 @@ class Motion:
                         continue
                     if T < t_min:
                         t_min = T
-                    if substep is not None:  # the same three calls as one (fmus/integration.py, Dynamics)
-                        y1, k1, T1 = substep(y, rem, k)
-                    else:
-                        if taut_rk4 is None:
-                            taut_rk4 = rk4_function(len(y), sys.constant_rates)
-                        y1 = taut_rk4(taut_f, y, rem, k)
-                        k1 = taut_f(y1)
-                        T1 = tension(y1, k1)
+                    y1 = rk4(taut_f, y, rem, k, constant)
+                    k1 = taut_f(y1)
+                    T1 = tension(y1, k1)
                     if T1 >= 0.0:
                         y, k, rem, T_next = y1, k1, 0.0, T1
                         continue
 
                     def G(s, y=y, k=k):
-                        ys = rk4(sys.taut_f, y, s, k, sys.constant_rates) if s > 0.0 else y
-                        ks = sys.taut_f(ys) if s > 0.0 else k
-                        return sys.tension(ys, ks), ys
+                        ys = rk4(taut_f, y, s, k, constant) if s > 0.0 else y
+                        ks = taut_f(ys) if s > 0.0 else k
+                        return tension(ys, ks), ys
 
                     s, y = locate(G, lambda T: T >= 0.0, rem, T1, EVENT_TIME_TOL)
                     t, rem = t + s, rem - s

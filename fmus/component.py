@@ -22,7 +22,12 @@ and implements
 ``inputs`` and ``outputs`` are dicts keyed by port name.  Messages for the
 user (a cable event, a saturation) go through :meth:`Component.note` and
 :meth:`Component.warn_on_onset`; whoever runs the component (the FMU
-adapter, ``cosim/runner.py``) collects them with :meth:`Component.messages`.
+adapter, ``cosim/runner.py``) collects them with :meth:`Component.messages`
+when the attribute ``_messages`` is true (it holds the messages not yet
+collected, and is an empty tuple when there are none: a test that costs one
+attribute read a step).  ``REAL_INPUTS``, a class attribute made from
+``PORTS``, names the Real inputs, the ones whose values are checked finite
+(:func:`check_input_values`).
 
 The FMU is built from this class by one generic adapter
 (``fmus/fmi_slave.py``); the systems run over these classes without FMI by
@@ -44,6 +49,15 @@ class Component:
     #: The FMU state (fmus/fmu_state.py): every value that stepping changes
     #: and that construction from the parameters and ``start`` do not make.
     STATE = ()
+    #: The names of the Real inputs, in declaration order (from PORTS, per class).
+    REAL_INPUTS = ()
+    #: The messages noted and not yet collected; an instance attribute only
+    #: while there are some (cosim/runner.py tests ``"_messages" in __dict__``).
+    _messages = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.REAL_INPUTS = tuple(p.name for p in cls.PORTS if p.causality == "input" and p.type == "Real")
 
     # -- what a component implements ---------------------------------------------
     def start(self, t, inputs):
@@ -54,7 +68,10 @@ class Component:
 
     # -- messages ------------------------------------------------------------------
     def note(self, text, level=INFO):
-        self.__dict__.setdefault("_messages", []).append((level, text))
+        """Keep ``text`` (at ``level``, INFO or WARNING) for :meth:`messages`."""
+        if not self._messages:
+            self._messages = []
+        self._messages.append((level, text))
 
     def warn_on_onset(self, key, active, text):
         """Warn with ``text`` when condition ``key`` becomes true, once per
@@ -65,9 +82,12 @@ class Component:
         (episodes.add if active else episodes.discard)(key)
 
     def messages(self):
-        """The messages noted since the last call, oldest first."""
-        d = self.__dict__
-        return d.pop("_messages") if "_messages" in d else ()
+        """The messages noted since the last call, oldest first, as
+        ``(level, text)`` pairs."""
+        pending = self._messages
+        if pending:
+            del self._messages  # the class's empty tuple again
+        return pending
 
     # -- the interface as data --------------------------------------------------------
     @classmethod
@@ -80,7 +100,7 @@ class Component:
             for port in cls.PORTS:
                 cache.setdefault(port.causality, []).append(port)
             cache = {k: tuple(v) for k, v in cache.items()}
-            cache["real input names"] = tuple(p.name for p in cache.get("input", ()) if p.type == "Real")
+            cache["real input names"] = cls.REAL_INPUTS  # how cosim/runner.py asks for REAL_INPUTS
             cls._ports_by_causality = cache
         return cache.get(causality, ())
 
@@ -107,51 +127,22 @@ class FilterComponent(Component):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        if cls.MODEL is None:
-            return
-        # written for this class's ports, unless it (or a class between) wrote its own
-        for name, method in zip(("start", "step"), _filter_methods(cls)):
-            inherited = getattr(cls, name)
-            if name not in cls.__dict__ and (inherited is getattr(FilterComponent, name) or
-                                             getattr(inherited, "generated", False)):
-                setattr(cls, name, method)
+        #: the output ports' names, in output_values order
+        cls.OUTPUT_NAMES = tuple(p.name for p in cls.PORTS if p.causality == "output")
 
-    # What the generated start/step do, for a subclass's super() call.
     def start(self, t, inputs):
         f = self.filter
-        f.start(t, *(inputs[name] for name in self.FILTER_INPUTS))
-        return dict(zip((p.name for p in self.ports("output")), self.output_values(f)))
+        f.start(t, *[inputs[name] for name in self.FILTER_INPUTS])
+        return dict(zip(self.OUTPUT_NAMES, self.output_values(f)))
 
     def step(self, t, dt, inputs):
         f = self.filter
-        f.advance(t, dt, *(inputs[name] for name in self.FILTER_INPUTS))
-        return dict(zip((p.name for p in self.ports("output")), self.output_values(f)))
+        f.advance(t, dt, *[inputs[name] for name in self.FILTER_INPUTS])
+        return dict(zip(self.OUTPUT_NAMES, self.output_values(f)))
 
     @staticmethod
     def output_values(f):
         raise NotImplementedError
-
-
-def _filter_methods(cls):
-    """A filter component's ``start`` and ``step``, written for its ports:
-    the inputs read by name into the filter's call, the outputs a dict
-    literal.  A swing filter's own arithmetic is small, and the generic
-    version of these two (an ``itemgetter``, a starred call, ``dict(zip())``)
-    cost half as many instructions again as the filter (callgrind, case 2)."""
-    inputs = ", ".join(f"inputs[{name!r}]" for name in cls.FILTER_INPUTS)
-    names = [p.name for p in cls.ports("output")]
-    values = ", ".join(f"v{i}" for i in range(len(names)))
-    literal = "{" + ", ".join(f"{name!r}: v{i}" for i, name in enumerate(names)) + "}"
-    unpack = f"{values}, = " if names else ""
-    source = "".join(f"def {name}(self, {arguments}inputs):\n    f = self.filter\n    f.{call}({head}{inputs})\n"
-                     f"    {unpack}self.output_values(f)\n    return {literal}\n"
-                     for name, arguments, call, head in (("start", "t, ", "start", "t, "),
-                                                         ("step", "t, dt, ", "advance", "t, dt, ")))
-    space = {}
-    exec(compile(source, f"<{cls.__name__} methods>", "exec"), space)  # our own template over declared names
-    for name in ("start", "step"):
-        space[name].generated = True
-    return space["start"], space["step"]
 
 
 def check_parameter_values(component, values):
@@ -165,7 +156,7 @@ def check_parameter_values(component, values):
 def check_input_values(component, inputs, t):
     """Every Real input finite, with the time of the step in the message."""
     isfinite = math.isfinite
-    for name in component.ports("real input names"):
+    for name in component.REAL_INPUTS:
         value = inputs[name]
         if not isfinite(value):
             raise ModelInputError(f"input {name} must be finite, got {value!r} (step from t = {t:.6g} s)")

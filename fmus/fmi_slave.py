@@ -156,7 +156,7 @@ class ComponentSlave(SlaveCommon, Fmi2Slave):
             inputs, reals = shared.inputs()
         else:
             shared, inputs = None, self._inputs_now()
-            reals = [inputs[name] for name in self.COMPONENT.ports("real input names")]
+            reals = [inputs[name] for name in self.COMPONENT.REAL_INPUTS]
         if not all(map(math.isfinite, reals)):
             try:
                 check_input_values(self.COMPONENT, inputs, current_time)
@@ -178,7 +178,7 @@ class ComponentSlave(SlaveCommon, Fmi2Slave):
                        f"{traceback.format_exc()}")
             return False
         finally:
-            if model is not None and "_messages" in model.__dict__:
+            if model is not None and model._messages:
                 self._pass_on_messages()
         return True
 

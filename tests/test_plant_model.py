@@ -505,48 +505,20 @@ def test_sensor_rejects_bad_settings(kwargs):
         CableAngleSensor(**kwargs)
 
 
-def test_the_fused_substep_is_the_rk4_substep_and_its_tension_to_the_bit():
-    """PlanarSystem.taut_substep (the derivative written into one RK4 substep,
-    fmus/integration.py) against the generic unrolled RK4 over taut_f, then
-    taut_f and tension at its end: equal to the last bit over random states,
-    inputs and substep lengths; absent with external forces."""
-    from fmus.integration import rk4_function
-
-    plant, r = PlanarPlant(**DEFAULTS), np.random.default_rng(5)
-    step = rk4_function(8, PlanarSystem.constant_rates)
-    for _ in range(500):
-        sys = plant.system(float(r.uniform(-5.0, 30.0)), float(r.uniform(-1.0, 1.0)))
-        y = tuple(float(v) for v in r.uniform(-2.0, 2.0, 8))
-        h, k = float(r.choice([0.01 / 3, 1e-3, 1e-6])), sys.taut_f(y)
-        y1 = step(sys.taut_f, y, h, k)
-        k1 = sys.taut_f(y1)
-        assert sys.taut_substep(y, h, k) == (y1, k1, sys.tension(y1, k1))
-    assert plant.system(13.0, 0.0, forces=lambda *a: ((0.0, 0.0), (0.0, 0.0))).taut_substep is None
-
-
-def test_generated_dynamics_refuse_a_name_assigned_twice():
-    """The fused functions substitute names and drop dead assignments, which
-    is right only if each name is assigned once: dynamics whose lines assign
-    one twice are refused when the function is generated, naming it."""
-    from fmus.integration import Dynamics, fused_step_function, fused_substep_function
-
-    twice = Dynamics(state=("x", "v"), constants=(), lines=("a = x", "a = a * 2.0"), derivative=("v", "a"))
-    for make in (fused_substep_function, fused_step_function):
-        with pytest.raises(ValueError, match="assign a more than once"):
-            make(twice, (), (), "a", {})
-
-
 def test_the_fused_step_is_its_substeps_to_the_bit_and_refuses_a_negative_tension():
     """PlanarSystem.taut_step (a whole step of fused substeps, the plant's
     usual step) against taut_f, tension and the generic RK4 step, substep by
     substep: the same state, smallest tension and end tension to the last
     bit where every tension is >= 0, and None where one is not (the start's
     included), over random states, inputs and substep counts; absent with
-    external forces."""
-    from fmus.integration import rk4_function
+    external forces.  The RK4 here is the plain loops' (fmus/integration.py)."""
+    from fmus.integration import rk4_plain
 
     plant, r = PlanarPlant(**DEFAULTS), np.random.default_rng(11)
-    rk4_step = rk4_function(8, PlanarSystem.constant_rates)
+
+    def rk4_step(f, y, h, k):
+        return rk4_plain(f, y, h, k, PlanarSystem.constant_rates)
+
     refused = []
     for _ in range(600):
         sys = plant.system(float(r.uniform(-5.0, 30.0)), float(r.uniform(-1.0, 1.0)))

@@ -149,6 +149,8 @@ class SpatialSystem:
 
     #: no state of the spatial plant has a derivative constant over a step
     constant_rates = ()
+    #: no fused taut step: the steps are RK4 over taut_f (fmus/cable.py)
+    taut_step = None
 
     def __init__(self, plant, inputs, forces=None, phi_ref=0.0):
         self.plant, self.u, self.forces, self.phi_ref = plant, tuple(inputs), forces, phi_ref
