@@ -47,6 +47,18 @@ def rk4_name(n, constant=()):
     return f"rk4_{n}" + "".join(f"_c{i}" for i in constant)
 
 
+def _stage(y, k, h):
+    """The RK4 stage ``y + h k``, per state, as expressions."""
+    return [f"{a} + {h} * {b}" for a, b in zip(y, k)]
+
+
+def _combined(y, k1, k2, k3, k4, constant):
+    """The RK4 step's end, per state: ``y + h/6 (k1 + 2 k2 + 2 k3 + k4)``
+    (``h6`` given), and ``y + h k1`` for a state in ``constant``."""
+    return [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
+            for i, (a, b, c, d, e) in enumerate(zip(y, k1, k2, k3, k4))]
+
+
 def rk4_source(n, constant=()):
     """Python source of one classical RK4 step ``step(f, y, h, k1)`` unrolled
     for ``n`` states: the operations of :func:`fmus.integration.rk4_plain`
@@ -56,20 +68,18 @@ def rk4_source(n, constant=()):
     y = [f"y{i}" for i in range(n)]
     k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
 
-    def stage(h, j):
-        return "(" + ", ".join(f"{a} + {h} * {b}" for a, b in zip(y, k(j))) + ",)"
+    def call(h, j):
+        return "f((" + ", ".join(_stage(y, k(j), h)) + ",))"
 
-    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
-             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
     lines = [f"def {rk4_name(n, constant)}(f, y, h, k1):",
              f"    {', '.join(y)}, = y",
              f"    {', '.join(k(1))}, = k1",
              "    h2 = 0.5 * h",
-             f"    {', '.join(k(2))}, = f({stage('h2', 1)})",
-             f"    {', '.join(k(3))}, = f({stage('h2', 2)})",
-             f"    {', '.join(k(4))}, = f({stage('h', 3)})",
+             f"    {', '.join(k(2))}, = {call('h2', 1)}",
+             f"    {', '.join(k(3))}, = {call('h2', 2)}",
+             f"    {', '.join(k(4))}, = {call('h', 3)}",
              "    h6 = h / 6.0",
-             "    return (" + ", ".join(final) + ",)"]
+             "    return (" + ", ".join(_combined(y, k(1), k(2), k(3), k(4), constant)) + ",)"]
     return "\n".join(lines) + "\n"
 
 
@@ -212,17 +222,14 @@ def _substep(code, dynamics, constant):
     """Into ``code``: one RK4 substep from the state ``y<i>`` with its
     derivative ``k1_<i>`` (``h``, ``h2 = h/2``, ``h6 = h/6`` given): the
     stages, the new state ``Y<i>`` and the derivative there, ``k5_<i>``
-    (the stages and weights of :func:`rk4_source`)."""
+    (the stages and weights of :func:`rk4_source`, from the same helpers)."""
     n = len(dynamics.state)
     y = [f"y{i}" for i in range(n)]
     k = lambda j: [f"k{j}_{i}" for i in range(n)]  # noqa: E731
-    stage = lambda h, j: [f"{a} + {h} * {b}" for a, b in zip(y, k(j))]  # noqa: E731
-    _evaluation(code, dynamics, stage("h2", 1), "2")
-    _evaluation(code, dynamics, stage("h2", 2), "3")
-    _evaluation(code, dynamics, stage("h", 3), "4")
-    final = [f"{a} + h * {b}" if i in constant else f"{a} + h6 * ({b} + 2.0 * {c} + 2.0 * {d} + {e})"
-             for i, (a, b, c, d, e) in enumerate(zip(y, k(1), k(2), k(3), k(4)))]
-    for i, expression in enumerate(final):
+    _evaluation(code, dynamics, _stage(y, k(1), "h2"), "2")
+    _evaluation(code, dynamics, _stage(y, k(2), "h2"), "3")
+    _evaluation(code, dynamics, _stage(y, k(3), "h"), "4")
+    for i, expression in enumerate(_combined(y, k(1), k(2), k(3), k(4), constant)):
         code.assign([f"Y{i}"], expression)
     _evaluation(code, dynamics, [f"Y{i}" for i in range(n)], "5")
 
