@@ -121,13 +121,14 @@ class FilterComponent(Component):
     order); its outputs are ``output_values(filter)``, in output order."""
     MODEL = None
     FILTER_INPUTS = ()
+    #: The output ports' names, in ``output_values`` order (from PORTS, per class).
+    OUTPUT_NAMES = ()
 
     def __init__(self, **parameters):
         self.filter = self.MODEL(**parameters)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        #: the output ports' names, in output_values order
         cls.OUTPUT_NAMES = tuple(p.name for p in cls.PORTS if p.causality == "output")
 
     def start(self, t, inputs):

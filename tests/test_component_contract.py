@@ -87,9 +87,9 @@ def test_the_planar_plant_outputs_each_state_under_its_own_name():
 
 
 def test_a_filter_component_keeps_the_start_and_step_a_subclass_writes():
-    """A filter component's start/step are generated for its ports, but a
-    subclass that writes its own keeps them (and so do its subclasses),
-    while a subclass that only changes the declarations gets them generated
+    """A filter component's start/step read the declarations of the class
+    they run on: a subclass that writes its own keeps them (and so do its
+    subclasses), and one that only changes the declarations gets start/step
     for its own ports."""
     from fmus.component import FilterComponent
 
