@@ -11,9 +11,10 @@ Python that needs only :mod:`math`, and the FMUs carry them, not this file.
 
 Why generated code at all: per state the unrolled step does the same
 operations as :func:`fmus.integration.rk4_plain`'s loops, in the same order
-(so the same numbers, which the tests check to the bit), at about a third
-of their cost in a CPython interpreter (no per-element iteration): the
-spatial plant's step costs a fifth more with the loops.
+(so the same numbers, which the tests check to the bit), at less than half
+their cost in a CPython interpreter (no per-element iteration; 3 against 8
+microseconds for 16 states, timed on one machine): the spatial plant's step
+costs a fifth more with the loops.
 
 The fused step (:func:`fused_step_source`) goes further for one system: the
 derivative written into the RK4 stages as straight-line code
