@@ -76,6 +76,14 @@ def output_values(f):
     return f.m0, f.m1, f.phi_l_ddot_hat, f.P00, f.P11
 
 
+def output_dict(f):
+    """:func:`output_values` by output name, as a component's ``step``
+    returns them (a dict display: ``dict(zip(names, values))`` costs half
+    as much again as the whole CDKF step, callgrind)."""
+    return {"phi_l_hat": f.m0, "phi_l_dot_hat": f.m1, "phi_l_ddot_hat": f.phi_l_ddot_hat, "P_phi_l": f.P00,
+            "P_phi_l_dot": f.P11}
+
+
 class SwingGaussian:
     """One swing axis: mean ``(m0, m1)`` and covariance ``[[P00, P01], [P01, P11]]``."""
 

@@ -127,3 +127,40 @@ def test_a_filter_component_keeps_the_start_and_step_a_subclass_writes():
     renamed = Renamed(**Renamed.defaults())
     renamed.start(0.0, {"angle": 0.2})
     assert renamed.step(0.0, 0.01, {"angle": 0.2}) == expected
+
+
+FILTERS = ["CableAngleCDKF", "CableAngleEKF", "CableAngleESO", "CableAngleEKF3D"]
+
+
+@pytest.mark.parametrize("identifier", FILTERS)
+def test_a_filter_components_own_start_and_step_are_its_declarations(identifier):
+    """A filter component that writes start/step out for its ports (a dict
+    display, the inputs by name) gives what FilterComponent's, read from
+    FILTER_INPUTS and output_values, gives: the same outputs, to the bit,
+    over a run of random inputs."""
+    import struct
+
+    import numpy as np
+
+    from fmus.component import FilterComponent
+
+    cls = component_class(identifier)
+    assert issubclass(cls, FilterComponent)
+    assert set(cls.FILTER_INPUTS) == {p.name for p in cls.ports("input")}
+    own, generic = cls(**cls.defaults()), cls(**cls.defaults())
+    r = np.random.default_rng(len(identifier))
+
+    def inputs():
+        return {name: float(14.7 + r.uniform(-2.0, 2.0)) if name == "u1" else float(r.uniform(-0.3, 0.3))
+                for name in cls.FILTER_INPUTS}
+
+    def packed(outputs):
+        assert list(outputs) == list(cls.OUTPUT_NAMES)
+        return struct.pack(f"{len(outputs)}d", *outputs.values())
+
+    given = inputs()
+    assert packed(own.start(0.0, dict(given))) == packed(FilterComponent.start(generic, 0.0, dict(given)))
+    for k in range(50):
+        given = inputs()
+        assert (packed(own.step(0.01 * k, 0.01, dict(given)))
+                == packed(FilterComponent.step(generic, 0.01 * k, 0.01, dict(given))))

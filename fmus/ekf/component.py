@@ -28,3 +28,14 @@ class CableAngleEKF(FilterComponent):
              Maybe(Float("filter._dt")), Maybe(Floats("filter._Q", 3)))
     FILTER_INPUTS = ("phi_l_meas", "theta", "u1")
     output_values = staticmethod(swing_kalman.output_values)
+
+    # FilterComponent's start and step, written out for these ports (see fmus/estimator/component.py)
+    def start(self, t, inputs):
+        f = self.filter
+        f.start(t, inputs["phi_l_meas"], inputs["theta"], inputs["u1"])
+        return swing_kalman.output_dict(f)
+
+    def step(self, t, dt, inputs):
+        f = self.filter
+        f.advance(t, dt, inputs["phi_l_meas"], inputs["theta"], inputs["u1"])
+        return swing_kalman.output_dict(f)

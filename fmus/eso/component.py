@@ -27,3 +27,20 @@ class CableAngleESO(FilterComponent):
     def output_values(o):
         phi_l_hat, phi_l_dot_hat, d_hat = o.x
         return phi_l_hat, phi_l_dot_hat, o.phi_l_ddot_hat, d_hat
+
+    # FilterComponent's start and step, written out for these ports (see fmus/estimator/component.py)
+    def start(self, t, inputs):
+        o = self.filter
+        o.start(t, inputs["phi_l_meas"])
+        return self._outputs(o)
+
+    def step(self, t, dt, inputs):
+        o = self.filter
+        o.advance(t, dt, inputs["phi_l_meas"])
+        return self._outputs(o)
+
+    @staticmethod
+    def _outputs(o):
+        phi_l_hat, phi_l_dot_hat, d_hat = o.x
+        return {"phi_l_hat": phi_l_hat, "phi_l_dot_hat": phi_l_dot_hat, "phi_l_ddot_hat": o.phi_l_ddot_hat,
+                "d_hat": d_hat}

@@ -22,3 +22,15 @@ class CableAngleCDKF(FilterComponent):
              Maybe(Floats("filter._Phi", (2, 2))), Maybe(Floats("filter._Qd", (2, 2))))
     FILTER_INPUTS = ("phi_l_meas",)
     output_values = staticmethod(swing_kalman.output_values)
+
+    # FilterComponent's start and step written out for these ports: its starred call and dict(zip()) cost 3 %
+    # of case 2's step over the models (callgrind)
+    def start(self, t, inputs):
+        f = self.filter
+        f.start(t, inputs["phi_l_meas"])
+        return swing_kalman.output_dict(f)
+
+    def step(self, t, dt, inputs):
+        f = self.filter
+        f.advance(t, dt, inputs["phi_l_meas"])
+        return swing_kalman.output_dict(f)
