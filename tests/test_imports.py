@@ -34,7 +34,7 @@ KNOWN_VIOLATIONS = {
 
 #: the FMI adapters and the build among the modules of fmus/ (the rest are models)
 FMI_AND_BUILD = {"fmus.fmi_slave", "fmus.fmi3_slave", "fmus.slave_common", "fmus.io_blocks", "fmus.build_python",
-                 "fmus.build", "fmus.plant3d.derive"}
+                 "fmus.build", "fmus.plant3d.derive", "fmus.plant.derive", "fmus.codegen"}
 #: the API among the modules of cosim/ (above the co-simulation)
 API = {"cosim.api", "cosim.sweeps.api", "cosim"}
 #: the command lines among the modules of cosim/ (the top floor, with the build's scripts and the benchmarks)
@@ -208,10 +208,11 @@ def test_the_checks_find_an_upward_import_and_a_circle(tmp_path):
 def test_one_name_per_module_across_floors(graph):
     """No two modules of the packages share a file name, but for those that
     name the same role in each folder (``model``, ``component``, ``fmu`` of
-    every component folder, the API of the run and of the sweep, a folder's
+    every component folder, a plant's ``derive``: the build-time generator
+    of its checked-in equations, the API of the run and of the sweep, a folder's
     ``common`` and ``cli``).  The benchmarks are scripts named for what they
     measure, outside the packages."""
-    shared = {"model", "component", "fmu", "api", "common", "_entry", "cli"}
+    shared = {"model", "component", "fmu", "derive", "api", "common", "_entry", "cli"}
     by_name = {}
     for module in graph:
         if module.split(".")[0] not in ("benchmarks", "scripts", "build_fmus", "build_fmus3"):
