@@ -136,8 +136,17 @@ def test_a_python_that_cannot_start_ends_in_null_and_a_message_naming_pythonhome
     done = instantiate(host, binary, location, md.guid, tmp_path, env={"PYTHONHOME": home},
                        lines=["new 0 0", "new 1 0"])
     assert "new 0 null" in done.stdout and "new 1 null" in done.stdout, done.stdout
-    assert f"PYTHONHOME is set to {home}" in done.stderr, done.stderr
-    assert "No module named" not in done.stderr.split("PYTHONHOME")[-1]
+    # the message leads with PYTHONHOME and what to do; what Python itself
+    # said ("No module named '_struct'") comes only after, as its detail
+    messages = [line.split("logStatusError: ", 1)[1] for line in done.stderr.splitlines() if "logStatusError" in line]
+    assert len(messages) == 2, done.stderr
+    for message in messages:
+        lead, detail = message.split(". Detail: ")
+        assert lead.startswith(f"cannot start Python for this FMU: PYTHONHOME is set to {home}, which is not the "
+                               "home (the prefix) of the Python whose libpython the FMU loaded"), message
+        assert "unset PYTHONHOME, or set it to " in lead, message
+        assert "No module named" not in lead and "init_fs_encoding" not in lead, message
+        assert ("No module named '_struct'" if home == "/usr" else "init_fs_encoding") in detail, message
 
 
 def test_the_master_refuses_to_swap_in_an_fmu_that_cannot_instantiate(fmu_dir, tmp_path):

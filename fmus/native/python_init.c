@@ -11,7 +11,8 @@
  * (struct, as numpy does): a PYTHONHOME that names another Python's home
  * (PYTHONHOME=/usr with a libpython of /opt or pyenv) starts an interpreter
  * whose extension modules are not this libpython's, and the message then
- * names PYTHONHOME rather than "No module named '_struct'".
+ * leads with PYTHONHOME and what to do, "No module named '_struct'" being
+ * only its closing detail.
  *
  * Python.h gives the layout of PyConfig and PyStatus only: every function is
  * looked up in the process (python_loader.c made libpython global), and the
@@ -84,15 +85,25 @@ static void exception_text(char *out, size_t size) {
     if (traceback) p_Py_DecRef(traceback);
 }
 
-/* What the message says of PYTHONHOME, after what went wrong. */
-static void explain_home(const char *given) {
-    if (given)
-        append(&failure, "PYTHONHOME is set to %s: it must be the home (the prefix) of the Python whose libpython the "
-               "FMU loaded%s%s%s; or unset it", given, *home_given ? " (recorded at build time: " : "", home_given,
-               *home_given ? ")" : "");
+/*
+ * The message: PYTHONHOME and what to do first, because that is what the
+ * user can change; what Python itself reported ("No module named '_struct'",
+ * "init_fs_encoding: ...") follows as a detail, since it names a symptom of
+ * the wrong home, not its cause.
+ */
+static void fail_with_home(const char *given, const char *detail) {
+    append(&failure, "cannot start Python for this FMU: ");
+    if (given && *home_given)
+        append(&failure, "PYTHONHOME is set to %s, which is not the home (the prefix) of the Python whose libpython "
+               "the FMU loaded (%s, recorded at build time): unset PYTHONHOME, or set it to %s", given, home_given,
+               home_given);
+    else if (given)
+        append(&failure, "PYTHONHOME is set to %s, which is not the home (the prefix) of the Python whose libpython "
+               "the FMU loaded: unset PYTHONHOME, or set it to that Python's home", given);
     else
-        append(&failure, "PYTHONHOME is not set; the home %s was used: set PYTHONHOME to the home (the prefix) of the "
-               "Python whose libpython the FMU loaded", *home_given ? home_given : "Python found itself");
+        append(&failure, "PYTHONHOME is not set and the home %s did not work: set PYTHONHOME to the home (the "
+               "prefix) of the Python whose libpython the FMU loaded", *home_given ? home_given : "Python found itself");
+    append(&failure, ". Detail: %s", detail);
 }
 
 static void *python_thread(void *unused) {
@@ -125,18 +136,19 @@ static void *python_thread(void *unused) {
     if (!p_PyStatus_Exception(status)) status = p_Py_InitializeFromConfig(&config);
     p_PyConfig_Clear(&config);
     if (p_PyStatus_Exception(status)) {
-        append(&failure, "cannot start Python for this FMU: %s%s%s. ", status.func ? status.func : "",
-               status.func ? ": " : "", status.err_msg ? status.err_msg : "error");
-        explain_home(given);
+        char why[1024];
+        snprintf(why, sizeof why, "Python's start failed in %s%s%s", status.func ? status.func : "",
+                 status.func ? ": " : "", status.err_msg ? status.err_msg : "error");
+        fail_with_home(given, why);
         set_phase(FAILED);
         return NULL;
     }
     PyObject *module = p_PyImport_ImportModule("struct");
     if (!module) {
-        char why[1024];
-        exception_text(why, sizeof why);
-        append(&failure, "cannot start Python for this FMU: its standard library does not import (%s). ", why);
-        explain_home(given);
+        char error[1024], why[1100];
+        exception_text(error, sizeof error);
+        snprintf(why, sizeof why, "the interpreter started but its standard library does not import (%s)", error);
+        fail_with_home(given, why);
         PyThreadState *state = p_PyEval_SaveThread();
         set_phase(FAILED);
         pthread_mutex_lock(&lock);
