@@ -1,20 +1,26 @@
 """Co-simulation of the quad-payload components: the systems, the cases, the masters.
 
-``import cosim`` loads no FMI library: the pure parts (cases, systems,
+``import cosim`` loads neither numpy nor an FMI library: the pure parts (cases, systems,
 metrics, the runner over the pure models) work without fmpy; ``Master``
 (fmpy), ``simulate`` (:mod:`cosim.api`) and ``sweep`` (:mod:`cosim.sweeps.api`) are loaded when first
 asked for.  ``cosim.sweep`` is the function even once the script's module
 ``cosim/sweep.py`` is imported (that module is callable: see it).
 """
-from .cases import CASES, get_case
 from .errors import ConfigurationError, CosimError
-from .results import Result
 
 __all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner", "simulate",
            "Simulation", "sweep", "SweepResult"]
 
 
 def __getattr__(name):
+    # The cases and results load numpy: not before a command's entry
+    # (cosim/cli.py) holds Ctrl-C, which it does once this package is imported.
+    if name in ("CASES", "get_case"):
+        from . import cases
+        return getattr(cases, name)
+    if name == "Result":
+        from .results import Result
+        return Result
     if name == "Master":
         from .master import Master
         return Master

@@ -62,8 +62,24 @@ def _module(name, path):
     return module
 
 
+#: subcommand -> what its script's one line says when Ctrl-C stops it before its work began
+INTERRUPTED = {"run": "interrupted before the first communication point",
+               "sweep": "interrupted before the sweep started"}
+
+
 def main(argv=None):
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Run the subcommand ``argv[0]`` with the rest of ``argv`` (default:
+    the process's arguments); return its exit status.  As the process's
+    entry (``argv`` None: the console script, ``python -m cosim.cli``),
+    Ctrl-C is held while the command's modules import and then ends the
+    command as its script ends it (status 130 and one line, see
+    cosim/interrupt.py), never in a traceback."""
+    entry = argv is None
+    argv = list(sys.argv[1:] if entry else argv)
+    if entry:
+        from cosim import interrupt
+
+        interrupt.install()
     if not argv or argv[0] in ("-h", "--help"):
         print(usage())
         return 0 if argv else 2
@@ -76,15 +92,21 @@ def main(argv=None):
         name, run, rest = _bench(rest)
     else:
         name, run = command, importlib.import_module(COMMANDS[command][1]).main
-    # argparse names the program after sys.argv[0]: the scripts' usage and
-    # errors then read "quadpayload run ...", not "cli.py"
-    saved = sys.argv[0]
-    sys.argv[0] = f"quadpayload {name}"
-    try:
-        status = run(rest)
-    finally:
-        sys.argv[0] = saved
-    return 0 if status is None else status
+
+    def run_command():
+        # argparse names the program after sys.argv[0]: the scripts' usage and
+        # errors then read "quadpayload run ...", not "cli.py"
+        saved = sys.argv[0]
+        sys.argv[0] = f"quadpayload {name}"
+        try:
+            status = run(rest)
+        finally:
+            sys.argv[0] = saved
+        return 0 if status is None else status
+
+    if entry:
+        return interrupt.run_main(run_command, message=INTERRUPTED.get(command, "interrupted"))
+    return run_command()
 
 
 if __name__ == "__main__":

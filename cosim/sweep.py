@@ -10,10 +10,9 @@ module, so the module is callable and calls it.
 """
 import signal as _signal
 
-#: the sweep's worker processes, spawned, run this script's top as
-#: __mp_main__: there SIGINT is ignored from the first line (the client
-#: closes them; cosim/sweeps/execution.py, start_client)
-IGNORES_SIGINT_IN_WORKERS = True
+# the sweep's worker processes, spawned, run this script's top as
+# __mp_main__, with SIGINT blocked (cosim/sweeps/execution.py, start_client:
+# the client closes them); ignored too, should anything unblock it
 if __name__ == "__mp_main__":
     _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
 

@@ -9,6 +9,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 from cosim.files import write_text
@@ -74,18 +75,29 @@ def start_client(args):
         except (ValueError, OSError, TimeoutError) as error:  # a malformed address, or nobody listening there
             raise ConfigurationError(f"--scheduler {args.scheduler}: cannot connect ({error}); give the "
                                      "address the scheduler printed, e.g. tcp://head-node:8786") from None
-    # Ctrl-C is the client's to handle: the worker processes ignore SIGINT
-    # (the client closes them).  They are spawned (multiprocessing's spawn
-    # method), and a spawned process runs the main script's top as
-    # __mp_main__: cosim/sweep.py ignores SIGINT there from its first line
-    # (IGNORES_SIGINT_IN_WORKERS), so its client keeps a handler of its own
-    # while the cluster starts and acts on a Ctrl-C once the cluster is up.
-    # Under any other main script the workers inherit SIGINT ignored while
-    # they start, and a Ctrl-C meanwhile is lost.
-    main = sys.modules.get("__main__")
+    # Ctrl-C is the client's to handle: the worker processes must not see
+    # SIGINT (the client closes them), and the client must not lose one
+    # that comes while the cluster starts.  Ignoring SIGINT here while the
+    # workers are spawned would do the first (they inherit the disposition)
+    # at the cost of the second.  Blocking it does both: a spawned process
+    # inherits the signal mask of the thread that starts it (fork and exec
+    # keep it), and that thread is the cluster's event loop, created here
+    # while the main thread blocks SIGINT, so it blocks it too, for every
+    # worker it starts then or restarts later; the workers keep it blocked
+    # from their first instruction, whatever their main module.  The
+    # client's own SIGINT stays pending meanwhile and reaches ``held`` the
+    # moment the main thread unblocks it.  multiprocessing's resource
+    # tracker unblocks SIGINT in the thread that first starts it (after
+    # spawning itself with it blocked), which would be the event loop's: it
+    # is started first, from here.
     held = []
-    own = getattr(main, "IGNORES_SIGINT_IN_WORKERS", False)
-    handler = signal.signal(signal.SIGINT, (lambda signum, frame: held.append(signum)) if own else signal.SIG_IGN)
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        from multiprocessing import resource_tracker
+
+        resource_tracker.ensure_running()
+        handler = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     cluster = None
     try:
         # A run that takes its worker down is tried this many times in all,
@@ -101,11 +113,11 @@ def start_client(args):
     except BaseException:
         if cluster is not None:
             cluster.close()
-        if held:  # the Ctrl-C reached a worker starting up, too (before its first line), and ended it
-            raise KeyboardInterrupt from None
         raise
     finally:
-        signal.signal(signal.SIGINT, handler)
+        if main_thread:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # runs the handler of a pending one
+            signal.signal(signal.SIGINT, handler)
     if held:
         client.close()
         cluster.close()
