@@ -128,13 +128,25 @@ def contract3_table(model_description, max_step=STEP_SIZE):
     if arrays:
         raise SystemExit(f"{identifier}: the contract layer checks scalars only; arrays: {', '.join(arrays)}")
     default = {"Float64": "continuous", "Float32": "continuous"}
-    rows = [(_TYPES3[v.type], v, _CAUSALITIES3[v.causality], default) for v in variables]
+    # Each input and output of a Float64, Int32 or Boolean has a slot in one
+    # of the exchange blocks (real or int, in or out), in table order: see
+    # "The exchange" in fmus/native/contract3.c.
+    slots, counts = [], {}
+    for v in variables:
+        block = ((v.type == "Float64", v.causality) if v.type in ("Float64", "Int32", "Boolean")
+                 and v.causality in ("input", "output") else None)
+        slots.append(counts.setdefault(block, 0) if block else -1)
+        if block:
+            counts[block] += 1
+    rows = [(_TYPES3[v.type], v, _CAUSALITIES3[v.causality], default, slot) for v, slot in zip(variables, slots)]
     return table_header(md, [
         ("CONTRACT_IDENTIFIER", _c_string(identifier)),
         ("CONTRACT_TOKEN", _c_string(md.guid)),
         ("CONTRACT_INNER_SUFFIX", _c_string(CONTRACT3_INNER_SUFFIX)),
         ("CONTRACT_MAX_STEP", repr(max_step)),
-        ("CONTRACT_TIME_VR", f"{independent[0].valueReference}u")], rows)
+        ("CONTRACT_TIME_VR", f"{independent[0].valueReference}u"),
+        *((f"CONTRACT_N_{kind}_{way.upper()}", counts.get((kind == "REAL", way + "put"), 0))
+          for kind in ("REAL", "INT") for way in ("in", "out"))], rows)
 
 
 def compile_contract3(table, target):

@@ -52,9 +52,10 @@ from pathlib import Path
 from cosim.cases import get_case
 from cosim.system import PLANAR
 case = get_case("case2")
-if variant in ("a", "e"):
+if variant in ("a", "e", "f"):
     from cosim.master import Master
     fmus = (PLANAR.fmu_paths(root + "/build/fmus") if variant == "a" else
+            PLANAR.fmu_paths(root + "/build/fmus3") if variant == "f" else
             {name: Path(trivial) / ("Trivial" + file) for name, file in PLANAR.fmus.items()})
     result = Master(fmus, PLANAR.wiring(), PLANAR.order).run(n * 0.01, case.parameters)
     assert result.error is None, result.error

@@ -1,7 +1,8 @@
 """The slave's side of the contract layer's exchange (fmus/native/contract.c,
-"The exchange"): the C blocks that hold a component's inputs and outputs once
-its initialization has ended, so that the host's fmi2Set* and fmi2Get* of a
-step are answered in C and only fmi2DoStep enters Python.
+"The exchange"; contract3.c for FMI 3.0): the C blocks that hold a
+component's inputs and outputs once its initialization has ended, so that
+the host's fmi2Set* and fmi2Get* (fmi3Set*, fmi3Get*) of a step are answered
+in C and only fmi2DoStep (fmi3DoStep) enters Python.
 
 pythonfmu enters Python for every fmi2Set*/fmi2Get* call (the GIL, a list per
 call, a method call, its log queue); three FMUs stepped by a master make ten
@@ -19,17 +20,22 @@ import sys
 from operator import itemgetter
 from pathlib import Path
 
-#: the layer's type codes (contract.c's VariableType) and blocks
-_TYPE_CODES = {"Real": 0, "Integer": 1, "Boolean": 2}
+#: the layer's type codes (contract.c's VariableType; contract3.c takes the
+#: same codes for Float64, Int32 and Boolean) and blocks
+_TYPE_CODES = {"Real": 0, "Integer": 1, "Boolean": 2, "Float64": 0, "Int32": 1}
+#: the types whose values are C doubles (the real blocks); the others are C ints
+_REALS = frozenset({"Real", "Float64"})
+#: where the FMU's binary is, by FMI version
+_BINARIES = {2: "linux64", 3: "x86_64-linux"}
 _REAL_IN, _REAL_OUT, _INT_IN, _INT_OUT = range(4)
 
 
-def _library(resources, identifier):
+def _library(resources, identifier, fmi_version=2):
     """The contract layer this instance runs behind: the FMU's own binary,
     already loaded by the host (never loaded a second time here)."""
     if not resources or not sys.platform.startswith("linux"):
         return None
-    binary = Path(resources).parent / "binaries" / "linux64" / f"{identifier}.so"
+    binary = Path(resources).parent / "binaries" / _BINARIES[fmi_version] / f"{identifier}.so"
     try:
         library = ctypes.CDLL(str(binary), mode=os.RTLD_NOLOAD | os.RTLD_NOW)
         attach = library.quadpayload_exchange_attach
@@ -80,7 +86,7 @@ class Exchange:
                 slot = library.quadpayload_exchange_slot(_TYPE_CODES[kind], vr)
                 if slot < 0:
                     raise ValueError(f"{name} has no slot in the contract layer's exchange")
-                block = (_REAL_IN if causality == "input" else _REAL_OUT) if kind == "Real" else \
+                block = (_REAL_IN if causality == "input" else _REAL_OUT) if kind in _REALS else \
                     (_INT_IN if causality == "input" else _INT_OUT)
                 slotted.setdefault(block, {})[slot] = name
         self._booleans = frozenset(name for name, kind, _, _ in ports if kind == "Boolean")
@@ -139,11 +145,27 @@ class Exchange:
                 attributes[name] = bool(value) if name in self._booleans else value
 
 
-def attach(resources, identifier, ports):
-    """Attach to the layer's exchange of the instance being initialized
-    (call during fmi2ExitInitializationMode): an :class:`Exchange`, or None
-    without the layer."""
-    library = _library(resources, identifier)
+def attach(resources, identifier, ports, fmi_version=2):
+    """Attach to the layer's exchange of the instance being initialized.
+
+    Parameters
+    ----------
+    resources : str or None
+        The FMU's resources folder (the binary is beside it).
+    identifier : str
+        The model identifier, the binary's name.
+    ports : list of tuple
+        ``(name, type, causality, value reference)`` of every variable.
+    fmi_version : int
+        2 or 3: which binaries folder holds the layer.
+
+    Returns
+    -------
+    Exchange or None
+        The attached exchange (call during fmi2ExitInitializationMode or
+        fmi3ExitInitializationMode), or None without the layer.
+    """
+    library = _library(resources, identifier, fmi_version)
     address = library.quadpayload_exchange_attach() if library is not None else None
     if not address:
         return None

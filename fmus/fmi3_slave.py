@@ -26,6 +26,7 @@ from pythonfmu3.default_experiment import DefaultExperiment
 from pythonfmu3.enums import Fmi3Causality, Fmi3Status, Fmi3Variability
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
+from . import exchange
 from .checks import ModelInputError
 from .component import STEP_SIZE, check_input_values
 from .slave_common import SlaveCommon, bound_text, drop_duplicate_path_entry
@@ -82,6 +83,7 @@ class ComponentSlave3(SlaveCommon, Fmi3Slave):
                                        variability=Fmi3Variability.continuous,
                                        description="simulation time"))
         self._index_ports(TYPES.values())  # value reference -> attribute, per FMI type (fmus/native/contract3.c)
+        self._exchange = None
 
     # -- FMI calls ----------------------------------------------------------------
     # No exception may leave these methods (see the top of this file).
@@ -94,21 +96,44 @@ class ComponentSlave3(SlaveCommon, Fmi3Slave):
         # the contract layer sets it as the value of `time` (contract3.c).
         self._initialize(self.time)
 
+    def _attach(self):
+        """From here on the inputs and outputs live in the contract layer's
+        exchange (fmus/exchange.py), if there is one."""
+        try:
+            self._exchange = exchange.attach(self.resources, type(self).__name__, [
+                (v.name, type(v).__name__, v.causality.name, vr) for vr, v in self.vars.items()], fmi_version=3)
+            if self._exchange is not None:
+                self._exchange.store(self.__dict__)
+        except Exception as error:
+            self._exchange = None
+            self.log(f"internal error attaching to the contract layer: {error!r}", Fmi3Status.error)
+
     def do_step(self, current_time, step_size):
         if self._error is not None:
             self.log(f"cannot step: {self._error}", Fmi3Status.error)
             return _FAILED
-        if self.model is None:
+        model = self.model
+        if model is None:
             self.log("cannot step: the instance was not initialized", Fmi3Status.error)
             return _FAILED
-        inputs = self._inputs_now()
+        shared = self._exchange
+        if shared is not None and shared.flag.value:
+            inputs, reals = shared.inputs()
+        else:
+            shared, inputs = None, self._inputs_now()
+            reals = [inputs[name] for name in self.COMPONENT.ports("real input names")]
+        if not all(map(math.isfinite, reals)):  # the check's message only where it fails: it costs a step's time
+            try:
+                check_input_values(self.COMPONENT, inputs, current_time)
+            except ModelInputError as error:
+                self.log(str(error), Fmi3Status.error)
+                return _FAILED
         try:
-            check_input_values(self.COMPONENT, inputs, current_time)
-        except ModelInputError as error:
-            self.log(str(error), Fmi3Status.error)
-            return _FAILED
-        try:
-            self._publish(self.model.step(current_time, step_size, inputs))
+            outputs = model.step(current_time, step_size, inputs)
+            if shared is None:
+                self._publish(outputs)
+            else:
+                shared.publish(outputs)
             self.time = current_time + step_size
         except ModelInputError as error:
             self._fail(f"{error} (step from t = {current_time:.6g} s)")
@@ -118,7 +143,8 @@ class ComponentSlave3(SlaveCommon, Fmi3Slave):
                        f"{traceback.format_exc()}")
             return _FAILED
         finally:
-            self._pass_on_messages()
+            if "_messages" in model.__dict__:
+                self._pass_on_messages()
         return _OK
 
     def terminate(self):

@@ -35,8 +35,8 @@ class SlaveCommon:
     _STATE_WORD = None   # "FMUstate" or "FMUState": as the functions spell it
     _OK = _WARNING = _ERROR = None  # the library's statuses, for self.log
     _TIME = None  # "start_time" or "time": where the slave keeps the time its model starts at
-    #: The contract layer's exchange (fmus/exchange.py): only the FMI 2.0
-    #: slave has one (set in its instance); None: the values are attributes.
+    #: The contract layer's exchange (fmus/exchange.py), set in the instance
+    #: when it attaches; None: the values are attributes.
     _exchange = None
 
     def _index_ports(self, classes):
@@ -77,7 +77,7 @@ class SlaveCommon:
             self._attach()
 
     def _attach(self):
-        """At the end of initialization (the FMI 2.0 slave attaches to the exchange)."""
+        """At the end of initialization (each adapter attaches to the exchange)."""
 
     def _inputs_now(self):
         return {name: getattr(self, name) for name in self._input_names}

@@ -38,6 +38,9 @@
  *   - moves to the error state whenever it returns fmi3Error, from which only
  *     getters (for diagnosis), FMU state functions, fmi3Reset and
  *     fmi3FreeInstance are accepted;
+ *   - holds the inputs and outputs of the Python component in C once its
+ *     slave has attached to them (the exchange, as contract.c's), so that
+ *     the host's fmi3Set* and fmi3Get* of a step do not enter Python at all;
  *   - wraps the inner FMU state with its own (state machine state, clock),
  *     refuses pointers it did not hand out, and frames serialized states with
  *     a checked header (magic, instantiation token, length, checksum).
@@ -74,9 +77,11 @@ typedef struct {
     Causality causality;
     Variability variability;
     const char *name;
+    int slot; /* its place in the exchange's block (see below); -1: not exchanged */
 } ContractVariable;
 
 /* CONTRACT_IDENTIFIER, CONTRACT_TOKEN, CONTRACT_INNER_SUFFIX, CONTRACT_MAX_STEP, CONTRACT_TIME_VR,
+   CONTRACT_N_REAL_IN, CONTRACT_N_REAL_OUT, CONTRACT_N_INT_IN, CONTRACT_N_INT_OUT,
    CONTRACT_VARIABLES (sorted by value reference), CONTRACT_CATEGORIES. */
 #include "contract_table.h"
 
@@ -120,6 +125,19 @@ static const char *state_name(int state) {
 
 #define STATE_MAGIC 0x51503353u /* "QP3S" */
 
+/* The exchange, as contract.c's (see "The exchange" there): once the
+   Python slave has attached (fmus/fmi3_slave.py, at the end of its
+   initialization), the values of its inputs and outputs live here, Float64
+   in the real blocks, Int32 and Boolean in the int ones.  `attached` is 0
+   until the slave attaches and again after fmi3Reset or the restoring of a
+   state from before initialization ended. */
+#define AT_LEAST_1(n) ((n) > 0 ? (n) : 1)
+typedef struct {
+    int attached;
+    double real_in[AT_LEAST_1(CONTRACT_N_REAL_IN)], real_out[AT_LEAST_1(CONTRACT_N_REAL_OUT)];
+    int int_in[AT_LEAST_1(CONTRACT_N_INT_IN)], int_out[AT_LEAST_1(CONTRACT_N_INT_OUT)];
+} Exchange;
+
 /* What contract_common.h needs (see its top). */
 typedef fmi3Status Status;
 typedef fmi3Instance InnerInstance;
@@ -143,6 +161,7 @@ typedef fmi3FMUState InnerState;
 #define DECLARE(name) fmi3##name##TYPE *name;
 /* Instance: its common part in contract_common.h, then these. */
 #define INSTANCE_FIELDS                                       \
+    Exchange exchange;                                        \
     fmi3InstanceEnvironment env; /* the host's */             \
     fmi3LogMessageCallback logger;                            \
     INNER_FUNCTIONS(DECLARE)
@@ -350,9 +369,15 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     return status > told ? status : told;
 }
 
+/* The instance whose fmi3ExitInitializationMode runs: the one its slave attaches to. */
+static Instance *initializing = NULL;
+
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     BEGIN(MASK_ExitInitializationMode, "fmi3ExitInitializationMode")
-    return started(s, judged(s, s->ExitInitializationMode(s->inner)), STEP_MODE);
+    initializing = s;
+    fmi3Status status = s->ExitInitializationMode(s->inner);
+    initializing = NULL;
+    return started(s, judged(s, status), STEP_MODE);
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
@@ -362,10 +387,49 @@ fmi3Status fmi3Terminate(fmi3Instance instance) {
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
     BEGIN(MASK_Reset, "fmi3Reset")
+    s->exchange.attached = 0; /* the slave is back to its attributes, set before initialization */
     return was_reset(s, judged(s, s->Reset(s->inner)));
 }
 
 /* -- getters and setters -------------------------------------------------------------------- */
+
+/* With the exchange attached, exchanged variables are read and written in
+   their blocks; the others (parameters, time) are forwarded one by one. */
+#define EXCHANGED(Name, T, block, store)                                                                          \
+    static fmi3Status exchanged_get##Name(Instance *s, const fmi3ValueReference vr[], size_t n, T values[]) {   \
+        fmi3Status worst = fmi3OK;                                                                              \
+        for (size_t i = 0; i < n; i++) {                                                                        \
+            const ContractVariable *v = find_variable(vr[i]);                                                   \
+            if (v->slot >= 0) {                                                                                 \
+                values[i] = v->causality == C_INPUT ? s->exchange.block##_in[v->slot]                           \
+                                                    : s->exchange.block##_out[v->slot];                         \
+                continue;                                                                                       \
+            }                                                                                                   \
+            fmi3Status status = judged(s, s->Get##Name(s->inner, &vr[i], 1, &values[i], 1));                    \
+            if (status > worst) worst = status;                                                                 \
+            if (status >= fmi3Error) return status;                                                             \
+        }                                                                                                       \
+        return worst;                                                                                           \
+    }                                                                                                           \
+    static fmi3Status exchanged_set##Name(Instance *s, const fmi3ValueReference vr[], size_t n,                 \
+                                          const T values[]) {                                                   \
+        fmi3Status worst = fmi3OK;                                                                              \
+        for (size_t i = 0; i < n; i++) {                                                                        \
+            const ContractVariable *v = find_variable(vr[i]);                                                   \
+            if (v->slot >= 0 && v->causality == C_INPUT) {                                                      \
+                s->exchange.block##_in[v->slot] = store;                                                        \
+                continue;                                                                                       \
+            }                                                                                                   \
+            fmi3Status status = judged(s, s->Set##Name(s->inner, &vr[i], 1, &values[i], 1));                    \
+            if (status > worst) worst = status;                                                                 \
+            if (status >= fmi3Error) return status;                                                             \
+        }                                                                                                       \
+        return worst;                                                                                           \
+    }
+
+EXCHANGED(Float64, fmi3Float64, real, values[i])
+EXCHANGED(Int32, fmi3Int32, int, values[i])
+EXCHANGED(Boolean, fmi3Boolean, int, values[i] ? 1 : 0)
 
 #define GETTER(Name, T, type)                                                                                    \
     fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[],      \
@@ -374,6 +438,7 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
         if (!has_values(s, "fmi3Get" #Name)) return fmi3Error;                                                   \
         if (!known(s, "fmi3Get" #Name, type, vr, nvr, values, nValues)) return fmi3Error;                        \
         if (nvr == 0) return fmi3OK;                                                                             \
+        if (s->exchange.attached) return exchanged_get##Name(s, vr, nvr, values);                                \
         return judged(s, s->Get##Name(s->inner, vr, nvr, values, nValues));                                     \
     }
 
@@ -384,6 +449,7 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
         if (!known(s, "fmi3Set" #Name, type, vr, nvr, values, nValues)) return fmi3Error;                        \
         if (!settable(s, "fmi3Set" #Name, type, vr, nvr)) return fmi3Error;                                            \
         if (nvr == 0) return fmi3OK;                                                                             \
+        if (s->exchange.attached) return exchanged_set##Name(s, vr, nvr, values);                                \
         return judged(s, s->Set##Name(s->inner, vr, nvr, values, nValues));                                     \
     }
 
@@ -393,6 +459,37 @@ GETTER(Boolean, fmi3Boolean, T_BOOLEAN)
 SETTER(Float64, fmi3Float64, T_FLOAT64)
 SETTER(Int32, fmi3Int32, T_INT32)
 SETTER(Boolean, fmi3Boolean, T_BOOLEAN)
+
+/* -- the exchange, from the Python slave's side (fmus/exchange.py, through ctypes) ----------- */
+
+/* The exchange of the instance being initialized, attached from now on;
+   NULL outside fmi3ExitInitializationMode. */
+void *quadpayload_exchange_attach(void) {
+    if (!initializing) return NULL;
+    initializing->exchange.attached = 1;
+    return &initializing->exchange;
+}
+
+/* Where a block of an exchange is: 0 real inputs, 1 real outputs, 2 int inputs, 3 int outputs. */
+void *quadpayload_exchange_block(void *exchange, int block) {
+    Exchange *e = (Exchange *)exchange;
+    switch (block) {
+    case 0: return e->real_in;
+    case 1: return e->real_out;
+    case 2: return e->int_in;
+    case 3: return e->int_out;
+    default: return NULL;
+    }
+}
+
+/* The slot of a variable (type 0 Float64, 1 Int32, 2 Boolean, as contract.c's Real, Integer, Boolean), -1 if
+   it has none. */
+int quadpayload_exchange_slot(int type, unsigned vr) {
+    static const VariableType types[] = {T_FLOAT64, T_INT32, T_BOOLEAN};
+    if (type < 0 || type > 2) return -1;
+    const ContractVariable *v = find_variable(vr);
+    return v && v->type == types[type] ? v->slot : -1;
+}
 
 /* The types this FMU has no variable of: `known` names what the reference is. */
 #define NO_GETTER(Name, T, type)                                                                                 \
@@ -652,7 +749,11 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state) {
         return refuse(s, "fmi3SetFMUState: not a state of this instance (get one with fmi3GetFMUState or "
                       "fmi3DeserializeFMUState)");
     fmi3Status status = judged(s, s->SetFMUState(s->inner, saved->inner));
-    if (status <= fmi3Warning) restore(s, saved);
+    if (status <= fmi3Warning) {
+        /* A state from before the end of initialization: inputs are set in the slave's attributes again. */
+        if (saved->state & (INSTANTIATED | INITIALIZATION_MODE)) s->exchange.attached = 0;
+        restore(s, saved);
+    }
     return status;
 }
 
