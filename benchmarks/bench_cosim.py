@@ -599,6 +599,7 @@ def per_step_costs(table, steps):
     per_step["ratio"] = per_step["fmi_layer_us"] / per_step["floor_e_us"]
     per_step["fmi3_f_us"] = table["f"]["median_s"] / steps * 1e6
     per_step["fmi3_minus_fmi2_us"] = per_step["fmi3_f_us"] - per_step["a_us"]
+    per_step["fmi3_ratio"] = per_step["fmi3_f_us"] / per_step["a_us"]
     return per_step
 
 

@@ -12,6 +12,7 @@ without start-up, imports and loading, for
   (e) the same master over three trivial pythonfmu FMUs with our FMUs'
       variables and a do_step that does nothing (built once per tree, as
       benchmarks/bench_cosim.py builds them): the floor of the FMI stack;
+  (f) with ``--fmi3``, the same master over the FMI 3.0 FMUs (build/fmus3);
 
 and the FMI layer's (a) - (b), its ratio to the floor ((a) - (b)) / (e), and
 the ratios of this tree to the baseline.
@@ -129,6 +130,8 @@ def main(argv=None):
     parser.add_argument("--steps", nargs=2, type=int, default=(100, 1100), metavar=("N1", "N2"),
                         help="the two run lengths, in steps (default 100 1100)")
     parser.add_argument("--hash-seeds", type=int, default=3, help="PYTHONHASHSEED values 0..N-1 (default 3)")
+    parser.add_argument("--fmi3", action="store_true",
+                        help="also (f), the same master over the FMI 3.0 FMUs (build/fmus3), and (f)/(a)")
     parser.add_argument("--label", help="store the figures under instructions.LABEL in the results file "
                         "(docs/performance.md's table is generated from them: benchmarks/report.py)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"),
@@ -164,11 +167,17 @@ def main(argv=None):
             per_seed[label] = {variant: per_step(root, variant, n1, n2, where, seeds, trivial) for variant in "abe"}
             a, b, e = (statistics.median(per_seed[label][variant]) for variant in "abe")
             figures[label] = (a, b, a - b, e, (a - b) / e)
+            if args.fmi3:
+                per_seed[label]["f"] = per_step(root, "f", n1, n2, where, seeds)
     print(f"instructions per step of case 2 (callgrind, ({n2} steps) - ({n1} steps), median over "
           f"PYTHONHASHSEED 0..{args.hash_seeds - 1})")
     print(f"{'':12}{'(a) master':>14}{'(b) models':>14}{'(a)-(b) FMI':>14}{'(e) floor':>14}{'(a-b)/(e)':>14}")
     for label, (a, b, fmi, e, ratio) in figures.items():
         print(f"{label:12}{a:14,.0f}{b:14,.0f}{fmi:14,.0f}{e:14,.0f}{ratio:14.3f}")
+    if args.fmi3:
+        for label in figures:
+            f, a = statistics.median(per_seed[label]["f"]), figures[label][0]
+            print(f"{label:12}(f) FMI 3.0 {f:,.0f} per step, (f)/(a) {f / a:.3f}")
     if "baseline" in figures:
         ratios = [x / y for x, y in zip(figures["this tree"], figures["baseline"])]
         print(f"{'ratio':12}" + "".join(f"{r:14.3f}" for r in ratios))

@@ -95,8 +95,11 @@ def wait_for(moment, child, out):
 @pytest.mark.parametrize("entry", ["script", "quadpayload", "api"])
 def test_ctrl_c_early_in_a_sweep_stops_it_under_every_entry(fmu_dir, tmp_path, entry, moment):
     out = tmp_path / "out"
+    # SIGINT's default disposition, as under a terminal: a background job of a
+    # non-interactive shell (pytest started so) has it ignored, and passes that on
     child = subprocess.Popen(command(entry, fmu_dir, out, tmp_path), cwd=str(tmp_path), env=CHECKOUT_ENV,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         reached = wait_for(moment, child, out)
         processes = psutil.Process(child.pid).children(recursive=True) if child.poll() is None else []
