@@ -91,13 +91,14 @@ def start_client(args):
     # spawning itself with it blocked), which would be the event loop's: it
     # is started first, from here.
     held = []
-    main_thread = threading.current_thread() is threading.main_thread()
-    if main_thread:
+    # (signals reach the main thread only; pthread_sigmask is POSIX's)
+    holds = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
+    if holds:
         from multiprocessing import resource_tracker
 
         resource_tracker.ensure_running()
         handler = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     cluster = None
     try:
         # A run that takes its worker down is tried this many times in all,
@@ -115,8 +116,8 @@ def start_client(args):
             cluster.close()
         raise
     finally:
-        if main_thread:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # runs the handler of a pending one
+        if holds:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # runs the handler of a pending SIGINT
             signal.signal(signal.SIGINT, handler)
     if held:
         client.close()
