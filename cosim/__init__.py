@@ -4,15 +4,13 @@ A run is a :class:`RunSpec` and a sweep a :class:`SweepSpec` (values: the
 distributions :class:`Uniform`, :class:`Normal`, :class:`Choice`,
 :class:`Grid`); ``simulate(spec)`` and ``sweep(spec)`` run them.
 
-``import cosim`` loads no FMI library: the pure parts (cases, systems,
+``import cosim`` loads neither numpy nor an FMI library: the pure parts (cases, systems,
 metrics, the runner over the pure models) work without fmpy; ``Master``
 (fmpy), ``simulate`` (:mod:`cosim.api`) and ``sweep`` (:mod:`cosim.sweeps.api`) are loaded when first
 asked for.  ``cosim.sweep`` is the function; ``cosim/sweep.py`` is the
 sweep's command, not a module (importing it is refused: see it).
 """
-from .cases import CASES, get_case
 from quadpayload_util.errors import ConfigurationError, CosimError
-from .results import Result
 from .spec import Choice, Grid, Normal, RunSpec, SweepSpec, Uniform
 
 __all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "Result", "Runner", "RunSpec",
@@ -20,6 +18,14 @@ __all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "R
 
 
 def __getattr__(name):
+    # The cases and results load numpy: not before a command's entry
+    # (cosim/cli.py) holds Ctrl-C, which it does once this package is imported.
+    if name in ("CASES", "get_case"):
+        from . import cases
+        return getattr(cases, name)
+    if name == "Result":
+        from .results import Result
+        return Result
     if name == "Master":
         from .master import Master
         return Master
