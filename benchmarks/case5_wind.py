@@ -11,7 +11,7 @@ the true swing fed back (``--reference``).  Prints each metric's median
 hover in a 5 m/s crosswind) over wind seeds 0-9, with the 3D EKF, the CDKFs,
 the estimate off and the same reference.  In-process (``cosim.inprocess``,
 the FMUs' numbers to 1e-12), ~1 s a run.  Figures, not a test
-(``tests/test_disturbance.py`` asserts a few seeds).
+(``tests/models/test_disturbance.py`` asserts a few seeds).
 
 Every metric row of every run is stored in ``benchmarks/cases.json``
 (under ``case5`` or ``case7``, written whole), from which

@@ -6,7 +6,7 @@ there (case 5 and case 7 over wind seeds: ``case5_wind.py [--case7]``; case
 ``estimators.py``; cases 1, 2 and 3 over noise seeds, the EKF on other
 plants: ``ekf_closed_loop.py [--case3 20]``; the cable against the rod in cases 4 and 6: ``cable.py``
 into docs/cable.md), so no figure is typed by hand; ``--check`` exits 1 if a
-page differs from what the results give (tests/test_cases_page.py runs it).
+page differs from what the results give (tests/project/test_cases_page.py runs it).
 
 Each cell: the median (worst) over the seeds, the seeds that miss the
 bound (``, N fail``, or a column of its own for the configuration the case

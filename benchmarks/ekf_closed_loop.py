@@ -8,7 +8,7 @@ estimation error and the residual swing (case 1: last 10 s; case 2: the worse
 of 30-50 s and 90-100 s), mean and worst over the seeds, and whether every
 bound of the case held in every seed.  In-process (``cosim.inprocess``, the
 same numbers as the FMUs to 1e-12): some 440 runs, ~10 minutes.  Figures,
-not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).  The
+not a test (``tests/cosim/test_ekf_closed_loop.py`` asserts a subset).  The
 figures are stored in ``benchmarks/cases.json`` (``ekf_closed_loop``, with
 ``--q-kappa`` ``ekf_closed_loop_q_kappa_<value>``, with ``--case3``
 ``ekf_closed_loop_case3``), from which ``cases_report.py`` writes

@@ -3,7 +3,7 @@
 
 Runs ``cosim.simulate(case, estimator=...)`` for the CDKF, the ESO and the
 EKF through the FMUs (``--master``, default ``fmpy``; ``python``: the pure
-models, the FMUs' numbers to the bit, as ``tests/test_runner.py`` shows), prints
+models, the FMUs' numbers to the bit, as ``tests/cosim/test_runner.py`` shows), prints
 each run's metrics and stores them in ``benchmarks/cases.json`` under
 ``estimators``, from which ``python benchmarks/cases_report.py`` writes
 docs/master.md's table (``python cosim/run.py case1 --compare-estimators``

@@ -4,7 +4,7 @@ tables between the pages' markers from the runs named there (performance:
 ``label``, and ``previous`` for the figures in brackets; sweeps: ``label``
 of ``bench_sweep.py`` and ``earlier``), so no figure is typed by hand;
 ``--check`` exits 1 if a page differs from what the results give
-(tests/test_performance_page.py runs it).
+(tests/project/test_performance_page.py runs it).
 """
 if __name__ == "__main__":  # the command's start: Ctrl-C held, the install checked (quadpayload_util/entry.py)
     import _entry

@@ -13,7 +13,7 @@ every output of the three FMUs under the names of our CSV columns
 
 How the container steps (fmu-manipulation-toolbox 2.0, ``sequential``
 mode: the stepping read from its sources, the initialization found by
-running it against ``cosim/master.py``, tests/test_closed_loop.py): at each internal step of 0.01 s it takes the FMUs in
+running it against ``cosim/master.py``, tests/fmi/test_closed_loop.py): at each internal step of 0.01 s it takes the FMUs in
 the system's order, and for each sets its inputs from the latest outputs,
 steps it and reads its outputs, so the estimator sees the plant's new
 measurement and the controller the estimator's new estimate: our master's

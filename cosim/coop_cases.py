@@ -142,7 +142,7 @@ COOP_CASES = {
 #: At the default 12 rad/s the four quads pitching (or rolling) in phase with the box, whose attachment points
 #: sit 0.23 m above its centre, make a mode at 1.75 Hz that grows at 1.7 /s, in hover too; the linearised closed
 #: loop is stable from about 19 rad/s, and at 30 rad/s its least damped oscillation (2.5 Hz) has zeta = 0.19
-#: (tests/test_coop_box.py).
+#: (tests/models/test_coop_box.py).
 BOX_ATTITUDE_GAINS = {"k_R": 900.0, "k_Omega": 60.0}
 
 

@@ -75,7 +75,7 @@ class Master:
                  reuse_instances=False):
         """``reuse_instances``: keep each instance after a run that ended well
         and start the next run with fmi2Reset instead of freeing it and
-        instantiating again (the results are the same: tests/test_instances.py;
+        instantiating again (the results are the same: tests/cosim/test_instances.py;
         call ``close()`` when done)."""
         if algorithm not in ALGORITHMS:
             raise ConfigurationError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")

@@ -7,7 +7,7 @@ same initialization (Gauss-Seidel: each component leaves initialization with
 the outputs of the ones before it; Jacobi: all with every output's start
 value), the same order, the inputs held over each step, the values passed as
 FMI passes them (Reals as floats, Integers as ints, Booleans as bools).  So
-its numbers are the FMU co-simulation's (tests/test_runner.py, to the bit),
+its numbers are the FMU co-simulation's (tests/cosim/test_runner.py, to the bit),
 at the cost of the models alone: ``run.py --master python``.
 
 It runs only the project's own components: an FMU from elsewhere has no

@@ -11,6 +11,6 @@ A package of its own rather than modules of ``fmus/``: ``fmus/`` holds what
 the FMUs carry and how they are built, and its modules are copied into an
 FMU when a component imports them; these run on the host only, in the
 commands, the build and the co-simulation.  It imports nothing of the
-project's other packages (tests/test_imports.py), and its import loads
+project's other packages (tests/project/test_imports.py), and its import loads
 nothing: each module is imported by name.
 """

@@ -1,7 +1,7 @@
 """Regenerate the reference results of the three FMUs: ``python tests/make_references.py``.
 
 Each ``fmus/<component>/reference.csv`` is a short standard run that
-``tests/test_references.py`` compares the *built* FMU against (in the manner of
+``tests/fmi/test_references.py`` compares the *built* FMU against (in the manner of
 the Modelica Reference-FMUs).  The numbers here come from computations that are
 independent of the project's model code: nothing below imports ``fmus`` or
 ``cosim``.

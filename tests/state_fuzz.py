@@ -1,4 +1,4 @@
-"""Fuzzing of FMU states, run as a child process by tests/test_state_security.py
+"""Fuzzing of FMU states, run as a child process by tests/fmi/test_state_security.py
 (so that a crash fails that test, not the suite, and the audit hook below
 stays out of the test session).
 

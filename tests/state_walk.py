@@ -1,5 +1,5 @@
 """The leaves of a component's object tree, for comparing two components
-bit for bit (tests/test_state_declarations.py)."""
+bit for bit (tests/models/test_state_declarations.py)."""
 import struct
 import types
 

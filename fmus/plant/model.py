@@ -46,7 +46,7 @@ DEFAULTS = defaults(PARAMETERS)
 #: open-loop error against a 1e-12 DOP853 reference over 2 s of 0.01 s steps
 #: was 2.2e-7 for the paper's parameters but 3.2e-6 for a 0.31 m cable at
 #: 1.26 x hover thrust (the error grows with the swing frequency); three keep
-#: both inside the 1e-6 budget (tests/test_plant_model.py measures it).
+#: both inside the 1e-6 budget (tests/models/test_plant_model.py measures it).
 SUBSTEPS = 3
 
 
