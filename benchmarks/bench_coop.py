@@ -17,7 +17,7 @@ import statistics
 import time
 
 import cosim  # noqa: E402
-from cosim.coop_cases import COOP_CASES  # noqa: E402
+from cosim.cases import COOP_CASES  # noqa: E402
 
 
 def main(argv=None):

@@ -1,4 +1,4 @@
-"""Case 11's vehicles' attitude gains (cosim/coop_cases.py, BOX_ATTITUDE_GAINS), from the closed loop's
+"""Case 11's vehicles' attitude gains (cosim/cases.py, BOX_ATTITUDE_GAINS), from the closed loop's
 linearisation: four quads holding RotorTM's box in hover, the one-step map of the component classes (the
 plant, the trajectory, the allocation and the four vehicle controllers, stepped as the fmpy master steps
 them) differentiated by central differences about the settled hover, and its eigenvalues.  With the
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cosim.cases import CASES
-from cosim.coop_cases import BOX_ATTITUDE_GAINS
+from cosim.cases import BOX_ATTITUDE_GAINS
 from cosim.system import get_system
 from fmus.registry import component_class
 

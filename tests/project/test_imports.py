@@ -27,9 +27,6 @@ FLOORS = ("utilities", "models", "fmi and build", "co-simulation", "api", "comma
 KNOWN_VIOLATIONS = {
     # the system's variants use the in-process shapes (they leave the product for tests/ and benchmarks/)
     ("cosim.system", "cosim.inprocess"): "a circle",
-    # the table of cases takes in the cooperative ones, which build on its Case and Metric
-    # (a module of those types below both ends it)
-    ("cosim.cases", "cosim.coop_cases"): "a circle",
 }
 
 #: the FMI adapters and the build among the modules of fmus/ (the rest are models)
