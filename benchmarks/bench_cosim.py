@@ -5,7 +5,7 @@ Runs case 2 (100 s simulated, 10,000 communication steps of 0.01 s) at least
 
   (a) the project's fmpy master (cosim/master.py, Gauss-Seidel) over the three
       FMUs in build/fmus, FMU loading included (``Master(...)`` + ``run()``);
-  (b) the same pure models stepped in-process (``cosim.inprocess.run_inprocess``),
+  (b) the same pure models stepped in-process (``pure_models.run_inprocess``),
       the floor the FMI layer adds to;
   (c) libcosim on build/case2.ssp (libcosim applies each component's first
       parameter set, so it gets the archive with case 2 alone);
@@ -105,7 +105,7 @@ def run_master(fmus, stop_time, record=None):
 
 def run_pure(stop_time):
     """(b): the pure models in a plain loop."""
-    from cosim.inprocess import run_inprocess
+    from pure_models import run_inprocess
 
     return len(run_inprocess(stop_time, get_case(CASE).parameters))
 
@@ -294,7 +294,7 @@ CATEGORIES = (
     ("pythonfmu/fmi2slave.py", "pythonfmu get/set (Python side)"),
     ("fmpy/", "fmpy (loading; per call before the change)"),
     ("cosim/master.py", "master: loop, ctypes calls, pythonfmu C++, recording"),
-    ("cosim/inprocess.py", "in-process loop + recording"),
+    ("cosim/runner.py", "pure back-end: exchange + recording"),
 )
 
 

@@ -8,7 +8,7 @@ prints (count(N2) - count(N1)) / (N2 - N1): the instructions of one step,
 without start-up, imports and loading, for
 
   (a) the fmpy master over the three FMUs (``cosim.master.Master``);
-  (b) the same system over the pure models (``cosim.inprocess.run_inprocess``);
+  (b) the same system over the pure models (``pure_models.run_inprocess``);
   (e) the same master over three trivial pythonfmu FMUs with our FMUs'
       variables and a do_step that does nothing (built once per tree, as
       benchmarks/bench_cosim.py builds them): the floor of the FMI stack;
@@ -59,7 +59,10 @@ if variant in ("a", "e"):
     result = Master(fmus, PLANAR.wiring(), PLANAR.order).run(n * 0.01, case.parameters)
     assert result.error is None, result.error
 else:
-    from cosim.inprocess import run_inprocess
+    try:
+        from pure_models import run_inprocess
+    except ImportError:  # a baseline tree from before benchmarks/pure_models.py
+        from cosim.inprocess import run_inprocess
     run_inprocess(n * 0.01, case.parameters)
 '''
 

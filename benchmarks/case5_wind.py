@@ -9,7 +9,7 @@ bounds: the same loop with the true drag force in place of the estimate and
 the true swing fed back (``--reference``).  Prints each metric's median
 (range) and how many seeds fail its bound.  ``--case7``: case 7 (case 3's
 hover in a 5 m/s crosswind) over wind seeds 0-9, with the 3D EKF, the CDKFs,
-the estimate off and the same reference.  In-process (``cosim.inprocess``,
+the estimate off and the same reference.  In-process (benchmarks/pure_models.py,
 the FMUs' numbers to 1e-12), ~1 s a run.  Figures, not a test
 (``tests/test_disturbance.py`` asserts a few seeds).
 
@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 
 from cases_results import store  # noqa: E402
 from cosim.cases import get_case  # noqa: E402
-from cosim.inprocess import COLUMNS, run_inprocess, run_spatial  # noqa: E402
+from pure_models import COLUMNS, run_inprocess, run_spatial  # noqa: E402
 from cosim.results import metrics  # noqa: E402
 from fmus.controller.model import PayloadController  # noqa: E402
 

@@ -6,7 +6,7 @@ differ from the estimator's and controller's (the controller with its mass
 estimate, ``tau_M``), and prints per configuration: the RMS swing-rate
 estimation error and the residual swing (case 1: last 10 s; case 2: the worse
 of 30-50 s and 90-100 s), mean and worst over the seeds, and whether every
-bound of the case held in every seed.  In-process (``cosim.inprocess``, the
+bound of the case held in every seed.  In-process (benchmarks/pure_models.py, the
 same numbers as the FMUs to 1e-12): some 440 runs, ~10 minutes.  Figures,
 not a test (``tests/test_ekf_closed_loop.py`` asserts a subset).  The
 figures are stored in ``benchmarks/cases.json`` (``ekf_closed_loop``, with
@@ -34,7 +34,7 @@ from cosim.files import write_text  # noqa: E402,F401
 import numpy as np  # noqa: E402
 
 from cosim.cases import get_case  # noqa: E402
-from cosim.inprocess import run_planar, run_spatial  # noqa: E402
+from pure_models import run_planar, run_spatial  # noqa: E402
 from cosim.results import metrics  # noqa: E402
 from cases_results import store  # noqa: E402
 

@@ -32,7 +32,7 @@ SWEEPS_END = "<!-- end of sweep speed -->"
 
 ROWS = (
     ("a", "(a) the fmpy master over the three FMUs, loading included"),
-    ("b", "(b) the same components over the runner, no FMI (`cosim.inprocess`)"),
+    ("b", "(b) the same components over the runner, no FMI (`cosim.runner`)"),
     ("e", "(e) the same master over three pythonfmu FMUs that do nothing"),
     ("c", "(c) libcosim on `build/case2.ssp`"),
     ("d", "(d) ecos on `build/QuadPayload.ssp`"),

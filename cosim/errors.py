@@ -7,3 +7,8 @@ class CosimError(Exception):
 
 class ConfigurationError(CosimError):
     """The system does not fit together: unknown names, mismatched ports."""
+
+
+class LoadError(CosimError):
+    """An instance would not start: an FMU's library would not load, or its
+    fmi2Instantiate failed; the message carries what the FMU logged."""

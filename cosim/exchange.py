@@ -8,7 +8,6 @@ each status as fmpy does.  A step thus costs little more than the FMUs' own
 calls (benchmarks/README.md).
 """
 import ctypes
-import time
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
@@ -83,7 +82,7 @@ class Exchange:
     fmpy's FMICallException, as fmpy's own methods do, naming the instance.
     """
 
-    def __init__(self, name, slave, current, slots, outputs, inputs, clock, h, timings=None, api=FMI2):
+    def __init__(self, name, slave, current, slots, outputs, inputs, clock, h, api=FMI2):
         self.name = name
         component = ctypes.c_void_p(slave.component)
         self._reads, self._writes = [], []
@@ -123,9 +122,6 @@ class Exchange:
                              (component, clock, ctypes.c_double(h), ctypes.c_int(1)))  # noSetFMUStatePriorToCurrentPoint
         self._do_step_name = f"{api.prefix}DoStep"
         self.read, self.write, self.step = self._make_read(), self._make_write(current), self._make_step()
-        if timings is not None:
-            for op in ("write", "step", "read"):
-                setattr(self, op, _timed(getattr(self, op), timings, f"{name}.{op}"))
 
     def _make_read(self):
         name, calls = self.name, tuple(self._reads)
@@ -158,17 +154,6 @@ class Exchange:
             if status > _WARNING:
                 raise _failed(name, function_name, status)
         return step
-
-
-def _timed(function, totals, key, clock=time.perf_counter):
-    """``function`` that adds the seconds it takes to ``totals[key]``."""
-    totals[key] = 0.0
-
-    def timed(*args):
-        start = clock()
-        function(*args)
-        totals[key] += clock() - start
-    return timed
 
 
 def _int_copier(values, target):

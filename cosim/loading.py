@@ -7,13 +7,16 @@ import os
 import shutil
 import tempfile
 
+import numpy as np
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 
 from cosim.archives import check_archive
-from cosim.errors import ConfigurationError, CosimError
+from cosim.errors import ConfigurationError, LoadError  # noqa: F401  (LoadError: part of the loading's API)
+from cosim.exchange import FMI2, FMI3, Exchange, by_kind
 
 #: fmpy's name of this machine's binaries folder (binaries/<platform>)
 try:
@@ -21,10 +24,6 @@ try:
 except ImportError:  # pragma: no cover - every fmpy has them
     _PLATFORM, _PLATFORM_FMI3 = "linux64", "x86_64-linux"
 
-
-class LoadError(CosimError):
-    """An FMU's library would not load, or its fmi2Instantiate failed;
-    the message carries what the FMU logged."""
 
 _EXTRACTED = {}
 
@@ -191,6 +190,24 @@ class Component:
             self.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
             self.slave.enterInitializationMode()
 
+    def exit_initialization(self):
+        self.slave.exitInitializationMode()
+
+    def terminate(self):
+        self.slave.terminate()
+
+    def output_groups(self, outputs):
+        """``outputs`` as the master's array of current values holds them:
+        grouped by the kind of their fmi2Get* call, so that each call reads
+        straight into consecutive slots."""
+        return by_kind(outputs)
+
+    def exchange(self, current, slots, groups, inputs, clock, h):
+        """The instance's part of a communication step as prebuilt calls
+        (:class:`cosim.exchange.Exchange`); ``inputs``: ``[(variable, slot), ...]``."""
+        return Exchange(self.name, self.slave, current, slots, groups, by_kind(inputs, key=lambda vs: vs[0]),
+                        clock, h, FMI3 if self.fmi3 else FMI2)
+
     def set(self, names_values):
         """Set variables by name; values are grouped by FMI type."""
         groups = {}
@@ -239,3 +256,36 @@ class Component:
 
 def _dimensions(variable):
     return getattr(variable, "dimensions", None) or []
+
+
+class FMUBackend:
+    """The master's back-end of FMU files: each instance a :class:`Component`
+    loaded through fmpy, its communication steps prebuilt ctypes calls
+    (:mod:`cosim.exchange`), the current values one float array the FMUs'
+    fmi2GetReal writes into."""
+    #: what the master's messages call the instances
+    noun = "FMUs"
+    #: the exceptions of a failed instance (each carries ``instance`` when it knows whose call failed)
+    errors = (FMICallException, LoadError)
+
+    def instances(self, fmus):
+        return {name: Component(name, path) for name, path in fmus.items()}
+
+    def values(self, size):
+        return np.zeros(size)
+
+    def clock(self, start_time):
+        """t_k, shared by every instance's fmi2DoStep of a step (a C double its calls pass by value)."""
+        return ctypes.c_double(start_time)
+
+    def recorder(self, data, current, keep):
+        """``record(row)``: the recorded current values into ``data[row, 1:]``."""
+        # a view made once; fancy indexing and one assignment cost a third of np.take(out=) per row
+        rows, keep = data[:, 1:], np.array(keep, dtype=np.intp)
+
+        def record(row):
+            rows[row] = current[keep]
+        return record
+
+
+FMUS = FMUBackend()

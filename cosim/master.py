@@ -1,34 +1,44 @@
-"""A fixed-step co-simulation master for FMI 2.0 and FMI 3.0 co-simulation FMUs, on fmpy.
+"""The fixed-step co-simulation master, over FMUs or over the pure components.
 
 Usage::
 
     master = Master({"plant": "Plant.fmu", ...}, connections, order)
     result = master.run(stop_time, parameters={"plant": {"m_l": 0.3}})
 
-The master knows nothing of the components but what their modelDescription
-says: before anything is instantiated it checks every connection (the port
-exists, is an output or input as it should be, and the two ends agree on type
-and unit) and every parameter it is asked to set.  Results are kept in a
-preallocated array, one column per output of every FMU, so a run that fails
-still returns every communication point it completed.
+The master knows nothing of the instances but what their back-end says of
+their ports: before anything is instantiated it checks every connection (the
+port exists, is an output or input as it should be, and the two ends agree on
+type and unit) and every parameter it is asked to set.  Results are kept in a
+preallocated array, one column per output of every instance, so a run that
+fails still returns every communication point it completed.
 
-fmpy loads and initializes the FMUs; the communication steps bypass its
-convenience methods (which build new ctypes arrays and lists on every call):
-each run prebuilds, per instance, the value-reference and value arrays of
-every fmi2Set*/fmi2Get* call and calls the FMU's foreign functions with them
-directly (see :mod:`cosim.exchange`), checking each status as fmpy does.  A step
-thus costs little more than the FMUs' own calls: see benchmarks/README.md.
+Everything a run does is written here once: the order and step checks, the
+record check, the size of the results, Gauss-Seidel and Jacobi
+initialization and stepping, recording, the failure message and Ctrl-C.  A
+back-end supplies only the instances and the few things its fast path needs:
+
+- ``FMUS`` (:class:`cosim.loading.FMUBackend`, the default): FMU files
+  through fmpy, each communication step as prebuilt ctypes calls into the
+  FMUs' libraries (:mod:`cosim.exchange`), which write into one float array
+  of current values.  A step thus costs little more than the FMUs' own
+  calls: see benchmarks/README.md.
+- :class:`cosim.runner.ComponentBackend`: the project's pure components
+  (``fmus/<name>/component.py``), no FMI, stepped exactly as their FMUs are
+  (:class:`cosim.runner.Runner`; ``run.py --master python``), to the bit.
+
+An instance of a back-end has ``variables`` (name -> port or model variable),
+``outputs``, ``path``, ``load(log)``, ``enter_initialization(start, stop)``,
+``set(names_values)``, ``exit_initialization()``, ``terminate()``,
+``release(reuse)``, ``close()``, ``output_groups(outputs)`` and
+``exchange(current, slots, groups, inputs, clock, h)``, whose ``write()``,
+``step()`` and ``read()`` are one communication step.
 """
-import ctypes
 import time
 
 import numpy as np
-from fmpy.fmi1 import FMICallException
 
 from cosim import interrupt, progress, validate
-from cosim.errors import ConfigurationError, CosimError  # noqa: F401  (part of the master's API)
-from cosim.exchange import FMI2, FMI3, Exchange, by_kind
-from cosim.loading import Component, LoadError
+from cosim.errors import ConfigurationError, CosimError, LoadError  # noqa: F401  (part of the master's API)
 from cosim.results import Result  # noqa: F401  (part of the master's API)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -41,7 +51,13 @@ PROGRESS_DELAY = 3.0
 
 
 def number_of_steps(start_time, stop_time, step_size):
-    """How many communication steps run from ``start_time`` to ``stop_time``."""
+    """How many communication steps run from ``start_time`` to ``stop_time``.
+
+    Raises
+    ------
+    ConfigurationError
+        If the times do not make a whole number of steps of ``step_size``.
+    """
     try:
         return validate.number_of_steps(start_time, stop_time, step_size)
     except ValueError as error:
@@ -50,7 +66,7 @@ def number_of_steps(start_time, stop_time, step_size):
 
 def _allocate(rows, columns):
     """The result array, NaN-filled; ConfigurationError, with the size, if
-    it would not fit in memory (checked before any FMU is loaded)."""
+    it would not fit in memory (checked before any instance is loaded)."""
     problem = validate.result_size_problem(rows, columns)
     if problem is None:
         try:
@@ -67,15 +83,49 @@ def _split(port):
         raise ConfigurationError(str(error)) from None
 
 
+def _fmu_backend():
+    # imported here: the pure back-end runs where fmpy is not even installed
+    from cosim.loading import FMUS
+
+    return FMUS
+
+
 class Master:
-    """Fixed-step master over named FMU instances."""
+    """Fixed-step master over named instances.
+
+    Parameters
+    ----------
+    fmus : dict
+        Instance name -> FMU file.
+    connections : sequence of (str, str)
+        ``(source output, target input)``, each as ``"instance.variable"``.
+    order : sequence of str, optional
+        The stepping order, each instance once (default: that of ``fmus``).
+    step_size : float
+        The communication step, seconds.
+    algorithm : {"gauss-seidel", "jacobi"}
+        Gauss-Seidel: each instance steps with the outputs of the ones before
+        it in ``order``; Jacobi: every instance with the outputs of the
+        previous communication point.
+    reuse_instances : bool
+        Keep each instance after a run that ended well and start the next
+        run with fmi2Reset instead of instantiating again (the results are
+        the same: tests/test_instances.py; call :meth:`close` when done).
+    backend : object, optional
+        What runs the instances (default: the FMUs through fmpy,
+        :class:`cosim.loading.FMUBackend`; the pure components:
+        :class:`cosim.runner.ComponentBackend`).
+
+    Raises
+    ------
+    ConfigurationError
+        An unknown algorithm, a step size that is not positive, an order
+        that does not name each instance once, or connections that do not
+        fit the instances' ports.
+    """
 
     def __init__(self, fmus, connections, order=None, step_size=0.01, algorithm="gauss-seidel",
-                 reuse_instances=False):
-        """``reuse_instances``: keep each instance after a run that ended well
-        and start the next run with fmi2Reset instead of freeing it and
-        instantiating again (the results are the same: tests/test_instances.py;
-        call ``close()`` when done)."""
+                 reuse_instances=False, backend=None):
         if algorithm not in ALGORITHMS:
             raise ConfigurationError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
         if not step_size > 0:
@@ -86,7 +136,8 @@ class Master:
         self.order = list(order or fmus)
         if sorted(self.order) != sorted(fmus):
             raise ConfigurationError(f"the order {self.order} must name each instance of {sorted(fmus)} once")
-        self.components = {name: Component(name, path) for name, path in fmus.items()}
+        self.backend = _fmu_backend() if backend is None else backend
+        self.components = self.backend.instances(fmus)
         self.connections = [tuple(c) for c in connections]
         self.check_connections()
         self.messages = []
@@ -97,11 +148,14 @@ class Master:
                 {name: c.path for name, c in self.components.items()})
 
     def check_connections(self):
+        """Raise ConfigurationError, naming each misfit, unless every connection fits the instances' ports."""
         problems = validate.connection_problems(*self._tables(), self.connections)
         if problems:
-            raise ConfigurationError("the FMUs do not fit the system's connections:\n  " + "\n  ".join(problems))
+            raise ConfigurationError(f"the {self.backend.noun} do not fit the system's connections:\n  "
+                                     + "\n  ".join(problems))
 
     def check_parameters(self, parameters):
+        """Raise ConfigurationError, naming each, unless every parameter names a settable variable."""
         problems = validate.parameter_problems(*self._tables(), parameters)
         if problems:
             raise ConfigurationError("cannot set:\n  " + "\n  ".join(problems))
@@ -112,16 +166,45 @@ class Master:
         who = instance.decode("utf-8", "replace") if isinstance(instance, bytes) else str(instance)
         self.messages.append((who, int(status), text))
 
-    def run(self, stop_time, parameters=None, start_time=0.0, record=None, timings=None):
-        """Run from ``start_time`` to ``stop_time``; always returns a Result.
+    def run(self, stop_time, parameters=None, start_time=0.0, record=None, timings=None, observe=None):
+        """Run from ``start_time`` to ``stop_time``.
 
-        ``record`` optionally limits the recorded outputs to a list of
-        ``instance.variable`` names (default: every output of every FMU).
-        Outputs that are neither recorded nor connected are then not read
-        at all.  ``timings``: a dict that, if given, receives the seconds
-        spent in each instance's ``write``, ``step`` and ``read`` of the
-        communication steps, as ``"<instance>.<op>"`` (each timed call adds
-        a timer of its own, some 0.1 us).
+        Parameters
+        ----------
+        stop_time : float
+            Where the run ends, seconds (a whole number of steps from ``start_time``).
+        parameters : dict, optional
+            ``{instance: {name: value}}``, set in initialization.
+        start_time : float
+            Where the run starts, seconds.
+        record : list of str, optional
+            The recorded outputs as ``instance.variable`` (default: every
+            output of every instance).  Outputs neither recorded nor
+            connected are then not read at all.
+        timings : dict, optional
+            Receives the seconds spent in each instance's ``write``, ``step``
+            and ``read`` of the communication steps, as ``"<instance>.<op>"``
+            (each timed call adds a timer of its own, some 0.1 us).
+        observe : callable, optional
+            ``observe(k)``, called after each communication step ``k``
+            (what no port shows: :class:`cosim.runner.Runner` passes the
+            component objects).
+
+        Returns
+        -------
+        Result
+            ``time`` and the recorded outputs at every communication point
+            completed; ``error`` says why an instance failed (None if none did).
+
+        Raises
+        ------
+        ConfigurationError
+            Unknown parameters or recorded names, times that do not make
+            whole steps, or results too large for the memory: before
+            anything is loaded.
+        cosim.interrupt.Interrupted
+            Ctrl-C: at the next communication point, carrying the Result
+            of the rows completed.
         """
         parameters = parameters or {}
         self.check_parameters(parameters)
@@ -130,7 +213,7 @@ class Master:
         wall_start = time.perf_counter()
         plan = _Plan(self, record)
         data = _allocate(n_steps + 1, len(plan.columns))
-        #: where the run is, for the message if an FMU fails: phase, instance, t
+        #: where the run is, for the message if an instance fails: phase, instance, t
         where = _Where()
         rows, error = 0, None
         # Ctrl-C must not reach the FMUs' Python (cosim/interrupt.py): it is
@@ -143,25 +226,27 @@ class Master:
                     if sigint.pending:
                         break
                 else:
-                    clock = ctypes.c_double(start_time)  # the t_k every fmi2DoStep of a step gets
-                    exchanges = {name: plan.exchange(name, clock, timings) for name in self.order}
+                    clock = self.backend.clock(start_time)  # the t_k every instance's step of a step gets
+                    exchanges = {name: plan.exchange(name, clock) for name in self.order}
+                    record_row = self.backend.recorder(data, plan.current, plan.keep)
                     where.phase = "initialization"
                     initialize = (self._initialize_jacobi if self.algorithm == "jacobi"
                                   else self._initialize_gauss_seidel)
                     initialize(parameters, start_time, stop_time, exchanges, plan, where)
                     data[:, 0] = start_time + np.arange(n_steps + 1) * self.step_size
-                    data[0, 1:] = plan.current[plan.keep]
+                    record_row(0)
                     rows = 1
                     where.phase = "step"
-                    rows = self._step(exchanges, plan, data, clock, start_time, n_steps, where, sigint)
+                    steps = [_timed(exchanges[name], name, timings) for name in self.order]
+                    rows = self._step(steps, record_row, clock, start_time, n_steps, where, sigint, observe)
                     if not sigint.pending:
                         where.phase = "termination"
                         for name in self.order:
                             where.instance = name
-                            self.components[name].slave.terminate()
+                            self.components[name].terminate()
                         for comp in self.components.values():
                             comp.reusable = True
-            except (FMICallException, LoadError) as exc:
+            except self.backend.errors as exc:
                 error = self._describe_failure(getattr(exc, "instance", where.instance), where, exc)
                 rows = where.rows if where.phase == "step" else rows
             finally:
@@ -175,14 +260,11 @@ class Master:
             raise interrupt.Interrupted(result)
         return result
 
-    def _step(self, exchanges, plan, data, clock, start_time, n_steps, where, sigint):
-        """The communication steps: prebuilt calls only (cosim/exchange.py).
-        Returns the number of rows recorded; ``where`` follows along; a
-        Ctrl-C (``sigint.pending``) ends the loop at the next step."""
-        h, current, keep = self.step_size, plan.current, plan.keep
-        # a view made once; fancy indexing and one assignment cost a third of np.take(out=) per row
-        rows = data[:, 1:]
-        steps = [(x.write, x.step, x.read) for x in (exchanges[name] for name in self.order)]
+    def _step(self, steps, record_row, clock, start_time, n_steps, where, sigint, observe):
+        """The communication steps: each instance's prebuilt ``(write, step,
+        read)`` only.  Returns the number of rows recorded; ``where`` follows
+        along; a Ctrl-C (``sigint.pending``) ends the loop at the next step."""
+        h = self.step_size
         where.rows = 1
         jacobi = self.algorithm == "jacobi"
         # A bar on a terminal for a run that lasts (cosim/progress.py), moved
@@ -202,7 +284,9 @@ class Master:
                         for _, _, read_outputs in steps:
                             read_outputs()
                         where.rows = k + 2
-                        rows[k + 1] = current[keep]
+                        record_row(k + 1)
+                        if observe is not None:
+                            observe(k)
                 else:
                     for k in range(first, last):
                         if sigint.pending:
@@ -213,7 +297,9 @@ class Master:
                             do_step()
                             read_outputs()
                         where.rows = k + 2
-                        rows[k + 1] = current[keep]
+                        record_row(k + 1)
+                        if observe is not None:
+                            observe(k)
                 bar.update(where.rows - 1 - bar.n)
                 if sigint.pending:
                     break
@@ -227,7 +313,7 @@ class Master:
         return comp
 
     def _initialize_gauss_seidel(self, parameters, start_time, stop_time, exchanges, plan, where):
-        """Each FMU leaves initialization in turn, with the inputs from the
+        """Each instance leaves initialization in turn, with the inputs from the
         ones before it (the same order as the steps)."""
         initialized = set()
         for name in self.order:
@@ -236,12 +322,12 @@ class Master:
                      if _split(target)[0] == name and _split(source)[0] in initialized]
             if ready:
                 comp.set((_split(target)[1], plan.current[plan.slots[source]]) for target, source in ready)
-            comp.slave.exitInitializationMode()
+            comp.exit_initialization()
             exchanges[name].read()
             initialized.add(name)
 
     def _initialize_jacobi(self, parameters, start_time, stop_time, exchanges, plan, where):
-        """As libcosim and ecos do: all FMUs enter initialization mode, the
+        """As libcosim and ecos do: all instances enter initialization mode, the
         connected values are exchanged once while all are in it, then all
         leave it.  An FMU that computes its outputs on leaving initialization
         (ours do) thus passes its start values at t = 0."""
@@ -256,7 +342,7 @@ class Master:
             exchanges[name].write(snapshot)
         for name in self.order:
             where.instance = name
-            self.components[name].slave.exitInitializationMode()
+            self.components[name].exit_initialization()
         for name in self.order:
             where.instance = name
             exchanges[name].read()
@@ -274,21 +360,40 @@ class Master:
         return f"{who} failed {when}: {detail}"
 
     def close(self):
+        """Free every instance a run kept (``reuse_instances``)."""
         for comp in self.components.values():
             comp.close()
 
 
+def _timed(exchange, name, totals, clock=time.perf_counter):
+    """The ``(write, step, read)`` of one instance; with ``totals``, each one
+    adding the seconds it takes to ``totals["<name>.<op>"]``."""
+    if totals is None:
+        return exchange.write, exchange.step, exchange.read
+
+    def timer(function, key):
+        totals[key] = 0.0
+
+        def timed(*args):
+            start = clock()
+            function(*args)
+            totals[key] += clock() - start
+        return timed
+    return tuple(timer(getattr(exchange, op), f"{name}.{op}") for op in ("write", "step", "read"))
+
+
 class _Where:
-    """Where a run is: what the message of a failed FMU call says."""
+    """Where a run is: what the message of a failed instance says."""
 
     def __init__(self):
         self.phase, self.instance, self.t, self.rows = "loading", None, 0.0, 0
 
 
 class _Plan:
-    """The layout of one run: its columns, the array of current values (each
-    instance's outputs of one FMI type side by side, so that fmi2GetReal
-    writes straight into it) and each instance's connected inputs."""
+    """The layout of one run: its columns, the back-end's container of
+    current values (each instance's needed outputs in consecutive slots, in
+    the groups its back-end reads them by) and each instance's connected
+    inputs."""
 
     def __init__(self, master, record):
         components, order = master.components, master.order
@@ -303,21 +408,19 @@ class _Plan:
         self.slots, self.layout = {}, {}
         for name in order:
             outputs = [v for v in components[name].outputs if f"{name}.{v.name}" in needed]
-            self.layout[name] = by_kind(outputs)
+            self.layout[name] = components[name].output_groups(outputs) if outputs else []
             for _, variables in self.layout[name]:
                 for v in variables:
                     self.slots[f"{name}.{v.name}"] = len(self.slots)
         self.columns = columns
-        self.current = np.zeros(len(self.slots))
-        self.keep = np.array([self.slots[c] for c in columns[1:]], dtype=np.intp)
+        self.current = master.backend.values(len(self.slots))
+        self.keep = [self.slots[c] for c in columns[1:]]
         self.inputs = {name: [] for name in order}
         for source, target in master.connections:
             t_inst, t_var = _split(target)
             self.inputs[t_inst].append((components[t_inst].variables[t_var], self.slots[source]))
         self.components, self.h = components, master.step_size
 
-    def exchange(self, name, clock, timings=None):
-        component = self.components[name]
-        return Exchange(name, component.slave, self.current, self.slots, self.layout[name],
-                        by_kind(self.inputs[name], key=lambda vs: vs[0]), clock, self.h, timings,
-                        FMI3 if component.fmi3 else FMI2)
+    def exchange(self, name, clock):
+        return self.components[name].exchange(self.current, self.slots, self.layout[name], self.inputs[name],
+                                              clock, self.h)

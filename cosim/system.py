@@ -9,7 +9,7 @@ there (and refuses an SSP older than this description: :func:`cosim.ssp.stale`).
 here, in one place: an instance, its connections, or a variant.
 """
 from pathlib import Path
-from typing import Callable, Dict, NamedTuple, Optional, Tuple
+from typing import Dict, NamedTuple, Tuple
 
 from fmus.component import STEP_SIZE  # noqa: F401  (one definition, the components' own)
 
@@ -51,9 +51,6 @@ class System(NamedTuple):
     plants: Dict[str, Variant]
     #: the name of the figure function in cosim.plots that draws one of its runs
     plot: str
-    #: the same system over the pure models, no FMI: ``runner(stop_time, parameters, estimator)``
-    #: returns ``(columns, data)``; None if it has none
-    inprocess: Optional[Callable] = None
 
     def variant(self, estimator=None, plant=None):
         """The chosen variants, checked: ``[(kind, name, Variant), ...]``."""
@@ -92,24 +89,6 @@ class System(NamedTuple):
             for variant in table.values():
                 files.update(variant.fmus.values())
         return sorted(files)
-
-
-def _planar_inprocess(stop_time, parameters=None, estimator="cdkf"):
-    from cosim.inprocess import run_planar
-
-    return run_planar(stop_time, parameters, estimator=estimator)
-
-
-def _planar_wind_inprocess(stop_time, parameters=None, estimator="ekf"):
-    from cosim.inprocess import run_planar_wind
-
-    return run_planar_wind(stop_time, parameters, estimator=estimator)
-
-
-def _spatial_inprocess(stop_time, parameters=None, estimator="cdkf"):
-    from cosim.inprocess import run_spatial
-
-    return run_spatial(stop_time, parameters, estimator=estimator)
 
 
 #: the commanded trajectory's outputs, each wired to the controller's input of the same name
@@ -167,7 +146,6 @@ PLANAR = System(
                       fmus={"plant": "QuadPayloadPlant3D.fmu"}),
     },
     plot="plot_case",
-    inprocess=_planar_inprocess,
 )
 
 #: The planar system in the wind: the wind is a component of its own (any FMU
@@ -193,7 +171,6 @@ PLANAR_WIND = PLANAR._replace(
         "cdkf": Variant("CDKF in the loop", fmus={"estimator": "CableAngleCDKF.fmu"}, removes=_EKF_INPUTS),
         "eso": Variant("ESO in the loop", fmus={"estimator": "CableAngleESO.fmu"}, removes=_EKF_INPUTS),
     },
-    inprocess=_planar_wind_inprocess,
 )
 
 SPATIAL = System(
@@ -238,14 +215,7 @@ SPATIAL = System(
     },
     plants={"3d": Variant("the spatial 8-DOF plant")},
     plot="plot_case3d",
-    inprocess=_spatial_inprocess,
 )
-
-def _spatial_wind_inprocess(stop_time, parameters=None, estimator="ekf"):
-    from cosim.inprocess import run_spatial
-
-    return run_spatial(stop_time, parameters, estimator=estimator, wind=True)
-
 
 #: The spatial system in the wind: the wind's three components reach the
 #: plant, stepped last as in the plane; the 3D EKF is its estimator, as the
@@ -267,7 +237,6 @@ SPATIAL_WIND = SPATIAL._replace(
                         sources={"controller.theta_l": "estimator_lat.phi_l_hat",
                                  "controller.theta_l_dot": "estimator_lat.phi_l_dot_hat"}),
     },
-    inprocess=_spatial_wind_inprocess,
 )
 
 #: Every system, by name (a case names its system).

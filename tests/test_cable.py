@@ -450,7 +450,7 @@ def test_taut_without_input_energy_is_conserved_as_by_the_rigid_rod():
 def test_rigid_and_hybrid_agree_where_the_cable_stays_taut(case):
     """Both paper cases and case 3 keep the cable taut: the closed loops with
     the rigid rod and with the cable agree to 1e-12 (the same arithmetic)."""
-    from cosim.inprocess import run_inprocess, run_spatial_arrays
+    from pure_models import run_inprocess, run_spatial_arrays
 
     if case == "case3":
         a = run_spatial_arrays(30.0, plant=dict(theta_l_0=math.radians(20), phi_l_0=math.radians(30), cable_model=0))

@@ -9,7 +9,7 @@ from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import SPATIAL
 from fmus.plant3d.model import STATE_NAMES
-from cosim.inprocess import run_spatial_arrays as run_case3_inprocess
+from pure_models import run_spatial_arrays as run_case3_inprocess
 from helpers import assert_lines, assert_meets_case, assert_png_of, by_name, csv_columns, run_case
 
 #: the 3D plant FMU's names for the model's rate states

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cosim.cases import CASES, case_metrics
-from cosim.inprocess import run_inprocess
+from pure_models import run_inprocess
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import PLANAR
@@ -66,7 +66,7 @@ def test_case4_fmus_give_the_pure_models_numbers(fmu_dir):
     result = Master(PLANAR.fmu_paths(fmu_dir), PLANAR.wiring(), PLANAR.order).run(5.0, parameters)
     assert result.error is None
     reference = run_inprocess(5.0, parameters)
-    from cosim.inprocess import COLUMNS
+    from pure_models import COLUMNS
 
     for i, name in enumerate(COLUMNS):
         np.testing.assert_allclose(result.column(name), reference[:, i], rtol=0, atol=1e-12, err_msg=name)

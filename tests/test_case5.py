@@ -27,7 +27,9 @@ def test_the_wind_fmus_give_the_same_numbers_as_the_pure_models(fmu_dir, estimat
     result = Master(PLANAR_WIND.fmu_paths(fmu_dir, estimator), PLANAR_WIND.wiring(estimator=estimator),
                     PLANAR_WIND.order).run(10.0, CASE5.parameters)
     assert result.error is None
-    columns, reference = PLANAR_WIND.inprocess(10.0, CASE5.parameters, estimator)
+    from pure_models import run_planar_wind  # benchmarks/, on pytest's pythonpath
+
+    columns, reference = run_planar_wind(10.0, CASE5.parameters, estimator)
     got = columns_of(result)
     for i, name in enumerate(columns):
         np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)

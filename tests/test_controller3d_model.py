@@ -22,7 +22,7 @@ from fmus.plant.model import PlanarPlant
 from fmus.plant3d import equations
 from fmus.plant3d.model import STATE_NAMES, SpatialPlant, from_planar, to_planar
 from fmus.sensors import CableAngleSensor
-from cosim.inprocess import CASE3_PLANT, meas3, run_spatial, run_spatial_arrays as run_case3_inprocess
+from pure_models import CASE3_PLANT, meas3, run_spatial, run_spatial_arrays as run_case3_inprocess
 from helpers import assert_meets_case, bad_value_pattern, rigid_if_inertia, rms
 
 DEG = math.pi / 180.0
@@ -158,8 +158,8 @@ def test_case1_with_both_estimators_is_the_planar_case1():
     """The case-3 system (two CDKF instances, 3D controller, spatial plant)
     run on case 1 with a noiseless theta_l sensor (theta_l stays 0, so its
     CDKF estimates exactly 0) gives the planar system's case 1
-    (``cosim.inprocess``, same phi_l noise sequence) to 1e-9 over 30 s."""
-    from cosim.inprocess import COLUMNS, run_inprocess
+    (benchmarks/pure_models.py, same phi_l noise sequence) to 1e-9 over 30 s."""
+    from pure_models import COLUMNS, run_inprocess
 
     col = {name: i for i, name in enumerate(COLUMNS)}
     planar = run_inprocess(30.0, {"plant": {"phi_l_0": 30.0 * DEG}})

@@ -15,7 +15,7 @@ from scipy.integrate import quad, solve_ivp
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
-from cosim.inprocess import COLUMNS, run_inprocess  # noqa: E402
+from pure_models import COLUMNS, run_inprocess  # noqa: E402
 from fmus.checks import ModelInputError  # noqa: E402
 from fmus.controller.model import DEFAULTS, PayloadController, Reference  # noqa: E402
 from fmus.plant.model import PlanarPlant  # noqa: E402

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim.cases import get_case
-from cosim.inprocess import COLUMNS, run_inprocess
+from pure_models import COLUMNS, run_inprocess
 from cosim.master import ConfigurationError, Master
 from cosim.results import read_csv
 from cosim.system import PLANAR

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cosim.cases import get_case
-from cosim.inprocess import COLUMNS, CASE3_PLANT, S, run_inprocess, run_spatial_arrays
+from pure_models import COLUMNS, CASE3_PLANT, S, run_inprocess, run_spatial_arrays
 from cosim.results import metrics
 from fmus.checks import ModelInputError
 from fmus.controller.model import PayloadController
@@ -196,7 +196,7 @@ def test_spatial_estimate_holds_a_lateral_push():
 
 
 def spatial_push(F, controller_kw, stop_time=40.0):
-    from cosim.inprocess import meas3
+    from pure_models import meas3
     from fmus.plant3d.model import SpatialPlant, STATE_NAMES
 
     plant = SpatialPlant()
@@ -343,7 +343,7 @@ def test_case5_from_the_command_line_meets_every_bound(fmu_dir, tmp_path):
 
 # -- case 7 -------------------------------------------------------------------------------------
 def case7_rows(seed, turbulence=True, true_force=False, estimator="ekf", stop_time=None):
-    from cosim.inprocess import run_spatial
+    from pure_models import run_spatial
 
     case = get_case("case7")
     parameters = {k: dict(v) for k, v in case.parameters.items()}
@@ -366,7 +366,9 @@ def test_case7_fmus_give_the_pure_models_numbers(fmu_dir):
     master = Master(SPATIAL_WIND.fmu_paths(fmu_dir), SPATIAL_WIND.wiring(), SPATIAL_WIND.order)
     result = master.run(5.0, case.parameters)
     assert result.error is None
-    columns, reference = SPATIAL_WIND.inprocess(5.0, case.parameters)
+    from pure_models import run_spatial
+
+    columns, reference = run_spatial(5.0, case.parameters, estimator="ekf", wind=True)
     got = columns_of(result)
     for i, name in enumerate(columns):
         np.testing.assert_allclose(got[name], reference[:, i], rtol=0, atol=1e-12, err_msg=name)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.inprocess import CASE3_PLANT, S, run_spatial_arrays
+from pure_models import CASE3_PLANT, S, run_spatial_arrays
 from fmus.checks import ModelInputError
 from fmus.controller.model import PayloadController
 from fmus.controller3d.model import PayloadController3D

@@ -28,15 +28,15 @@ def test_a_recorded_subset_holds_exactly_the_numbers_of_a_full_run(fmu_paths, al
 
 
 def test_recording_nothing_but_time_and_an_unknown_name(fmu_paths):
-    """record=[] keeps the time alone, through the master and through the
-    runner's two loops (with a hook and without)."""
+    """record=[] keeps the time alone, through the master over the FMUs and
+    over the pure components, observed or not (the runner's observing step)."""
     from cosim.runner import Runner
 
     case = get_case("case1")
     runner = Runner(fmu_paths, PLANAR.connections, PLANAR.order)
     for result in (Master(fmu_paths, PLANAR.connections, PLANAR.order).run(1.0, case.parameters, record=[]),
                    runner.run(1.0, case.parameters, record=[]),
-                   runner.run(1.0, case.parameters, record=[], before=lambda name, models, values: None)):
+                   runner.run(1.0, case.parameters, record=[], observe=lambda k, models: None)):
         assert result.error is None and result.columns == ["time"]
         np.testing.assert_array_equal(result.data[:, 0], np.arange(101) * 0.01)
     with pytest.raises(ConfigurationError, match="cannot record plant.nothing: not an output"):

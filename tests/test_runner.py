@@ -69,10 +69,11 @@ def test_the_pure_parts_of_cosim_load_no_fmi_library():
     import sys
 
     code = ("import sys\n"
-            "from cosim.inprocess import run_inprocess\n"
+            "from cosim.runner import Runner\n"
             "from cosim.cases import get_case\n"
-            "data = run_inprocess(0.5, get_case('case1').parameters)\n"
-            "assert data.shape == (51, 15), data.shape\n"
+            "from cosim.system import PLANAR\n"
+            "run = Runner(PLANAR.fmu_files(), PLANAR.wiring(), PLANAR.order).run(0.5, get_case('case1').parameters)\n"
+            "assert run.error is None and run.data.shape == (51, 32), (run.error, run.data.shape)\n"
             "loaded = sorted(m for m in ('fmpy', 'pythonfmu') if m in sys.modules)\n"
             "print(loaded)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -127,8 +128,8 @@ def test_a_non_finite_input_stops_the_runner_with_the_fmus_message(fmu_dir):
 def test_outputs_reach_the_record_as_fmi_types_them(fmu_dir):
     """A prototype that returns an int for a Real output and 2.5 for a
     Boolean one: the recorded columns hold what FMI would pass (the float,
-    and true as 1.0), with the hook loop and with the generated one, and
-    the controller gets the Real as a float."""
+    and true as 1.0), observed or not, and the controller gets the Real as
+    a float."""
     from fmus.registry import component_class
 
     plant = component_class("QuadPayloadPlant")
@@ -147,8 +148,8 @@ def test_outputs_reach_the_record_as_fmi_types_them(fmu_dir):
 
     fmus = PLANAR.fmu_paths(fmu_dir)
     runner = Runner(fmus, PLANAR.wiring(), PLANAR.order, classes={"plant": Loose, "controller": Watching})
-    for before in (None, lambda name, models, values: None):
-        result = runner.run(0.05, before=before)
+    for observe in (None, lambda k, models: None):
+        result = runner.run(0.05, observe=observe)
         assert result.error is None
         assert list(result.column("plant.cable_slack")[1:]) == [1.0] * 5
         assert list(result.column("plant.x_Q")[1:]) == [0.0] * 5

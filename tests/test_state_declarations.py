@@ -5,7 +5,7 @@ bit, that other one (every float, integer, flag, list length and generator
 word reachable from it), and steps on to the same outputs.
 
 The runs are the systems of every case with every estimator over the pure
-components (cosim/inprocess.py), and each component alone driven with waves
+components (benchmarks/pure_models.py), and each component alone driven with waves
 on every input (a plant's cable slack for a while), so that every mode the
 declaration must cover is met: the cable slack and taut again, the caches of
 a step size, the sensors' blocks of draws part used."""
@@ -14,7 +14,7 @@ import math
 import pytest
 
 from cosim.cases import CASES
-from cosim.inprocess import run_system
+from pure_models import run_system
 from cosim.system import get_system
 from fmus.fmu_state import Layout, capture, rebuild
 from fmus.registry import COMPONENTS, component_class

@@ -114,7 +114,7 @@ class PayloadController:
         self.t = None
         self.reference = None
         #: the external force on the payload (x, z) if known, for the swing equation; only a
-        #: reference loop knows it (``cosim.inprocess.TrueForce``), the estimate lumps it into d_hat
+        #: reference loop knows it (``TrueForce`` in benchmarks/pure_models.py), the estimate lumps it into d_hat
         self.payload_force = None
         # the last command, for the mass estimate: thrust, pitch, swing term, saturated?
         self._u1 = self._cos_theta = self._swing_z = 0.0

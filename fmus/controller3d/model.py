@@ -233,7 +233,7 @@ class PayloadController3D:
         #: and Euler-angle acceleration, for diagnostics and tests
         self.u = self.F = self.eta_ddot_des = None
         #: the external force on the payload if known, for the swing equations: only a reference
-        #: loop knows it (``cosim.inprocess.TrueForce``); the estimate lumps it into d_hat
+        #: loop knows it (``TrueForce`` in benchmarks/pure_models.py); the estimate lumps it into d_hat
         self.payload_force = None
 
     def start(self, t, meas, reference=None):

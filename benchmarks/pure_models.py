@@ -1,7 +1,13 @@
 """The systems of :mod:`cosim.system` over the pure models, in the shapes the
-tests and benchmarks use: thin views of :class:`cosim.runner.Runner`, which
-steps the components as the master steps their FMUs (no hand-written loops,
-which drift from the FMUs).
+tests and the benchmarks use (both import it: benchmarks/ is on pytest's
+pythonpath): thin views of :class:`cosim.runner.Runner`, which steps the
+components as the master steps their FMUs (no hand-written loops, which
+drift from the FMUs).
+
+The true-force reference (``true_force=True``) is a system of its own: a
+controller prototype (:func:`true_force_controller`) whose extra inputs are
+wired to the plant's states and the wind's outputs, so that nothing reaches
+into another component.
 """
 import math
 
@@ -9,6 +15,9 @@ import numpy as np
 
 from cosim.runner import Runner
 from cosim.system import PLANAR, PLANAR_WIND, SPATIAL, SPATIAL_WIND
+from fmus.air import AIR_PARAMETERS, Drag
+from fmus.ports import Port
+from fmus.registry import component_class
 from fmus.plant3d.model import STATE_NAMES as STATE_NAMES_3D
 from fmus.plant.model import STATE_NAMES
 
@@ -19,16 +28,17 @@ _WIND = tuple(f"wind.{n}" for n in ("wind_x", "wind_y", "wind_z"))
 
 
 def run_system(system, stop_time, parameters=None, estimator=None, plant=None, step_size=0.01, observe=None,
-               before=None, order=None, classes=None):
+               order=None, classes=None, connections=()):
     """``system`` with the chosen variants over the pure models: its Result
     (every output of every instance, the master's columns).  ``observe``,
-    ``before``, ``classes``: see :class:`cosim.runner.Runner`; ``order``: another
-    stepping order."""
+    ``classes``: see :class:`cosim.runner.Runner`; ``order``: another
+    stepping order; ``connections``: more of them (the extra inputs of a
+    prototype in ``classes``)."""
     files = system.fmu_files(estimator=estimator, plant=plant)
-    runner = Runner(files, system.wiring(estimator=estimator, plant=plant), order or system.order,
-                    step_size=step_size, classes=classes)
+    runner = Runner(files, system.wiring(estimator=estimator, plant=plant) + list(connections),
+                    order or system.order, step_size=step_size, classes=classes)
     parameters = {name: values for name, values in (parameters or {}).items() if name in files}
-    result = runner.run(stop_time, parameters, observe=observe, before=before)
+    result = runner.run(stop_time, parameters, observe=observe)
     if result.error is not None:
         raise ValueError(result.error)
     return result
@@ -66,37 +76,84 @@ class TrueForce:
         return self.d_hat
 
 
-def _true_force_hook(axes):
-    """The ``before`` hook of a true-force run: before the controller starts
-    and steps, the drag at the plant's latest state in the wind's latest
-    value, which the plant then holds over the next step (the wind steps
-    before the controller in such a run, so its value is that of t_k+1)."""
-    def before(name, models, v):
-        if name != "controller":
-            return
-        control, plant = models["controller"].controller, models["plant"]
-        if not isinstance(control.disturbance, TrueForce):
-            control.disturbance = TrueForce(axes)
-        wind = tuple(v[f"wind.wind_{a}"] for a in ("xz" if axes == 2 else "xyz"))
-        forces = plant.drag.forces(wind)
-        if forces is None:
-            return
-        l = plant.model.l
-        if axes == 2:  # the taut cable's payload velocity: x_l = x_Q - l sin(phi), z_l = z_Q - l cos(phi)
-            phi, phi_dot = v["plant.phi_l"], v["plant.phi_l_dot"]
-            v_Q = (v["plant.vx_Q"], v["plant.vz_Q"])
-            F_Q, F_l = forces(None, v_Q, None, (v_Q[0] - l * math.cos(phi) * phi_dot,
-                                                v_Q[1] + l * math.sin(phi) * phi_dot))
-        else:  # l q_dot on the taut cable
-            x_Q = (v["plant.x_Q"], v["plant.y_Q"], v["plant.z_Q"])
-            v_Q = (v["plant.vx_Q"], v["plant.vy_Q"], v["plant.vz_Q"])
-            th, thd, ph, phd = v["plant.theta_l"], v["plant.theta_l_dot"], v["plant.phi_l"], v["plant.phi_l_dot"]
-            st, ct, sp, cp = math.sin(th), math.cos(th), math.sin(ph), math.cos(ph)
-            q_dot = (st * sp * thd - ct * cp * phd, ct * thd, st * cp * thd + ct * sp * phd)
-            F_Q, F_l = forces(x_Q, v_Q, None, tuple(v_Q[i] + l * q_dot[i] for i in range(3)))
-        control.disturbance.d_hat = [F_Q[i] + F_l[i] for i in range(axes)]
-        control.payload_force = F_l
-    return before
+#: what the true force is computed from, by plant output: the taut cable's
+#: payload velocity needs the swing, the drag the velocities (and, in space, the position)
+_TRUE_FORCE_STATES = {2: ("vx_Q", "vz_Q", "phi_l", "phi_l_dot"),
+                      3: ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "theta_l", "theta_l_dot", "phi_l", "phi_l_dot")}
+
+
+def true_force_controller(base, axes, plant, plant_values):
+    """A prototype of controller component ``base`` whose force estimate is
+    the drag the plant will apply (:class:`TrueForce`): before each command,
+    the drag at the plant's latest state in the wind's latest value, with
+    the payload's share in the controller's swing equation.
+
+    Its extra inputs ``true_<output>`` are wired to the plant's states and
+    the wind (:func:`true_force_wiring`); ``plant_values`` are the plant's
+    parameters (its cable length and drag areas, every one given or its
+    default), ``plant`` its component class."""
+    plant_ports = {p.name: p for p in plant.PORTS}
+    names = _TRUE_FORCE_STATES[axes] + tuple(f"wind_{a}" for a in ("xz" if axes == 2 else "xyz"))
+    extra = tuple(Port(f"true_{name}", "input", 0.0, plant_ports[name].unit, f"the plant's {name}")
+                  for name in names)
+    drag = Drag(**{q.name: plant_values[q.name] for q in AIR_PARAMETERS if q.name in plant_values})
+    l = plant_values["l"]
+
+    class TrueForceController(base):
+        PORTS = base.PORTS + extra
+
+        def start(self, t, inputs):
+            self.controller.disturbance = TrueForce(axes)
+            self._true_force(inputs)
+            return super().start(t, inputs)
+
+        def step(self, t, dt, inputs):
+            self._true_force(inputs)
+            return super().step(t, dt, inputs)
+
+        def _true_force(self, v):
+            wind = tuple(v[f"true_wind_{a}"] for a in ("xz" if axes == 2 else "xyz"))
+            forces = drag.forces(wind)
+            if forces is None:
+                return
+            if axes == 2:  # the taut cable's payload velocity: x_l = x_Q - l sin(phi), z_l = z_Q - l cos(phi)
+                phi, phi_dot = v["true_phi_l"], v["true_phi_l_dot"]
+                v_Q = (v["true_vx_Q"], v["true_vz_Q"])
+                F_Q, F_l = forces(None, v_Q, None, (v_Q[0] - l * math.cos(phi) * phi_dot,
+                                                    v_Q[1] + l * math.sin(phi) * phi_dot))
+            else:  # l q_dot on the taut cable
+                x_Q = (v["true_x_Q"], v["true_y_Q"], v["true_z_Q"])
+                v_Q = (v["true_vx_Q"], v["true_vy_Q"], v["true_vz_Q"])
+                th, thd = v["true_theta_l"], v["true_theta_l_dot"]
+                ph, phd = v["true_phi_l"], v["true_phi_l_dot"]
+                st, ct, sp, cp = math.sin(th), math.cos(th), math.sin(ph), math.cos(ph)
+                q_dot = (st * sp * thd - ct * cp * phd, ct * thd, st * cp * thd + ct * sp * phd)
+                F_Q, F_l = forces(x_Q, v_Q, None, tuple(v_Q[i] + l * q_dot[i] for i in range(3)))
+            control = self.controller
+            control.disturbance.d_hat = [F_Q[i] + F_l[i] for i in range(axes)]
+            control.payload_force = F_l
+
+    TrueForceController.__name__ = f"TrueForce{base.__name__}"
+    return TrueForceController
+
+
+def true_force_wiring(axes):
+    """The connections of :func:`true_force_controller`'s extra inputs."""
+    return (tuple((f"plant.{name}", f"controller.true_{name}") for name in _TRUE_FORCE_STATES[axes])
+            + tuple((f"wind.wind_{a}", f"controller.true_wind_{a}") for a in ("xz" if axes == 2 else "xyz")))
+
+
+def _true_force(system, parameters, estimator, axes, classes=None):
+    """``run_system``'s keywords for the true-force reference of ``system``:
+    the controller prototype, its wiring, the wind stepped just before the
+    controller (its value is then that of t_k+1, which the plant holds over
+    the next step)."""
+    files = system.fmu_files(estimator=estimator)
+    plant = component_class(files["plant"][:-len(".fmu")])
+    plant_values = dict(plant.defaults(), **(parameters or {}).get("plant", {}))
+    base = (classes or {}).get("controller") or component_class(files["controller"][:-len(".fmu")])
+    return dict(classes=dict(classes or {}, controller=true_force_controller(base, axes, plant, plant_values)),
+                connections=true_force_wiring(axes), order=_reference_order(system))
 
 
 def _reference_order(system):
@@ -124,9 +181,8 @@ def run_inprocess(stop_time, parameters=None, step_size=0.01, estimator="cdkf", 
 
         classes = {"controller": type(f"{controller_class.__name__}Component", (PayloadController,),
                                       {"MODEL": controller_class})}
-    result = run_system(system, stop_time, parameters, estimator, step_size=step_size, classes=classes,
-                        before=_true_force_hook(2) if true_force else None,
-                        order=_reference_order(system) if true_force else None)
+    extra = _true_force(system, parameters, estimator, 2, classes) if true_force else dict(classes=classes)
+    result = run_system(system, stop_time, parameters, estimator, step_size=step_size, **extra)
     return _columns(result, COLUMNS + (_WIND if wind else ()))
 
 
@@ -185,8 +241,7 @@ def run_spatial_arrays(stop_time=30.0, estimator="cdkf", plant=None, controller=
     tension = []
     result = run_system(system, stop_time, parameters, estimator, step_size=step_size,
                         observe=lambda k, models: tension.append(models["plant"].tension_min),
-                        before=_true_force_hook(3) if true_force else None,
-                        order=_reference_order(system) if true_force else None)
+                        **(_true_force(system, parameters, estimator, 3) if true_force else {}))
     states = _columns(result, [f"plant.{n}" for n in _STATE_OUTPUTS_3D])
     commands = _columns(result, [f"controller.{n}" for n in ("u1", "tau_x", "tau_y", "tau_z", "theta_d", "phi_d")])
     estimates = _columns(result, _swing_estimates(system.fmu_files(estimator=estimator)))
@@ -202,8 +257,7 @@ def run_spatial(stop_time, parameters=None, estimator="cdkf", step_size=0.01, wi
         raise ValueError("true_force: the force is the wind's drag (wind=True)")
     system = SPATIAL_WIND if wind else SPATIAL
     result = run_system(system, stop_time, parameters, estimator, step_size=step_size,
-                        before=_true_force_hook(3) if true_force else None,
-                        order=_reference_order(system) if true_force else None)
+                        **(_true_force(system, parameters, estimator, 3) if true_force else {}))
     columns = (["time"] + [f"plant.{n}" for n in _STATE_OUTPUTS_3D]
                + [f"controller.{n}" for n in ("u1", "tau_x", "tau_y", "tau_z", "theta_d", "phi_d")]
                + _swing_estimates(system.fmu_files(estimator=estimator)) + (list(_WIND) if wind else []))
