@@ -154,3 +154,29 @@ def test_outputs_reach_the_record_as_fmi_types_them(fmu_dir):
         assert list(result.column("plant.cable_slack")[1:]) == [1.0] * 5
         assert list(result.column("plant.x_Q")[1:]) == [0.0] * 5
     assert seen and set(seen) == {float}
+
+
+def test_a_sweep_worker_gives_the_same_row_on_either_back_end(fmu_dir):
+    """cosim/sweeps/worker.py's ``run_one`` with ``master="python"``: the
+    pure components the files name, the same metrics and series to the bit
+    as over the FMU files; an unknown back-end is a row naming the choices."""
+    import hashlib
+
+    from cosim.sweeps.worker import RunConfig, run_one
+
+    case = CASES["case1"]
+    fmus = {}
+    for name, path in PLANAR.fmu_paths(fmu_dir).items():
+        data = path.read_bytes()
+        fmus[name] = (path.name, hashlib.sha256(data).hexdigest(), data)
+    config = RunConfig(key="test", connections=PLANAR.wiring(), order=PLANAR.order, algorithm="gauss-seidel",
+                       stop_time=2.0, case="case1", whole=False, record=["plant.x_Q", "controller.u1"])
+    parameters = {name: dict(values) for name, values in case.parameters.items()}
+    parameters["plant"] = dict(parameters.get("plant", {}), m_l=0.31)
+    rows = {master: run_one(config._replace(master=master), fmus, 7, parameters) for master in ("fmpy", "python")}
+    fmpy, python = rows["fmpy"], rows["python"]
+    assert fmpy.error == python.error == "" and fmpy.metrics and fmpy.series.shape == (201, 3)
+    assert python.metrics == fmpy.metrics and python.series.tobytes() == fmpy.series.tobytes()
+    assert np.ptp(fmpy.series[:, 1]) > 0
+    wrong = run_one(config._replace(master="matlab"), fmus, 8, parameters)
+    assert "unknown master 'matlab'; use one of fmpy, python" in wrong.error

@@ -13,7 +13,7 @@ from typing import List, NamedTuple, Optional, Sequence
 import numpy as np
 
 from cosim.cases import GENERIC_METRICS, get_case
-from cosim.master import Master
+from cosim.master import ConfigurationError, Master
 from cosim.system import STEP_SIZE
 
 
@@ -37,6 +37,9 @@ class RunConfig(NamedTuple):
     whole: bool
     #: the outputs kept in series.h5, or None without --save-series
     record: Optional[List[str]]
+    #: the master's back-end: "fmpy" (the FMU files) or "python" (the pure
+    #: components the files name: cosim.runner.Runner, the same rows to the bit)
+    master: str = "fmpy"
 
 
 class Row(NamedTuple):
@@ -57,6 +60,7 @@ class Row(NamedTuple):
 _RUN_LOCK = threading.Lock()  # one run at a time per process: the FMUs share one interpreter
 _FILES = {}  # SHA-256 -> the FMU file written from the bytes the cluster sent
 _MASTERS = {}  # the configuration's key -> a Master whose instances are reset between runs
+MASTERS = ("fmpy", "python")
 
 
 _WORKER_FOLDER = []  # this worker process's private folder, made on first use
@@ -81,17 +85,29 @@ def run_batch(config: RunConfig, fmus, runs):
     return [run_one(config, fmus, index, parameters) for index, parameters in runs]
 
 
+def _master(config, fmus):
+    """The master of a configuration: over the FMU files the cluster sent, or
+    over the pure components their names say (nothing written)."""
+    if config.master == "python":
+        from cosim.runner import Runner
+
+        return Runner({name: file for name, (file, _, _) in fmus.items()}, config.connections, config.order,
+                      STEP_SIZE, config.algorithm)
+    if config.master != "fmpy":
+        raise ConfigurationError(f"unknown master {config.master!r}; use one of {', '.join(MASTERS)}")
+    paths = {name: _fmu_file(digest, data) for name, (_, digest, data) in fmus.items()}
+    return Master(paths, config.connections, config.order, STEP_SIZE, config.algorithm, reuse_instances=True)
+
+
 def run_one(config: RunConfig, fmus, index, parameters) -> Row:
     """One run on a worker: ``fmus`` is {instance: (file name, sha256, bytes)}.
     Returns the row's fields (and the recorded series, with --save-series)."""
     start = time.perf_counter()
     try:
         with _RUN_LOCK:
-            key = (config.key, tuple(sorted((name, digest) for name, (_, digest, _) in fmus.items())))
+            key = (config.key, config.master, tuple(sorted((name, digest) for name, (_, digest, _) in fmus.items())))
             if key not in _MASTERS:
-                paths = {name: _fmu_file(digest, data) for name, (_, digest, data) in fmus.items()}
-                _MASTERS[key] = Master(paths, config.connections, config.order, STEP_SIZE,
-                                       config.algorithm, reuse_instances=True)
+                _MASTERS[key] = _master(config, fmus)
             result = _MASTERS[key].run(config.stop_time, parameters)
     except Exception as error:  # not the FMUs' (they fail through result.error): still a row
         return Row(index, time.perf_counter() - start, f"{type(error).__name__}: {error}")
