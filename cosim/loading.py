@@ -196,10 +196,11 @@ class Component:
     def terminate(self):
         self.slave.terminate()
 
-    def output_groups(self, outputs):
+    def output_groups(self, outputs, fed=()):
         """``outputs`` as the master's array of current values holds them:
         grouped by the kind of their fmi2Get* call, so that each call reads
-        straight into consecutive slots."""
+        straight into consecutive slots (``fed``: the outputs connected to an
+        input, all alike here)."""
         return by_kind(outputs)
 
     def exchange(self, current, slots, groups, inputs, clock, h):

@@ -29,9 +29,10 @@ back-end supplies only the instances and the few things its fast path needs:
 An instance of a back-end has ``variables`` (name -> port or model variable),
 ``outputs``, ``path``, ``load(log)``, ``enter_initialization(start, stop)``,
 ``set(names_values)``, ``exit_initialization()``, ``terminate()``,
-``release(reuse)``, ``close()``, ``output_groups(outputs)`` and
+``release(reuse)``, ``close()``, ``output_groups(outputs, fed)`` and
 ``exchange(current, slots, groups, inputs, clock, h)``, whose ``write()``,
-``step()`` and ``read()`` are one communication step.
+``step()`` and ``read()`` are one communication step (an exchange may also
+have ``cycle()``, the three at once, which a Gauss-Seidel step then calls).
 """
 import time
 
@@ -238,6 +239,9 @@ class Master:
                     rows = 1
                     where.phase = "step"
                     steps = [_timed(exchanges[name], name, timings) for name in self.order]
+                    if timings is None and all(hasattr(x, "cycle") for x in exchanges.values()):
+                        # a back-end's own write-step-read: one call per instance and Gauss-Seidel step
+                        steps = [(exchanges[name].cycle,) + steps[i] for i, name in enumerate(self.order)]
                     rows = self._step(steps, record_row, clock, start_time, n_steps, where, sigint, observe)
                     if not sigint.pending:
                         where.phase = "termination"
@@ -262,11 +266,14 @@ class Master:
 
     def _step(self, steps, record_row, clock, start_time, n_steps, where, sigint, observe):
         """The communication steps: each instance's prebuilt ``(write, step,
-        read)`` only.  Returns the number of rows recorded; ``where`` follows
+        read)`` only (or ``(cycle, write, step, read)``: a Gauss-Seidel step
+        then calls the cycle, the three at once).  Returns the number of rows recorded; ``where`` follows
         along; a Ctrl-C (``sigint.pending``) ends the loop at the next step."""
         h = self.step_size
         where.rows = 1
         jacobi = self.algorithm == "jacobi"
+        cycles = [s[0] for s in steps] if steps and len(steps[0]) == 4 else None
+        steps = [s[-3:] for s in steps]
         # A bar on a terminal for a run that lasts (cosim/progress.py), moved
         # once per PROGRESS_STEPS steps: the steps themselves stay as they were.
         with progress.bar(total=n_steps, desc="simulating", unit="step", delay=PROGRESS_DELAY) as bar:
@@ -283,6 +290,17 @@ class Master:
                             do_step()
                         for _, _, read_outputs in steps:
                             read_outputs()
+                        where.rows = k + 2
+                        record_row(k + 1)
+                        if observe is not None:
+                            observe(k)
+                elif cycles is not None:
+                    for k in range(first, last):
+                        if sigint.pending:
+                            break
+                        where.t = clock.value = start_time + k * h
+                        for cycle in cycles:
+                            cycle()
                         where.rows = k + 2
                         record_row(k + 1)
                         if observe is not None:
@@ -404,11 +422,12 @@ class _Plan:
             if missing:
                 raise ConfigurationError(f"cannot record {', '.join(missing)}: not an output of any instance")
             columns = ["time"] + list(record)
-        needed = set(columns[1:]) | {source for source, _ in master.connections}
+        fed = {source for source, _ in master.connections}
+        needed = set(columns[1:]) | fed
         self.slots, self.layout = {}, {}
         for name in order:
             outputs = [v for v in components[name].outputs if f"{name}.{v.name}" in needed]
-            self.layout[name] = components[name].output_groups(outputs) if outputs else []
+            self.layout[name] = components[name].output_groups(outputs, fed) if outputs else []
             for _, variables in self.layout[name]:
                 for v in variables:
                     self.slots[f"{name}.{v.name}"] = len(self.slots)

@@ -173,41 +173,64 @@ class ComponentInstance:
         raise ComponentFailure(self.name, detail)
 
     # -- the communication steps -------------------------------------------------------------
-    def output_groups(self, outputs):
-        return [("outputs", outputs)]
+    def output_groups(self, outputs, fed=()):
+        """The outputs FMI's conversion is applied to (each one an input
+        receives, and every Integer and Boolean), then the rest (Reals only
+        recorded: packing them as C doubles converts them as FMI would)."""
+        fed = {key.partition(".")[2] for key in fed if key.partition(".")[0] == self.name}
+        return [("cast", [p for p in outputs if p.type != "Real" or p.name in fed]),
+                ("raw", [p for p in outputs if p.type == "Real" and p.name not in fed])]
 
     def exchange(self, current, slots, groups, inputs, clock, h):
-        self._exchange = _Exchange(self, current, slots, groups, inputs, clock, h)
+        self._exchange = _Exchange(self, current, slots, dict(groups), inputs, clock, h)
         return self._exchange
+
+
+def _putter(current, slots, name, cast, raw):
+    """``put(outputs)``: the outputs of dict ``outputs`` into their slots of
+    ``current``, the ``cast`` ones converted as FMI converts them."""
+    spans = []
+    for ports in (cast, raw):
+        first = slots[f"{name}.{ports[0].name}"] if ports else 0
+        spans.append((first, first + len(ports), _getter(tuple(p.name for p in ports))))
+    (a, b, get_cast), (c, d, get_raw) = spans
+    casts, call = tuple(_CAST[p.type] for p in cast), operator.call
+    if cast and raw:
+        def put(outputs):
+            current[a:b] = map(call, casts, get_cast(outputs))
+            current[c:d] = get_raw(outputs)
+    elif cast:
+        def put(outputs):
+            current[a:b] = map(call, casts, get_cast(outputs))
+    elif raw:
+        def put(outputs):
+            current[c:d] = get_raw(outputs)
+    else:
+        def put(outputs):
+            pass
+    return put
 
 
 class _Exchange:
     """One component's part of a communication step: ``write()`` takes its
     connected inputs from the current values (beside the held ones),
     ``step()`` steps the model from t_k (``clock``) over ``h``, ``read()``
-    puts the outputs the run needs into the current values, each converted
-    as FMI converts it.  Before the model starts, ``write`` sets the inputs
-    as initialization sets them and ``read`` gives the outputs' start values
-    (what an FMU in initialization mode reports)."""
+    puts the outputs the run needs into the current values, converted as
+    FMI converts them; ``cycle()`` does all three in one call.  Before the
+    model starts, ``write`` sets the inputs as initialization sets them and
+    ``read`` gives the outputs' start values (what an FMU in initialization
+    mode reports)."""
 
     def __init__(self, instance, current, slots, groups, inputs, clock, h):
         self.instance, self.current, self.clock, self.h = instance, current, clock, h
+        # in the ports' order: a step's inputs are ordered as the component declares them
+        order = {p.name: i for i, p in enumerate(instance.cls.ports("input"))}
+        inputs = sorted(inputs, key=lambda item: order[item[0].name])
         self._names = tuple(port.name for port, _ in inputs)
         self._connected = _getter(tuple(slot for _, slot in inputs))
-        self._outputs = {p.name: p.start for p in instance.outputs}
-        outputs = groups[0][1] if groups else []
-        if outputs:
-            first = slots[f"{instance.name}.{outputs[0].name}"]
-            last, get = first + len(outputs), _getter(tuple(p.name for p in outputs))
-            casts, call = tuple(_CAST[p.type] for p in outputs), operator.call
-            box = self
-
-            def read():
-                current[first:last] = map(call, casts, get(box._outputs))
-        else:
-            def read():
-                pass
-        self.read = read
+        self._put = put = _putter(current, slots, instance.name, groups.get("cast", []), groups.get("raw", []))
+        starts = {p.name: p.start for p in instance.outputs}
+        self.read = lambda: put(starts)
 
     def write(self, source=None):
         """In initialization: the connected values set as inputs."""
@@ -218,41 +241,79 @@ class _Exchange:
         raise CosimError(f"{self.instance.name}: stepped before initialization")
 
     def started(self, model, inputs, outputs):
-        """After the model's start: the step's own ``write`` and ``step``."""
-        self._outputs = outputs
-        instance, cls, box = self.instance, self.instance.cls, self
+        """After the model's start: the steps' own ``write``, ``step``,
+        ``read`` and ``cycle``."""
+        instance, cls, put = self.instance, self.instance.cls, self._put
         names, connected, current, clock, h = self._names, self._connected, self.current, self.clock, self.h
         held = dict(inputs)  # the inputs nothing connects keep their values
-        model_step, own, isfinite = model.step, model.__dict__, math.isfinite
+        whole = len(names) == len(held)  # every input connected: the dict is made from them alone
+        model_step, own, isfinite, check = model.step, model.__dict__, math.isfinite, check_input_values
         reals = cls.ports("real input names")
         # One check for all Real inputs: a sum of finite floats is finite
         # unless it overflows, and then check_input_values looks at each one.
-        if len(reals) == len(held):
-            finite = lambda ins: isfinite(sum(ins.values()))  # noqa: E731
-        elif reals:
-            real = operator.itemgetter(*reals) if len(reals) > 1 else (lambda ins, r=reals[0]: (ins[r],))
-            finite = lambda ins: isfinite(sum(real(ins)))  # noqa: E731
-        else:
-            finite = lambda ins: True  # noqa: E731
-        inputs_now = [held]
+        real = (dict.values if len(reals) == len(held) else
+                operator.itemgetter(*reals) if len(reals) > 1 else
+                (lambda ins, r=reals[0]: (ins[r],)) if reals else (lambda ins: ()))
+        last = [held, outputs]  # the inputs written, the outputs of the last step
 
-        def write(source=current):
+        def inputs_from(source):
+            if whole:
+                return dict(zip(names, connected(source)))
             ins = held.copy()
             ins.update(zip(names, connected(source)))
-            inputs_now[0] = ins
+            return ins
 
-        def step():
-            t, ins = clock.value, inputs_now[0]
+        def advance(ins):
+            t = clock.value
             try:
-                if not finite(ins):
-                    check_input_values(cls, ins, t)  # raises, naming the input
-                box._outputs = model_step(t, h, ins)
+                if not isfinite(sum(real(ins))):
+                    check(cls, ins, t)  # raises, naming the input
+                return model_step(t, h, ins)
             except ModelInputError as failure:
                 instance.step_failed(t, failure)
             finally:
                 if "_messages" in own:
                     instance.collect()
-        self.write, self.step = write, step
+
+        def write(source=current):
+            last[0] = inputs_from(source)
+
+        def step():
+            last[1] = advance(last[0])
+
+        def read():
+            put(last[1])
+
+        if whole:
+            def cycle():
+                ins = dict(zip(names, connected(current)))
+                t = clock.value
+                try:
+                    if not isfinite(sum(real(ins))):
+                        check(cls, ins, t)
+                    o = model_step(t, h, ins)
+                except ModelInputError as failure:
+                    instance.step_failed(t, failure)
+                finally:
+                    if "_messages" in own:
+                        instance.collect()
+                put(o)
+        else:
+            def cycle():
+                ins = held.copy()
+                ins.update(zip(names, connected(current)))
+                t = clock.value
+                try:
+                    if not isfinite(sum(real(ins))):
+                        check(cls, ins, t)
+                    o = model_step(t, h, ins)
+                except ModelInputError as failure:
+                    instance.step_failed(t, failure)
+                finally:
+                    if "_messages" in own:
+                        instance.collect()
+                put(o)
+        self.write, self.step, self.read, self.cycle = write, step, read, cycle
 
 
 class Runner(Master):
