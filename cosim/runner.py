@@ -97,11 +97,16 @@ class ComponentBackend:
         """``record(row)``: the recorded current values packed as C doubles
         into ``data[row, 1:]`` (the conversion FMI makes of a Real; a quarter
         of the cost of numpy's assignment from a sequence)."""
-        get, pack = _getter(keep), struct.Struct(f"{len(keep)}d").pack_into
+        pack = struct.Struct(f"{len(keep)}d").pack_into
         buffer, width = memoryview(data).cast("B"), 8 * data.shape[1]
+        if list(keep) == list(range(len(current))):  # every output recorded: the values are the row
+            def record(row):
+                pack(buffer, row * width + 8, *current)
+        else:
+            get = _getter(keep)
 
-        def record(row):
-            pack(buffer, row * width + 8, *get(current))
+            def record(row):
+                pack(buffer, row * width + 8, *get(current))
         return record
 
 
@@ -114,7 +119,7 @@ class ComponentInstance:
         self.name, self.cls, self.path = name, cls, path
         self.variables = {p.name: p for p in cls.PORTS}
         self.outputs = list(cls.ports("output"))
-        self.model, self.reusable, self._exchange, self._log = None, False, None, None
+        self.model, self.reusable, self._exchange, self._log, self._fed = None, False, None, None, set()
 
     # -- the instance's life ---------------------------------------------------------------
     def load(self, log):
@@ -174,63 +179,58 @@ class ComponentInstance:
 
     # -- the communication steps -------------------------------------------------------------
     def output_groups(self, outputs, fed=()):
-        """The outputs FMI's conversion is applied to (each one an input
-        receives, and every Integer and Boolean), then the rest (Reals only
-        recorded: packing them as C doubles converts them as FMI would)."""
-        fed = {key.partition(".")[2] for key in fed if key.partition(".")[0] == self.name}
-        return [("cast", [p for p in outputs if p.type != "Real" or p.name in fed]),
-                ("raw", [p for p in outputs if p.type == "Real" and p.name not in fed])]
+        """One group in the ports' order: with every output recorded, the
+        current values are then the recorded row itself.  ``fed``: the
+        outputs an input receives (which are converted as FMI converts them)."""
+        self._fed = {key.partition(".")[2] for key in fed if key.partition(".")[0] == self.name}
+        return [("outputs", outputs)]
 
     def exchange(self, current, slots, groups, inputs, clock, h):
-        self._exchange = _Exchange(self, current, slots, dict(groups), inputs, clock, h)
+        self._exchange = _Exchange(self, current, slots, groups, inputs, clock, h)
         return self._exchange
 
 
-def _putter(current, slots, name, cast, raw):
-    """``put(outputs)``: the outputs of dict ``outputs`` into their slots of
-    ``current``, the ``cast`` ones converted as FMI converts them."""
-    spans = []
-    for ports in (cast, raw):
-        first = slots[f"{name}.{ports[0].name}"] if ports else 0
-        spans.append((first, first + len(ports), _getter(tuple(p.name for p in ports))))
-    (a, b, get_cast), (c, d, get_raw) = spans
-    casts, call = tuple(_CAST[p.type] for p in cast), operator.call
-    if cast and raw:
-        def put(outputs):
-            current[a:b] = map(call, casts, get_cast(outputs))
-            current[c:d] = get_raw(outputs)
-    elif cast:
-        def put(outputs):
-            current[a:b] = map(call, casts, get_cast(outputs))
-    elif raw:
-        def put(outputs):
-            current[c:d] = get_raw(outputs)
-    else:
-        def put(outputs):
-            pass
-    return put
+#: ``get(values)`` of no values: an empty list, in one C call
+_NONE = operator.itemgetter(slice(0, 0))
+
+
+def _zip_getter(keys):
+    """``get(values)``, the values at ``keys``, for ``zip`` and ``map``
+    (which stop at their shortest argument): one C call, even for a single
+    key (asked for twice: ``itemgetter`` returns a bare value for one)."""
+    if not keys:
+        return _NONE
+    return operator.itemgetter(*keys) if len(keys) > 1 else operator.itemgetter(keys[0], keys[0])
 
 
 class _Exchange:
     """One component's part of a communication step: ``write()`` takes its
     connected inputs from the current values (beside the held ones),
     ``step()`` steps the model from t_k (``clock``) over ``h``, ``read()``
-    puts the outputs the run needs into the current values, converted as
-    FMI converts them; ``cycle()`` does all three in one call.  Before the
+    puts the outputs the run needs into the current values, each converted
+    as FMI converts it; ``cycle()`` does all three in one call.  Before the
     model starts, ``write`` sets the inputs as initialization sets them and
     ``read`` gives the outputs' start values (what an FMU in initialization
     mode reports)."""
 
     def __init__(self, instance, current, slots, groups, inputs, clock, h):
-        self.instance, self.current, self.clock, self.h = instance, current, clock, h
+        self.instance, self.current, self.clock, self.h, self._slots = instance, current, clock, h, slots
         # in the ports' order: a step's inputs are ordered as the component declares them
         order = {p.name: i for i, p in enumerate(instance.cls.ports("input"))}
         inputs = sorted(inputs, key=lambda item: order[item[0].name])
         self._names = tuple(port.name for port, _ in inputs)
-        self._connected = _getter(tuple(slot for _, slot in inputs))
-        self._put = put = _putter(current, slots, instance.name, groups.get("cast", []), groups.get("raw", []))
+        self._connected = _zip_getter(tuple(slot for _, slot in inputs))
+        outputs = groups[0][1] if groups else []
+        first = slots[f"{instance.name}.{outputs[0].name}"] if outputs else 0
+        self._span = (first, first + len(outputs))
+        self._get = _zip_getter(tuple(p.name for p in outputs)) if outputs else iter
+        self._casts = tuple(_CAST[p.type] for p in outputs)
         starts = {p.name: p.start for p in instance.outputs}
-        self.read = lambda: put(starts)
+        self.read = lambda: self._put(starts)
+
+    def _put(self, outputs):
+        a, b = self._span
+        self.current[a:b] = map(operator.call, self._casts, self._get(outputs))
 
     def write(self, source=None):
         """In initialization: the connected values set as inputs."""
@@ -245,75 +245,74 @@ class _Exchange:
         ``read`` and ``cycle``."""
         instance, cls, put = self.instance, self.instance.cls, self._put
         names, connected, current, clock, h = self._names, self._connected, self.current, self.clock, self.h
+        (a, b), get, casts, call = self._span, self._get, self._casts, operator.call
+        # FMI's conversion where it changes what a component or the record
+        # sees: every Integer and Boolean, and each Real an input receives (a
+        # Real only recorded is converted by packing it as a C double).  The
+        # cheapest of three ways, by how many outputs need it.
+        ports = [p for p in instance.outputs if f"{instance.name}.{p.name}" in self._slots]
+        fix = tuple((a + i, _CAST[p.type]) for i, p in enumerate(ports) if p.type != "Real" or p.name in instance._fed)
+        if len(fix) == len(ports) and all(c is float for _, c in fix):
+            mode = "floats"
+        elif 2 * len(fix) > len(ports):
+            mode = "all"
+        else:
+            mode = "some"
         held = dict(inputs)  # the inputs nothing connects keep their values
-        whole = len(names) == len(held)  # every input connected: the dict is made from them alone
         model_step, own, isfinite, check = model.step, model.__dict__, math.isfinite, check_input_values
-        reals = cls.ports("real input names")
-        # One check for all Real inputs: a sum of finite floats is finite
-        # unless it overflows, and then check_input_values looks at each one.
-        real = (dict.values if len(reals) == len(held) else
-                operator.itemgetter(*reals) if len(reals) > 1 else
-                (lambda ins, r=reals[0]: (ins[r],)) if reals else (lambda ins: ()))
+        # One check for all Real inputs a step: a sum of finite numbers is
+        # finite unless it overflows, and then check_input_values looks at
+        # each one.  The held inputs are checked once, here; the connected
+        # ones each step (their Integers and Booleans in the sum do no harm).
+        reals = set(cls.ports("real input names"))
+        held_ok = isfinite(sum(v for name, v in held.items() if name in reals and name not in names))
+        numeric = all(p.type in ("Real", "Integer", "Boolean") for p in cls.ports("input"))
         last = [held, outputs]  # the inputs written, the outputs of the last step
 
-        def inputs_from(source):
-            if whole:
-                return dict(zip(names, connected(source)))
+        def write(source=current):
             ins = held.copy()
             ins.update(zip(names, connected(source)))
-            return ins
+            last[0] = ins
 
-        def advance(ins):
-            t = clock.value
+        def step():
+            t, ins = clock.value, last[0]
             try:
-                if not isfinite(sum(real(ins))):
-                    check(cls, ins, t)  # raises, naming the input
-                return model_step(t, h, ins)
+                check(cls, ins, t)  # raises, naming a non-finite Real input
+                last[1] = model_step(t, h, ins)
             except ModelInputError as failure:
                 instance.step_failed(t, failure)
             finally:
                 if "_messages" in own:
                     instance.collect()
 
-        def write(source=current):
-            last[0] = inputs_from(source)
-
-        def step():
-            last[1] = advance(last[0])
-
         def read():
             put(last[1])
 
-        if whole:
-            def cycle():
-                ins = dict(zip(names, connected(current)))
-                t = clock.value
-                try:
-                    if not isfinite(sum(real(ins))):
-                        check(cls, ins, t)
-                    o = model_step(t, h, ins)
-                except ModelInputError as failure:
-                    instance.step_failed(t, failure)
-                finally:
-                    if "_messages" in own:
-                        instance.collect()
-                put(o)
-        else:
-            def cycle():
-                ins = held.copy()
-                ins.update(zip(names, connected(current)))
-                t = clock.value
-                try:
-                    if not isfinite(sum(real(ins))):
-                        check(cls, ins, t)
-                    o = model_step(t, h, ins)
-                except ModelInputError as failure:
-                    instance.step_failed(t, failure)
-                finally:
-                    if "_messages" in own:
-                        instance.collect()
-                put(o)
-        self.write, self.step, self.read, self.cycle = write, step, read, cycle
+        def cycle():
+            values = connected(current)
+            ins = held.copy()
+            ins.update(zip(names, values))
+            t = clock.value
+            try:
+                if not (held_ok and isfinite(sum(values))):
+                    check(cls, ins, t)  # raises, naming the input
+                o = model_step(t, h, ins)
+            except ModelInputError as failure:
+                instance.step_failed(t, failure)
+            finally:
+                if "_messages" in own:
+                    instance.collect()
+            if mode == "floats":
+                current[a:b] = map(float, get(o))
+            elif mode == "all":
+                current[a:b] = map(call, casts, get(o))
+            else:
+                current[a:b] = get(o)
+                for i, cast in fix:
+                    current[i] = cast(current[i])
+        self.write, self.step, self.read = write, step, read
+        if numeric:  # (a String input would not sum)
+            self.cycle = cycle
 
 
 class Runner(Master):
