@@ -252,10 +252,12 @@ class _Exchange:
         # cheapest of three ways, by how many outputs need it.
         ports = [p for p in instance.outputs if f"{instance.name}.{p.name}" in self._slots]
         fix = tuple((a + i, _CAST[p.type]) for i, p in enumerate(ports) if p.type != "Real" or p.name in instance._fed)
-        if len(fix) == len(ports) and all(c is float for _, c in fix):
+        if not ports:
+            mode = "none"
+        elif len(ports) == 1 or 2 * len(fix) > len(ports) and any(c is not float for _, c in fix):
+            mode = "all"  # (one output: its getter gives it twice, and only map with two iterables stops at one)
+        elif len(fix) == len(ports):
             mode = "floats"
-        elif 2 * len(fix) > len(ports):
-            mode = "all"
         else:
             mode = "some"
         held = dict(inputs)  # the inputs nothing connects keep their values
@@ -306,7 +308,7 @@ class _Exchange:
                 current[a:b] = map(float, get(o))
             elif mode == "all":
                 current[a:b] = map(call, casts, get(o))
-            else:
+            elif mode == "some":
                 current[a:b] = get(o)
                 for i, cast in fix:
                     current[i] = cast(current[i])

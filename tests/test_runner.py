@@ -180,3 +180,22 @@ def test_a_sweep_worker_gives_the_same_row_on_either_back_end(fmu_dir):
     assert np.ptp(fmpy.series[:, 1]) > 0
     wrong = run_one(config._replace(master="matlab"), fmus, 8, parameters)
     assert "unknown master 'matlab'; use one of fmpy, python" in wrong.error
+
+
+@pytest.mark.parametrize("record", [["plant.x_Q"], ["plant.x_Q", "estimator_lat.phi_l_hat"],
+                                    ["estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat", "controller.u1"]])
+def test_a_recorded_subset_gives_the_fmu_cosimulations_numbers(fmu_dir, record):
+    """Recording a subset leaves instances with no output read, one, or a
+    few (the spatial EKF variant's estimator_lat feeds nothing): the same
+    columns and numbers as the FMUs, to the bit."""
+    case = CASES["case3"]
+    system = get_system(case.system)
+    fmus = system.fmu_paths(fmu_dir, estimator="ekf")
+    wiring = system.wiring(estimator="ekf")
+    assert not any(source.startswith("estimator_lat.") for source, _ in wiring)
+    fmu_run = Master(fmus, wiring, system.order).run(1.0, case.parameters, record=record)
+    model_run = Runner(fmus, wiring, system.order).run(1.0, case.parameters, record=record)
+    assert fmu_run.error is None and model_run.error is None, (fmu_run.error, model_run.error)
+    assert model_run.columns == fmu_run.columns == ["time"] + record
+    assert np.array_equal(model_run.data, fmu_run.data)
+    assert np.ptp(fmu_run.data[:, 1]) > 0
