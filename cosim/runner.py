@@ -246,21 +246,26 @@ class _Exchange:
         instance, cls, put = self.instance, self.instance.cls, self._put
         names, connected, current, clock, h = self._names, self._connected, self.current, self.clock, self.h
         (a, b), get, casts, call = self._span, self._get, self._casts, operator.call
-        # FMI's conversion where it changes what a component or the record
-        # sees: every Integer and Boolean, and each Real an input receives (a
-        # Real only recorded is converted by packing it as a C double).  The
-        # cheapest of three ways, by how many outputs need it.
+        # FMI's conversions, each where it costs least: an Integer or Boolean
+        # output is converted once, where it is read (the record and every
+        # input see the converted value); a Real as an input takes it (one
+        # map over the connected values), and a Real only recorded by being
+        # packed as a C double.
         ports = [p for p in instance.outputs if f"{instance.name}.{p.name}" in self._slots]
-        fix = tuple((a + i, _CAST[p.type]) for i, p in enumerate(ports) if p.type != "Real" or p.name in instance._fed)
+        fix = tuple((a + i, _CAST[p.type]) for i, p in enumerate(ports) if p.type != "Real")
         if not ports:
             mode = "none"
-        elif len(ports) == 1 or 2 * len(fix) > len(ports) and any(c is not float for _, c in fix):
+        elif len(ports) == 1 or 2 * len(fix) > len(ports):
             mode = "all"  # (one output: its getter gives it twice, and only map with two iterables stops at one)
-        elif len(fix) == len(ports):
-            mode = "floats"
-        else:
+        elif fix:
             mode = "some"
+        else:
+            mode = "raw"
+        by_name = {p.name: p for p in cls.ports("input")}
+        in_casts = tuple(_CAST[by_name[name].type] for name in names)
+        all_real = all(c is float for c in in_casts)
         held = dict(inputs)  # the inputs nothing connects keep their values
+        whole = len(names) == len(held)  # every input connected: the dict is made of them alone
         model_step, own, isfinite, check = model.step, model.__dict__, math.isfinite, check_input_values
         # One check for all Real inputs a step: a sum of finite numbers is
         # finite unless it overflows, and then check_input_values looks at
@@ -273,7 +278,7 @@ class _Exchange:
 
         def write(source=current):
             ins = held.copy()
-            ins.update(zip(names, connected(source)))
+            ins.update(zip(names, map(call, in_casts, connected(source))))
             last[0] = ins
 
         def step():
@@ -292,8 +297,12 @@ class _Exchange:
 
         def cycle():
             values = connected(current)
-            ins = held.copy()
-            ins.update(zip(names, values))
+            if whole:
+                ins = (dict(zip(names, map(float, values))) if all_real
+                       else dict(zip(names, map(call, in_casts, values))))
+            else:
+                ins = held.copy()
+                ins.update(zip(names, map(float, values)) if all_real else zip(names, map(call, in_casts, values)))
             t = clock.value
             try:
                 if not (held_ok and isfinite(sum(values))):
@@ -304,14 +313,14 @@ class _Exchange:
             finally:
                 if "_messages" in own:
                     instance.collect()
-            if mode == "floats":
-                current[a:b] = map(float, get(o))
-            elif mode == "all":
-                current[a:b] = map(call, casts, get(o))
+            if mode == "raw":
+                current[a:b] = get(o)
             elif mode == "some":
                 current[a:b] = get(o)
                 for i, cast in fix:
                     current[i] = cast(current[i])
+            elif mode == "all":
+                current[a:b] = map(call, casts, get(o))
         self.write, self.step, self.read = write, step, read
         if numeric:  # (a String input would not sum)
             self.cycle = cycle
