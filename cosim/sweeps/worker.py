@@ -1,8 +1,7 @@
 """One run, on a worker: what Dask imports by reference on the workers
 (``run_batch``), so that nothing here may depend on the client's
 ``__main__``.  Each worker process keeps the FMU files the cluster sent and
-one master per configuration (the fmpy Master, its instances reset
-between runs, or the pure models' Runner)."""
+one Master per configuration, its instances reset between runs."""
 import atexit
 import shutil
 import tempfile
@@ -15,6 +14,7 @@ import numpy as np
 
 from cosim.cases import GENERIC_METRICS, get_case
 from cosim.master import Master
+from quadpayload_util.errors import ConfigurationError
 from cosim.system import STEP_SIZE
 
 
@@ -38,7 +38,8 @@ class RunConfig(NamedTuple):
     whole: bool
     #: the outputs kept in series.h5, or None without save_series
     record: Optional[List[str]]
-    #: "fmpy" (the FMUs) or "python" (the pure models of the same components)
+    #: the master's back-end: "fmpy" (the FMU files) or "python" (the pure
+    #: components the files name: cosim.runner.Runner, the same rows to the bit)
     master: str = "fmpy"
 
 
@@ -60,6 +61,7 @@ class Row(NamedTuple):
 _RUN_LOCK = threading.Lock()  # one run at a time per process: the FMUs share one interpreter
 _FILES = {}  # SHA-256 -> the FMU file written from the bytes the cluster sent
 _MASTERS = {}  # the configuration's key -> a Master whose instances are reset between runs
+MASTERS = ("fmpy", "python")
 
 
 _WORKER_FOLDER = []  # this worker process's private folder, made on first use
@@ -84,23 +86,29 @@ def run_batch(config: RunConfig, fmus, runs):
     return [run_one(config, fmus, index, parameters) for index, parameters in runs]
 
 
+def _master(config, fmus):
+    """The master of a configuration: over the FMU files the cluster sent, or
+    over the pure components their names say (nothing written)."""
+    if config.master == "python":
+        from cosim.runner import Runner
+
+        return Runner({name: file for name, (file, _, _) in fmus.items()}, config.connections, config.order,
+                      STEP_SIZE, config.algorithm)
+    if config.master != "fmpy":
+        raise ConfigurationError(f"unknown master {config.master!r}; use one of {', '.join(MASTERS)}")
+    paths = {name: _fmu_file(digest, data) for name, (_, digest, data) in fmus.items()}
+    return Master(paths, config.connections, config.order, STEP_SIZE, config.algorithm, reuse_instances=True)
+
+
 def run_one(config: RunConfig, fmus, index, parameters) -> Row:
     """One run on a worker: ``fmus`` is {instance: (file name, sha256, bytes)}.
     Returns the row's fields (and the recorded series, with --save-series)."""
     start = time.perf_counter()
     try:
         with _RUN_LOCK:
-            key = (config.key, tuple(sorted((name, digest) for name, (_, digest, _) in fmus.items())))
+            key = (config.key, config.master, tuple(sorted((name, digest) for name, (_, digest, _) in fmus.items())))
             if key not in _MASTERS:
-                if config.master == "python":  # the pure models: only the FMUs' names say which
-                    from cosim.runner import Runner
-
-                    _MASTERS[key] = Runner({name: Path(file) for name, (file, _, _) in fmus.items()},
-                                           config.connections, config.order, STEP_SIZE, config.algorithm)
-                else:
-                    paths = {name: _fmu_file(digest, data) for name, (_, digest, data) in fmus.items()}
-                    _MASTERS[key] = Master(paths, config.connections, config.order, STEP_SIZE,
-                                           config.algorithm, reuse_instances=True)
+                _MASTERS[key] = _master(config, fmus)
             result = _MASTERS[key].run(config.stop_time, parameters)
     except Exception as error:  # not the FMUs' (they fail through result.error): still a row
         return Row(index, time.perf_counter() - start, f"{type(error).__name__}: {error}")

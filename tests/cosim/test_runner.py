@@ -69,10 +69,11 @@ def test_the_pure_parts_of_cosim_load_no_fmi_library():
     import sys
 
     code = ("import sys\n"
-            "from cosim.inprocess import run_inprocess\n"
+            "from cosim.runner import Runner\n"
             "from cosim.cases import get_case\n"
-            "data = run_inprocess(0.5, get_case('case1').parameters)\n"
-            "assert data.shape == (51, 15), data.shape\n"
+            "from cosim.system import PLANAR\n"
+            "run = Runner(PLANAR.fmu_files(), PLANAR.wiring(), PLANAR.order).run(0.5, get_case('case1').parameters)\n"
+            "assert run.error is None and run.data.shape == (51, 32), (run.error, run.data.shape)\n"
             "loaded = sorted(m for m in ('fmpy', 'pythonfmu') if m in sys.modules)\n"
             "print(loaded)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -127,8 +128,8 @@ def test_a_non_finite_input_stops_the_runner_with_the_fmus_message(fmu_dir):
 def test_outputs_reach_the_record_as_fmi_types_them(fmu_dir):
     """A prototype that returns an int for a Real output and 2.5 for a
     Boolean one: the recorded columns hold what FMI would pass (the float,
-    and true as 1.0), with the hook loop and with the generated one, and
-    the controller gets the Real as a float."""
+    and true as 1.0), observed or not, and the controller gets the Real as
+    a float."""
     from fmus.registry import component_class
 
     plant = component_class("QuadPayloadPlant")
@@ -147,9 +148,54 @@ def test_outputs_reach_the_record_as_fmi_types_them(fmu_dir):
 
     fmus = PLANAR.fmu_paths(fmu_dir)
     runner = Runner(fmus, PLANAR.wiring(), PLANAR.order, classes={"plant": Loose, "controller": Watching})
-    for before in (None, lambda name, models, values: None):
-        result = runner.run(0.05, before=before)
+    for observe in (None, lambda k, models: None):
+        result = runner.run(0.05, observe=observe)
         assert result.error is None
         assert list(result.column("plant.cable_slack")[1:]) == [1.0] * 5
         assert list(result.column("plant.x_Q")[1:]) == [0.0] * 5
     assert seen and set(seen) == {float}
+
+
+def test_a_sweep_worker_gives_the_same_row_on_either_back_end(fmu_dir):
+    """cosim/sweeps/worker.py's ``run_one`` with ``master="python"``: the
+    pure components the files name, the same metrics and series to the bit
+    as over the FMU files; an unknown back-end is a row naming the choices."""
+    import hashlib
+
+    from cosim.sweeps.worker import RunConfig, run_one
+
+    case = CASES["case1"]
+    fmus = {}
+    for name, path in PLANAR.fmu_paths(fmu_dir).items():
+        data = path.read_bytes()
+        fmus[name] = (path.name, hashlib.sha256(data).hexdigest(), data)
+    config = RunConfig(key="test", connections=PLANAR.wiring(), order=PLANAR.order, algorithm="gauss-seidel",
+                       stop_time=2.0, case="case1", whole=False, record=["plant.x_Q", "controller.u1"])
+    parameters = {name: dict(values) for name, values in case.parameters.items()}
+    parameters["plant"] = dict(parameters.get("plant", {}), m_l=0.31)
+    rows = {master: run_one(config._replace(master=master), fmus, 7, parameters) for master in ("fmpy", "python")}
+    fmpy, python = rows["fmpy"], rows["python"]
+    assert fmpy.error == python.error == "" and fmpy.metrics and fmpy.series.shape == (201, 3)
+    assert python.metrics == fmpy.metrics and python.series.tobytes() == fmpy.series.tobytes()
+    assert np.ptp(fmpy.series[:, 1]) > 0
+    wrong = run_one(config._replace(master="matlab"), fmus, 8, parameters)
+    assert "unknown master 'matlab'; use one of fmpy, python" in wrong.error
+
+
+@pytest.mark.parametrize("record", [["plant.x_Q"], ["plant.x_Q", "estimator_lat.phi_l_hat"],
+                                    ["estimator_lat.phi_l_hat", "estimator_lat.phi_l_dot_hat", "controller.u1"]])
+def test_a_recorded_subset_gives_the_fmu_cosimulations_numbers(fmu_dir, record):
+    """Recording a subset leaves instances with no output read, one, or a
+    few (the spatial EKF variant's estimator_lat feeds nothing): the same
+    columns and numbers as the FMUs, to the bit."""
+    case = CASES["case3"]
+    system = get_system(case.system)
+    fmus = system.fmu_paths(fmu_dir, estimator="ekf")
+    wiring = system.wiring(estimator="ekf")
+    assert not any(source.startswith("estimator_lat.") for source, _ in wiring)
+    fmu_run = Master(fmus, wiring, system.order).run(1.0, case.parameters, record=record)
+    model_run = Runner(fmus, wiring, system.order).run(1.0, case.parameters, record=record)
+    assert fmu_run.error is None and model_run.error is None, (fmu_run.error, model_run.error)
+    assert model_run.columns == fmu_run.columns == ["time"] + record
+    assert np.array_equal(model_run.data, fmu_run.data)
+    assert np.ptp(fmu_run.data[:, 1]) > 0
