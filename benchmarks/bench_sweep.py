@@ -144,11 +144,15 @@ def back_ends(args, parser):
                 done = sweep(args.runs, 2, stop_time, Path(tmp) / f"{master}{repeat}", master)
                 walls[master].append(done["wall_s"])
                 print(f"{args.runs} runs on {master}: {done['wall_s']:.1f} s", flush=True)
-            rows = [Path(tmp, f"{m}{repeat}", "runs.csv").read_text().splitlines() for m in walls]
-            wall = rows[0][0].split(",").index("wall time s")
-            same = [[r.split(",")[:wall] + r.split(",")[wall + 1:] for r in table] for table in rows]
-            if same[0] != same[1]:
-                raise SystemExit("the back-ends' rows differ: they must be equal to the bit")
+            import csv
+
+            tables = [list(csv.reader(Path(tmp, f"{m}{repeat}", "runs.csv").open(newline=""))) for m in walls]
+            header = tables[0][0]
+            differ = [(row[0], name, x, y) for row, other in zip(tables[0][1:], tables[1][1:])
+                      for name, x, y in zip(header, row, other) if x != y and name != "wall time s"]
+            if differ or len(tables[0]) != len(tables[1]):
+                raise SystemExit("the back-ends' rows differ (they must be equal to the bit): "
+                                 + "; ".join(f"run {i} {name}: {x} against {y}" for i, name, x, y in differ[:5]))
     figures.update({f"wall_s_{m}": w for m, w in walls.items()}, load_average_after=os.getloadavg())
     fmpy, python = statistics.median(walls["fmpy"]), statistics.median(walls["python"])
     figures.update(median_wall_s_fmpy=fmpy, median_wall_s_python=python, ratio_python_to_fmpy=python / fmpy)

@@ -204,7 +204,7 @@ class Master:
             Unknown parameters or recorded names, times that do not make
             whole steps, or results too large for the memory: before
             anything is loaded.
-        cosim.interrupt.Interrupted
+        quadpayload_util.interrupt.Interrupted
             Ctrl-C: at the next communication point, carrying the Result
             of the rows completed.
         """

@@ -186,7 +186,7 @@ class ComponentInstance:
         return [("outputs", outputs)]
 
     def exchange(self, current, slots, groups, inputs, clock, h):
-        self._exchange = _Exchange(self, current, slots, groups, inputs, clock, h)
+        self._exchange = _ComponentStep(self, current, slots, groups, inputs, clock, h)
         return self._exchange
 
 
@@ -203,7 +203,7 @@ def _zip_getter(keys):
     return operator.itemgetter(*keys) if len(keys) > 1 else operator.itemgetter(keys[0], keys[0])
 
 
-class _Exchange:
+class _ComponentStep:
     """One component's part of a communication step: ``write()`` takes its
     connected inputs from the current values (beside the held ones),
     ``step()`` steps the model from t_k (``clock``) over ``h``, ``read()``

@@ -25,8 +25,6 @@ FLOORS = ("utilities", "models", "fmi and build", "co-simulation", "api", "comma
 #: Imports that break the rules today, each fixed elsewhere: delete the
 #: entry when its import is gone (the test then fails until it is).
 KNOWN_VIOLATIONS = {
-    # the system's variants use the in-process shapes (they leave the product for tests/ and benchmarks/)
-    ("cosim.system", "cosim.inprocess"): "a circle",
 }
 
 #: the FMI adapters and the build among the modules of fmus/ (the rest are models)
