@@ -122,7 +122,7 @@ def test_the_exchange_answers_the_steps_sets_and_gets_in_c(plant, monkeypatch):
 def test_runs_with_and_without_the_exchange_are_equal_to_the_bit(plant, monkeypatch):
     with_it = run(*plant)
     refused = []
-    monkeypatch.setattr(slave_module().exchange, "attach", lambda *args, **kwargs: refused.append(args[1]))
+    monkeypatch.setattr(slave_module().io_blocks, "attach", lambda *args, **kwargs: refused.append(args[1]))
     without_it = run(*plant)
     assert refused == [IDENTIFIER, IDENTIFIER]  # the second run went without it (twice: after the reset too)
     assert len(set(with_it)) > 1
