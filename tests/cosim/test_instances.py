@@ -59,8 +59,9 @@ def test_many_runs_through_the_master_leave_nothing_behind(fmu_dir, setup):
         if cycle in (9, 59):  # a full collection counts what is left; in between it would only cost time
             gc.collect()
             objects.append(len(gc.get_objects()))
-    # from the 10th on: objects other tests left may still be released before
-    assert objects[-1] == objects[0], objects
+    # from the 10th on: no growth (objects other tests left may still be
+    # released meanwhile, so the count may fall, never rise)
+    assert objects[-1] <= objects[0], objects
     assert {folder: sys.path.count(folder) for folder in folders} == {folder: 1 for folder in folders}
 
 
