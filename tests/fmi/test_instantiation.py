@@ -159,7 +159,7 @@ def test_the_master_refuses_to_swap_in_an_fmu_that_cannot_instantiate(fmu_dir, t
             if item.filename != "resources/CableAngleESO.py":
                 new.writestr(item, old.read(item.filename))
     done = subprocess.run([sys.executable, str(ROOT / "cosim" / "run.py"), "case1", "--no-plot", "--stop-time", "0.1",
-                           "--out", str(tmp_path / "out"), "--swap", f"estimator={broken}"],
+                           "--out", str(tmp_path / "out"), "--fmus", str(fmu_dir), "--swap", f"estimator={broken}"],
                           capture_output=True, text=True, timeout=300, cwd=str(ROOT),
                           env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 2, done.stdout + done.stderr
