@@ -316,24 +316,12 @@ def test_finding_1_a_nan_input_is_fmi2Error_not_discard(unzipped, logging_on):
 
 
 def test_finding_1_through_fmpy_simulate_fmu_raises(unzipped):
-    # In a fresh interpreter, as a host that loads the FMU once: in this test
-    # process, after the many FMUs the suite loads before it, the plant's
-    # fmi2ExitInitializationMode has been seen to crash (an open problem of
-    # FMUs that share one host interpreter, see docs/fmi-contract.md).
-    import subprocess
-    import sys
+    import fmpy
+    from fmpy.fmi1 import FMICallException
 
-    code = ("import sys, fmpy\n"
-            "from fmpy.fmi1 import FMICallException\n"
-            "try:\n"
-            f"    fmpy.simulate_fmu({str(unzipped[PLANT][0])!r}, stop_time=0.05, start_values={{'m_l': -1.0}})\n"
-            "except FMICallException as error:\n"
-            "    print('status', error.status)\n"
-            "else:\n"
-            "    print('no exception')\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.strip().splitlines()[-1] == f"status {ERROR}", done.stdout
+    with pytest.raises(FMICallException) as info:
+        fmpy.simulate_fmu(str(unzipped[PLANT][0]), stop_time=0.05, start_values={"m_l": -1.0})
+    assert info.value.status == ERROR
 
 
 @pytest.mark.parametrize("fmu", FMUS)

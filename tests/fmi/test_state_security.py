@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi1 import FMICallException, printLogMessage
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackLoggerTYPE
 
 from fmus import build
 from state_fuzz import exploits, fnv1a
@@ -33,6 +33,28 @@ from state_fuzz import exploits, fnv1a
 HERE = Path(__file__).parents[1]  # tests/
 ROOT = HERE.parent
 FRAME = 112  # the C layer's frame (fmus/native/contract_common.h, Header)
+
+
+#: componentEnvironment -> the messages of that FMU2Logged instance.
+_MESSAGES = {}
+
+
+def _dispatch_log(env, name, status, category, message):
+    messages = _MESSAGES.get(env)
+    if messages is not None:
+        messages.append(message.decode())
+    else:  # an instance on fmpy's default callbacks: fmpy's own printing
+        printLogMessage(env, name, status, category, message)
+
+
+#: The one logger every FMU2Logged instance gives fmpy's formatting proxy
+#: (fmpy.logging.addLoggerProxy), alive as long as the process: the proxy
+#: keeps the last logger it was given, for the whole process, without holding
+#: it, and fmpy's default callbacks log through the proxy too.  A logger of
+#: an instance's own, freed with the instance, would then be called by the
+#: next FMU that logs on fmpy's default callbacks, and crash the process
+#: inside that FMU's fmi2 call.
+_LOG = fmi2CallbackLoggerTYPE(_dispatch_log)
 
 
 class FMU2Logged(FMU2Slave):
@@ -44,21 +66,22 @@ class FMU2Logged(FMU2Slave):
         from ctypes import byref
 
         from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
         from fmpy.logging import addLoggerProxy
 
         self.messages = []
-
-        def log(env, name, status, category, message):
-            self.messages.append(message.decode())
-        self._log = fmi2CallbackLoggerTYPE(log)  # kept: the FMU calls it until it is freed
+        _MESSAGES[id(self)] = self.messages
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = self._log
+        self._callbacks.logger = _LOG
+        self._callbacks.componentEnvironment = id(self)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(self._callbacks))
         return super().instantiate(visible=visible, callbacks=self._callbacks, loggingOn=loggingOn)
+
+    def freeInstance(self):
+        super().freeInstance()
+        _MESSAGES.pop(id(self), None)
 
 
 def child(*args, timeout=600):
@@ -92,6 +115,40 @@ def test_mutated_states_through_the_c_api_are_refused_or_restored(fmu_dir, fmu3_
 @pytest.fixture(scope="module")
 def fmu3_dir(fmu_dir):
     return fmu_dir.parent / "fmus3"
+
+def test_an_instance_logged_here_leaves_fmpys_default_logger_working(fmu_dir, tmp_path):
+    """An FMU2Logged instance, freed and collected, then fmpy's simulate_fmu
+    on its default callbacks of the plant with a parameter it refuses: the
+    refusal reaches fmpy's printing logger and simulate_fmu raises with
+    fmi2Error (with a logger of the instance's own, fmpy's proxy called it
+    after it was freed, and the process crashed inside
+    fmi2ExitInitializationMode).  In a child process, so that a crash fails
+    this test and not the run."""
+    path = fmu_dir / "QuadPayloadPlant.fmu"
+    code = ("import gc, fmpy\n"
+            "from fmpy import extract, read_model_description\n"
+            "from fmpy.fmi1 import FMICallException\n"
+            "from test_state_security import FMU2Logged\n"
+            f"path = {str(path)!r}\n"
+            "md = read_model_description(path)\n"
+            f"slave = FMU2Logged(guid=md.guid, unzipDirectory=extract(path, {str(tmp_path / 'logged')!r}),\n"
+            "                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName='logged')\n"
+            "slave.instantiate()\n"
+            "slave.freeInstance()\n"
+            "del slave\n"
+            "gc.collect()\n"
+            "try:\n"
+            "    fmpy.simulate_fmu(path, stop_time=0.05, start_values={'m_l': -1.0})\n"
+            "except FMICallException as error:\n"
+            "    print('status', error.status)\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(HERE), str(Path(__file__).parent),
+                                                        os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env,
+                          cwd=str(ROOT))
+    assert done.returncode == 0, (done.returncode, done.stderr[-3000:])
+    assert done.stdout.strip().splitlines()[-1] == "status 3", done.stdout  # fmi2Error
+    assert "m_l must be >= 0, got -1.0" in done.stdout, done.stdout
+
 
 @pytest.fixture(scope="module")
 def plant(fmu_dir, tmp_path_factory):
