@@ -94,10 +94,12 @@ def test_fmpy_runs_the_case_as_the_master_steps_gauss_seidel(closed_loop, fmu_pa
     if case == DEFAULT_CASE:  # its default experiment, as `fmpy simulate` runs it: its stop time and step
         experiment = read_model_description(str(closed_loop)).defaultExperiment
         assert (float(experiment.stopTime), float(experiment.stepSize)) == (CASES[case].stop_time, STEP_SIZE)
-        res = simulate_fmu(str(closed_loop), output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters))
+        res = simulate_fmu(str(closed_loop), output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters),
+                           logger=lambda *a: None)
     else:
         res = simulate_fmu(str(closed_loop), stop_time=CASES[case].stop_time, step_size=STEP_SIZE,
-                           output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters))
+                           output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters),
+                           logger=lambda *a: None)
     like_container = master_run(fmu_paths, case, zero_at_initialization=True)
     plain = master_run(fmu_paths, case, zero_at_initialization=False)
     names = res.dtype.names[1:]
