@@ -19,7 +19,15 @@ __all__ = ["CASES", "get_case", "ConfigurationError", "CosimError", "Master", "R
 
 def __getattr__(name):
     # The cases and results load numpy: not before a command's entry
-    # (cosim/cli.py) holds Ctrl-C, which it does once this package is imported.
+    # (cosim/cli.py) holds Ctrl-C, which it does once this package is
+    # imported; from a user's script, the imports below hold it themselves.
+    from quadpayload_util.interrupt import held
+
+    with held():
+        return _load(name)
+
+
+def _load(name):
     if name in ("CASES", "get_case"):
         from . import cases
         return getattr(cases, name)

@@ -121,6 +121,21 @@ def deferred():
             signal.signal(signal.SIGINT, previous)
 
 
+@contextmanager
+def held():
+    """Hold SIGINT while the block runs, then act on it: a Ctrl-C that came
+    meanwhile raises KeyboardInterrupt once the block is done, unless an
+    enclosing region holds SIGINT (a command's imports, a run), which then
+    finds it pending.  For imports that a user's own script sets off: a
+    KeyboardInterrupt inside an extension module's import (numpy's) comes
+    out as an ImportError with a traceback, not as the Ctrl-C it was."""
+    outermost = _STATE.depth == 0
+    with deferred():
+        yield
+    if outermost:
+        check()
+
+
 def pending():
     """A SIGINT arrived during a deferred region and nobody has acted on it yet."""
     return _STATE.pending
