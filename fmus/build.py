@@ -19,6 +19,7 @@ imports the slave class from it.  An FMI 3.0 FMU is built from the same
 staging, with ``fmus/fmi3_slave.py`` in place of ``fmus/fmi_slave.py``.
 """
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -114,6 +115,19 @@ def shared_modules(component, always=ALWAYS_SHARED, exclude=BUILD_ONLY):
     return sorted(needed)
 
 
+#: The cooperative plant's derivative, generated per number of quads N
+#: (fmus/coop_plant/derive.py): an FMU carries only the module of its
+#: component's ``N``, not those of every N (1.9 MB together).
+PER_N_MODULE = re.compile(r"derivatives_n(\d+)\.py$")
+
+
+def carried(name, identifier):
+    """Whether the FMU ``identifier`` carries the module ``name`` of fmus/
+    (see :data:`PER_N_MODULE`)."""
+    match = PER_N_MODULE.search(name)
+    return match is None or int(match.group(1)) == getattr(registry.component_class(identifier), "N", None)
+
+
 def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWAYS_SHARED, exclude=BUILD_ONLY,
           script_name=None):
     """Lay out the FMU's resources in ``where``; return the script path."""
@@ -121,10 +135,11 @@ def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWA
     (top / component).mkdir(parents=True)
     (top / "__init__.py").write_text(PACKAGE_INIT.format(identifier=identifier))
     for name in shared_modules(component, always, exclude):
-        (top / name).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(FMUS / name, top / name)
+        if carried(name, identifier):
+            (top / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(FMUS / name, top / name)
     for source in (FMUS / component).glob("*.py"):
-        if source.name not in exclude:
+        if source.name not in exclude and carried(source.name, identifier):
             shutil.copy2(source, top / component / source.name)
     script = where / f"{script_name or identifier}.py"
     script.write_text(entry.format(identifier=identifier, package=package, component=component))

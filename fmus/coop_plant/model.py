@@ -58,9 +58,9 @@ Singularities: the Z-Y-X Euler angles of quads and payload are singular at
 (:data:`ANGLE_LIMIT_DEG`, as :mod:`fmus.plant3d`).
 """
 import functools
+import importlib
 import itertools
 import math
-import types
 
 from ..checks import ModelInputError
 from ..integration import locate
@@ -134,188 +134,65 @@ def layout(n, rigid):
     return 12 * n, 12 * n + (12 if rigid else 6)
 
 
-def derivative_source(model, taut):
-    """Python source of ``make(p) -> f``, where ``f(y, u) -> (dy/dt, tensions)``
-    is :meth:`CoopModel.derivative` for ``model`` with the cables ``taut``
-    taut: its arithmetic written out as straight-line code for that N,
-    payload kind and taut set, and ``p`` the numbers it reads from the
-    parameters (:func:`derivative_constants`; the same doubles as
-    literals would be).  Why: the plant's derivative is most of a
-    cooperative system's step, and in CPython the loops, indexing and tuples
-    around its arithmetic cost as much again as the arithmetic (the tests
-    compare the generated code with the independent reference, as the
-    general one).  The text depends on N, the payload kind and the taut set
-    alone, so that it is made once per process for them, never from a
-    model's (or a restored state's) numbers."""
-    names = {}
-
-    def number(key, value):
-        """The name of a parameter's number in the generated code."""
-        names.setdefault(key, (f"p{len(names)}", value))
-        return names[key][0]
-
-    lines = _source(model, taut, number)
-    return ("def make(p):\n    " + "".join(f"{name}, " for name, _ in names.values()) + "= p\n"
-            "    def f(y, u):\n" + "".join(f"        {line}\n" for line in lines) + "    return f\n")
-
-
-def derivative_constants(model, taut):
-    """The numbers ``p`` that :func:`derivative_source`'s ``make`` takes, in order."""
-    names = {}
-
-    def number(key, value):
-        names.setdefault(key, (f"p{len(names)}", value))
-        return names[key][0]
-
-    _source(model, taut, number)
-    return tuple(value for _, value in names.values())
-
-
-def _source(model, taut, number):
-    """The lines of ``f``'s body; ``number(key, value)`` names a parameter's number."""
-    n, base, rigid = model.n, model.base, model.rigid
-    g = number("g", model.g)
-    L = []
-    w = L.append
-    for i in range(n):
-        k = 12 * i
-        w(f"ph{i}, th{i}, ps{i} = y[{k + 3}], y[{k + 4}], y[{k + 5}]")
-        w(f"wx{i}, wy{i}, wz{i} = y[{k + 9}], y[{k + 10}], y[{k + 11}]")
-        w(f"if not {-_LIMIT!r} < th{i} < {_LIMIT!r}:")
-        w(f"    raise _angle_error('theta of quad {i + 1}', th{i})")
-        w(f"f{i}, tx{i}, ty{i}, tz{i} = u[{i}]")
-        w(f"cf{i}, sf{i}, ct{i}, st{i}, cp{i}, sp{i} = cos(ph{i}), sin(ph{i}), cos(th{i}), sin(th{i}), "
-          f"cos(ps{i}), sin(ps{i})")
-        w(f"fm{i} = f{i} / {number(('m', i), model.m[i])}")
-        w(f"ax{i} = fm{i} * (cp{i} * st{i} * cf{i} + sp{i} * sf{i})")
-        w(f"ay{i} = fm{i} * (sp{i} * st{i} * cf{i} - cp{i} * sf{i})")
-        w(f"az{i} = fm{i} * ct{i} * cf{i} - {g}")
-        w(f"e{i} = (sf{i} * wy{i} + cf{i} * wz{i}) / ct{i}")
-    w(f"xL, yL, zL, uL, vL, wL = y[{base}:{base + 6}]")
-    if rigid:
-        JLx, JLy, JLz = (number(("J_L", a), x) for a, x in enumerate(model.J_L))
-        w(f"pL, tL, sL = y[{base + 6}], y[{base + 7}], y[{base + 8}]")
-        w(f"if not {-_LIMIT!r} < tL < {_LIMIT!r}:")
-        w("    raise _angle_error('theta_L of the payload', tL)")
-        w(f"bx, by, bz = y[{base + 9}], y[{base + 10}], y[{base + 11}]")
+def parameter_number(model, key):
+    """The number of ``model``'s parameters that a generated derivative
+    reads under ``key`` (the keys of ``MAKERS`` in the generated modules,
+    fmus/coop_plant/derive.py): ``"g"``, ``"m_L"``, ``("m", i)``,
+    ``("1/m", i)``, ``("Jx", i)`` .. ``("Jz", i)``, the differences
+    ``("Jz-Jy", i)``, ``("Jx-Jz", i)``, ``("Jy-Jx", i)``, ``("J_L", axis)``,
+    ``"JLz-JLy"``, ``"JLx-JLz"``, ``"JLy-JLx"`` and ``("r", i, axis)``."""
+    if key == "g":
+        return model.g
+    if key == "m_L":
+        return model.m_L
+    if key in ("JLz-JLy", "JLx-JLz", "JLy-JLx"):
         Jx, Jy, Jz = model.J_L
-        dzy, dxz, dyx = number("JLz-JLy", Jz - Jy), number("JLx-JLz", Jx - Jz), number("JLy-JLx", Jy - Jx)
-        w(f"d0x, d0y, d0z = -({dzy}) * by * bz / {JLx}, -({dxz}) * bz * bx / {JLy}, "
-          f"-({dyx}) * bx * by / {JLz}")
-        w("cf, sf, ct, st, cp, sp = cos(pL), sin(pL), cos(tL), sin(tL), cos(sL), sin(sL)")
-        w("eL = (sf * by + cf * bz) / ct")
-        w("R0, R1, R2 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf")
-        w("R3, R4, R5 = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf")
-        w("R6, R7, R8 = -st, ct * sf, ct * cf")
-        w("Wx, Wy, Wz = R0 * bx + R1 * by + R2 * bz, R3 * bx + R4 * by + R5 * bz, R6 * bx + R7 * by + R8 * bz")
-    idx = [i for i in range(n) if taut[i]]
-    for i in idx:
-        k = 12 * i
-        if rigid:
-            rx, ry, rz = (number(("r", i, a), c) for a, c in enumerate(model.r[i]))
-            w(f"sx{i}, sy{i}, sz{i} = R0 * {rx} + R1 * {ry} + R2 * {rz}, R3 * {rx} + R4 * {ry} + R5 * {rz}, "
-              f"R6 * {rx} + R7 * {ry} + R8 * {rz}")
-            w(f"dx{i}, dy{i}, dz{i} = y[{k}] - xL - sx{i}, y[{k + 1}] - yL - sy{i}, y[{k + 2}] - zL - sz{i}")
-            w(f"qx{i}, qy{i}, qz{i} = Wy * sz{i} - Wz * sy{i}, Wz * sx{i} - Wx * sz{i}, Wx * sy{i} - Wy * sx{i}")
-            w(f"ex{i}, ey{i}, ez{i} = y[{k + 6}] - uL - qx{i}, y[{k + 7}] - vL - qy{i}, y[{k + 8}] - wL - qz{i}")
-        else:
-            w(f"dx{i}, dy{i}, dz{i} = y[{k}] - xL, y[{k + 1}] - yL, y[{k + 2}] - zL")
-            w(f"ex{i}, ey{i}, ez{i} = y[{k + 6}] - uL, y[{k + 7}] - vL, y[{k + 8}] - wL")
-        w(f"di{i} = sqrt(dx{i} * dx{i} + dy{i} * dy{i} + dz{i} * dz{i})")
-        w(f"nx{i}, ny{i}, nz{i} = dx{i} / di{i}, dy{i} / di{i}, dz{i} / di{i}")
-        c = (f"nx{i} * ax{i} + ny{i} * ay{i} + nz{i} * (az{i} + {g}) + (ex{i} * ex{i} + ey{i} * ey{i} + ez{i} * ez{i})"
-             f" / di{i}")
-        if rigid:
-            w(f"mx{i}, my{i}, mz{i} = R0 * nx{i} + R3 * ny{i} + R6 * nz{i}, R1 * nx{i} + R4 * ny{i} + R7 * nz{i}, "
-              f"R2 * nx{i} + R5 * ny{i} + R8 * nz{i}")
-            w(f"bx{i}, by{i}, bz{i} = {ry} * mz{i} - {rz} * my{i}, {rz} * mx{i} - {rx} * mz{i}, "
-              f"{rx} * my{i} - {ry} * mx{i}")
-            c += (f" - (nx{i} * (Wy * qz{i} - Wz * qy{i}) + ny{i} * (Wz * qx{i} - Wx * qz{i}) + nz{i} * "
-                  f"(Wx * qy{i} - Wy * qx{i})) - (bx{i} * d0x + by{i} * d0y + bz{i} * d0z)")
-        w(f"c{i} = {c}")
-
-    def entry(i, j):
-        text = f"(nx{i} * nx{j} + ny{i} * ny{j} + nz{i} * nz{j}) / {number('m_L', model.m_L)}"
-        if rigid:
-            text += f" + bx{i} * bx{j} / {JLx} + by{i} * by{j} / {JLy} + bz{i} * bz{j} / {JLz}"
-        if i == j:
-            text += f" + {number(('1/m', i), 1.0 / model.m[i])}"
-        return text
-
-    if len(idx) == 1:
-        i = idx[0]
-        w(f"T{i} = c{i} / ({entry(i, i)})")
-    elif len(idx) == 2:
-        i, j = idx
-        w(f"a00, a01, a11 = {entry(i, i)}, {entry(i, j)}, {entry(j, j)}")
-        w("det = a00 * a11 - a01 * a01")
-        w(f"T{i}, T{j} = (a11 * c{i} - a01 * c{j}) / det, (a00 * c{j} - a01 * c{i}) / det")
-    elif idx:
-        rows = ", ".join("[" + ", ".join(entry(i, j) for j in idx) + "]" for i in idx)
-        w(f"{', '.join(f'T{i}' for i in idx)}, = cholesky_solve([{rows}], [{', '.join(f'c{i}' for i in idx)}])")
-    dy = []
-    for i in range(n):
-        acc = [f"ax{i}", f"ay{i}", f"az{i}"]
-        if i in idx:
-            acc = [f"{a} - T{i} * n{c}{i} / {number(('m', i), model.m[i])}" for a, c in zip(acc, "xyz")]
-        Jx, Jy, Jz = model.J[i]
-        q = {key: number((key, i), value) for key, value in (("Jx", Jx), ("Jy", Jy), ("Jz", Jz), ("Jz-Jy", Jz - Jy),
-                                                            ("Jx-Jz", Jx - Jz), ("Jy-Jx", Jy - Jx))}
-        dy += [f"y[{12 * i + 6}]", f"y[{12 * i + 7}]", f"y[{12 * i + 8}]",
-               f"wx{i} + e{i} * st{i}", f"cf{i} * wy{i} - sf{i} * wz{i}", f"e{i}", *acc,
-               f"(tx{i} - ({q['Jz-Jy']}) * wy{i} * wz{i}) / {q['Jx']}",
-               f"(ty{i} - ({q['Jx-Jz']}) * wz{i} * wx{i}) / {q['Jy']}",
-               f"(tz{i} - ({q['Jy-Jx']}) * wx{i} * wy{i}) / {q['Jz']}"]
-    aL = ["0.0", "0.0", f"-{g}"]
-    for i in idx:
-        aL = [f"{a} + T{i} * n{c}{i} / {number('m_L', model.m_L)}" for a, c in zip(aL, "xyz")]
-    dy += ["uL", "vL", "wL", *aL]
-    if rigid:
-        dw = ["d0x", "d0y", "d0z"]
-        for i in idx:
-            dw = [f"{d} + T{i} * b{c}{i} / {J}" for d, c, J in zip(dw, "xyz", (JLx, JLy, JLz))]
-        dy += ["bx + eL * st", "cf * by - sf * bz", "eL", *dw]
-    tensions = ", ".join(f"T{i}" if i in idx else "0.0" for i in range(n))
-    w(f"return [{', '.join(dy)}], [{tensions}]")
-    return L
+        return {"JLz-JLy": Jz - Jy, "JLx-JLz": Jx - Jz, "JLy-JLx": Jy - Jx}[key]
+    name, i = key[0], key[1]
+    if name == "m":
+        return model.m[i]
+    if name == "1/m":
+        return 1.0 / model.m[i]
+    if name == "J_L":
+        return model.J_L[i]
+    if name == "r":
+        return model.r[i][key[2]]
+    Jx, Jy, Jz = model.J[i]
+    return {"Jx": Jx, "Jy": Jy, "Jz": Jz, "Jz-Jy": Jz - Jy, "Jx-Jz": Jx - Jz, "Jy-Jx": Jy - Jx}[name]
 
 
-#: The generated derivatives' makers by N, payload kind and taut set
-#: (:meth:`CoopModel.derivative`): made from those alone, never from a
-#: model's numbers, and kept outside the models, so that they are no part of
-#: a model's state and a model rebuilt from a saved state (whatever numbers
-#: and payload kind it holds) compiles nothing.  :func:`_makers` makes both
-#: payload kinds and every taut set of an N at once (2^(N+1) functions, a few
-#: milliseconds), when the first model of that N is built.
-_MAKERS = {}
+#: The generated derivatives' modules by N (fmus/coop_plant/derivatives_n<N>.py,
+#: written at build time by fmus/coop_plant/derive.py): each is imported
+#: when the first model of its N is built and kept here, outside the models,
+#: so that it is no part of a model's state and a model rebuilt from a saved
+#: state (whatever numbers and payload kind it holds) imports nothing.
+_MODULES = {}
 
 
-def _makers(n):
-    """Make the makers of every payload kind and taut set for ``n`` quads (:data:`_MAKERS`)."""
-    if (n, True) in _MAKERS:
-        return
-    for rigid in (False, True):
-        # the text names the numbers, so a template's placeholders give the same text as any model's
-        template = types.SimpleNamespace(n=n, base=layout(n, rigid)[0], rigid=rigid, g=1.0, m=[1.0] * n,
-                                         J=[(1.0, 1.0, 1.0)] * n, J_L=(1.0, 1.0, 1.0) if rigid else None,
-                                         r=[(0.0, 0.0, 0.0)] * n, m_L=1.0)
-        makers = {}
-        for taut in itertools.product((False, True), repeat=n):
-            space = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt, "_angle_error": _angle_error,
-                     "cholesky_solve": cholesky_solve}
-            source = derivative_source(template, taut)
-            exec(compile(source, f"<coop derivative {n} {rigid} {taut}>", "exec"), space)  # our template
-            makers[taut] = space["make"]
-        _MAKERS[n, rigid] = makers
+def _derivatives(n):
+    """``MAKERS`` of the generated module of ``n`` quads (:data:`_MODULES`)."""
+    makers = _MODULES.get(n)
+    if makers is None:
+        name = f"derivatives_n{n}"
+        try:
+            module = importlib.import_module(f"{__package__}.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"{__package__}.{name}":
+                raise
+            # an FMU carries its own N's module only (fmus/build.py)
+            raise ModelInputError(f"the derivative of {n} quads ({name}.py) is not in this copy of "
+                                  f"{__package__}: regenerate it with python -m fmus.coop_plant.derive") from None
+        makers = _MODULES[n] = module.MAKERS
+    return makers
 
 
 @functools.lru_cache(maxsize=1024)
 def _bound(key):
-    """The derivative of ``key = (N, rigid, taut set, numbers)``: the maker of
-    :func:`_makers` given the numbers (a closure, no code made), kept by the
+    """The derivative of ``key = (N, rigid, taut set, numbers)``: the
+    generated maker given the numbers (a closure, no code made), kept by the
     numbers so that a model rebuilt from the same parameters finds it."""
     n, rigid, taut, numbers = key
-    return _MAKERS[n, rigid][taut](numbers)
+    return _MODULES[n][rigid, taut][0](numbers)
 
 
 class CoopModel:
@@ -356,10 +233,9 @@ class CoopModel:
         if not self.rigid and any(any(c != 0.0 for c in ri) for ri in self.r):
             raise ModelInputError("a point-mass payload has its attachment points at its centre (r = 0)")
         self.base, self.size = layout(n, self.rigid)
-        _makers(n)  # the code of every payload kind and taut set, made once per process for this N
         #: per taut set, the key of its derivative bound to this model's numbers (:func:`_bound`)
-        self._keys = {taut: (n, self.rigid, taut, derivative_constants(self, taut))
-                      for taut in itertools.product((False, True), repeat=n)}
+        self._keys = {taut: (n, rigid, taut, tuple(parameter_number(self, key) for key in keys))
+                      for (rigid, taut), (_, keys) in _derivatives(n).items() if rigid == self.rigid}
 
     # -- kinematics --------------------------------------------------------------
     def payload_frame(self, y):
@@ -420,8 +296,9 @@ class CoopModel:
     def derivative(self, y, u, taut):
         """``(dy/dt, tensions)`` at state ``y`` with inputs ``u`` (per quad
         ``(f, tau_x, tau_y, tau_z)``) and ``taut`` (per cable, bool); the
-        tension of a slack cable is 0.  The generated code of
-        :func:`derivative_source` for this taut set (compiled once per set)."""
+        tension of a slack cable is 0.  The straight-line code generated for
+        this N, payload kind and taut set (fmus/coop_plant/derivatives_n<N>.py,
+        written by fmus/coop_plant/derive.py), bound to this model's numbers."""
         return _bound(self._keys[tuple(bool(x) for x in taut)])(y, u)
 
     def derivative_loops(self, y, u, taut):
