@@ -138,7 +138,7 @@ def parser(n, seed):
         others = [s for s in states if s not in (before, after)]
         refused = restored = whole = 0
         for i, data in enumerate(mutants(after if rng.random() < 0.8 else before, others, layout, n, rng, marker)):
-            WATCHING[0] = True  # reading the bytes (not the step after: the cooperative plant writes its derivative when first built)
+            WATCHING[0] = True  # reading the bytes (not the step after, no part of reading them)
             try:
                 layout.parse(data)
                 restored += 1

@@ -76,7 +76,7 @@ def compare(model, ref, y, u, taut, loops=False):
     return max(err)
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 6])
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
 @pytest.mark.parametrize("rigid", [False, True], ids=["point-mass", "rigid-body"])
 def test_accelerations_match_the_kkt_reference_in_every_taut_slack_combination(n, rigid):
     rng = np.random.default_rng(10 * n + rigid)
