@@ -25,34 +25,41 @@ arithmetic.
 Layout: one module per N, holding both payload kinds (an FMU's
 ``payload_model`` parameter picks one at run time, so both are needed),
 imported when the first model of that N is built, not when the plant
-imports.  Why per N: the text grows as ``N 2^N`` (7 KB for N = 1, 23 KB
-for 2, 67 KB for 3, 174 KB for 4, 433 KB for 5, 1 MB for 6), and the FMU of
-``CoopPlant<N>`` carries only its own N's module (fmus/build.py), so no FMU
-carries the megabyte of N = 6.  N = 5 and 6 stay generated rather than
-taking a general path (a linear solve of the tensions in loops): they cost
-nothing to the FMUs or to the plant's import, only disk, and every N gets
-the same equations in the same order.
+imports.  Why per N: the text grows as ``N 2^N`` (8 KB for N = 1, 26 KB for
+2, 74 KB for 3, 191 KB for 4, 473 KB for 5, 1.1 MB for 6), and the FMU of
+``CoopPlant<N>`` carries only its own N's module (``carried`` in
+fmus/build.py), so no FMU carries the megabyte of N = 6.  N = 5 and 6 stay
+generated rather than taking a general path (the tensions solved in loops,
+as ``derivative_loops``): they cost the FMUs and the plant's import nothing,
+only disk, and a general path would be a second form of the equations that
+rounds differently (``T n / m`` against ``(T / m) n``), so the numbers of
+N = 5 and 6 would depend on which form ran.
 
-Import times (fresh interpreter, ``python -X importtime``, one machine),
-without the cached bytecode (``.pyc``) and with it:
+Cost of a module's import (its own time in ``python -X importtime``, a fresh
+interpreter, the fastest of five on a loaded 2-core machine), without its
+cached bytecode (``.pyc``) and with it, beside the cost of compiling the
+same functions' text in the process instead, when the first model of an N
+is built (the alternative to checked-in files; the fastest of three):
 
-=====  ======  =============  ==========
-N      size    without .pyc   with .pyc
-=====  ======  =============  ==========
-1      7 KB    15 ms          0.7 ms
-2      23 KB   48 ms          1.7 ms
-3      67 KB   140 ms         4.4 ms
-4      174 KB  380 ms         11 ms
-5      433 KB  1.0 s          28 ms
-6      1 MB    2.5 s          69 ms
-=====  ======  =============  ==========
+=====  ======  ============  =========  ===============
+N      size    without .pyc  with .pyc  compiled in process
+=====  ======  ============  =========  ===============
+1      8 KB    8 ms          0.2 ms     2.5 ms
+2      26 KB   20 ms         0.3 ms     15 ms
+3      74 KB   75 ms         0.5 ms     42 ms
+4      191 KB  150 ms        1.1 ms     143 ms
+5      473 KB  480 ms        2.6 ms     382 ms
+6      1.1 MB  1.4 s         13 ms      0.96 s
+=====  ======  ============  =========  ===============
 
-The FMUs' Python writes the ``.pyc`` beside the module on its first import
-where the FMU's resources folder is writable.  Per evaluation the generated
-functions are the same code as the plant compiled in its process before
-(the same text, so the same floats and the same cost: about 13
-microseconds for N = 2 with both cables taut, 39 for N = 4, against 28 and
-75 for ``derivative_loops``).
+Python writes the ``.pyc`` on the first import where the folder is writable
+(and ``PYTHONDONTWRITEBYTECODE`` is unset); an FMU's resources are
+extracted afresh by most hosts, so an FMU's first instantiation in a process
+pays the first column (20 to 150 ms for the FMUs' N = 2 to 4).  Per
+evaluation a generated function is, to the bytecode, the same text compiled
+in the process (so the same floats at the same cost: about 20 microseconds
+for N = 2 with both cables taut on a rigid payload, against about 40 for
+``derivative_loops``, on the same loaded machine).
 """
 import argparse
 import itertools
