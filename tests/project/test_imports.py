@@ -29,7 +29,7 @@ KNOWN_VIOLATIONS = {
 
 #: the FMI adapters and the build among the modules of fmus/ (the rest are models)
 FMI_AND_BUILD = {"fmus.fmi_slave", "fmus.fmi3_slave", "fmus.slave_common", "fmus.io_blocks", "fmus.build_python",
-                 "fmus.build", "fmus.plant3d.derive", "fmus.plant.derive", "fmus.codegen"}
+                 "fmus.build", "fmus.plant3d.derive", "fmus.plant.derive", "fmus.coop_plant.derive", "fmus.codegen"}
 #: the API among the modules of cosim/ (above the co-simulation)
 API = {"cosim.api", "cosim.sweeps.api", "cosim"}
 #: the command lines among the modules of cosim/ (the top floor, with the build's scripts and the benchmarks)
