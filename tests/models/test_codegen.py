@@ -170,6 +170,20 @@ def test_a_model_built_after_the_first_of_its_n_imports_and_compiles_nothing():
     assert after == []
 
 
+def test_a_copy_without_the_module_of_an_n_says_so_in_one_line(monkeypatch):
+    """An FMU carries its own N's module only: a plant of another N there
+    stops with one line naming the missing module and how to make it."""
+    from fmus.checks import ModelInputError
+    from fmus.coop_plant import model
+
+    monkeypatch.delitem(model._MODULES, 5, raising=False)
+    monkeypatch.setitem(sys.modules, "fmus.coop_plant.derivatives_n5", None)  # as if the file were absent
+    with pytest.raises(ModelInputError) as refused:
+        model.CoopModel([0.3] * 5, [(1e-3, 1e-3, 2e-3)] * 5, [0.5] * 5, 0.2)
+    assert str(refused.value) == ("the derivative of 5 quads (derivatives_n5.py) is not in this copy of "
+                                  "fmus.coop_plant: regenerate it with python -m fmus.coop_plant.derive")
+
+
 def test_each_cooperative_fmu_carries_only_its_own_n():
     """The build copies into the FMU of ``CoopPlant<N>`` the module of its N
     alone; other files of fmus/ are carried as they were."""
