@@ -117,7 +117,8 @@ def shared_modules(component, always=ALWAYS_SHARED, exclude=BUILD_ONLY):
 
 #: The cooperative plant's derivative, generated per number of quads N
 #: (fmus/coop_plant/derive.py): an FMU carries only the module of its
-#: component's ``N``, not those of every N (1.9 MB together).
+#: component's ``N``, not those of every N (1.9 MB together); a component
+#: without an ``N`` carries them all.
 PER_N_MODULE = re.compile(r"derivatives_n(\d+)\.py$")
 
 
@@ -125,7 +126,10 @@ def carried(name, identifier):
     """Whether the FMU ``identifier`` carries the module ``name`` of fmus/
     (see :data:`PER_N_MODULE`)."""
     match = PER_N_MODULE.search(name)
-    return match is None or int(match.group(1)) == getattr(registry.component_class(identifier), "N", None)
+    if match is None:
+        return True
+    n = getattr(registry.component_class(identifier), "N", None)
+    return n is None or int(match.group(1)) == n
 
 
 def stage(component, identifier, package, where, entry=ENTRY_SCRIPT, always=ALWAYS_SHARED, exclude=BUILD_ONLY,

@@ -194,6 +194,8 @@ def test_each_cooperative_fmu_carries_only_its_own_n():
         assert not build.carried("coop_plant/derivatives_n6.py", identifier)
         assert build.carried("coop_plant/model.py", identifier)
     assert build.carried("model.py", "QuadPayloadPlant")
+    # a component without an N of its own (none today) would carry every N's
+    assert all(build.carried(name, "QuadPayloadPlant") for name in names)
 
 
 def test_rk4_is_the_fourth_order_taylor_polynomial_on_a_linear_system():
