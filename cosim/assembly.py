@@ -24,9 +24,12 @@ FMI3_SSP = "QuadPayload3.ssp"
 #: number of those steps per call up to cosim.container.MAX_STEP, and holds its outputs between them like a
 #: sampled system: a call shorter than 0.01 s, or ending between two of its
 #: steps, returns the outputs of its last step (fmuCheck steps at 1/500 of the
-#: stop time, 0.002 s by default, and must be able to run it).
+#: stop time, 0.002 s by default, and must be able to run it).  Its layer sets
+#: the default case's parameters after fmi2Instantiate and fmi2Reset
+#: (cosim.container.DEFAULT_CASE).
 CONTAINER_CONTRACT = Contract(inner_suffix="_container.so", runs_python=False, errors_from_log=False,
-                              can_save_state=False, max_step=container.MAX_STEP)
+                              can_save_state=False, max_step=container.MAX_STEP,
+                              start_values=tuple(container.default_start_values().items()))
 
 
 def build_all(out=None, components=tuple(COMPONENTS), quiet=False, readmes=True):

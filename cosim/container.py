@@ -45,13 +45,31 @@ MAX_STEP = 100.0
 ZERO_AT_INITIALIZATION = {"plant": {"u1": 0.0, "tau_y": 0.0}}
 
 
-#: The case whose stop time is the container's default experiment.  Its
-#: parameters stay the embedded FMUs' defaults (the payload at rest): the
-#: container applies start values of its own only in fmi2SetupExperiment,
-#: which a host may skip after fmi2Reset, and a run would then start from
-#: another state than the description says.  A host sets case 1's
-#: ``plant.phi_l_0`` (docs/other-tools.md).
+#: The case the container runs by default: its stop time is the default
+#: experiment's, its parameters the start values of the exposed parameters.
+#: The toolbox's own start values take effect only in fmi2SetupExperiment
+#: (overwriting what a host set before it, and never when a host skips it
+#: after fmi2Reset), so the container carries none: its contract layer sets
+#: these after fmi2Instantiate and fmi2Reset (fmus/native/contract.c,
+#: set_start_values), and a host's values override them in any order.
 DEFAULT_CASE = "case1"
+
+
+def default_start_values(system=PLANAR):
+    """``instance.name`` -> start value of the exposed parameters that
+    :data:`DEFAULT_CASE` sets (every other parameter keeps its embedded FMU's
+    default).
+
+    Returns
+    -------
+    dict
+        E.g. ``{"plant.phi_l_0": 0.5235987755982988}``.
+    """
+    case = CASES[DEFAULT_CASE]
+    if case.system != system.name:
+        return {}
+    return {f"{instance}.{name}": float(value) for instance, values in case.parameters.items()
+            for name, value in values.items()}
 
 
 def exposed_parameters(system=PLANAR):
@@ -141,7 +159,8 @@ class _UnconnectedInputs(logging.Filter):
 def describe(fmu, embedded):
     """Complete the container's modelDescription in place: the units of the
     embedded FMUs on the exposed variables (with their definitions), the
-    default experiment of :data:`DEFAULT_CASE` (its stop time), and the
+    default experiment of :data:`DEFAULT_CASE` (its stop time, and its
+    parameters as start values: :func:`default_start_values`), and the
     embedded FMUs' license, not the toolbox's "Proprietary".
 
     Parameters
@@ -170,8 +189,11 @@ def describe(fmu, embedded):
     root.set("license", "MIT")
     root.set("author", "quadpayload-fmi")
     used = set()
+    starts = default_start_values()
     for v in root.iter("ScalarVariable"):
         real = v.find("Real")
+        if real is not None and v.get("name") in starts:
+            real.set("start", repr(starts[v.get("name")]))
         if real is not None and v.get("name") in units:
             real.set("unit", units[v.get("name")])
             used.add(units[v.get("name")])

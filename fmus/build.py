@@ -157,6 +157,11 @@ class Contract(NamedTuple):
     max_step: float = STEP_SIZE
     #: > 0: the step must be a whole multiple of it (the container's fixed step)
     step_quantum: float = 0.0
+    #: (name, value) of Real variables the layer sets in the inner library after
+    #: its fmi2Instantiate and fmi2Reset (fmus/native/contract.c, set_start_values):
+    #: the modelDescription's start values of a library that applies its own
+    #: only in fmi2SetupExperiment (the closed loop's container)
+    start_values: tuple = ()
 
 
 def _c_string(text):
@@ -186,6 +191,14 @@ def contract_table(model_description, contract=Contract()):
         if block:
             counts[block] += 1
     rows = [(_TYPES[v.type], v, _CAUSALITIES[v.causality], variability, slot) for v, slot in zip(variables, slots)]
+    by_name = {v.name: v for v in variables}
+    starts = []
+    for name, value in contract.start_values:
+        v = by_name.get(name)
+        if v is None or v.type != "Real" or v.causality not in ("parameter", "input"):
+            raise SystemExit(f"{md.coSimulation.modelIdentifier}: start value for {name!r}, which is no Real "
+                             "parameter or input of its modelDescription")
+        starts.append((v.valueReference, float(value)))
     return table_header(md, [
         ("CONTRACT_IDENTIFIER", _c_string(md.coSimulation.modelIdentifier)),
         ("CONTRACT_GUID", _c_string(md.guid)),
@@ -195,6 +208,9 @@ def contract_table(model_description, contract=Contract()):
         ("CONTRACT_CAN_SAVE_STATE", int(contract.can_save_state)),
         ("CONTRACT_MAX_STEP", "HUGE_VAL" if math.isinf(contract.max_step) else repr(contract.max_step)),
         ("CONTRACT_STEP_QUANTUM", repr(float(contract.step_quantum))),
+        ("CONTRACT_N_START", len(starts)),
+        ("CONTRACT_START_VR", "{" + ", ".join(f"{vr}u" for vr, _ in starts) + "}"),
+        ("CONTRACT_START_VALUE", "{" + ", ".join(repr(value) for _, value in starts) + "}"),
         *((f"CONTRACT_N_{kind}_{way.upper()}", counts.get((kind == "REAL", way + "put"), 0))
           for kind in ("REAL", "INT") for way in ("in", "out"))], rows)
 

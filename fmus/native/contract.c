@@ -74,7 +74,8 @@ typedef struct {
 } ContractVariable;
 
 /* CONTRACT_IDENTIFIER, CONTRACT_GUID, CONTRACT_INNER_SUFFIX, CONTRACT_RUNS_PYTHON, CONTRACT_ERRORS_FROM_LOG,
-   CONTRACT_CAN_SAVE_STATE, CONTRACT_MAX_STEP, CONTRACT_STEP_QUANTUM,
+   CONTRACT_CAN_SAVE_STATE, CONTRACT_MAX_STEP, CONTRACT_STEP_QUANTUM, CONTRACT_N_START, CONTRACT_START_VR,
+   CONTRACT_START_VALUE,
    CONTRACT_VARIABLES (sorted by type, then value reference), CONTRACT_CATEGORIES. */
 #include "contract_table.h"
 
@@ -319,6 +320,24 @@ static void log_to_host(const fmi2CallbackFunctions *functions, fmi2String name,
     if (functions) log_text(functions, name, fmi2Error, "logStatusError", text);
 }
 
+/* The start values this layer gives the inner library after its fmi2Instantiate
+   and its fmi2Reset (CONTRACT_N_START of them, Real only; none for a Python
+   component).  The closed loop's container applies start values of its own
+   only in fmi2SetupExperiment, overwriting what a host set before that call,
+   and not at all when a host skips the call after fmi2Reset; set here, the
+   modelDescription's start values hold from instantiation on, as the standard
+   says, and a host's fmi2SetReal overrides them in any order. */
+static fmi2Status set_start_values(Instance *s) {
+#if CONTRACT_N_START > 0
+    static const fmi2ValueReference vr[CONTRACT_N_START] = CONTRACT_START_VR;
+    static const fmi2Real value[CONTRACT_N_START] = CONTRACT_START_VALUE;
+    return s->SetReal ? s->SetReal(s->inner, vr, CONTRACT_N_START, value) : fmi2Error;
+#else
+    (void)s;
+    return fmi2OK;
+#endif
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -381,6 +400,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     /* Logging on inside: this layer filters (see the top of this file). */
     if (instantiate)
         s->inner = instantiate(s->name, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, fmi2True);
+    if (s->inner && set_start_values(s) > fmi2Warning) {
+        log_to_host(functions, name, "fmi2Instantiate: the inner library refused this FMU's start values");
+        free_inner(s);
+        s->inner = NULL;
+    }
     pass_on_held(s, s->inner ? fmi2OK : fmi2Error);
     if (!s->inner) {
         if (!s->error_logged) log_to_host(functions, name, "fmi2Instantiate: the inner library refused to instantiate");
@@ -443,7 +467,12 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(MASK_Reset, "fmi2Reset")
     s->exchange.attached = 0; /* the slave is back to its attributes, set before initialization */
-    return was_reset(s, judged(s, s->Reset(s->inner)));
+    fmi2Status status = judged(s, s->Reset(s->inner));
+    if (status <= fmi2Warning) {
+        fmi2Status started_again = judged(s, set_start_values(s));
+        if (started_again > status) status = started_again;
+    }
+    return was_reset(s, status);
 }
 
 /* -- getters and setters -------------------------------------------------------------------- */
