@@ -9,7 +9,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim.cases import CASES
-from cosim.container import CLOSED_LOOP_FMU, DEFAULT_CASE, ZERO_AT_INITIALIZATION
+from cosim.container import CLOSED_LOOP_FMU, DEFAULT_CASE, ZERO_AT_INITIALIZATION, default_start_values
 from cosim.master import Master
 from cosim.system import PLANAR, STEP_SIZE
 from helpers import C_SOURCES, GCC, compile_c, host_plan, parse_runs
@@ -28,6 +28,18 @@ def closed_loop(fmu_dir):
 
 def flat(parameters):
     return {f"{instance}.{name}": value for instance, values in parameters.items() for name, value in values.items()}
+
+
+def case_values(case, fmu_paths):
+    """What a host sets to run ``case`` in the container: the case's
+    parameters, and the embedded FMUs' own defaults for those of the
+    container's default case (case 1, its start values) the case leaves."""
+    values = {}
+    for name in flat(CASES[DEFAULT_CASE].parameters):
+        instance, variable = name.split(".")
+        inner = {v.name: v for v in read_model_description(str(fmu_paths[instance])).modelVariables}
+        values[name] = float(inner[variable].start)
+    return {**values, **flat(CASES[case].parameters)}
 
 
 def master_run(fmu_paths, case, zero_at_initialization):
@@ -57,7 +69,10 @@ def test_it_exposes_the_case_parameters_and_every_output(closed_loop, fmu_paths)
         for name in PARAMETERS:
             if name.startswith(instance + "."):
                 v = inner[name.split(".", 1)[1]]
-                assert (variables[name].type, float(variables[name].start)) == (v.type, float(v.start)), name
+                # case 1's parameters start at its values (its default experiment), the others at the FMU's
+                start = flat(CASES[DEFAULT_CASE].parameters).get(name, float(v.start))
+                assert (variables[name].type, float(variables[name].start)) == (v.type, start), name
+    assert default_start_values() == {"plant.phi_l_0": CASES["case1"].parameters["plant"]["phi_l_0"]}
     assert [(v.name, v.type) for v in md.modelVariables if v.causality == "output"] == expected_outputs
 
 
@@ -90,15 +105,19 @@ def test_fmpy_runs_the_case_as_the_master_steps_gauss_seidel(closed_loop, fmu_pa
     """Every output, the whole case: the master's Gauss-Seidel run with the
     plant's command inputs 0 at initialization, to 1e-9; the plain master
     from the first step on, to 1e-9 (at t = 0 only the plant's tension and
-    slack flag, which use the command, differ)."""
-    if case == DEFAULT_CASE:  # its default experiment, as `fmpy simulate` runs it: its stop time and step
+    slack flag, which use the command, differ).  The container steps its
+    FMUs in the master's order at the master's 0.01 s, so the same
+    floating-point operations come out: 1e-9 leaves room for nothing but
+    rounding (measured: 0.0).  Case 1 is the container's default
+    experiment, run as `fmpy simulate` runs it: no start value, no stop time,
+    no step size."""
+    if case == DEFAULT_CASE:
         experiment = read_model_description(str(closed_loop)).defaultExperiment
         assert (float(experiment.stopTime), float(experiment.stepSize)) == (CASES[case].stop_time, STEP_SIZE)
-        res = simulate_fmu(str(closed_loop), output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters),
-                           logger=lambda *a: None)
+        res = simulate_fmu(str(closed_loop), output_interval=STEP_SIZE, logger=lambda *a: None)
     else:
         res = simulate_fmu(str(closed_loop), stop_time=CASES[case].stop_time, step_size=STEP_SIZE,
-                           output_interval=STEP_SIZE, start_values=flat(CASES[case].parameters),
+                           output_interval=STEP_SIZE, start_values=case_values(case, fmu_paths),
                            logger=lambda *a: None)
     like_container = master_run(fmu_paths, case, zero_at_initialization=True)
     plain = master_run(fmu_paths, case, zero_at_initialization=False)
@@ -132,7 +151,7 @@ def test_a_c_host_with_an_empty_environment_runs_both_cases(closed_loop, fmu_pat
     for case, runs in (("case1", 2), ("case2", 1)):
         steps = int(round(CASES[case].stop_time / STEP_SIZE))
         plan = tmp_path / f"{case}.plan"
-        plan.write_text(host_plan("closed_loop", md, unzipdir, flat(CASES[case].parameters), [], [], runs=runs,
+        plan.write_text(host_plan("closed_loop", md, unzipdir, case_values(case, fmu_paths), [], [], runs=runs,
                                   steps=steps))
         done = subprocess.run([str(host), str(plan)], capture_output=True, text=True, env={}, timeout=600)
         assert done.returncode == 0, f"{case}: exit status {done.returncode}\n{done.stderr[-3000:]}"
@@ -144,3 +163,51 @@ def test_a_c_host_with_an_empty_environment_runs_both_cases(closed_loop, fmu_pat
         for run in got.values():
             assert run.shape == expected.shape
             assert np.max(np.abs(run - expected)) <= 1e-9, case
+
+
+def test_a_hosts_values_override_the_start_values_in_any_order_and_a_reset_restores_them(closed_loop, tmp_path):
+    """The start values (case 1's ``plant.phi_l_0``) hold from instantiation
+    and again after fmi2Reset, whether or not the host calls
+    fmi2SetupExperiment; a value the host sets before or after
+    fmi2SetupExperiment is the one the run starts from (fmusim sets its start
+    values before that call, fmpy after it).  At t = 0 the plant's
+    ``phi_l`` is ``phi_l_0`` (a closed form: the released payload), and a run
+    after fmi2Reset gives a fresh instance's outputs to the bit."""
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(closed_loop))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    phi_l_0 = default_start_values()["plant.phi_l_0"]
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(closed_loop), unzipdir=str(tmp_path / "loop")),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="order")
+
+    def run(setup=True, value=None, before_setup=True, steps=50):
+        if value is not None and before_setup:
+            slave.setReal([vr["plant.phi_l_0"]], [value])
+        if setup:
+            slave.setupExperiment(startTime=0.0)
+        if value is not None and not before_setup:
+            slave.setReal([vr["plant.phi_l_0"]], [value])
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        at_start = slave.getReal([vr["plant.phi_l"]])[0]
+        for k in range(steps):
+            slave.doStep(k * STEP_SIZE, STEP_SIZE)
+        return at_start, slave.getReal(outputs)
+
+    slave.instantiate()
+    try:
+        fresh = run()
+        assert fresh[0] == phi_l_0
+        slave.reset()
+        assert run(setup=False) == fresh
+        for value, before_setup in ((0.0, True), (0.1, False)):
+            slave.reset()
+            assert run(value=value, before_setup=before_setup, steps=1)[0] == value
+        slave.reset()
+        assert run(setup=False, value=0.2, steps=1)[0] == 0.2
+        slave.reset()
+        assert run() == fresh
+    finally:
+        slave.freeInstance()
