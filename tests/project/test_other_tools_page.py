@@ -1,0 +1,186 @@
+"""docs/other-tools.md as a user follows it: every ``fmpy`` command of the
+page runs as written (fmpy's own command-line script) in a fresh folder
+holding the session's build, and gives what the page says it gives; case 1,
+the closed loop's default experiment, is the project master's case 1; its
+Python snippet runs as a script; the page's ``fmusim`` commands run too when
+an fmusim is installed (it is on no package registry: the page says how it
+was built)."""
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PAGE = ROOT / "docs" / "other-tools.md"
+
+
+def text():
+    return PAGE.read_text()
+
+
+def commands(tool):
+    """The page's ``sh`` lines that start with ``tool``, continuations joined."""
+    found = []
+    for block in re.findall(r"```sh\n(.*?)```", text(), re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            if line.split()[:1] == [tool]:
+                found.append(line.split("#")[0].strip())
+    return found
+
+
+def shown_after(command):
+    """The page's plain output block that follows the ``sh`` block of ``command``."""
+    match = re.search(r"```sh\n" + re.escape(command) + r"\n```(.*?)```\n(.*?)```", text(), re.S)
+    assert match, f"docs/other-tools.md shows no output after {command!r}"
+    return match.group(2)
+
+
+def read_csv(path):
+    """A tool's CSV as a structured array of floats (fmpy writes a Boolean as True/False, fmusim as 1/0)."""
+    import csv
+
+    with open(path, newline="") as f:
+        header, *rows = list(csv.reader(f))
+    booleans = {"True": 1.0, "False": 0.0, "true": 1.0, "false": 0.0}
+    values = np.array([[booleans.get(v, None) if v in booleans else float(v) for v in row] for row in rows])
+    return np.rec.fromarrays(values.T, names=header)
+
+
+def fmpy_command():
+    """fmpy's script beside this Python (what ``pip install fmpy`` puts on the PATH), else its module."""
+    script = Path(sys.executable).parent / "fmpy"
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "fmpy"]
+
+
+@pytest.fixture(scope="module")
+def page_runs(fmu_dir, tmp_path_factory):
+    """Each fmpy command of the page, run once in a folder whose ``build`` is the session's build."""
+    folder = tmp_path_factory.mktemp("other_tools")
+    (folder / "build").symlink_to(fmu_dir.parent, target_is_directory=True)
+    env = dict(os.environ, MPLBACKEND="Agg")
+    runs = {}
+    for command in commands("fmpy"):
+        runs[command] = subprocess.run(fmpy_command() + shlex.split(command)[1:], cwd=folder, env=env,
+                                       capture_output=True, text=True, timeout=900)
+    return folder, runs
+
+
+def test_every_fmpy_command_of_the_page_runs_as_written(page_runs):
+    _, runs = page_runs
+    kinds = sorted({shlex.split(command)[1] for command in runs})
+    assert kinds == ["info", "simulate", "validate"], kinds
+    for command, done in runs.items():
+        assert done.returncode == 0, f"{command}\n{done.stderr[-3000:]}"
+
+
+def test_fmpy_info_and_validate_print_what_the_page_shows(page_runs):
+    """Each line the page shows is in the output (its "..." lines stand for
+    lines left out), among them the default experiment and the outputs' units."""
+    _, runs = page_runs
+    for command, done in runs.items():
+        if shlex.split(command)[1] in ("info", "validate"):
+            printed = [line.rstrip() for line in done.stdout.splitlines()]
+            shown = [line.rstrip() for line in shown_after(command).splitlines()]
+            missing = [line for line in shown if line.strip() not in ("", "...") and line not in printed]
+            assert not missing, f"{command}: the page shows lines it does not print: {missing}"
+    (info,) = [c for c in runs if shlex.split(c)[1] == "info"]
+    shown = shown_after(info)
+    assert re.search(r"Stop Time\s+30\.0", shown) and re.search(r"plant\.x_Q\s+output\s+m\s", shown)
+
+
+def _master(fmu_dir, case):
+    from cosim.cases import CASES
+    from cosim.master import Master
+    from cosim.system import PLANAR
+
+    paths = {name: fmu_dir / file for name, file in PLANAR.fmus.items()}
+    result = Master(paths, PLANAR.connections, PLANAR.order).run(CASES[case].stop_time, CASES[case].parameters)
+    assert result.error is None, result.error
+    return result
+
+
+def test_case_1_with_nothing_set_is_the_masters_case_1(page_runs, fmu_dir):
+    """The page's case-1 command sets no start value and no stop time.  From
+    the first step on, every output is the project master's (Gauss-Seidel,
+    its default) to 1e-9: the container steps the same FMUs in the same order
+    at the same 0.01 s, so only rounding could separate them (measured: 0.0).
+    At t = 0 only the two outputs the page names differ."""
+    folder, runs = page_runs
+    (command,) = [c for c in runs if "case1.csv" in c]
+    assert "--start-values" not in command and "--stop-time" not in command
+    got = read_csv(folder / "case1.csv")
+    master = _master(fmu_dir, "case1")
+    assert len(got) == len(master.data) == 3001
+    names = got.dtype.names[1:]
+    assert set(names) == set(master.columns[1:])
+    assert np.max(np.abs(got["time"] - master.column("time"))) <= 1e-9
+    at_start = set()
+    for name in names:
+        assert np.max(np.abs(got[name][1:] - master.column(name)[1:])) <= 1e-9, name
+        if got[name][0] != master.column(name)[0]:
+            at_start.add(name)
+    assert at_start == {"plant.cable_tension", "plant.cable_slack"}
+    assert "`plant.cable_tension` and `plant.cable_slack` differ" in text()
+    peak, end = re.search(r"`plant\.x_Q`\s+peaks at (\S+) m and ends at (\S+) m", text()).groups()
+    assert (f"{got['plant.x_Q'].max():.4f}", f"{got['plant.x_Q'][-1]:.4f}") == (peak, end)
+
+
+def test_case_2_meets_its_bound_and_the_page_says_its_end(page_runs):
+    folder, runs = page_runs
+    (command,) = [c for c in runs if "case2.csv" in c]
+    assert "plant.phi_l_0 0 " in command  # the payload back at rest: case 2 is not the default case
+    got = read_csv(folder / "case2.csv")
+    assert len(got) == 10001 and got["time"][-1] == 100.0
+    (end,) = re.search(r"`plant\.x_Q` at 100 s is (\S+) m", text()).groups()
+    assert f"{got['plant.x_Q'][-1]:.4f}" == end
+    assert abs(got["plant.x_Q"][-1] - 150.0) <= 0.2
+
+
+def test_the_python_snippet_runs_as_a_script_and_prints_what_the_page_says(page_runs):
+    folder, _ = page_runs
+    (code,) = re.findall(r"```python\n(.*?)```", text(), re.S)
+    (script := folder / "snippet.py").write_text(code)
+    done = subprocess.run([sys.executable, str(script)], cwd=folder, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (printed,) = re.search(r"```\n\nprints `([^`]*)`", text(), re.S).groups()
+    assert done.stdout.strip() == printed
+
+
+def _fmusim():
+    found = os.environ.get("QUADPAYLOAD_FMUSIM") or shutil.which("fmusim")
+    return Path(found).resolve() if found else None
+
+
+@pytest.mark.skipif(_fmusim() is None, reason="no fmusim (set QUADPAYLOAD_FMUSIM or put it on the PATH): it is on no "
+                                              "package registry; docs/other-tools.md says how to build it")
+def test_the_fmusim_commands_run_in_a_plain_environment_and_agree_with_fmpy(page_runs, tmp_path):
+    """As the page says: exit status 0 under ``env -i PATH=/usr/bin:/bin``,
+    the rows it shows, and fmpy's numbers to 1e-12 (each of its steps is
+    0.01 s to a unit in the last place; measured: 5.4e-15 and 5.7e-14)."""
+    folder, _ = page_runs
+    (tmp_path / "build").symlink_to((folder / "build").resolve(), target_is_directory=True)
+    runs = commands("fmusim")
+    assert len([c for c in runs if "--version" not in c]) == 2
+    for command in runs:
+        if "--version" in command:
+            continue
+        done = subprocess.run([str(_fmusim())] + shlex.split(command)[1:], cwd=tmp_path, env={"PATH": "/usr/bin:/bin"},
+                              capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, f"{command}\n{done.stdout[-2000:]}{done.stderr[-2000:]}"
+        assert done.stdout == done.stderr == ""  # "prints nothing"
+    for name in ("case1.csv", "case2.csv"):
+        got, fmpy_run = read_csv(tmp_path / name), read_csv(folder / name)
+        assert set(got.dtype.names) == set(fmpy_run.dtype.names)
+        for column in got.dtype.names:
+            assert np.max(np.abs(got[column] - fmpy_run[column])) <= 1e-12, (name, column)
+    shown = shown_after(commands("fmusim")[0])
+    rows = (tmp_path / "case1.csv").read_text().splitlines()
+    for line in shown.splitlines():
+        if line.endswith(",..."):
+            assert any(row.startswith(line[:-3]) for row in rows), line
