@@ -211,3 +211,21 @@ def test_a_hosts_values_override_the_start_values_in_any_order_and_a_reset_resto
         assert run() == fresh
     finally:
         slave.freeInstance()
+
+
+@pytest.mark.parametrize("name", ["plant.no_such_parameter", "plant.cable_model", "plant.x_Q"])
+def test_a_start_value_for_no_real_parameter_is_refused_at_build_naming_it(closed_loop, tmp_path, name):
+    """The contract layer's start values are Real parameters or inputs of the
+    modelDescription: an unknown name, an Integer and an output are refused
+    in one line naming the variable, before anything is compiled."""
+    import zipfile
+
+    from fmus.build import Contract, contract_table
+
+    description = tmp_path / "modelDescription.xml"
+    description.write_bytes(zipfile.ZipFile(closed_loop).read("modelDescription.xml"))
+    with pytest.raises(SystemExit) as refused:
+        contract_table(description, Contract(start_values=((name, 1.0),)))
+    assert repr(name) in str(refused.value) and "\n" not in str(refused.value)
+    table = contract_table(description, Contract(start_values=tuple(default_start_values().items())))
+    assert "#define CONTRACT_N_START 1" in table
