@@ -468,7 +468,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(MASK_Reset, "fmi2Reset")
     s->exchange.attached = 0; /* the slave is back to its attributes, set before initialization */
     fmi2Status status = judged(s, s->Reset(s->inner));
-    if (status <= fmi2Warning) {
+    if (CONTRACT_N_START > 0 && status <= fmi2Warning) {
         fmi2Status started_again = judged(s, set_start_values(s));
         if (started_again > status) status = started_again;
     }
