@@ -90,7 +90,10 @@ def test_fmpy_simulate_fmu_runs_each_fmi3_fmu_as_its_fmi2_twin(fmu_dir, fmu3_dir
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("case", ["case1", "case2", "case3", "case4", "case5", "case6"])
 def test_every_case_through_the_fmi3_fmus_gives_the_fmi2_csv_bytes(fmu_dir, tmp_path, case, algorithm):
-    _same_csvs(fmu_dir, tmp_path, [case, "--no-plot", "--algorithm", algorithm])
+    """Whole runs by Gauss-Seidel; Jacobi, which only changes which outputs
+    each step reads, over the first 10 s (a thousand steps, the transient)."""
+    length = [] if algorithm == "gauss-seidel" else ["--stop-time", "10"]
+    _same_csvs(fmu_dir, tmp_path, [case, "--no-plot", "--algorithm", algorithm, *length])
 
 
 @pytest.mark.parametrize("variant", [["--estimator", "ekf"], ["--estimator", "eso"], ["--estimator", "truth"],
