@@ -29,7 +29,7 @@ from quadpayload_util.errors import ConfigurationError
 from cosim.options import merge
 from cosim.simulation import MetricRow, Simulation  # noqa: F401
 from cosim.roles import check_swaps_exist
-from cosim.spec import API, COMMAND_LINE, MASTERS, RunSpec, run_spec  # noqa: F401
+from cosim.spec import API, COMMAND_LINE, MASTERS, RUN_KEYWORDS, RunSpec, check_keywords, run_spec  # noqa: F401
 
 
 def case_parameters(case, fmus, swapped):
@@ -333,6 +333,9 @@ def simulate(case, **options):
     if isinstance(case, RunSpec) and options:
         raise ConfigurationError(f"simulate: a RunSpec is the whole run; change it with spec.replace("
                                  f"{', '.join(f'{k}=...' for k in options)}) instead of keywords")
+    check_keywords("simulate", options, RUN_KEYWORDS,
+                   " (a Simulation stays in memory: to_csv(path) writes its CSV, plot(path) its figure)"
+                   if {"out", "plot"} & set(options) else "")
     spec = run_spec(case, **options)
     try:
         setup = configure(spec)

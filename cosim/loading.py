@@ -80,6 +80,12 @@ def _dispatch_log(env, instance, status, category, message):
     log = _LOGGERS.get(env)
     if log is not None:
         log(env, instance, status, category, message)
+    else:
+        # an FMU of another host in this process (fmpy.simulate_fmu after a
+        # run): the proxy hands us its messages too; fmpy would print them
+        from fmpy.fmi2 import printLogMessage
+
+        printLogMessage(env, instance, status, category, message)
 
 
 _DISPATCH_LOG = fmi2CallbackLoggerTYPE(_dispatch_log)

@@ -266,6 +266,22 @@ def run_spec(case, *, set=None, parameters=None, estimator=None, plant=None, swa
                    stop_time=stop_time, algorithm=algorithm, master=master, record=record, fmi=fmi, fmus=fmus)
 
 
+def check_keywords(function, given, accepted, hint=""):
+    """Refuse keywords of ``given`` that are not in ``accepted`` with one
+    :class:`SpecTypeError` naming ``function``, the unknown ones and the
+    accepted ones (Python's own TypeError would name an inner function)."""
+    unknown = sorted(k for k in given if k not in accepted)
+    if unknown:
+        listed = ", ".join(sorted(accepted))
+        raise SpecTypeError(f"{function}() got unexpected keyword{'s' if len(unknown) > 1 else ''} "
+                            f"{', '.join(map(repr, unknown))}{hint}; its keywords are: {listed}")
+
+
+#: :func:`run_spec`'s keywords, those of :func:`cosim.simulate`
+RUN_KEYWORDS = ("set", "parameters", "estimator", "plant", "swap", "swaps", "stop_time", "algorithm", "master",
+                "record", "fmus", "fmi")
+
+
 # -- what a sweep draws its parameters from -------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)

@@ -255,3 +255,28 @@ def test_swap_with_either_master_is_run_pys_swap(tmp_path, fmu_dir):
         assert sim.to_csv(tmp_path / master / "case1.csv").read_bytes() == (tmp_path / "case1.csv").read_bytes()
     default = cosim.simulate("case5", stop_time=STOP, fmus=fmu_dir, master="python")
     assert not np.array_equal(default.data, sim.data), "the swap changed the run"
+
+
+@pytest.mark.parametrize("keywords, named", [({"out": "results"}, "'out'"), ({"plot": False, "stoptime": 3}, "'plot', 'stoptime'")])
+def test_an_unknown_keyword_names_simulate_and_its_keywords(keywords, named):
+    with pytest.raises(TypeError) as raised:
+        cosim.simulate("case1", **keywords)
+    message = str(raised.value)
+    assert message.startswith(f"simulate() got unexpected keyword{'s' if ',' in named else ''} {named}"), message
+    assert message.endswith("its keywords are: algorithm, estimator, fmi, fmus, master, parameters, plant, record, "
+                            "set, stop_time, swap, swaps"), message
+    assert "run_spec" not in message
+    assert ("to_csv(path)" in message) == ("out" in keywords or "plot" in keywords)
+
+
+def test_an_fmu_of_fmpys_own_after_a_run_still_prints_its_messages(fmu_dir, capsys):
+    """fmpy's formatting proxy keeps the master's dispatcher after a run; the
+    messages of an FMU that fmpy.simulate_fmu runs on its default callbacks
+    then reach fmpy's own printer, as without the master."""
+    import fmpy
+
+    cosim.simulate("case1", stop_time=0.05, fmus=fmu_dir)
+    capsys.readouterr()
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+        fmpy.simulate_fmu(str(fmu_dir / "QuadPayloadPlant.fmu"), start_values={"m_l": -1.0}, stop_time=0.05)
+    assert "[ERROR] invalid parameter or initial value: m_l must be >= 0, got -1.0" in capsys.readouterr().out
