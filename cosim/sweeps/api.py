@@ -153,6 +153,11 @@ def refuse_in_a_worker_import():
         raise SystemExit(2)
 
 
+#: :func:`sweep_spec`'s own keywords (the run's are :data:`cosim.spec.RUN_KEYWORDS`)
+SWEEP_KEYWORDS = ("vary", "runs", "seed", "workers", "scheduler", "out", "save_series", "resume", "overwrite",
+                  "connect_timeout", "progress")
+
+
 def sweep(case, *, plot=True, **options):
     """Run a sweep over a case; the Python form of ``python cosim/sweep.py CASE``.
 
@@ -199,6 +204,9 @@ def sweep(case, *, plot=True, **options):
         if "vary" not in options:
             raise ConfigurationError("sweep: name what varies, vary={'plant.m_l': cosim.Uniform(0.3, 0.7)} "
                                      "(or vary={} with runs: only the noise seeds vary)")
+        from cosim.spec import RUN_KEYWORDS, check_keywords
+
+        check_keywords("sweep", options, (*RUN_KEYWORDS, *SWEEP_KEYWORDS, "plot"))
         spec = sweep_spec(case, **options)
     result = run_sweep(spec)
     if plot:

@@ -202,3 +202,19 @@ def test_cosim_sweep_is_the_function_and_the_script_no_module():
     said = done.stdout.splitlines()
     assert said[0].startswith("cosim/sweep.py is the sweep's command"), said
     assert said[1].startswith("unknown case 'case99'"), said
+
+
+def test_an_unknown_keyword_names_sweep_and_its_keywords():
+    """Refused before any worker starts; the keywords listed are the
+    signatures' own (the lists cannot drift from them)."""
+    import inspect
+
+    from cosim.spec import RUN_KEYWORDS, run_spec
+    from cosim.sweeps.api import SWEEP_KEYWORDS, sweep_spec
+
+    assert set(RUN_KEYWORDS) == set(inspect.signature(run_spec).parameters) - {"case"}
+    assert set(SWEEP_KEYWORDS) == set(inspect.signature(sweep_spec).parameters) - {"case", "run"}
+    with pytest.raises(TypeError) as raised:
+        cosim.sweep("case1", vary={}, runs=2, stoptime=3.0)
+    assert str(raised.value) == ("sweep() got unexpected keyword 'stoptime'; its keywords are: " + ", ".join(
+        sorted((*RUN_KEYWORDS, *SWEEP_KEYWORDS, "plot"))))
