@@ -473,12 +473,6 @@ COOP_CASES = {
 
 
 # -- case 11: four quads carry RotorTM's box along a path (docs/coop.md, "Case 11") --------------------------
-#: The vehicles' attitude gains for the box: a bandwidth of 30 rad/s, critically damped (k_Omega = 2 sqrt(k_R)).
-#: At the default 12 rad/s the four quads pitching (or rolling) in phase with the box, whose attachment points
-#: sit 0.23 m above its centre, make a mode at 1.75 Hz that grows at 1.7 /s, in hover too; the linearised closed
-#: loop is stable from about 19 rad/s, and at 30 rad/s its least damped oscillation (2.5 Hz) has zeta = 0.19
-#: (tests/models/test_coop_box.py).
-BOX_ATTITUDE_GAINS = {"k_R": 900.0, "k_Omega": 60.0}
 
 
 BOX_METRICS = (
@@ -495,8 +489,7 @@ COOP_CASES["case11"] = Case(
     stop_time=20.0,
     parameters={"plant": spread_start(4, _ALPHA),
                 "trajectory": {"x_ref": 3.0, "y_ref": 2.0, "z_ref": 1.0, "omega_ref": 1.0},
-                "allocation": {"alpha": _ALPHA, "reference_mode": 1},
-                **{f"vehicle_{i}": dict(BOX_ATTITUDE_GAINS) for i in range(1, 5)}},
+                "allocation": {"alpha": _ALPHA, "reference_mode": 1}},
     system="coop4",
     metrics=BOX_METRICS,
 )

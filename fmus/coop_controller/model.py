@@ -41,8 +41,11 @@ PARAMETERS = (
     # overdamped (zeta = 1.5): at 8 (zeta = 1) the triangle's torsion and the quads kept a 1.5 Hz limit
     # cycle after case 10's dash
     Parameter("k_d", 12.0, "1/s", "velocity gain", "> 0"),
-    Parameter("k_R", 144.0, "1/s2", "attitude gain (per unit inertia)", "> 0"),
-    Parameter("k_Omega", 24.0, "1/s", "body-rate gain (per unit inertia)", "> 0"),
+    # a bandwidth of 40 rad/s, critically damped (k_Omega = 2 sqrt(k_R)): one choice for every N and payload,
+    # from the linearised hover of every cooperative case and of N = 1..6, whose every eigenvalue then has
+    # Re s <= -0.05 /s (tests/models/test_coop_hover.py); at 12 rad/s the box of case 11 is unstable
+    Parameter("k_R", 1600.0, "1/s2", "attitude gain (per unit inertia)", "> 0"),
+    Parameter("k_Omega", 80.0, "1/s", "body-rate gain (per unit inertia)", "> 0"),
     Parameter("theta_max", math.radians(40.0), "rad", "bound on the tilt of the commanded force from vertical",
               "> 0", below=0.5 * math.pi),
     Parameter("psi_d", 0.0, "rad", "commanded yaw"),
