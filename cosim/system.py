@@ -283,7 +283,15 @@ COOP2 = System(
     connections=_coop_connections(2),
     ssp="QuadPayloadCoop2.ssp",
     estimators={"none": Variant("the plant's states, no estimator")},
-    plants={"coop2": Variant("two quads and a rigid bar")},
+    plants={"coop2": Variant("two quads and a rigid bar"),
+            # the same plant driven by each quad's four rotor thrusts: the vehicles' rotor outputs wired in
+            # place of their thrust and torques (docs/coop.md, "Rotor thrusts")
+            "coop2-rotors": Variant(
+                "two quads and a rigid bar, each quad driven by its four rotor thrusts",
+                fmus={"plant": "CoopPlant2Rotors.fmu"},
+                removes=tuple((f"vehicle_{i}.{name}", f"plant.{name}_{i}") for i in (1, 2)
+                              for name in ("u1", "tau_x", "tau_y", "tau_z")),
+                connections=tuple((f"vehicle_{i}.f_{j}", f"plant.f_{j}_{i}") for i in (1, 2) for j in range(1, 5)))},
     plot="plot_coop",
 )
 #: Three quads and RotorTM's triangular plate: the same wiring.

@@ -26,6 +26,7 @@ COMPONENTS = {
     "coop_allocation3": ("CoopAllocation3", "quadpayload_coop_allocation3"),
     "coop_plant4": ("CoopPlant4", "quadpayload_coop_plant4"),
     "coop_allocation4": ("CoopAllocation4", "quadpayload_coop_allocation4"),
+    "coop_plant2_rotors": ("CoopPlant2Rotors", "quadpayload_coop_plant2_rotors"),
 }
 
 _BY_IDENTIFIER = {identifier: folder for folder, (identifier, _) in COMPONENTS.items()}

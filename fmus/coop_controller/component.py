@@ -24,7 +24,9 @@ _INPUTS = (
 )
 assert tuple(name for name, _, _ in _INPUTS) == INPUT_NAMES
 _OUTPUTS = (("u1", "N", "total thrust along the body z axis"), ("tau_x", "N.m", "roll torque, body frame"),
-            ("tau_y", "N.m", "pitch torque, body frame"), ("tau_z", "N.m", "yaw torque, body frame"))
+            ("tau_y", "N.m", "pitch torque, body frame"), ("tau_z", "N.m", "yaw torque, body frame"),
+            *((f"f_{j}", "N", f"thrust of rotor {j} that gives u1 and the torques (+ configuration; not clipped)")
+              for j in range(1, 5)))
 assert tuple(name for name, _, _ in _OUTPUTS) == OUTPUT_NAMES
 
 PORTS = parameter_ports(PARAMETERS) + tuple(Port(n, "input", 0.0, u, d) for n, u, d in _INPUTS) + tuple(

@@ -15,7 +15,9 @@ cable-direction error ``e_q`` is this position error divided by ``l``, and
 tracks it with the geometric attitude controller of Lee, Leok and McClamroch
 (2010): body z axis along ``F`` (tilt bounded by ``theta_max``), yaw
 ``psi_d``, ``tau = J (-k_R e_R - k_Omega Omega) + Omega x J Omega``, thrust
-``u1 = F . R e_3``.  Where it departs: no desired angular velocity (the
+``u1 = F . R e_3``; and the rotor thrusts ``f_1 .. f_4`` that give
+``(u1, tau)`` through the + configuration of the cooperative plant's rotor
+form (:func:`rotor_thrusts`).  Where it departs: no desired angular velocity (the
 sampled command is held over the 0.01 s step, and the desired attitude's
 rate would be a finite difference of it), and the cable direction's
 derivative enters only through ``V_d``.
@@ -26,7 +28,7 @@ from ..checks import ModelInputError, Parameter, check_parameters
 
 INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "omega_x", "omega_y", "omega_z",
                "x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "mu_x", "mu_y", "mu_z")
-OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z")
+OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z", "f_1", "f_2", "f_3", "f_4")
 
 #: The smallest vertical force commanded, in quad weights (see CoopVehicleController.force).
 MIN_THRUST = 0.1
@@ -49,7 +51,22 @@ PARAMETERS = (
     Parameter("theta_max", math.radians(40.0), "rad", "bound on the tilt of the commanded force from vertical",
               "> 0", below=0.5 * math.pi),
     Parameter("psi_d", 0.0, "rad", "commanded yaw"),
+    # the rotor-thrust outputs' geometry: the cooperative plant's rotor form's (RotorTM's snapdragonfly arm)
+    Parameter("L", 0.1075, "m", "arm length assumed for the rotor thrusts", "> 0", range=(1e-3, 100.0)),
+    Parameter("k_Q", 0.016, "m", "rotor drag moment per unit thrust assumed for the rotor thrusts", "> 0",
+              range=(1e-6, 10.0)),
 )
+
+
+def rotor_thrusts(u1, tau, L, k_Q):
+    """The rotor thrusts ``(f_1, f_2, f_3, f_4)`` that give thrust ``u1`` and body torques ``tau``: the
+    inverse of the + configuration (rotor 1 on the body's +x arm, 2 on -y, 3 on -x, 4 on +y; rotors 2 and 4
+    with drag moment ``+k_Q f_j`` about body z), ``u1 = sum f_j``, ``tau_x = L (f_4 - f_2)``,
+    ``tau_y = L (f_3 - f_1)``, ``tau_z = k_Q (-f_1 + f_2 - f_3 + f_4)``.  Not clipped: the plant holds
+    the rotors' limits."""
+    a, b, c = tau[0] / L, tau[1] / L, tau[2] / k_Q
+    return (0.25 * (u1 - c) - 0.5 * b, 0.25 * (u1 + c) - 0.5 * a, 0.25 * (u1 - c) + 0.5 * b,
+            0.25 * (u1 + c) + 0.5 * a)
 
 
 def rotation(phi, theta, psi):
@@ -89,7 +106,7 @@ def attitude_error(R, Rd_columns):
 
 class CoopVehicleController:
     """The law of the module docstring; :meth:`control` maps the inputs
-    (:data:`INPUT_NAMES`, by name) to ``(u1, tau_x, tau_y, tau_z)``."""
+    (:data:`INPUT_NAMES`, by name) to ``(u1, tau_x, tau_y, tau_z, f_1, f_2, f_3, f_4)``."""
 
     def __init__(self, **parameters):
         p = check_parameters(PARAMETERS, parameters, "controller parameter")
@@ -127,5 +144,5 @@ class CoopVehicleController:
         JW = (J[0] * W[0], J[1] * W[1], J[2] * W[2])
         gyro = _cross(W, JW)
         tau = tuple(J[i] * (-kR * eR[i] - kW * W[i]) + gyro[i] for i in range(3))
-        u1 = F[0] * R[0][2] + F[1] * R[1][2] + F[2] * R[2][2]
-        return (max(u1, 0.0),) + tau
+        u1 = max(F[0] * R[0][2] + F[1] * R[1][2] + F[2] * R[2][2], 0.0)
+        return (u1,) + tau + rotor_thrusts(u1, tau, self.p["L"], self.p["k_Q"])

@@ -18,7 +18,7 @@ import math
 
 from ..checks import ModelInputError, Parameter, check_parameters
 from ..component import Component
-from ..fmu_state import Bool, Buffer, Float
+from ..fmu_state import Bool, Buffer, Flags, Float
 from ..ports import Port, parameter_ports
 from ..coop_rotortm import QUAD_INERTIA, QUAD_MASS, ROTORTM, defaults as _defaults  # noqa: F401 (ROTORTM: the tests')
 from .model import CoopModel, CoopMotion, rotation
@@ -28,8 +28,29 @@ SUBSTEPS = 1
 
 POINT_MASS, RIGID_BODY = 0, 1
 
-def parameters(n):
-    """The plant's parameters for ``n`` quads, declared once for the model and the FMU."""
+#: The rotor-thrust form (``coop_plant_class(n, rotors=True)``): RotorTM's snapdragonfly
+#: (``uav_params/snapdragonfly.yaml``) gives the arm, 0.1075 m, and a rotor's largest thrust,
+#: ``motor_coefficients * max_rpm**2`` = 3.9408732e-9 N/rpm^2 * 16400^2 = 1.06 N; it has no yaw-moment
+#: coefficient, so the spatial plant's (fmus/plant3d/) 0.016 m is kept.
+ROTOR_PARAMETERS = (
+    Parameter("L", 0.1075, "m", "arm length of each quadcopter: rotor to centre", "> 0", range=(1e-3, 100.0)),
+    Parameter("k_Q", 0.016, "m", "rotor drag moment per unit thrust, Q_j = k_Q f_j", ">= 0", range=(0.0, 10.0)),
+    Parameter("f_max", round(3.9408732e-9 * 16400.0 ** 2, 6), "N", "largest thrust of one rotor", "> 0",
+              range=(1e-3, 1e4)),
+)
+
+
+def rotor_wrench(f, L, k_Q):
+    """``(u1, tau_x, tau_y, tau_z)`` of one quad's rotor thrusts ``f = (f_1, f_2, f_3, f_4)``: the
+    + configuration of the spatial plant, rotor 1 on the body's +x arm, 2 on -y, 3 on -x, 4 on +y,
+    rotors 2 and 4 turning so that their drag moment is +k_Q f_j about body z, 1 and 3 the other way."""
+    f1, f2, f3, f4 = f
+    return f1 + f2 + f3 + f4, L * (f4 - f2), L * (f3 - f1), k_Q * (-f1 + f2 - f3 + f4)
+
+
+def parameters(n, rotors=False):
+    """The plant's parameters for ``n`` quads (``rotors``: the rotor-thrust form's too), declared once for the
+    model and the FMU."""
     m_l, I_l, attach = _defaults(n)
     table = [
         Parameter("payload_model", RIGID_BODY, None, "0: point-mass payload (attachments at its centre); "
@@ -84,19 +105,25 @@ def parameters(n):
                       "its attachment point than the cable's length", ">= 0", range=(0.0, 100.0)),
             Parameter(f"psi_{i}_0", 0.0, "rad", f"initial yaw of quad {i}", "finite", range=(-2 * math.pi, 2 * math.pi)),
         ]
-    return tuple(table)
+    return tuple(table) + (ROTOR_PARAMETERS if rotors else ())
 
 
-def ports(n):
-    """The ports of the plant with ``n`` quads."""
+def ports(n, rotors=False):
+    """The ports of the plant with ``n`` quads (``rotors``: its inputs each quad's four rotor thrusts)."""
     m_l, _, _ = _defaults(n)
     hover = round((QUAD_MASS + m_l / n) * 9.81, 6)  # a start value FMI 2.0 and 3.0 write with the same digits
     inputs, outputs = [], []
     for i in range(1, n + 1):
-        inputs += [Port(f"u1_{i}", "input", hover, "N", f"total thrust of quad {i} along its body z axis"),
-                   Port(f"tau_x_{i}", "input", 0.0, "N.m", f"roll torque of quad {i}, body frame"),
-                   Port(f"tau_y_{i}", "input", 0.0, "N.m", f"pitch torque of quad {i}, body frame"),
-                   Port(f"tau_z_{i}", "input", 0.0, "N.m", f"yaw torque of quad {i}, body frame")]
+        if rotors:
+            inputs += [Port(f"f_{j}_{i}", "input", round(hover / 4, 6), "N", f"thrust of rotor {j} of quad {i}")
+                       for j in range(1, 5)]
+            outputs += [Port(f"rotor_saturated_{i}", "output", False, None, f"true if a rotor thrust of quad {i} "
+                             "was clipped to [0, f_max] in the last step", type="Boolean", depends_on=())]
+        else:
+            inputs += [Port(f"u1_{i}", "input", hover, "N", f"total thrust of quad {i} along its body z axis"),
+                       Port(f"tau_x_{i}", "input", 0.0, "N.m", f"roll torque of quad {i}, body frame"),
+                       Port(f"tau_y_{i}", "input", 0.0, "N.m", f"pitch torque of quad {i}, body frame"),
+                       Port(f"tau_z_{i}", "input", 0.0, "N.m", f"yaw torque of quad {i}, body frame")]
         outputs += [Port(name.format(i=i), "output", 0.0, unit, text.format(i=i), depends_on=())
                     for name, unit, text in QUAD_OUTPUTS]
         outputs += [Port(f"cable_tension_{i}", "output", 0.0, "N", f"tension of cable {i} at the communication "
@@ -108,7 +135,7 @@ def ports(n):
         outputs += [Port(f"{a}_P_{i}", "output", 0.0, "m", f"attachment point of cable {i} on the payload, {a} "
                          "(world frame)", depends_on=()) for a in "xyz"]
     outputs += [Port(name, "output", 0.0, unit, text, depends_on=()) for name, unit, text in PAYLOAD_OUTPUTS]
-    return parameter_ports(parameters(n)) + tuple(inputs) + tuple(outputs)
+    return parameter_ports(parameters(n, rotors)) + tuple(inputs) + tuple(outputs)
 
 
 QUAD_OUTPUTS = (
@@ -168,14 +195,18 @@ def initial_state(model, values):
     return y
 
 
-def coop_plant_class(n):
-    """The component class of the plant with ``n`` quads (``CoopPlant<n>``)."""
-    declared = parameters(n)
+def coop_plant_class(n, rotors=False):
+    """The component class of the plant with ``n`` quads (``CoopPlant<n>``); with ``rotors``, its inputs each
+    quad's four rotor thrusts ``f_1_<i>`` .. ``f_4_<i>`` (:func:`rotor_wrench`, clipped to ``[0, f_max]``)
+    in place of its thrust and torques (``CoopPlant<n>Rotors``)."""
+    declared = parameters(n, rotors)
 
     class CoopPlant(Component):
-        description = f"{n} quadcopters carrying one payload on cables that go slack (Lagrange-multiplier tensions)"
-        PORTS = ports(n)
+        description = (f"{n} quadcopters carrying one payload on cables that go slack (Lagrange-multiplier "
+                       f"tensions){', driven by rotor thrusts' if rotors else ''}")
+        PORTS = ports(n, rotors)
         N = n
+        ROTORS = rotors
         #: The FMU state (fmus/fmu_state.py): the bodies' state (12 per quad,
         #: then 6 or, for a rigid payload, 12 of the payload's), each cable's
         #: mode and whether a slack one may snap taut, the energy the jerks
@@ -184,7 +215,8 @@ def coop_plant_class(n):
         STATE = ((Buffer("motion.y", 12 * n + 12),)
                  + tuple(Bool(f"motion.taut.{i}") for i in range(n))
                  + tuple(Bool(f"motion.armed.{i}") for i in range(n))
-                 + (Float("energy_lost"),))
+                 + (Float("energy_lost"),)
+                 + ((Flags("_episodes", tuple(f"rotors_{i}" for i in range(1, n + 1))),) if rotors else ()))
 
         def __init__(self, **p):
             values = check_parameters(declared, p, "plant parameter")
@@ -202,15 +234,34 @@ def coop_plant_class(n):
             self.initial = initial_state(self.model, values)
             self.restitution = values["restitution"]
             self.energy_lost = 0.0
-            self._input_names = [(f"u1_{i}", f"tau_x_{i}", f"tau_y_{i}", f"tau_z_{i}") for i in range(1, n + 1)]
+            if rotors:
+                self.L, self.k_Q, self.f_max = values["L"], values["k_Q"], values["f_max"]
+                self._input_names = [tuple(f"f_{j}_{i}" for j in range(1, 5)) for i in range(1, n + 1)]
+            else:
+                self._input_names = [(f"u1_{i}", f"tau_x_{i}", f"tau_y_{i}", f"tau_z_{i}") for i in range(1, n + 1)]
+            self._saturated = [False] * n
 
-        def _inputs(self, inputs):
-            return [tuple(inputs[name] for name in names) for names in self._input_names]
+        def _inputs(self, inputs, t=0.0):
+            """Each quad's ``(u1, tau_x, tau_y, tau_z)``: the inputs, or the wrench of its clipped rotor thrusts."""
+            commands = [tuple(inputs[name] for name in names) for names in self._input_names]
+            if not rotors:
+                return commands
+            wrenches = []
+            for i, f in enumerate(commands):
+                for name, x in zip(self._input_names[i], f):
+                    if not math.isfinite(x):  # clipping would turn it into a thrust
+                        raise ModelInputError(f"t = {t:.6g} s: input {name} must be finite, got {x!r}")
+                clipped = tuple(min(max(x, 0.0), self.f_max) for x in f)
+                self._saturated[i] = clipped != f
+                self.warn_on_onset(f"rotors_{i + 1}", self._saturated[i], f"t = {t:.6g} s: rotor thrusts {f} of "
+                                   f"quad {i + 1} clipped to [0, {self.f_max:g}] N")
+                wrenches.append(rotor_wrench(clipped, self.L, self.k_Q))
+            return wrenches
 
         def start(self, t, inputs):
             self.motion = CoopMotion(self.model, self.initial, self.restitution)
             events = []
-            T = self.motion.settle(self._inputs(inputs), t, events)
+            T = self.motion.settle(self._inputs(inputs, t), t, events)
             self._note(events)
             return self._outputs(t, T, [not x for x in self.motion.taut])
 
@@ -219,7 +270,7 @@ def coop_plant_class(n):
                 raise ModelInputError(f"t = {t:.6g} s: the state holds {len(self.motion.y)} values, this plant's "
                                       f"{self.model.size}")
             events = []
-            _, slack_seen, T = self.motion.advance(self._inputs(inputs), t, dt, SUBSTEPS, events)
+            _, slack_seen, T = self.motion.advance(self._inputs(inputs, t), t, dt, SUBSTEPS, events)
             self._note(events)
             return self._outputs(t + dt, T, slack_seen)
 
@@ -257,12 +308,16 @@ def coop_plant_class(n):
             rot = y[b + 6:b + 12] if model.rigid else (0.0,) * 6
             out.update(zip(("roll_l", "pitch_l", "yaw_l", "omega_x_l", "omega_y_l", "omega_z_l"), rot))
             out["cable_energy_lost"] = self.energy_lost
+            if rotors:
+                for i in range(n):
+                    out[f"rotor_saturated_{i + 1}"] = self._saturated[i]
             return out
 
-    CoopPlant.__name__ = CoopPlant.__qualname__ = f"CoopPlant{n}"
+    CoopPlant.__name__ = CoopPlant.__qualname__ = f"CoopPlant{n}{'Rotors' if rotors else ''}"
     return CoopPlant
 
 
 CoopPlant2 = coop_plant_class(2)
 CoopPlant3 = coop_plant_class(3)
 CoopPlant4 = coop_plant_class(4)
+CoopPlant2Rotors = coop_plant_class(2, rotors=True)

@@ -184,3 +184,20 @@ def test_a_sweep_over_case8_gives_the_runs_run_py_gives(fmu_dir, tmp_path):
         assert float(row[col["peak |p_Q - p_d|"]]) == float(np.max(error))
         slack = sum(int(np.sum(c[f"plant.cable_slack_{i}"] > 0.5)) for i in (1, 2))
         assert float(row[col["steps with a slack cable"]]) == slack
+
+
+def test_case8_on_rotor_thrusts_meets_its_bounds_and_is_the_force_run(fmu_dir, tmp_path):
+    """Case 8 with its plant driven by each quad's four rotor thrusts (``--plant coop2-rotors``: the
+    vehicles' rotor outputs wired to CoopPlant2Rotors.fmu): the case's bounds, no rotor clipped, and the
+    force-driven run to 1e-9 on every column both have (the thrusts are the controller's inverse of the
+    mixer, which the plant applies again: only rounding between them)."""
+    run_case("case8", "--no-plot", "--plant", "coop2-rotors", fmu_dir=fmu_dir, out=tmp_path / "rotors")
+    run_case("case8", "--no-plot", fmu_dir=fmu_dir, out=tmp_path / "forces")
+    rotors, forces = csv_columns(tmp_path / "rotors" / "case8.csv"), csv_columns(tmp_path / "forces" / "case8.csv")
+    assert_meets_case("case8", rotors)
+    assert not np.any(rotors["plant.rotor_saturated_1"]) and not np.any(rotors["plant.rotor_saturated_2"])
+    assert float(np.max(rotors["vehicle_1.f_4"])) > 0.9  # a rotor near its 1.06 N limit in the move
+    common = set(rotors) & set(forces)
+    assert {"plant.x_l", "plant.cable_tension_1", "vehicle_2.tau_y"} <= common
+    for name in common:
+        assert np.max(np.abs(rotors[name] - forces[name])) < 1e-9, name

@@ -95,7 +95,9 @@ ALONE_PARAMETERS = {"PayloadController": {"tau_M": 0.5}, "PayloadController3D": 
                     "CableAngleEKF": {"q_kappa": 0.1},
                     # the waves' torques (0.2 N m) would tip a 6e-4 kg m^2 quad of the four over within the run
                     # (the Euler angles' limit): quads 100 times as heavy to turn
-                    "CoopPlant4": {f"I_{a}_{i}": 0.06 for a in ("xx", "yy", "zz") for i in range(1, 5)}}
+                    "CoopPlant4": {f"I_{a}_{i}": 0.06 for a in ("xx", "yy", "zz") for i in range(1, 5)},
+                    # its rotors' waves (0.2 N each, on 0.1075 m arms) tip a quad over as the box's torques do
+                    "CoopPlant2Rotors": {f"I_{a}_{i}": 0.06 for a in ("xx", "yy", "zz") for i in (1, 2)}}
 
 
 def class_of(identifier):
