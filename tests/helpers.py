@@ -69,10 +69,14 @@ def real_outputs(md):
 def input_waves(k, md):
     """``{value reference: value}`` of every Real (FMI 3.0: Float64) input at
     step ``k``: its start plus a wave of its own."""
-    values = {}
+    values, phases = {}, {}
     for i, v in enumerate(x for x in md.modelVariables if x.causality == "input" and x.type in ("Real", "Float64")):
         start = float(v.start or 0.0)
-        values[v.valueReference] = start + (0.2 + 0.1 * abs(start)) * math.sin(0.37 * k + i)
+        # the four rotors of one quad of a rotor-driven cooperative plant (f_<j>_<quad>) share one wave:
+        # unequal ones are torques that tip the quad, and its payload, over within the run
+        rotor = re.fullmatch(r"f_[1-4]_(\d+)", v.name)
+        phase = phases.setdefault(rotor.group(1), i) if rotor else i
+        values[v.valueReference] = start + (0.2 + 0.1 * abs(start)) * math.sin(0.37 * k + phase)
     return values
 
 

@@ -117,8 +117,6 @@ def ports(n, rotors=False):
         if rotors:
             inputs += [Port(f"f_{j}_{i}", "input", round(hover / 4, 6), "N", f"thrust of rotor {j} of quad {i}")
                        for j in range(1, 5)]
-            outputs += [Port(f"rotor_saturated_{i}", "output", False, None, f"true if a rotor thrust of quad {i} "
-                             "was clipped to [0, f_max] in the last step", type="Boolean", depends_on=())]
         else:
             inputs += [Port(f"u1_{i}", "input", hover, "N", f"total thrust of quad {i} along its body z axis"),
                        Port(f"tau_x_{i}", "input", 0.0, "N.m", f"roll torque of quad {i}, body frame"),
@@ -135,6 +133,10 @@ def ports(n, rotors=False):
         outputs += [Port(f"{a}_P_{i}", "output", 0.0, "m", f"attachment point of cable {i} on the payload, {a} "
                          "(world frame)", depends_on=()) for a in "xyz"]
     outputs += [Port(name, "output", 0.0, unit, text, depends_on=()) for name, unit, text in PAYLOAD_OUTPUTS]
+    if rotors:
+        outputs += [Port(f"rotor_saturated_{i}", "output", False, None, f"true if a rotor thrust of quad {i} was "
+                         "clipped to [0, f_max] in the last step", type="Boolean", depends_on=())
+                    for i in range(1, n + 1)]
     return parameter_ports(parameters(n, rotors)) + tuple(inputs) + tuple(outputs)
 
 

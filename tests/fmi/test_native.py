@@ -326,6 +326,15 @@ SCENARIOS.update({
     "coop_plant4": ({"slack_3_0": 0.05},
                     *inputs_over_time(u1_1=_BOX_HOVER + 0.2 * np.sin(1.7 * T), u1_2=_BOX_HOVER, u1_3=_BOX_HOVER,
                                       u1_4=_BOX_HOVER + 0.2 * np.cos(1.7 * T), tau_y_4=2e-6 * np.sin(2.3 * T))),
+    # each quad's four rotors near a quarter of its hover thrust, rotor 4 of quad 1 and rotor 2 of quad 2 a little
+    # more (2e-5 N on the 0.1075 m arm: a small roll torque)
+    "coop_plant2_rotors": ({"slack_2_0": 0.05},
+                           *inputs_over_time(**dict({f"f_{j}_{i}": _BAR_HOVER / 4 + 0.05 * np.sin(1.7 * T + i)
+                                                     for i in (1, 2) for j in range(1, 5)},
+                                                    f_4_1=_BAR_HOVER / 4 + 0.05 * np.sin(1.7 * T + 1)
+                                                    + 2e-5 * np.sin(2.3 * T),
+                                                    f_2_2=_BAR_HOVER / 4 + 0.05 * np.sin(1.7 * T + 2)
+                                                    + 2e-5 * np.cos(1.9 * T)))),
     "coop_allocation": ({"x_ref": 1.0, "t_move": 0.5}, *inputs_over_time(**_PAYLOAD)),
     "coop_allocation3": ({"x_ref": 1.0, "y_ref": -0.5, "t_move": 0.5}, *inputs_over_time(**_PAYLOAD)),
     "coop_allocation4": ({"x_ref": 1.0, "y_ref": 0.5, "z_ref": 0.3, "t_move": 0.5}, *inputs_over_time(**_PAYLOAD)),
