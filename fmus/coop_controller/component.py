@@ -44,7 +44,7 @@ class CoopController(Component):
         self.model = CoopVehicleController(**parameters)
 
     def start(self, t, inputs):
-        return dict(zip(OUTPUT_NAMES, self.model.control(inputs)))
+        return dict(zip(OUTPUT_NAMES, self.model.outputs(inputs)))
 
     def step(self, t, dt, inputs):
-        return dict(zip(OUTPUT_NAMES, self.model.control(inputs)))
+        return dict(zip(OUTPUT_NAMES, self.model.outputs(inputs)))

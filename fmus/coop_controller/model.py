@@ -28,7 +28,7 @@ from ..checks import ModelInputError, Parameter, check_parameters
 
 INPUT_NAMES = ("x_Q", "y_Q", "z_Q", "vx_Q", "vy_Q", "vz_Q", "phi", "theta", "psi", "omega_x", "omega_y", "omega_z",
                "x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "mu_x", "mu_y", "mu_z")
-OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z", "f_1", "f_2", "f_3", "f_4")
+OUTPUT_NAMES = ("u1", "tau_x", "tau_y", "tau_z", "f_1", "f_2", "f_3", "f_4")  # CoopVehicleController.outputs
 
 #: The smallest vertical force commanded, in quad weights (see CoopVehicleController.force).
 MIN_THRUST = 0.1
@@ -106,7 +106,8 @@ def attitude_error(R, Rd_columns):
 
 class CoopVehicleController:
     """The law of the module docstring; :meth:`control` maps the inputs
-    (:data:`INPUT_NAMES`, by name) to ``(u1, tau_x, tau_y, tau_z, f_1, f_2, f_3, f_4)``."""
+    (:data:`INPUT_NAMES`, by name) to ``(u1, tau_x, tau_y, tau_z)``, :meth:`outputs` to those and the
+    rotor thrusts ``(f_1, f_2, f_3, f_4)`` (:data:`OUTPUT_NAMES`)."""
 
     def __init__(self, **parameters):
         p = check_parameters(PARAMETERS, parameters, "controller parameter")
@@ -145,4 +146,9 @@ class CoopVehicleController:
         gyro = _cross(W, JW)
         tau = tuple(J[i] * (-kR * eR[i] - kW * W[i]) + gyro[i] for i in range(3))
         u1 = max(F[0] * R[0][2] + F[1] * R[1][2] + F[2] * R[2][2], 0.0)
-        return (u1,) + tau + rotor_thrusts(u1, tau, self.p["L"], self.p["k_Q"])
+        return (u1,) + tau
+
+    def outputs(self, v):
+        """:meth:`control`'s ``(u1, tau_x, tau_y, tau_z)`` and the rotor thrusts ``(f_1, f_2, f_3, f_4)`` of them."""
+        u1, *tau = self.control(v)
+        return (u1, *tau) + rotor_thrusts(u1, tau, self.p["L"], self.p["k_Q"])

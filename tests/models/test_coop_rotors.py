@@ -49,8 +49,10 @@ def test_the_controller_s_rotor_thrusts_give_its_thrust_and_torques():
                                 "omega_z", "x_d", "y_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "mu_x",
                                 "mu_y")}
     v.update(z_Q=1.02, z_d=1.0, mu_z=0.5, phi=0.05, theta=-0.03, psi=0.2, omega_x=0.4, omega_z=-0.3)
-    out = np.array(CoopVehicleController().control(v))
+    out = np.array(CoopVehicleController().outputs(v))
+    assert np.max(np.abs(out[:4] - CoopVehicleController().control(v))) == 0.0
     assert np.max(np.abs(_mixer() @ out[4:] - out[:4])) < 1e-12
+    assert max(abs(out[1:4])) > 1e-4  # the torques are not zero: the thrusts differ
 
 
 def _run(cls, commands, steps=200, dt=0.01):
