@@ -2,9 +2,9 @@
 page runs as written (fmpy's own command-line script) in a fresh folder
 holding the session's build, and gives what the page says it gives; case 1,
 the closed loop's default experiment, is the project master's case 1; its
-Python snippet runs as a script; the page's ``fmusim`` commands run too when
-an fmusim is installed (it is on no package registry: the page says how it
-was built)."""
+Python snippet runs as a script; the page's ``fmusim`` and FMI Compliance
+Checker (``fmuCheck.linux64``) commands run too when the tool is installed
+(neither is on a package registry: the page says how each was built)."""
 import os
 import re
 import shlex
@@ -184,3 +184,76 @@ def test_the_fmusim_commands_run_in_a_plain_environment_and_agree_with_fmpy(page
     for line in shown.splitlines():
         if line.endswith(",..."):
             assert any(row.startswith(line[:-3]) for row in rows), line
+
+
+FMUCHECK = "fmuCheck.linux64"
+
+
+def _fmucheck():
+    found = os.environ.get("QUADPAYLOAD_FMUCHECK") or shutil.which(FMUCHECK)
+    return Path(found).resolve() if found else None
+
+
+needs_fmucheck = pytest.mark.skipif(
+    _fmucheck() is None, reason="no FMI Compliance Checker (set QUADPAYLOAD_FMUCHECK or put fmuCheck.linux64 on the "
+                                "PATH): it is on no package registry; docs/other-tools.md says how to build it")
+
+
+def _run_fmucheck(command, cwd):
+    """One of the page's checker commands, run in a host's plain environment (no Python of the process's own)."""
+    return subprocess.run([str(_fmucheck())] + shlex.split(command)[1:], cwd=cwd, env={"PATH": "/usr/bin:/bin"},
+                          capture_output=True, text=True, timeout=900)
+
+
+def _summary(done):
+    """The checker's closing counts: (the FMU's warnings and errors, the checker's warnings, its errors)."""
+    found = re.search(r"FMU check summary:\s+FMU reported:\s+(\d+) warning\(s\) and error\(s\)\s+"
+                      r"Checker reported:\s+(\d+) Warning\(s\)\s+(\d+) Error\(s\)", done.stderr)
+    assert found, f"no summary in the checker's output:\n{done.stderr[-3000:]}"
+    return tuple(int(count) for count in found.groups())
+
+
+@needs_fmucheck
+def test_the_compliance_checker_runs_case_1_as_the_page_says(page_runs, tmp_path):
+    """Exit status 0 in a plain environment, no warning and no error, the
+    lines the page shows, and fmpy's case 1: every output to 1e-12 (the
+    container steps at its own 0.01 s whatever the master's clock says;
+    measured: 0.0), the times to 1e-9 (the checker adds up its 0.01 s steps;
+    measured: 1.9e-12)."""
+    folder, _ = page_runs
+    (tmp_path / "build").symlink_to((folder / "build").resolve(), target_is_directory=True)
+    (command,) = [c for c in commands(FMUCHECK) if "QuadPayloadClosedLoop.fmu" in c]
+    done = _run_fmucheck(command, tmp_path)
+    assert done.returncode == 0, f"{command}\n{done.stderr[-3000:]}"
+    assert done.stdout == ""  # the page: it prints on its standard error
+    assert _summary(done) == (0, 0, 0)
+    printed = [line.strip() for line in done.stderr.splitlines()]
+    missing = [line for line in shown_after(command).splitlines() if line.strip() not in ("", "...")
+               and line.strip() not in printed]
+    assert not missing, f"{command}: the page shows lines it does not print: {missing}"
+    got, fmpy_run = read_csv(tmp_path / "case1.csv"), read_csv(folder / "case1.csv")
+    assert len(got) == len(fmpy_run) == 3001
+    assert set(got.dtype.names) == set(fmpy_run.dtype.names)
+    assert np.max(np.abs(got["time"] - fmpy_run["time"])) <= 1e-9
+    for column in got.dtype.names[1:]:
+        assert np.max(np.abs(got[column] - fmpy_run[column])) <= 1e-12, column
+
+
+@needs_fmucheck
+def test_the_compliance_checker_reports_no_error_for_any_fmu_and_the_page_lists_each(fmu_dir, tmp_path):
+    """The page's command for one FMU, run for every FMU of the build: exit
+    status 0, 101 rows, and the summary the page's table gives, which is no
+    warning and no error from the FMU or from the checker."""
+    (command,) = [c for c in commands(FMUCHECK) if "QuadPayloadPlant.fmu" in c]
+    table = {name: tuple(int(count) for count in counts) for name, *counts in
+             re.findall(r"^\| `(\w+)\.fmu` \| (\d+) \| (\d+) \| (\d+) \|$", text(), re.M)}
+    assert set(table) == {path.stem for path in fmu_dir.glob("*.fmu")}
+    assert set(table.values()) == {(0, 0, 0)}
+    (tmp_path / "build").symlink_to(fmu_dir.parent, target_is_directory=True)
+    for name, counts in sorted(table.items()):
+        each = command.replace("build/fmus/QuadPayloadPlant.fmu", f"build/fmus/{name}.fmu")
+        each = each.replace("-o out.csv", f"-o {name}.csv")
+        done = _run_fmucheck(each, tmp_path)
+        assert done.returncode == 0, f"{each}\n{done.stderr[-3000:]}"
+        assert _summary(done) == counts, (name, done.stderr[-3000:])
+        assert len(read_csv(tmp_path / f"{name}.csv")) == 101, name
