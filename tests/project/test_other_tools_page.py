@@ -222,7 +222,7 @@ def test_the_compliance_checker_runs_case_1_as_the_page_says(page_runs, tmp_path
     measured: 1.9e-12)."""
     folder, _ = page_runs
     (tmp_path / "build").symlink_to((folder / "build").resolve(), target_is_directory=True)
-    (command,) = [c for c in commands(FMUCHECK) if "QuadPayloadClosedLoop.fmu" in c]
+    (command,) = [c for c in commands(FMUCHECK) if "case1.csv" in c]
     done = _run_fmucheck(command, tmp_path)
     assert done.returncode == 0, f"{command}\n{done.stderr[-3000:]}"
     assert done.stdout == ""  # the page: it prints on its standard error
@@ -244,6 +244,7 @@ def test_the_compliance_checker_reports_no_error_for_any_fmu_and_the_page_lists_
     """The page's command for one FMU, run for every FMU of the build: exit
     status 0, 101 rows, and the summary the page's table gives, which is no
     warning and no error from the FMU or from the checker."""
+    assert len(commands(FMUCHECK)) == 3
     (command,) = [c for c in commands(FMUCHECK) if "QuadPayloadPlant.fmu" in c]
     table = {name: tuple(int(count) for count in counts) for name, *counts in
              re.findall(r"^\| `(\w+)\.fmu` \| (\d+) \| (\d+) \| (\d+) \|$", text(), re.M)}
@@ -257,3 +258,30 @@ def test_the_compliance_checker_reports_no_error_for_any_fmu_and_the_page_lists_
         assert done.returncode == 0, f"{each}\n{done.stderr[-3000:]}"
         assert _summary(done) == counts, (name, done.stderr[-3000:])
         assert len(read_csv(tmp_path / f"{name}.csv")) == 101, name
+
+
+@needs_fmucheck
+def test_the_compliance_checker_at_its_verbose_level_warns_of_the_containers_hash_signs_only(fmu_dir, tmp_path):
+    """At log level 5 the closed loop gives the page's number of warnings,
+    each the one line the page shows (its container's ``FMU#0``: FMI 2.0
+    reads ``#`` as the start of a variable reference), 0 errors, and the
+    CSV of the default log level byte for byte; every other FMU gives no
+    warning and no error."""
+    (tmp_path / "build").symlink_to(fmu_dir.parent, target_is_directory=True)
+    (command,) = [c for c in commands(FMUCHECK) if "-l 5" in c]
+    shown = shown_after(command)
+    (count,) = re.search(r"Checker reported:\s+(\d+) Warning\(s\)", shown).groups()
+    (warning,) = [line for line in shown.splitlines() if line.startswith("[WARNING]")]
+    for path in sorted(fmu_dir.glob("*.fmu")):
+        each = command.replace("build/fmus/QuadPayloadClosedLoop.fmu", f"build/fmus/{path.name}")
+        done = _run_fmucheck(each.replace("-o out.csv", "-o verbose.csv"), tmp_path)
+        assert done.returncode == 0, f"{each}\n{done.stderr[-3000:]}"
+        warnings = [line for line in done.stderr.splitlines() if line.startswith("[WARNING]")]
+        if path.stem == "QuadPayloadClosedLoop":
+            assert _summary(done) == (0, int(count), 0)
+            assert warnings == [warning] * int(count)
+            quiet = _run_fmucheck(each.replace(" -l 5", "").replace("-o out.csv", "-o quiet.csv"), tmp_path)
+            assert quiet.returncode == 0 and _summary(quiet) == (0, 0, 0)
+            assert (tmp_path / "verbose.csv").read_bytes() == (tmp_path / "quiet.csv").read_bytes()
+        else:
+            assert _summary(done) == (0, 0, 0) and warnings == [], (path.name, warnings)
