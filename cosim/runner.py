@@ -194,6 +194,27 @@ class ComponentInstance:
 _NONE = operator.itemgetter(slice(0, 0))
 
 
+def _small_inputs(names, casts, held, whole):
+    """``make(values) -> dict`` of a step's inputs for at most two connected
+    inputs (``names``, each converted by its ``casts``) over the ``held``
+    ones, as a dict display; None for more.  At this size ``dict(zip(...))``
+    costs about three times as much, mostly its fixed cost; the dict is the
+    same, its keys in the same order (the held dict's, every input's)."""
+    if len(names) > 2:
+        return None
+    if not names:
+        return (lambda values: {}) if whole else (lambda values: held.copy())
+    if len(names) == 1:
+        (k0,), (c0,) = names, casts
+        if whole:
+            return lambda values: {k0: c0(values[0])}
+        return lambda values: {**held, k0: c0(values[0])}
+    (k0, k1), (c0, c1) = names, casts
+    if whole:
+        return lambda values: {k0: c0(values[0]), k1: c1(values[1])}
+    return lambda values: {**held, k0: c0(values[0]), k1: c1(values[1])}
+
+
 def _zip_getter(keys):
     """``get(values)``, the values at ``keys``, for ``zip`` and ``map``
     (which stop at their shortest argument): one C call, even for a single
@@ -295,9 +316,13 @@ class _ComponentStep:
         def read():
             put(last[1])
 
+        small = _small_inputs(names, in_casts, held, whole)
+
         def cycle():
             values = connected(current)
-            if whole:
+            if small is not None:
+                ins = small(values)
+            elif whole:
                 ins = (dict(zip(names, map(float, values))) if all_real
                        else dict(zip(names, map(call, in_casts, values))))
             else:
