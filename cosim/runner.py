@@ -198,7 +198,7 @@ def _small_inputs(names, casts, held, whole):
     """``make(values) -> dict`` of a step's inputs for at most two connected
     inputs (``names``, each converted by its ``casts``) over the ``held``
     ones, as a dict display; None for more.  At this size ``dict(zip(...))``
-    costs about three times as much, mostly its fixed cost; the dict is the
+    costs about twice as much, mostly its fixed cost; the dict is the
     same, its keys in the same order (the held dict's, every input's)."""
     if len(names) > 2:
         return None
