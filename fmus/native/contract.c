@@ -195,8 +195,12 @@ static void log_text(const fmi2CallbackFunctions *host, fmi2String instanceName,
     size_t n = strlen(message), k = 0;
     char *text = (char *)malloc(2 * n + 1);
     if (!text) return;
+    /* The host's logger reads the text as a printf format ('%' doubled) and,
+       by the FMI 2.0 standard (2.1.5), '#' as the start of a variable
+       reference (#r12#): a literal '#' is written "##" (the container's
+       "FMU#0: loading" otherwise draws the Compliance Checker's warnings). */
     for (size_t i = 0; i < n; i++) {
-        if (message[i] == '%') text[k++] = '%';
+        if (message[i] == '%' || message[i] == '#') text[k++] = message[i];
         text[k++] = message[i];
     }
     text[k] = '\0';

@@ -261,27 +261,26 @@ def test_the_compliance_checker_reports_no_error_for_any_fmu_and_the_page_lists_
 
 
 @needs_fmucheck
-def test_the_compliance_checker_at_its_verbose_level_warns_of_the_containers_hash_signs_only(fmu_dir, tmp_path):
-    """At log level 5 the closed loop gives the page's number of warnings,
-    each the one line the page shows (its container's ``FMU#0``: FMI 2.0
-    reads ``#`` as the start of a variable reference), 0 errors, and the
-    CSV of the default log level byte for byte; every other FMU gives no
-    warning and no error."""
+def test_the_compliance_checker_at_its_verbose_level_finds_no_message_to_warn_of(fmu_dir, tmp_path):
+    """At log level 5 the checker reads every message the FMUs log against
+    FMI 2.0's rules (a ``#`` of the text written ``##``): no FMU gives a
+    warning or an error, the closed loop's container (``FMU#0``, as the
+    page shows it) included, and its CSV is that of the default log level
+    byte for byte."""
     (tmp_path / "build").symlink_to(fmu_dir.parent, target_is_directory=True)
     (command,) = [c for c in commands(FMUCHECK) if "-l 5" in c]
     shown = shown_after(command)
-    (count,) = re.search(r"Checker reported:\s+(\d+) Warning\(s\)", shown).groups()
-    (warning,) = [line for line in shown.splitlines() if line.startswith("[WARNING]")]
+    assert re.search(r"Checker reported:\s+0 Warning\(s\)\s+0 Error\(s\)", shown), shown
+    (loading,) = [line.strip() for line in shown.splitlines() if "FMU#0: loading" in line]
     for path in sorted(fmu_dir.glob("*.fmu")):
         each = command.replace("build/fmus/QuadPayloadClosedLoop.fmu", f"build/fmus/{path.name}")
         done = _run_fmucheck(each.replace("-o out.csv", "-o verbose.csv"), tmp_path)
         assert done.returncode == 0, f"{each}\n{done.stderr[-3000:]}"
         warnings = [line for line in done.stderr.splitlines() if line.startswith("[WARNING]")]
+        assert _summary(done) == (0, 0, 0) and warnings == [], (path.name, warnings)
         if path.stem == "QuadPayloadClosedLoop":
-            assert _summary(done) == (0, int(count), 0)
-            assert warnings == [warning] * int(count)
+            said = [line.strip() for line in (done.stdout + done.stderr).splitlines() if "FMU#0: loading" in line]
+            assert len(said) == 1 and said[0].split(" from directory ")[0] == loading.split(" from directory ")[0]
             quiet = _run_fmucheck(each.replace(" -l 5", "").replace("-o out.csv", "-o quiet.csv"), tmp_path)
             assert quiet.returncode == 0 and _summary(quiet) == (0, 0, 0)
             assert (tmp_path / "verbose.csv").read_bytes() == (tmp_path / "quiet.csv").read_bytes()
-        else:
-            assert _summary(done) == (0, 0, 0) and warnings == [], (path.name, warnings)
