@@ -1,4 +1,6 @@
 """Shared fixtures: FMUs built once per test session, from this checkout."""
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,10 +13,21 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """The FMUs, built by ``build_fmus.py`` into a fresh build folder (the
-    SSPs land in its parent, beside this folder)."""
-    out = tmp_path_factory.mktemp("build")
-    subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "--out", str(out), "--no-readme"],
-                   check=True, capture_output=True, text=True)
+    SSPs land in its parent, beside this folder): once per test run, which
+    pytest-xdist's workers share (the first to come builds, under a lock,
+    the others wait for it)."""
+    from filelock import FileLock
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the run's folder, above each worker's own
+    out = root / "build"
+    with FileLock(str(root / "build.lock")):
+        if not (out / "built").is_file():
+            shutil.rmtree(out, ignore_errors=True)  # a build that another worker left half done
+            subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "--out", str(out), "--no-readme"],
+                           check=True, capture_output=True, text=True)
+            (out / "built").write_text("")
     return out / "fmus"
 
 
