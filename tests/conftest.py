@@ -49,7 +49,7 @@ def logging_on(request, monkeypatch):
 
 
 #: ``python -m pytest -m quick``: the first check of an install, about a
-#: minute on 2 cores (172 tests): the FMUs built and run against their references, each
+#: minute on 2 cores (187 tests): the FMUs built and run against their references, each
 #: model against its independent reference, the cases meeting their bounds
 #: through fmpy and the command line, the stored tier, the pages' links.
 #: Whole files by name, single tests by ``file::name`` (every parameter).
