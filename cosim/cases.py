@@ -350,10 +350,11 @@ CASES = {
 SAFETY_DISTANCE = 0.4
 
 
-def _n(r):
-    """The number of vehicles of a run."""
+def vehicle_count(columns):
+    """The number of vehicles of a cooperative run: its plant's ``x_Q_1``,
+    ``x_Q_2``, ... among ``columns`` (a run's names, or a mapping by them)."""
     n = 0
-    while f"plant.x_Q_{n + 1}" in r:
+    while f"plant.x_Q_{n + 1}" in columns:
         n += 1
     return n
 
@@ -363,7 +364,7 @@ def _coop_position_error(r):
 
 
 def _min_distance(r):
-    n = _n(r)
+    n = vehicle_count(r)
     d = np.inf
     for i in range(1, n + 1):
         for j in range(i + 1, n + 1):
@@ -374,7 +375,7 @@ def _min_distance(r):
 
 def _min_taut_tension(r):
     """The smallest cable tension at the communication points where that cable was taut throughout the step."""
-    n, low = _n(r), np.inf
+    n, low = vehicle_count(r), np.inf
     for i in range(1, n + 1):
         taut = r[f"plant.cable_slack_{i}"] < 0.5
         if np.any(taut):
@@ -383,7 +384,7 @@ def _min_taut_tension(r):
 
 
 def _coop_slack_steps(r):
-    return float(sum(np.sum(r[f"plant.cable_slack_{i}"] > 0.5) for i in range(1, _n(r) + 1)))
+    return float(sum(np.sum(r[f"plant.cable_slack_{i}"] > 0.5) for i in range(1, vehicle_count(r) + 1)))
 
 
 def _deg_peak(name, start=None):
@@ -400,12 +401,12 @@ COOP_METRICS = (
     Metric("closest approach of two quads", "m", _min_distance, SAFETY_DISTANCE, op=">="),
     Metric("peak |quad tilt|", "deg", lambda r: max(
         math.degrees(peak(np.arccos(np.clip(np.cos(r[f"plant.phi_{i}"]) * np.cos(r[f"plant.theta_{i}"]), -1, 1))))
-        for i in range(1, _n(r) + 1)), 30.0),
+        for i in range(1, vehicle_count(r) + 1)), 30.0),
 )
 
 def _coop_slack_steps_last(seconds):
     return lambda r: float(sum(np.sum(r[f"plant.cable_slack_{i}"][r.last(seconds)] > 0.5)
-                               for i in range(1, _n(r) + 1)))
+                               for i in range(1, vehicle_count(r) + 1)))
 
 
 #: The dash of case 10: the cables' episode, and that the system settles after it.

@@ -8,18 +8,12 @@ that module writes them (:meth:`CoopScene.render`, :meth:`CoopScene.close`)."""
 import numpy as np
 
 from quadpayload_util.errors import ConfigurationError
+from cosim.cases import vehicle_count
 
 #: RotorTM's snapdragonfly arm (uav_params/snapdragonfly.yaml), drawn each side of the centre (m)
 ARM = 0.1075
 THRUST_ARROW = 0.15  # m
 DPI = 100
-
-
-def _n(columns):
-    n = 0
-    while f"plant.x_Q_{n + 1}" in columns:
-        n += 1
-    return n
 
 
 class CoopScene:
@@ -32,7 +26,7 @@ class CoopScene:
         import matplotlib.pyplot as plt
 
         columns = list(columns)
-        n = self.n = _n(columns)
+        n = self.n = vehicle_count(columns)
         needed = ["time", "plant.x_l", "plant.y_l", "plant.z_l"] + [
             f"plant.{name}_{i}" for i in range(1, n + 1) for name in
             ("x_Q", "y_Q", "z_Q", "phi", "theta", "psi", "x_P", "y_P", "z_P", "cable_slack")]

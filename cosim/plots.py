@@ -723,20 +723,15 @@ def cable_figure(title, runs, xlim=None, metrics=()):
 # -- cooperative transport (docs/coop.md): the paths in 3D and the time histories of
 # the payload, the cables and the vehicles -------------------------------------------
 
-def _coop_count(columns):
-    n = 0
-    while f"plant.x_Q_{n + 1}" in columns:
-        n += 1
-    return n
-
-
 def coop_figures(title, runs):
     """``(path figure, history figure)`` of the first run in ``runs``
     (label -> ``(columns, data)``)."""
     plt = _pyplot()
+    from cosim.cases import vehicle_count
+
     label, (columns, data) = next(iter(runs.items()))
     col = {name: data[:, i] for i, name in enumerate(columns)}
-    t, n = col["time"], _coop_count(columns)
+    t, n = col["time"], vehicle_count(columns)
     path = plt.figure(figsize=(7, 6))
     ax = path.add_subplot(projection="3d")
     ax.plot(col["plant.x_l"], col["plant.y_l"], col["plant.z_l"], "k", lw=2, label="payload")
